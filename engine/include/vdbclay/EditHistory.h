@@ -1,0 +1,74 @@
+// Undo and redo as sparse deltas (paper §2.1): an edit stores the state it replaced in each
+// region it touched (a copy of the leaf, or the value of the tile), so memory follows what
+// changed. Undo swaps the stored states with the current ones, which makes redo the same swap.
+#pragma once
+
+#include <openvdb/openvdb.h>
+
+#include <cstddef>
+#include <deque>
+#include <memory>
+#include <vector>
+
+namespace vdbclay {
+
+/// A tree level at which a region is saved: 1 is a leaf block (8^3 voxels), 2 and 3 are the
+/// regions of OpenVDB's internal nodes (128^3 and 4096^3 voxels), which a uniform edit fills
+/// with one tile.
+struct Region {
+    openvdb::Coord origin;
+    openvdb::Index level = 1;
+};
+
+/// The saved content of one region: a leaf, or a uniform value and active state.
+struct RegionState {
+    Region region;
+    std::unique_ptr<openvdb::FloatTree::LeafNodeType> leaf;
+    float value = 0.0f;
+    bool active = false;
+};
+
+/// The states of the regions one edit touched.
+class Delta {
+public:
+    /// Saves the current content of `regions` of `tree`.
+    static Delta capture(const openvdb::FloatTree& tree, const std::vector<Region>& regions);
+    /// Puts the saved content back into `tree`.
+    void restore(openvdb::FloatTree& tree) const;
+    std::size_t memoryBytes() const;
+    const std::vector<RegionState>& states() const { return mStates; }
+
+private:
+    std::vector<RegionState> mStates;
+};
+
+/// The undo and redo stacks, bounded by a memory budget: the oldest edits are forgotten first.
+class EditHistory {
+public:
+    explicit EditHistory(std::size_t budgetBytes = std::size_t(1) << 30);
+
+    /// Records an edit by the state it replaced; clears the redo stack.
+    void push(Delta before);
+    /// Reverts the newest edit in `tree`; false when there is nothing to undo.
+    bool undo(openvdb::FloatTree& tree);
+    /// Reapplies the newest undone edit; false when there is nothing to redo.
+    bool redo(openvdb::FloatTree& tree);
+    void clear();
+
+    std::size_t undoDepth() const { return mUndo.size(); }
+    std::size_t redoDepth() const { return mRedo.size(); }
+    std::size_t memoryBytes() const { return mBytes; }
+    std::size_t budgetBytes() const { return mBudget; }
+    /// Sets the budget; forgets the oldest edits until the history fits.
+    void setBudgetBytes(std::size_t bytes);
+
+private:
+    static bool swapNewest(std::deque<Delta>& from, std::deque<Delta>& to, openvdb::FloatTree& tree);
+    void enforceBudget();
+
+    std::deque<Delta> mUndo, mRedo;
+    std::size_t mBytes = 0;
+    std::size_t mBudget;
+};
+
+} // namespace vdbclay

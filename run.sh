@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# The two commands of the README:
+#   ./run.sh main   installs everything, then sculpts the examples and writes them under out/
+#   ./run.sh test   installs everything, then runs the whole test suite (C++, Python, sanitizers)
+# Installing is idempotent and quick when everything is already in place.
+set -euo pipefail
+cd "$(dirname "$0")"
+here=$(pwd)
+
+usage() { echo "usage: ./run.sh main|test|install" >&2; exit 2; }
+[ $# -eq 1 ] || usage
+
+APT_PACKAGES=(build-essential cmake ninja-build ccache git pkg-config
+  python3 python3-venv python3-dev
+  libopenvdb-dev libtbb-dev libboost-iostreams-dev libblosc-dev libimath-dev python3-imath
+  libcgal-dev libgmp-dev libmpfr-dev libeigen3-dev googletest libgtest-dev)
+PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "pytest>=7" "hypothesis>=6")
+
+install_system_packages() {
+  local missing=()
+  for p in "${APT_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  [ ${#missing[@]} -eq 0 ] && return
+  echo "== installing system packages: ${missing[*]}"
+  local sudo=""
+  [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+}
+
+install_python_env() {
+  local python=${PYTHON:-python3}
+  if [ ! -x .venv/bin/python ]; then
+    echo "== creating the virtual environment .venv"
+    "$python" -m venv .venv
+  fi
+  # A stamp of the requirement list: pip runs again only when the list changes.
+  local stamp=.venv/.vdbclay-requirements
+  if [ "$(cat "$stamp" 2>/dev/null)" != "${PY_PACKAGES[*]}" ]; then
+    echo "== installing Python packages"
+    .venv/bin/python -m pip install -q --upgrade pip
+    .venv/bin/python -m pip install -q "${PY_PACKAGES[@]}"
+    echo "${PY_PACKAGES[*]}" > "$stamp"
+  fi
+}
+
+build_and_install() {
+  echo "== building the engine, its tests and the Python module"
+  # One persistent build directory serves ctest and the wheel, so a no-op rebuild is quick.
+  VDBCLAY_BUILD_TESTS=ON CMAKE_BUILD_PARALLEL_LEVEL="$(nproc)" \
+    .venv/bin/python -m pip install -q --no-build-isolation --no-deps -Cbuild-dir=build/release .
+}
+
+install_all() {
+  install_system_packages
+  install_python_env
+  build_and_install
+}
+
+case "$1" in
+  install)
+    install_all ;;
+  main)
+    install_all
+    mkdir -p out
+    for example in examples/*.py; do
+      echo "== $example"
+      .venv/bin/python "$example" --out out
+    done
+    echo "== wrote: $(ls out | tr '\n' ' ')" ;;
+  test)
+    install_all
+    echo "== C++ tests"
+    ctest --test-dir build/release --output-on-failure -j "$(nproc)"
+    echo "== Python tests"
+    .venv/bin/python -m pytest -q tests/python
+    echo "== C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer"
+    scripts/sanitize.sh ;;
+  *) usage ;;
+esac

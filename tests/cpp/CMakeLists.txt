@@ -1,0 +1,13 @@
+find_package(GTest REQUIRED)
+add_executable(vdbclay_tests
+  test_clay.cpp
+  test_sculpt.cpp
+  test_history.cpp
+  test_mesh.cpp
+  test_io.cpp
+  test_bad_input.cpp
+)
+target_link_libraries(vdbclay_tests PRIVATE vdbclay GTest::gtest GTest::gtest_main)
+target_include_directories(vdbclay_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+include(GoogleTest)
+gtest_discover_tests(vdbclay_tests DISCOVERY_TIMEOUT 60)
