@@ -8,6 +8,7 @@
 #pragma once
 
 #include "vdbclay/EditHistory.h"
+#include "vdbclay/Errors.h"
 #include "vdbclay/Mesh.h"
 #include "vdbclay/Shapes.h"
 

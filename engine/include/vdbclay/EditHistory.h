@@ -33,6 +33,10 @@ class Delta {
 public:
     /// Saves the current content of `regions` of `tree`.
     static Delta capture(const openvdb::FloatTree& tree, const std::vector<Region>& regions);
+    /// Forgets the leaf-block regions whose saved content equals their content in `tree`: an
+    /// edit that changed nothing there has nothing to undo there.
+    void dropUnchanged(const openvdb::FloatTree& tree);
+    bool empty() const { return mStates.empty(); }
     /// Puts the saved content back into `tree`.
     void restore(openvdb::FloatTree& tree) const;
     std::size_t memoryBytes() const;

@@ -59,12 +59,16 @@ private:
     double mRadius;
 };
 
-/// An axis-aligned box between two corners (min <= max on every axis).
+/// An axis-aligned box between two corners (min <= max on every axis). Its density is the
+/// product of one ramp per axis (the box convolved with one voxel), so that its sum over the
+/// grid is the box's volume exactly, edges and corners included.
 class BoxShape final : public DistanceShape {
 public:
     BoxShape(const openvdb::Vec3d& minCorner, const openvdb::Vec3d& maxCorner);
     double signedDistance(const openvdb::Vec3d& p) const override;
     openvdb::BBoxd worldBounds() const override;
+    Coverage classify(double voxelSize, const openvdb::Coord& origin, int size) const override;
+    void fillBlock(double voxelSize, const openvdb::Coord& origin, float* out) const override;
 
 private:
     openvdb::Vec3d mCenter, mHalf;
