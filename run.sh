@@ -75,6 +75,8 @@ case "$1" in
     ctest --test-dir build/release --output-on-failure -j "$(nproc)"
     echo "== Python tests"
     .venv/bin/python -m pytest -q tests/python
+    echo "== a C++ program embedding the installed engine (find_package)"
+    scripts/check_embedding.sh
     echo "== C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer"
     scripts/sanitize.sh ;;
   *) usage ;;

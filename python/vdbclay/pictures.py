@@ -1,0 +1,101 @@
+"""Headless pictures of the clay: a depth image along a grid axis, shaded, written as PNG.
+
+No GPU, display or imaging library is needed: the image comes from the density itself (the
+first cell above iso along each row, refined by linear interpolation, as the paper's fast
+raycast of section 4.2 does) and PNG is written with zlib.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import tempfile
+import zlib
+
+import numpy as np
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def depth_image(clay, axis: str = "z", iso: float | None = None) -> np.ndarray:
+    """Depth of the surface seen from the +axis side, looking towards -axis.
+
+    Returns a float32 array (rows, columns) over the clay's index box on the two other axes,
+    in world units along `axis` (larger is nearer), NaN where a row holds no clay.
+    """
+    if axis not in _AXES:
+        raise ValueError(f"axis must be one of 'x', 'y', 'z', got {axis!r}")
+    iso = clay.iso if iso is None else float(iso)
+    bounds = clay.bounds()
+    if bounds is None:
+        return np.full((1, 1), np.nan, dtype=np.float32)
+    h = clay.voxel_size
+    lo = np.floor(np.asarray(bounds[0]) / h).astype(int) - 1
+    hi = np.ceil(np.asarray(bounds[1]) / h).astype(int) + 1
+    dense = clay.to_dense(tuple(int(v) for v in lo), tuple(int(v) for v in hi))
+    a = _AXES[axis]
+    # The viewing axis last, reversed: the camera sits at +axis, so index r of a row is the
+    # cell hi[a] - r and index 0 is nearest the camera.
+    rows = np.moveaxis(dense, a, -1)[..., ::-1]
+    inside = rows >= iso
+    hit = inside.any(axis=-1)
+    first = np.argmax(inside, axis=-1)
+    # Linear interpolation between the first node above iso and the one before it.
+    prev_idx = np.clip(first - 1, 0, rows.shape[-1] - 1)
+    v1 = np.take_along_axis(rows, first[..., None], -1)[..., 0]
+    v0 = np.take_along_axis(rows, prev_idx[..., None], -1)[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(first > 0, (iso - v0) / (v1 - v0), 0.0)
+    crossing = first - 1 + np.clip(frac, 0.0, 1.0)
+    return np.where(hit, (hi[a] - crossing) * h, np.nan).astype(np.float32)
+
+
+def shade(depth: np.ndarray, voxel_size: float = 1.0) -> np.ndarray:
+    """A grey image (uint8, same shape) lit from the viewer's upper left; the background is white."""
+    filled = np.where(np.isnan(depth), np.nanmin(depth) if np.isfinite(depth).any() else 0.0, depth)
+    d0, d1 = np.gradient(filled.astype(np.float64), voxel_size)
+    normal = np.stack([-d0, -d1, np.ones_like(d0)], axis=-1)
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    light = np.array([-0.4, -0.5, 0.77])
+    light /= np.linalg.norm(light)
+    lambert = np.clip(normal @ light, 0.0, 1.0)
+    grey = 40.0 + 200.0 * lambert
+    image = np.where(np.isnan(depth), 255.0, grey)
+    return image.astype(np.uint8)
+
+
+def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
+    """Writes a uint8 grey (H, W) or RGB (H, W, 3) image as PNG, atomically."""
+    image = np.ascontiguousarray(image)
+    if image.dtype != np.uint8 or image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3):
+        raise ValueError(f"image must be uint8 of shape (H, W) or (H, W, 3), got {image.dtype} {image.shape}")
+    height, width = image.shape[:2]
+    colour_type = 0 if image.ndim == 2 else 2
+    raw = b"".join(b"\x00" + image[row].tobytes() for row in range(height))
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, colour_type, 0, 0, 0))
+           + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(png)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def save_depth_picture(clay, path: str | os.PathLike, axis: str = "z") -> np.ndarray:
+    """Shaded depth picture of the clay seen along `axis`, written as PNG; returns the depth."""
+    depth = depth_image(clay, axis)
+    # Image rows go downwards: flip so that +y (or the second axis) points up.
+    write_png(path, shade(depth, clay.voxel_size).T[::-1])
+    return depth
