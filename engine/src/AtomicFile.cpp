@@ -67,6 +67,7 @@ void writeFileAtomically(const std::string& path, const std::function<void(std::
                      / ("." + target.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-"
                         + std::to_string(sTemporaryCounter.fetch_add(1)));
     {
+        // errno is cleared so that a failure reports its own cause, not a stale one.
         errno = 0;
         std::ofstream out(temporary.path, std::ios::binary | std::ios::trunc);
         if (!out) fail(path, "cannot create the temporary file '" + temporary.path.string() + "'", errno);
@@ -77,7 +78,7 @@ void writeFileAtomically(const std::string& path, const std::function<void(std::
         } catch (const Error&) {
             throw; // already typed, e.g. InvalidArgument from a check inside the writer
         } catch (const std::bad_alloc&) {
-            throw;
+            throw; // out of memory is not an I/O error (Python: MemoryError)
         } catch (const std::exception& e) {
             fail(path, std::string("the writer failed: ") + e.what(), 0);
         }

@@ -190,7 +190,7 @@ std::string gltfJson(const TriangleMesh& mesh, std::uint64_t binSize)
     json += R"("scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],)";
     json += R"("meshes":[{"primitives":[{"attributes":{"POSITION":0,"NORMAL":1},"indices":2,"mode":4}]}],)";
     json += R"("buffers":[{"byteLength":)";
-    put(std::uint64_t(binSize));
+    put(binSize);
     json += R"(}],"bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":)";
     put(vertexBytes);
     json += R"(,"target":34962},{"buffer":0,"byteOffset":)";
@@ -204,7 +204,8 @@ std::string gltfJson(const TriangleMesh& mesh, std::uint64_t binSize)
     json += R"(,"target":34963}],"accessors":[{"bufferView":0,"componentType":5126,"count":)";
     put(vertexCount);
 
-    // glTF requires min and max of POSITION; the shortest round-trip form keeps them exact.
+    // glTF requires min and max of POSITION. Each float is written as the shortest decimal of
+    // its exact double value, so a reader parsing doubles or floats gets the stored value.
     openvdb::Vec3s lo = mesh.vertices.front(), hi = lo;
     for (const openvdb::Vec3s& v : mesh.vertices) {
         lo = openvdb::math::minComponent(lo, v);
@@ -214,7 +215,7 @@ std::string gltfJson(const TriangleMesh& mesh, std::uint64_t binSize)
         json += '[';
         for (int a = 0; a < 3; ++a) {
             if (a > 0) json += ',';
-            put(v[a]);
+            put(double(v[a]));
         }
         json += ']';
     };
@@ -292,7 +293,7 @@ void writeGlb(const TriangleMesh& mesh, const GlbLayout& layout, OutputBuffer& o
         out.u32(t[1]);
         out.u32(t[2]);
     }
-    out.fill('\0', paddingTo4(layout.binSize));
+    out.fill('\0', paddingTo4(layout.binSize)); // none today: every element is 4-byte aligned
 }
 
 /// The size fields of each binary format, checked before anything is written.

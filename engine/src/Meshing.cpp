@@ -1,4 +1,4 @@
-// Iso-surface extraction with OpenVDB's dual-contouring mesher, and mesh validation.
+// Iso-surface extraction with OpenVDB's volumeToMesh, and mesh validation.
 #include "vdbclay/Errors.h"
 #include "vdbclay/Mesh.h"
 

@@ -396,8 +396,9 @@ TEST(MeshMeasures, ValidationNamesTheBadTriangleOrVertex)
 // --- Export -------------------------------------------------------------------------------------
 
 namespace {
-// Not a unit cube at the origin, so that the files' coordinates and bounds mean something.
-const Vec3s kCubeOffset(0.5f, -2.f, 10.25f);
+// Off the origin and with coordinates that are not short binary fractions, so that the files
+// must keep every digit.
+const Vec3s kCubeOffset(0.1f, -2.3f, 10.25f);
 } // namespace
 
 TEST_F(MeshFiles, ObjRoundTrips)
@@ -536,7 +537,8 @@ TEST_F(MeshFiles, GlbRoundTrips)
     EXPECT_NE(accessors[position].find(R"("componentType":5126)"), std::string::npos);
     EXPECT_NE(accessors[position].find(R"("type":"VEC3")"), std::string::npos);
     EXPECT_EQ(jsonInteger(accessors[position], "count"), 8u);
-    const Vec3d lo(kCubeOffset), hi = lo + Vec3d(1.0);
+    // Exactly the stored floats, read as doubles.
+    const Vec3d lo(kCubeOffset), hi(kCubeOffset + Vec3s(1.f));
     EXPECT_EQ(jsonNumbers(accessors[position], "min"), std::vector<double>({lo[0], lo[1], lo[2]}));
     EXPECT_EQ(jsonNumbers(accessors[position], "max"), std::vector<double>({hi[0], hi[1], hi[2]}));
     const std::string positions = accessorBytes(json, bin, position);
