@@ -1,6 +1,6 @@
 # The engine: one static library, one source per feature. CGAL and MeshToVolume are heavy to
 # compile, so each lives in a translation unit of its own.
-add_library(vdbclay
+add_library(vdbclay STATIC
   src/Shapes.cpp
   src/MeshShape.cpp
   src/EditHistory.cpp

@@ -50,8 +50,8 @@ def main() -> None:
     for ext in ("obj", "ply", "stl", "glb"):
         mesh.save(str(out / f"figure.{ext}"))
     clay.save(str(out / "figure.vdb"))
-    save_depth_picture(clay, out / "figure_front.png", axis="y")
-    save_depth_picture(clay, out / "figure_top.png", axis="z")
+    save_depth_picture(clay, out / "figure_front.png", view="-y")
+    save_depth_picture(clay, out / "figure_top.png", view="+z")
 
     stats = clay.statistics()
     print(f"figure: {stats['active_voxels']} voxels holding matter, {stats['leaf_count']} leaves, "

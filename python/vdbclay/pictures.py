@@ -17,14 +17,19 @@ import numpy as np
 _AXES = {"x": 0, "y": 1, "z": 2}
 
 
-def depth_image(clay, axis: str = "z", iso: float | None = None) -> np.ndarray:
-    """Depth of the surface seen from the +axis side, looking towards -axis.
+def _parse_view(view: str) -> tuple[int, bool]:
+    if len(view) != 2 or view[0] not in "+-" or view[1] not in _AXES:
+        raise ValueError(f"view must be a sign and an axis such as '+z' or '-y', got {view!r}")
+    return _AXES[view[1]], view[0] == "+"
 
-    Returns a float32 array (rows, columns) over the clay's index box on the two other axes,
-    in world units along `axis` (larger is nearer), NaN where a row holds no clay.
+
+def depth_image(clay, view: str = "+z", iso: float | None = None) -> np.ndarray:
+    """Nearness of the surface to a camera on the `view` side ('+z': above, looking down -z).
+
+    Returns a float32 array over the clay's index box on the two other axes (in x, y, z
+    order), in world units growing towards the camera, NaN where a row holds no clay.
     """
-    if axis not in _AXES:
-        raise ValueError(f"axis must be one of 'x', 'y', 'z', got {axis!r}")
+    a, positive = _parse_view(view)
     iso = clay.iso if iso is None else float(iso)
     bounds = clay.bounds()
     if bounds is None:
@@ -33,10 +38,11 @@ def depth_image(clay, axis: str = "z", iso: float | None = None) -> np.ndarray:
     lo = np.floor(np.asarray(bounds[0]) / h).astype(int) - 1
     hi = np.ceil(np.asarray(bounds[1]) / h).astype(int) + 1
     dense = clay.to_dense(tuple(int(v) for v in lo), tuple(int(v) for v in hi))
-    a = _AXES[axis]
-    # The viewing axis last, reversed: the camera sits at +axis, so index r of a row is the
-    # cell hi[a] - r and index 0 is nearest the camera.
-    rows = np.moveaxis(dense, a, -1)[..., ::-1]
+    # The viewing axis last, ordered from the camera: index r of a row is the cell hi[a] - r
+    # seen from +axis, lo[a] + r seen from -axis.
+    rows = np.moveaxis(dense, a, -1)
+    if positive:
+        rows = rows[..., ::-1]
     inside = rows >= iso
     hit = inside.any(axis=-1)
     first = np.argmax(inside, axis=-1)
@@ -47,7 +53,8 @@ def depth_image(clay, axis: str = "z", iso: float | None = None) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         frac = np.where(first > 0, (iso - v0) / (v1 - v0), 0.0)
     crossing = first - 1 + np.clip(frac, 0.0, 1.0)
-    return np.where(hit, (hi[a] - crossing) * h, np.nan).astype(np.float32)
+    nearness = (hi[a] - crossing) * h if positive else -(lo[a] + crossing) * h
+    return np.where(hit, nearness, np.nan).astype(np.float32)
 
 
 def shade(depth: np.ndarray, voxel_size: float = 1.0) -> np.ndarray:
@@ -93,9 +100,16 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
         raise
 
 
-def save_depth_picture(clay, path: str | os.PathLike, axis: str = "z") -> np.ndarray:
-    """Shaded depth picture of the clay seen along `axis`, written as PNG; returns the depth."""
-    depth = depth_image(clay, axis)
-    # Image rows go downwards: flip so that +y (or the second axis) points up.
-    write_png(path, shade(depth, clay.voxel_size).T[::-1])
+def save_depth_picture(clay, path: str | os.PathLike, view: str = "+z") -> np.ndarray:
+    """Shaded depth picture of the clay seen from `view` ('+z', '-y', ...), written as PNG.
+
+    The later of the two other axes points up in the picture; the earlier one points right
+    (or left, where a right-handed camera sees it so). Returns the depth image.
+    """
+    a, positive = _parse_view(view)
+    depth = depth_image(clay, view)
+    image = shade(depth, clay.voxel_size).T[::-1]  # picture rows go down: the up axis reversed
+    if positive == (a == 1):
+        image = image[:, ::-1]
+    write_png(path, np.ascontiguousarray(image))
     return depth
