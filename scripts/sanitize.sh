@@ -3,7 +3,7 @@
 # Anyone can run it locally; the README's test command (and so CI) runs it too.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cmake -S . -B build/sanitize -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+cmake -S . -B build/sanitize -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE="-O1 -g1 -DNDEBUG" \
   -DVDBCLAY_SANITIZE=ON -DVDBCLAY_BUILD_TESTS=ON -DVDBCLAY_BUILD_PYTHON=OFF > /dev/null
 cmake --build build/sanitize --target vdbclay_tests
 # TBB keeps thread-local caches alive at exit; they are not leaks of ours.

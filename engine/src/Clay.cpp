@@ -163,6 +163,7 @@ void runEdit(TreeT& tree, EditHistory& history, const EditPlan& plan,
     }
     // Every edit is one undo step, even one that changed nothing (it then stores nothing).
     before.dropUnchanged(tree);
+    before.reserveFor(tree);
     history.push(std::move(before));
 }
 
@@ -176,10 +177,11 @@ openvdb::FloatGrid::Ptr makeDensityGrid(double voxelSize)
     return grid;
 }
 
-std::size_t denseBytes(const Coord& dims)
+/// Bytes of a float array over the inclusive box [lo, hi], in double so no extent overflows.
+std::size_t denseBytes(const Coord& lo, const Coord& hi)
 {
-    // Computed in double first: a huge box must not overflow into a small size.
-    const double bytes = double(dims.x()) * double(dims.y()) * double(dims.z()) * sizeof(float);
+    double bytes = sizeof(float);
+    for (int a = 0; a < 3; ++a) bytes *= double(hi[a]) - double(lo[a]) + 1.0;
     return bytes >= double(std::numeric_limits<std::size_t>::max()) ? std::numeric_limits<std::size_t>::max()
                                                                     : std::size_t(bytes);
 }
@@ -189,15 +191,6 @@ void requireWithinBudget(std::size_t bytes, std::size_t budget, const char* what
     if (bytes > budget)
         throw BudgetExceeded(std::string(what) + " needs " + std::to_string(bytes) + " bytes, above the budget of "
                              + std::to_string(budget) + " bytes: use a smaller box or raise dense_budget_bytes");
-}
-
-CoordBBox requireIndexBox(const Coord& lo, const Coord& hi)
-{
-    for (int a = 0; a < 3; ++a)
-        if (lo[a] > hi[a])
-            throw InvalidArgument("min_index is above max_index on axis " + std::string(1, "xyz"[a]) + " ("
-                                  + std::to_string(lo[a]) + " > " + std::to_string(hi[a]) + "): swap them");
-    return CoordBBox(lo, hi);
 }
 
 } // namespace
@@ -286,7 +279,8 @@ void Clay::smoothSphere(const openvdb::Vec3d& center, double radius, double stre
     }
     const Coord dims = box.dim();
     // Three arrays of the box: densities, their next iterate and the weights.
-    requireWithinBudget(3 * denseBytes(dims), mDenseBudget, "smoothing this sphere");
+    requireWithinBudget(3 * std::min(denseBytes(box.min(), box.max()), std::numeric_limits<std::size_t>::max() / 3),
+                        mDenseBudget, "smoothing this sphere");
 
     const std::size_t nx = dims.x(), ny = dims.y(), nz = dims.z(), count = nx * ny * nz;
     std::vector<float> density(count), next(count), weight(count);
@@ -403,9 +397,11 @@ std::optional<openvdb::BBoxd> Clay::worldBounds() const
 
 std::vector<float> Clay::sample(const std::vector<openvdb::Vec3d>& points) const
 {
-    for (std::size_t i = 0; i < points.size(); ++i)
-        if (!points[i].isFinite())
-            throw InvalidArgument("points[" + std::to_string(i) + "] is not finite: " + detail::describe(points[i]));
+    for (std::size_t i = 0; i < points.size(); ++i) {
+        const std::string name = "points[" + std::to_string(i) + "]";
+        detail::requireFinite(points[i], name.c_str());
+        detail::requireIndexRange(points[i], mVoxelSize, name.c_str());
+    }
     std::vector<float> out(points.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 1024), [&](const auto& range) {
         auto acc = mGrid->getConstAccessor(); // one accessor per task: they are not thread-safe
@@ -419,8 +415,9 @@ std::vector<float> Clay::sample(const std::vector<openvdb::Vec3d>& points) const
 
 std::vector<float> Clay::toDense(const Coord& minIndex, const Coord& maxIndex) const
 {
-    const CoordBBox box = requireIndexBox(minIndex, maxIndex);
-    requireWithinBudget(denseBytes(box.dim()), mDenseBudget, "this dense array");
+    detail::requireIndexBox(minIndex, maxIndex, "the index box [min_index, max_index]");
+    requireWithinBudget(denseBytes(minIndex, maxIndex), mDenseBudget, "this dense array");
+    const CoordBBox box(minIndex, maxIndex);
     std::vector<float> values(box.volume());
     openvdb::tools::Dense<float, openvdb::tools::LayoutZYX> dense(box, values.data());
     openvdb::tools::copyToDense(*mGrid, dense);
@@ -434,13 +431,18 @@ Clay Clay::fromDense(const float* values, const Coord& dims, double voxelSize, c
     detail::requireIso(iso);
     if (dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0)
         throw InvalidArgument("the dense array must have three positive dimensions");
+    for (int a = 0; a < 3; ++a)
+        if (!(std::abs(double(originIndex[a])) < detail::kIndexLimit)
+            || !(double(originIndex[a]) + dims[a] - 1.0 < detail::kIndexLimit))
+            throw InvalidArgument("the dense array placed at origin_index must lie within +-2^30 voxels of the origin");
+    const Coord last = originIndex + dims - Coord(1);
     const std::size_t count = std::size_t(dims.x()) * dims.y() * dims.z();
     for (std::size_t i = 0; i < count; ++i)
         if (!std::isfinite(values[i]) || values[i] < 0.0f)
             throw InvalidArgument("dense densities must be finite and >= 0; value " + std::to_string(i)
                                   + " (C order) is " + std::to_string(values[i]));
     Clay clay(voxelSize, iso);
-    const CoordBBox box(originIndex, originIndex + dims - Coord(1));
+    const CoordBBox box(originIndex, last);
     // Dense's interface is not const, but copyFromDense only reads.
     openvdb::tools::Dense<float, openvdb::tools::LayoutZYX> dense(box, const_cast<float*>(values));
     openvdb::tools::copyFromDense(dense, clay.mGrid->tree(), 0.0f);

@@ -47,6 +47,8 @@ Clay readClay(std::istream& is, const std::string& source)
     } catch (const std::exception& e) {
         throw IoError(source + " is not a readable .vdb file (" + e.what() + ")");
     }
+    // A stream cut short is read to its end without an exception: the failed read shows it.
+    if (is.fail()) throw IoError(source + " is truncated or corrupt: the grids end before their data does");
     if (!grids) throw IoError(source + " holds no grids");
     openvdb::GridBase::Ptr found;
     for (const auto& g : *grids)

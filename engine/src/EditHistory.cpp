@@ -65,13 +65,24 @@ void Delta::restore(openvdb::FloatTree& tree) const
     }
 }
 
-std::size_t Delta::memoryBytes() const
+std::size_t Delta::ownBytes() const
 {
     std::size_t bytes = sizeof(Delta) + mStates.capacity() * sizeof(RegionState);
     for (const RegionState& state : mStates)
         if (state.leaf) bytes += state.leaf->memUsage();
     return bytes;
 }
+
+void Delta::reserveFor(const openvdb::FloatTree& tree)
+{
+    std::size_t swapped = sizeof(Delta) + mStates.size() * sizeof(RegionState);
+    for (const RegionState& state : mStates)
+        if (state.region.level == 1)
+            if (const LeafT* leaf = tree.probeConstLeaf(state.region.origin)) swapped += leaf->memUsage();
+    mReservedBytes = std::max(mReservedBytes, swapped);
+}
+
+std::size_t Delta::memoryBytes() const { return std::max(ownBytes(), mReservedBytes); }
 
 EditHistory::EditHistory(std::size_t budgetBytes) : mBudget(budgetBytes) {}
 
@@ -91,35 +102,20 @@ bool EditHistory::swapNewest(std::deque<Delta>& from, std::deque<Delta>& to, ope
     std::vector<Region> regions;
     regions.reserve(saved.states().size());
     for (const RegionState& state : saved.states()) regions.push_back(state.region);
-    // The current content of the same regions is exactly what the opposite direction restores.
+    // The current content of the same regions is exactly what the opposite direction restores;
+    // it is counted for as much as the delta it replaces, so the total does not change.
     Delta current = Delta::capture(tree, regions);
+    current.mReservedBytes = saved.memoryBytes();
     saved.restore(tree);
+    mBytes = mBytes - saved.memoryBytes() + current.memoryBytes();
     to.push_back(std::move(current));
     from.pop_back();
     return true;
 }
 
-bool EditHistory::undo(openvdb::FloatTree& tree)
-{
-    const std::size_t before = mBytes;
-    if (mUndo.empty()) return false;
-    const std::size_t outgoing = mUndo.back().memoryBytes();
-    swapNewest(mUndo, mRedo, tree);
-    mBytes = before - outgoing + mRedo.back().memoryBytes();
-    enforceBudget();
-    return true;
-}
+bool EditHistory::undo(openvdb::FloatTree& tree) { return swapNewest(mUndo, mRedo, tree); }
 
-bool EditHistory::redo(openvdb::FloatTree& tree)
-{
-    const std::size_t before = mBytes;
-    if (mRedo.empty()) return false;
-    const std::size_t outgoing = mRedo.back().memoryBytes();
-    swapNewest(mRedo, mUndo, tree);
-    mBytes = before - outgoing + mUndo.back().memoryBytes();
-    enforceBudget();
-    return true;
-}
+bool EditHistory::redo(openvdb::FloatTree& tree) { return swapNewest(mRedo, mUndo, tree); }
 
 void EditHistory::clear()
 {
@@ -140,7 +136,7 @@ void EditHistory::enforceBudget()
         mBytes -= mUndo.front().memoryBytes();
         mUndo.pop_front();
     }
-    // A single edit larger than the budget cannot be undone; redo states follow the same rule.
+    // A single edit larger than the budget cannot be undone.
     while (mBytes > mBudget && !mRedo.empty()) {
         mBytes -= mRedo.front().memoryBytes();
         mRedo.pop_front();

@@ -30,6 +30,7 @@ MeshShape::MeshShape(const std::vector<openvdb::Vec3s>& vertices,
     detail::requirePositive(voxelSize, "voxel_size");
     TriangleMesh mesh{vertices, triangles};
     validateMesh(mesh);
+    for (const openvdb::Vec3s& v : vertices) detail::requireIndexRange(v, voxelSize, "a mesh vertex");
     if (triangles.empty()) throw InvalidArgument("the mesh has no triangles: give at least one closed surface");
     // A sign flood fill of an open mesh would leak the inside to the whole band.
     if (!isClosed(mesh))

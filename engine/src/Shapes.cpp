@@ -22,6 +22,8 @@ inline float rampDensity(double signedDistance, double voxelSize)
 openvdb::CoordBBox DistanceShape::indexBounds(double voxelSize) const
 {
     const openvdb::BBoxd box = worldBounds();
+    detail::requireIndexRange(box.min(), voxelSize, "the shape's lower corner");
+    detail::requireIndexRange(box.max(), voxelSize, "the shape's upper corner");
     // Half a voxel of soft edge beyond the surface, then the cells whose centres fall inside.
     const double pad = 0.5 * voxelSize;
     openvdb::Coord lo, hi;

@@ -53,4 +53,32 @@ inline void requireOrdered(const openvdb::Vec3d& lo, const openvdb::Vec3d& hi, c
     }
 }
 
+/// OpenVDB addresses voxels with 32-bit coordinates; the engine keeps every index within
+/// +-2^30 so that block, node and neighbour arithmetic can never overflow.
+constexpr double kIndexLimit = double(1 << 30);
+
+/// The world point (or box corner) must map to an index inside +-2^30 at this voxel size.
+inline void requireIndexRange(const openvdb::Vec3d& world, double voxelSize, const char* name)
+{
+    for (int a = 0; a < 3; ++a) {
+        if (!(std::abs(world[a] / voxelSize) < kIndexLimit))
+            throw InvalidArgument(std::string(name) + " " + describe(world) + " lies beyond the grid's index range ("
+                                  + "+-2^30 voxels of size " + std::to_string(voxelSize)
+                                  + "): move it nearer the origin or use a larger voxel size");
+    }
+}
+
+/// An inclusive index box inside +-2^30, min <= max on every axis.
+inline void requireIndexBox(const openvdb::Coord& lo, const openvdb::Coord& hi, const char* name)
+{
+    for (int a = 0; a < 3; ++a) {
+        if (!(std::abs(double(lo[a])) < kIndexLimit) || !(std::abs(double(hi[a])) < kIndexLimit))
+            throw InvalidArgument(std::string(name) + " must lie within +-2^30 voxels of the origin");
+        if (lo[a] > hi[a])
+            throw InvalidArgument(std::string(name) + ": the minimum is above the maximum on axis "
+                                  + std::string(1, "xyz"[a]) + " (" + std::to_string(lo[a]) + " > "
+                                  + std::to_string(hi[a]) + "): swap them");
+    }
+}
+
 } // namespace vdbclay::detail

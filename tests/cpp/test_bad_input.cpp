@@ -70,6 +70,12 @@ const std::vector<BadCall>& badCalls()
         {"smoothing beyond budget", Expect::Budget, [](Clay& c) { c.smoothSphere(Vec3d(0.0), 4000.0); }},
         {"mesh iso out of range", Expect::Invalid, [](Clay& c) { c.mesh(1.5); }},
         {"mesh adaptivity NaN", Expect::Invalid, [](Clay& c) { c.mesh(std::nullopt, kNaN); }},
+        {"sphere beyond the index range", Expect::Invalid, [](Clay& c) { c.addSphere(Vec3d(3e9, 0, 0), 2.0); }},
+        {"box beyond the index range", Expect::Invalid,
+         [](Clay& c) { c.addBox(Vec3d(-1e12, 0, 0), Vec3d(1e12, 1, 1)); }},
+        {"sample beyond the index range", Expect::Invalid, [](Clay& c) { c.sample({Vec3d(0, 0, -5e9)}); }},
+        {"dense box wider than 2^31", Expect::Invalid,
+         [](Clay& c) { c.toDense(Coord(std::numeric_limits<int>::min(), 0, 0), Coord(std::numeric_limits<int>::max(), 0, 0)); }},
         {"save into a missing directory", Expect::Io, [](Clay& c) { c.save("/nonexistent-dir/x/clay.vdb"); }},
         {"save to an empty path", Expect::Io, [](Clay& c) { c.save(""); }},
     };
@@ -111,6 +117,8 @@ TEST(BadInput, ConstructorsRefuseBadSettings)
     EXPECT_THROW(Clay::fromDense(bad, Coord(0, 1, 2)), InvalidArgument);
     EXPECT_THROW(Clay::fromDense(bad, Coord(1, 1, 2), 0.0), InvalidArgument);
     EXPECT_THROW(Clay::fromGrid(nullptr), InvalidArgument);
+    EXPECT_THROW(Clay::fromDense(bad, Coord(1, 1, 2), 1.0, Coord(std::numeric_limits<int>::max() - 1, 0, 0)),
+                 InvalidArgument);
 }
 
 TEST(BadInput, EveryExceptionIsAVdbclayError)

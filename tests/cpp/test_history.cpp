@@ -68,16 +68,33 @@ TEST(History, BudgetForgetsTheOldestEdits)
     for (int i = 0; i < 50; ++i) clay.addSphere(Vec3d(30.0 * i, 0.0, 0.0), 6.0);
     EXPECT_LE(clay.history().memoryBytes(), 200u * 1024u);
     EXPECT_GT(clay.history().undoDepth(), 2u);
-    // Undoing swaps small empty states for leaves: the budget holds throughout, so the
-    // oldest edits are forgotten as the undone ones fill the redo stack.
-    int undone = 0;
+    EXPECT_LT(clay.history().undoDepth(), 50u);
+    // Each edit was counted for both directions when pushed: every promised undo happens and
+    // the budget holds throughout.
+    const std::size_t promised = clay.history().undoDepth();
+    std::size_t undone = 0;
     while (clay.undo()) {
         ++undone;
         ASSERT_LE(clay.history().memoryBytes(), 200u * 1024u);
     }
-    EXPECT_GT(undone, 2);
-    EXPECT_LT(undone, 50);
+    EXPECT_EQ(undone, promised);
+    EXPECT_LT(undone, 50u);
+    EXPECT_EQ(clay.history().redoDepth(), promised);
     // The spheres whose edits were forgotten remain, each whole (the centres are whole voxels
     // apart, so every sphere has the same lattice sum).
     expectRelativelyNear(clay.mass(), double(50 - undone) * makeSphere(6.0).mass(), 1e-9);
+}
+
+TEST(History, LoweringTheBudgetKeepsWhatItPromises)
+{
+    Clay clay;
+    for (int i = 0; i < 5; ++i) clay.addSphere(Vec3d(30.0 * i, 0.0, 0.0), 6.0);
+    clay.setUndoBudgetBytes(clay.history().memoryBytes() / 2);
+    const std::size_t promised = clay.history().undoDepth();
+    EXPECT_GE(promised, 1u);
+    EXPECT_LT(promised, 5u);
+    for (std::size_t i = 0; i < promised; ++i) EXPECT_TRUE(clay.undo());
+    EXPECT_FALSE(clay.undo());
+    for (std::size_t i = 0; i < promised; ++i) EXPECT_TRUE(clay.redo());
+    EXPECT_FALSE(clay.redo());
 }

@@ -121,5 +121,11 @@ TEST(Io, LoadRejectsWhatIsNotAClay)
         EXPECT_THROW(Clay::load((dir / name).string()), IoError);
     }
     EXPECT_THROW(Clay::fromBytes("not a vdb"), IoError);
+    // Files cut short near their end (an interrupted copy) are refused, not read as garbage.
+    const std::string bytes = sculpted().toBytes();
+    for (std::size_t cut : {1, 7, 64, 200}) {
+        SCOPED_TRACE(cut);
+        EXPECT_THROW(Clay::fromBytes(bytes.substr(0, bytes.size() - cut)), IoError);
+    }
     fs::remove_all(dir);
 }

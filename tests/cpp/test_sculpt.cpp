@@ -163,3 +163,24 @@ TEST(Sculpt, SmoothingStrengthSetsHowFarMatterSpreads)
     };
     EXPECT_LT(spread(0.1), spread(1.0));
 }
+
+TEST(Sculpt, MeshOfEachShapeIsClosedOutwardAndEnclosesTheMass)
+{
+    for (const ShapeCase& shape : shapeCases()) {
+        SCOPED_TRACE(shape.name);
+        Clay clay;
+        shape.add(clay, 1.0);
+        const TriangleMesh mesh = clay.mesh();
+        ASSERT_TRUE(isClosed(mesh));
+        const double volume = enclosedVolume(mesh), area = surfaceArea(mesh);
+        EXPECT_GT(volume, 0.0);
+        // The soft edge's middle (density 0.5) is where the mass is centred; the iso-0.6 surface
+        // lies inside it by 0.1 voxel plus what marching cubes' linear interpolation of the
+        // clamped ramp adds: the mesh encloses the mass less a shell of a fraction of a voxel.
+        const double shell = (clay.mass() - volume) / area;
+        std::cout << "[ figures  ] " << shape.name << ": mass " << clay.mass() << ", mesh volume " << volume
+                  << ", shell " << shell << " voxel\n";
+        EXPECT_GT(shell, 0.05);
+        EXPECT_LT(shell, 0.35);
+    }
+}

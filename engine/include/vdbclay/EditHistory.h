@@ -39,14 +39,23 @@ public:
     bool empty() const { return mStates.empty(); }
     /// Puts the saved content back into `tree`.
     void restore(openvdb::FloatTree& tree) const;
+    /// Accounts the larger of this delta and the content it would swap out of `tree`, so that
+    /// undoing and redoing never grow the history beyond what was counted when it was pushed.
+    void reserveFor(const openvdb::FloatTree& tree);
+    /// Memory this delta is counted for: its own, or more as reserved.
     std::size_t memoryBytes() const;
     const std::vector<RegionState>& states() const { return mStates; }
 
 private:
+    friend class EditHistory;
+    std::size_t ownBytes() const;
     std::vector<RegionState> mStates;
+    std::size_t mReservedBytes = 0;
 };
 
 /// The undo and redo stacks, bounded by a memory budget: the oldest edits are forgotten first.
+/// Each delta is counted for both directions when pushed, so undo and redo keep every step
+/// that undoDepth() and redoDepth() promise.
 class EditHistory {
 public:
     explicit EditHistory(std::size_t budgetBytes = std::size_t(1) << 30);
@@ -67,7 +76,7 @@ public:
     void setBudgetBytes(std::size_t bytes);
 
 private:
-    static bool swapNewest(std::deque<Delta>& from, std::deque<Delta>& to, openvdb::FloatTree& tree);
+    bool swapNewest(std::deque<Delta>& from, std::deque<Delta>& to, openvdb::FloatTree& tree);
     void enforceBudget();
 
     std::deque<Delta> mUndo, mRedo;

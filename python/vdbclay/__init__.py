@@ -1,0 +1,12 @@
+"""vdbclay: virtual clay on a sparse OpenVDB grid (Dewaele & Cani 2003).
+
+Clay holds a density in [0, 1]; Mesh is the iso-surface it extracts. Engine errors arrive as
+ValueError (bad argument), OSError (unreadable or unwritable file) and MemoryError (beyond a budget).
+"""
+
+from importlib.metadata import version as _installed_version
+
+from ._core import Clay, Mesh
+
+__all__ = ["Clay", "Mesh", "__version__"]
+__version__ = _installed_version("vdbclay")
