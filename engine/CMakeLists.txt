@@ -10,6 +10,13 @@ add_library(vdbclay STATIC
   src/MeshMeasures.cpp
   src/MeshExport.cpp
   src/AtomicFile.cpp
+  src/Tool.cpp
+  src/Topology.cpp
+  src/LargeScaleDisplacement.cpp
+  src/MassConservation.cpp
+  src/SurfaceTension.cpp
+  src/Layers.cpp
+  src/Scene.cpp
 )
 add_library(vdbclay::vdbclay ALIAS vdbclay)
 target_include_directories(vdbclay PUBLIC

@@ -1,6 +1,6 @@
 # The extension module vdbclay._core; the pure-Python package around it is python/vdbclay.
 find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
 find_package(pybind11 CONFIG REQUIRED)
-pybind11_add_module(_core MODULE src/bindings.cpp)
+pybind11_add_module(_core MODULE src/bindings.cpp src/scene.cpp)
 target_link_libraries(_core PRIVATE vdbclay)
 install(TARGETS _core LIBRARY DESTINATION vdbclay)

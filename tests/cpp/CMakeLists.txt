@@ -6,6 +6,10 @@ add_executable(vdbclay_tests
   test_mesh.cpp
   test_io.cpp
   test_bad_input.cpp
+  test_tool.cpp
+  test_mass_conservation.cpp
+  test_surface_tension.cpp
+  test_scene.cpp
 )
 target_link_libraries(vdbclay_tests PRIVATE vdbclay GTest::gtest GTest::gtest_main)
 target_include_directories(vdbclay_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -110,6 +110,7 @@ public:
     static Clay fromBytes(const std::string& bytes);
 
 private:
+    friend class Scene; // deforms the density in place, outside the sculpting history
     Clay(openvdb::FloatGrid::Ptr grid, double iso);
     enum class EditMode { Add, Remove };
     void applyShape(const Shape& shape, EditMode mode, double strength);

@@ -1,0 +1,57 @@
+// Layer 1 of the deformation model, large-scale displacement (Dewaele & Cani 2003, §3.1).
+//
+// - §3.1: from the cells a tool holds, a pseudo-distance is propagated through the clay, each
+//   step into a cell adding 1 / density, until the clay's border, fixed cells or the cells of
+//   another tool. Weak (low-density) regions are far: tears happen there.
+// - §3.1.1: with the pseudo-distances d1, d2 to two tools and d12 between them,
+//   k = (d1 - d2) / d12 clamped to [-1, 1] and the matter of a cell moves by
+//   (1 - k) / 2 * delta1 + (1 + k) / 2 * delta2. Static tools and fixed cells form one immobile
+//   tool (delta 0). With more tools, a cell reached by the set R of them moves by
+//   sum_i w_i delta_i with w_i = 2 / (|R| (|R| - 1)) * sum_{j != i} (1 - k_ij) / 2, which is the
+//   paper's rule for two tools; a cell reached by one tool only moves rigidly with it.
+// - §3.1.2: matter moves by a trilinear splat of each cell's content to the 8 cells around its
+//   destination.
+// - §3.1.3: fluidity alpha in [0, 1] scales the transmitted displacements (1 dry, 0 fluid);
+//   the alternative adds a constant to every pseudo-distance (and twice it to d12).
+#pragma once
+
+#include <openvdb/openvdb.h>
+
+#include <functional>
+#include <vector>
+
+namespace vdbclay {
+
+/// A moving tool as this layer sees it, in the clay's index space.
+struct MovingToolField {
+    /// The tool's density at its new pose (active where > 0).
+    const openvdb::FloatGrid* density = nullptr;
+    /// The displacement, in voxels, of the matter the tool carries at an index-space point:
+    /// the tool's motion since it touched the clay.
+    std::function<openvdb::Vec3d(const openvdb::Vec3d&)> displacement;
+};
+
+struct LargeScaleParams {
+    /// Fraction of the tools' displacement transmitted, in [0, 1] (§3.1.3).
+    double fluidity = 1.0;
+    /// Constant added to every pseudo-distance, >= 0 (§3.1.3, the other mode).
+    double distanceOffset = 0.0;
+    /// Cells below this density are outside the clay for the propagation (its border).
+    double borderDensity = 0.05;
+};
+
+struct LargeScaleStats {
+    std::size_t cellsReached = 0; ///< cells some moving tool's propagation reached
+    std::size_t cellsMoved = 0;   ///< cells whose matter was moved
+};
+
+/// Moves the clay's matter by the displacement field the tools induce (§3.1), in place; the
+/// mass is kept to float rounding. staticDensity: the supports' density (nullptr: none);
+/// fixedCells: cells whose matter never moves (nullptr: none). touched, when given, receives
+/// every cell whose density changed. Serial and deterministic. Throws InvalidArgument for
+/// parameters out of range, before touching the grid.
+LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
+                                   const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
+                                   const LargeScaleParams& params, std::vector<openvdb::Coord>* touched = nullptr);
+
+} // namespace vdbclay

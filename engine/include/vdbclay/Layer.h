@@ -1,0 +1,46 @@
+// The step pipeline's plug-in point: a layer is one stage of a deformation step (paper §2.2:
+// "three independent deformation layers ... activated successively during each time step").
+// A layer sees the scene through this narrow context and knows nothing of the other layers.
+#pragma once
+
+#include "vdbclay/LargeScaleDisplacement.h"
+
+#include <openvdb/openvdb.h>
+
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace vdbclay {
+
+/// What a layer reports about its run in one step; the scene sums them into StepStats.
+struct LayerReport {
+    std::size_t cellsTouched = 0;
+    std::size_t relaxIterations = 0;
+    std::optional<double> excessLeft; ///< set by a layer that relaxes excess
+    std::size_t crumbsRemoved = 0;
+};
+
+/// The scene state a layer may read and change during one step, all in the clay's index space.
+struct LayerContext {
+    openvdb::FloatGrid& density;                     ///< the clay
+    double voxelSize;
+    double iso;
+    const std::vector<MovingToolField>& movingTools; ///< tools that moved into the clay this step
+    const openvdb::FloatGrid* toolDensity;           ///< every tool at its pose, summed and clamped to 1
+    const openvdb::Int32Grid* toolDirections;        ///< the allowed outward directions in tool cells
+    const openvdb::FloatGrid* staticDensity;         ///< the supports
+    const openvdb::BoolGrid* fixedCells;             ///< cells whose matter never moves
+    std::vector<openvdb::Coord>& touched;            ///< cells changed so far this step (append)
+    LayerReport& report;
+};
+
+class Layer {
+public:
+    virtual ~Layer() = default;
+    virtual std::string name() const = 0;
+    virtual void apply(LayerContext& context) = 0;
+};
+
+} // namespace vdbclay

@@ -1,0 +1,67 @@
+#include "vdbclay/Layers.h"
+
+namespace vdbclay {
+
+namespace {
+
+/// The free functions check their parameters before touching a grid: a run on an empty one
+/// is how a layer checks new parameters without keeping invalid ones.
+template<typename Run>
+void checkOnEmptyGrid(Run&& run)
+{
+    auto empty = openvdb::FloatGrid::create(0.0f);
+    run(*empty);
+}
+
+} // namespace
+
+LargeScaleDisplacementLayer::LargeScaleDisplacementLayer(const LargeScaleParams& params) { setParams(params); }
+
+void LargeScaleDisplacementLayer::setParams(const LargeScaleParams& params)
+{
+    const std::vector<MovingToolField> none;
+    checkOnEmptyGrid([&](openvdb::FloatGrid& g) { displaceLargeScale(g, none, nullptr, nullptr, params); });
+    mParams = params;
+}
+
+void LargeScaleDisplacementLayer::apply(LayerContext& c)
+{
+    const LargeScaleStats s =
+        displaceLargeScale(c.density, c.movingTools, c.staticDensity, c.fixedCells, mParams, &c.touched);
+    c.report.cellsTouched += s.cellsMoved;
+}
+
+MassConservationLayer::MassConservationLayer(const MassConservationParams& params) { setParams(params); }
+
+void MassConservationLayer::setParams(const MassConservationParams& params)
+{
+    checkOnEmptyGrid([&](openvdb::FloatGrid& g) { conserveMass(g, nullptr, nullptr, params); });
+    mParams = params;
+}
+
+void MassConservationLayer::apply(LayerContext& c)
+{
+    const MassConservationStats s = conserveMass(c.density, c.toolDensity, c.toolDirections, mParams);
+    c.report.cellsTouched += s.cellsTouched;
+    c.report.relaxIterations += s.iterations;
+    c.report.excessLeft = s.excessLeft;
+}
+
+SurfaceTensionLayer::SurfaceTensionLayer(const SurfaceTensionParams& params) { setParams(params); }
+
+void SurfaceTensionLayer::setParams(const SurfaceTensionParams& params)
+{
+    checkOnEmptyGrid([&](openvdb::FloatGrid& g) { applySurfaceTension(g, nullptr, params); });
+    mParams = params;
+}
+
+void SurfaceTensionLayer::apply(LayerContext& c)
+{
+    SurfaceTensionParams p = mParams;
+    p.iso = c.iso;
+    const SurfaceTensionStats s = applySurfaceTension(c.density, c.toolDensity, p);
+    c.report.cellsTouched += s.cellsMoved;
+    c.report.crumbsRemoved += s.crumbsRemoved;
+}
+
+} // namespace vdbclay

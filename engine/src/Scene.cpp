@@ -1,0 +1,334 @@
+#include "vdbclay/Scene.h"
+
+#include "vdbclay/Errors.h"
+#include "vdbclay/Layers.h"
+#include "vdbclay/Topology.h"
+
+#include "Validate.h"
+
+#include <openvdb/math/Quat.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace vdbclay {
+
+using openvdb::Coord;
+using openvdb::Vec3d;
+
+struct Scene::ToolSlot {
+    Tool tool;
+    Pose pose;
+    bool isStatic;
+    std::optional<PlacedTool> placed; // the tool at `pose`, kept while it does not move
+};
+
+namespace {
+
+constexpr double kMaxStepVoxels = 0.5; // a longer motion is cut into sub-steps
+
+Pose interpolate(const Pose& a, const Pose& b, double t)
+{
+    Pose p;
+    p.translation = a.translation + t * (b.translation - a.translation);
+    p.rotation = openvdb::math::slerp(a.rotation, b.rotation, t);
+    return p;
+}
+
+Vec3d apply(const Pose& p, const Vec3d& local) { return p.rotation * local + p.translation; }
+Vec3d applyInverse(const Pose& p, const Vec3d& world) { return p.rotation.transpose() * (world - p.translation); }
+
+/// The largest distance, in voxels, that a corner of the tool's box travels from a to b.
+double travelVoxels(const Tool& tool, const Pose& a, const Pose& b)
+{
+    const openvdb::CoordBBox box = tool.localBounds();
+    if (box.empty()) return 0.0;
+    const double h = tool.voxelSize();
+    double longest = 0.0;
+    for (int corner = 0; corner < 8; ++corner) {
+        const Vec3d local(corner & 1 ? box.max().x() : box.min().x(), corner & 2 ? box.max().y() : box.min().y(),
+                          corner & 4 ? box.max().z() : box.min().z());
+        longest = std::max(longest, (apply(b, local * h) - apply(a, local * h)).length() / h);
+    }
+    return longest;
+}
+
+bool touchesClay(const PlacedTool& placed, const openvdb::FloatGrid& clay)
+{
+    auto acc = clay.getConstAccessor();
+    for (auto it = placed.density->cbeginValueOn(); it; ++it)
+        if (*it > 0.0f && acc.getValue(it.getCoord()) > 0.0f) return true;
+    return false;
+}
+
+/// The first pose between a and b at which the tool touches the clay (§3.1: "the exact time of
+/// the collision"), by bisection; b itself when the search cannot do better.
+Pose contactPose(const Tool& tool, const Pose& a, const Pose& b, const openvdb::FloatGrid& clay)
+{
+    double lo = 0.0, hi = 1.0;
+    for (int i = 0; i < 8; ++i) {
+        const double mid = 0.5 * (lo + hi);
+        if (touchesClay(tool.place(interpolate(a, b, mid)), clay)) hi = mid;
+        else lo = mid;
+    }
+    return interpolate(a, b, hi);
+}
+
+double milliseconds(std::chrono::steady_clock::time_point since)
+{
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since).count();
+}
+
+} // namespace
+
+Scene::Scene(Clay& clay) : mClay(clay), mFixed(openvdb::BoolGrid::create(false))
+{
+    mLayers.emplace_back(std::make_unique<LargeScaleDisplacementLayer>(), true);
+    mLayers.emplace_back(std::make_unique<MassConservationLayer>(), true);
+    mLayers.emplace_back(std::make_unique<SurfaceTensionLayer>(), true);
+}
+
+Scene::~Scene() = default;
+
+Scene::ToolSlot& Scene::slot(ToolId id)
+{
+    if (id >= mTools.size() || !mTools[id]) throw InvalidArgument("unknown tool id " + std::to_string(id));
+    return *mTools[id];
+}
+const Scene::ToolSlot& Scene::slot(ToolId id) const { return const_cast<Scene*>(this)->slot(id); }
+
+ToolId Scene::addTool(const Tool& tool, const Pose& pose, bool isStatic)
+{
+    if (std::abs(tool.voxelSize() - mClay.voxelSize()) > 1e-12 * mClay.voxelSize())
+        throw InvalidArgument("the tool was made at voxel size " + std::to_string(tool.voxelSize())
+                              + " but the clay's is " + std::to_string(mClay.voxelSize())
+                              + ": make the tool with the clay's voxel size");
+    PlacedTool placed = tool.place(pose); // validates the pose before the scene changes
+    mTools.push_back(std::make_unique<ToolSlot>(ToolSlot{tool, pose, isStatic, std::move(placed)}));
+    return mTools.size() - 1;
+}
+
+void Scene::removeTool(ToolId id)
+{
+    slot(id);
+    mTools[id].reset();
+}
+
+std::size_t Scene::toolCount() const
+{
+    return std::count_if(mTools.begin(), mTools.end(), [](const auto& t) { return bool(t); });
+}
+
+const Pose& Scene::pose(ToolId id) const { return slot(id).pose; }
+
+void Scene::fixBox(const Vec3d& minCorner, const Vec3d& maxCorner)
+{
+    detail::requireFinite(minCorner, "min_corner");
+    detail::requireFinite(maxCorner, "max_corner");
+    detail::requireOrdered(minCorner, maxCorner, "min_corner", "max_corner");
+    const double h = mClay.voxelSize();
+    detail::requireIndexRange(minCorner, h, "min_corner");
+    detail::requireIndexRange(maxCorner, h, "max_corner");
+    const Coord lo(int(std::ceil(minCorner[0] / h)), int(std::ceil(minCorner[1] / h)), int(std::ceil(minCorner[2] / h)));
+    const Coord hi(int(std::floor(maxCorner[0] / h)), int(std::floor(maxCorner[1] / h)),
+                   int(std::floor(maxCorner[2] / h)));
+    const openvdb::CoordBBox box(lo, hi);
+    if (!box.empty()) mFixed->tree().fill(box, true, true);
+}
+
+void Scene::clearFixed() { mFixed = openvdb::BoolGrid::create(false); }
+
+// --- The pipeline ---------------------------------------------------------------------
+
+Layer& Scene::layer(std::size_t index)
+{
+    if (index >= mLayers.size())
+        throw InvalidArgument("no layer at index " + std::to_string(index) + " (the scene has "
+                              + std::to_string(mLayers.size()) + ")");
+    return *mLayers[index].first;
+}
+
+std::size_t Scene::layerIndex(const std::string& name) const
+{
+    for (std::size_t i = 0; i < mLayers.size(); ++i)
+        if (mLayers[i].first->name() == name) return i;
+    throw InvalidArgument("no layer named \"" + name + "\"");
+}
+
+std::vector<std::string> Scene::layerNames() const
+{
+    std::vector<std::string> names;
+    for (const auto& l : mLayers) names.push_back(l.first->name());
+    return names;
+}
+
+bool Scene::layerEnabled(std::size_t index) const
+{
+    const_cast<Scene*>(this)->layer(index);
+    return mLayers[index].second;
+}
+
+void Scene::setLayerEnabled(std::size_t index, bool enabled)
+{
+    layer(index);
+    mLayers[index].second = enabled;
+}
+
+void Scene::moveLayer(std::size_t from, std::size_t to)
+{
+    layer(from);
+    layer(to);
+    auto item = std::move(mLayers[from]);
+    mLayers.erase(mLayers.begin() + from);
+    mLayers.insert(mLayers.begin() + to, std::move(item));
+}
+
+void Scene::addLayer(std::unique_ptr<Layer> layer, std::size_t index)
+{
+    if (!layer) throw InvalidArgument("the layer is null");
+    if (index == std::size_t(-1) || index > mLayers.size()) index = mLayers.size();
+    mLayers.insert(mLayers.begin() + index, {std::move(layer), true});
+}
+
+void Scene::removeLayer(std::size_t index)
+{
+    layer(index);
+    mLayers.erase(mLayers.begin() + index);
+}
+
+// --- Stepping ---------------------------------------------------------------------
+
+StepStats Scene::step() { return moveTools({}); }
+
+StepStats Scene::moveTool(ToolId id, const Pose& pose) { return moveTools({{id, pose}}); }
+
+StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
+{
+    // Everything is checked before the clay changes.
+    for (const auto& [id, pose] : targets) {
+        if (slot(id).isStatic) throw InvalidArgument("tool " + std::to_string(id) + " is static: it cannot move");
+        slot(id).tool.place(pose);
+    }
+    openvdb::FloatGrid& grid = *mClay.mGrid;
+    const openvdb::FloatGrid::Ptr snapshot = grid.deepCopy();
+    std::vector<Pose> startPoses;
+    for (const auto& [id, pose] : targets) startPoses.push_back(slot(id).pose);
+
+    StepStats stats;
+    stats.massBefore = mClay.mass();
+    const std::size_t componentsBefore = mCountComponents ? countComponents(grid, mClay.iso()) : 0;
+    try {
+        double travel = 0.0;
+        for (std::size_t t = 0; t < targets.size(); ++t)
+            travel = std::max(travel, travelVoxels(slot(targets[t].first).tool, startPoses[t], targets[t].second));
+        const std::size_t substeps = std::max<std::size_t>(1, std::size_t(std::ceil(travel / kMaxStepVoxels)));
+        for (std::size_t s = 1; s <= substeps; ++s) {
+            std::vector<MovingToolField> moving;
+            for (std::size_t t = 0; t < targets.size(); ++t) {
+                ToolSlot& ts = slot(targets[t].first);
+                const Pose from = ts.pose;
+                const Pose to = interpolate(startPoses[t], targets[t].second, double(s) / double(substeps));
+                PlacedTool now = ts.tool.place(to);
+                std::optional<Pose> contact;
+                if (ts.placed && touchesClay(*ts.placed, grid)) contact = from;
+                else if (touchesClay(now, grid)) contact = contactPose(ts.tool, from, to, grid);
+                ts.pose = to;
+                ts.placed = std::move(now);
+                if (!contact) continue;
+                stats.contact = true;
+                const double h = mClay.voxelSize();
+                const Pose c = *contact;
+                moving.push_back({ts.placed->density.get(), [c, to, h](const Vec3d& index) {
+                                      return apply(to, applyInverse(c, index * h)) / h - index;
+                                  }});
+            }
+            std::vector<const PlacedTool*> placed;
+            std::vector<bool> isStatic;
+            for (auto& ts : mTools) {
+                if (!ts) continue;
+                if (!ts->placed) ts->placed = ts->tool.place(ts->pose);
+                placed.push_back(&*ts->placed);
+                isStatic.push_back(ts->isStatic);
+            }
+            runLayers(moving, placed, isStatic, stats);
+            ++stats.substeps;
+        }
+    } catch (...) {
+        mClay.mGrid = snapshot;
+        for (std::size_t t = 0; t < targets.size(); ++t) {
+            slot(targets[t].first).pose = startPoses[t];
+            slot(targets[t].first).placed.reset();
+        }
+        throw;
+    }
+    mClay.mHistory.clear();
+    stats.massAfter = mClay.mass();
+    if (mCountComponents) {
+        stats.components = countComponents(grid, mClay.iso());
+        if (stats.components > componentsBefore) stats.splits = stats.components - componentsBefore;
+        else stats.fusions = componentsBefore - stats.components;
+    }
+    return stats;
+}
+
+void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
+                      const std::vector<bool>& isStatic, StepStats& stats)
+{
+    // The tools' room: their densities summed (clamped to 1), with each cell's outward
+    // directions taken from the tool that fills it most; the supports' density on its own.
+    auto toolDensity = openvdb::FloatGrid::create(0.0f);
+    auto directions = openvdb::Int32Grid::create(kAllToolDirections);
+    auto staticDensity = openvdb::FloatGrid::create(0.0f);
+    {
+        auto dAcc = toolDensity->getAccessor();
+        auto mAcc = directions->getAccessor();
+        auto sAcc = staticDensity->getAccessor();
+        auto best = openvdb::FloatGrid::create(0.0f);
+        auto bAcc = best->getAccessor();
+        for (std::size_t t = 0; t < placed.size(); ++t) {
+            auto dirAcc = placed[t]->directions->getConstAccessor();
+            for (auto it = placed[t]->density->cbeginValueOn(); it; ++it) {
+                const Coord c = it.getCoord();
+                const float v = *it;
+                if (!(v > 0.0f)) continue;
+                dAcc.setValueOn(c, std::min(1.0f, dAcc.getValue(c) + v));
+                if (v > bAcc.getValue(c)) {
+                    bAcc.setValueOn(c, v);
+                    mAcc.setValueOn(c, dirAcc.getValue(c));
+                }
+                if (isStatic[t]) sAcc.setValueOn(c, std::min(1.0f, sAcc.getValue(c) + v));
+            }
+        }
+    }
+    const bool anyStatic = staticDensity->activeVoxelCount() > 0;
+    const bool anyFixed = mFixed->activeVoxelCount() > 0;
+    std::vector<Coord> touched;
+    for (auto& [layer, enabled] : mLayers) {
+        if (!enabled) continue;
+        LayerReport report;
+        LayerContext context{*mClay.mGrid,
+                             mClay.voxelSize(),
+                             mClay.iso(),
+                             moving,
+                             toolDensity.get(),
+                             directions.get(),
+                             anyStatic ? staticDensity.get() : nullptr,
+                             anyFixed ? mFixed.get() : nullptr,
+                             touched,
+                             report};
+        const auto start = std::chrono::steady_clock::now();
+        layer->apply(context);
+        const double ms = milliseconds(start);
+        auto entry = std::find_if(stats.layerMilliseconds.begin(), stats.layerMilliseconds.end(),
+                                  [&](const auto& e) { return e.first == layer->name(); });
+        if (entry == stats.layerMilliseconds.end()) stats.layerMilliseconds.emplace_back(layer->name(), ms);
+        else entry->second += ms;
+        stats.cellsTouched += report.cellsTouched;
+        stats.relaxIterations += report.relaxIterations;
+        if (report.excessLeft) stats.excessLeft = *report.excessLeft;
+        stats.crumbs += report.crumbsRemoved;
+    }
+}
+
+} // namespace vdbclay

@@ -1,0 +1,446 @@
+// Surface tension (§3.3) in two phases.
+// Faint cells: a parallel, read-only scan of the raw leaf buffers records per leaf the transfers
+// its givers make, decided from the unchanged grid (which is the Jacobi snapshot); a serial pass
+// then adds them up per cell in a fixed order. So the result is bit-identical with any number of
+// threads, and no leaf is ever created from several threads.
+// Crumbs: serial bounded searches through accessors; crumbs are rare and small.
+#include "vdbclay/SurfaceTension.h"
+
+#include "vdbclay/Errors.h"
+
+#include <openvdb/tools/Prune.h>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <optional>
+#include <string>
+#include <unordered_set>
+#include <utility>
+
+namespace vdbclay {
+namespace {
+
+using openvdb::Coord;
+using FloatTree = openvdb::FloatTree;
+using FloatLeaf = FloatTree::LeafNodeType;
+using CoordSet = std::unordered_set<Coord>;
+
+// Bounds the giver's search cube, (2r + 1)^3 marks per thread.
+constexpr std::size_t kMaxSearchRadius = 16;
+
+const Coord kFaces[6] = {Coord(1, 0, 0), Coord(-1, 0, 0), Coord(0, 1, 0),
+                         Coord(0, -1, 0), Coord(0, 0, 1), Coord(0, 0, -1)};
+
+void validate(const SurfaceTensionParams& p)
+{
+    const auto requireOpenUnit = [](double value, const char* name) {
+        if (!std::isfinite(value) || value <= 0.0 || value >= 1.0)
+            throw InvalidArgument(std::string(name) + " must be in (0, 1), got " + std::to_string(value));
+    };
+    requireOpenUnit(p.lowDensity, "lowDensity");
+    requireOpenUnit(p.iso, "iso");
+    if (!std::isfinite(p.targetGradient) || p.targetGradient < 0.0)
+        throw InvalidArgument("targetGradient must be a finite number >= 0, got " + std::to_string(p.targetGradient));
+    if (p.crumbMaxCells == 0) throw InvalidArgument("crumbMaxCells must be >= 1, got 0");
+    if (p.searchRadius == 0 || p.searchRadius > kMaxSearchRadius)
+        throw InvalidArgument("searchRadius must be in [1, " + std::to_string(kMaxSearchRadius) + "], got "
+                              + std::to_string(p.searchRadius));
+    if (p.returnRadius == 0) throw InvalidArgument("returnRadius must be >= 1, got 0");
+}
+
+/// Whether a cell lies under a tool. One per thread.
+class ToolLookup {
+public:
+    explicit ToolLookup(const openvdb::FloatGrid* tool)
+    {
+        if (tool) mAcc.emplace(tool->constTree());
+    }
+    bool covers(const Coord& c) { return mAcc && mAcc->getValue(c) > 0.0f; }
+
+private:
+    std::optional<openvdb::FloatGrid::ConstAccessor> mAcc;
+};
+
+/// Splits active tiles below lowDensity into leaves, so that the leaf scan sees every faint cell.
+/// Sculpted clay has only full tiles; a grid adopted from elsewhere may have any.
+void splitFaintTiles(FloatTree& tree, double lowDensity)
+{
+    std::vector<openvdb::CoordBBox> boxes;
+    auto tile = tree.cbeginValueOn();
+    tile.setMaxDepth(tile.getLeafDepth() - 1);
+    for (; tile; ++tile) {
+        if (double(*tile) >= lowDensity) continue;
+        openvdb::CoordBBox box;
+        tile.getBoundingBox(box);
+        boxes.push_back(box);
+    }
+    openvdb::FloatGrid::Accessor acc(tree);
+    const int dim = int(FloatLeaf::DIM);
+    for (const openvdb::CoordBBox& box : boxes)
+        for (int x = box.min().x(); x <= box.max().x(); x += dim)
+            for (int y = box.min().y(); y <= box.max().y(); y += dim)
+                for (int z = box.min().z(); z <= box.max().z(); z += dim) acc.touchLeaf(Coord(x, y, z));
+}
+
+/// Matter added to (> 0) or taken from (< 0) a cell.
+struct Transfer {
+    Coord cell;
+    double amount;
+};
+
+/// The faint-cell decisions of one thread: reads the grid, never writes it.
+class FaintCellScan {
+public:
+    FaintCellScan(const FloatTree& tree, const openvdb::FloatGrid* tool, const SurfaceTensionParams& params)
+        : mParams(params)
+        , mAcc(tree)
+        , mTool(tool)
+        , mRadius(int(params.searchRadius))
+        , mSide(2 * mRadius + 1)
+        , mMarks(std::size_t(mSide) * mSide * mSide, 0)
+    {
+    }
+
+    /// Appends the transfers of the leaf's givers to `out`; returns the number of givers.
+    std::size_t scan(const FloatLeaf& leaf, std::vector<Transfer>& out)
+    {
+        const float* values = leaf.buffer().data();
+        const double targetSq = mParams.targetGradient * mParams.targetGradient;
+        std::size_t givers = 0;
+        for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) {
+            const float d = values[i];
+            if (!(d > 0.0f) || !(double(d) < mParams.lowDensity) || !leaf.isValueOn(i)) continue;
+            const Coord c = leaf.offsetToGlobalCoord(i);
+            if (mTool.covers(c)) continue;
+            if (!(gradientSq(leaf, values, i) < targetSq)) continue;
+            findClosestDenser(c, d);
+            if (mFound.empty()) continue;
+            double total = 0.0;
+            for (const auto& f : mFound) total += f.second;
+            out.push_back({c, -double(d)});
+            for (const auto& f : mFound) out.push_back({f.first, double(d) * f.second / total});
+            ++givers;
+        }
+        return givers;
+    }
+
+private:
+    /// |grad d|^2 by central differences; neighbours inside the leaf are read from its buffer.
+    double gradientSq(const FloatLeaf& leaf, const float* values, openvdb::Index offset)
+    {
+        static constexpr openvdb::Index kStride[3] = {FloatLeaf::DIM * FloatLeaf::DIM, FloatLeaf::DIM, 1};
+        const Coord local = FloatLeaf::offsetToLocalCoord(offset);
+        double sum = 0.0;
+        for (int axis = 0; axis < 3; ++axis) {
+            double side[2];
+            for (int s = 0; s < 2; ++s) {
+                const int step = s ? 1 : -1;
+                const int l = local[axis] + step;
+                if (l >= 0 && l < int(FloatLeaf::DIM)) {
+                    side[s] = values[step > 0 ? offset + kStride[axis] : offset - kStride[axis]];
+                } else {
+                    Coord n = leaf.offsetToGlobalCoord(offset);
+                    n[axis] += step;
+                    side[s] = mAcc.getValue(n);
+                }
+            }
+            const double g = 0.5 * (side[1] - side[0]);
+            sum += g * g;
+        }
+        return sum;
+    }
+
+    /// Fills mFound with the cells of density > d at the closest level of a breadth-first search
+    /// from c that does not enter tool cells; empty if there are none within the radius.
+    void findClosestDenser(const Coord& c, float d)
+    {
+        mFound.clear();
+        mFrontier.assign(1, c);
+        mark(c, c);
+        for (int level = 1; level <= mRadius && mFound.empty() && !mFrontier.empty(); ++level) {
+            mNext.clear();
+            for (const Coord& p : mFrontier) {
+                for (const Coord& f : kFaces) {
+                    const Coord n = p + f;
+                    if (!mark(c, n) || mTool.covers(n)) continue;
+                    const float v = mAcc.getValue(n);
+                    if (v > d) {
+                        mFound.emplace_back(n, double(v));
+                    } else {
+                        mNext.push_back(n);
+                    }
+                }
+            }
+            std::swap(mFrontier, mNext);
+        }
+        for (std::size_t m : mMarked) mMarks[m] = 0;
+        mMarked.clear();
+    }
+
+    /// Marks n (within the search radius of c); false if it was marked already.
+    bool mark(const Coord& c, const Coord& n)
+    {
+        const std::size_t m = (std::size_t(n.x() - c.x() + mRadius) * mSide + std::size_t(n.y() - c.y() + mRadius))
+                                  * mSide
+                              + std::size_t(n.z() - c.z() + mRadius);
+        if (mMarks[m]) return false;
+        mMarks[m] = 1;
+        mMarked.push_back(m);
+        return true;
+    }
+
+    const SurfaceTensionParams& mParams;
+    openvdb::FloatGrid::ConstAccessor mAcc;
+    ToolLookup mTool;
+    int mRadius, mSide;
+    std::vector<unsigned char> mMarks;
+    std::vector<std::size_t> mMarked;
+    std::vector<Coord> mFrontier, mNext;
+    std::vector<std::pair<Coord, double>> mFound;
+};
+
+/// Moves the matter of the flat faint cells; appends the cells it changed to `changed`.
+std::size_t moveFaintCells(FloatTree& tree, const openvdb::FloatGrid* tool, const SurfaceTensionParams& params,
+                           std::vector<Coord>& changed)
+{
+    std::vector<const FloatLeaf*> leaves;
+    for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
+    std::vector<std::vector<Transfer>> transfers(leaves.size());
+    std::vector<std::size_t> givers(leaves.size(), 0);
+    const FloatTree& snapshot = tree;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const tbb::blocked_range<std::size_t>& r) {
+        FaintCellScan scan(snapshot, tool, params);
+        for (std::size_t i = r.begin(); i != r.end(); ++i) givers[i] = scan.scan(*leaves[i], transfers[i]);
+    });
+
+    // Concatenated in leaf order and sorted stably, each cell's transfers are summed in an order
+    // fixed by the grid alone.
+    std::vector<Transfer> all;
+    std::size_t moved = 0;
+    for (std::size_t i = 0; i < leaves.size(); ++i) {
+        all.insert(all.end(), transfers[i].begin(), transfers[i].end());
+        moved += givers[i];
+    }
+    std::stable_sort(all.begin(), all.end(), [](const Transfer& a, const Transfer& b) { return a.cell < b.cell; });
+    openvdb::FloatGrid::Accessor acc(tree);
+    for (std::size_t i = 0; i < all.size();) {
+        const Coord c = all[i].cell;
+        double sum = 0.0;
+        for (; i < all.size() && all[i].cell == c; ++i) sum += all[i].amount;
+        // A giver that received nothing comes to d - d, exactly 0.
+        const float value = float(double(acc.getValue(c)) + sum);
+        if (value > 0.0f) {
+            acc.setValueOn(c, value);
+        } else {
+            acc.setValueOff(c, 0.0f);
+        }
+        changed.push_back(c);
+    }
+    return moved;
+}
+
+/// Finds and removes crumbs, serially.
+class CrumbRemoval {
+public:
+    CrumbRemoval(FloatTree& tree, const openvdb::FloatGrid* tool, const SurfaceTensionParams& params,
+                 SurfaceTensionStats& stats)
+        : mParams(params)
+        , mStats(stats)
+        , mAcc(tree)
+        , mTool(tool)
+        , mExplored(false)
+        , mExploredAcc(mExplored)
+    {
+    }
+
+    /// Explores the components of the given cells >= iso (each at most once) and removes crumbs.
+    void run(const std::vector<Coord>& starts)
+    {
+        for (const Coord& s : starts) {
+            if (!dense(s) || mExploredAcc.isValueOn(s)) continue;
+            std::vector<Coord> component;
+            if (!explore(s, component)) mCrumbs.push_back(std::move(component));
+            // Searching a crumb's surroundings may find more crumbs; they are handled here too.
+            while (!mCrumbs.empty()) {
+                const std::vector<Coord> crumb = std::move(mCrumbs.front());
+                mCrumbs.pop_front();
+                remove(crumb);
+            }
+        }
+    }
+
+private:
+    bool dense(const Coord& c) { return double(mAcc.getValue(c)) >= mParams.iso; }
+
+    /// The 6-connected component of cells >= iso holding `start` (not explored yet), searched
+    /// until it exceeds crumbMaxCells. Marks the cells seen as explored, their value telling
+    /// whether the component is larger; returns that. `component` gets the cells seen.
+    bool explore(const Coord& start, std::vector<Coord>& component)
+    {
+        component.assign(1, start);
+        CoordSet seen{start};
+        bool large = false;
+        for (std::size_t i = 0; i < component.size() && !large; ++i) {
+            for (const Coord& f : kFaces) {
+                const Coord n = component[i] + f;
+                if (seen.count(n) || !dense(n)) continue;
+                // An explored neighbour lies in this very component; had that been found small,
+                // it would have been explored whole, `start` included. So it was found larger.
+                if (mExploredAcc.isValueOn(n) || component.size() == mParams.crumbMaxCells) {
+                    large = true;
+                    break;
+                }
+                component.push_back(n);
+                seen.insert(n);
+            }
+        }
+        for (const Coord& c : component) mExploredAcc.setValueOn(c, large);
+        return large;
+    }
+
+    /// Whether the cell >= iso belongs to a component larger than a crumb.
+    bool inLargeComponent(const Coord& c)
+    {
+        if (mExploredAcc.isValueOn(c)) return mExploredAcc.getValue(c);
+        std::vector<Coord> component;
+        if (explore(c, component)) return true;
+        mCrumbs.push_back(std::move(component));
+        return false;
+    }
+
+    /// The cells >= iso of larger components at the closest level of a breadth-first search from
+    /// the crumb through cells under no tool, up to returnRadius steps, with their densities.
+    std::vector<std::pair<Coord, double>> findEaters(const std::vector<Coord>& crumb, const CoordSet& inCrumb)
+    {
+        std::vector<std::pair<Coord, double>> eaters;
+        CoordSet seen(inCrumb);
+        std::vector<Coord> frontier(crumb), next;
+        for (std::size_t level = 1; level <= mParams.returnRadius && eaters.empty() && !frontier.empty(); ++level) {
+            next.clear();
+            for (const Coord& p : frontier) {
+                for (const Coord& f : kFaces) {
+                    const Coord n = p + f;
+                    if (!seen.insert(n).second || mTool.covers(n)) continue;
+                    if (dense(n) && inLargeComponent(n)) {
+                        eaters.emplace_back(n, double(mAcc.getValue(n)));
+                    } else {
+                        next.push_back(n);
+                    }
+                }
+            }
+            std::swap(frontier, next);
+        }
+        return eaters;
+    }
+
+    void remove(const std::vector<Coord>& crumb)
+    {
+        for (const Coord& c : crumb)
+            if (mTool.covers(c)) return;
+        const CoordSet inCrumb(crumb.begin(), crumb.end());
+        const std::vector<std::pair<Coord, double>> eaters = findEaters(crumb, inCrumb);
+        if (eaters.empty()) return;
+
+        // The halo: faint neighbours of the crumb that no other dense cell holds.
+        std::vector<Coord> matter(crumb);
+        CoordSet inHalo;
+        for (const Coord& c : crumb) {
+            for (const Coord& f : kFaces) {
+                const Coord n = c + f;
+                if (inCrumb.count(n) || inHalo.count(n) || !(mAcc.getValue(n) > 0.0f) || dense(n)
+                    || mTool.covers(n))
+                    continue;
+                bool heldElsewhere = false;
+                for (const Coord& g : kFaces) {
+                    const Coord m = n + g;
+                    if (!inCrumb.count(m) && dense(m)) heldElsewhere = true;
+                }
+                if (heldElsewhere) continue;
+                inHalo.insert(n);
+                matter.push_back(n);
+            }
+        }
+
+        double mass = 0.0;
+        for (const Coord& c : matter) {
+            mass += mAcc.getValue(c);
+            mAcc.setValueOff(c, 0.0f);
+        }
+        ++mStats.crumbsRemoved;
+        if (!mParams.returnCrumbs) {
+            mStats.crumbMassDropped += mass;
+            return;
+        }
+        double total = 0.0;
+        for (const auto& e : eaters) total += e.second;
+        for (const auto& e : eaters)
+            mAcc.setValueOn(e.first, float(double(mAcc.getValue(e.first)) + mass * e.second / total));
+        mStats.crumbMassReturned += mass;
+    }
+
+    const SurfaceTensionParams& mParams;
+    SurfaceTensionStats& mStats;
+    openvdb::FloatGrid::Accessor mAcc;
+    ToolLookup mTool;
+    // Active: explored; value: the cell's component is larger than a crumb.
+    openvdb::BoolTree mExplored;
+    openvdb::tree::ValueAccessor<openvdb::BoolTree> mExploredAcc;
+    std::deque<std::vector<Coord>> mCrumbs;
+};
+
+/// Where the crumb search starts: every cell >= iso (one per tile), or those around the seeds.
+std::vector<Coord> crumbStarts(const FloatTree& tree, const std::vector<Coord>* seeds,
+                               const std::vector<Coord>& changed, double iso)
+{
+    std::vector<Coord> starts;
+    if (!seeds) {
+        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
+            const float* values = leaf->buffer().data();
+            for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i)
+                if (double(values[i]) >= iso && leaf->isValueOn(i)) starts.push_back(leaf->offsetToGlobalCoord(i));
+        }
+        // A tile is connected: one of its cells stands for all.
+        auto tile = tree.cbeginValueOn();
+        tile.setMaxDepth(tile.getLeafDepth() - 1);
+        for (; tile; ++tile)
+            if (double(*tile) >= iso) starts.push_back(tile.getCoord());
+        return starts;
+    }
+    openvdb::FloatGrid::ConstAccessor acc(tree);
+    for (const std::vector<Coord>* cells : {seeds, &changed})
+        for (const Coord& c : *cells)
+            for (int dx = -1; dx <= 1; ++dx)
+                for (int dy = -1; dy <= 1; ++dy)
+                    for (int dz = -1; dz <= 1; ++dz) {
+                        const Coord n = c.offsetBy(dx, dy, dz);
+                        if (double(acc.getValue(n)) >= iso) starts.push_back(n);
+                    }
+    // Sorted, the result does not depend on the seeds' order.
+    std::sort(starts.begin(), starts.end());
+    starts.erase(std::unique(starts.begin(), starts.end()), starts.end());
+    return starts;
+}
+
+} // namespace
+
+SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
+                                        const SurfaceTensionParams& params, const std::vector<Coord>* seeds)
+{
+    validate(params);
+    SurfaceTensionStats stats;
+    FloatTree& tree = density.tree();
+    splitFaintTiles(tree, params.lowDensity);
+    std::vector<Coord> changed;
+    stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed);
+    CrumbRemoval crumbs(tree, toolDensity, params, stats);
+    crumbs.run(crumbStarts(tree, seeds, changed, params.iso));
+    // Leaves emptied by the pass would otherwise stay allocated.
+    if (stats.cellsMoved > 0 || stats.crumbsRemoved > 0) openvdb::tools::pruneInactive(tree);
+    return stats;
+}
+
+} // namespace vdbclay

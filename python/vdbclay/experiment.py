@@ -1,0 +1,55 @@
+"""Helpers for the scripts that reproduce the paper's results: run steps, keep a few frames as
+pictures, write the final mesh, and report the figures (steps per second, mass drift)."""
+
+from __future__ import annotations
+
+import pathlib
+import time
+
+from .pictures import save_depth_picture
+
+
+class Experiment:
+    """Records one deformation experiment under out_dir with file names starting with `name`."""
+
+    def __init__(self, name: str, clay, out_dir: str | pathlib.Path, views=("+z",)):
+        self.name = name
+        self.clay = clay
+        self.out = pathlib.Path(out_dir)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.views = views
+        self.mass0 = clay.mass()
+        self.worst_drift = 0.0
+        self.steps = 0
+        self.contact_seconds = 0.0
+        self.contact_steps = 0
+        self.frames = 0
+
+    def step(self, run):
+        """Runs one step (a callable returning the step's statistics) and tracks its figures."""
+        start = time.perf_counter()
+        stats = run()
+        elapsed = time.perf_counter() - start
+        self.steps += 1
+        if stats["contact"]:
+            self.contact_seconds += elapsed
+            self.contact_steps += 1
+        self.worst_drift = max(self.worst_drift, abs(stats["mass_after"] - self.mass0) / self.mass0)
+        return stats
+
+    def frame(self):
+        """Writes a picture of the clay from each view."""
+        for view in self.views:
+            tag = view.replace("+", "p").replace("-", "m")
+            save_depth_picture(self.clay, self.out / f"{self.name}_{tag}_{self.frames:02d}.png", view=view)
+        self.frames += 1
+
+    def finish(self):
+        """Writes the final mesh and prints the figures."""
+        mesh = self.clay.mesh()
+        mesh.save(str(self.out / f"{self.name}.glb"))
+        mesh.save(str(self.out / f"{self.name}.obj"))
+        rate = self.contact_steps / self.contact_seconds if self.contact_seconds > 0 else float("nan")
+        print(f"{self.name}: {self.steps} steps, {rate:.1f} steps/s in contact, worst mass drift "
+              f"{self.worst_drift:.2e}, {len(mesh.faces)} triangles, {self.frames} frames")
+        return rate

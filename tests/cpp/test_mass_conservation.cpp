@@ -1,0 +1,512 @@
+// Layer 2, mass conservation (paper §3.2): behaviour with figures, and agreement with a dense
+// reference on small random grids.
+#include "DenseMassConservation.h"
+#include "Fixtures.h"
+
+#include "vdbclay/Errors.h"
+#include "vdbclay/MassConservation.h"
+
+#include <gtest/gtest.h>
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/Prune.h>
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <iostream>
+#include <limits>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+namespace {
+
+using openvdb::Coord;
+using openvdb::CoordBBox;
+using openvdb::FloatGrid;
+using openvdb::Int32Grid;
+using openvdb::Vec3d;
+using vdbclay::conserveMass;
+using vdbclay::kAllDirections;
+using vdbclay::MassConservationParams;
+using vdbclay::MassConservationStats;
+
+class MassConservation : public ::testing::Test {
+protected:
+    static void SetUpTestSuite() { openvdb::initialize(); }
+};
+
+/// The cells of box at density value; tiles where the box covers whole nodes unless asked not to.
+FloatGrid::Ptr makeBlock(const CoordBBox& box, float value, bool tiles = true)
+{
+    auto grid = FloatGrid::create(0.0f);
+    if (tiles) {
+        grid->tree().fill(box, value, true);
+        openvdb::tools::prune(grid->tree());
+    } else {
+        auto acc = grid->getAccessor();
+        for (auto c = box.begin(); c; ++c) acc.setValue(*c, value);
+    }
+    return grid;
+}
+
+double sphereToolDensity(const Coord& c, const Vec3d& center, double radius)
+{
+    const double d = (Vec3d(c.x(), c.y(), c.z()) - center).length();
+    return std::clamp(0.5 - (d - radius), 0.0, 1.0);
+}
+
+CoordBBox sphereBox(const Vec3d& center, double radius)
+{
+    const double r = radius + 1.0;
+    return CoordBBox(Coord::floor(center - Vec3d(r)), Coord::ceil(center + Vec3d(r)));
+}
+
+/// A sphere tool of soft edge clamp(0.5 - (|p - c| - r), 0, 1), one voxel per unit.
+FloatGrid::Ptr makeSphereTool(const Vec3d& center, double radius)
+{
+    auto grid = FloatGrid::create(0.0f);
+    auto acc = grid->getAccessor();
+    const CoordBBox box = sphereBox(center, radius);
+    for (auto c = box.begin(); c; ++c) {
+        const double t = sphereToolDensity(*c, center, radius);
+        if (t > 0.0) acc.setValue(*c, float(t));
+    }
+    return grid;
+}
+
+/// The 60 degree rule of §3.2.2 for a sphere: matter may leave along an axis whose component of
+/// the normalised outward direction exceeds 0.5 (at least one always does, as 1/sqrt(3) > 0.5).
+int sphereDirections(const Coord& c, const Vec3d& center)
+{
+    Vec3d g = Vec3d(c.x(), c.y(), c.z()) - center;
+    if (g.length() < 1e-9) return kAllDirections;
+    g.normalize();
+    int mask = 0;
+    for (int a = 0; a < 3; ++a) {
+        if (g[a] > 0.5) mask |= 1 << (2 * a);
+        if (g[a] < -0.5) mask |= 1 << (2 * a + 1);
+    }
+    return mask;
+}
+
+Int32Grid::Ptr makeSphereMasks(const Vec3d& center, double radius)
+{
+    auto grid = Int32Grid::create(kAllDirections);
+    auto acc = grid->getAccessor();
+    const CoordBBox box = sphereBox(center, radius);
+    for (auto c = box.begin(); c; ++c)
+        if (sphereToolDensity(*c, center, radius) > 0.0) acc.setValue(*c, sphereDirections(*c, center));
+    return grid;
+}
+
+/// Calls f(cell, value) for every active cell, tiles expanded.
+void forEachActiveCell(const FloatGrid& grid, const std::function<void(const Coord&, float)>& f)
+{
+    for (auto it = grid.cbeginValueOn(); it; ++it) {
+        if (it.isVoxelValue()) {
+            f(it.getCoord(), *it);
+        } else {
+            CoordBBox box;
+            it.getBoundingBox(box);
+            for (auto c = box.begin(); c; ++c) f(*c, *it);
+        }
+    }
+}
+
+double totalMass(const FloatGrid& grid)
+{
+    double sum = 0.0;
+    for (auto it = grid.cbeginValueOn(); it; ++it) sum += double(*it) * double(it.getVoxelCount());
+    return sum;
+}
+
+double massWhere(const FloatGrid& grid, const std::function<bool(const Coord&)>& inside)
+{
+    double sum = 0.0;
+    forEachActiveCell(grid, [&](const Coord& c, float v) {
+        if (inside(c)) sum += v;
+    });
+    return sum;
+}
+
+/// Active values that are not finite and > 0, plus inactive values that are not exactly 0.
+std::size_t invariantViolations(const FloatGrid& grid)
+{
+    std::size_t bad = 0;
+    for (auto it = grid.cbeginValueOn(); it; ++it)
+        if (!std::isfinite(*it) || !(*it > 0.0f)) ++bad;
+    for (auto it = grid.cbeginValueOff(); it; ++it)
+        if (*it != 0.0f) ++bad;
+    return bad;
+}
+
+/// Cells whose density exceeds threshold * capacity.
+std::size_t cellsWithExcess(const FloatGrid& grid, const FloatGrid* tool, double threshold)
+{
+    std::size_t count = 0;
+    auto toolAcc = tool ? std::optional<FloatGrid::ConstAccessor>(tool->getConstAccessor()) : std::nullopt;
+    forEachActiveCell(grid, [&](const Coord& c, float v) {
+        const double cap = toolAcc ? std::max(0.0, 1.0 - double(toolAcc->getValue(c))) : 1.0;
+        if (double(v) > threshold * cap) ++count;
+    });
+    return count;
+}
+
+MassConservationParams uncapped()
+{
+    MassConservationParams p;
+    p.maxIterations = 50000000;
+    return p;
+}
+
+// --- Mass and the print ------------------------------------------------------------------
+
+TEST_F(MassConservation, KeepsMassWhenASphereToolIsPushedIntoABlock)
+{
+    auto clay = makeBlock(CoordBBox(Coord(0), Coord(23)), 1.0f);
+    const Vec3d center(12.0, 12.0, 20.0);
+    auto tool = makeSphereTool(center, 6.0);
+    auto masks = makeSphereMasks(center, 6.0);
+    const double before = totalMass(*clay);
+
+    const MassConservationStats stats = conserveMass(*clay, tool.get(), masks.get(), uncapped());
+
+    EXPECT_TRUE(stats.converged);
+    EXPECT_GT(stats.excessBefore, 500.0); // most of the sphere's 905 cells lie in the block
+    EXPECT_EQ(stats.excessLeft, 0.0);
+    vdbclay::testing::expectRelativelyNear(totalMass(*clay), before, 1e-6);
+    EXPECT_EQ(invariantViolations(*clay), 0u);
+    EXPECT_EQ(cellsWithExcess(*clay, tool.get(), 1.01), 0u);
+}
+
+TEST_F(MassConservation, APrintRaisesARimAroundTheTool)
+{
+    // A slab z in [0, 20) and a sphere centred on its top face: the lower half of the sphere is
+    // pushed in, and its matter must come up around it (Figure 3 of the paper: the footprint).
+    const double radius = 6.0;
+    const Vec3d center(24.0, 24.0, 19.5);
+    auto clay = makeBlock(CoordBBox(Coord(0, 0, 0), Coord(47, 47, 19)), 1.0f);
+    auto tool = makeSphereTool(center, radius);
+    auto masks = makeSphereMasks(center, radius);
+    auto toolAcc = tool->getConstAccessor();
+    auto inTool = [&](const Coord& c) { return toolAcc.getValue(c) > 0.0f; };
+    auto outsideTool = [&](const Coord& c) { return !inTool(c); };
+    const double inToolBefore = massWhere(*clay, inTool), outsideBefore = massWhere(*clay, outsideTool);
+
+    const MassConservationStats stats = conserveMass(*clay, tool.get(), masks.get(), uncapped());
+    ASSERT_TRUE(stats.converged);
+
+    const double left = inToolBefore - massWhere(*clay, inTool);
+    const double arrived = massWhere(*clay, outsideTool) - outsideBefore;
+    // The half sphere in the slab holds about 2/3 pi r^3 = 452 cells of tool.
+    EXPECT_GT(left, 350.0);
+    EXPECT_NEAR(left, arrived, 1e-6 * (inToolBefore + outsideBefore));
+    EXPECT_EQ(cellsWithExcess(*clay, tool.get(), 1.01), 0u);
+
+    std::size_t fullToolCells = 0;
+    double matterUnderFullTool = 0.0;
+    const CoordBBox box = sphereBox(center, radius);
+    auto acc = clay->getConstAccessor();
+    for (auto c = box.begin(); c; ++c) {
+        if (toolAcc.getValue(*c) < 1.0f) continue;
+        ++fullToolCells;
+        matterUnderFullTool = std::max(matterUnderFullTool, double(acc.getValue(*c)));
+    }
+    EXPECT_GT(fullToolCells, 500u);
+    EXPECT_LT(matterUnderFullTool, 1e-6);
+
+    // The rim: matter above the slab's top (z >= 20) outside the tool. The relaxation also
+    // spreads a thin film over the whole slab, so compare matter per column of the top face:
+    // a ring of 4 cells around the tool against the rest.
+    auto horizontal = [&](const Coord& c) { return std::hypot(c.x() - center.x(), c.y() - center.y()); };
+    auto nearTool = [&](const Coord& c) { return horizontal(c) < radius + 4.0; };
+    const double rim = massWhere(*clay, [&](const Coord& c) { return c.z() >= 20 && !inTool(c) && nearTool(c); });
+    const double far = massWhere(*clay, [&](const Coord& c) { return c.z() >= 20 && !nearTool(c); });
+    std::size_t nearColumns = 0, farColumns = 0;
+    for (int x = 0; x < 48; ++x) {
+        for (int y = 0; y < 48; ++y) {
+            const Coord top(x, y, 20);
+            if (!nearTool(top)) {
+                ++farColumns;
+            } else if (!inTool(top)) {
+                ++nearColumns;
+            }
+        }
+    }
+    const double rimHeight = rim / double(nearColumns), farHeight = far / double(farColumns);
+    std::cout << "[ info     ] displaced " << left << ", rim " << rim << " (" << rimHeight << " per column), "
+              << "elsewhere above the slab " << far << " (" << farHeight << " per column), pops "
+              << stats.iterations << "\n";
+    EXPECT_GT(rim, 0.25 * left);
+    EXPECT_GT(rimHeight, 0.5);
+    EXPECT_GT(rimHeight, 10.0 * farHeight);
+    EXPECT_EQ(invariantViolations(*clay), 0u);
+}
+
+// --- Directions ----------------------------------------------------------------------------
+
+TEST_F(MassConservation, HonoursDirectionMasks)
+{
+    // A column of clay cut across by a wide tool layer z in [0, 2): with only +z allowed in the
+    // layer, nothing can end below it; with every direction allowed, matter does.
+    const CoordBBox tooled(Coord(-24, -24, 0), Coord(31, 31, 1));
+    auto tool = FloatGrid::create(0.0f);
+    tool->tree().fill(tooled, 1.0f, true);
+    auto upOnly = Int32Grid::create(kAllDirections);
+    upOnly->tree().fill(tooled, 1 << 4, true);
+    auto below = [](const Coord& c) { return c.z() < 0; };
+
+    auto masked = makeBlock(CoordBBox(Coord(0, 0, 0), Coord(7, 7, 7)), 1.0f, false);
+    const double before = totalMass(*masked);
+    const auto stats = conserveMass(*masked, tool.get(), upOnly.get(), uncapped());
+    ASSERT_TRUE(stats.converged);
+    EXPECT_EQ(massWhere(*masked, below), 0.0);
+    EXPECT_LT(massWhere(*masked, [&](const Coord& c) { return tooled.isInside(c); }), 1e-6);
+    vdbclay::testing::expectRelativelyNear(totalMass(*masked), before, 1e-6);
+
+    auto free = makeBlock(CoordBBox(Coord(0, 0, 0), Coord(7, 7, 7)), 1.0f, false);
+    ASSERT_TRUE(conserveMass(*free, tool.get(), nullptr, uncapped()).converged);
+    EXPECT_GT(massWhere(*free, below), 10.0);
+}
+
+TEST_F(MassConservation, ACellWithNoAllowedDirectionKeepsItsMatter)
+{
+    auto clay = FloatGrid::create(0.0f);
+    clay->tree().setValue(Coord(3, 4, 5), 2.5f);
+    auto pinned = Int32Grid::create(kAllDirections);
+    pinned->tree().setValue(Coord(3, 4, 5), 0);
+
+    const auto stats = conserveMass(*clay, nullptr, pinned.get(), uncapped());
+    EXPECT_EQ(clay->tree().getValue(Coord(3, 4, 5)), 2.5f);
+    EXPECT_EQ(clay->activeVoxelCount(), 1u);
+    EXPECT_NEAR(stats.excessLeft, 1.5, 1e-12);
+    EXPECT_NEAR(stats.excessBefore, 1.5, 1e-12);
+}
+
+// --- Seeds, tiles and the iteration cap ----------------------------------------------------
+
+TEST_F(MassConservation, OnlyExplicitSeedsAreQueued)
+{
+    auto clay = FloatGrid::create(0.0f);
+    clay->tree().setValue(Coord(0, 0, 0), 3.0f);
+    clay->tree().setValue(Coord(20, 0, 0), 3.0f);
+    const std::vector<Coord> seeds{Coord(20, 0, 0), Coord(5, 5, 5)};
+
+    const auto stats = conserveMass(*clay, nullptr, nullptr, uncapped(), &seeds);
+    EXPECT_TRUE(stats.converged);
+    EXPECT_NEAR(stats.excessBefore, 2.0, 1e-12);
+    EXPECT_EQ(clay->tree().getValue(Coord(0, 0, 0)), 3.0f); // not seeded: left alone
+    EXPECT_LE(clay->tree().getValue(Coord(20, 0, 0)), 1.01f);
+    EXPECT_NEAR(totalMass(*clay), 6.0, 1e-5);
+}
+
+TEST_F(MassConservation, TilesAndLeavesGiveTheSameResult)
+{
+    // The tool sits over tiles of the pruned block: those cells must be found and densified.
+    const CoordBBox box(Coord(-8, -8, -8), Coord(23, 23, 15));
+    auto tiled = makeBlock(box, 1.0f, true);
+    auto dense = makeBlock(box, 1.0f, false);
+    ASSERT_GT(tiled->tree().activeTileCount(), 0u);
+    const Vec3d center(8.0, 8.0, 14.0);
+    auto tool = makeSphereTool(center, 5.0);
+    auto masks = makeSphereMasks(center, 5.0);
+
+    const auto a = conserveMass(*tiled, tool.get(), masks.get(), uncapped());
+    const auto b = conserveMass(*dense, tool.get(), masks.get(), uncapped());
+    EXPECT_TRUE(a.converged);
+    EXPECT_GT(a.excessBefore, 150.0);
+    EXPECT_EQ(a.iterations, b.iterations);
+    EXPECT_EQ(a.cellsTouched, b.cellsTouched);
+    EXPECT_EQ(cellsWithExcess(*tiled, tool.get(), 1.01), 0u);
+    std::size_t mismatches = 0;
+    auto acc = dense->getConstAccessor();
+    forEachActiveCell(*tiled, [&](const Coord& c, float v) {
+        if (!vdbclay::testing::sameBits(v, acc.getValue(c))) ++mismatches;
+    });
+    EXPECT_EQ(mismatches, 0u);
+    EXPECT_EQ(tiled->activeVoxelCount(), dense->activeVoxelCount());
+}
+
+TEST_F(MassConservation, FindsExcessHeldByTiles)
+{
+    // An over-full tile (one whole 8^3 node at 1.5) is found without seeds, with no tool at all.
+    auto clay = makeBlock(CoordBBox(Coord(0), Coord(7)), 1.5f);
+    ASSERT_EQ(clay->tree().activeTileCount(), 1u);
+    const auto stats = conserveMass(*clay, nullptr, nullptr, uncapped());
+    EXPECT_TRUE(stats.converged);
+    EXPECT_NEAR(stats.excessBefore, 0.5 * 512, 1e-9);
+    EXPECT_EQ(cellsWithExcess(*clay, nullptr, 1.01), 0u);
+    EXPECT_NEAR(totalMass(*clay), 1.5 * 512, 1e-6 * 1.5 * 512);
+    EXPECT_GT(clay->activeVoxelCount(), 700u);
+    EXPECT_EQ(invariantViolations(*clay), 0u);
+}
+
+TEST_F(MassConservation, CappedCallsCarryTheExcessOverAndConverge)
+{
+    const Vec3d center(12.0, 12.0, 22.0);
+    auto tool = makeSphereTool(center, 6.0);
+    auto masks = makeSphereMasks(center, 6.0);
+    auto clay = makeBlock(CoordBBox(Coord(0), Coord(23)), 1.0f);
+    auto reference = clay->deepCopy();
+    const double before = totalMass(*clay);
+
+    MassConservationParams capped;
+    capped.maxIterations = 5000;
+    MassConservationStats stats = conserveMass(*clay, tool.get(), masks.get(), capped);
+    EXPECT_FALSE(stats.converged);
+    EXPECT_EQ(stats.iterations, 5000u);
+    EXPECT_GT(stats.excessLeft, 1.0);
+    vdbclay::testing::expectRelativelyNear(totalMass(*clay), before, 1e-6);
+
+    int calls = 1;
+    while (!stats.converged && calls < 100000) {
+        const double carried = stats.excessLeft;
+        stats = conserveMass(*clay, tool.get(), masks.get(), capped);
+        ++calls;
+        // Every cell holding excess is still queued when the cap hits, so the next call's
+        // seeding finds exactly what was left: nothing is lost.
+        EXPECT_DOUBLE_EQ(stats.excessBefore, carried);
+    }
+    EXPECT_TRUE(stats.converged);
+    EXPECT_GT(calls, 3);
+    vdbclay::testing::expectRelativelyNear(totalMass(*clay), before, 1e-6);
+    EXPECT_EQ(cellsWithExcess(*clay, tool.get(), 1.01), 0u);
+    EXPECT_EQ(invariantViolations(*clay), 0u);
+
+    // The restarts change the FIFO order, so the result is not the uncapped one voxel by voxel;
+    // it is an equally valid relaxation of the same print.
+    ASSERT_TRUE(conserveMass(*reference, tool.get(), masks.get(), uncapped()).converged);
+    vdbclay::testing::expectRelativelyNear(totalMass(*reference), totalMass(*clay), 1e-6);
+}
+
+// --- Agreement with the dense reference ----------------------------------------------------
+
+struct RandomCase {
+    unsigned seed;
+    bool randomMasks; // random 6-bit masks in the tool (may trap matter: relies on the cap)
+    bool overMove;
+    double threshold;
+    std::size_t maxIterations;
+};
+
+class MassConservationVsDense : public ::testing::TestWithParam<RandomCase> {
+protected:
+    static void SetUpTestSuite() { openvdb::initialize(); }
+};
+
+TEST_P(MassConservationVsDense, AgreesVoxelByVoxel)
+{
+    const RandomCase tc = GetParam();
+    std::mt19937 rng(tc.seed);
+    std::uniform_real_distribution<float> densityDist(0.0f, 1.5f);
+    std::uniform_real_distribution<double> centerDist(-8.0, 8.0), radiusDist(2.5, 6.0);
+    std::uniform_int_distribution<int> maskDist(0, kAllDirections);
+
+    // 16^3 random cells straddling the origin (several leaves and top nodes), in a dense box
+    // with a margin the matter cannot cross.
+    const CoordBBox block(Coord(-8), Coord(7));
+    const vdbclay::testing::DenseBox box{Coord(-24), Coord(48)};
+    const Vec3d center(centerDist(rng), centerDist(rng), centerDist(rng));
+    const double radius = radiusDist(rng);
+
+    std::vector<float> density(box.size(), 0.0f), toolDensity(box.size(), 0.0f);
+    std::vector<int> directions(box.size(), kAllDirections);
+    auto clay = FloatGrid::create(0.0f);
+    auto tool = FloatGrid::create(0.0f);
+    auto masks = Int32Grid::create(kAllDirections);
+    auto clayAcc = clay->getAccessor();
+    auto toolAcc = tool->getAccessor();
+    auto maskAcc = masks->getAccessor();
+    for (auto c = block.begin(); c; ++c) {
+        const float d = densityDist(rng);
+        density[box.index(*c)] = d;
+        if (d > 0.0f) clayAcc.setValue(*c, d);
+    }
+    for (std::size_t i = 0; i < box.size(); ++i) {
+        const Coord c = box.coord(i);
+        const float t = float(sphereToolDensity(c, center, radius));
+        if (t <= 0.0f) continue;
+        const int mask = tc.randomMasks ? maskDist(rng) : sphereDirections(c, center);
+        toolDensity[i] = t;
+        directions[i] = mask;
+        toolAcc.setValue(c, t);
+        maskAcc.setValue(c, mask);
+    }
+
+    MassConservationParams params;
+    params.overMove = tc.overMove;
+    params.excessThreshold = tc.threshold;
+    params.maxIterations = tc.maxIterations;
+    const double before = totalMass(*clay);
+    const auto sparse = conserveMass(*clay, tool.get(), masks.get(), params);
+    const auto reference = vdbclay::testing::denseConserveMass(box, density, toolDensity, directions, params);
+
+    EXPECT_EQ(sparse.iterations, reference.iterations);
+    EXPECT_EQ(sparse.converged, reference.converged);
+    EXPECT_GT(sparse.iterations, 1000u);
+    double maxDifference = 0.0;
+    std::size_t nonZero = 0;
+    for (std::size_t i = 0; i < box.size(); ++i) {
+        const float v = clayAcc.getValue(box.coord(i));
+        maxDifference = std::max(maxDifference, std::abs(double(v) - double(density[i])));
+        if (density[i] != 0.0f) ++nonZero;
+    }
+    EXPECT_LE(maxDifference, 1e-6);
+    EXPECT_EQ(clay->activeVoxelCount(), nonZero); // nothing outside the box, nothing empty active
+    EXPECT_EQ(invariantViolations(*clay), 0u);
+    vdbclay::testing::expectRelativelyNear(totalMass(*clay), before, 1e-6);
+}
+
+INSTANTIATE_TEST_SUITE_P(RandomGrids, MassConservationVsDense,
+                         ::testing::Values(RandomCase{1, false, true, 1.01, 300000},
+                                           RandomCase{2, false, true, 1.01, 300000},
+                                           RandomCase{3, false, false, 1.01, 300000},
+                                           RandomCase{4, false, true, 1.05, 300000},
+                                           RandomCase{5, true, true, 1.01, 20000},
+                                           RandomCase{6, true, false, 1.0, 20000},
+                                           RandomCase{7, false, true, 1.01, 2000}));
+
+// --- Arguments and determinism -------------------------------------------------------------
+
+TEST_F(MassConservation, RejectsBadParamsAndLeavesTheGridUnchanged)
+{
+    auto clay = makeBlock(CoordBBox(Coord(0), Coord(9)), 1.0f);
+    clay->tree().setValue(Coord(4), 3.0f);
+    auto before = clay->deepCopy();
+
+    MassConservationParams lowThreshold, nanThreshold, infiniteThreshold, noIterations;
+    lowThreshold.excessThreshold = 0.5;
+    nanThreshold.excessThreshold = std::numeric_limits<double>::quiet_NaN();
+    infiniteThreshold.excessThreshold = std::numeric_limits<double>::infinity();
+    noIterations.maxIterations = 0;
+    for (const auto& params : {lowThreshold, nanThreshold, infiniteThreshold, noIterations}) {
+        EXPECT_THROW(conserveMass(*clay, nullptr, nullptr, params), vdbclay::InvalidArgument);
+        vdbclay::testing::expectSameDensity(*clay, *before);
+    }
+    try {
+        conserveMass(*clay, nullptr, nullptr, lowThreshold);
+    } catch (const vdbclay::InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find("excessThreshold"), std::string::npos) << e.what();
+    }
+}
+
+TEST_F(MassConservation, IsDeterministic)
+{
+    const Vec3d center(10.3, 9.7, 15.2);
+    auto tool = makeSphereTool(center, 6.5);
+    auto masks = makeSphereMasks(center, 6.5);
+    auto first = makeBlock(CoordBBox(Coord(0), Coord(19)), 1.0f);
+    first->tree().setValue(Coord(3, 3, 3), 1.7f);
+    auto second = first->deepCopy();
+
+    const auto a = conserveMass(*first, tool.get(), masks.get(), MassConservationParams());
+    const auto b = conserveMass(*second, tool.get(), masks.get(), MassConservationParams());
+    EXPECT_GT(a.iterations, 1000u);
+    EXPECT_EQ(a.iterations, b.iterations);
+    EXPECT_EQ(a.cellsTouched, b.cellsTouched);
+    vdbclay::testing::expectSameDensity(*first, *second);
+}
+
+} // namespace

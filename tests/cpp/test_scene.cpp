@@ -1,0 +1,306 @@
+// The deformation model through the scene (paper §3 and §5): the paper's results as figures.
+#include "SceneFixtures.h"
+
+#include "vdbclay/Errors.h"
+#include "vdbclay/Layers.h"
+
+#include <tbb/global_control.h>
+
+using namespace vdbclay;
+using namespace vdbclay::testing;
+using openvdb::Coord;
+using openvdb::Vec3d;
+
+namespace {
+
+/// A block [-16, 16) x [-16, 16) x [0, 16) resting on a static box support.
+struct PressScene {
+    Clay clay;
+    Scene scene{clay};
+    ToolId finger;
+    static constexpr double kRadius = 5.0, kTop = 15.5;
+
+    PressScene()
+    {
+        clay.addBox(Vec3d(-15.5, -15.5, -0.5), Vec3d(15.5, 15.5, kTop));
+        scene.addTool(Tool::box(Vec3d(-20, -20, -4), Vec3d(20, 20, -0.5), 1.0), Pose{}, true);
+        finger = scene.addTool(Tool::sphere(kRadius, 1.0), at(0, 0, kTop + kRadius + 0.5));
+    }
+    /// Presses the finger down to `depth` below the top surface, 0.25 voxel a step.
+    void pressTo(double depth)
+    {
+        for (double z = kTop + kRadius + 0.5 - 0.25; z >= kTop + kRadius - depth - 1e-9; z -= 0.25)
+            scene.moveTool(finger, at(0, 0, z));
+    }
+};
+
+} // namespace
+
+TEST(Scene, PressLeavesADentOfThePressedDepthAndARaisedRimThatBalancesIt)
+{
+    PressScene press;
+    const double mass = press.clay.mass();
+    const double depth = 4.0;
+    press.pressTo(depth);
+    expectRelativelyNear(press.clay.mass(), mass, 1e-6);
+    // The dent: the surface under the finger sits at the finger's lowest point.
+    const double bottom = press.kTop - depth;
+    EXPECT_NEAR(surfaceHeight(press.clay, 0, 0, -2, 30), bottom, 1.0);
+    // The rim: around the finger the surface rose above the original top.
+    double rimTop = -1e9, dentVolume = 0.0, rimVolume = 0.0;
+    for (int x = -15; x <= 15; ++x)
+        for (int y = -15; y <= 15; ++y) {
+            const double h = surfaceHeight(press.clay, x, y, -2, 30);
+            const double r = std::sqrt(double(x * x + y * y));
+            if (r > PressScene::kRadius + 0.5 && r < PressScene::kRadius + 4.0) rimTop = std::max(rimTop, h);
+            if (h < press.kTop) dentVolume += press.kTop - h;
+            else rimVolume += h - press.kTop;
+        }
+    std::cout << "[ figures  ] press: centre " << surfaceHeight(press.clay, 0, 0, -2, 30) << " (top " << press.kTop
+              << "), rim top " << rimTop << ", dent volume " << dentVolume << ", rim volume " << rimVolume << "\n";
+    EXPECT_GT(rimTop, press.kTop + 0.3);
+    // What left the dent went up into the rim (the block's sides may take a little).
+    EXPECT_NEAR(rimVolume, dentVolume, 0.35 * dentVolume);
+}
+
+TEST(Scene, NoMatterStaysInsideAToolsCore)
+{
+    PressScene press;
+    press.pressTo(3.0);
+    const auto& pose = press.scene.pose(press.finger);
+    // Cells at least a voxel inside the sphere's surface are full of tool: no clay there.
+    double inside = 0.0;
+    const auto d = press.clay.toDense(Coord(-6, -6, 6), Coord(6, 6, 24));
+    for (int x = -6; x <= 6; ++x)
+        for (int y = -6; y <= 6; ++y)
+            for (int z = 6; z <= 24; ++z) {
+                const Vec3d p(x, y, z);
+                if ((p - pose.translation).length() < PressScene::kRadius - 1.0)
+                    inside += d[((std::size_t(x + 6) * 13) + (y + 6)) * 19 + (z - 6)];
+            }
+    EXPECT_LT(inside, 0.05);
+}
+
+TEST(Scene, BendMovesTheFreeEndAndKeepsTheHeldEndAndTheLength)
+{
+    // A bar along x, its first 8 voxels held; a finger pushes the free end sideways (+y).
+    Clay clay;
+    clay.addBox(Vec3d(-0.5, -3.5, -3.5), Vec3d(47.5, 2.5, 2.5));
+    Scene scene(clay);
+    scene.fixBox(Vec3d(-1.0, -4.0, -4.0), Vec3d(7.5, 3.0, 3.0));
+    const ToolId finger = scene.addTool(Tool::sphere(3.0, 1.0), at(44.0, -7.0, -0.5));
+    const Vec3d heldBefore = centroid(clay, Coord(-2, -20, -8), Coord(7, 20, 8));
+    const Vec3d freeBefore = centroid(clay, Coord(40, -20, -8), Coord(50, 20, 8));
+    expectMassKeptOver(clay, 48, 1e-6, [&](int i) { scene.moveTool(finger, at(44.0, -7.0 + 0.25 * (i + 1), -0.5)); });
+    const Vec3d heldAfter = centroid(clay, Coord(-2, -20, -8), Coord(7, 20, 8));
+    const Vec3d freeAfter = centroid(clay, Coord(36, -20, -8), Coord(56, 30, 8));
+    std::cout << "[ figures  ] bend: free end y " << freeBefore.y() << " -> " << freeAfter.y() << ", held end y "
+              << heldBefore.y() << " -> " << heldAfter.y() << "\n";
+    EXPECT_GT(freeAfter.y() - freeBefore.y(), 4.0);   // the free end followed the finger
+    EXPECT_LT(std::abs(heldAfter.y() - heldBefore.y()), 0.25); // the held end stayed
+    EXPECT_EQ(countComponents(clay.grid(), clay.iso()), 1u); // one piece
+    // Centreline: the mean y and z of each x slab, joined; its length against the bar's 48.
+    double length = 0.0;
+    Vec3d previous = centroid(clay, Coord(0, -20, -8), Coord(0, 30, 8));
+    for (int x = 4; x <= 44; x += 4) {
+        const Vec3d c = centroid(clay, Coord(x, -20, -8), Coord(x, 30, 8));
+        length += (c - previous).length();
+        previous = c;
+    }
+    EXPECT_NEAR(length, 44.0, 4.4);
+}
+
+TEST(Scene, HoleThroughAThinPlateChangesItsTopology)
+{
+    // A plate with its four corners fixed; a cylinder pushed through it.
+    Clay clay;
+    clay.addBox(Vec3d(-16.5, -16.5, -1.5), Vec3d(16.5, 16.5, 1.5));
+    Scene scene(clay);
+    for (double sx : {-1.0, 1.0})
+        for (double sy : {-1.0, 1.0})
+            scene.fixBox(Vec3d(sx > 0 ? 12.0 : -17.0, sy > 0 ? 12.0 : -17.0, -2.0),
+                         Vec3d(sx > 0 ? 17.0 : -12.0, sy > 0 ? 17.0 : -12.0, 2.0));
+    EXPECT_EQ(eulerCharacteristic(clay.mesh()), 2);
+    const ToolId rod = scene.addTool(Tool::cylinder(Vec3d(0, 0, 0), Vec3d(0, 0, 12), 3.5, 1.0), at(0, 0, 2.5));
+    expectMassKeptOver(clay, 80, 1e-6, [&](int i) { scene.moveTool(rod, at(0, 0, 2.5 - 0.25 * (i + 1))); });
+    const TriangleMesh mesh = clay.mesh();
+    std::cout << "[ figures  ] hole: Euler characteristic " << eulerCharacteristic(mesh) << ", pieces "
+              << countComponents(clay.grid(), clay.iso()) << "\n";
+    EXPECT_TRUE(isClosed(mesh));
+    EXPECT_EQ(eulerCharacteristic(mesh), 0);
+    // Nothing inside the rod's core.
+    EXPECT_LT(clay.sample({Vec3d(0, 0, 0), Vec3d(1.5, 0, 0), Vec3d(0, -1.5, 1)})[0], 0.05f);
+}
+
+TEST(Scene, StretchingABarApartSeparatesItIntoTwo)
+{
+    Clay clay;
+    clay.addBox(Vec3d(-20.5, -2.5, -2.5), Vec3d(20.5, 2.5, 2.5));
+    Scene scene(clay);
+    const ToolId left = scene.addTool(Tool::box(Vec3d(-3, -4, -4), Vec3d(3, 4, 4), 1.0), at(-17.0, 0, 0));
+    const ToolId right = scene.addTool(Tool::box(Vec3d(-3, -4, -4), Vec3d(3, 4, 4), 1.0), at(17.0, 0, 0));
+    std::size_t splits = 0;
+    expectMassKeptOver(clay, 120, 1e-6, [&](int i) {
+        const double s = 0.25 * (i + 1);
+        splits += scene.moveTools({{left, at(-17.0 - s, 0, 0)}, {right, at(17.0 + s, 0, 0)}}).splits;
+    });
+    std::cout << "[ figures  ] stretch: pieces " << countComponents(clay.grid(), clay.iso()) << ", splits " << splits
+              << "\n";
+    EXPECT_EQ(countComponents(clay.grid(), clay.iso()), 2u);
+    EXPECT_GE(splits, 1u);
+}
+
+TEST(Scene, SqueezeBetweenClosingToolsTerminatesAndKeepsTheMass)
+{
+    Clay clay;
+    clay.addBox(Vec3d(-6.5), Vec3d(6.5));
+    Scene scene(clay);
+    const ToolId below = scene.addTool(Tool::box(Vec3d(-12, -12, -3), Vec3d(12, 12, 0), 1.0), at(0, 0, -7.0));
+    const ToolId above = scene.addTool(Tool::box(Vec3d(-12, -12, 0), Vec3d(12, 12, 3), 1.0), at(0, 0, 7.0));
+    expectMassKeptOver(clay, 28, 1e-6, [&](int i) {
+        const double s = 0.25 * (i + 1);
+        scene.moveTools({{below, at(0, 0, -7.0 + s)}, {above, at(0, 0, 7.0 - s)}});
+    });
+    // The clay was squeezed out sideways: it spread beyond its initial half-width of 6.5.
+    const auto b = clay.worldBounds();
+    ASSERT_TRUE(b.has_value());
+    EXPECT_GT(b->max().x(), 8.0);
+}
+
+TEST(Scene, AFastToolIsSubSteppedAndDoesNotPassThroughTheClay)
+{
+    Clay clay;
+    clay.addBox(Vec3d(-10.5, -10.5, -1.5), Vec3d(10.5, 10.5, 1.5));
+    Scene scene(clay);
+    scene.addTool(Tool::box(Vec3d(-12, -12, -2), Vec3d(12, 12, 0), 1.0), at(0, 0, -12.0), true);
+    const ToolId finger = scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 5.0));
+    const StepStats stats = scene.moveTool(finger, at(0, 0, -5.0)); // 10 voxels in one call
+    EXPECT_GE(stats.substeps, 20u);
+    EXPECT_TRUE(stats.contact);
+    // The clay under the finger was pushed down with it, not left above it.
+    const double above = centroid(clay, Coord(-2, -2, -4), Coord(2, 2, 4)).z();
+    EXPECT_LT(clay.sample({Vec3d(0, 0, 0)})[0], 0.05f);
+    EXPECT_LT(above, 0.0);
+    expectRelativelyNear(clay.mass(), 21.0 * 21.0 * 3.0, 1e-6);
+}
+
+TEST(Scene, TheSameSceneGivesBitIdenticalGridsWithOneOrTwoThreads)
+{
+    auto run = [] {
+        PressScene press;
+        press.pressTo(2.0);
+        return press.clay.copy();
+    };
+    const Clay twice = run();
+    const Clay again = run();
+    expectSameDensity(twice.grid(), again.grid());
+    tbb::global_control serial(tbb::global_control::max_allowed_parallelism, 1);
+    const Clay single = run();
+    expectSameDensity(twice.grid(), single.grid());
+}
+
+TEST(Scene, WithoutSupportThePieceMovesRigidlyWithTheTool)
+{
+    Clay clay;
+    clay.addSphere(Vec3d(0.0), 5.0);
+    Scene scene(clay);
+    const ToolId hook = scene.addTool(Tool::sphere(2.0, 1.0), at(0, 0, 0)); // inside the piece
+    const Vec3d before = centroid(clay, Coord(-10), Coord(10));
+    for (int i = 1; i <= 8; ++i) scene.moveTool(hook, at(0.25 * i, 0, 0));
+    const Vec3d after = centroid(clay, Coord(-10), Coord(12));
+    EXPECT_NEAR(after.x() - before.x(), 2.0, 0.2);
+    EXPECT_NEAR(after.y() - before.y(), 0.0, 0.05);
+}
+
+TEST(Scene, FluidClayTransmitsLessOfTheToolsMotion)
+{
+    auto push = [](double fluidity) {
+        Clay clay;
+        clay.addBox(Vec3d(-8.5, -8.5, -0.5), Vec3d(8.5, 8.5, 8.5));
+        Scene scene(clay);
+        auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(scene.layer(scene.layerIndex("large_scale_displacement")));
+        LargeScaleParams p = large.params();
+        p.fluidity = fluidity;
+        large.setParams(p);
+        scene.fixBox(Vec3d(-9, -9, -1), Vec3d(9, 9, 0.5));
+        const ToolId finger = scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 12.0));
+        for (int i = 1; i <= 16; ++i) scene.moveTool(finger, at(0, 0, 12.0 - 0.25 * i));
+        // How far down the matter 4 voxels under the finger moved: the centroid of a mid slab.
+        return centroid(clay, Coord(-2, -2, 2), Coord(2, 2, 6)).z();
+    };
+    EXPECT_LT(push(1.0), push(0.0));
+}
+
+TEST(Scene, BadInputIsRefusedAndLeavesTheSceneUnchanged)
+{
+    PressScene press;
+    press.pressTo(1.0);
+    const auto before = press.clay.grid().deepCopy();
+    const Pose pose = press.scene.pose(press.finger);
+    Pose nan = at(std::numeric_limits<double>::quiet_NaN(), 0, 0);
+    Pose skew = pose;
+    skew.rotation(0, 1) = 0.5;
+    EXPECT_THROW(press.scene.moveTool(press.finger, nan), InvalidArgument);
+    EXPECT_THROW(press.scene.moveTool(press.finger, skew), InvalidArgument);
+    EXPECT_THROW(press.scene.moveTool(42, at(0, 0, 0)), InvalidArgument);
+    EXPECT_THROW(press.scene.moveTool(0, at(0, 0, 0)), InvalidArgument); // the support is static
+    EXPECT_THROW(press.scene.fixBox(Vec3d(1.0), Vec3d(0.0)), InvalidArgument);
+    EXPECT_THROW(press.scene.addTool(Tool::sphere(2.0, 0.5)), InvalidArgument); // another voxel size
+    EXPECT_THROW(press.scene.layerIndex("no such layer"), InvalidArgument);
+    auto& mass = dynamic_cast<MassConservationLayer&>(press.scene.layer(press.scene.layerIndex("mass_conservation")));
+    MassConservationParams bad = mass.params();
+    bad.excessThreshold = -1.0;
+    EXPECT_THROW(mass.setParams(bad), InvalidArgument);
+    EXPECT_EQ(mass.params().excessThreshold, MassConservationParams{}.excessThreshold);
+    auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(press.scene.layer(0));
+    LargeScaleParams wet = large.params();
+    wet.fluidity = 1.5;
+    EXPECT_THROW(large.setParams(wet), InvalidArgument);
+    EXPECT_EQ(large.params().fluidity, 1.0);
+    expectSameDensity(press.clay.grid(), *before);
+    EXPECT_EQ(press.scene.pose(press.finger).translation, pose.translation);
+}
+
+namespace {
+
+/// A layer that counts its calls and fails on demand: the plug-in interface at work.
+class CountingLayer final : public Layer {
+public:
+    int calls = 0;
+    bool fail = false;
+    std::string name() const override { return "counting"; }
+    void apply(LayerContext& context) override
+    {
+        ++calls;
+        // Damage the clay first, so that a rollback is needed.
+        context.density.tree().setValueOn(Coord(100, 100, 100), 1.0f);
+        if (fail) throw Error("this layer was asked to fail");
+        context.density.tree().setValueOff(Coord(100, 100, 100), 0.0f);
+    }
+};
+
+} // namespace
+
+TEST(Scene, LayersCanBeAddedReorderedDisabledAndAFailedStepRollsBack)
+{
+    PressScene press;
+    auto layer = std::make_unique<CountingLayer>();
+    CountingLayer* counting = layer.get();
+    press.scene.addLayer(std::move(layer), 0);
+    EXPECT_EQ(press.scene.layerNames(),
+              (std::vector<std::string>{"counting", "large_scale_displacement", "mass_conservation", "surface_tension"}));
+    press.scene.step();
+    EXPECT_EQ(counting->calls, 1);
+    press.scene.moveLayer(0, 3);
+    EXPECT_EQ(press.scene.layerNames().back(), "counting");
+    press.scene.setLayerEnabled(3, false);
+    press.scene.step();
+    EXPECT_EQ(counting->calls, 1);
+    press.scene.setLayerEnabled(3, true);
+    const auto before = press.clay.grid().deepCopy();
+    const Pose pose = press.scene.pose(press.finger);
+    counting->fail = true;
+    EXPECT_THROW(press.scene.moveTool(press.finger, at(0, 0, pose.translation.z() - 0.25)), Error);
+    expectSameDensity(press.clay.grid(), *before);
+    EXPECT_EQ(press.scene.pose(press.finger).translation, pose.translation);
+}

@@ -1,0 +1,404 @@
+// Layer 3, surface tension (§3.3): faint flat cells give their matter to denser ones, a stretched
+// neck separates, crumbs are eaten by the clay or dropped, tools are respected, and the result is
+// deterministic with any number of threads.
+#include "Fixtures.h"
+
+#include "vdbclay/Clay.h"
+#include "vdbclay/Errors.h"
+#include "vdbclay/SurfaceTension.h"
+
+#include <gtest/gtest.h>
+#include <openvdb/openvdb.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <set>
+#include <vector>
+
+namespace {
+
+using openvdb::Coord;
+using openvdb::FloatGrid;
+using vdbclay::applySurfaceTension;
+using vdbclay::SurfaceTensionParams;
+using vdbclay::SurfaceTensionStats;
+using vdbclay::testing::expectRelativelyNear;
+using vdbclay::testing::expectSameDensity;
+
+/// Sum of the densities, in double, tiles counted voxel by voxel.
+double massOf(const FloatGrid& grid)
+{
+    double sum = 0.0;
+    for (auto it = grid.cbeginValueOn(); it; ++it) sum += double(*it) * double(it.getVoxelCount());
+    return sum;
+}
+
+/// Sum of the densities of the cells (tiles included) for which `inside` holds.
+double massWhere(const FloatGrid& grid, const std::function<bool(const Coord&)>& inside)
+{
+    double sum = 0.0;
+    for (auto it = grid.cbeginValueOn(); it; ++it) {
+        openvdb::CoordBBox box;
+        it.getBoundingBox(box);
+        for (auto c = box.begin(); c; ++c)
+            if (inside(*c)) sum += *it;
+    }
+    return sum;
+}
+
+double radiusOf(const Coord& c) { return c.asVec3d().length(); }
+
+FloatGrid::Ptr sphereGrid(double radius, const openvdb::Vec3d& center = openvdb::Vec3d(0.0))
+{
+    vdbclay::Clay clay;
+    clay.addSphere(center, radius);
+    return clay.grid().deepCopy();
+}
+
+/// A radius-8 sphere in a faint haze of density 0.05 between radii 9.5 and 11.
+FloatGrid::Ptr hazySphere()
+{
+    FloatGrid::Ptr grid = sphereGrid(8.0);
+    auto acc = grid->getAccessor();
+    for (auto c = openvdb::CoordBBox(Coord(-11), Coord(11)).begin(); c; ++c) {
+        const double r = radiusOf(*c);
+        if (r >= 9.5 && r <= 11.0) acc.setValueOn(*c, 0.05f);
+    }
+    return grid;
+}
+
+/// The fog-volume invariant: active iff > 0, inactive values exactly 0, all finite.
+void expectFogInvariant(const FloatGrid& grid)
+{
+    std::size_t bad = 0;
+    for (auto it = grid.cbeginValueAll(); it; ++it) {
+        if (!std::isfinite(*it)) ++bad;
+        else if (it.isValueOn() ? !(*it > 0.0f) : *it != 0.0f) ++bad;
+    }
+    EXPECT_EQ(bad, 0u);
+}
+
+/// Number of 6-connected components of the cells (tiles included) whose density passes `keep`.
+std::size_t componentCount(const FloatGrid& grid, const std::function<bool(float)>& keep)
+{
+    std::set<Coord> cells;
+    for (auto it = grid.cbeginValueOn(); it; ++it) {
+        if (!keep(*it)) continue;
+        openvdb::CoordBBox box;
+        it.getBoundingBox(box);
+        for (auto c = box.begin(); c; ++c) cells.insert(*c);
+    }
+    std::size_t count = 0;
+    while (!cells.empty()) {
+        ++count;
+        std::vector<Coord> stack{*cells.begin()};
+        cells.erase(cells.begin());
+        while (!stack.empty()) {
+            const Coord c = stack.back();
+            stack.pop_back();
+            for (int axis = 0; axis < 3; ++axis)
+                for (int step : {-1, 1}) {
+                    Coord n = c;
+                    n[axis] += step;
+                    if (cells.erase(n)) stack.push_back(n);
+                }
+        }
+    }
+    return count;
+}
+
+std::size_t activeComponents(const FloatGrid& grid)
+{
+    return componentCount(grid, [](float v) { return v > 0.0f; });
+}
+std::size_t denseComponents(const FloatGrid& grid, double iso = 0.6)
+{
+    return componentCount(grid, [iso](float v) { return double(v) >= iso; });
+}
+
+/// Sets a 2x2x2 cube of full cells whose lowest corner is `lo`; returns its mass.
+double addCube(FloatGrid& grid, const Coord& lo)
+{
+    auto acc = grid.getAccessor();
+    for (auto c = openvdb::CoordBBox(lo, lo.offsetBy(1)).begin(); c; ++c) acc.setValueOn(*c, 1.0f);
+    return 8.0;
+}
+
+TEST(SurfaceTension, HazeIsGatheredOntoTheSphere)
+{
+    FloatGrid::Ptr grid = hazySphere();
+    const double massBefore = massOf(*grid);
+    const auto nearSphere = [](const Coord& c) { return radiusOf(c) <= 9.0; };
+    const double sphereBefore = massWhere(*grid, nearSphere);
+    const double hazeMass = massBefore - sphereBefore;
+    ASSERT_GT(hazeMass, 50.0);
+
+    const SurfaceTensionStats first = applySurfaceTension(*grid, nullptr, SurfaceTensionParams());
+    EXPECT_GT(first.cellsMoved, 1000u);
+    for (int i = 0; i < 2; ++i) applySurfaceTension(*grid, nullptr, SurfaceTensionParams());
+
+    std::size_t hazeLeft = 0;
+    for (auto it = grid->cbeginValueOn(); it; ++it)
+        if (radiusOf(it.getCoord()) > 10.0 && *it > 0.01f) ++hazeLeft;
+    EXPECT_EQ(hazeLeft, 0u);
+    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+    // The haze went onto the sphere's border.
+    expectRelativelyNear(massWhere(*grid, nearSphere), sphereBefore + hazeMass, 1e-6);
+    expectFogInvariant(*grid);
+}
+
+TEST(SurfaceTension, CrispShapesAreLeftAlone)
+{
+    struct Case {
+        const char* name;
+        std::function<void(vdbclay::Clay&)> build;
+    };
+    const std::vector<Case> cases = {
+        {"sphere r8", [](vdbclay::Clay& c) { c.addSphere(openvdb::Vec3d(0.0), 8.0); }},
+        {"sphere r5.3 off-grid", [](vdbclay::Clay& c) { c.addSphere(openvdb::Vec3d(0.3, -0.4, 0.45), 5.3); }},
+        {"capsule", [](vdbclay::Clay& c) { c.addCapsule(openvdb::Vec3d(-5, 0, 0), openvdb::Vec3d(5, 2, 1), 3.4); }},
+    };
+    for (const Case& c : cases) {
+        SCOPED_TRACE(c.name);
+        vdbclay::Clay clay;
+        c.build(clay);
+        FloatGrid::Ptr grid = clay.grid().deepCopy();
+        const SurfaceTensionStats stats = applySurfaceTension(*grid, nullptr, SurfaceTensionParams());
+        EXPECT_EQ(stats.cellsMoved, 0u);
+        EXPECT_EQ(stats.crumbsRemoved, 0u);
+        expectSameDensity(*grid, clay.grid());
+    }
+}
+
+TEST(SurfaceTension, FaintBoxEdgesSettle)
+{
+    // A box's soft edge is the product of the faces' ramps: along its edges and corners cells of
+    // density 0.01 and 0.001 sit between faint neighbours, flat; they go to the faces.
+    vdbclay::Clay clay;
+    clay.addBox(openvdb::Vec3d(-4.6), openvdb::Vec3d(4.6, 3.2, 2.7));
+    FloatGrid::Ptr grid = clay.grid().deepCopy();
+    const double massBefore = massOf(*grid);
+    std::vector<std::size_t> moved;
+    for (int i = 0; i < 4; ++i) moved.push_back(applySurfaceTension(*grid, nullptr, SurfaceTensionParams()).cellsMoved);
+    EXPECT_GT(moved.front(), 0u);
+    EXPECT_EQ(moved.back(), 0u);
+    EXPECT_LT(grid->activeVoxelCount(), clay.grid().activeVoxelCount());
+    EXPECT_EQ(denseComponents(*grid), 1u);
+    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+    expectFogInvariant(*grid);
+}
+
+TEST(SurfaceTension, FaintTilesAreSeen)
+{
+    // A full tile block and, beside it, a faint tile: no leaf at all, yet the faint cells within
+    // reach (layers y = 9..15, 8 x 8 each; layer 8 sits on a steep step) give to the block.
+    FloatGrid::Ptr grid = FloatGrid::create(0.0f);
+    grid->fill(openvdb::CoordBBox(Coord(0, 0, 0), Coord(7, 7, 7)), 1.0f, true);
+    grid->fill(openvdb::CoordBBox(Coord(0, 8, 0), Coord(7, 15, 7)), 0.1f, true);
+    ASSERT_EQ(grid->tree().leafCount(), 0u);
+    const double massBefore = massOf(*grid);
+    EXPECT_EQ(applySurfaceTension(*grid, nullptr, SurfaceTensionParams()).cellsMoved, 7u * 64u);
+    EXPECT_EQ(massWhere(*grid, [](const Coord& c) { return c.y() >= 9; }), 0.0);
+    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+    expectFogInvariant(*grid);
+}
+
+TEST(SurfaceTension, StretchedNeckSeparatesIntoTwoParts)
+{
+    // Two blocks whose faces (density 0.5) are joined by a one-voxel neck of density 0.2.
+    vdbclay::Clay clay;
+    clay.addBox(openvdb::Vec3d(-10, -4, -4), openvdb::Vec3d(-2, 4, 4));
+    clay.addBox(openvdb::Vec3d(2, -4, -4), openvdb::Vec3d(10, 4, 4));
+    FloatGrid::Ptr grid = clay.grid().deepCopy();
+    auto acc = grid->getAccessor();
+    const std::vector<Coord> neck = {Coord(-1, 0, 0), Coord(0, 0, 0), Coord(1, 0, 0)};
+    for (const Coord& c : neck) acc.setValueOn(c, 0.2f);
+    ASSERT_EQ(activeComponents(*grid), 1u);
+    const auto left = [](const Coord& c) { return c.x() < 0; };
+    const auto right = [](const Coord& c) { return c.x() > 0; };
+    const double leftBefore = massWhere(clay.grid(), left), rightBefore = massWhere(clay.grid(), right);
+    const double massBefore = massOf(*grid);
+
+    for (int i = 0; i < 3; ++i) applySurfaceTension(*grid, nullptr, SurfaceTensionParams());
+
+    const auto after = grid->getConstAccessor();
+    for (const Coord& c : neck) {
+        EXPECT_FALSE(after.isValueOn(c));
+        EXPECT_EQ(after.getValue(c), 0.0f);
+    }
+    EXPECT_EQ(activeComponents(*grid), 2u);
+    EXPECT_EQ(denseComponents(*grid), 2u);
+    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+    // The middle cell is shared between the two equally dense faces: each side takes 0.3.
+    EXPECT_NEAR(massWhere(*grid, left), leftBefore + 0.3, 1e-5);
+    EXPECT_NEAR(massWhere(*grid, right), rightBefore + 0.3, 1e-5);
+    expectFogInvariant(*grid);
+}
+
+TEST(SurfaceTension, CrumbIsEatenByTheClay)
+{
+    // The sphere's cells reach x = 8; cells 9 to 14 are void; the crumb fills x = 15, 16.
+    FloatGrid::Ptr grid = sphereGrid(8.0);
+    const double crumbMass = addCube(*grid, Coord(15, 0, 0));
+    const double massBefore = massOf(*grid);
+    const auto nearSphere = [](const Coord& c) { return radiusOf(c) <= 9.0; };
+    const double sphereBefore = massWhere(*grid, nearSphere);
+
+    const SurfaceTensionStats stats = applySurfaceTension(*grid, nullptr, SurfaceTensionParams());
+    EXPECT_EQ(stats.crumbsRemoved, 1u);
+    EXPECT_DOUBLE_EQ(stats.crumbMassReturned, crumbMass);
+    EXPECT_EQ(stats.crumbMassDropped, 0.0);
+    EXPECT_EQ(massWhere(*grid, [](const Coord& c) { return c.x() >= 12; }), 0.0);
+    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+    expectRelativelyNear(massWhere(*grid, nearSphere), sphereBefore + crumbMass, 1e-6);
+    expectFogInvariant(*grid);
+}
+
+TEST(SurfaceTension, CrumbIsDroppedWhenAsked)
+{
+    FloatGrid::Ptr grid = sphereGrid(8.0);
+    const double crumbMass = addCube(*grid, Coord(15, 0, 0));
+    const double massBefore = massOf(*grid);
+    SurfaceTensionParams params;
+    params.returnCrumbs = false;
+
+    const SurfaceTensionStats stats = applySurfaceTension(*grid, nullptr, params);
+    EXPECT_EQ(stats.crumbsRemoved, 1u);
+    EXPECT_DOUBLE_EQ(stats.crumbMassDropped, crumbMass);
+    EXPECT_EQ(stats.crumbMassReturned, 0.0);
+    expectRelativelyNear(massOf(*grid), massBefore - crumbMass, 1e-6);
+    expectFogInvariant(*grid);
+}
+
+TEST(SurfaceTension, SoftCrumbGoesWithItsRim)
+{
+    // A small sphere: 7 cells >= iso and a rim of 12 cells of density 0.29 around them.
+    FloatGrid::Ptr grid = sphereGrid(8.0);
+    vdbclay::Clay crumb;
+    crumb.addSphere(openvdb::Vec3d(16, 0, 0), 1.2);
+    const double crumbMass = massOf(crumb.grid());
+    ASSERT_EQ(crumb.grid().activeVoxelCount(), 19u);
+    auto acc = grid->getAccessor();
+    for (auto it = crumb.grid().cbeginValueOn(); it; ++it) acc.setValueOn(it.getCoord(), *it);
+    const double massBefore = massOf(*grid);
+
+    const SurfaceTensionStats stats = applySurfaceTension(*grid, nullptr, SurfaceTensionParams());
+    EXPECT_EQ(stats.crumbsRemoved, 1u);
+    EXPECT_NEAR(stats.crumbMassReturned, crumbMass, 1e-6 * crumbMass);
+    EXPECT_EQ(massWhere(*grid, [](const Coord& c) { return c.x() >= 12; }), 0.0);
+    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+}
+
+TEST(SurfaceTension, LoneSmallClayIsKept)
+{
+    for (bool returnCrumbs : {true, false}) {
+        SCOPED_TRACE(returnCrumbs ? "return" : "drop");
+        FloatGrid::Ptr grid = FloatGrid::create(0.0f);
+        addCube(*grid, Coord(3, -2, 5));
+        FloatGrid::Ptr before = grid->deepCopy();
+        SurfaceTensionParams params;
+        params.returnCrumbs = returnCrumbs;
+        const SurfaceTensionStats stats = applySurfaceTension(*grid, nullptr, params);
+        EXPECT_EQ(stats.crumbsRemoved, 0u);
+        expectSameDensity(*grid, *before);
+    }
+}
+
+TEST(SurfaceTension, CrumbSearchStartsAtTheSeeds)
+{
+    FloatGrid::Ptr grid = sphereGrid(8.0);
+    addCube(*grid, Coord(15, 0, 0));
+    FloatGrid::Ptr before = grid->deepCopy();
+    const std::vector<Coord> farAway = {Coord(100, 100, 100), Coord(0, 0, 0)};
+    EXPECT_EQ(applySurfaceTension(*grid, nullptr, SurfaceTensionParams(), &farAway).crumbsRemoved, 0u);
+    expectSameDensity(*grid, *before);
+    // A seed next to the crumb (a 26-neighbour of its corner) finds it.
+    const std::vector<Coord> nextToCrumb = {Coord(14, -1, -1)};
+    EXPECT_EQ(applySurfaceTension(*grid, nullptr, SurfaceTensionParams(), &nextToCrumb).crumbsRemoved, 1u);
+}
+
+TEST(SurfaceTension, CellsUnderToolsNeitherGiveNorReceive)
+{
+    FloatGrid::Ptr grid = hazySphere();
+    FloatGrid::Ptr before = grid->deepCopy();
+    const double massBefore = massOf(*grid);
+    // A full tool over the half x >= 0, haze and sphere alike.
+    FloatGrid::Ptr tool = FloatGrid::create(0.0f);
+    tool->fill(openvdb::CoordBBox(Coord(0, -16, -16), Coord(16, 16, 16)), 1.0f, true);
+
+    for (int i = 0; i < 3; ++i) applySurfaceTension(*grid, tool.get(), SurfaceTensionParams());
+
+    const auto b = before->getConstAccessor();
+    const auto a = grid->getConstAccessor();
+    std::size_t changedUnderTool = 0, hazeLeftOutside = 0;
+    for (auto c = openvdb::CoordBBox(Coord(-12), Coord(12)).begin(); c; ++c) {
+        if ((*c).x() >= 0 && !vdbclay::testing::sameBits(a.getValue(*c), b.getValue(*c))) ++changedUnderTool;
+        if ((*c).x() < 0 && radiusOf(*c) > 10.0 && a.getValue(*c) > 0.01f) ++hazeLeftOutside;
+    }
+    EXPECT_EQ(changedUnderTool, 0u);
+    EXPECT_EQ(hazeLeftOutside, 0u);
+    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+    expectFogInvariant(*grid);
+}
+
+TEST(SurfaceTension, CrumbHeldByAToolIsKept)
+{
+    FloatGrid::Ptr grid = sphereGrid(8.0);
+    addCube(*grid, Coord(15, 0, 0));
+    FloatGrid::Ptr before = grid->deepCopy();
+    FloatGrid::Ptr tool = FloatGrid::create(0.0f);
+    tool->fill(openvdb::CoordBBox(Coord(16, 1, 1), Coord(18, 3, 3)), 0.5f, true);
+    EXPECT_EQ(applySurfaceTension(*grid, tool.get(), SurfaceTensionParams()).crumbsRemoved, 0u);
+    expectSameDensity(*grid, *before);
+}
+
+TEST(SurfaceTension, SameResultWithOneOrTwoThreads)
+{
+    const auto run = [](int threads) {
+        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+        FloatGrid::Ptr grid = hazySphere();
+        addCube(*grid, Coord(15, 0, 0));
+        for (int i = 0; i < 3; ++i) applySurfaceTension(*grid, nullptr, SurfaceTensionParams());
+        return grid;
+    };
+    FloatGrid::Ptr serial = run(1);
+    FloatGrid::Ptr threaded = run(2);
+    FloatGrid::Ptr again = run(2);
+    expectSameDensity(*threaded, *serial);
+    expectSameDensity(*again, *threaded);
+}
+
+TEST(SurfaceTension, BadParametersThrowAndLeaveTheGrid)
+{
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double inf = std::numeric_limits<double>::infinity();
+    std::vector<std::pair<const char*, std::function<void(SurfaceTensionParams&)>>> cases = {
+        {"lowDensity 0", [](SurfaceTensionParams& p) { p.lowDensity = 0.0; }},
+        {"lowDensity 1", [](SurfaceTensionParams& p) { p.lowDensity = 1.0; }},
+        {"lowDensity NaN", [nan](SurfaceTensionParams& p) { p.lowDensity = nan; }},
+        {"targetGradient < 0", [](SurfaceTensionParams& p) { p.targetGradient = -0.1; }},
+        {"targetGradient inf", [inf](SurfaceTensionParams& p) { p.targetGradient = inf; }},
+        {"targetGradient NaN", [nan](SurfaceTensionParams& p) { p.targetGradient = nan; }},
+        {"iso 0", [](SurfaceTensionParams& p) { p.iso = 0.0; }},
+        {"iso 1.5", [](SurfaceTensionParams& p) { p.iso = 1.5; }},
+        {"iso NaN", [nan](SurfaceTensionParams& p) { p.iso = nan; }},
+        {"crumbMaxCells 0", [](SurfaceTensionParams& p) { p.crumbMaxCells = 0; }},
+        {"searchRadius 0", [](SurfaceTensionParams& p) { p.searchRadius = 0; }},
+        {"searchRadius 17", [](SurfaceTensionParams& p) { p.searchRadius = 17; }},
+        {"returnRadius 0", [](SurfaceTensionParams& p) { p.returnRadius = 0; }},
+    };
+    FloatGrid::Ptr grid = hazySphere();
+    addCube(*grid, Coord(15, 0, 0));
+    FloatGrid::Ptr before = grid->deepCopy();
+    for (const auto& c : cases) {
+        SCOPED_TRACE(c.first);
+        SurfaceTensionParams params;
+        c.second(params);
+        EXPECT_THROW(applySurfaceTension(*grid, nullptr, params), vdbclay::InvalidArgument);
+        expectSameDensity(*grid, *before);
+    }
+}
+
+} // namespace
