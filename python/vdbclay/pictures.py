@@ -100,16 +100,19 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
         raise
 
 
-def save_depth_picture(clay, path: str | os.PathLike, view: str = "+z") -> np.ndarray:
+def save_depth_picture(clay, path: str | os.PathLike, view: str = "+z", size: int = 384) -> np.ndarray:
     """Shaded depth picture of the clay seen from `view` ('+z', '-y', ...), written as PNG.
 
     The later of the two other axes points up in the picture; the earlier one points right
-    (or left, where a right-handed camera sees it so). Returns the depth image.
+    (or left, where a right-handed camera sees it so). Each voxel becomes a square of pixels so
+    that the longer side is about `size` pixels. Returns the depth image.
     """
     a, positive = _parse_view(view)
     depth = depth_image(clay, view)
     image = shade(depth, clay.voxel_size).T[::-1]  # picture rows go down: the up axis reversed
     if positive == (a == 1):
         image = image[:, ::-1]
+    scale = max(1, size // max(image.shape))
+    image = np.repeat(np.repeat(image, scale, axis=0), scale, axis=1)
     write_png(path, np.ascontiguousarray(image))
     return depth

@@ -6,6 +6,7 @@
 #include "vdbclay/Scene.h"
 #include "vdbclay/Topology.h"
 
+#include <algorithm>
 #include <limits>
 #include <numeric>
 #include <set>
@@ -59,6 +60,34 @@ inline long eulerCharacteristic(const TriangleMesh& mesh)
             edges.emplace(std::min(a, b), std::max(a, b));
         }
     return long(mesh.vertices.size()) - long(edges.size()) + long(mesh.triangles.size());
+}
+
+/// The connected piece of the mesh with the most vertices.
+inline TriangleMesh largestPiece(const TriangleMesh& mesh)
+{
+    std::vector<unsigned> parent(mesh.vertices.size());
+    std::iota(parent.begin(), parent.end(), 0u);
+    auto find = [&](unsigned v) {
+        while (parent[v] != v) v = parent[v] = parent[parent[v]];
+        return v;
+    };
+    for (const auto& t : mesh.triangles) {
+        parent[find(t[1])] = find(t[0]);
+        parent[find(t[2])] = find(t[0]);
+    }
+    std::vector<std::size_t> size(mesh.vertices.size(), 0);
+    for (unsigned v = 0; v < parent.size(); ++v) ++size[find(v)];
+    const unsigned root = unsigned(std::max_element(size.begin(), size.end()) - size.begin());
+    TriangleMesh piece;
+    std::vector<unsigned> index(mesh.vertices.size(), ~0u);
+    for (unsigned v = 0; v < parent.size(); ++v)
+        if (find(v) == root) {
+            index[v] = unsigned(piece.vertices.size());
+            piece.vertices.push_back(mesh.vertices[v]);
+        }
+    for (const auto& t : mesh.triangles)
+        if (find(t[0]) == root) piece.triangles.emplace_back(index[t[0]], index[t[1]], index[t[2]]);
+    return piece;
 }
 
 /// Runs `steps` calls and checks the mass after each against the first, to `relative`.

@@ -33,9 +33,9 @@ def test_press_keeps_the_mass_and_reports_each_step():
     assert stats["relax_iterations"] > 0 and stats["cells_touched"] > 0
     assert stats["components"] == 1
     assert abs(clay.mass() - mass) <= 1e-6 * mass
-    # The finger went 1 voxel into the top (7.5): the surface under it is lower.
-    column = clay.to_dense((0, 0, 0), (0, 0, 12))
-    assert column[8] < 0.6 and column[5] >= 0.6
+    # The finger's bottom went from the top (8) down to 5: the surface under it followed.
+    column = clay.to_dense((0, 0, 0), (0, 0, 12))[0, 0]
+    assert column[6] < 0.6 and column[3] >= 0.6
 
 
 def test_every_tool_kind_can_press():
