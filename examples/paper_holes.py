@@ -14,15 +14,16 @@ from vdbclay.experiment import Experiment
 def thin_plate(out):
     clay = vdbclay.Clay()
     clay.add_box((-16.5, -16.5, -1.5), (16.5, 16.5, 1.5))
-    scene = vdbclay.Scene(clay)
+    # Nearly fluid: drier clay stretches the plate into a cone that tears in many places.
+    scene = vdbclay.Scene(clay, fluidity=0.1)
     for x0, x1 in ((-17, -12), (12, 17)):
         for y0, y1 in ((-17, -12), (12, 17)):
             scene.fix_box((x0, y0, -2), (x1, y1, 2))
-    rod = scene.add_tool(vdbclay.Tool.cylinder((0, 0, 0), (0, 0, 14), 3.5), position=(0, 0, 2.5))
+    rod = scene.add_tool(vdbclay.Tool.capsule((0, 0, 3.5), (0, 0, 20), 3.5), position=(0, 0, 2.0))
     run = Experiment("hole_plate", clay, out, views=("+z", "-y"))
     run.frame()
     for i in range(1, 81):
-        run.step(lambda: scene.move_tool(rod, position=(0, 0, 2.5 - 0.25 * i)))
+        run.step(lambda: scene.move_tool(rod, position=(0, 0, 2.0 - 0.25 * i)))
         if i % 20 == 0:
             run.frame()
     run.finish()
