@@ -80,6 +80,28 @@ inline void expectDensitiesWithin(const openvdb::FloatGrid& grid, float lo, floa
     EXPECT_EQ(outside, 0u);
 }
 
+/// Sum of the densities, in double, tiles counted voxel by voxel.
+inline double densitySum(const openvdb::FloatGrid& grid)
+{
+    double sum = 0.0;
+    for (auto it = grid.cbeginValueOn(); it; ++it) sum += double(*it) * double(it.getVoxelCount());
+    return sum;
+}
+
+/// Sum of the densities of the active cells (tiles included) for which `inside` holds.
+template<typename Inside>
+double densitySumWhere(const openvdb::FloatGrid& grid, Inside&& inside)
+{
+    double sum = 0.0;
+    for (auto it = grid.cbeginValueOn(); it; ++it) {
+        openvdb::CoordBBox box;
+        it.getBoundingBox(box);
+        for (auto c = box.begin(); c; ++c)
+            if (inside(*c)) sum += *it;
+    }
+    return sum;
+}
+
 /// Expects |actual - expected| <= relative * |expected|.
 inline void expectRelativelyNear(double actual, double expected, double relative)
 {

@@ -115,22 +115,6 @@ void forEachActiveCell(const FloatGrid& grid, const std::function<void(const Coo
     }
 }
 
-double totalMass(const FloatGrid& grid)
-{
-    double sum = 0.0;
-    for (auto it = grid.cbeginValueOn(); it; ++it) sum += double(*it) * double(it.getVoxelCount());
-    return sum;
-}
-
-double massWhere(const FloatGrid& grid, const std::function<bool(const Coord&)>& inside)
-{
-    double sum = 0.0;
-    forEachActiveCell(grid, [&](const Coord& c, float v) {
-        if (inside(c)) sum += v;
-    });
-    return sum;
-}
-
 /// Active values that are not finite and > 0, plus inactive values that are not exactly 0.
 std::size_t invariantViolations(const FloatGrid& grid)
 {
@@ -169,14 +153,14 @@ TEST_F(MassConservation, KeepsMassWhenASphereToolIsPushedIntoABlock)
     const Vec3d center(12.0, 12.0, 20.0);
     auto tool = makeSphereTool(center, 6.0);
     auto masks = makeSphereMasks(center, 6.0);
-    const double before = totalMass(*clay);
+    const double before = vdbclay::testing::densitySum(*clay);
 
     const MassConservationStats stats = conserveMass(*clay, tool.get(), masks.get(), uncapped());
 
     EXPECT_TRUE(stats.converged);
     EXPECT_GT(stats.excessBefore, 500.0); // most of the sphere's 905 cells lie in the block
     EXPECT_EQ(stats.excessLeft, 0.0);
-    vdbclay::testing::expectRelativelyNear(totalMass(*clay), before, 1e-6);
+    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*clay), before, 1e-6);
     EXPECT_EQ(invariantViolations(*clay), 0u);
     EXPECT_EQ(cellsWithExcess(*clay, tool.get(), 1.01), 0u);
 }
@@ -193,13 +177,13 @@ TEST_F(MassConservation, APrintRaisesARimAroundTheTool)
     auto toolAcc = tool->getConstAccessor();
     auto inTool = [&](const Coord& c) { return toolAcc.getValue(c) > 0.0f; };
     auto outsideTool = [&](const Coord& c) { return !inTool(c); };
-    const double inToolBefore = massWhere(*clay, inTool), outsideBefore = massWhere(*clay, outsideTool);
+    const double inToolBefore = vdbclay::testing::densitySumWhere(*clay, inTool), outsideBefore = vdbclay::testing::densitySumWhere(*clay, outsideTool);
 
     const MassConservationStats stats = conserveMass(*clay, tool.get(), masks.get(), uncapped());
     ASSERT_TRUE(stats.converged);
 
-    const double left = inToolBefore - massWhere(*clay, inTool);
-    const double arrived = massWhere(*clay, outsideTool) - outsideBefore;
+    const double left = inToolBefore - vdbclay::testing::densitySumWhere(*clay, inTool);
+    const double arrived = vdbclay::testing::densitySumWhere(*clay, outsideTool) - outsideBefore;
     // The half sphere in the slab holds about 2/3 pi r^3 = 452 cells of tool.
     EXPECT_GT(left, 350.0);
     EXPECT_NEAR(left, arrived, 1e-6 * (inToolBefore + outsideBefore));
@@ -222,8 +206,8 @@ TEST_F(MassConservation, APrintRaisesARimAroundTheTool)
     // a ring of 4 cells around the tool against the rest.
     auto horizontal = [&](const Coord& c) { return std::hypot(c.x() - center.x(), c.y() - center.y()); };
     auto nearTool = [&](const Coord& c) { return horizontal(c) < radius + 4.0; };
-    const double rim = massWhere(*clay, [&](const Coord& c) { return c.z() >= 20 && !inTool(c) && nearTool(c); });
-    const double far = massWhere(*clay, [&](const Coord& c) { return c.z() >= 20 && !nearTool(c); });
+    const double rim = vdbclay::testing::densitySumWhere(*clay, [&](const Coord& c) { return c.z() >= 20 && !inTool(c) && nearTool(c); });
+    const double far = vdbclay::testing::densitySumWhere(*clay, [&](const Coord& c) { return c.z() >= 20 && !nearTool(c); });
     std::size_t nearColumns = 0, farColumns = 0;
     for (int x = 0; x < 48; ++x) {
         for (int y = 0; y < 48; ++y) {
@@ -259,16 +243,16 @@ TEST_F(MassConservation, HonoursDirectionMasks)
     auto below = [](const Coord& c) { return c.z() < 0; };
 
     auto masked = makeBlock(CoordBBox(Coord(0, 0, 0), Coord(7, 7, 7)), 1.0f, false);
-    const double before = totalMass(*masked);
+    const double before = vdbclay::testing::densitySum(*masked);
     const auto stats = conserveMass(*masked, tool.get(), upOnly.get(), uncapped());
     ASSERT_TRUE(stats.converged);
-    EXPECT_EQ(massWhere(*masked, below), 0.0);
-    EXPECT_LT(massWhere(*masked, [&](const Coord& c) { return tooled.isInside(c); }), 1e-6);
-    vdbclay::testing::expectRelativelyNear(totalMass(*masked), before, 1e-6);
+    EXPECT_EQ(vdbclay::testing::densitySumWhere(*masked, below), 0.0);
+    EXPECT_LT(vdbclay::testing::densitySumWhere(*masked, [&](const Coord& c) { return tooled.isInside(c); }), 1e-6);
+    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*masked), before, 1e-6);
 
     auto free = makeBlock(CoordBBox(Coord(0, 0, 0), Coord(7, 7, 7)), 1.0f, false);
     ASSERT_TRUE(conserveMass(*free, tool.get(), nullptr, uncapped()).converged);
-    EXPECT_GT(massWhere(*free, below), 10.0);
+    EXPECT_GT(vdbclay::testing::densitySumWhere(*free, below), 10.0);
 }
 
 TEST_F(MassConservation, ACellWithNoAllowedDirectionKeepsItsMatter)
@@ -299,7 +283,7 @@ TEST_F(MassConservation, OnlyExplicitSeedsAreQueued)
     EXPECT_NEAR(stats.excessBefore, 2.0, 1e-12);
     EXPECT_EQ(clay->tree().getValue(Coord(0, 0, 0)), 3.0f); // not seeded: left alone
     EXPECT_LE(clay->tree().getValue(Coord(20, 0, 0)), 1.01f);
-    EXPECT_NEAR(totalMass(*clay), 6.0, 1e-5);
+    EXPECT_NEAR(vdbclay::testing::densitySum(*clay), 6.0, 1e-5);
 }
 
 TEST_F(MassConservation, TilesAndLeavesGiveTheSameResult)
@@ -338,7 +322,7 @@ TEST_F(MassConservation, FindsExcessHeldByTiles)
     EXPECT_TRUE(stats.converged);
     EXPECT_NEAR(stats.excessBefore, 0.5 * 512, 1e-9);
     EXPECT_EQ(cellsWithExcess(*clay, nullptr, 1.01), 0u);
-    EXPECT_NEAR(totalMass(*clay), 1.5 * 512, 1e-6 * 1.5 * 512);
+    EXPECT_NEAR(vdbclay::testing::densitySum(*clay), 1.5 * 512, 1e-6 * 1.5 * 512);
     EXPECT_GT(clay->activeVoxelCount(), 700u);
     EXPECT_EQ(invariantViolations(*clay), 0u);
 }
@@ -350,7 +334,7 @@ TEST_F(MassConservation, CappedCallsCarryTheExcessOverAndConverge)
     auto masks = makeSphereMasks(center, 6.0);
     auto clay = makeBlock(CoordBBox(Coord(0), Coord(23)), 1.0f);
     auto reference = clay->deepCopy();
-    const double before = totalMass(*clay);
+    const double before = vdbclay::testing::densitySum(*clay);
 
     MassConservationParams capped;
     capped.maxIterations = 5000;
@@ -358,7 +342,7 @@ TEST_F(MassConservation, CappedCallsCarryTheExcessOverAndConverge)
     EXPECT_FALSE(stats.converged);
     EXPECT_EQ(stats.iterations, 5000u);
     EXPECT_GT(stats.excessLeft, 1.0);
-    vdbclay::testing::expectRelativelyNear(totalMass(*clay), before, 1e-6);
+    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*clay), before, 1e-6);
 
     int calls = 1;
     while (!stats.converged && calls < 100000) {
@@ -371,14 +355,14 @@ TEST_F(MassConservation, CappedCallsCarryTheExcessOverAndConverge)
     }
     EXPECT_TRUE(stats.converged);
     EXPECT_GT(calls, 3);
-    vdbclay::testing::expectRelativelyNear(totalMass(*clay), before, 1e-6);
+    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*clay), before, 1e-6);
     EXPECT_EQ(cellsWithExcess(*clay, tool.get(), 1.01), 0u);
     EXPECT_EQ(invariantViolations(*clay), 0u);
 
     // The restarts change the FIFO order, so the result is not the uncapped one voxel by voxel;
     // it is an equally valid relaxation of the same print.
     ASSERT_TRUE(conserveMass(*reference, tool.get(), masks.get(), uncapped()).converged);
-    vdbclay::testing::expectRelativelyNear(totalMass(*reference), totalMass(*clay), 1e-6);
+    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*reference), vdbclay::testing::densitySum(*clay), 1e-6);
 }
 
 // --- Agreement with the dense reference ----------------------------------------------------
@@ -439,7 +423,7 @@ TEST_P(MassConservationVsDense, AgreesVoxelByVoxel)
     params.overMove = tc.overMove;
     params.excessThreshold = tc.threshold;
     params.maxIterations = tc.maxIterations;
-    const double before = totalMass(*clay);
+    const double before = vdbclay::testing::densitySum(*clay);
     const auto sparse = conserveMass(*clay, tool.get(), masks.get(), params);
     const auto reference = vdbclay::testing::denseConserveMass(box, density, toolDensity, directions, params);
 
@@ -456,7 +440,7 @@ TEST_P(MassConservationVsDense, AgreesVoxelByVoxel)
     EXPECT_LE(maxDifference, 1e-6);
     EXPECT_EQ(clay->activeVoxelCount(), nonZero); // nothing outside the box, nothing empty active
     EXPECT_EQ(invariantViolations(*clay), 0u);
-    vdbclay::testing::expectRelativelyNear(totalMass(*clay), before, 1e-6);
+    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*clay), before, 1e-6);
 }
 
 INSTANTIATE_TEST_SUITE_P(RandomGrids, MassConservationVsDense,

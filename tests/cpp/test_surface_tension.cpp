@@ -27,27 +27,6 @@ using vdbclay::SurfaceTensionStats;
 using vdbclay::testing::expectRelativelyNear;
 using vdbclay::testing::expectSameDensity;
 
-/// Sum of the densities, in double, tiles counted voxel by voxel.
-double massOf(const FloatGrid& grid)
-{
-    double sum = 0.0;
-    for (auto it = grid.cbeginValueOn(); it; ++it) sum += double(*it) * double(it.getVoxelCount());
-    return sum;
-}
-
-/// Sum of the densities of the cells (tiles included) for which `inside` holds.
-double massWhere(const FloatGrid& grid, const std::function<bool(const Coord&)>& inside)
-{
-    double sum = 0.0;
-    for (auto it = grid.cbeginValueOn(); it; ++it) {
-        openvdb::CoordBBox box;
-        it.getBoundingBox(box);
-        for (auto c = box.begin(); c; ++c)
-            if (inside(*c)) sum += *it;
-    }
-    return sum;
-}
-
 double radiusOf(const Coord& c) { return c.asVec3d().length(); }
 
 FloatGrid::Ptr sphereGrid(double radius, const openvdb::Vec3d& center = openvdb::Vec3d(0.0))
@@ -129,9 +108,9 @@ double addCube(FloatGrid& grid, const Coord& lo)
 TEST(SurfaceTension, HazeIsGatheredOntoTheSphere)
 {
     FloatGrid::Ptr grid = hazySphere();
-    const double massBefore = massOf(*grid);
+    const double massBefore = vdbclay::testing::densitySum(*grid);
     const auto nearSphere = [](const Coord& c) { return radiusOf(c) <= 9.0; };
-    const double sphereBefore = massWhere(*grid, nearSphere);
+    const double sphereBefore = vdbclay::testing::densitySumWhere(*grid, nearSphere);
     const double hazeMass = massBefore - sphereBefore;
     ASSERT_GT(hazeMass, 50.0);
 
@@ -143,9 +122,9 @@ TEST(SurfaceTension, HazeIsGatheredOntoTheSphere)
     for (auto it = grid->cbeginValueOn(); it; ++it)
         if (radiusOf(it.getCoord()) > 10.0 && *it > 0.01f) ++hazeLeft;
     EXPECT_EQ(hazeLeft, 0u);
-    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+    expectRelativelyNear(vdbclay::testing::densitySum(*grid), massBefore, 1e-6);
     // The haze went onto the sphere's border.
-    expectRelativelyNear(massWhere(*grid, nearSphere), sphereBefore + hazeMass, 1e-6);
+    expectRelativelyNear(vdbclay::testing::densitySumWhere(*grid, nearSphere), sphereBefore + hazeMass, 1e-6);
     expectFogInvariant(*grid);
 }
 
@@ -179,14 +158,14 @@ TEST(SurfaceTension, FaintBoxEdgesSettle)
     vdbclay::Clay clay;
     clay.addBox(openvdb::Vec3d(-4.6), openvdb::Vec3d(4.6, 3.2, 2.7));
     FloatGrid::Ptr grid = clay.grid().deepCopy();
-    const double massBefore = massOf(*grid);
+    const double massBefore = vdbclay::testing::densitySum(*grid);
     std::vector<std::size_t> moved;
     for (int i = 0; i < 4; ++i) moved.push_back(applySurfaceTension(*grid, nullptr, SurfaceTensionParams()).cellsMoved);
     EXPECT_GT(moved.front(), 0u);
     EXPECT_EQ(moved.back(), 0u);
     EXPECT_LT(grid->activeVoxelCount(), clay.grid().activeVoxelCount());
     EXPECT_EQ(denseComponents(*grid), 1u);
-    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+    expectRelativelyNear(vdbclay::testing::densitySum(*grid), massBefore, 1e-6);
     expectFogInvariant(*grid);
 }
 
@@ -198,10 +177,10 @@ TEST(SurfaceTension, FaintTilesAreSeen)
     grid->fill(openvdb::CoordBBox(Coord(0, 0, 0), Coord(7, 7, 7)), 1.0f, true);
     grid->fill(openvdb::CoordBBox(Coord(0, 8, 0), Coord(7, 15, 7)), 0.1f, true);
     ASSERT_EQ(grid->tree().leafCount(), 0u);
-    const double massBefore = massOf(*grid);
+    const double massBefore = vdbclay::testing::densitySum(*grid);
     EXPECT_EQ(applySurfaceTension(*grid, nullptr, SurfaceTensionParams()).cellsMoved, 7u * 64u);
-    EXPECT_EQ(massWhere(*grid, [](const Coord& c) { return c.y() >= 9; }), 0.0);
-    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+    EXPECT_EQ(vdbclay::testing::densitySumWhere(*grid, [](const Coord& c) { return c.y() >= 9; }), 0.0);
+    expectRelativelyNear(vdbclay::testing::densitySum(*grid), massBefore, 1e-6);
     expectFogInvariant(*grid);
 }
 
@@ -218,8 +197,8 @@ TEST(SurfaceTension, StretchedNeckSeparatesIntoTwoParts)
     ASSERT_EQ(activeComponents(*grid), 1u);
     const auto left = [](const Coord& c) { return c.x() < 0; };
     const auto right = [](const Coord& c) { return c.x() > 0; };
-    const double leftBefore = massWhere(clay.grid(), left), rightBefore = massWhere(clay.grid(), right);
-    const double massBefore = massOf(*grid);
+    const double leftBefore = vdbclay::testing::densitySumWhere(clay.grid(), left), rightBefore = vdbclay::testing::densitySumWhere(clay.grid(), right);
+    const double massBefore = vdbclay::testing::densitySum(*grid);
 
     for (int i = 0; i < 3; ++i) applySurfaceTension(*grid, nullptr, SurfaceTensionParams());
 
@@ -230,10 +209,10 @@ TEST(SurfaceTension, StretchedNeckSeparatesIntoTwoParts)
     }
     EXPECT_EQ(activeComponents(*grid), 2u);
     EXPECT_EQ(denseComponents(*grid), 2u);
-    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+    expectRelativelyNear(vdbclay::testing::densitySum(*grid), massBefore, 1e-6);
     // The middle cell is shared between the two equally dense faces: each side takes 0.3.
-    EXPECT_NEAR(massWhere(*grid, left), leftBefore + 0.3, 1e-5);
-    EXPECT_NEAR(massWhere(*grid, right), rightBefore + 0.3, 1e-5);
+    EXPECT_NEAR(vdbclay::testing::densitySumWhere(*grid, left), leftBefore + 0.3, 1e-5);
+    EXPECT_NEAR(vdbclay::testing::densitySumWhere(*grid, right), rightBefore + 0.3, 1e-5);
     expectFogInvariant(*grid);
 }
 
@@ -242,17 +221,17 @@ TEST(SurfaceTension, CrumbIsEatenByTheClay)
     // The sphere's cells reach x = 8; cells 9 to 14 are void; the crumb fills x = 15, 16.
     FloatGrid::Ptr grid = sphereGrid(8.0);
     const double crumbMass = addCube(*grid, Coord(15, 0, 0));
-    const double massBefore = massOf(*grid);
+    const double massBefore = vdbclay::testing::densitySum(*grid);
     const auto nearSphere = [](const Coord& c) { return radiusOf(c) <= 9.0; };
-    const double sphereBefore = massWhere(*grid, nearSphere);
+    const double sphereBefore = vdbclay::testing::densitySumWhere(*grid, nearSphere);
 
     const SurfaceTensionStats stats = applySurfaceTension(*grid, nullptr, SurfaceTensionParams());
     EXPECT_EQ(stats.crumbsRemoved, 1u);
     EXPECT_DOUBLE_EQ(stats.crumbMassReturned, crumbMass);
     EXPECT_EQ(stats.crumbMassDropped, 0.0);
-    EXPECT_EQ(massWhere(*grid, [](const Coord& c) { return c.x() >= 12; }), 0.0);
-    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
-    expectRelativelyNear(massWhere(*grid, nearSphere), sphereBefore + crumbMass, 1e-6);
+    EXPECT_EQ(vdbclay::testing::densitySumWhere(*grid, [](const Coord& c) { return c.x() >= 12; }), 0.0);
+    expectRelativelyNear(vdbclay::testing::densitySum(*grid), massBefore, 1e-6);
+    expectRelativelyNear(vdbclay::testing::densitySumWhere(*grid, nearSphere), sphereBefore + crumbMass, 1e-6);
     expectFogInvariant(*grid);
 }
 
@@ -260,7 +239,7 @@ TEST(SurfaceTension, CrumbIsDroppedWhenAsked)
 {
     FloatGrid::Ptr grid = sphereGrid(8.0);
     const double crumbMass = addCube(*grid, Coord(15, 0, 0));
-    const double massBefore = massOf(*grid);
+    const double massBefore = vdbclay::testing::densitySum(*grid);
     SurfaceTensionParams params;
     params.returnCrumbs = false;
 
@@ -268,7 +247,7 @@ TEST(SurfaceTension, CrumbIsDroppedWhenAsked)
     EXPECT_EQ(stats.crumbsRemoved, 1u);
     EXPECT_DOUBLE_EQ(stats.crumbMassDropped, crumbMass);
     EXPECT_EQ(stats.crumbMassReturned, 0.0);
-    expectRelativelyNear(massOf(*grid), massBefore - crumbMass, 1e-6);
+    expectRelativelyNear(vdbclay::testing::densitySum(*grid), massBefore - crumbMass, 1e-6);
     expectFogInvariant(*grid);
 }
 
@@ -278,17 +257,17 @@ TEST(SurfaceTension, SoftCrumbGoesWithItsRim)
     FloatGrid::Ptr grid = sphereGrid(8.0);
     vdbclay::Clay crumb;
     crumb.addSphere(openvdb::Vec3d(16, 0, 0), 1.2);
-    const double crumbMass = massOf(crumb.grid());
+    const double crumbMass = vdbclay::testing::densitySum(crumb.grid());
     ASSERT_EQ(crumb.grid().activeVoxelCount(), 19u);
     auto acc = grid->getAccessor();
     for (auto it = crumb.grid().cbeginValueOn(); it; ++it) acc.setValueOn(it.getCoord(), *it);
-    const double massBefore = massOf(*grid);
+    const double massBefore = vdbclay::testing::densitySum(*grid);
 
     const SurfaceTensionStats stats = applySurfaceTension(*grid, nullptr, SurfaceTensionParams());
     EXPECT_EQ(stats.crumbsRemoved, 1u);
     EXPECT_NEAR(stats.crumbMassReturned, crumbMass, 1e-6 * crumbMass);
-    EXPECT_EQ(massWhere(*grid, [](const Coord& c) { return c.x() >= 12; }), 0.0);
-    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+    EXPECT_EQ(vdbclay::testing::densitySumWhere(*grid, [](const Coord& c) { return c.x() >= 12; }), 0.0);
+    expectRelativelyNear(vdbclay::testing::densitySum(*grid), massBefore, 1e-6);
 }
 
 TEST(SurfaceTension, LoneSmallClayIsKept)
@@ -323,7 +302,7 @@ TEST(SurfaceTension, CellsUnderToolsNeitherGiveNorReceive)
 {
     FloatGrid::Ptr grid = hazySphere();
     FloatGrid::Ptr before = grid->deepCopy();
-    const double massBefore = massOf(*grid);
+    const double massBefore = vdbclay::testing::densitySum(*grid);
     // A full tool over the half x >= 0, haze and sphere alike.
     FloatGrid::Ptr tool = FloatGrid::create(0.0f);
     tool->fill(openvdb::CoordBBox(Coord(0, -16, -16), Coord(16, 16, 16)), 1.0f, true);
@@ -339,7 +318,7 @@ TEST(SurfaceTension, CellsUnderToolsNeitherGiveNorReceive)
     }
     EXPECT_EQ(changedUnderTool, 0u);
     EXPECT_EQ(hazeLeftOutside, 0u);
-    expectRelativelyNear(massOf(*grid), massBefore, 1e-6);
+    expectRelativelyNear(vdbclay::testing::densitySum(*grid), massBefore, 1e-6);
     expectFogInvariant(*grid);
 }
 
