@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 import vdbclay
+from vdbclay import Clay, Scene, Tool
 
 
 def _median_seconds(run, repeat: int) -> float:
@@ -91,6 +92,34 @@ def edit_rows(repeat: int) -> list[tuple]:
     return rows
 
 
+def press_rows(sizes=(32, 64)) -> list[tuple]:
+    """P(n): a block n x n x n/2 on a support, a sphere of radius n/8 pressed n/16 deep, 0.25
+    voxel a step, in fluid clay (fluidity 0.1)."""
+    rows = []
+    for n in sizes:
+        clay = Clay()
+        clay.add_box((-n / 2 + 0.5, -n / 2 + 0.5, -0.5), (n / 2 - 0.5, n / 2 - 0.5, n / 2 - 0.5))
+        scene = Scene(clay, fluidity=0.1)
+        scene.add_tool(Tool.box((-n, -n, -4), (n, n, -0.5)), static=True)
+        radius = n / 8
+        top = n / 2 - 0.5
+        finger = scene.add_tool(Tool.sphere(radius), position=(0, 0, top + radius + 0.5))
+        mass = clay.mass()
+        times, layer_ms, drift = [], {}, 0.0
+        steps = int(n / 16 / 0.25)
+        for i in range(1, steps + 3):
+            start = time.perf_counter()
+            stats = scene.move_tool(finger, position=(0, 0, top + radius + 0.5 - 0.25 * i))
+            if stats["contact"]:
+                times.append(time.perf_counter() - start)
+                for k, v in stats["layer_ms"].items():
+                    layer_ms.setdefault(k, []).append(v)
+            drift = max(drift, abs(stats["mass_after"] - mass) / mass)
+        per_layer = " / ".join(f"{statistics.median(v):.1f}" for v in layer_ms.values())
+        rows.append((n, 1.0 / statistics.median(times), per_layer, clay.active_voxel_count(), drift))
+    return rows
+
+
 def report(repeat: int) -> str:
     lines = [
         "# Benchmarks",
@@ -109,7 +138,9 @@ def report(repeat: int) -> str:
     lines += [
         "",
         "The mesh volume error is that of the iso-0.6 surface against 4/3 pi r^3: the soft edge's middle",
-        "is on the sphere, and the iso surface lies 0.1 voxel inside it.",
+        "is on the sphere, and the iso surface lies 0.1 to 0.2 voxel inside it (0.1 from the iso value,",
+        "the rest from marching cubes' linear interpolation of the clamped soft edge). At radius 32 the",
+        "sparse grid is larger than its dense box: a grid straddling the origin has eight top-level nodes.",
         "",
         "## Local edits on a sphere of radius 128",
         "",
@@ -118,6 +149,18 @@ def report(repeat: int) -> str:
     ]
     for name, ms, kb in edit_rows(repeat):
         lines.append(f"| {name} | {ms:.2f} | {kb:.1f} |")
+    lines += [
+        "",
+        "## Deformation steps: press P(n) in fluid clay",
+        "",
+        "Steps per second: median over the steps in contact; layer times in the pipeline's order",
+        "(large-scale displacement / mass conservation / surface tension), medians in ms.",
+        "",
+        "| n | steps/s | ms per layer | active voxels | worst mass drift |",
+        "|---|---|---|---|---|",
+    ]
+    for n, rate, per_layer, voxels, drift in press_rows():
+        lines.append(f"| {n} | {rate:.1f} | {per_layer} | {voxels} | {drift:.1e} |")
     return "\n".join(lines) + "\n"
 
 
