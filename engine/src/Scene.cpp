@@ -208,7 +208,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
     // Everything is checked before the clay changes.
     for (const auto& [id, pose] : targets) {
         if (slot(id).isStatic) throw InvalidArgument("tool " + std::to_string(id) + " is static: it cannot move");
-        slot(id).tool.place(pose);
+        requireValidPose(pose);
     }
     openvdb::FloatGrid& grid = *mClay.mGrid;
     const openvdb::FloatGrid::Ptr snapshot = grid.deepCopy();

@@ -222,7 +222,10 @@ std::string describe(const openvdb::Mat3d& m)
     return out + "]";
 }
 
-void requirePose(const Pose& pose)
+
+} // namespace
+
+void requireValidPose(const Pose& pose)
 {
     const openvdb::Mat3d& r = pose.rotation;
     for (int i = 0; i < 3; ++i)
@@ -237,8 +240,6 @@ void requirePose(const Pose& pose)
         throw InvalidArgument("pose.rotation must be a rotation (determinant +1), got a reflection " + describe(r));
     detail::requireFinite(pose.translation, "pose.translation");
 }
-
-} // namespace
 
 Tool::Tool(openvdb::FloatGrid::Ptr density)
     : mVoxelSize(density->voxelSize()[0]), mDensity(std::move(density))
@@ -320,7 +321,7 @@ Tool Tool::fromDensity(const openvdb::FloatGrid& density)
 
 PlacedTool Tool::place(const Pose& pose) const
 {
-    requirePose(pose);
+    requireValidPose(pose);
     const openvdb::Mat3d& r = pose.rotation;
     const detail::ToolFields& fields = *mFields;
     // Work in index units. A translation that is a whole number of voxels up to rounding (0.3

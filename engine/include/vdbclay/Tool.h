@@ -36,6 +36,9 @@ struct Pose {
     openvdb::Vec3d translation = openvdb::Vec3d(0.0);
 };
 
+/// Throws InvalidArgument unless the pose is finite and its rotation orthonormal with det +1.
+void requireValidPose(const Pose& pose);
+
 /// Direction bits of PlacedTool::directions: bit i allows matter to leave a tool cell towards
 /// its neighbour along +x, -x, +y, -y, +z, -z for i = 0..5.
 constexpr int kToolPlusX = 1 << 0;
