@@ -6,13 +6,11 @@
 #include "vdbclay/Shapes.h"
 #include "vdbclay/Tool.h"
 
-#include <pybind11/functional.h>
 #include <pybind11/stl.h>
 
 #include <algorithm>
 #include <cmath>
 #include <functional>
-#include <map>
 
 namespace vdbclay_python {
 
@@ -120,12 +118,12 @@ struct LayerSettings {
     std::optional<bool> overMove, returnCrumbs;
 };
 
+/// The scene's first layer of type LayerT (the user may have removed it: then none).
 template<typename LayerT>
-LayerT* findLayer(vdbclay::Scene& scene, const char* name)
+LayerT* findLayer(vdbclay::Scene& scene)
 {
     for (std::size_t i = 0; i < scene.layerCount(); ++i)
         if (auto* l = dynamic_cast<LayerT*>(&scene.layer(i))) return l;
-    (void)name;
     return nullptr;
 }
 
@@ -133,9 +131,9 @@ void configure(vdbclay::Scene& scene, const LayerSettings& s)
 {
     // New parameters are all checked (by building layers with them) before any is set, so a
     // bad one leaves the scene as it was.
-    auto* large = findLayer<vdbclay::LargeScaleDisplacementLayer>(scene, "large_scale_displacement");
-    auto* mass = findLayer<vdbclay::MassConservationLayer>(scene, "mass_conservation");
-    auto* tension = findLayer<vdbclay::SurfaceTensionLayer>(scene, "surface_tension");
+    auto* large = findLayer<vdbclay::LargeScaleDisplacementLayer>(scene);
+    auto* mass = findLayer<vdbclay::MassConservationLayer>(scene);
+    auto* tension = findLayer<vdbclay::SurfaceTensionLayer>(scene);
     vdbclay::LargeScaleParams lp = large ? large->params() : vdbclay::LargeScaleParams{};
     vdbclay::MassConservationParams mp = mass ? mass->params() : vdbclay::MassConservationParams{};
     vdbclay::SurfaceTensionParams tp = tension ? tension->params() : vdbclay::SurfaceTensionParams{};

@@ -75,6 +75,10 @@ public:
     void addLayer(std::unique_ptr<Layer> layer, std::size_t index = std::size_t(-1));
     void removeLayer(std::size_t index);
 
+    /// Counting pieces (for the split and fusion events) visits every cell >= iso each step;
+    /// large scenes may turn it off.
+    void setCountComponents(bool on) { mCountComponents = on; }
+
     Clay& clay() { return mClay; }
     const Clay& clay() const { return mClay; }
 
@@ -90,11 +94,6 @@ private:
     openvdb::BoolGrid::Ptr mFixed;
     std::vector<std::pair<std::unique_ptr<Layer>, bool>> mLayers; // layer, enabled
     bool mCountComponents = true;
-
-public:
-    /// Counting pieces (for the split and fusion events) visits every cell >= iso each step;
-    /// large scenes may turn it off.
-    void setCountComponents(bool on) { mCountComponents = on; }
 };
 
 } // namespace vdbclay
