@@ -9,6 +9,7 @@ add_executable(vdbclay_tests
   test_tool.cpp
   test_mass_conservation.cpp
   test_surface_tension.cpp
+  test_large_scale.cpp
   test_scene.cpp
 )
 target_link_libraries(vdbclay_tests PRIVATE vdbclay GTest::gtest GTest::gtest_main)

@@ -1,0 +1,144 @@
+// A plain dense-array implementation of the large-scale displacement layer (§3.1), the
+// reference the sparse layer is checked against: the same rules, written the obvious way
+// (an O(n^2) Dijkstra that scans for the nearest unsettled cell, arrays instead of trees).
+#pragma once
+
+#include <openvdb/openvdb.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+namespace vdbclay::testing {
+
+struct DenseBox {
+    int nx, ny, nz;
+    std::size_t size() const { return std::size_t(nx) * ny * nz; }
+    std::size_t at(int x, int y, int z) const { return (std::size_t(x) * ny + y) * nz + z; }
+    bool inside(int x, int y, int z) const { return x >= 0 && y >= 0 && z >= 0 && x < nx && y < ny && z < nz; }
+};
+
+struct DenseMovingTool {
+    std::vector<float> density;
+    openvdb::Vec3d displacement; // constant: a translating tool
+};
+
+/// Moves the matter of `clay` in place. Sources: each moving tool, then one immobile source made
+/// of the fixed cells and the static tool. Cells on the box's faces must be empty.
+inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const std::vector<DenseMovingTool>& tools,
+                            const std::vector<float>& staticTool, const std::vector<char>& fixed, double fluidity,
+                            double offset, float border)
+{
+    const int moving = int(tools.size()), immobile = moving;
+    const int steps[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    std::vector<int> owner(box.size(), -1);
+    auto claim = [&](int source, int x, int y, int z) {
+        if (box.inside(x, y, z) && clay[box.at(x, y, z)] > border && owner[box.at(x, y, z)] == -1)
+            owner[box.at(x, y, z)] = source;
+    };
+    auto claimAround = [&](int source, const std::vector<float>& tool) {
+        for (int x = 0; x < box.nx; ++x)
+            for (int y = 0; y < box.ny; ++y)
+                for (int z = 0; z < box.nz; ++z) {
+                    if (!(tool[box.at(x, y, z)] > 0.0f)) continue;
+                    claim(source, x, y, z);
+                    for (const auto& s : steps) claim(source, x + s[0], y + s[1], z + s[2]);
+                }
+    };
+    for (int i = 0; i < moving; ++i) claimAround(i, tools[i].density);
+    for (int x = 0; x < box.nx; ++x)
+        for (int y = 0; y < box.ny; ++y)
+            for (int z = 0; z < box.nz; ++z)
+                if (fixed[box.at(x, y, z)]) claim(immobile, x, y, z);
+    claimAround(immobile, staticTool);
+    const bool hasImmobile = std::count(owner.begin(), owner.end(), immobile) > 0;
+    const int sources = moving + (hasImmobile ? 1 : 0);
+
+    const float far = std::numeric_limits<float>::infinity();
+    std::vector<std::vector<float>> dist(sources, std::vector<float>(box.size(), far));
+    std::vector<std::vector<double>> toSource(sources, std::vector<double>(sources, double(far)));
+    for (int s = 0; s < sources; ++s) {
+        std::vector<char> settled(box.size(), 0);
+        for (std::size_t c = 0; c < box.size(); ++c)
+            if (owner[c] == s) dist[s][c] = 0.0f;
+        for (;;) {
+            std::size_t best = box.size();
+            for (std::size_t c = 0; c < box.size(); ++c)
+                if (!settled[c] && dist[s][c] < far && (best == box.size() || dist[s][c] < dist[s][best])) best = c;
+            if (best == box.size()) break;
+            settled[best] = 1;
+            const int x = int(best / (std::size_t(box.ny) * box.nz)), y = int(best / box.nz % box.ny),
+                      z = int(best % box.nz);
+            for (const auto& st : steps) {
+                const int a = x + st[0], b = y + st[1], c = z + st[2];
+                if (!box.inside(a, b, c)) continue;
+                const std::size_t n = box.at(a, b, c);
+                if (!(clay[n] > border)) continue;
+                const float nd = dist[s][best] + 1.0f / clay[n];
+                if (owner[n] == s) continue;
+                if (owner[n] != -1) {
+                    toSource[s][owner[n]] = std::min(toSource[s][owner[n]], double(nd));
+                    continue;
+                }
+                if (nd < dist[s][n]) dist[s][n] = nd;
+            }
+        }
+    }
+
+    struct Move {
+        std::size_t cell;
+        float matter;
+        openvdb::Vec3d to;
+    };
+    std::vector<Move> moves;
+    for (int x = 0; x < box.nx; ++x)
+        for (int y = 0; y < box.ny; ++y)
+            for (int z = 0; z < box.nz; ++z) {
+                const std::size_t c = box.at(x, y, z);
+                bool reachedByTool = false;
+                for (int i = 0; i < moving; ++i) reachedByTool = reachedByTool || dist[i][c] < far;
+                if (!reachedByTool) continue;
+                std::vector<int> r;
+                std::vector<double> d;
+                for (int s = 0; s < sources; ++s)
+                    if (dist[s][c] < far) {
+                        r.push_back(s);
+                        d.push_back(dist[s][c] + (dist[s][c] > 0.0f ? offset : 0.0));
+                    }
+                openvdb::Vec3d delta(0.0);
+                for (std::size_t a = 0; a < r.size(); ++a) {
+                    if (r[a] == immobile && hasImmobile) continue;
+                    double w = 1.0;
+                    if (r.size() > 1) {
+                        w = 0.0;
+                        for (std::size_t b = 0; b < r.size(); ++b) {
+                            if (b == a) continue;
+                            const double dab = std::min(toSource[r[a]][r[b]], toSource[r[b]][r[a]]) + 2.0 * offset;
+                            const double k = dab > 0.0 && dab < double(far) ? std::clamp((d[a] - d[b]) / dab, -1.0, 1.0)
+                                                                            : (d[a] < d[b] ? -1.0 : 1.0);
+                            w += 0.5 * (1.0 - k);
+                        }
+                        w *= 2.0 / double(r.size() * (r.size() - 1));
+                    }
+                    delta += w * tools[r[a]].displacement;
+                }
+                delta *= fluidity;
+                if (delta.lengthSqr() > 1e-14 && clay[c] > 0.0f)
+                    moves.push_back({c, clay[c], openvdb::Vec3d(x, y, z) + delta});
+            }
+    for (const Move& m : moves) clay[m.cell] = 0.0f;
+    for (const Move& m : moves) {
+        const int bx = int(std::floor(m.to[0])), by = int(std::floor(m.to[1])), bz = int(std::floor(m.to[2]));
+        const double fx = m.to[0] - bx, fy = m.to[1] - by, fz = m.to[2] - bz;
+        for (int corner = 0; corner < 8; ++corner) {
+            const int dx = corner & 1, dy = (corner >> 1) & 1, dz = (corner >> 2) & 1;
+            const double w = (dx ? fx : 1.0 - fx) * (dy ? fy : 1.0 - fy) * (dz ? fz : 1.0 - fz);
+            if (w <= 0.0) continue;
+            const std::size_t n = box.at(bx + dx, by + dy, bz + dz);
+            clay[n] = clay[n] + float(m.matter * w);
+        }
+    }
+}
+
+} // namespace vdbclay::testing

@@ -1,0 +1,175 @@
+// Layer 1, large-scale displacement (§3.1): against the dense reference, and its own figures.
+#include "DenseLargeScale.h"
+#include "SceneFixtures.h"
+
+#include "vdbclay/Errors.h"
+#include "vdbclay/LargeScaleDisplacement.h"
+
+using namespace vdbclay;
+using namespace vdbclay::testing;
+using openvdb::Coord;
+using openvdb::Vec3d;
+
+namespace {
+
+struct Case {
+    unsigned seed;
+    int movingTools;
+    bool support, fixedCells;
+    double fluidity, offset;
+};
+
+openvdb::FloatGrid::Ptr toGrid(const DenseBox& box, const std::vector<float>& values)
+{
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    auto acc = grid->getAccessor();
+    for (int x = 0; x < box.nx; ++x)
+        for (int y = 0; y < box.ny; ++y)
+            for (int z = 0; z < box.nz; ++z)
+                if (values[box.at(x, y, z)] > 0.0f) acc.setValueOn(Coord(x, y, z), values[box.at(x, y, z)]);
+    return grid;
+}
+
+float ball(const Vec3d& p, const Vec3d& c, double r)
+{
+    return float(std::clamp(0.5 - ((p - c).length() - r), 0.0, 1.0));
+}
+
+} // namespace
+
+class LargeScaleVsDense : public ::testing::TestWithParam<Case> {};
+
+TEST_P(LargeScaleVsDense, AgreesBitForBit)
+{
+    const Case k = GetParam();
+    const DenseBox box{22, 22, 22};
+    std::mt19937 rng(k.seed);
+    std::uniform_real_distribution<float> density(0.2f, 1.0f);
+    std::uniform_real_distribution<double> jitter(-0.4, 0.4);
+    // A lumpy block of random densities, away from the box's faces.
+    std::vector<float> clay(box.size(), 0.0f);
+    for (int x = 5; x < 17; ++x)
+        for (int y = 5; y < 17; ++y)
+            for (int z = 4; z < 14; ++z) clay[box.at(x, y, z)] = density(rng);
+    std::vector<DenseMovingTool> tools;
+    for (int i = 0; i < k.movingTools; ++i) {
+        DenseMovingTool t{std::vector<float>(box.size(), 0.0f),
+                          Vec3d(0.3 * (i ? -1 : 1) + jitter(rng), jitter(rng), -0.35 + 0.1 * jitter(rng))};
+        const Vec3d centre(i ? 14.0 : 8.0, 11.0 + jitter(rng), 14.5);
+        for (int x = 0; x < box.nx; ++x)
+            for (int y = 0; y < box.ny; ++y)
+                for (int z = 0; z < box.nz; ++z) t.density[box.at(x, y, z)] = ball(Vec3d(x, y, z), centre, 2.5);
+        tools.push_back(std::move(t));
+    }
+    std::vector<float> support(box.size(), 0.0f);
+    if (k.support)
+        for (int x = 3; x < 19; ++x)
+            for (int y = 3; y < 19; ++y) support[box.at(x, y, 3)] = 1.0f;
+    std::vector<char> fixed(box.size(), 0);
+    if (k.fixedCells)
+        for (int y = 5; y < 17; ++y)
+            for (int z = 4; z < 8; ++z) fixed[box.at(5, y, z)] = fixed[box.at(6, y, z)] = 1;
+
+    // The sparse layer on the same input.
+    auto grid = toGrid(box, clay);
+    std::vector<openvdb::FloatGrid::Ptr> toolGrids;
+    std::vector<MovingToolField> fields;
+    for (const auto& t : tools) {
+        toolGrids.push_back(toGrid(box, t.density));
+        const Vec3d delta = t.displacement;
+        fields.push_back({toolGrids.back().get(), [delta](const Vec3d&) { return delta; }});
+    }
+    auto supportGrid = toGrid(box, support);
+    auto fixedGrid = openvdb::BoolGrid::create(false);
+    for (int x = 0; x < box.nx; ++x)
+        for (int y = 0; y < box.ny; ++y)
+            for (int z = 0; z < box.nz; ++z)
+                if (fixed[box.at(x, y, z)]) fixedGrid->tree().setValueOn(Coord(x, y, z), true);
+    LargeScaleParams params;
+    params.fluidity = k.fluidity;
+    params.distanceOffset = k.offset;
+    const double massBefore = densitySum(*grid);
+    const LargeScaleStats stats = displaceLargeScale(*grid, fields, k.support ? supportGrid.get() : nullptr,
+                                                     k.fixedCells ? fixedGrid.get() : nullptr, params);
+
+    denseLargeScale(box, clay, tools, support, fixed, k.fluidity, k.offset, float(params.borderDensity));
+    const Clay sparse = Clay::fromGrid(grid);
+    const auto result = sparse.toDense(Coord(0), Coord(21));
+    std::size_t differing = 0;
+    for (std::size_t i = 0; i < box.size(); ++i) differing += !sameBits(result[i], clay[i]);
+    EXPECT_EQ(differing, 0u);
+    EXPECT_GT(stats.cellsMoved, 100u);
+    expectRelativelyNear(densitySum(*grid), massBefore, 1e-6);
+}
+
+INSTANTIATE_TEST_SUITE_P(RandomBlocks, LargeScaleVsDense,
+                         ::testing::Values(Case{1, 1, true, false, 1.0, 0.0}, Case{2, 1, false, true, 1.0, 0.0},
+                                           Case{3, 1, true, true, 0.5, 0.0}, Case{4, 1, true, false, 1.0, 2.0},
+                                           Case{5, 2, false, false, 1.0, 0.0}, Case{6, 2, true, true, 0.8, 1.0},
+                                           Case{7, 1, false, false, 1.0, 0.0}));
+
+TEST(LargeScale, WithoutSupportThePieceMovesRigidly)
+{
+    // One tool and nothing holding the clay: every reached cell moves by the tool's motion.
+    Clay clay;
+    clay.addBox(Vec3d(0.5, 0.5, 0.5), Vec3d(8.5, 8.5, 8.5));
+    auto grid = clay.grid().deepCopy();
+    auto tool = openvdb::FloatGrid::create(0.0f);
+    tool->tree().setValueOn(Coord(4, 4, 9), 1.0f);
+    const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(1.0, 0.0, 0.0); }}};
+    displaceLargeScale(*grid, fields, nullptr, nullptr, LargeScaleParams{});
+    const Clay moved = Clay::fromGrid(grid);
+    for (int x = 1; x <= 8; ++x)
+        EXPECT_EQ(moved.sample({Vec3d(x + 1, 4, 4)})[0], clay.sample({Vec3d(x, 4, 4)})[0]) << x;
+}
+
+TEST(LargeScale, TheSupportHoldsAndTheMiddleMovesPartway)
+{
+    // A column pressed from the top on a support: the top moves with the tool, the bottom stays,
+    // and in between the displacement falls with the pseudo-distance (k-rule).
+    Clay clay;
+    clay.addBox(Vec3d(-1.5, -1.5, 0.5), Vec3d(1.5, 1.5, 20.5));
+    auto grid = clay.grid().deepCopy();
+    auto tool = openvdb::FloatGrid::create(0.0f), support = openvdb::FloatGrid::create(0.0f);
+    for (int x = -2; x <= 2; ++x)
+        for (int y = -2; y <= 2; ++y) {
+            tool->tree().setValueOn(Coord(x, y, 21), 1.0f);
+            support->tree().setValueOn(Coord(x, y, 0), 1.0f);
+        }
+    const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.0, 0.0, -0.5); }}};
+    std::vector<Coord> touched;
+    displaceLargeScale(*grid, fields, support.get(), nullptr, LargeScaleParams{}, &touched);
+    EXPECT_FALSE(touched.empty());
+    const Clay moved = Clay::fromGrid(grid);
+    // Cell 20 (attached to the tool) moved 0.5 down: half of it left for cell 19.
+    EXPECT_NEAR(moved.sample({Vec3d(0, 0, 20.0)})[0], 0.5f, 1e-5f);
+    // Cell 1 (attached to the support) kept its matter, and received some from above.
+    EXPECT_GE(moved.sample({Vec3d(0, 0, 1.0)})[0], 1.0f);
+    // On average the column moved by about half the tool's motion: the k-rule interpolates
+    // from 0.5 at the tool to 0 at the support.
+    const double drop = centroid(clay, Coord(-3, -3, -2), Coord(3, 3, 24)).z()
+                        - centroid(moved, Coord(-3, -3, -2), Coord(3, 3, 24)).z();
+    EXPECT_GT(drop, 0.15);
+    EXPECT_LT(drop, 0.35);
+    expectRelativelyNear(moved.mass(), clay.mass(), 1e-6);
+}
+
+TEST(LargeScale, BadParametersAreRefusedBeforeTheGridChanges)
+{
+    Clay clay = makeSphere(4.0);
+    auto grid = clay.grid().deepCopy();
+    auto tool = openvdb::FloatGrid::create(0.0f);
+    tool->tree().setValueOn(Coord(0, 0, 4), 1.0f);
+    const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.0, 0.0, -0.5); }}};
+    for (auto change : std::vector<std::function<void(LargeScaleParams&)>>{
+             [](LargeScaleParams& p) { p.fluidity = 1.5; }, [](LargeScaleParams& p) { p.fluidity = -0.1; },
+             [](LargeScaleParams& p) { p.distanceOffset = -1.0; },
+             [](LargeScaleParams& p) { p.borderDensity = std::numeric_limits<double>::quiet_NaN(); }}) {
+        LargeScaleParams p;
+        change(p);
+        EXPECT_THROW(displaceLargeScale(*grid, fields, nullptr, nullptr, p), InvalidArgument);
+        expectSameDensity(*grid, clay.grid());
+    }
+    const std::vector<MovingToolField> broken{{nullptr, {}}};
+    EXPECT_THROW(displaceLargeScale(*grid, broken, nullptr, nullptr, LargeScaleParams{}), InvalidArgument);
+}
