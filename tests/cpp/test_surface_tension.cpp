@@ -1,6 +1,7 @@
 // Layer 3, surface tension (§3.3): faint flat cells give their matter to denser ones, a stretched
 // neck separates, crumbs are eaten by the clay or dropped, tools are respected, and the result is
 // deterministic with any number of threads.
+#include "DenseSurfaceTension.h"
 #include "Fixtures.h"
 
 #include "vdbclay/Clay.h"
@@ -381,3 +382,64 @@ TEST(SurfaceTension, BadParametersThrowAndLeaveTheGrid)
 }
 
 } // namespace
+
+// --- Against the dense reference ------------------------------------------------------------
+
+struct FaintCase {
+    unsigned seed;
+    std::size_t searchRadius;
+    bool withTool;
+};
+
+class SurfaceTensionVsDense : public ::testing::TestWithParam<FaintCase> {};
+
+TEST_P(SurfaceTensionVsDense, FaintCellsMoveAsTheReferenceSays)
+{
+    const FaintCase k = GetParam();
+    const vdbclay::testing::DenseBox box{20, 20, 20};
+    std::mt19937 rng(k.seed);
+    // Faint enough that no cell can gather up to the iso value in one pass (6 x 0.08 + 0.08 < 0.6):
+    // the pass then makes no crumb, which the reference leaves out.
+    std::uniform_real_distribution<float> faint(0.01f, 0.08f), u(0.0f, 1.0f);
+    // One dense block (a single piece: no crumbs) in a random haze of faint cells.
+    std::vector<float> clay(box.size(), 0.0f), tool(box.size(), 0.0f);
+    for (int x = 3; x < 17; ++x)
+        for (int y = 3; y < 17; ++y)
+            for (int z = 3; z < 17; ++z) {
+                const bool block = x >= 7 && x < 13 && y >= 7 && y < 13 && z >= 7 && z < 13;
+                clay[box.at(x, y, z)] = block ? 1.0f : (u(rng) < 0.35f ? faint(rng) : 0.0f);
+            }
+    if (k.withTool)
+        for (int x = 3; x < 17; ++x)
+            for (int y = 3; y < 17; ++y) tool[box.at(x, y, 14)] = 0.7f;
+    auto toGrid = [&](const std::vector<float>& values) {
+        auto grid = openvdb::FloatGrid::create(0.0f);
+        auto acc = grid->getAccessor();
+        for (int x = 0; x < box.nx; ++x)
+            for (int y = 0; y < box.ny; ++y)
+                for (int z = 0; z < box.nz; ++z)
+                    if (values[box.at(x, y, z)] > 0.0f) acc.setValueOn(Coord(x, y, z), values[box.at(x, y, z)]);
+        return grid;
+    };
+    auto grid = toGrid(clay);
+    auto toolGrid = toGrid(tool);
+    SurfaceTensionParams params;
+    params.searchRadius = k.searchRadius;
+    const SurfaceTensionStats stats = vdbclay::applySurfaceTension(*grid, k.withTool ? toolGrid.get() : nullptr, params);
+    const std::size_t givers = vdbclay::testing::denseFaintCellPass(box, clay, tool, params.lowDensity,
+                                                                    params.targetGradient, int(params.searchRadius));
+    EXPECT_EQ(stats.cellsMoved, givers);
+    EXPECT_GT(givers, 50u);
+    EXPECT_EQ(stats.crumbsRemoved, 0u);
+    auto acc = grid->getConstAccessor();
+    double worst = 0.0;
+    for (int x = 0; x < box.nx; ++x)
+        for (int y = 0; y < box.ny; ++y)
+            for (int z = 0; z < box.nz; ++z)
+                worst = std::max(worst, std::abs(double(acc.getValue(Coord(x, y, z))) - clay[box.at(x, y, z)]));
+    EXPECT_LT(worst, 1e-6);
+}
+
+INSTANTIATE_TEST_SUITE_P(RandomHaze, SurfaceTensionVsDense,
+                         ::testing::Values(FaintCase{1, 1, false}, FaintCase{2, 8, false}, FaintCase{3, 3, true},
+                                           FaintCase{4, 8, true}));
