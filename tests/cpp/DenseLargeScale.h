@@ -17,7 +17,22 @@ struct DenseBox {
     std::size_t size() const { return std::size_t(nx) * ny * nz; }
     std::size_t at(int x, int y, int z) const { return (std::size_t(x) * ny + y) * nz + z; }
     bool inside(int x, int y, int z) const { return x >= 0 && y >= 0 && z >= 0 && x < nx && y < ny && z < nz; }
+    /// The (x, y, z) of a flat index.
+    openvdb::Coord coords(std::size_t c) const
+    {
+        return openvdb::Coord(int(c / (std::size_t(ny) * nz)), int(c / nz % ny), int(c % nz));
+    }
 };
+
+/// The dense values as a sparse grid over index (0, 0, 0) onwards, matter <=> active.
+inline openvdb::FloatGrid::Ptr toSparse(const DenseBox& box, const std::vector<float>& values)
+{
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    auto acc = grid->getAccessor();
+    for (std::size_t c = 0; c < box.size(); ++c)
+        if (values[c] > 0.0f) acc.setValueOn(box.coords(c), values[c]);
+    return grid;
+}
 
 struct DenseMovingTool {
     std::vector<float> density;
@@ -68,8 +83,8 @@ inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const
                 if (!settled[c] && dist[s][c] < far && (best == box.size() || dist[s][c] < dist[s][best])) best = c;
             if (best == box.size()) break;
             settled[best] = 1;
-            const int x = int(best / (std::size_t(box.ny) * box.nz)), y = int(best / box.nz % box.ny),
-                      z = int(best % box.nz);
+            const openvdb::Coord at = box.coords(best);
+            const int x = at.x(), y = at.y(), z = at.z();
             for (const auto& st : steps) {
                 const int a = x + st[0], b = y + st[1], c = z + st[2];
                 if (!box.inside(a, b, c)) continue;

@@ -38,8 +38,8 @@ inline std::size_t denseFaintCellPass(const DenseBox& box, std::vector<float>& c
                 for (int l = 1; l <= searchRadius && !level.empty(); ++l) {
                     std::vector<std::size_t> next;
                     for (std::size_t cell : level) {
-                        const int cx = int(cell / (std::size_t(box.ny) * box.nz)), cy = int(cell / box.nz % box.ny),
-                                  cz = int(cell % box.nz);
+                        const openvdb::Coord at = box.coords(cell);
+                        const int cx = at.x(), cy = at.y(), cz = at.z();
                         for (const auto& s : steps) {
                             const int a = cx + s[0], b = cy + s[1], e = cz + s[2];
                             if (!box.inside(a, b, e)) continue;

@@ -19,17 +19,6 @@ struct Case {
     double fluidity, offset;
 };
 
-openvdb::FloatGrid::Ptr toGrid(const DenseBox& box, const std::vector<float>& values)
-{
-    auto grid = openvdb::FloatGrid::create(0.0f);
-    auto acc = grid->getAccessor();
-    for (int x = 0; x < box.nx; ++x)
-        for (int y = 0; y < box.ny; ++y)
-            for (int z = 0; z < box.nz; ++z)
-                if (values[box.at(x, y, z)] > 0.0f) acc.setValueOn(Coord(x, y, z), values[box.at(x, y, z)]);
-    return grid;
-}
-
 float ball(const Vec3d& p, const Vec3d& c, double r)
 {
     return float(std::clamp(0.5 - ((p - c).length() - r), 0.0, 1.0));
@@ -71,15 +60,15 @@ TEST_P(LargeScaleVsDense, AgreesBitForBit)
             for (int z = 4; z < 8; ++z) fixed[box.at(5, y, z)] = fixed[box.at(6, y, z)] = 1;
 
     // The sparse layer on the same input.
-    auto grid = toGrid(box, clay);
+    auto grid = toSparse(box, clay);
     std::vector<openvdb::FloatGrid::Ptr> toolGrids;
     std::vector<MovingToolField> fields;
     for (const auto& t : tools) {
-        toolGrids.push_back(toGrid(box, t.density));
+        toolGrids.push_back(toSparse(box, t.density));
         const Vec3d delta = t.displacement;
         fields.push_back({toolGrids.back().get(), [delta](const Vec3d&) { return delta; }});
     }
-    auto supportGrid = toGrid(box, support);
+    auto supportGrid = toSparse(box, support);
     auto fixedGrid = openvdb::BoolGrid::create(false);
     for (int x = 0; x < box.nx; ++x)
         for (int y = 0; y < box.ny; ++y)

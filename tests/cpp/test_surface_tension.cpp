@@ -412,17 +412,8 @@ TEST_P(SurfaceTensionVsDense, FaintCellsMoveAsTheReferenceSays)
     if (k.withTool)
         for (int x = 3; x < 17; ++x)
             for (int y = 3; y < 17; ++y) tool[box.at(x, y, 14)] = 0.7f;
-    auto toGrid = [&](const std::vector<float>& values) {
-        auto grid = openvdb::FloatGrid::create(0.0f);
-        auto acc = grid->getAccessor();
-        for (int x = 0; x < box.nx; ++x)
-            for (int y = 0; y < box.ny; ++y)
-                for (int z = 0; z < box.nz; ++z)
-                    if (values[box.at(x, y, z)] > 0.0f) acc.setValueOn(Coord(x, y, z), values[box.at(x, y, z)]);
-        return grid;
-    };
-    auto grid = toGrid(clay);
-    auto toolGrid = toGrid(tool);
+    auto grid = vdbclay::testing::toSparse(box, clay);
+    auto toolGrid = vdbclay::testing::toSparse(box, tool);
     SurfaceTensionParams params;
     params.searchRadius = k.searchRadius;
     const SurfaceTensionStats stats = vdbclay::applySurfaceTension(*grid, k.withTool ? toolGrid.get() : nullptr, params);
