@@ -25,13 +25,9 @@ def main():
     scene.fix_box((-1, -n, -n), (n * 0.15, n, n))
     finger = scene.add_tool(vdbclay.Tool.sphere(n / 16 + 1.5), position=(n * 0.9, -half - n / 16 - 2.5, 0))
     run = Experiment("bend", clay, args.out)
-    run.frame()
     start_y = -half - n / 16 - 2.5
-    steps = int(n / 4 / 0.25)
-    for i in range(1, steps + 1):
-        run.step(lambda: scene.move_tool(finger, position=(n * 0.9, start_y + 0.25 * i, 0)))
-        if i % (steps // 4) == 0:
-            run.frame()
+    steps = int(n / 4 / 0.25)  # push by n / 4, a quarter voxel a step
+    run.move_along(scene, finger, (n * 0.9, start_y, 0), (n * 0.9, start_y + n / 4, 0), steps=steps)
     run.finish()
 
 

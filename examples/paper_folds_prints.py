@@ -19,11 +19,7 @@ def folds(out):
     scene.fix_box((-3, -3, -3), (3, 3, 3))
     finger = scene.add_tool(vdbclay.Tool.sphere(4.0), position=(-18.0, 0, 8.0))
     run = Experiment("folds", clay, out, views=("+z", "-y"))
-    run.frame()
-    for i in range(1, 81):  # along the surface, slightly into it
-        run.step(lambda: scene.move_tool(finger, position=(-18.0 + 0.25 * i, 0, 8.0 - 0.03 * i)))
-        if i % 20 == 0:
-            run.frame()
+    run.move_along(scene, finger, (-18.0, 0, 8.0), (2.0, 0, 5.6), steps=80)  # along the surface, into it
     run.finish()
 
 
@@ -54,10 +50,7 @@ def prints(out):
     vertices, faces = star_mesh(9.0, 4.0)
     stamp = scene.add_tool(vdbclay.Tool.from_mesh(vertices, faces), position=(0, 0, 8.5))
     run = Experiment("prints", clay, out)
-    run.frame()
-    for i in range(1, 13):
-        run.step(lambda: scene.move_tool(stamp, position=(0, 0, 8.5 - 0.25 * i)))
-    run.frame()
+    run.move_along(scene, stamp, (0, 0, 8.5), (0, 0, 5.5), steps=12, frames=1)
     scene.remove_tool(stamp)  # take the stamp away to show its print
     run.step(scene.step)
     run.frame()

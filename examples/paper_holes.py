@@ -21,11 +21,7 @@ def thin_plate(out):
             scene.fix_box((x0, y0, -2), (x1, y1, 2))
     rod = scene.add_tool(vdbclay.Tool.capsule((0, 0, 3.5), (0, 0, 20), 3.5), position=(0, 0, 2.0))
     run = Experiment("hole_plate", clay, out, views=("+z", "-y"))
-    run.frame()
-    for i in range(1, 81):
-        run.step(lambda: scene.move_tool(rod, position=(0, 0, 2.0 - 0.25 * i)))
-        if i % 20 == 0:
-            run.frame()
+    run.move_along(scene, rod, (0, 0, 2.0), (0, 0, -18.0), steps=80)
     run.finish()
 
 
@@ -37,11 +33,7 @@ def thick_fluid_block(out):
     scene.fix_box((10, -13, -7), (13, 13, 7))
     rod = scene.add_tool(vdbclay.Tool.cylinder((0, 0, 0), (0, 0, 24), 3.0), position=(0, 0, 7.5))
     run = Experiment("hole_block_fluid", clay, out, views=("-z", "-y"))
-    run.frame()
-    for i in range(1, 73):
-        run.step(lambda: scene.move_tool(rod, position=(0, 0, 7.5 - 0.25 * i)))
-        if i % 18 == 0:
-            run.frame()
+    run.move_along(scene, rod, (0, 0, 7.5), (0, 0, -10.5), steps=72)
     run.finish()
 
 

@@ -6,6 +6,8 @@ from __future__ import annotations
 import pathlib
 import time
 
+import numpy as np
+
 from .pictures import save_depth_picture
 
 
@@ -36,6 +38,18 @@ class Experiment:
             self.contact_steps += 1
         self.worst_drift = max(self.worst_drift, abs(stats["mass_after"] - self.mass0) / self.mass0)
         return stats
+
+    def move_along(self, scene, tool, start, end, steps: int, frames: int = 4):
+        """Moves `tool` in a straight line from `start` to `end` in `steps` steps (one scene step
+        each), writing a frame before the first and `frames` more evenly spaced along the way."""
+        start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+        self.frame()
+        every = max(1, steps // frames)
+        for i in range(1, steps + 1):
+            position = tuple(start + (end - start) * (i / steps))
+            self.step(lambda: scene.move_tool(tool, position=position))
+            if i % every == 0:
+                self.frame()
 
     def frame(self):
         """Writes a picture of the clay from each view."""
