@@ -4,6 +4,7 @@ add_library(vdbclay STATIC
   src/Shapes.cpp
   src/MeshShape.cpp
   src/EditHistory.cpp
+  src/ChangeLog.cpp
   src/Clay.cpp
   src/ClayIO.cpp
   src/Meshing.cpp

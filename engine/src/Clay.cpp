@@ -135,9 +135,10 @@ bool normaliseLeaf(LeafT& leaf)
 /// Runs an edit: saves the regions it touches, writes the tiles, then applies `op` to the 512
 /// densities of every planned block in parallel (each block independently, so threaded and
 /// serial runs agree), and collapses uniform blocks into tiles. On failure the tree is
-/// restored; on success the saved state becomes an undo step.
-void runEdit(TreeT& tree, EditHistory& history, const EditPlan& plan,
-             const std::function<void(std::size_t block, float* values)>& op)
+/// restored; on success the saved state becomes an undo step, and the regions that changed
+/// are returned.
+std::vector<Region> runEdit(TreeT& tree, EditHistory& history, const EditPlan& plan,
+                            const std::function<void(std::size_t block, float* values)>& op)
 {
     Delta before = Delta::capture(tree, plan.regions());
     try {
@@ -164,7 +165,10 @@ void runEdit(TreeT& tree, EditHistory& history, const EditPlan& plan,
     // Every edit is one undo step, even one that changed nothing (it then stores nothing).
     before.dropUnchanged(tree);
     before.reserveFor(tree);
+    std::vector<Region> changed;
+    for (const RegionState& state : before.states()) changed.push_back(state.region);
     history.push(std::move(before));
+    return changed;
 }
 
 openvdb::FloatGrid::Ptr makeDensityGrid(double voxelSize)
@@ -207,6 +211,28 @@ Clay::Clay(openvdb::FloatGrid::Ptr grid, double iso)
 {
 }
 
+Clay::Clay(Clay&& other) noexcept
+    : mGrid(std::move(other.mGrid)), mVoxelSize(other.mVoxelSize), mIso(other.mIso),
+      mHistory(std::move(other.mHistory)), mDenseBudget(other.mDenseBudget)
+{
+    other.mGrid = makeDensityGrid(mVoxelSize); // a moved-from clay is empty, not broken
+    other.noteEverythingChanged();
+}
+
+Clay& Clay::operator=(Clay&& other) noexcept
+{
+    if (this == &other) return *this;
+    mGrid = std::move(other.mGrid);
+    mVoxelSize = other.mVoxelSize;
+    mIso = other.mIso;
+    mHistory = std::move(other.mHistory);
+    mDenseBudget = other.mDenseBudget;
+    other.mGrid = makeDensityGrid(mVoxelSize);
+    other.noteEverythingChanged();
+    noteEverythingChanged();
+    return *this;
+}
+
 Clay Clay::copy() const
 {
     Clay c(mGrid->deepCopy(), mIso);
@@ -229,7 +255,7 @@ void Clay::applyShape(const Shape& shape, EditMode mode, double strength)
 
     const float s = float(strength);
     const double h = mVoxelSize;
-    runEdit(mGrid->tree(), mHistory, plan, [&](std::size_t i, float* values) {
+    noteChanged(runEdit(mGrid->tree(), mHistory, plan, [&](std::size_t i, float* values) {
         float tool[kBlockSize];
         if (plan.blockCoverage[i] == Coverage::Full) std::fill(tool, tool + kBlockSize, 1.0f);
         else shape.fillBlock(h, plan.blocks[i], tool);
@@ -239,7 +265,7 @@ void Clay::applyShape(const Shape& shape, EditMode mode, double strength)
         } else {
             for (int j = 0; j < kBlockSize; ++j) values[j] = std::max(0.0f, values[j] - s * tool[j]);
         }
-    });
+    }));
 }
 
 void Clay::add(const Shape& shape, double strength) { applyShape(shape, EditMode::Add, strength); }
@@ -331,7 +357,7 @@ void Clay::smoothSphere(const openvdb::Vec3d& center, double radius, double stre
     EditPlan plan;
     forEachRegion(box, box, 1, [&](const Coord& o) { plan.blocks.push_back(o); });
     plan.blockCoverage.assign(plan.blocks.size(), Coverage::Partial);
-    runEdit(mGrid->tree(), mHistory, plan, [&](std::size_t b, float* values) {
+    noteChanged(runEdit(mGrid->tree(), mHistory, plan, [&](std::size_t b, float* values) {
         const CoordBBox block(plan.blocks[b], plan.blocks[b].offsetBy(kBlockDim - 1));
         CoordBBox inside = block;
         inside.intersect(box);
@@ -340,11 +366,69 @@ void Clay::smoothSphere(const openvdb::Vec3d& center, double radius, double stre
                 for (int z = inside.min().z(); z <= inside.max().z(); ++z)
                     values[LeafT::coordToOffset(Coord(x, y, z))] =
                         density[at(x - box.min().x(), y - box.min().y(), z - box.min().z())];
-    });
+    }));
 }
 
-bool Clay::undo() { return mHistory.undo(mGrid->tree()); }
-bool Clay::redo() { return mHistory.redo(mGrid->tree()); }
+bool Clay::undo()
+{
+    std::vector<Region> changed;
+    const bool done = mHistory.undo(mGrid->tree(), &changed);
+    noteChanged(changed);
+    return done;
+}
+
+bool Clay::redo()
+{
+    std::vector<Region> changed;
+    const bool done = mHistory.redo(mGrid->tree(), &changed);
+    noteChanged(changed);
+    return done;
+}
+
+// --- Change tracking -------------------------------------------------------------------
+
+std::shared_ptr<ChangeLog> Clay::watchChanges() const
+{
+    auto log = std::make_shared<ChangeLog>();
+    mWatchers.push_back(log);
+    return log;
+}
+
+void Clay::noteChanged(const std::vector<CoordBBox>& boxes) const
+{
+    if (boxes.empty()) return;
+    dropExpiredWatchers();
+    for (const auto& w : mWatchers)
+        if (auto log = w.lock())
+            for (const CoordBBox& b : boxes) log->markBox(b);
+}
+
+void Clay::noteChanged(const std::vector<Region>& regions) const
+{
+    std::vector<CoordBBox> boxes;
+    boxes.reserve(regions.size());
+    for (const Region& r : regions) boxes.push_back(CoordBBox::createCube(r.origin, kRegionDim[r.level]));
+    noteChanged(boxes);
+}
+
+void Clay::noteEverythingChanged() const
+{
+    dropExpiredWatchers();
+    for (const auto& w : mWatchers)
+        if (auto log = w.lock()) log->markEverything();
+}
+
+bool Clay::watched() const
+{
+    dropExpiredWatchers();
+    return !mWatchers.empty();
+}
+
+void Clay::dropExpiredWatchers() const
+{
+    mWatchers.erase(std::remove_if(mWatchers.begin(), mWatchers.end(), [](const auto& w) { return w.expired(); }),
+                    mWatchers.end());
+}
 
 // --- Measures --------------------------------------------------------------------------
 

@@ -95,7 +95,8 @@ void EditHistory::push(Delta before)
     enforceBudget();
 }
 
-bool EditHistory::swapNewest(std::deque<Delta>& from, std::deque<Delta>& to, openvdb::FloatTree& tree)
+bool EditHistory::swapNewest(std::deque<Delta>& from, std::deque<Delta>& to, openvdb::FloatTree& tree,
+                             std::vector<Region>* changed)
 {
     if (from.empty()) return false;
     Delta& saved = from.back();
@@ -110,12 +111,19 @@ bool EditHistory::swapNewest(std::deque<Delta>& from, std::deque<Delta>& to, ope
     mBytes = mBytes - saved.memoryBytes() + current.memoryBytes();
     to.push_back(std::move(current));
     from.pop_back();
+    if (changed) *changed = std::move(regions);
     return true;
 }
 
-bool EditHistory::undo(openvdb::FloatTree& tree) { return swapNewest(mUndo, mRedo, tree); }
+bool EditHistory::undo(openvdb::FloatTree& tree, std::vector<Region>* changed)
+{
+    return swapNewest(mUndo, mRedo, tree, changed);
+}
 
-bool EditHistory::redo(openvdb::FloatTree& tree) { return swapNewest(mRedo, mUndo, tree); }
+bool EditHistory::redo(openvdb::FloatTree& tree, std::vector<Region>* changed)
+{
+    return swapNewest(mRedo, mUndo, tree, changed);
+}
 
 void EditHistory::clear()
 {

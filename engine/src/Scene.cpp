@@ -263,6 +263,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
         throw;
     }
     mClay.mHistory.clear();
+    if (mClay.watched()) mClay.noteChanged(differingRegions(snapshot->tree(), mClay.mGrid->tree()));
     stats.massAfter = mClay.mass();
     if (mCountComponents) {
         stats.components = countComponents(grid, mClay.iso());

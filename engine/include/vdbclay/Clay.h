@@ -7,6 +7,7 @@
 // density * voxelSize^3 of matter.
 #pragma once
 
+#include "vdbclay/ChangeLog.h"
 #include "vdbclay/EditHistory.h"
 #include "vdbclay/Errors.h"
 #include "vdbclay/Mesh.h"
@@ -16,6 +17,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -38,8 +40,10 @@ public:
     /// non-negative values).
     static Clay fromGrid(openvdb::FloatGrid::Ptr grid, double iso = 0.6);
 
-    Clay(Clay&&) noexcept = default;
-    Clay& operator=(Clay&&) noexcept = default;
+    /// Moving keeps each clay's change watchers with the object they watch: the watchers of
+    /// both sides see every cell as changed.
+    Clay(Clay&& other) noexcept;
+    Clay& operator=(Clay&& other) noexcept;
     Clay(const Clay&) = delete;
     Clay& operator=(const Clay&) = delete;
     /// A deep copy of the density and settings, with an empty edit history.
@@ -74,6 +78,12 @@ public:
     const EditHistory& history() const { return mHistory; }
     /// Memory the undo history may use; the oldest edits are forgotten beyond it.
     void setUndoBudgetBytes(std::size_t bytes) { mHistory.setBudgetBytes(bytes); }
+
+    // --- Change tracking (for incremental meshing and the heightfield's row cache) ---------
+    /// A log that from now on receives every region whose densities change: edits, undo,
+    /// redo and deformation steps. The clay keeps only a weak reference: the log lives as long
+    /// as its consumer holds it.
+    std::shared_ptr<ChangeLog> watchChanges() const;
 
     // --- Measures ------------------------------------------------------------------------
     /// Sum of density * voxelSize^3, accumulated in double, tiles included.
@@ -114,12 +124,18 @@ private:
     Clay(openvdb::FloatGrid::Ptr grid, double iso);
     enum class EditMode { Add, Remove };
     void applyShape(const Shape& shape, EditMode mode, double strength);
+    void noteChanged(const std::vector<openvdb::CoordBBox>& boxes) const;
+    void noteChanged(const std::vector<Region>& regions) const;
+    void noteEverythingChanged() const;
+    bool watched() const; ///< some consumer holds a change log
+    void dropExpiredWatchers() const;
 
     openvdb::FloatGrid::Ptr mGrid;
     double mVoxelSize;
     double mIso;
     EditHistory mHistory;
     std::size_t mDenseBudget = std::size_t(1) << 30;
+    mutable std::vector<std::weak_ptr<ChangeLog>> mWatchers;
 };
 
 } // namespace vdbclay

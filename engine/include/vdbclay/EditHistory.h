@@ -62,10 +62,11 @@ public:
 
     /// Records an edit by the state it replaced; clears the redo stack.
     void push(Delta before);
-    /// Reverts the newest edit in `tree`; false when there is nothing to undo.
-    bool undo(openvdb::FloatTree& tree);
+    /// Reverts the newest edit in `tree`; false when there is nothing to undo. `changed`, when
+    /// given, receives the regions written.
+    bool undo(openvdb::FloatTree& tree, std::vector<Region>* changed = nullptr);
     /// Reapplies the newest undone edit; false when there is nothing to redo.
-    bool redo(openvdb::FloatTree& tree);
+    bool redo(openvdb::FloatTree& tree, std::vector<Region>* changed = nullptr);
     void clear();
 
     std::size_t undoDepth() const { return mUndo.size(); }
@@ -76,7 +77,8 @@ public:
     void setBudgetBytes(std::size_t bytes);
 
 private:
-    bool swapNewest(std::deque<Delta>& from, std::deque<Delta>& to, openvdb::FloatTree& tree);
+    bool swapNewest(std::deque<Delta>& from, std::deque<Delta>& to, openvdb::FloatTree& tree,
+                    std::vector<Region>* changed);
     void enforceBudget();
 
     std::deque<Delta> mUndo, mRedo;
