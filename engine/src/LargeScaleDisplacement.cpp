@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <queue>
 #include <string>
 #include <tuple>
@@ -84,18 +85,34 @@ struct Propagation {
     openvdb::FloatGrid::Ptr distance = openvdb::FloatGrid::create(kFar);
     std::vector<Coord> reached;          // in order of settlement
     std::vector<double> toSource;        // pseudo-distance to each other source's cells
+    std::vector<Coord> metImmobile;      // cells of the immobile set met (finite reach only)
 };
 
-Propagation propagate(int source, int sourceCount, const Attachments& attached,
-                      const openvdb::FloatGrid::ConstAccessor& clay, float border)
+/// Limits of one propagation: how far it may go, and (for the immobile set under a finite
+/// reach) which cells it may enter.
+struct PropagationLimits {
+    float maxDistance = kFar;
+    const std::vector<openvdb::FloatGrid::ConstAccessor>* within = nullptr; // enter only cells these reach
+    bool recordImmobile = false;
+};
+
+template<typename OwnerOf>
+Propagation propagate(int source, int sourceCount, int immobile, const std::vector<Coord>& seeds, OwnerOf&& ownerOf,
+                      const openvdb::FloatGrid::ConstAccessor& clay, float border, const PropagationLimits& limits)
 {
     Propagation p;
     p.toSource.assign(sourceCount, double(kFar));
     auto dist = p.distance->getAccessor();
+    const auto inside = [&](const Coord& c) {
+        if (!limits.within) return true;
+        for (const auto& field : *limits.within)
+            if (field.getValue(c) < kFar) return true;
+        return false;
+    };
     // Ties are broken by coordinate, so the settlement order does not depend on the heap.
     using Entry = std::tuple<float, int, int, int>;
     std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
-    for (const Coord& c : attached.cellsOf(source)) {
+    for (const Coord& c : seeds) {
         dist.setValueOn(c, 0.0f);
         heap.emplace(0.0f, c.x(), c.y(), c.z());
     }
@@ -110,12 +127,14 @@ Propagation propagate(int source, int sourceCount, const Attachments& attached,
             const float density = clay.getValue(n);
             if (!(density > border)) continue; // the clay's border
             const float nd = d + 1.0f / density;
-            const int owner = attached.owner(n);
+            const int owner = ownerOf(n);
             if (owner == source) continue;
             if (owner != Attachments::kNone) { // another tool, or the immobile set: stop there
                 p.toSource[owner] = std::min(p.toSource[owner], double(nd));
+                if (limits.recordImmobile && owner == immobile) p.metImmobile.push_back(n);
                 continue;
             }
+            if (nd > limits.maxDistance || !inside(n)) continue;
             if (nd < dist.getValue(n)) {
                 dist.setValueOn(n, nd);
                 heap.emplace(nd, n.x(), n.y(), n.z());
@@ -125,6 +144,39 @@ Propagation propagate(int source, int sourceCount, const Attachments& attached,
     return p;
 }
 
+/// 1 at pseudo-distance 0, fading smoothly to 0 at `reach` (1 everywhere for an infinite reach).
+double fade(double d, double reach)
+{
+    if (!std::isfinite(reach)) return 1.0;
+    const double s = std::clamp(d / reach, 0.0, 1.0);
+    return 1.0 - s * s * (3.0 - 2.0 * s);
+}
+
+/// Whether a clay cell belongs to the immobile set: a fixed cell, or a cell a support covers
+/// or touches (the same rule as Attachments, asked cell by cell so that a finite reach never
+/// visits the whole of a large support).
+class ImmobileProbe {
+public:
+    ImmobileProbe(const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells)
+    {
+        if (staticDensity) mStatic.emplace(staticDensity->getConstAccessor());
+        if (fixedCells) mFixed.emplace(fixedCells->getConstAccessor());
+    }
+    bool operator()(const Coord& c) const
+    {
+        if (mFixed && mFixed->isValueOn(c)) return true;
+        if (!mStatic) return false;
+        if (mStatic->getValue(c) > 0.0f) return true;
+        for (const Coord& step : kSixNeighbours)
+            if (mStatic->getValue(c + step) > 0.0f) return true;
+        return false;
+    }
+
+private:
+    std::optional<openvdb::FloatGrid::ConstAccessor> mStatic;
+    std::optional<openvdb::BoolGrid::ConstAccessor> mFixed;
+};
+
 void requireParams(const LargeScaleParams& params)
 {
     if (!std::isfinite(params.fluidity) || params.fluidity < 0.0 || params.fluidity > 1.0)
@@ -133,6 +185,8 @@ void requireParams(const LargeScaleParams& params)
         throw InvalidArgument("distance_offset must be finite and >= 0, got " + std::to_string(params.distanceOffset));
     if (!std::isfinite(params.borderDensity) || params.borderDensity < 0.0 || params.borderDensity >= 1.0)
         throw InvalidArgument("border_density must be in [0, 1), got " + std::to_string(params.borderDensity));
+    if (std::isnan(params.reach) || !(params.reach > 0.0))
+        throw InvalidArgument("reach must be > 0 (infinity: no fading), got " + std::to_string(params.reach));
 }
 
 } // namespace
@@ -154,13 +208,49 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     auto clay = density.getConstAccessor();
     Attachments attached;
     for (int i = 0; i < moving; ++i) attached.attachTool(i, *tools[i].density, clay, border);
-    if (fixedCells) attached.attachCells(immobile, *fixedCells, clay, border);
-    if (staticDensity) attached.attachTool(immobile, *staticDensity, clay, border);
-    const bool hasImmobile = !attached.cellsOf(immobile).empty();
-    const int sources = moving + (hasImmobile ? 1 : 0);
 
     std::vector<Propagation> fields;
-    for (int s = 0; s < sources; ++s) fields.push_back(propagate(s, sources, attached, clay, border));
+    bool hasImmobile = false;
+    if (std::isfinite(params.reach)) {
+        // Local mode: the moving tools first, each stopping at its reach; then the immobile set
+        // from the supporting cells they met, only where they reached.
+        const ImmobileProbe isImmobile(staticDensity, fixedCells);
+        const auto ownerOf = [&](const Coord& c) {
+            const int owner = attached.owner(c);
+            return owner != Attachments::kNone ? owner : (isImmobile(c) ? immobile : Attachments::kNone);
+        };
+        PropagationLimits limits;
+        limits.maxDistance = float(params.reach);
+        limits.recordImmobile = true;
+        std::vector<Coord> met;
+        for (int i = 0; i < moving; ++i) {
+            fields.push_back(propagate(i, moving + 1, immobile, attached.cellsOf(i), ownerOf, clay, border, limits));
+            met.insert(met.end(), fields.back().metImmobile.begin(), fields.back().metImmobile.end());
+        }
+        std::sort(met.begin(), met.end());
+        met.erase(std::unique(met.begin(), met.end()), met.end());
+        hasImmobile = !met.empty();
+        if (hasImmobile) {
+            std::vector<openvdb::FloatGrid::ConstAccessor> reachedBy;
+            for (const Propagation& f : fields) reachedBy.push_back(f.distance->getConstAccessor());
+            PropagationLimits within;
+            within.within = &reachedBy;
+            fields.push_back(propagate(immobile, moving + 1, immobile, met, ownerOf, clay, border, within));
+        } else {
+            for (Propagation& f : fields) f.toSource.resize(moving);
+        }
+    } else {
+        if (fixedCells) attached.attachCells(immobile, *fixedCells, clay, border);
+        if (staticDensity) attached.attachTool(immobile, *staticDensity, clay, border);
+        const std::vector<Coord> immobileCells = attached.cellsOf(immobile);
+        hasImmobile = !immobileCells.empty();
+        const int sources = moving + (hasImmobile ? 1 : 0);
+        const auto ownerOf = [&](const Coord& c) { return attached.owner(c); };
+        for (int s = 0; s < sources; ++s)
+            fields.push_back(propagate(s, sources, immobile, s == immobile ? immobileCells : attached.cellsOf(s),
+                                       ownerOf, clay, border, PropagationLimits{}));
+    }
+    const int sources = int(fields.size());
     // d_ij: the lowest pseudo-distance between the cells of two sources, from either side.
     auto between = [&](int i, int j) {
         return std::min(fields[i].toSource[j], fields[j].toSource[i]) + 2.0 * params.distanceOffset;
@@ -182,14 +272,16 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     };
     std::vector<Move> moves;
     std::vector<int> reaching;
-    std::vector<double> d;
+    std::vector<double> d, raw; // pseudo-distances with and without the constant offset
     for (const Coord& c : cells) {
         reaching.clear();
         d.clear();
+        raw.clear();
         for (int s = 0; s < sources; ++s) {
             const float ds = dist[s].getValue(c);
             if (ds < kFar) {
                 reaching.push_back(s);
+                raw.push_back(ds);
                 d.push_back(ds + (ds > 0.0f ? params.distanceOffset : 0.0));
             }
         }
@@ -210,7 +302,7 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
                 }
                 w *= 2.0 / double(r * (r - 1));
             }
-            delta += w * tools[reaching[a]].displacement(p);
+            delta += w * fade(raw[a], params.reach) * tools[reaching[a]].displacement(p);
         }
         delta *= params.fluidity;
         const float matter = clay.getValue(c);

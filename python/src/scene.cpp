@@ -113,7 +113,7 @@ struct PyScene {
 
 /// The settings of the three paper layers, as keyword arguments (None keeps the current value).
 struct LayerSettings {
-    std::optional<double> fluidity, distanceOffset, excessThreshold, tensionThreshold, targetGradient;
+    std::optional<double> fluidity, distanceOffset, excessThreshold, tensionThreshold, targetGradient, reach;
     std::optional<std::size_t> maxRelaxIterations, crumbMaxCells;
     std::optional<bool> overMove, returnCrumbs;
 };
@@ -139,6 +139,7 @@ void configure(vdbclay::Scene& scene, const LayerSettings& s)
     vdbclay::SurfaceTensionParams tp = tension ? tension->params() : vdbclay::SurfaceTensionParams{};
     if (s.fluidity) lp.fluidity = *s.fluidity;
     if (s.distanceOffset) lp.distanceOffset = *s.distanceOffset;
+    if (s.reach) lp.reach = *s.reach;
     if (s.excessThreshold) mp.excessThreshold = *s.excessThreshold;
     if (s.maxRelaxIterations) mp.maxIterations = *s.maxRelaxIterations;
     if (s.overMove) mp.overMove = *s.overMove;
@@ -157,16 +158,17 @@ void configure(vdbclay::Scene& scene, const LayerSettings& s)
 #define VDBCLAY_LAYER_KWARGS                                                                                    \
     "fluidity"_a = py::none(), "excess_threshold"_a = py::none(), "max_relax_iterations"_a = py::none(),        \
     "tension_threshold"_a = py::none(), "distance_offset"_a = py::none(), "over_move"_a = py::none(),           \
-    "target_gradient"_a = py::none(), "crumb_max_cells"_a = py::none(), "return_crumbs"_a = py::none()
+    "target_gradient"_a = py::none(), "crumb_max_cells"_a = py::none(), "return_crumbs"_a = py::none(), \
+        "reach"_a = py::none()
 
 LayerSettings settings(std::optional<double> fluidity, std::optional<double> excessThreshold,
                        std::optional<std::size_t> maxRelax, std::optional<double> tensionThreshold,
                        std::optional<double> distanceOffset, std::optional<bool> overMove,
                        std::optional<double> targetGradient, std::optional<std::size_t> crumbMaxCells,
-                       std::optional<bool> returnCrumbs)
+                       std::optional<bool> returnCrumbs, std::optional<double> reach)
 {
-    return LayerSettings{fluidity,         distanceOffset, excessThreshold, tensionThreshold, targetGradient,
-                         maxRelax,         crumbMaxCells,  overMove,        returnCrumbs};
+    return LayerSettings{fluidity, distanceOffset, excessThreshold, tensionThreshold, targetGradient, reach,
+                         maxRelax, crumbMaxCells,  overMove,        returnCrumbs};
 }
 
 /// The pipeline as Python sees it: layer names in order, with enable, disable and move.
@@ -277,26 +279,28 @@ void bindScene(py::module_& m)
                          std::optional<std::size_t> maxRelax, std::optional<double> tensionThreshold,
                          std::optional<double> distanceOffset, std::optional<bool> overMove,
                          std::optional<double> targetGradient, std::optional<std::size_t> crumbMaxCells,
-                         std::optional<bool> returnCrumbs) {
+                         std::optional<bool> returnCrumbs, std::optional<double> reach) {
                  auto& clay = clayObject.cast<PyClay&>();
                  auto scene = std::make_unique<vdbclay::Scene>(clay.clay);
                  configure(*scene, settings(fluidity, excessThreshold, maxRelax, tensionThreshold, distanceOffset,
-                                            overMove, targetGradient, crumbMaxCells, returnCrumbs));
+                                            overMove, targetGradient, crumbMaxCells, returnCrumbs, reach));
                  return PyScene{clayObject, &clay, std::move(scene)};
              }),
              "clay"_a, VDBCLAY_LAYER_KWARGS,
              "clay: the Clay to deform. fluidity in [0, 1] (1 dry, 0 fluid; default 1); excess_threshold >= 1 "
              "(1.01); max_relax_iterations > 0 (300000); tension_threshold in (0, 1) (0.3); distance_offset >= 0 "
-             "(0); over_move (True); target_gradient >= 0 (0.25); crumb_max_cells >= 1 (8); return_crumbs (True).")
+             "(0); over_move (True); target_gradient >= 0 (0.25); crumb_max_cells >= 1 (8); return_crumbs (True); reach > 0, the pseudo-distance at which a moving "
+             "tool's influence fades to 0 (infinity: the paper's rule; a finite reach keeps a press local and "
+             "its cost local).")
         .def(
             "configure",
             [](PyScene& self, std::optional<double> fluidity, std::optional<double> excessThreshold,
                std::optional<std::size_t> maxRelax, std::optional<double> tensionThreshold,
                std::optional<double> distanceOffset, std::optional<bool> overMove,
                std::optional<double> targetGradient, std::optional<std::size_t> crumbMaxCells,
-               std::optional<bool> returnCrumbs) {
+               std::optional<bool> returnCrumbs, std::optional<double> reach) {
                 const auto s = settings(fluidity, excessThreshold, maxRelax, tensionThreshold, distanceOffset,
-                                        overMove, targetGradient, crumbMaxCells, returnCrumbs);
+                                        overMove, targetGradient, crumbMaxCells, returnCrumbs, reach);
                 self.locked([&](vdbclay::Scene& scene) {
                     configure(scene, s);
                     return 0;

@@ -153,7 +153,9 @@ TEST(LargeScale, BadParametersAreRefusedBeforeTheGridChanges)
     for (auto change : std::vector<std::function<void(LargeScaleParams&)>>{
              [](LargeScaleParams& p) { p.fluidity = 1.5; }, [](LargeScaleParams& p) { p.fluidity = -0.1; },
              [](LargeScaleParams& p) { p.distanceOffset = -1.0; },
-             [](LargeScaleParams& p) { p.borderDensity = std::numeric_limits<double>::quiet_NaN(); }}) {
+             [](LargeScaleParams& p) { p.borderDensity = std::numeric_limits<double>::quiet_NaN(); },
+             [](LargeScaleParams& p) { p.reach = 0.0; }, [](LargeScaleParams& p) { p.reach = -3.0; },
+             [](LargeScaleParams& p) { p.reach = std::numeric_limits<double>::quiet_NaN(); }}) {
         LargeScaleParams p;
         change(p);
         EXPECT_THROW(displaceLargeScale(*grid, fields, nullptr, nullptr, p), InvalidArgument);
@@ -161,4 +163,86 @@ TEST(LargeScale, BadParametersAreRefusedBeforeTheGridChanges)
     }
     const std::vector<MovingToolField> broken{{nullptr, {}}};
     EXPECT_THROW(displaceLargeScale(*grid, broken, nullptr, nullptr, LargeScaleParams{}), InvalidArgument);
+}
+
+namespace {
+
+/// A flat block [-half, half]^2 x [0, height] on a support plane at z = 0, pressed at the centre
+/// of its top by a 5x5 tool moving down by 0.5: one layer-1 step with `params`.
+struct LocalPress {
+    Clay clay;
+    openvdb::FloatGrid::Ptr grid;
+    LargeScaleStats stats;
+
+    LocalPress(int half, int height, const LargeScaleParams& params)
+    {
+        clay.addBox(Vec3d(-half + 0.5, -half + 0.5, 0.5), Vec3d(half - 0.5, half - 0.5, height + 0.5));
+        grid = clay.grid().deepCopy();
+        auto tool = openvdb::FloatGrid::create(0.0f), support = openvdb::FloatGrid::create(0.0f);
+        for (int x = -2; x <= 2; ++x)
+            for (int y = -2; y <= 2; ++y) tool->tree().setValueOn(Coord(x, y, height + 1), 1.0f);
+        support->tree().fill(openvdb::CoordBBox(Coord(-half - 1, -half - 1, 0), Coord(half + 1, half + 1, 0)), 1.0f);
+        const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.0, 0.0, -0.5); }}};
+        stats = displaceLargeScale(*grid, fields, support.get(), nullptr, params);
+    }
+    float at(int x, int y, int z) const { return grid->tree().getValue(Coord(x, y, z)); }
+    float before(int x, int y, int z) const { return clay.grid().tree().getValue(Coord(x, y, z)); }
+};
+
+LargeScaleParams withReach(double reach)
+{
+    LargeScaleParams p;
+    p.reach = reach;
+    return p;
+}
+
+} // namespace
+
+TEST(LargeScaleReach, MatterBeyondTheReachDoesNotMoveAndNearMatterMovesWithTheTool)
+{
+    const double reach = 8.0;
+    const LocalPress press(20, 16, withReach(reach));
+    const double mass = press.clay.mass();
+    expectRelativelyNear(Clay::fromGrid(press.grid).mass(), mass, 1e-6);
+    // Right under the tool the top moved down with it: half the cell left for the one below.
+    EXPECT_NEAR(press.at(0, 0, 16), 0.5f, 1e-3f);
+    // Every cell farther than the reach (plus the splat's one voxel) kept its density exactly.
+    std::size_t checked = 0, moved = 0;
+    for (int x = -19; x <= 19; ++x)
+        for (int y = -19; y <= 19; ++y)
+            for (int z = 1; z <= 16; ++z) {
+                // Pseudo-distance through full clay is at least the Manhattan distance to the tool's cells.
+                const int manhattan = std::max(0, std::abs(x) - 2) + std::max(0, std::abs(y) - 2) + (16 - z);
+                if (manhattan <= reach + 1) continue;
+                ++checked;
+                if (press.at(x, y, z) != press.before(x, y, z)) ++moved;
+            }
+    EXPECT_GT(checked, 10000u);
+    EXPECT_EQ(moved, 0u);
+}
+
+TEST(LargeScaleReach, TheCellsVisitedDoNotGrowWithTheBlock)
+{
+    // The same press on a block four times as wide: the propagation stops at the reach, so it
+    // reaches and moves exactly the same cells.
+    const LocalPress small(12, 12, withReach(6.0)), large(48, 12, withReach(6.0));
+    EXPECT_GT(small.stats.cellsReached, 100u);
+    EXPECT_EQ(small.stats.cellsReached, large.stats.cellsReached);
+    EXPECT_EQ(small.stats.cellsMoved, large.stats.cellsMoved);
+    // With the paper's rule (no fading) the propagation covers the whole block instead.
+    const LocalPress global(48, 12, LargeScaleParams{});
+    EXPECT_GT(global.stats.cellsReached, 20 * large.stats.cellsReached);
+}
+
+TEST(LargeScaleReach, AVeryLongReachGivesThePapersRule)
+{
+    // A reach far beyond the block fades by less than 1e-9: the local computation of the
+    // support's field then sees the whole block, and the result is the paper's.
+    const LocalPress paper(6, 10, LargeScaleParams{}), local(6, 10, withReach(1e6));
+    EXPECT_EQ(paper.stats.cellsReached, local.stats.cellsReached);
+    float worst = 0.0f;
+    for (auto it = paper.grid->cbeginValueOn(); it; ++it)
+        worst = std::max(worst, std::abs(*it - local.grid->tree().getValue(it.getCoord())));
+    EXPECT_LT(worst, 1e-5f);
+    EXPECT_EQ(paper.grid->activeVoxelCount(), local.grid->activeVoxelCount());
 }

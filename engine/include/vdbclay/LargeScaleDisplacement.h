@@ -13,11 +13,19 @@
 //   destination.
 // - §3.1.3: fluidity alpha in [0, 1] scales the transmitted displacements (1 dry, 0 fluid);
 //   the alternative adds a constant to every pseudo-distance (and twice it to d12).
+// - §3.1 also names, and sets aside, a second single-tool rule: "decrease the amplitude of
+//   displacement according to the pseudo-distance to the tool (this way, matter far from the
+//   tool will not move)". `reach` is that rule, as an option: a moving tool's weight fades
+//   smoothly to 0 at pseudo-distance `reach`, and its propagation stops there. It is what
+//   makes a local press local -- without it a finger pressed into a wide block on a table
+//   moves the whole top of the block (the k-rule interpolates across the full thickness) --
+//   and what makes the cost of a step follow the tool's neighbourhood instead of the clay.
 #pragma once
 
 #include <openvdb/openvdb.h>
 
 #include <functional>
+#include <limits>
 #include <vector>
 
 namespace vdbclay {
@@ -38,6 +46,12 @@ struct LargeScaleParams {
     double distanceOffset = 0.0;
     /// Cells below this density are outside the clay for the propagation (its border).
     double borderDensity = 0.05;
+    /// Pseudo-distance (voxels through full clay) at which a moving tool's influence fades to
+    /// 0, > 0; infinity (the default) is the paper's rule, with no fading. The weight of a tool
+    /// at pseudo-distance d is multiplied by 1 - 3 s^2 + 2 s^3, s = d / reach (smooth at both
+    /// ends). With a finite reach, the supports' and fixed cells' field is computed only where
+    /// some moving tool reaches, from the supporting cells that tool met.
+    double reach = std::numeric_limits<double>::infinity();
 };
 
 struct LargeScaleStats {
