@@ -15,6 +15,7 @@ add_library(vdbclay STATIC
   src/Topology.cpp
   src/LargeScaleDisplacement.cpp
   src/MassConservation.cpp
+  src/WindowRelaxation.cpp
   src/SurfaceTension.cpp
   src/Layers.cpp
   src/Scene.cpp

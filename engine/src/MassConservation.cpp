@@ -5,6 +5,8 @@
 
 #include "vdbclay/Errors.h"
 
+#include "WindowRelaxation.h"
+
 #include <algorithm>
 #include <cmath>
 #include <deque>
@@ -219,11 +221,14 @@ MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::F
     validate(params);
     MassConservationStats stats;
     Relaxation relaxation(density, toolDensity, allowedDirections, params);
-    if (seeds) {
-        stats.excessBefore = relaxation.seed(*seeds);
-    } else {
-        stats.excessBefore = relaxation.seed(relaxation.findExcessCells());
-    }
+    const std::vector<openvdb::Coord> found = seeds ? std::vector<openvdb::Coord>{} : relaxation.findExcessCells();
+    const std::vector<openvdb::Coord>& queued = seeds ? *seeds : found;
+    // The same pops on flat arrays when the excess fits the window budget; the tree otherwise.
+    if (params.windowCells > 0)
+        if (auto windowed =
+                detail::relaxInWindow(density, toolDensity, allowedDirections, params, queued, params.windowCells))
+            return *windowed;
+    stats.excessBefore = relaxation.seed(queued);
     relaxation.run(stats);
     return stats;
 }

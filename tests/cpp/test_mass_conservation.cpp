@@ -494,3 +494,36 @@ TEST_F(MassConservation, IsDeterministic)
 }
 
 } // namespace
+
+// --- The dense window against the tree -----------------------------------------------------
+
+TEST_F(MassConservation, TheWindowAndTheTreeGiveBitIdenticalResults)
+{
+    // A sphere pushed into a block: the excess spreads far from the seeds, so the window grows
+    // several times; a small budget makes it give up halfway and leave the work to the tree.
+    const Vec3d center(16.0, 16.0, 24.0);
+    auto tool = makeSphereTool(center, 7.0);
+    auto masks = makeSphereMasks(center, 7.0);
+    auto block = makeBlock(CoordBBox(Coord(0), Coord(31, 31, 23)), 1.0f);
+    for (std::size_t cap : {std::size_t(3000), std::size_t(50000000)}) {
+        MassConservationParams onTree = uncapped(), windowed = uncapped(), overBudget = uncapped();
+        onTree.maxIterations = windowed.maxIterations = overBudget.maxIterations = cap;
+        onTree.windowCells = 0;
+        overBudget.windowCells = 20000; // the seeds fit, the spread does not
+        auto a = block->deepCopy(), b = block->deepCopy(), c = block->deepCopy();
+        const MassConservationStats sa = conserveMass(*a, tool.get(), masks.get(), onTree);
+        const MassConservationStats sb = conserveMass(*b, tool.get(), masks.get(), windowed);
+        const MassConservationStats sc = conserveMass(*c, tool.get(), masks.get(), overBudget);
+        if (cap > 3000) EXPECT_GT(sa.cellsTouched, 20000u) << "the excess must spread beyond the small budget";
+        else EXPECT_FALSE(sa.converged);
+        vdbclay::testing::expectSameDensity(*a, *b);
+        vdbclay::testing::expectSameDensity(*a, *c);
+        for (const MassConservationStats* s : {&sb, &sc}) {
+            EXPECT_EQ(s->iterations, sa.iterations);
+            EXPECT_EQ(s->cellsTouched, sa.cellsTouched);
+            EXPECT_EQ(s->excessBefore, sa.excessBefore);
+            EXPECT_EQ(s->excessLeft, sa.excessLeft);
+            EXPECT_EQ(s->converged, sa.converged);
+        }
+    }
+}

@@ -38,6 +38,10 @@ struct MassConservationParams {
     /// §3.2.3: move min(density, 6/5 * excess) instead of the excess, since a sixth of what a cell
     /// gives comes back to it from its neighbours; fewer round trips, faster convergence.
     bool overMove = true;
+    /// The pops run on a dense copy of a box around the excess (several times faster than on
+    /// the tree), which grows as the excess spreads, up to this many cells (10 bytes each);
+    /// beyond, and with 0, they run on the tree. Both give bit-identical results.
+    std::size_t windowCells = std::size_t(16) << 20;
 };
 
 struct MassConservationStats {
