@@ -20,11 +20,12 @@ struct PressScene {
     ToolId finger;
     static constexpr double kRadius = 5.0, kTop = 15.5;
 
-    explicit PressScene(double fluidity = 1.0)
+    explicit PressScene(double fluidity = 1.0, double reach = std::numeric_limits<double>::infinity())
     {
         auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(scene.layer(0));
         LargeScaleParams p = large.params();
         p.fluidity = fluidity;
+        p.reach = reach;
         large.setParams(p);
         clay.addBox(Vec3d(-15.5, -15.5, -0.5), Vec3d(15.5, 15.5, kTop));
         scene.addTool(Tool::box(Vec3d(-20, -20, -4), Vec3d(20, 20, -0.5), 1.0), Pose{}, true);
@@ -72,6 +73,41 @@ TEST(Scene, PressInFluidClayLeavesADentOfThePressedDepthAndARaisedRim)
     // (each cell may hold up to the 1.01 threshold) and out of its sides.
     EXPECT_GT(rimVolume, 0.3 * dentVolume);
     EXPECT_LT(rimVolume, dentVolume);
+}
+
+TEST(Scene, PressInDryClayWithAReachDentsLocallyAndLeavesTheFarSurface)
+{
+    // Dry clay (fluidity 1) under the paper's k-rule moves the whole top of the block with the
+    // finger; with a short reach, the press is local: a dent of the pressed depth, the surface
+    // far from the finger where it was (up to the block's swelling under the 1.01 threshold,
+    // 0.01 x its 16 voxels of height) and a low rim: dry clay is pushed down ahead of the
+    // finger and compressed into the block, where fluid clay is pushed out sideways.
+    PressScene press(1.0, 0.6 * PressScene::kRadius);
+    const double mass = press.clay.mass();
+    const double depth = 4.0;
+    press.pressTo(depth);
+    expectRelativelyNear(press.clay.mass(), mass, 1e-6);
+    const double centre = surfaceHeight(press.clay, 0, 0, -2, 30);
+    EXPECT_NEAR(centre, press.kTop - depth, 1.0);
+    double rimRise = -1e9, farChange = 0.0;
+    for (int x = -15; x <= 15; ++x)
+        for (int y = -15; y <= 15; ++y) {
+            const double change = surfaceHeight(press.clay, x, y, -2, 30) - press.kTop;
+            const double r = std::sqrt(double(x * x + y * y));
+            if (r > PressScene::kRadius + 0.5 && r < PressScene::kRadius + 4.0) rimRise = std::max(rimRise, change);
+            if (r > 3.0 * PressScene::kRadius && std::abs(x) < 15 && std::abs(y) < 15)
+                farChange = std::max(farChange, std::abs(change));
+        }
+    std::cout << "[ figures  ] dry press with reach: centre " << centre << " (top " << press.kTop << "), rim rise "
+              << rimRise << ", largest change beyond 3 radii " << farChange << "\n";
+    EXPECT_GT(rimRise, 0.03);
+    EXPECT_LT(farChange, 0.2);
+    // Without the reach the same press sinks the far surface too (the paper's rule).
+    PressScene global(1.0);
+    global.pressTo(depth);
+    const double farGlobal = press.kTop - surfaceHeight(global.clay, 14, 0, -2, 30);
+    std::cout << "[ figures  ] dry press, paper's rule: the surface 14 voxels away sank " << farGlobal << "\n";
+    EXPECT_GT(farGlobal, 3.0 * farChange);
 }
 
 TEST(Scene, NoMatterStaysInsideAToolsCore)
