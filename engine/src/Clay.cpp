@@ -403,16 +403,18 @@ void Clay::noteChanged(const std::vector<CoordBBox>& boxes) const
             for (const CoordBBox& b : boxes) log->markBox(b);
 }
 
-void Clay::noteChanged(const std::vector<Region>& regions) const
+void Clay::noteChanged(const std::vector<Region>& regions)
 {
+    ++mEditRevision;
     std::vector<CoordBBox> boxes;
     boxes.reserve(regions.size());
     for (const Region& r : regions) boxes.push_back(CoordBBox::createCube(r.origin, kRegionDim[r.level]));
     noteChanged(boxes);
 }
 
-void Clay::noteEverythingChanged() const
+void Clay::noteEverythingChanged()
 {
+    ++mEditRevision;
     dropExpiredWatchers();
     for (const auto& w : mWatchers)
         if (auto log = w.lock()) log->markEverything();

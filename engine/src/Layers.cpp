@@ -41,7 +41,8 @@ void MassConservationLayer::setParams(const MassConservationParams& params)
 
 void MassConservationLayer::apply(LayerContext& c)
 {
-    const MassConservationStats s = conserveMass(c.density, c.toolDensity, c.toolDirections, mParams);
+    const MassConservationStats s =
+        conserveMass(c.density, c.toolDensity, c.toolDirections, mParams, nullptr, &c.touched);
     c.report.cellsTouched += s.cellsTouched;
     c.report.relaxIterations += s.iterations;
     c.report.excessLeft = s.excessLeft;
@@ -59,7 +60,8 @@ void SurfaceTensionLayer::apply(LayerContext& c)
 {
     SurfaceTensionParams p = mParams;
     p.iso = c.iso;
-    const SurfaceTensionStats s = applySurfaceTension(c.density, c.toolDensity, p);
+    // Crumbs can only appear where matter moved this step, unless the clay changed elsewhere.
+    const SurfaceTensionStats s = applySurfaceTension(c.density, c.toolDensity, p, c.wholeClay ? nullptr : &c.touched);
     c.report.cellsTouched += s.cellsMoved;
     c.report.crumbsRemoved += s.crumbsRemoved;
 }

@@ -99,7 +99,7 @@ public:
         return cells;
     }
 
-    void run(MassConservationStats& stats)
+    void run(MassConservationStats& stats, std::vector<openvdb::Coord>* changed)
     {
         while (!mQueue.empty() && stats.iterations < mParams.maxIterations) {
             const openvdb::Coord c = mQueue.front();
@@ -110,6 +110,8 @@ public:
         }
         stats.converged = mQueue.empty();
         stats.cellsTouched = static_cast<std::size_t>(mFlags.activeVoxelCount());
+        if (changed)
+            for (auto it = mFlags.cbeginValueOn(); it; ++it) changed->push_back(it.getCoord());
         stats.excessLeft = excessLeft();
     }
 
@@ -216,7 +218,8 @@ private:
 MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                    const openvdb::Int32Grid* allowedDirections,
                                    const MassConservationParams& params,
-                                   const std::vector<openvdb::Coord>* seeds)
+                                   const std::vector<openvdb::Coord>* seeds,
+                                   std::vector<openvdb::Coord>* changed)
 {
     validate(params);
     MassConservationStats stats;
@@ -226,10 +229,11 @@ MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::F
     // The same pops on flat arrays when the excess fits the window budget; the tree otherwise.
     if (params.windowCells > 0)
         if (auto windowed =
-                detail::relaxInWindow(density, toolDensity, allowedDirections, params, queued, params.windowCells))
+                detail::relaxInWindow(density, toolDensity, allowedDirections, params, queued, params.windowCells,
+                                      changed))
             return *windowed;
     stats.excessBefore = relaxation.seed(queued);
-    relaxation.run(stats);
+    relaxation.run(stats, changed);
     return stats;
 }
 

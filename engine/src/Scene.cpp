@@ -217,6 +217,15 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
 
     StepStats stats;
     stats.massBefore = mClay.mass();
+    // Layers that work near the cells changed this step must see the whole clay when it changed
+    // elsewhere since the last step, or when a layer of unknown behaviour is in the pipeline.
+    const bool editedElsewhere = !mSeenEditRevision || *mSeenEditRevision != mClay.mEditRevision;
+    bool customLayer = false;
+    for (const auto& [layer, enabled] : mLayers)
+        if (enabled && !dynamic_cast<const LargeScaleDisplacementLayer*>(layer.get())
+            && !dynamic_cast<const MassConservationLayer*>(layer.get())
+            && !dynamic_cast<const SurfaceTensionLayer*>(layer.get()))
+            customLayer = true;
     const std::size_t componentsBefore = mCountComponents ? countComponents(grid, mClay.iso()) : 0;
     try {
         double travel = 0.0;
@@ -251,7 +260,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
                 placed.push_back(&*ts->placed);
                 isStatic.push_back(ts->isStatic);
             }
-            runLayers(moving, placed, isStatic, stats);
+            runLayers(moving, placed, isStatic, customLayer || (editedElsewhere && s == 1), stats);
             ++stats.substeps;
         }
     } catch (...) {
@@ -263,6 +272,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
         throw;
     }
     mClay.mHistory.clear();
+    mSeenEditRevision = mClay.mEditRevision;
     if (mClay.watched()) mClay.noteChanged(differingRegions(snapshot->tree(), mClay.mGrid->tree()));
     stats.massAfter = mClay.mass();
     if (mCountComponents) {
@@ -274,7 +284,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
 }
 
 void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
-                      const std::vector<bool>& isStatic, StepStats& stats)
+                      const std::vector<bool>& isStatic, bool wholeClay, StepStats& stats)
 {
     // The tools' room: their densities summed (clamped to 1), with each cell's outward
     // directions taken from the tool that fills it most; the supports' density on its own.
@@ -317,7 +327,8 @@ void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vec
                              anyStatic ? staticDensity.get() : nullptr,
                              anyFixed ? mFixed.get() : nullptr,
                              touched,
-                             report};
+                             report,
+                             wholeClay};
         const auto start = std::chrono::steady_clock::now();
         layer->apply(context);
         const double ms = milliseconds(start);

@@ -131,7 +131,7 @@ public:
     }
 
     /// Writes the changed cells back, leaf block by leaf block, and fills in the figures.
-    void finish(MassConservationStats& stats)
+    void finish(MassConservationStats& stats, std::vector<Coord>* changed)
     {
         using LeafT = openvdb::FloatTree::LeafNodeType;
         openvdb::FloatGrid::Accessor acc = mGrid.getAccessor();
@@ -144,6 +144,7 @@ public:
                     if (!(mFlags[i] & kWritten)) continue;
                     ++written;
                     const Coord c(x, y, z);
+                    if (changed) changed->push_back(c);
                     if (!leaf || (c.z() & ~int(LeafT::DIM - 1)) != leaf->origin().z()) leaf = acc.touchLeaf(c);
                     const openvdb::Index offset = LeafT::coordToOffset(c);
                     if (mDensity[i] > 0.0f) leaf->setValueOn(offset, mDensity[i]);
@@ -233,7 +234,8 @@ private:
 std::optional<MassConservationStats> relaxInWindow(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                                    const openvdb::Int32Grid* allowedDirections,
                                                    const MassConservationParams& params,
-                                                   const std::vector<Coord>& seeds, std::size_t budgetCells)
+                                                   const std::vector<Coord>& seeds, std::size_t budgetCells,
+                                                   std::vector<Coord>* changed)
 {
     MassConservationStats stats;
     if (seeds.empty()) {
@@ -249,7 +251,7 @@ std::optional<MassConservationStats> relaxInWindow(openvdb::FloatGrid& density, 
     Coord escaped;
     while (!window.run(stats, escaped))
         if (!window.cover(window.grownToHold(escaped), budgetCells)) return std::nullopt;
-    window.finish(stats);
+    window.finish(stats, changed);
     return stats;
 }
 

@@ -20,6 +20,7 @@ namespace vdbclay::detail {
 std::optional<MassConservationStats> relaxInWindow(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                                    const openvdb::Int32Grid* allowedDirections,
                                                    const MassConservationParams& params,
-                                                   const std::vector<openvdb::Coord>& seeds, std::size_t budgetCells);
+                                                   const std::vector<openvdb::Coord>& seeds, std::size_t budgetCells,
+                                                   std::vector<openvdb::Coord>* changed);
 
 } // namespace vdbclay::detail

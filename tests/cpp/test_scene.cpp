@@ -369,3 +369,21 @@ TEST(Scene, LayersCanBeAddedReorderedDisabledAndAFailedStepRollsBack)
     expectSameDensity(press.clay.grid(), *before);
     EXPECT_EQ(press.scene.pose(press.finger).translation, pose.translation);
 }
+
+TEST(Scene, ACrumbSculptedBetweenStepsFarFromTheToolIsStillRemoved)
+{
+    // Steps look for crumbs only near the cells they changed, unless the clay was edited since
+    // the last step: then the whole clay is searched once.
+    PressScene press(0.0);
+    press.pressTo(1.0);
+    const double mass = press.clay.mass();
+    press.clay.addSphere(Vec3d(12, 12, 25), 0.7); // a lone speck far above a corner
+    const double withSpeck = press.clay.mass();
+    ASSERT_GT(withSpeck, mass);
+    const StepStats stats = press.scene.step();
+    EXPECT_GE(stats.crumbs, 1u);
+    EXPECT_EQ(press.clay.grid().tree().getValue(Coord(12, 12, 25)), 0.0f);
+    expectRelativelyNear(press.clay.mass(), withSpeck, 1e-6); // its matter went back to the clay
+    // The next step, with no edit in between, searches only near what it changed: the speck is gone.
+    EXPECT_EQ(press.scene.step().crumbs, 0u);
+}

@@ -125,8 +125,8 @@ private:
     enum class EditMode { Add, Remove };
     void applyShape(const Shape& shape, EditMode mode, double strength);
     void noteChanged(const std::vector<openvdb::CoordBBox>& boxes) const;
-    void noteChanged(const std::vector<Region>& regions) const;
-    void noteEverythingChanged() const;
+    void noteChanged(const std::vector<Region>& regions); ///< an edit, undo or redo
+    void noteEverythingChanged();
     bool watched() const; ///< some consumer holds a change log
     void dropExpiredWatchers() const;
 
@@ -136,6 +136,9 @@ private:
     EditHistory mHistory;
     std::size_t mDenseBudget = std::size_t(1) << 30;
     mutable std::vector<std::weak_ptr<ChangeLog>> mWatchers;
+    /// Counts the changes made outside deformation steps (edits, undo, redo, replacement), so
+    /// that a scene knows when its incremental layers must look at the whole clay again.
+    std::uint64_t mEditRevision = 0;
 };
 
 } // namespace vdbclay

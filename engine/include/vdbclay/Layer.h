@@ -34,6 +34,10 @@ struct LayerContext {
     const openvdb::BoolGrid* fixedCells;             ///< cells whose matter never moves
     std::vector<openvdb::Coord>& touched;            ///< cells changed so far this step (append)
     LayerReport& report;
+    /// True when the clay may have changed outside the pipeline since the last step (the first
+    /// step, a sculpting edit, undo, or a layer that is not one of the three built-in ones in
+    /// the pipeline): a layer that works only near `touched` must look at the whole clay then.
+    bool wholeClay = true;
 };
 
 class Layer {

@@ -75,11 +75,14 @@ struct MassConservationStats {
 /// queues each receiver that now holds excess and is not queued yet. Mass is conserved up to float
 /// rounding. Serial and deterministic: the same input gives bit-identical output.
 ///
+/// changed, when given, receives every cell whose density was written (for the layers after).
+///
 /// Throws InvalidArgument, before touching the grid, when excessThreshold is not finite or is
 /// below 1, or maxIterations is 0.
 MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                    const openvdb::Int32Grid* allowedDirections,
                                    const MassConservationParams& params,
-                                   const std::vector<openvdb::Coord>* seeds = nullptr);
+                                   const std::vector<openvdb::Coord>* seeds = nullptr,
+                                   std::vector<openvdb::Coord>* changed = nullptr);
 
 } // namespace vdbclay

@@ -8,7 +8,9 @@
 #include "vdbclay/Layer.h"
 #include "vdbclay/Tool.h"
 
+#include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -85,7 +87,7 @@ public:
 private:
     struct ToolSlot;
     void runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
-                   const std::vector<bool>& isStatic, StepStats& stats);
+                   const std::vector<bool>& isStatic, bool wholeClay, StepStats& stats);
     ToolSlot& slot(ToolId id);
     const ToolSlot& slot(ToolId id) const;
 
@@ -94,6 +96,7 @@ private:
     openvdb::BoolGrid::Ptr mFixed;
     std::vector<std::pair<std::unique_ptr<Layer>, bool>> mLayers; // layer, enabled
     bool mCountComponents = true;
+    std::optional<std::uint64_t> mSeenEditRevision; // the clay's edit revision after the last step
 };
 
 } // namespace vdbclay
