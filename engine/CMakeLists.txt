@@ -26,6 +26,13 @@ target_include_directories(vdbclay PUBLIC
 target_link_libraries(vdbclay PUBLIC OpenVDB::openvdb TBB::tbb PRIVATE CGAL::CGAL Eigen3::Eigen)
 target_compile_options(vdbclay PRIVATE -Wall -Wextra)
 
+# Dense-array implementations of the three layers, written to be obviously right: the reference
+# the tests check the sparse layers against, and the dense baseline of the benchmarks. Header-only
+# and not installed (not part of the engine's API).
+add_library(vdbclay_reference INTERFACE)
+target_include_directories(vdbclay_reference INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/reference/include>)
+target_link_libraries(vdbclay_reference INTERFACE vdbclay)
+
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 install(TARGETS vdbclay EXPORT vdbclayTargets

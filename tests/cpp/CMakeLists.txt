@@ -13,7 +13,7 @@ add_executable(vdbclay_tests
   test_scene.cpp
   test_change_log.cpp
 )
-target_link_libraries(vdbclay_tests PRIVATE vdbclay GTest::gtest GTest::gtest_main)
+target_link_libraries(vdbclay_tests PRIVATE vdbclay vdbclay_reference GTest::gtest GTest::gtest_main)
 target_include_directories(vdbclay_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 include(GoogleTest)
 gtest_discover_tests(vdbclay_tests DISCOVERY_TIMEOUT 60)

@@ -1,5 +1,5 @@
 // Layer 1, large-scale displacement (§3.1): against the dense reference, and its own figures.
-#include "DenseLargeScale.h"
+#include "vdbclay/reference/DenseLargeScale.h"
 #include "SceneFixtures.h"
 
 #include "vdbclay/Errors.h"
@@ -7,6 +7,7 @@
 
 using namespace vdbclay;
 using namespace vdbclay::testing;
+using namespace vdbclay::reference;
 using openvdb::Coord;
 using openvdb::Vec3d;
 

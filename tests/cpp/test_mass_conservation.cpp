@@ -1,6 +1,6 @@
 // Layer 2, mass conservation (paper §3.2): behaviour with figures, and agreement with a dense
 // reference on small random grids.
-#include "DenseMassConservation.h"
+#include "vdbclay/reference/DenseMassConservation.h"
 #include "Fixtures.h"
 
 #include "vdbclay/Errors.h"
@@ -391,7 +391,7 @@ TEST_P(MassConservationVsDense, AgreesVoxelByVoxel)
     // 16^3 random cells straddling the origin (several leaves and top nodes), in a dense box
     // with a margin the matter cannot cross.
     const CoordBBox block(Coord(-8), Coord(7));
-    const vdbclay::testing::DenseBox box{Coord(-24), Coord(48)};
+    const vdbclay::reference::DenseRegion box{Coord(-24), Coord(48)};
     const Vec3d center(centerDist(rng), centerDist(rng), centerDist(rng));
     const double radius = radiusDist(rng);
 
@@ -425,7 +425,7 @@ TEST_P(MassConservationVsDense, AgreesVoxelByVoxel)
     params.maxIterations = tc.maxIterations;
     const double before = vdbclay::testing::densitySum(*clay);
     const auto sparse = conserveMass(*clay, tool.get(), masks.get(), params);
-    const auto reference = vdbclay::testing::denseConserveMass(box, density, toolDensity, directions, params);
+    const auto reference = vdbclay::reference::denseConserveMass(box, density, toolDensity, directions, params);
 
     EXPECT_EQ(sparse.iterations, reference.iterations);
     EXPECT_EQ(sparse.converged, reference.converged);

@@ -1,7 +1,7 @@
 // Layer 3, surface tension (§3.3): faint flat cells give their matter to denser ones, a stretched
 // neck separates, crumbs are eaten by the clay or dropped, tools are respected, and the result is
 // deterministic with any number of threads.
-#include "DenseSurfaceTension.h"
+#include "vdbclay/reference/DenseSurfaceTension.h"
 #include "Fixtures.h"
 
 #include "vdbclay/Clay.h"
@@ -396,7 +396,7 @@ class SurfaceTensionVsDense : public ::testing::TestWithParam<FaintCase> {};
 TEST_P(SurfaceTensionVsDense, FaintCellsMoveAsTheReferenceSays)
 {
     const FaintCase k = GetParam();
-    const vdbclay::testing::DenseBox box{20, 20, 20};
+    const vdbclay::reference::DenseBox box{20, 20, 20};
     std::mt19937 rng(k.seed);
     // Faint enough that no cell can gather up to the iso value in one pass (6 x 0.08 + 0.08 < 0.6):
     // the pass then makes no crumb, which the reference leaves out.
@@ -412,12 +412,12 @@ TEST_P(SurfaceTensionVsDense, FaintCellsMoveAsTheReferenceSays)
     if (k.withTool)
         for (int x = 3; x < 17; ++x)
             for (int y = 3; y < 17; ++y) tool[box.at(x, y, 14)] = 0.7f;
-    auto grid = vdbclay::testing::toSparse(box, clay);
-    auto toolGrid = vdbclay::testing::toSparse(box, tool);
+    auto grid = vdbclay::reference::toSparse(box, clay);
+    auto toolGrid = vdbclay::reference::toSparse(box, tool);
     SurfaceTensionParams params;
     params.searchRadius = k.searchRadius;
     const SurfaceTensionStats stats = vdbclay::applySurfaceTension(*grid, k.withTool ? toolGrid.get() : nullptr, params);
-    const std::size_t givers = vdbclay::testing::denseFaintCellPass(box, clay, tool, params.lowDensity,
+    const std::size_t givers = vdbclay::reference::denseFaintCellPass(box, clay, tool, params.lowDensity,
                                                                     params.targetGradient, int(params.searchRadius));
     EXPECT_EQ(stats.cellsMoved, givers);
     EXPECT_GT(givers, 50u);

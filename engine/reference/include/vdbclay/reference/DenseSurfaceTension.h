@@ -4,12 +4,12 @@
 // their densities. (Crumbs are left out: the reference cases hold one dense piece only.)
 #pragma once
 
-#include "DenseLargeScale.h"
+#include "vdbclay/reference/DenseLargeScale.h"
 
 #include <cmath>
 #include <vector>
 
-namespace vdbclay::testing {
+namespace vdbclay::reference {
 
 /// One pass over `clay` in place; returns the number of cells that gave their matter away.
 inline std::size_t denseFaintCellPass(const DenseBox& box, std::vector<float>& clay, const std::vector<float>& tool,
@@ -21,6 +21,10 @@ inline std::size_t denseFaintCellPass(const DenseBox& box, std::vector<float>& c
     std::vector<double> received(box.size(), 0.0);
     std::vector<char> gave(box.size(), 0);
     std::size_t givers = 0;
+    // One visited mask for all searches, reset through the list of cells each search marked:
+    // the searches stay independent and the pass costs what it visits, not a box per faint cell.
+    std::vector<char> seen(box.size(), 0);
+    std::vector<std::size_t> marked;
     for (int x = 0; x < box.nx; ++x)
         for (int y = 0; y < box.ny; ++y)
             for (int z = 0; z < box.nz; ++z) {
@@ -32,9 +36,11 @@ inline std::size_t denseFaintCellPass(const DenseBox& box, std::vector<float>& c
                 const double gz = 0.5 * (value(x, y, z + 1) - value(x, y, z - 1));
                 if (!(std::sqrt(gx * gx + gy * gy + gz * gz) < targetGradient)) continue;
                 // Level by level through cells under no tool, until a level holds denser cells.
-                std::vector<char> seen(box.size(), 0);
+                for (std::size_t m : marked) seen[m] = 0;
+                marked.clear();
                 std::vector<std::size_t> level{c};
                 seen[c] = 1;
+                marked.push_back(c);
                 for (int l = 1; l <= searchRadius && !level.empty(); ++l) {
                     std::vector<std::size_t> next;
                     for (std::size_t cell : level) {
@@ -46,6 +52,7 @@ inline std::size_t denseFaintCellPass(const DenseBox& box, std::vector<float>& c
                             const std::size_t n = box.at(a, b, e);
                             if (seen[n] || tool[n] > 0.0f) continue;
                             seen[n] = 1;
+                            marked.push_back(n);
                             next.push_back(n);
                         }
                     }
@@ -67,4 +74,4 @@ inline std::size_t denseFaintCellPass(const DenseBox& box, std::vector<float>& c
     return givers;
 }
 
-} // namespace vdbclay::testing
+} // namespace vdbclay::reference

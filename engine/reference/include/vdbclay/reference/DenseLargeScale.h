@@ -1,16 +1,21 @@
 // A plain dense-array implementation of the large-scale displacement layer (§3.1), the
 // reference the sparse layer is checked against: the same rules, written the obvious way
-// (an O(n^2) Dijkstra that scans for the nearest unsettled cell, arrays instead of trees).
+// (a textbook Dijkstra with a binary heap, arrays instead of trees). The heap orders by
+// (distance, cell index), the order a scan for the nearest unsettled cell would settle cells
+// in, so it stays the obvious algorithm while the benchmarks can run it on whole scenes.
 #pragma once
 
 #include <openvdb/openvdb.h>
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
+#include <queue>
+#include <utility>
 #include <vector>
 
-namespace vdbclay::testing {
+namespace vdbclay::reference {
 
 struct DenseBox {
     int nx, ny, nz;
@@ -75,13 +80,17 @@ inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const
     std::vector<std::vector<double>> toSource(sources, std::vector<double>(sources, double(far)));
     for (int s = 0; s < sources; ++s) {
         std::vector<char> settled(box.size(), 0);
+        using Entry = std::pair<float, std::size_t>; // (distance, cell): ties settle in index order
+        std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
         for (std::size_t c = 0; c < box.size(); ++c)
-            if (owner[c] == s) dist[s][c] = 0.0f;
-        for (;;) {
-            std::size_t best = box.size();
-            for (std::size_t c = 0; c < box.size(); ++c)
-                if (!settled[c] && dist[s][c] < far && (best == box.size() || dist[s][c] < dist[s][best])) best = c;
-            if (best == box.size()) break;
+            if (owner[c] == s) {
+                dist[s][c] = 0.0f;
+                heap.push({0.0f, c});
+            }
+        while (!heap.empty()) {
+            const auto [d, best] = heap.top();
+            heap.pop();
+            if (settled[best] || d != dist[s][best]) continue; // a stale entry: the cell got closer
             settled[best] = 1;
             const openvdb::Coord at = box.coords(best);
             const int x = at.x(), y = at.y(), z = at.z();
@@ -96,7 +105,10 @@ inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const
                     toSource[s][owner[n]] = std::min(toSource[s][owner[n]], double(nd));
                     continue;
                 }
-                if (nd < dist[s][n]) dist[s][n] = nd;
+                if (nd < dist[s][n]) {
+                    dist[s][n] = nd;
+                    heap.push({nd, n});
+                }
             }
         }
     }
@@ -156,4 +168,4 @@ inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const
     }
 }
 
-} // namespace vdbclay::testing
+} // namespace vdbclay::reference

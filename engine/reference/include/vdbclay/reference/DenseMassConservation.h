@@ -13,10 +13,10 @@
 #include <stdexcept>
 #include <vector>
 
-namespace vdbclay::testing {
+namespace vdbclay::reference {
 
 /// The cells [origin, origin + dims), stored x slowest and z fastest.
-struct DenseBox {
+struct DenseRegion {
     openvdb::Coord origin;
     openvdb::Coord dims;
 
@@ -48,7 +48,7 @@ struct DenseMassResult {
 /// density, tool and directions hold one value per cell of box (tool: 0 where there is none;
 /// directions: kAllDirections where unrestricted). Throws std::out_of_range when matter would
 /// leave the box: the caller must give a box with room around the clay.
-inline DenseMassResult denseConserveMass(const DenseBox& box, std::vector<float>& density,
+inline DenseMassResult denseConserveMass(const DenseRegion& box, std::vector<float>& density,
                                          const std::vector<float>& tool, const std::vector<int>& directions,
                                          const MassConservationParams& params)
 {
@@ -105,4 +105,4 @@ inline DenseMassResult denseConserveMass(const DenseBox& box, std::vector<float>
     return result;
 }
 
-} // namespace vdbclay::testing
+} // namespace vdbclay::reference
