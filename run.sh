@@ -14,7 +14,8 @@ APT_PACKAGES=(build-essential cmake ninja-build ccache git pkg-config
   python3 python3-venv python3-dev
   libopenvdb-dev libtbb-dev libboost-iostreams-dev libblosc-dev libimath-dev python3-imath
   libcgal-dev libgmp-dev libmpfr-dev libeigen3-dev googletest libgtest-dev)
-PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "pytest>=7" "hypothesis>=6")
+PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "pytest>=7" "hypothesis>=6"
+  "matplotlib>=3.5")  # matplotlib: the benchmark plots (python -m vdbclay.bench)
 
 install_system_packages() {
   local missing=()

@@ -206,5 +206,8 @@ inline py::tuple toTuple(const openvdb::Vec3d& v) { return py::make_tuple(v[0], 
 
 /// Binds Tool, Scene and the layers (scene.cpp).
 void bindScene(py::module_& m);
+/// Binds the private benchmark helpers vdbclay._core._bench (reference.cpp, surface_distance.cpp).
+void bindBench(py::module_& m);
+void bindSurfaceDistance(py::module_& m);
 
 } // namespace vdbclay_python

@@ -1,0 +1,398 @@
+"""docs/benchmarks.md from the suite's figures: the targets met or missed, the tables, the plots
+(when matplotlib is installed; the tables are written either way)."""
+
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+import platform
+import statistics
+
+LAYERS = (("large_scale_displacement", "LS"), ("mass_conservation", "MC"), ("surface_tension", "ST"))
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+    try:
+        load = " / ".join(f"{v:.1f}" for v in os.getloadavg())
+    except OSError:
+        load = "?"
+    return (f"{cpu}, {os.cpu_count()} cores, {mem:.0f} GiB, {platform.system()} {platform.release()}, "
+            f"Python {platform.python_version()}; load average at the end of the run {load}")
+
+
+def _f(value, digits=1, pct=False):
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    if isinstance(value, float) and (abs(value) >= 1e5 or (0 < abs(value) < 10 ** -digits)):
+        return f"{value:.1e}"
+    return f"{value:.{digits}f}" + ("%" if pct else "")
+
+
+def _cap(cap):
+    return "unlimited" if cap >= 2**60 else f"{cap:.0e}".replace("+0", "").replace("e", "e")
+
+
+def _ok(runs):
+    return [r for r in runs if r and "error" not in r]
+
+
+def _find(runs, scenario, n, partial=None):
+    for r in _ok(runs):
+        if r.get("scenario") == scenario and r.get("n") == n and (partial is None or r.get("partial") == partial):
+            return r
+    return None
+
+
+def _layer_text(r):
+    ms = r.get("layer_ms", {})
+    parts = [f"{tag} {ms[k]:.1f}" for k, tag in LAYERS if k in ms]
+    if "step_ms" in r and ms:
+        other = r["step_ms"] - sum(ms.get(k, 0.0) for k, _ in LAYERS)
+        parts.append(f"rest {other:.1f}")
+    return " / ".join(parts)
+
+
+def _throughput(r):
+    """Clay cells per second through the layers: cells touched over the layers' time."""
+    layers = sum(r.get("layer_ms", {}).get(k, 0.0) for k, _ in LAYERS)
+    return r["cells_touched"] / (layers / 1e3) if layers > 0 else float("nan")
+
+
+def _rate_over(sparse, dense):
+    """The sparse run's steps per second over the same first contact steps as the dense run."""
+    times = sparse.get("contact_step_ms", [])[: dense["contact_steps"]]
+    return 1e3 / statistics.median(times) if times else float("nan")
+
+
+def _speed(results, scenario, n):
+    r = _find(results["runs"], scenario, n)
+    if not r:
+        return None, "not run"
+    note = f"first {r['contact_steps']} contact steps only" if r.get("partial") else "whole press"
+    return r["steps_per_s"], f"{note}; ms per layer {_layer_text(r)}"
+
+
+def targets(results) -> list:
+    """(target, figure, status, notes) rows; status met / missed / not measured."""
+    rows = []
+
+    def add(name, value, goal, higher=True, fmt="{:.2f}", notes=""):
+        if value is None or (isinstance(value, float) and math.isnan(value)):
+            rows.append((name, "-", "not measured", notes))
+            return
+        met = value >= goal if higher else value <= goal
+        rows.append((name, fmt.format(value), "met" if met else "missed", notes))
+
+    for scenario, n, goal in (("P", 256, 40), ("P", 512, 10), ("B", 256, 25), ("B", 512, 4)):
+        value, note = _speed(results, scenario, n)
+        add(f"{scenario}({n}) >= {goal} steps/s", value, goal, notes=note)
+    runs = [r for r in _ok(results["runs"]) if r["scenario"] == "P" and r.get("cells_touched")]
+    if runs:
+        r = max(runs, key=lambda r: r["n"])
+        add(">= 50 M clay cells/s through the layers", _throughput(r) / 1e6, 50,
+            notes=f"P({r['n']}): {r['cells_touched']:.0f} cells touched per step; ms per layer {_layer_text(r)}")
+    loc = sorted(_ok(results["locality"]), key=lambda r: r["active_voxels"])
+    if len(loc) == 2:
+        small, large = loc
+        ratio = large["step_ms"] / small["step_ms"]
+        big = "x".join(map(str, results["plan"]["locality_large"]))
+        add("L: large block's step <= 2x the small block's", ratio, 2.0, higher=False, fmt="{:.1f}x",
+            notes=f"{small['step_ms']:.1f} ms on 64^3 ({_layer_text(small)}), {large['step_ms']:.1f} ms on "
+                  f"{big}" + ("" if big == "512x512x256" else " (the issue's 512x512x256: --full)")
+                  + f" ({_layer_text(large)}); medians over {large['contact_steps']} contact steps")
+    else:
+        add("L: large block's step <= 2x the small block's", None, 2.0)
+    mem = [m for m in _ok(results["memory"]) if "after_memory_bytes" in m and m["scenario"] == "P"]
+    if mem:
+        m = max(mem, key=lambda m: m["n"])
+        add("persistent memory <= 6 bytes per active voxel (with tiles)",
+            m["after_memory_bytes"] / m["after_active_voxels"], 6.0, higher=False,
+            notes=f"{m['scenario']}({m['n']}) after {m['after_steps']} steps; initial shape "
+                  f"{m['memory_bytes'] / m['active_voxels']:.2f} B/voxel")
+    s, d = _find(results["runs"], "P", 128, partial=False), _find(results["dense"], "P", 128)
+    add("sparse >= dense speed at P(128)", _rate_over(s, d) / d["steps_per_s"] if s and d else None, 1.0,
+        fmt="{:.2f}x", notes=(f"over the first {d['contact_steps']} contact steps: sparse {_rate_over(s, d):.2f} "
+                              f"steps/s, dense {d['steps_per_s']:.2f}; dense ms per layer {_layer_text(d)}")
+        if s and d else "")
+    m512 = [m for m in _ok(results["memory"]) if m["n"] == 512 and m["scenario"] == "P"]
+    if m512:
+        m = m512[0]
+        add("sparse >= 10x less memory than dense at n = 512", m["dense_bytes"] / m["memory_bytes"], 10.0,
+            fmt="{:.0f}x", notes=f"P(512) initial block: sparse {m['memory_bytes'] / 1e6:.1f} MB against a dense float "
+                                 f"array over its bounds, {m['dense_bytes'] / 1e6:.0f} MB (4 B x cells, computed)")
+    meshing = results.get("meshing")
+    if meshing and "speedup" in meshing:
+        add("incremental meshing >= 50x faster than a full remesh during P(512)", meshing["speedup"], 50.0,
+            fmt="{:.0f}x", notes=f"during P({meshing.get('n', '?')})")
+    else:
+        p = [r for r in _ok(results["runs"]) if r["scenario"] == "P" and "full_remesh_ms" in r]
+        note = ""
+        if p:
+            r = max(p, key=lambda r: r["n"])
+            note = f"incremental mesher pending; full remesh of P({r['n']}) {r['full_remesh_ms']:.0f} ms"
+        rows.append(("incremental meshing >= 50x faster than a full remesh during P(512)", "-", "pending", note))
+    mass = results.get("mass")
+    if mass and "error" not in mass:
+        add(f"mass drift <= 1e-6 over {mass['steps']} steps", mass["mass_drift_worst"], 1e-6, higher=False,
+            fmt="{:.1e}", notes=f"P({mass['n']}) pressed in and out; at the end {mass['mass_drift_end']:.1e}")
+    r = _find(results["runs"], "P", 128)
+    add("mesh volume error <= 0.5% after P(128)", abs(r["volume_change_pct"]) if r else None, 0.5, higher=False,
+        fmt="{:.2f}%", notes=f"final mesh against the initial mesh ({r['volume_change_pct']:+.2f}%)" if r else "")
+    ref_n = results["plan"]["reference_n"]
+    for scenario in results["plan"]["scenarios"]:
+        r = _find(results["runs"], scenario, 128)
+        label = f"reference at n = {ref_n}" + ("" if ref_n == 512 else " (the issue asks 512: --full)")
+        add(f"{scenario}(128): mean distance to the reference <= 0.5% of the diagonal",
+            r.get("mean_pct") if r else None, 0.5, higher=False, fmt="{:.3f}%", notes=label)
+        add(f"{scenario}(128): Hausdorff distance to the reference <= 2% of the diagonal",
+            r.get("hausdorff_pct") if r else None, 2.0, higher=False, fmt="{:.3f}%", notes=label)
+    return rows
+
+
+def _table(header, rows):
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return lines
+
+
+def _pareto(points):
+    """Indices of the points no other point beats in both error (lower) and speed (higher)."""
+    keep = []
+    for i, (e, s) in enumerate(points):
+        if not any((e2 <= e and s2 >= s) and (e2 < e or s2 > s) for j, (e2, s2) in enumerate(points) if j != i):
+            keep.append(i)
+    return keep
+
+
+def plots(results, out_dir: pathlib.Path) -> list:
+    """Small PNGs beside the report; [] when matplotlib is missing."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return []
+    written = []
+    names = results["plan"]["scenarios"]
+    fig, axes = plt.subplots(1, len(names), figsize=(10, 3.4))
+    for ax, name in zip(axes, names):
+        runs = [r for r in _ok(results["sweeps"]) if r["scenario"] == name and "mean_pct" in r]
+        pts = [(r["mean_pct"], r["steps_per_s"]) for r in runs]
+        if pts:
+            front = sorted((pts[i] for i in _pareto(pts)))
+            ax.plot([p[0] for p in front], [p[1] for p in front], "-", color="tab:blue", lw=1)
+            for r, (e, s) in zip(runs, pts):
+                marker = "o" if r["cap"] == 300_000 else "s"
+                ax.plot(e, s, marker, color="tab:orange" if r["cap"] == 300_000 else "tab:green", ms=4)
+                label = f"t{r['threshold']}" if r["cap"] == 300_000 else f"c{_cap(r['cap'])}"
+                ax.annotate(label, (e, s), fontsize=6, xytext=(2, 2), textcoords="offset points")
+        ax.set_title(f"{name}({results['plan']['sweep_n']})", fontsize=9)
+        ax.set_xlabel("mean distance to reference, % diag", fontsize=8)
+        ax.tick_params(labelsize=7)
+    axes[0].set_ylabel("steps/s", fontsize=8)
+    fig.tight_layout()
+    path = out_dir / "bench_pareto.png"
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    written.append(path.name)
+
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    for name, colour in zip(names, ("tab:blue", "tab:orange", "tab:green")):
+        runs = sorted((r for r in _ok(results["runs"]) if r["scenario"] == name), key=lambda r: r["n"])
+        if runs:
+            ax.plot([r["n"] for r in runs], [r["steps_per_s"] for r in runs], "o-", color=colour, label=f"{name} sparse")
+        dense = sorted((r for r in _ok(results["dense"]) if r["scenario"] == name), key=lambda r: r["n"])
+        if dense:
+            ax.plot([r["n"] for r in dense], [r["steps_per_s"] for r in dense], "x--", color=colour,
+                    label=f"{name} dense")
+    ax.plot([256, 512], [40, 10], "v", color="tab:blue", label="P targets")
+    ax.plot([256, 512], [25, 4], "v", color="tab:orange", label="B targets")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("n", fontsize=8)
+    ax.set_ylabel("steps/s", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    path = out_dir / "bench_speed.png"
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    written.append(path.name)
+
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    for name, colour in zip(names, ("tab:blue", "tab:orange", "tab:green")):
+        mem = sorted((m for m in _ok(results["memory"]) if m["scenario"] == name), key=lambda m: m["n"])
+        if mem:
+            ax.plot([m["n"] for m in mem], [m["memory_bytes"] / 1e6 for m in mem], "o-", color=colour,
+                    label=f"{name} sparse grid")
+            ax.plot([m["n"] for m in mem], [m["dense_bytes"] / 1e6 for m in mem], "x--", color=colour,
+                    label=f"{name} dense array")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("n", fontsize=8)
+    ax.set_ylabel("MB", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    path = out_dir / "bench_memory.png"
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    written.append(path.name)
+    return written
+
+
+def write(results, out: pathlib.Path) -> str:
+    plan = results["plan"]
+    lines = ["# Benchmarks", "",
+             "Generated by `" + results.get("command", "python -m vdbclay.bench") + "` (the whole suite; `--full` runs the "
+             "issue's full specification, far longer today). Benchmarks are not tests: nothing asserts a time.", "",
+             f"Machine: {results.get('machine', '?')}. The run took {results.get('wall_s', 0) / 60:.1f} minutes. "
+             "Each job runs in a process of its own (its peak resident memory is its own). Steps per second are "
+             "medians over the steps in contact; on a shared 2-core machine, timings taken while other work runs "
+             "are noisy (the load average above says how busy it was).", "",
+             f"Plan ({plan['label']}): P, B, H pressed to the end at n = {', '.join(map(str, plan['sizes']))}; "
+             + (f"P and B at n = {', '.join(f'{n} (first {s} contact steps)' for n, s in plan['partial'].items())} "
+                "for their speed only; " if plan["partial"] else "")
+             + f"the threshold and cap sweeps at n = {plan['sweep_n']}; the reference run (relaxation uncapped, "
+             f"threshold 1.001) at n = {plan['reference_n']}"
+             + ("" if plan["reference_n"] == 512 else " instead of the issue's 512, which `--full` runs")
+             + ". Scenes live in a unit world (voxel size 1/n), so runs at different n compare in the same units. "
+             "Counting pieces each step (a diagnostic, not a layer) is off in every run.", "",
+             "Layer abbreviations: LS large-scale displacement, MC mass conservation, ST surface tension, rest "
+             "what the step spends outside the layers (placing tools, the rollback snapshot, change tracking, "
+             "the Python call).", ""]
+
+    lines += ["## Targets", ""]
+    lines += _table(("target", "figure", "status", "notes"), targets(results))
+
+    images = plots(results, out.parent)
+    if images:
+        lines += ["", "## Plots", ""] + [f"![{name}]({name})" for name in images]
+    else:
+        lines += ["", "(matplotlib is not installed: no plots.)"]
+
+    lines += ["", "## Scenarios against n (default settings: threshold 1.01, cap 3e5)", "",
+              "Cells touched: median per contact step. Throughput: cells touched over the layers' time. Memory: the "
+              "sparse grid at the end. Mass drift: worst over the steps. Max density and the fraction above the "
+              "threshold: worst at the end of a step. Volume change: final mesh against the initial mesh (the same "
+              "marching-cubes error on both), with the initial mesh's static error against the box beside it. "
+              "Distances: to the reference, % of its bounding-box diagonal.", ""]
+    rows = []
+    for r in sorted(_ok(results["runs"]), key=lambda r: (r["scenario"], r["n"])):
+        rows.append((f"{r['scenario']}({r['n']})" + (" partial" if r.get("partial") else ""),
+                     f"{r['contact_steps']}/{r['steps']}", _f(r["steps_per_s"], 2), _f(r["step_ms"]), _layer_text(r),
+                     _f(r["cells_touched"], 0), _f(_throughput(r) / 1e6, 1), _f(r["relax_iterations"], 0),
+                     f"{r['memory_bytes'] / 1e6:.1f} / {r['memory_bytes'] / r['active_voxels']:.2f}",
+                     _f(r["peak_rss_bytes"] / 1e6, 0), f"{r['mass_drift_worst']:.1e}", _f(r["max_density_worst"], 3),
+                     _f(100 * r["above_fraction_worst"], 3), f"{r['volume_change_pct']:+.2f} ({r['static_mc_error_pct']:+.2f})",
+                     _f(r.get("mean_pct"), 3), _f(r.get("hausdorff_pct"), 3)))
+    lines += _table(("scene", "contact/steps", "steps/s", "ms/step", "ms per layer", "cells touched", "M cells/s",
+                     "relax pops", "MB / B per voxel", "peak RSS MB", "mass drift", "max density", "% above thr.",
+                     "volume change % (static)", "mean dist %", "Hausdorff %"), rows)
+    if results["static"]:
+        lines += ["", f"Resolution alone: distance between the undeformed shapes at n and at n = {plan['reference_n']}: "
+                  + "; ".join(f"{s['scenario']}({s['n']}) mean {s['mean_pct']:.3f}% / Hausdorff {s['hausdorff_pct']:.3f}%"
+                              for s in results["static"]) + "."]
+
+    lines += ["", f"## Speed against error: threshold and cap sweeps at n = {plan['sweep_n']}", "",
+              "Threshold sweep at cap 3e5; cap sweep at threshold 1.01. Error: distance of the final surface to the "
+              f"reference run at n = {plan['reference_n']}.", ""]
+    rows = []
+    for r in sorted(_ok(results["sweeps"]), key=lambda r: (r["scenario"], -r["threshold"], r["cap"])):
+        rows.append((r["scenario"], r["threshold"], _cap(r["cap"]), _f(r["steps_per_s"], 2), _layer_text(r),
+                     _f(r["relax_iterations"], 0), _f(r["relax_max"], 0), f"{r['mass_drift_worst']:.1e}",
+                     _f(r["max_density_worst"], 3), _f(100 * r["above_fraction_worst"], 3),
+                     f"{r['volume_change_pct']:+.2f}", _f(r.get("mean_pct"), 3), _f(r.get("hausdorff_pct"), 3)))
+    lines += _table(("scene", "threshold", "cap", "steps/s", "ms per layer", "relax pops (median)", "relax pops (max)",
+                     "mass drift", "max density", "% above thr.", "volume change %", "mean dist %", "Hausdorff %"), rows)
+    refs = results["references"]
+    lines += ["", "Reference runs: " + "; ".join(
+        f"{k}({r['n']}) {r['steps_per_s']:.2f} steps/s, {r['relax_iterations']:.0f} relax pops per step (max "
+        f"{r['relax_max']:.0f}), max density {r['max_density_worst']:.4f}" for k, r in refs.items() if "error" not in r) + "."]
+
+    lines += ["", "## Dense baseline (the reference layers of the tests, on dense arrays)", "",
+              "The same scenes through the dense implementations the tests check the sparse layers against "
+              "(`engine/reference`), on a dense box around the clay padded by the tool's travel. Their Dijkstra "
+              "uses a binary heap and their faint-cell search resets only what it visited, so they run whole "
+              "scenes; they are otherwise the obvious code. Dense memory: the arrays the dense scene keeps "
+              "(density, supports, tools, directions, fixed mask); sparse memory: the grid. Speeds are medians over "
+              "the dense run's contact steps and the same first steps of the sparse run.", ""]
+    rows = []
+    for d in sorted(_ok(results["dense"]), key=lambda r: (r["scenario"], r["n"])):
+        s = _find(results["runs"], d["scenario"], d["n"], partial=False)
+        rows.append((f"{d['scenario']}({d['n']})", d["contact_steps"], _f(_rate_over(s, d), 2) if s else "-",
+                     _f(d["steps_per_s"], 2), _f(_rate_over(s, d) / d["steps_per_s"], 2) if s else "-", _layer_text(d),
+                     _f(s["memory_bytes"] / 1e6, 1) if s else "-", _f(d["memory_bytes"] / 1e6, 1),
+                     _f(d["memory_bytes"] / s["memory_bytes"], 1) if s else "-",
+                     f"{s['peak_rss_bytes'] / 1e6:.0f} / {d['peak_rss_bytes'] / 1e6:.0f}" if s else "-",
+                     f"{d['mass_drift_end']:.1e}"))
+    lines += _table(("scene", "contact steps", "sparse steps/s", "dense steps/s", "speed sparse/dense", "dense ms per layer",
+                     "sparse MB", "dense MB", "memory dense/sparse", "peak RSS MB sparse / dense", "dense mass drift"), rows)
+
+    lines += ["", "## Meshing and the memory-bandwidth limit", "",
+              "Full remesh: `Clay.mesh()` of the final shape (median of 3); volumeToMesh: OpenVDB's alone. Stream pass: "
+              "one read-modify-write pass over as many floats as the clay has active voxels, the floor of any layer "
+              "that visits every cell once.", ""]
+    rows = []
+    for r in sorted(_ok(results["runs"]), key=lambda r: (r["scenario"], r["n"])):
+        if "full_remesh_ms" in r and not r.get("partial"):
+            rows.append((f"{r['scenario']}({r['n']})", r["triangles"], _f(r["full_remesh_ms"]), _f(r["volume_to_mesh_ms"]),
+                         f"{r['active_voxels']:.0f}", _f(r["stream_pass_ms"], 2), _f(r["step_ms"]),
+                         _f(r["step_ms"] / r["stream_pass_ms"], 0)))
+    lines += _table(("scene", "triangles", "full remesh ms", "volumeToMesh ms", "active voxels", "stream pass ms",
+                     "step ms", "step / stream pass"), rows)
+    meshing = results.get("meshing")
+    lines += ["", "Incremental meshing: " + (
+        ", ".join(f"{k} {v}" for k, v in meshing.items()) if meshing else
+        "pending (the suite calls `vdbclay.bench_meshing.incremental_vs_full()` once that module exists).")]
+    view = results.get("view")
+    if view:
+        lines += ["", "Heightfield view: " + ", ".join(f"{k} {v}" for k, v in view.items())]
+
+    lines += ["", "## Locality: the same small press on a small and a large block", ""]
+    rows = []
+    for r in _ok(results["locality"]):
+        rows.append(("x".join(map(str, r.get("size") or [r["n"]])) + " block", r["active_voxels"], _f(r["steps_per_s"], 2), _f(r["step_ms"]), _layer_text(r),
+                     _f(r["cells_touched"], 0), _f(r["memory_bytes"] / 1e6, 1), _f(r["peak_rss_bytes"] / 1e6, 0)))
+    lines += _table(("block", "active voxels", "steps/s", "ms/step", "ms per layer", "cells touched", "MB",
+                     "peak RSS MB"), rows)
+
+    lines += ["", "## Memory against n", "",
+              "The sparse grid of each initial shape (with tiles), and after 4 steps of its scene (n <= 256), against a "
+              "dense float array over the shape's bounds (4 bytes a cell, computed).", ""]
+    rows = []
+    for m in sorted(_ok(results["memory"]), key=lambda m: (m["scenario"], m["n"])):
+        after = (f"{m['after_memory_bytes'] / 1e6:.1f} / {m['after_memory_bytes'] / m['after_active_voxels']:.2f}"
+                 if "after_memory_bytes" in m else "-")
+        rows.append((f"{m['scenario']}({m['n']})", m["active_voxels"], m["leaf_count"], m["tile_count"],
+                     f"{m['memory_bytes'] / 1e6:.1f} / {m['memory_bytes'] / m['active_voxels']:.2f}", after,
+                     _f(m["dense_bytes"] / 1e6, 1), _f(m["dense_bytes"] / m["memory_bytes"], 1),
+                     _f(m["peak_rss_bytes"] / 1e6, 0)))
+    lines += _table(("shape", "active voxels", "leaves", "tiles", "MB / B per voxel", "after 4 steps MB / B per voxel",
+                     "dense MB", "dense / sparse", "peak RSS MB"), rows)
+    mass = results.get("mass")
+    if mass and "error" not in mass:
+        lines += ["", f"## Mass drift over {mass['steps']} steps", "",
+                  f"P({mass['n']}), its tool pressed in by n/16 and pulled out again, repeatedly: worst relative drift "
+                  f"{mass['mass_drift_worst']:.2e}, at the end {mass['mass_drift_end']:.2e} ({mass['seconds']:.0f} s)."]
+    failures = [r for group in ("runs", "sweeps", "dense", "locality", "memory") for r in results[group]
+                if r and "error" in r]
+    if failures:
+        lines += ["", "## Failed jobs", ""] + [f"- {r['error']}" for r in failures]
+    text = "\n".join(lines) + "\n"
+    tmp = out.with_name("." + out.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, out)
+    return text

@@ -1,0 +1,300 @@
+"""The benchmark scenes and one run of a scene, sparse (the engine) or dense (the reference layers).
+
+A scene is a plain JSON-able dict (a "spec") so that a run can happen in a child process and the
+dense baseline can rebuild exactly the same scene. Every scene lives in a unit-sized world: its
+voxel size is 1/n, so runs at different n (and the reference run) are compared in the same units.
+
+Specs: voxel_size; clay: list of (min, max) world boxes; support: a static box tool (min, max) or
+None; fixed: world boxes of fixed cells; tool: ("sphere", [r]) or ("cylinder", [a, b, r]) in the
+tool frame; start, end: the tool's straight path; steps: its number of steps; fluidity.
+"""
+
+from __future__ import annotations
+
+import math
+import resource
+import statistics
+import time
+
+import numpy as np
+
+from .. import Clay, Scene, Tool
+from .._core import _bench
+
+UNLIMITED = 2**62  # "relaxation uncapped": more pops than any run can make
+DEFAULT_THRESHOLD = 1.01
+DEFAULT_CAP = 300_000
+
+
+def press(n: int, depth_voxels: float | None = None, radius_voxels: float | None = None,
+          size=None, voxel_size: float | None = None) -> dict:
+    """P(n): a block n x n x n/2 on a support with a fixed bottom layer; a sphere of radius n/8
+    pressed down at the centre by n/8, 0.25 voxel a step. `size` (nx, ny, nz) and the radius and
+    depth overrides serve the locality scene; fluid clay (fluidity 0.1), as a press of soft clay."""
+    nx, ny, nz = size or (n, n, n // 2)
+    h = voxel_size or 1.0 / n
+    r = (radius_voxels or n / 8) * h
+    depth = (depth_voxels or n / 8) * h
+    top = (nz - 0.5) * h
+    start = (0.0, 0.0, top + r + 0.5 * h)
+    steps = int(round(depth / (0.25 * h))) + 2  # two steps to reach the surface
+    end = (0.0, 0.0, start[2] - steps * 0.25 * h)
+    return dict(name="P", n=n, voxel_size=h,
+                clay=[(((-nx / 2 + 0.5) * h, (-ny / 2 + 0.5) * h, -0.5 * h),
+                       ((nx / 2 - 0.5) * h, (ny / 2 - 0.5) * h, top))],
+                support=((-nx * h, -ny * h, -4 * h), (nx * h, ny * h, -0.5 * h)),
+                fixed=[((-nx * h, -ny * h, -0.5 * h), (nx * h, ny * h, 0.5 * h))],
+                tool=("sphere", [r]), start=start, end=end, steps=steps, fluidity=0.1)
+
+
+def bend(n: int) -> dict:
+    """B(n): a bar n x n/8 x n/8 along x, its first n/8 fixed; a sphere of radius n/16 pushes the
+    free end sideways (+y) by n/4, 0.25 voxel a step. Dry clay (fluidity 1): the bar bends as a whole."""
+    h = 1.0 / n
+    half = n / 16 * h
+    r = n / 16 * h
+    start = (0.5 - r - 1 * h, -half - r - 0.5 * h, 0.0)
+    steps = int(round((n / 4) / 0.25)) + 2
+    end = (start[0], start[1] + steps * 0.25 * h, 0.0)
+    return dict(name="B", n=n, voxel_size=h,
+                clay=[((-0.5 + 0.5 * h, -half + 0.5 * h, -half + 0.5 * h), (0.5 - 0.5 * h, half - 0.5 * h, half - 0.5 * h))],
+                support=None, fixed=[((-1.0, -1.0, -1.0), (-0.5 + n / 8 * h, 1.0, 1.0))],
+                tool=("sphere", [r]), start=start, end=end, steps=steps, fluidity=1.0)
+
+
+def hole(n: int) -> dict:
+    """H(n): a plate n x n x n/16 with its four corners (n/8 squares) fixed; a cylinder of radius
+    n/10 along z pushed down through it (its thickness plus as much again). Fluidity 0.1, as the
+    paper's hole examples."""
+    h = 1.0 / n
+    t = max(2, n // 16) * h
+    r = n / 10 * h
+    length = 4 * t
+    start = (0.0, 0.0, t + 0.5 * h)  # the cylinder's lower cap just above the plate
+    steps = int(round(2 * t / (0.25 * h))) + 2
+    end = (0.0, 0.0, start[2] - steps * 0.25 * h)
+    c = n / 8 * h
+
+    def span(sign):
+        return (0.5 - c, 1.0) if sign > 0 else (-1.0, -0.5 + c)
+
+    boxes = [((span(sx)[0], span(sy)[0], -1.0), (span(sx)[1], span(sy)[1], 1.0)) for sx in (-1, 1) for sy in (-1, 1)]
+    return dict(name="H", n=n, voxel_size=h,
+                clay=[((-0.5 + 0.5 * h, -0.5 + 0.5 * h, -0.5 * h), (0.5 - 0.5 * h, 0.5 - 0.5 * h, t - 0.5 * h))],
+                support=None, fixed=boxes, tool=("cylinder", [[0, 0, 0], [0, 0, length], r]),
+                start=start, end=end, steps=steps, fluidity=0.1)
+
+
+def locality(size=(64, 64, 64)) -> dict:
+    """L: the same small press (a sphere of radius 8 voxels, 2 voxels deep) on a block of `size`
+    voxels (the issue: 64^3 and 512 x 512 x 256), voxel size 1/64 in all (the tools are identical)."""
+    size = tuple(size)
+    spec = press(64, depth_voxels=2, radius_voxels=8, size=size, voxel_size=1.0 / 64)
+    spec.update(name="L", n=size[0], size=list(size))
+    return spec
+
+
+BUILDERS = {"P": press, "B": bend, "H": hole}
+
+
+def _tool(kind, params):
+    if kind == "sphere":
+        return Tool.sphere(params[0])
+    if kind == "cylinder":
+        return Tool.cylinder(tuple(params[0]), tuple(params[1]), params[2])
+    raise ValueError(f"unknown tool {kind}")
+
+
+def build_clay(spec: dict) -> Clay:
+    clay = Clay(voxel_size=spec["voxel_size"])
+    for lo, hi in spec["clay"]:
+        clay.add_box(tuple(lo), tuple(hi))
+    return clay
+
+
+def build_scene(spec: dict, threshold: float, cap: int):
+    clay = build_clay(spec)
+    scene = Scene(clay, fluidity=spec["fluidity"], excess_threshold=threshold, max_relax_iterations=int(cap))
+    # Counting pieces visits every cell each step: a diagnostic, not one of the paper's layers.
+    scene.set_count_components(False)
+    if spec["support"]:
+        scene.add_tool(Tool.box(*map(tuple, spec["support"])), static=True)
+    for lo, hi in spec["fixed"]:
+        scene.fix_box(tuple(lo), tuple(hi))
+    tool = scene.add_tool(_tool(*spec["tool"]), position=tuple(spec["start"]))
+    return clay, scene, tool
+
+
+def positions(spec: dict):
+    start, end = np.asarray(spec["start"], float), np.asarray(spec["end"], float)
+    for i in range(1, spec["steps"] + 1):
+        yield tuple(start + (end - start) * (i / spec["steps"]))
+
+
+def peak_rss_bytes() -> int:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: kilobytes
+
+
+def _median(values):
+    return statistics.median(values) if values else float("nan")
+
+
+def run_sparse(spec: dict, threshold: float = DEFAULT_THRESHOLD, cap: int = DEFAULT_CAP,
+               max_contact_steps: int | None = None, save: str | None = None, remesh: bool = True) -> dict:
+    """One run of a scene through the engine; every figure the suite reports about it.
+    max_contact_steps stops early (a partial run: its figures cover those steps only)."""
+    clay, scene, tool = build_scene(spec, threshold, cap)
+    mass0 = clay.mass()
+    volume0 = clay.mesh().volume()
+    # The static marching-cubes error: the initial mesh against the world box the clay was made of.
+    box_volume = float(np.prod(np.subtract(spec["clay"][0][1], spec["clay"][0][0])))
+    times, layers, touched, relax, excess = [], {}, [], [], []
+    worst_drift = worst_max = worst_above = 0.0
+    contact_steps = steps = 0
+    for position in positions(spec):
+        start = time.perf_counter()
+        stats = scene.move_tool(tool, position=position)
+        elapsed = time.perf_counter() - start
+        steps += 1
+        summary = _bench.density_summary(clay, threshold)
+        worst_drift = max(worst_drift, abs(stats["mass_after"] - mass0) / mass0)
+        worst_max = max(worst_max, summary["max"])
+        worst_above = max(worst_above, summary["above"] / max(1, summary["active"]))
+        if stats["contact"]:
+            contact_steps += 1
+            times.append(elapsed)
+            for k, v in stats["layer_ms"].items():
+                layers.setdefault(k, []).append(v)
+            touched.append(stats["cells_touched"])
+            relax.append(stats["relax_iterations"])
+            excess.append(stats["excess_left"])
+            if max_contact_steps and contact_steps >= max_contact_steps:
+                break
+    stats_grid = clay.statistics()
+    result = dict(
+        scenario=spec["name"], n=spec["n"], size=spec.get("size"), threshold=threshold, cap=cap, steps=steps,
+        contact_steps=contact_steps, partial=bool(max_contact_steps and contact_steps >= max_contact_steps
+                                                  and steps < spec["steps"]),
+        steps_per_s=1.0 / _median(times) if times else float("nan"),
+        step_ms=1e3 * _median(times), layer_ms={k: _median(v) for k, v in layers.items()},
+        contact_step_ms=[1e3 * t for t in times], cells_touched=_median(touched), relax_iterations=_median(relax), relax_max=max(relax or [0]),
+        excess_left_end=excess[-1] if excess else float("nan"),
+        active_voxels=stats_grid["active_voxels"], memory_bytes=stats_grid["memory_bytes"],
+        leaf_count=stats_grid["leaf_count"], tile_count=stats_grid["tile_count"],
+        mass_drift_end=abs(clay.mass() - mass0) / mass0, mass_drift_worst=worst_drift,
+        max_density_worst=worst_max, above_fraction_worst=worst_above,
+    )
+    summary = _bench.density_summary(clay, threshold)
+    result.update(max_density_end=summary["max"], above_fraction_end=summary["above"] / max(1, summary["active"]))
+    mesh = clay.mesh()
+    result.update(volume_change_pct=100.0 * (mesh.volume() / volume0 - 1.0),
+                  static_mc_error_pct=100.0 * (volume0 / box_volume - 1.0),
+                  triangles=len(mesh.faces))
+    if remesh:
+        full = []
+        for _ in range(3):
+            t = time.perf_counter()
+            clay.mesh()
+            full.append(time.perf_counter() - t)
+        vtm, polygons = _bench.volume_to_mesh_seconds(clay, 3)
+        result.update(full_remesh_ms=1e3 * _median(full), volume_to_mesh_ms=1e3 * vtm, polygons=polygons)
+    # The memory-bandwidth floor: one read-modify-write pass over as many floats as active voxels.
+    result["stream_pass_ms"] = 1e3 * _bench.stream_pass_seconds(int(result["active_voxels"]), 5)
+    if save:
+        clay.save(save)
+    result["peak_rss_bytes"] = peak_rss_bytes()
+    return result
+
+
+def dense_box(spec: dict, clay: Clay):
+    """The index box of the dense baseline: the clay's bounds padded by what moves (the tool's
+    travel and reach) so that no matter reaches the box's border."""
+    h = spec["voxel_size"]
+    lo, hi = clay.bounds()
+    travel = np.abs(np.subtract(spec["end"], spec["start"])).max() / h
+    pad = int(math.ceil(travel + 6))
+    lo_i = np.floor(np.asarray(lo) / h).astype(int) - pad
+    hi_i = np.ceil(np.asarray(hi) / h).astype(int) + pad
+    return tuple(int(v) for v in lo_i), tuple(int(v) for v in hi_i)
+
+
+def run_dense(spec: dict, threshold: float = DEFAULT_THRESHOLD, cap: int = DEFAULT_CAP,
+              max_contact_steps: int | None = None) -> dict:
+    """The same scene through the dense reference layers (the tests' references) on a dense box."""
+    clay = build_clay(spec)
+    h = spec["voxel_size"]
+    lo, hi = dense_box(spec, clay)
+    dense = _bench.DenseScene(clay, lo, hi, fluidity=spec["fluidity"], excess_threshold=threshold,
+                              max_relax_iterations=int(cap))
+    if spec["support"]:
+        slo, shi = spec["support"]
+        dense.add_support("box", list(slo) + list(shi), h)
+    for flo, fhi in spec["fixed"]:
+        dense.fix_box(tuple(flo), tuple(fhi))
+    kind, params = spec["tool"]
+    flat = [v for p in params for v in (p if isinstance(p, (list, tuple)) else [p])]
+    dense.set_tool(kind, flat, h, tuple(spec["start"]))
+    mass0 = dense.mass()
+    times, layers, steps, contact_steps = [], {}, 0, 0
+    for position in positions(spec):
+        start = time.perf_counter()
+        stats = dense.move_tool(position)
+        elapsed = time.perf_counter() - start
+        steps += 1
+        if stats["contact"]:
+            contact_steps += 1
+            times.append(elapsed)
+            for k, v in stats["layer_ms"].items():
+                layers.setdefault(k, []).append(v)
+            if max_contact_steps and contact_steps >= max_contact_steps:
+                break
+    return dict(scenario=spec["name"], n=spec["n"], threshold=threshold, cap=cap, steps=steps,
+                contact_steps=contact_steps, partial=steps < spec["steps"],
+                steps_per_s=1.0 / _median(times) if times else float("nan"), step_ms=1e3 * _median(times),
+                layer_ms={k: _median(v) for k, v in layers.items()}, dense_cells=dense.cells(),
+                memory_bytes=dense.memory_bytes(), density_array_bytes=4 * dense.cells(),
+                mass_drift_end=abs(dense.mass() - mass0) / mass0, peak_rss_bytes=peak_rss_bytes())
+
+
+def shape_memory(spec: dict, steps: int = 0) -> dict:
+    """Memory of a scene's initial clay (and after `steps` steps): bytes per active voxel with
+    tiles, and what a dense float array over its bounds would take."""
+    clay = build_clay(spec)
+    start = time.perf_counter()
+    s = clay.statistics()
+    lo, hi = clay.bounds()
+    h = spec["voxel_size"]
+    cells = float(np.prod(np.round((np.asarray(hi) - np.asarray(lo)) / h) + 1))
+    result = dict(scenario=spec["name"], n=spec["n"], active_voxels=s["active_voxels"], memory_bytes=s["memory_bytes"],
+                  leaf_count=s["leaf_count"], tile_count=s["tile_count"], dense_bytes=4 * cells)
+    if steps:
+        clay, scene, tool = build_scene(spec, DEFAULT_THRESHOLD, DEFAULT_CAP)
+        for i, position in enumerate(positions(spec)):
+            if i >= steps:
+                break
+            scene.move_tool(tool, position=position)
+        s = clay.statistics()
+        result.update(after_steps=steps, after_memory_bytes=s["memory_bytes"], after_active_voxels=s["active_voxels"],
+                      after_tile_count=s["tile_count"])
+    result["seconds"] = time.perf_counter() - start
+    result["peak_rss_bytes"] = peak_rss_bytes()
+    return result
+
+
+def mass_cycles(n: int, steps: int) -> dict:
+    """Mass drift over many steps: P(n)'s tool pressed in by n/16 and pulled out again, repeatedly."""
+    spec = press(n)
+    clay, scene, tool = build_scene(spec, DEFAULT_THRESHOLD, DEFAULT_CAP)
+    mass0 = clay.mass()
+    h = spec["voxel_size"]
+    top = np.asarray(spec["start"], float)
+    cycle = int(n / 16 / 0.25) + 2
+    worst = 0.0
+    start = time.perf_counter()
+    for i in range(steps):
+        phase = i % (2 * cycle)
+        depth = phase if phase <= cycle else 2 * cycle - phase
+        stats = scene.move_tool(tool, position=tuple(top - (0, 0, 0.25 * h * depth)))
+        worst = max(worst, abs(stats["mass_after"] - mass0) / mass0)
+    return dict(n=n, steps=steps, mass_drift_end=abs(clay.mass() - mass0) / mass0, mass_drift_worst=worst,
+                seconds=time.perf_counter() - start, peak_rss_bytes=peak_rss_bytes())

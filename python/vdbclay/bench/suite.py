@@ -1,0 +1,230 @@
+"""The plan of the benchmark suite and its orchestration: every job runs in a child process
+(its peak resident memory is its own), the parent compares the saved final shapes with the
+reference run and hands everything to the report."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from .. import Clay
+from .._core import _bench
+from . import report, scenarios
+from .scenarios import DEFAULT_CAP, DEFAULT_THRESHOLD, UNLIMITED
+
+THRESHOLDS = (1.1, 1.05, 1.01, 1.001)
+CAPS = (10_000, 30_000, 100_000, 300_000, UNLIMITED)
+
+
+@dataclasses.dataclass
+class Plan:
+    """What a run of the suite measures. `partial` runs a size only for its first contact steps
+    (their speed, not the end shape): the sizes too slow today to press to the end in minutes."""
+
+    label: str
+    sizes: tuple            # P, B, H pressed to the end with the default settings
+    partial: dict           # n -> contact steps, for P and B at sizes too slow to finish
+    sweep_n: int            # the threshold and cap sweeps (Pareto fronts)
+    reference_n: int        # the reference run: relaxation uncapped, threshold 1.001
+    dense_sizes: tuple      # the dense baseline on P, B, H
+    memory_sizes: tuple     # initial shapes (and a few steps) for memory against n
+    mass_n: int
+    mass_steps: int
+    dense_steps: dict          # n -> contact steps of each dense run (absent: the whole press)
+    locality_large: tuple      # the large block of L (the small one is 64^3)
+    locality_steps: int | None
+    scenarios: tuple = ("P", "B", "H")
+
+
+# About ten minutes here. The layers' cost grows with the clay reached (today a press reaches the
+# whole block), so the default stops short of n = 512 and keeps the large locality block at
+# 256 x 256 x 128; each departure from the issue's specification is labelled in the report.
+DEFAULT = Plan(label="default", sizes=(32, 64, 128), partial={256: 2}, sweep_n=64, reference_n=128,
+               dense_sizes=(32, 64, 128), memory_sizes=(64, 128, 256, 512), mass_n=32, mass_steps=1000,
+               dense_steps={128: 6}, locality_large=(256, 256, 128), locality_steps=2)
+FULL = Plan(label="full", sizes=(64, 128, 256, 512), partial={}, sweep_n=128, reference_n=512,
+            dense_sizes=(64, 128, 256), memory_sizes=(64, 128, 256, 512), mass_n=64, mass_steps=1000,
+            dense_steps={}, locality_large=(512, 512, 256), locality_steps=None)
+
+
+def run_job(job: dict, log) -> dict:
+    """Runs one job in a fresh interpreter; a failure is reported, not fatal to the suite."""
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "vdbclay.bench.worker"], input=json.dumps(job),
+                          capture_output=True, text=True)
+    seconds = time.perf_counter() - start
+    what = job["kind"] + " " + " ".join(f"{k}={job[k]}" for k in ("n", "threshold", "cap") if k in job)
+    if "spec" in job:
+        what += f" {job['spec']['name']}({job['spec']['n']})"
+    if proc.returncode != 0 or not proc.stdout.strip():
+        log(f"  FAILED {what} after {seconds:.0f} s: {proc.stderr.strip().splitlines()[-1:] }")
+        return {"error": (proc.stderr.strip().splitlines() or ["no output"])[-1], "wall_s": seconds}
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    result["wall_s"] = seconds
+    log(f"  {what}: {seconds:.0f} s")
+    return result
+
+
+def _mesh(path: str):
+    return Clay.load(path).mesh()
+
+
+def surface_distance(path: str, reference_path: str, samples: int = 100_000) -> dict:
+    """Symmetric distances between the final surfaces, in percent of the reference's bounding-box
+    diagonal: mean of the two one-sided means, and the Hausdorff distance (the larger max)."""
+    a, b = _mesh(path), _mesh(reference_path)
+    vertices = np.asarray(b.vertices)
+    diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
+    mean_ab, max_ab = _bench.one_sided_distance(a, b, samples)
+    mean_ba, max_ba = _bench.one_sided_distance(b, a, samples)
+    return dict(mean_pct=100.0 * 0.5 * (mean_ab + mean_ba) / diagonal,
+                hausdorff_pct=100.0 * max(max_ab, max_ba) / diagonal)
+
+
+def static_distance(name: str, n: int, reference_n: int) -> dict:
+    """The distance between the undeformed shapes at n and at the reference's n: the part of a
+    run's distance to the reference that resolution alone explains."""
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = []
+        for m in (n, reference_n):
+            path = os.path.join(tmp, f"{m}.vdb")
+            scenarios.build_clay(scenarios.BUILDERS[name](m)).save(path)
+            paths.append(path)
+        return surface_distance(paths[0], paths[1])
+
+
+def run(plan: Plan, log=print) -> dict:
+    results = dict(plan=dataclasses.asdict(plan), runs=[], sweeps=[], dense=[], memory=[], locality=[],
+                   references={}, static=[], mass=None)
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        def saved(name, n, tag):
+            return os.path.join(tmp, f"{name}{n}_{tag}.vdb")
+
+        log("== reference runs (relaxation uncapped, threshold 1.001)")
+        for name in plan.scenarios:
+            path = saved(name, plan.reference_n, "ref")
+            r = run_job(dict(kind="sparse", spec=scenarios.BUILDERS[name](plan.reference_n), threshold=1.001,
+                             cap=UNLIMITED, save=path, remesh=False), log)
+            r["path"] = path
+            results["references"][name] = r
+
+        log("== scenarios against n, default settings")
+        for name in plan.scenarios:
+            for n in plan.sizes:
+                path = saved(name, n, "default")
+                r = run_job(dict(kind="sparse", spec=scenarios.BUILDERS[name](n), threshold=DEFAULT_THRESHOLD,
+                                 cap=DEFAULT_CAP, save=path), log)
+                r["path"] = path
+                results["runs"].append(r)
+            if name in ("P", "B"):
+                for n, steps in plan.partial.items():
+                    r = run_job(dict(kind="sparse", spec=scenarios.BUILDERS[name](n), threshold=DEFAULT_THRESHOLD,
+                                     cap=DEFAULT_CAP, max_contact_steps=steps), log)
+                    results["runs"].append(r)
+
+        log(f"== sweeps at n = {plan.sweep_n}")
+        settings = [(t, DEFAULT_CAP) for t in THRESHOLDS] + [(DEFAULT_THRESHOLD, c) for c in CAPS if c != DEFAULT_CAP]
+        for name in plan.scenarios:
+            for threshold, cap in settings:
+                same = _find_run(results["runs"], name, plan.sweep_n) if (threshold, cap) == (DEFAULT_THRESHOLD, DEFAULT_CAP) else None
+                if same:  # the default setting at this n ran already
+                    results["sweeps"].append(same)
+                    continue
+                path = saved(name, plan.sweep_n, f"{threshold}_{cap}")
+                r = run_job(dict(kind="sparse", spec=scenarios.BUILDERS[name](plan.sweep_n), threshold=threshold,
+                                 cap=cap, save=path, remesh=False), log)
+                r["path"] = path
+                results["sweeps"].append(r)
+
+        log("== surface distances to the references")
+        for r in results["runs"] + [r for r in results["sweeps"] if r not in results["runs"]]:
+            ref = results["references"].get(r.get("scenario"))
+            if "path" in r and ref and "error" not in ref and "error" not in r:
+                r.update(surface_distance(r["path"], ref["path"]))
+        for name in plan.scenarios:
+            for n in sorted(set(plan.sizes) | {plan.sweep_n}):
+                if n != plan.reference_n:
+                    results["static"].append(dict(scenario=name, n=n, **static_distance(name, n, plan.reference_n)))
+
+    log("== dense baseline")
+    for name in plan.scenarios:
+        for n in plan.dense_sizes:
+            results["dense"].append(run_job(dict(kind="dense", spec=scenarios.BUILDERS[name](n),
+                                                 threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP,
+                                                 max_contact_steps=plan.dense_steps.get(n)), log))
+
+    log("== locality")
+    for size in ((64, 64, 64), plan.locality_large):
+        results["locality"].append(run_job(dict(kind="sparse", spec=scenarios.locality(size),
+                                                threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP, remesh=False,
+                                                max_contact_steps=plan.locality_steps), log))
+
+    log("== memory against n")
+    for name in plan.scenarios:
+        for n in plan.memory_sizes:
+            # A few steps show what deformation does to the tiles; beyond n = 128 they cost minutes.
+            results["memory"].append(run_job(dict(kind="memory", spec=scenarios.BUILDERS[name](n),
+                                                  steps=4 if n <= 128 else 0), log))
+
+    log(f"== mass drift over {plan.mass_steps} steps")
+    results["mass"] = run_job(dict(kind="mass", n=plan.mass_n, steps=plan.mass_steps), log)
+
+    results["meshing"] = _plugin("bench_meshing", "incremental_vs_full", log)
+    results["view"] = _plugin("bench_view", "measure", log)
+    results["wall_s"] = time.perf_counter() - started
+    return results
+
+
+def _find_run(runs, scenario, n):
+    for r in runs:
+        if r.get("scenario") == scenario and r.get("n") == n and not r.get("partial") and "error" not in r:
+            return r
+    return None
+
+
+def _plugin(module: str, function: str, log):
+    """Figures from a companion benchmark module, when it is installed: vdbclay.<module>.<function>()
+    returns a dict of name -> figure (bench_meshing: incremental_ms, full_ms and speedup during
+    P(n), with the n it used). None when it is not there yet."""
+    try:
+        mod = __import__(f"vdbclay.{module}", fromlist=[function])
+        fn = getattr(mod, function)
+    except (ImportError, AttributeError):
+        return None
+    log(f"== {module}.{function}")
+    try:
+        return dict(fn())
+    except Exception as error:  # a companion's failure must not lose the suite's figures
+        return {"error": repr(error)}
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m vdbclay.bench", description=__doc__)
+    parser.add_argument("--out", default="docs/benchmarks.md", help="the report (plots go beside it)")
+    parser.add_argument("--full", action="store_true",
+                        help="the issue's full specification: n up to 512, reference at n = 512 (hours today)")
+    parser.add_argument("--json", help="also write the raw figures here")
+    parser.add_argument("--from-json", help="rewrite the report from raw figures written by --json, no runs")
+    args = parser.parse_args(argv)
+    if args.from_json:
+        results = json.loads(pathlib.Path(args.from_json).read_text())
+    else:
+        results = run(FULL if args.full else DEFAULT)
+        results["command"] = "python -m vdbclay.bench" + (" --full" if args.full else "")
+        results["machine"] = report.machine()
+        if args.json:
+            pathlib.Path(args.json).write_text(json.dumps(results, indent=1))
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    text = report.write(results, out)
+    print(f"wrote {out} ({len(text)} characters)")

@@ -1,0 +1,48 @@
+"""The benchmark suite's scene builders and measures at a tiny size: three steps in contact give
+sane, finite figures. No timing assertions: benchmarks are not tests."""
+
+import json
+import math
+
+import pytest
+
+from vdbclay.bench import report, scenarios, suite
+
+
+@pytest.mark.parametrize("build", [scenarios.press, scenarios.bend, scenarios.hole])
+def test_scene_runs_and_measures(build, tmp_path):
+    spec = build(16)
+    json.dumps(spec)  # a spec must cross to a child process
+    path = str(tmp_path / "end.vdb")
+    r = scenarios.run_sparse(spec, max_contact_steps=3, save=path)
+    assert r["contact_steps"] == 3
+    for key in ("steps_per_s", "step_ms", "cells_touched", "memory_bytes", "volume_change_pct", "full_remesh_ms",
+                "stream_pass_ms", "peak_rss_bytes"):
+        assert math.isfinite(r[key]) and r[key] >= 0 or key == "volume_change_pct", key
+    assert set(r["layer_ms"]) >= {"large_scale_displacement", "mass_conservation", "surface_tension"}
+    assert r["mass_drift_worst"] < 1e-4
+    assert 0.5 < r["max_density_worst"] < 2.0
+    assert 0.0 <= r["above_fraction_worst"] <= 1.0
+    d = suite.surface_distance(path, path, samples=2000)
+    assert d["mean_pct"] == pytest.approx(0.0, abs=1e-9) and d["hausdorff_pct"] == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("build", [scenarios.press, scenarios.bend, scenarios.hole])
+def test_dense_baseline_runs_the_same_scene(build):
+    r = scenarios.run_dense(build(16), max_contact_steps=3)
+    assert r["contact_steps"] == 3
+    assert math.isfinite(r["steps_per_s"]) and r["memory_bytes"] > 0
+    assert r["mass_drift_end"] < 1e-4
+
+
+def test_report_writes_tables_from_figures(tmp_path):
+    spec = scenarios.press(16)
+    run = scenarios.run_sparse(spec, max_contact_steps=3)
+    run.update(mean_pct=0.1, hausdorff_pct=0.5)
+    results = dict(plan=dict(suite.DEFAULT.__dict__, sizes=(16,), partial={}, sweep_n=16, reference_n=16),
+                   runs=[run], sweeps=[run], dense=[scenarios.run_dense(spec, max_contact_steps=3)],
+                   memory=[scenarios.shape_memory(spec, 2)], locality=[], references={"P": run}, static=[],
+                   mass=scenarios.mass_cycles(16, 5), meshing=None, view=None, wall_s=1.0, machine="test")
+    text = report.write(results, tmp_path / "benchmarks.md")
+    assert "## Targets" in text and "P(16)" in text
+    assert "pending" in text  # no incremental mesher yet: marked, not invented
