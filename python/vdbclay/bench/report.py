@@ -63,6 +63,15 @@ def _layer_text(r):
     return " / ".join(parts)
 
 
+def _bound(r):
+    """The layer that bounds a step: its share of the step's median time."""
+    ms = r.get("layer_ms", {})
+    if not ms or not r.get("step_ms"):
+        return ""
+    key, tag = max(((k, t) for k, t in LAYERS if k in ms), key=lambda kt: ms[kt[0]])
+    return f"; bounded by {tag}, {100 * ms[key] / r['step_ms']:.0f}% of the step"
+
+
 def _throughput(r):
     """Clay cells per second through the layers: cells touched over the layers' time."""
     layers = sum(r.get("layer_ms", {}).get(k, 0.0) for k, _ in LAYERS)
@@ -78,9 +87,11 @@ def _rate_over(sparse, dense):
 def _speed(results, scenario, n):
     r = _find(results["runs"], scenario, n)
     if not r:
-        return None, "not run"
+        return None, "not in this plan (`--full` runs it)"
     note = f"first {r['contact_steps']} contact steps only" if r.get("partial") else "whole press"
-    return r["steps_per_s"], f"{note}; ms per layer {_layer_text(r)}"
+    floor = (f"; the bandwidth floor, one pass over its {r['active_voxels'] / 1e6:.1f} M active voxels, is "
+             f"{r['stream_pass_ms']:.2g} ms" if "stream_pass_ms" in r else "")
+    return r["steps_per_s"], f"{note}; ms per layer {_layer_text(r)}{_bound(r)}{floor}"
 
 
 def targets(results) -> list:
@@ -100,8 +111,9 @@ def targets(results) -> list:
     runs = [r for r in _ok(results["runs"]) if r["scenario"] == "P" and r.get("cells_touched")]
     if runs:
         r = max(runs, key=lambda r: r["n"])
-        add(">= 50 M clay cells/s through the layers", _throughput(r) / 1e6, 50,
-            notes=f"P({r['n']}): {r['cells_touched']:.0f} cells touched per step; ms per layer {_layer_text(r)}")
+        add(">= 50 M clay cells/s through the layers", _throughput(r) / 1e6, 50, fmt="{:.2f} M/s",
+            notes=f"P({r['n']}): {r['cells_touched']:.0f} cells touched per step; ms per layer {_layer_text(r)}"
+                  f"{_bound(r)}")
     loc = sorted(_ok(results["locality"]), key=lambda r: r["active_voxels"])
     if len(loc) == 2:
         small, large = loc
@@ -151,8 +163,10 @@ def targets(results) -> list:
         fmt="{:.2f}%", notes=f"final mesh against the initial mesh ({r['volume_change_pct']:+.2f}%)" if r else "")
     ref_n = results["plan"]["reference_n"]
     for scenario in results["plan"]["scenarios"]:
-        r = _find(results["runs"], scenario, 128)
-        label = f"reference at n = {ref_n}" + ("" if ref_n == 512 else " (the issue asks 512: --full)")
+        r = _find(results["runs"], scenario, 128) if ref_n > 128 else None
+        label = (f"reference at n = {ref_n}" if ref_n > 128 else
+                 f"needs a reference finer than 128; this plan's is at n = {ref_n}") + (
+                 "" if ref_n == 512 else " (the issue's reference at 512: `--full`)")
         add(f"{scenario}(128): mean distance to the reference <= 0.5% of the diagonal",
             r.get("mean_pct") if r else None, 0.5, higher=False, fmt="{:.3f}%", notes=label)
         add(f"{scenario}(128): Hausdorff distance to the reference <= 2% of the diagonal",
@@ -272,7 +286,8 @@ def write(results, out: pathlib.Path) -> str:
              "Counting pieces each step (a diagnostic, not a layer) is off in every run.", "",
              "Layer abbreviations: LS large-scale displacement, MC mass conservation, ST surface tension, rest "
              "what the step spends outside the layers (placing tools, the rollback snapshot, change tracking, "
-             "the Python call).", ""]
+             "the Python call). Each part is a median over the steps, so the parts need not add up to the "
+             "median step.", ""]
 
     lines += ["## Targets", ""]
     lines += _table(("target", "figure", "status", "notes"), targets(results))
@@ -286,7 +301,8 @@ def write(results, out: pathlib.Path) -> str:
     lines += ["", "## Scenarios against n (default settings: threshold 1.01, cap 3e5)", "",
               "Cells touched: median per contact step. Throughput: cells touched over the layers' time. Memory: the "
               "sparse grid at the end. Mass drift: worst over the steps. Max density and the fraction above the "
-              "threshold: worst at the end of a step. Volume change: final mesh against the initial mesh (the same "
+              "threshold: worst at the end of a step. Excess carried: what a capped relaxation leaves to the next "
+              "step (density units). Volume change: final mesh against the initial mesh (the same "
               "marching-cubes error on both), with the initial mesh's static error against the box beside it. "
               "Distances: to the reference, % of its bounding-box diagonal.", ""]
     rows = []
@@ -296,11 +312,13 @@ def write(results, out: pathlib.Path) -> str:
                      _f(r["cells_touched"], 0), _f(_throughput(r) / 1e6, 1), _f(r["relax_iterations"], 0),
                      f"{r['memory_bytes'] / 1e6:.1f} / {r['memory_bytes'] / r['active_voxels']:.2f}",
                      _f(r["peak_rss_bytes"] / 1e6, 0), f"{r['mass_drift_worst']:.1e}", _f(r["max_density_worst"], 3),
-                     _f(100 * r["above_fraction_worst"], 3), f"{r['volume_change_pct']:+.2f} ({r['static_mc_error_pct']:+.2f})",
-                     _f(r.get("mean_pct"), 3), _f(r.get("hausdorff_pct"), 3)))
+                     _f(100 * r["above_fraction_worst"], 3), _f(r["excess_left_end"], 1),
+                     f"{r['volume_change_pct']:+.2f} ({r['static_mc_error_pct']:+.2f})",
+                     _f(r.get("mean_pct") if r["n"] < plan["reference_n"] else None, 3),
+                     _f(r.get("hausdorff_pct") if r["n"] < plan["reference_n"] else None, 3)))
     lines += _table(("scene", "contact/steps", "steps/s", "ms/step", "ms per layer", "cells touched", "M cells/s",
                      "relax pops", "MB / B per voxel", "peak RSS MB", "mass drift", "max density", "% above thr.",
-                     "volume change % (static)", "mean dist %", "Hausdorff %"), rows)
+                     "excess carried at the end", "volume change % (static)", "mean dist %", "Hausdorff %"), rows)
     if results["static"]:
         lines += ["", f"Resolution alone: distance between the undeformed shapes at n and at n = {plan['reference_n']}: "
                   + "; ".join(f"{s['scenario']}({s['n']}) mean {s['mean_pct']:.3f}% / Hausdorff {s['hausdorff_pct']:.3f}%"
@@ -308,7 +326,8 @@ def write(results, out: pathlib.Path) -> str:
 
     lines += ["", f"## Speed against error: threshold and cap sweeps at n = {plan['sweep_n']}", "",
               "Threshold sweep at cap 3e5; cap sweep at threshold 1.01. Error: distance of the final surface to the "
-              f"reference run at n = {plan['reference_n']}.", ""]
+              f"reference run at n = {plan['reference_n']}. A cap above the pops a step needs gives the same result "
+              "as no cap: the speed differences between such rows are the machine's noise.", ""]
     rows = []
     for r in sorted(_ok(results["sweeps"]), key=lambda r: (r["scenario"], -r["threshold"], r["cap"])):
         rows.append((r["scenario"], r["threshold"], _cap(r["cap"]), _f(r["steps_per_s"], 2), _layer_text(r),
@@ -344,7 +363,8 @@ def write(results, out: pathlib.Path) -> str:
     lines += ["", "## Meshing and the memory-bandwidth limit", "",
               "Full remesh: `Clay.mesh()` of the final shape (median of 3); volumeToMesh: OpenVDB's alone. Stream pass: "
               "one read-modify-write pass over as many floats as the clay has active voxels, the floor of any layer "
-              "that visits every cell once.", ""]
+              "that visits every cell once (arrays that fit in the cache, up to a few million floats here, pass at "
+              "cache speed, faster than the memory bandwidth).", ""]
     rows = []
     for r in sorted(_ok(results["runs"]), key=lambda r: (r["scenario"], r["n"])):
         if "full_remesh_ms" in r and not r.get("partial"):
@@ -382,6 +402,22 @@ def write(results, out: pathlib.Path) -> str:
                      _f(m["peak_rss_bytes"] / 1e6, 0)))
     lines += _table(("shape", "active voxels", "leaves", "tiles", "MB / B per voxel", "after 4 steps MB / B per voxel",
                      "dense MB", "dense / sparse", "peak RSS MB"), rows)
+    diagnostics = _ok(results.get("diagnostics", []))
+    if diagnostics:
+        lines += ["", "## Diagnostics: over-full cells with and without surface tension", "",
+                  "The densest cell at the end of any step (mass conservation relaxes cells above the threshold, "
+                  "surface tension runs after it and gives faint cells' matter to denser cells).", ""]
+        rows = []
+        for d in diagnostics:
+            s = next((r for r in _ok(results["sweeps"]) if r["scenario"] == d["scenario"] and r["n"] == d["n"]
+                      and r["threshold"] == d["threshold"] and r["cap"] == d["cap"]), None)
+            rows.append((f"{d['scenario']}({d['n']})", _f(s["max_density_worst"], 3) if s else "-",
+                         _f(100 * s["above_fraction_worst"], 3) if s else "-", _f(d["max_density_worst"], 3),
+                         _f(100 * d["above_fraction_worst"], 3), f"{d['volume_change_pct']:+.2f}"))
+        lines += _table(("scene (threshold 1.01)", "max density, all layers", "% above thr., all layers",
+                         "max density, no surface tension", "% above thr., no surface tension",
+                         "volume change %, no surface tension"), rows)
+
     mass = results.get("mass")
     if mass and "error" not in mass:
         lines += ["", f"## Mass drift over {mass['steps']} steps", "",

@@ -140,10 +140,14 @@ def _median(values):
 
 
 def run_sparse(spec: dict, threshold: float = DEFAULT_THRESHOLD, cap: int = DEFAULT_CAP,
-               max_contact_steps: int | None = None, save: str | None = None, remesh: bool = True) -> dict:
+               max_contact_steps: int | None = None, save: str | None = None, remesh: bool = True,
+               disable: tuple = ()) -> dict:
     """One run of a scene through the engine; every figure the suite reports about it.
-    max_contact_steps stops early (a partial run: its figures cover those steps only)."""
+    max_contact_steps stops early (a partial run: its figures cover those steps only); disable
+    names layers to switch off (a diagnostic: which layer causes what)."""
     clay, scene, tool = build_scene(spec, threshold, cap)
+    for name in disable:
+        scene.layers.disable(name)
     mass0 = clay.mass()
     volume0 = clay.mesh().volume()
     # The static marching-cubes error: the initial mesh against the world box the clay was made of.
@@ -173,6 +177,7 @@ def run_sparse(spec: dict, threshold: float = DEFAULT_THRESHOLD, cap: int = DEFA
     stats_grid = clay.statistics()
     result = dict(
         scenario=spec["name"], n=spec["n"], size=spec.get("size"), threshold=threshold, cap=cap, steps=steps,
+        disabled=list(disable),
         contact_steps=contact_steps, partial=bool(max_contact_steps and contact_steps >= max_contact_steps
                                                   and steps < spec["steps"]),
         steps_per_s=1.0 / _median(times) if times else float("nan"),

@@ -46,9 +46,11 @@ class Plan:
 
 
 # About ten minutes here. The layers' cost grows with the clay reached (today a press reaches the
-# whole block), so the default stops short of n = 512 and keeps the large locality block at
+# whole block) and the reference's uncapped relaxation at threshold 1.001 pops millions of cells a
+# step (P(128)'s took over 7 minutes before it was stopped), so the default compares the sweeps at
+# n = 32 with a reference at 2n = 64, stops short of n = 512 and keeps the large locality block at
 # 256 x 256 x 128; each departure from the issue's specification is labelled in the report.
-DEFAULT = Plan(label="default", sizes=(32, 64, 128), partial={256: 2}, sweep_n=64, reference_n=128,
+DEFAULT = Plan(label="default", sizes=(32, 64, 128), partial={256: 2}, sweep_n=32, reference_n=64,
                dense_sizes=(32, 64, 128), memory_sizes=(64, 128, 256, 512), mass_n=32, mass_steps=1000,
                dense_steps={128: 6}, locality_large=(256, 256, 128), locality_steps=2)
 FULL = Plan(label="full", sizes=(64, 128, 256, 512), partial={}, sweep_n=128, reference_n=512,
@@ -102,9 +104,13 @@ def static_distance(name: str, n: int, reference_n: int) -> dict:
         return surface_distance(paths[0], paths[1])
 
 
-def run(plan: Plan, log=print) -> dict:
+def _log(text: str) -> None:
+    print(text, flush=True)  # progress of a long run, also when stdout is a file
+
+
+def run(plan: Plan, log=_log) -> dict:
     results = dict(plan=dataclasses.asdict(plan), runs=[], sweeps=[], dense=[], memory=[], locality=[],
-                   references={}, static=[], mass=None)
+                   references={}, static=[], mass=None, diagnostics=[])
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         def saved(name, n, tag):
@@ -149,12 +155,21 @@ def run(plan: Plan, log=print) -> dict:
         log("== surface distances to the references")
         for r in results["runs"] + [r for r in results["sweeps"] if r not in results["runs"]]:
             ref = results["references"].get(r.get("scenario"))
-            if "path" in r and ref and "error" not in ref and "error" not in r:
+            # Only a finer reference measures an error: a coarser one is the less accurate of the two.
+            if "path" in r and ref and "error" not in ref and "error" not in r and r["n"] < plan.reference_n:
                 r.update(surface_distance(r["path"], ref["path"]))
         for name in plan.scenarios:
             for n in sorted(set(plan.sizes) | {plan.sweep_n}):
-                if n != plan.reference_n:
+                if n < plan.reference_n:
                     results["static"].append(dict(scenario=name, n=n, **static_distance(name, n, plan.reference_n)))
+
+    log("== diagnostics: the densest cell with a layer switched off")
+    # Surface tension gives faint cells' matter to denser cells after mass conservation has run;
+    # the same scene without it shows how much of the over-full cells it accounts for.
+    for name in ("B", "H"):
+        results["diagnostics"].append(run_job(dict(kind="sparse", spec=scenarios.BUILDERS[name](plan.sweep_n),
+                                                   threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP, remesh=False,
+                                                   disable=["surface_tension"]), log))
 
     log("== dense baseline")
     for name in plan.scenarios:

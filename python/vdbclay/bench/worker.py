@@ -13,7 +13,7 @@ def run(job: dict) -> dict:
     kind = job["kind"]
     if kind == "sparse":
         return scenarios.run_sparse(job["spec"], job["threshold"], job["cap"], job.get("max_contact_steps"),
-                                    job.get("save"), job.get("remesh", True))
+                                    job.get("save"), job.get("remesh", True), tuple(job.get("disable", ())))
     if kind == "dense":
         return scenarios.run_dense(job["spec"], job["threshold"], job["cap"], job.get("max_contact_steps"))
     if kind == "memory":
