@@ -8,6 +8,7 @@ add_library(vdbclay STATIC
   src/Clay.cpp
   src/ClayIO.cpp
   src/Meshing.cpp
+  src/IncrementalMesher.cpp
   src/MeshMeasures.cpp
   src/MeshExport.cpp
   src/AtomicFile.cpp

@@ -1,0 +1,402 @@
+// Incremental meshing (paper §4.1): re-mesh only the chunks a change reaches.
+//
+// What a full remesh computes, and what each part of it depends on. OpenVDB's volume-to-mesh
+// (adaptivity 0) works on cells, the cube between voxel c and c + (1, 1, 1):
+// - A cell the surface crosses gets one vertex per group of crossed edges (one, or up to four
+//   in ambiguous cells), placed from its 8 corner values. An ambiguous cell also looks at the
+//   cell across its ambiguous face (correctCellSigns), so a cell's vertices depend on the voxels
+//   c - 1 .. c + 2.
+// - A voxel edge e -> e + axis the surface crosses gets one quad joining the vertices of the
+//   four cells around the edge (e, and e minus one or both of the other two axes).
+// So a changed voxel v changes quads of edges starting within 2 voxels of v on either side,
+// and every quad that uses a changed vertex is among them. That is the reach (kReach) by which a
+// change box is grown before the chunks it touches are re-meshed.
+//
+// A chunk owns the quads of the edges starting at its voxels. It is meshed with OpenVDB's own
+// VolumeToMesh on a copy of the grid's leaf blocks (and leaf-sized tiles) over the chunk and one
+// block around it, with a surface mask of the chunk: masked cells still get their vertices,
+// only their edges get no quad, so the chunk's quads come out with the vertices they use. The
+// copy holds the true values of every voxel those vertices read (the block of margin covers the
+// reach), and the same code computes them from the same values: positions equal the full
+// remesh's bit for bit. Meshing the whole grid with a mask instead would scan every leaf of the
+// clay for each chunk (the intersection pass is not masked), which is the cost we avoid.
+//
+// Welding: a vertex of a cell on a chunk's upper face layer is used by the chunk above too
+// (and one in the layer just below a chunk by the chunk below). Such border vertices are found
+// by position -- a cell's vertices lie in its unit cube, so a vertex within a small tolerance of
+// the chunk's first or last cell layer may be shared -- and are kept once, in a map from their
+// exact position bits to a slot and a count of the pieces using them. Interior vertices get a
+// slot of their own. Misjudging an interior vertex as a border one only costs a map entry;
+// the tolerance errs that way.
+//
+// Assembly walks the pieces in chunk order and numbers the vertices in order of first use, so
+// the output depends only on the pieces, not on the order the slots were reused in: a linear
+// pass over the triangles, with no meshing and no hashing.
+#include "vdbclay/IncrementalMesher.h"
+
+#include "Validate.h"
+
+#include <openvdb/tools/VolumeToMesh.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+namespace vdbclay {
+
+namespace {
+
+using openvdb::Coord;
+using openvdb::CoordBBox;
+using openvdb::Index32;
+using openvdb::Vec3I;
+using openvdb::Vec3s;
+using FloatTree = openvdb::FloatTree;
+using FloatLeaf = FloatTree::LeafNodeType;
+
+/// How far (in voxels, on either side) a changed voxel reaches into the quads of a full
+/// remesh: see the top of this file.
+constexpr int kReach = 2;
+/// Leaf blocks of margin copied around a chunk: one block covers the reach.
+constexpr int kLeafDim = int(FloatLeaf::DIM);
+constexpr Index32 kUnset = std::numeric_limits<Index32>::max();
+/// A change box spanning more chunks than this is first clipped to where the clay or its
+/// surface is (edits log whole 128^3 or 4096^3 regions when they write tiles).
+constexpr std::int64_t kClipChunks = 4096;
+
+double milliseconds(std::chrono::steady_clock::time_point since)
+{
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since).count();
+}
+
+/// The origin of the chunk holding coordinate c (floor, also for negative c).
+inline Coord chunkOf(const Coord& c, int size)
+{
+    const int mask = ~(size - 1);
+    return Coord(c.x() & mask, c.y() & mask, c.z() & mask);
+}
+
+/// Appends the origins of the chunks a box touches.
+void appendChunks(const CoordBBox& box, int size, std::vector<Coord>& out)
+{
+    const Coord lo = chunkOf(box.min(), size), hi = chunkOf(box.max(), size);
+    for (int x = lo.x(); x <= hi.x(); x += size)
+        for (int y = lo.y(); y <= hi.y(); y += size)
+            for (int z = lo.z(); z <= hi.z(); z += size) out.emplace_back(x, y, z);
+}
+
+std::int64_t chunkCount(const CoordBBox& box, int size)
+{
+    const Coord lo = chunkOf(box.min(), size), hi = chunkOf(box.max(), size);
+    std::int64_t n = 1;
+    for (int a = 0; a < 3; ++a) n *= (std::int64_t(hi[a]) - lo[a]) / size + 1;
+    return n;
+}
+
+inline std::uint32_t bitsOf(float v)
+{
+    std::uint32_t b;
+    std::memcpy(&b, &v, sizeof b);
+    return b;
+}
+
+} // namespace
+
+/// One chunk freshly meshed: the vertices its quads use and its triangles into them.
+struct IncrementalMesher::Meshed {
+    std::vector<Vec3s> points;
+    std::vector<bool> shared;
+    std::vector<Vec3I> triangles;
+};
+
+std::size_t IncrementalMesher::PositionHash::operator()(const PositionKey& k) const
+{
+    std::uint64_t h = k.x * 0x9E3779B97F4A7C15ull;
+    h ^= (h >> 29) + k.y * 0xBF58476D1CE4E5B9ull;
+    h ^= (h >> 31) + k.z * 0x94D049BB133111EBull;
+    return std::size_t(h ^ (h >> 32));
+}
+
+IncrementalMesher::IncrementalMesher(const Clay& clay, std::optional<double> iso, int chunkSize)
+    : mClay(clay), mIso(iso.value_or(clay.iso())), mChunkSize(chunkSize)
+{
+    detail::requireIso(mIso);
+    if (chunkSize < 8 || chunkSize > 256 || (chunkSize & (chunkSize - 1)) != 0) {
+        throw InvalidArgument("IncrementalMesher: chunk size must be a power of two in [8, 256] (voxels along a "
+                              "chunk's edge, aligned with the grid's 8^3 blocks), got "
+                              + std::to_string(chunkSize));
+    }
+    mLog = clay.watchChanges(); // from now on every change lands here
+}
+
+TriangleMesh IncrementalMesher::update() { return run(false); }
+
+TriangleMesh IncrementalMesher::fullRemesh() { return run(true); }
+
+std::vector<Coord> IncrementalMesher::dirtyChunks(bool everything) const
+{
+    const FloatTree& tree = mClay.grid().tree();
+    const int size = mChunkSize;
+    std::vector<Coord> chunks;
+    if (everything) {
+        // Surface lies only where values differ between neighbours: in or beside a leaf, or on
+        // the border of an active tile (a tile's inside is uniform).
+        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
+            CoordBBox box = CoordBBox::createCube(leaf->origin(), kLeafDim);
+            box.expand(kReach);
+            appendChunks(box, size, chunks);
+        }
+        for (auto it = tree.cbeginValueOn(); it; ++it) {
+            if (it.isVoxelValue()) continue;
+            const CoordBBox tile = it.getBoundingBox();
+            CoordBBox box = tile;
+            box.expand(kReach);
+            const Coord lo = chunkOf(box.min(), size), hi = chunkOf(box.max(), size);
+            for (int x = lo.x(); x <= hi.x(); x += size)
+                for (int y = lo.y(); y <= hi.y(); y += size)
+                    for (int z = lo.z(); z <= hi.z(); z += size) {
+                        // A chunk's edges read its voxels and the next layer above them: inside
+                        // the tile, none of them is crossed.
+                        const CoordBBox read(Coord(x, y, z).offsetBy(-kReach), Coord(x, y, z).offsetBy(size + kReach));
+                        if (!tile.isInside(read)) chunks.emplace_back(x, y, z);
+                    }
+        }
+    } else {
+        std::optional<CoordBBox> limit;
+        for (CoordBBox box : mLog->boxes()) {
+            box.expand(kReach);
+            if (chunkCount(box, size) > kClipChunks) {
+                if (!limit) {
+                    // Where the clay is now, and where its surface was (the pieces held).
+                    CoordBBox where;
+                    tree.evalActiveVoxelBoundingBox(where);
+                    for (const auto& piece : mPieces) {
+                        where.expand(piece.first);
+                        where.expand(piece.first.offsetBy(size - 1));
+                    }
+                    where.expand(kReach + 1);
+                    limit = where;
+                }
+                box.intersect(*limit);
+                if (box.empty()) continue;
+            }
+            appendChunks(box, size, chunks);
+        }
+    }
+    std::sort(chunks.begin(), chunks.end());
+    chunks.erase(std::unique(chunks.begin(), chunks.end()), chunks.end());
+    return chunks;
+}
+
+IncrementalMesher::Meshed IncrementalMesher::meshChunk(const Coord& origin) const
+{
+    const openvdb::FloatGrid& grid = mClay.grid();
+    const int size = mChunkSize;
+    Meshed out;
+
+    // The grid's blocks over the chunk and one block around it, as they are: leaves copied
+    // whole, a block inside a larger tile as a leaf-sized tile of the same value and state.
+    auto copy = openvdb::FloatGrid::create(grid.background());
+    copy->setTransform(grid.transform().copy());
+    copy->setGridClass(openvdb::GRID_FOG_VOLUME);
+    FloatTree& tree = copy->tree();
+    auto acc = grid.getConstAccessor();
+    bool anyActive = false;
+    for (int x = origin.x() - kLeafDim; x < origin.x() + size + kLeafDim; x += kLeafDim)
+        for (int y = origin.y() - kLeafDim; y < origin.y() + size + kLeafDim; y += kLeafDim)
+            for (int z = origin.z() - kLeafDim; z < origin.z() + size + kLeafDim; z += kLeafDim) {
+                const Coord c(x, y, z);
+                if (const FloatLeaf* leaf = acc.probeConstLeaf(c)) {
+                    tree.addLeaf(new FloatLeaf(*leaf));
+                    anyActive = anyActive || !leaf->isEmpty();
+                } else {
+                    float value;
+                    const bool on = acc.probeValue(c, value);
+                    if (on || value != grid.background()) tree.addTile(1, c, value, on);
+                    anyActive = anyActive || on;
+                }
+            }
+    if (!anyActive) return out; // no matter near: no surface
+
+    auto mask = openvdb::BoolGrid::create(false);
+    mask->setTransform(grid.transform().copy());
+    mask->tree().fill(CoordBBox(origin, origin.offsetBy(size - 1)), true, true);
+
+    openvdb::tools::VolumeToMesh mesher(mIso, 0.0);
+    mesher.setSurfaceMask(mask, false);
+    mesher(*copy);
+
+    // Keep the vertices the chunk's polygons use (masked cells may hold vertices that only
+    // the neighbour's quads use), numbered in order of first use.
+    const Vec3s* points = mesher.pointList().get();
+    std::vector<Index32> local(mesher.pointListSize(), kUnset);
+    auto use = [&](Index32 p) {
+        if (local[p] == kUnset) {
+            local[p] = Index32(out.points.size());
+            out.points.push_back(points[p]);
+        }
+        return local[p];
+    };
+    const auto& pools = mesher.polygonPoolList();
+    for (std::size_t n = 0; n < mesher.polygonPoolListSize(); ++n) {
+        const openvdb::tools::PolygonPool& pool = pools[n];
+        // Reversed and split as extractIsoSurface does, so the triangles are the same too.
+        for (std::size_t i = 0; i < pool.numTriangles(); ++i) {
+            const Vec3I& t = pool.triangle(i);
+            out.triangles.emplace_back(use(t[2]), use(t[1]), use(t[0]));
+        }
+        for (std::size_t i = 0; i < pool.numQuads(); ++i) {
+            const openvdb::Vec4I& q = pool.quad(i);
+            const Index32 a = use(q[3]), b = use(q[2]), c = use(q[1]), d = use(q[0]);
+            out.triangles.emplace_back(a, b, c);
+            out.triangles.emplace_back(a, c, d);
+        }
+    }
+
+    // Border vertices: those of the cells of the chunk's last layer (cube [K1, K1 + 1]) and of
+    // the layer just below it (cube [K0 - 1, K0]) along some axis.
+    const openvdb::math::Transform& xform = grid.transform();
+    out.shared.resize(out.points.size());
+    for (std::size_t v = 0; v < out.points.size(); ++v) {
+        const openvdb::Vec3d q = xform.worldToIndex(openvdb::Vec3d(out.points[v]));
+        bool border = false;
+        for (int a = 0; a < 3 && !border; ++a) {
+            const double tol = 0.01 + 1e-6 * std::abs(q[a]);
+            border = q[a] <= origin[a] + tol || q[a] >= origin[a] + size - 1 - tol;
+        }
+        out.shared[v] = border;
+    }
+    return out;
+}
+
+Index32 IncrementalMesher::newSlot(const Vec3s& position)
+{
+    if (!mFreeSlots.empty()) {
+        const Index32 slot = mFreeSlots.back();
+        mFreeSlots.pop_back();
+        mPositions[slot] = position;
+        return slot;
+    }
+    if (mPositions.size() >= std::size_t(kUnset))
+        throw BudgetExceeded("IncrementalMesher: the mesh would exceed 2^32 - 1 vertices");
+    mPositions.push_back(position);
+    return Index32(mPositions.size() - 1);
+}
+
+void IncrementalMesher::dropPiece(Piece& piece)
+{
+    for (std::size_t v = 0; v < piece.slots.size(); ++v) {
+        const Index32 slot = piece.slots[v];
+        if (piece.shared[v]) {
+            const Vec3s& p = mPositions[slot];
+            auto it = mShared.find(PositionKey{bitsOf(p[0]), bitsOf(p[1]), bitsOf(p[2])});
+            if (it == mShared.end() || --it->second.references > 0) continue;
+            mShared.erase(it);
+        }
+        mFreeSlots.push_back(slot);
+    }
+}
+
+void IncrementalMesher::addPiece(const Coord& origin, Meshed&& meshed)
+{
+    Piece piece;
+    piece.slots.resize(meshed.points.size());
+    piece.shared = std::move(meshed.shared);
+    for (std::size_t v = 0; v < meshed.points.size(); ++v) {
+        const Vec3s& p = meshed.points[v];
+        if (piece.shared[v]) {
+            auto [it, added] = mShared.try_emplace(PositionKey{bitsOf(p[0]), bitsOf(p[1]), bitsOf(p[2])},
+                                                   SharedVertex{0, 0});
+            if (added) it->second.slot = newSlot(p);
+            ++it->second.references;
+            piece.slots[v] = it->second.slot;
+        } else {
+            piece.slots[v] = newSlot(p);
+        }
+    }
+    piece.triangles = std::move(meshed.triangles);
+    for (Vec3I& t : piece.triangles) t = Vec3I(piece.slots[t[0]], piece.slots[t[1]], piece.slots[t[2]]);
+    mPieces[origin] = std::move(piece);
+}
+
+TriangleMesh IncrementalMesher::assemble() const
+{
+    std::size_t triangleCount = 0;
+    for (const auto& entry : mPieces) triangleCount += entry.second.triangles.size();
+    TriangleMesh mesh;
+    mesh.triangles.resize(triangleCount);
+    // A closed mesh of quads split in two has about half as many vertices as triangles.
+    mesh.vertices.reserve(triangleCount / 2 + 16);
+    std::vector<Index32> index(mPositions.size(), kUnset);
+    Vec3I* out = mesh.triangles.data();
+    for (const auto& entry : mPieces) {
+        for (const Vec3I& t : entry.second.triangles) {
+            for (int c = 0; c < 3; ++c) {
+                Index32& i = index[t[c]];
+                if (i == kUnset) {
+                    i = Index32(mesh.vertices.size());
+                    mesh.vertices.push_back(mPositions[t[c]]);
+                }
+                (*out)[c] = i;
+            }
+            ++out;
+        }
+    }
+    return mesh;
+}
+
+TriangleMesh IncrementalMesher::run(bool everything)
+{
+    const auto start = std::chrono::steady_clock::now();
+    IncrementalMeshStats stats;
+    stats.full = everything || mNeedsFull || mLog->everything();
+    stats.dirtyBoxes = stats.full ? 0 : mLog->boxes().size();
+    if (stats.full) {
+        mPieces.clear();
+        mPositions.clear();
+        mFreeSlots.clear();
+        mShared.clear();
+    }
+    const std::vector<Coord> chunks = dirtyChunks(stats.full);
+    // From here on the log is consumed: if anything below throws, the pieces are no longer
+    // trusted and the next update re-meshes everything.
+    mLog->clear();
+    mNeedsFull = true;
+
+    // Chunks are independent: meshed in parallel, each result in its own slot, then welded in
+    // serially in chunk order -- so threaded and serial runs give the same mesh.
+    std::vector<Meshed> meshed(chunks.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks.size(), 1),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                          for (std::size_t i = range.begin(); i < range.end(); ++i) meshed[i] = meshChunk(chunks[i]);
+                      });
+    stats.meshMilliseconds = milliseconds(start);
+
+    const auto weldStart = std::chrono::steady_clock::now();
+    for (const Coord& c : chunks) {
+        auto it = mPieces.find(c);
+        if (it == mPieces.end()) continue;
+        dropPiece(it->second);
+        mPieces.erase(it);
+    }
+    stats.chunksKept = mPieces.size();
+    for (std::size_t i = 0; i < chunks.size(); ++i)
+        if (!meshed[i].triangles.empty()) addPiece(chunks[i], std::move(meshed[i]));
+    mNeedsFull = false;
+
+    TriangleMesh mesh = assemble();
+    stats.chunksRemeshed = chunks.size();
+    stats.chunks = mPieces.size();
+    stats.vertices = mesh.vertices.size();
+    stats.triangles = mesh.triangles.size();
+    stats.assembleMilliseconds = milliseconds(weldStart);
+    stats.totalMilliseconds = milliseconds(start);
+    mStats = stats;
+    return mesh;
+}
+
+} // namespace vdbclay
