@@ -64,6 +64,8 @@ constexpr int kReach = 2;
 /// Leaf blocks of margin copied around a chunk: one block covers the reach.
 constexpr int kLeafDim = int(FloatLeaf::DIM);
 constexpr Index32 kUnset = std::numeric_limits<Index32>::max();
+/// Marks a piece's triangle corner as a slot of the shared pool rather than an interior index.
+constexpr Index32 kBorder = Index32(1) << 31;
 /// A change box spanning more chunks than this is first clipped to where the clay or its
 /// surface is (edits log whole 128^3 or 4096^3 regions when they write tiles).
 constexpr std::int64_t kClipChunks = 4096;
@@ -133,9 +135,9 @@ IncrementalMesher::IncrementalMesher(const Clay& clay, std::optional<double> iso
     mLog = clay.watchChanges(); // from now on every change lands here
 }
 
-TriangleMesh IncrementalMesher::update() { return run(false); }
+const TriangleMesh& IncrementalMesher::update() { return run(false); }
 
-TriangleMesh IncrementalMesher::fullRemesh() { return run(true); }
+const TriangleMesh& IncrementalMesher::fullRemesh() { return run(true); }
 
 std::vector<Coord> IncrementalMesher::dirtyChunks(bool everything) const
 {
@@ -273,30 +275,12 @@ IncrementalMesher::Meshed IncrementalMesher::meshChunk(const Coord& origin) cons
     return out;
 }
 
-Index32 IncrementalMesher::newSlot(const Vec3s& position)
+void IncrementalMesher::dropPiece(const Piece& piece)
 {
-    if (!mFreeSlots.empty()) {
-        const Index32 slot = mFreeSlots.back();
-        mFreeSlots.pop_back();
-        mPositions[slot] = position;
-        return slot;
-    }
-    if (mPositions.size() >= std::size_t(kUnset))
-        throw BudgetExceeded("IncrementalMesher: the mesh would exceed 2^32 - 1 vertices");
-    mPositions.push_back(position);
-    return Index32(mPositions.size() - 1);
-}
-
-void IncrementalMesher::dropPiece(Piece& piece)
-{
-    for (std::size_t v = 0; v < piece.slots.size(); ++v) {
-        const Index32 slot = piece.slots[v];
-        if (piece.shared[v]) {
-            const Vec3s& p = mPositions[slot];
-            auto it = mShared.find(PositionKey{bitsOf(p[0]), bitsOf(p[1]), bitsOf(p[2])});
-            if (it == mShared.end() || --it->second.references > 0) continue;
-            mShared.erase(it);
-        }
+    for (const Index32 slot : piece.border) {
+        if (--mSharedReferences[slot] > 0) continue;
+        const Vec3s& p = mSharedPositions[slot];
+        mSharedSlots.erase(PositionKey{bitsOf(p[0]), bitsOf(p[1]), bitsOf(p[2])});
         mFreeSlots.push_back(slot);
     }
 }
@@ -304,52 +288,83 @@ void IncrementalMesher::dropPiece(Piece& piece)
 void IncrementalMesher::addPiece(const Coord& origin, Meshed&& meshed)
 {
     Piece piece;
-    piece.slots.resize(meshed.points.size());
-    piece.shared = std::move(meshed.shared);
+    std::vector<Index32> corner(meshed.points.size());
     for (std::size_t v = 0; v < meshed.points.size(); ++v) {
         const Vec3s& p = meshed.points[v];
-        if (piece.shared[v]) {
-            auto [it, added] = mShared.try_emplace(PositionKey{bitsOf(p[0]), bitsOf(p[1]), bitsOf(p[2])},
-                                                   SharedVertex{0, 0});
-            if (added) it->second.slot = newSlot(p);
-            ++it->second.references;
-            piece.slots[v] = it->second.slot;
-        } else {
-            piece.slots[v] = newSlot(p);
+        if (!meshed.shared[v]) {
+            corner[v] = Index32(piece.interior.size());
+            piece.interior.push_back(p);
+            continue;
         }
+        auto [it, added] = mSharedSlots.try_emplace(PositionKey{bitsOf(p[0]), bitsOf(p[1]), bitsOf(p[2])}, 0);
+        if (added) {
+            if (!mFreeSlots.empty()) {
+                it->second = mFreeSlots.back();
+                mFreeSlots.pop_back();
+                mSharedPositions[it->second] = p;
+            } else {
+                if (mSharedPositions.size() >= std::size_t(kBorder)) {
+                    mSharedSlots.erase(it);
+                    throw BudgetExceeded("IncrementalMesher: more than 2^31 chunk-border vertices");
+                }
+                it->second = Index32(mSharedPositions.size());
+                mSharedPositions.push_back(p);
+                mSharedReferences.push_back(0);
+            }
+        }
+        ++mSharedReferences[it->second];
+        piece.border.push_back(it->second);
+        corner[v] = kBorder | it->second;
     }
     piece.triangles = std::move(meshed.triangles);
-    for (Vec3I& t : piece.triangles) t = Vec3I(piece.slots[t[0]], piece.slots[t[1]], piece.slots[t[2]]);
+    for (Vec3I& t : piece.triangles) t = Vec3I(corner[t[0]], corner[t[1]], corner[t[2]]);
     mPieces[origin] = std::move(piece);
 }
 
-TriangleMesh IncrementalMesher::assemble() const
+void IncrementalMesher::assemble()
 {
-    std::size_t triangleCount = 0;
-    for (const auto& entry : mPieces) triangleCount += entry.second.triangles.size();
-    TriangleMesh mesh;
-    mesh.triangles.resize(triangleCount);
-    // A closed mesh of quads split in two has about half as many vertices as triangles.
-    mesh.vertices.reserve(triangleCount / 2 + 16);
-    std::vector<Index32> index(mPositions.size(), kUnset);
-    Vec3I* out = mesh.triangles.data();
+    // Where each piece goes: interior vertices piece after piece in chunk order, then the
+    // live border vertices in slot order.
+    std::vector<const Piece*> pieces;
+    pieces.reserve(mPieces.size());
+    std::vector<std::size_t> vertexBase, triangleBase;
+    std::size_t vertexCount = 0, triangleCount = 0;
     for (const auto& entry : mPieces) {
-        for (const Vec3I& t : entry.second.triangles) {
-            for (int c = 0; c < 3; ++c) {
-                Index32& i = index[t[c]];
-                if (i == kUnset) {
-                    i = Index32(mesh.vertices.size());
-                    mesh.vertices.push_back(mPositions[t[c]]);
-                }
-                (*out)[c] = i;
-            }
-            ++out;
-        }
+        pieces.push_back(&entry.second);
+        vertexBase.push_back(vertexCount);
+        triangleBase.push_back(triangleCount);
+        vertexCount += entry.second.interior.size();
+        triangleCount += entry.second.triangles.size();
     }
-    return mesh;
+    std::vector<Index32> borderIndex(mSharedPositions.size(), kUnset);
+    std::size_t borderCount = 0;
+    for (std::size_t slot = 0; slot < mSharedReferences.size(); ++slot)
+        if (mSharedReferences[slot] > 0) borderIndex[slot] = Index32(vertexCount + borderCount++);
+    if (vertexCount + borderCount >= std::size_t(kUnset))
+        throw BudgetExceeded("IncrementalMesher: the mesh would exceed 2^32 - 1 vertices");
+
+    TriangleMesh& mesh = mMesh;
+    mesh.vertices.resize(vertexCount + borderCount);
+    mesh.triangles.resize(triangleCount);
+    for (std::size_t slot = 0; slot < borderIndex.size(); ++slot)
+        if (borderIndex[slot] != kUnset) mesh.vertices[borderIndex[slot]] = mSharedPositions[slot];
+    // Each piece fills its own ranges: a copy of its vertices and one pass over its
+    // triangles, in parallel, with the same result on any number of threads.
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pieces.size(), 4), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t i = r.begin(); i < r.end(); ++i) {
+            const Piece& piece = *pieces[i];
+            std::copy(piece.interior.begin(), piece.interior.end(), mesh.vertices.begin() + vertexBase[i]);
+            const Index32 base = Index32(vertexBase[i]);
+            Vec3I* out = mesh.triangles.data() + triangleBase[i];
+            for (const Vec3I& t : piece.triangles) {
+                for (int c = 0; c < 3; ++c) (*out)[c] = t[c] & kBorder ? borderIndex[t[c] & ~kBorder] : base + t[c];
+                ++out;
+            }
+        }
+    });
 }
 
-TriangleMesh IncrementalMesher::run(bool everything)
+const TriangleMesh& IncrementalMesher::run(bool everything)
 {
     const auto start = std::chrono::steady_clock::now();
     IncrementalMeshStats stats;
@@ -357,9 +372,10 @@ TriangleMesh IncrementalMesher::run(bool everything)
     stats.dirtyBoxes = stats.full ? 0 : mLog->boxes().size();
     if (stats.full) {
         mPieces.clear();
-        mPositions.clear();
+        mSharedPositions.clear();
+        mSharedReferences.clear();
         mFreeSlots.clear();
-        mShared.clear();
+        mSharedSlots.clear();
     }
     const std::vector<Coord> chunks = dirtyChunks(stats.full);
     // From here on the log is consumed: if anything below throws, the pieces are no longer
@@ -388,15 +404,15 @@ TriangleMesh IncrementalMesher::run(bool everything)
         if (!meshed[i].triangles.empty()) addPiece(chunks[i], std::move(meshed[i]));
     mNeedsFull = false;
 
-    TriangleMesh mesh = assemble();
+    assemble();
     stats.chunksRemeshed = chunks.size();
     stats.chunks = mPieces.size();
-    stats.vertices = mesh.vertices.size();
-    stats.triangles = mesh.triangles.size();
+    stats.vertices = mMesh.vertices.size();
+    stats.triangles = mMesh.triangles.size();
     stats.assembleMilliseconds = milliseconds(weldStart);
     stats.totalMilliseconds = milliseconds(start);
     mStats = stats;
-    return mesh;
+    return mMesh;
 }
 
 } // namespace vdbclay

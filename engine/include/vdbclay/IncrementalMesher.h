@@ -58,22 +58,29 @@ public:
     IncrementalMesher& operator=(const IncrementalMesher&) = delete;
 
     /// The surface now: re-meshes the chunks that changed since the last update (every chunk
-    /// the first time) and assembles the mesh. If meshing fails (out of memory), the next
-    /// update re-meshes everything.
-    TriangleMesh update();
+    /// the first time) and assembles the mesh. The mesh is the mesher's own, rewritten in
+    /// place by the next update (its buffers are reused: fresh memory for a mesh of millions
+    /// of triangles costs more in page faults than assembling it); copy it to keep it. If
+    /// meshing fails (out of memory), the next update re-meshes everything.
+    const TriangleMesh& update();
     /// The surface now, every chunk re-meshed from scratch (what update() does after a
     /// replacement of the clay).
-    TriangleMesh fullRemesh();
+    const TriangleMesh& fullRemesh();
+    /// The mesh of the last update (empty before the first).
+    const TriangleMesh& mesh() const { return mMesh; }
 
     const IncrementalMeshStats& stats() const { return mStats; }
     int chunkSize() const { return mChunkSize; }
     double iso() const { return mIso; }
 
 private:
+    /// One chunk's share of the mesh. Its interior vertices (used by no other chunk) are its
+    /// own; the vertices of its border cells live in the shared pool. A triangle corner is an
+    /// index into `interior`, or kBorder | a slot of the shared pool.
     struct Piece {
-        std::vector<openvdb::Index32> slots;  ///< the vertex slots this chunk holds
-        std::vector<bool> shared;             ///< slot may be shared with a neighbour chunk
-        std::vector<openvdb::Vec3I> triangles; ///< into the slots (global slot numbers)
+        std::vector<openvdb::Vec3s> interior;
+        std::vector<openvdb::Index32> border;  ///< shared slots this piece holds a reference to
+        std::vector<openvdb::Vec3I> triangles;
     };
     struct Meshed; // one chunk's fresh polygons, before they are welded in
 
@@ -84,18 +91,13 @@ private:
     struct PositionHash {
         std::size_t operator()(const PositionKey& k) const;
     };
-    struct SharedVertex {
-        openvdb::Index32 slot;
-        std::uint32_t references;
-    };
 
     std::vector<openvdb::Coord> dirtyChunks(bool everything) const;
     Meshed meshChunk(const openvdb::Coord& origin) const;
-    void dropPiece(Piece& piece);
+    void dropPiece(const Piece& piece);
     void addPiece(const openvdb::Coord& origin, Meshed&& meshed);
-    openvdb::Index32 newSlot(const openvdb::Vec3s& position);
-    TriangleMesh assemble() const;
-    TriangleMesh run(bool everything);
+    void assemble();
+    const TriangleMesh& run(bool everything);
 
     const Clay& mClay;
     std::shared_ptr<ChangeLog> mLog;
@@ -104,9 +106,12 @@ private:
     bool mNeedsFull = true; ///< nothing meshed yet, or the pieces are not trustworthy
 
     std::map<openvdb::Coord, Piece> mPieces; ///< chunk origin -> piece; ordered, so assembly is deterministic
-    std::vector<openvdb::Vec3s> mPositions;  ///< vertex slots (world units)
+    // The shared pool: chunk-border vertices, one slot each, found by their exact position.
+    std::vector<openvdb::Vec3s> mSharedPositions;   ///< by slot (world units)
+    std::vector<std::uint32_t> mSharedReferences;   ///< by slot: pieces holding it (0: free slot)
     std::vector<openvdb::Index32> mFreeSlots;
-    std::unordered_map<PositionKey, SharedVertex, PositionHash> mShared; ///< chunk-border vertices
+    std::unordered_map<PositionKey, openvdb::Index32, PositionHash> mSharedSlots;
+    TriangleMesh mMesh;
     IncrementalMeshStats mStats;
 };
 
