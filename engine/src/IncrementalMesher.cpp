@@ -44,6 +44,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 
 namespace vdbclay {
@@ -64,8 +65,6 @@ constexpr int kReach = 2;
 /// Leaf blocks of margin copied around a chunk: one block covers the reach.
 constexpr int kLeafDim = int(FloatLeaf::DIM);
 constexpr Index32 kUnset = std::numeric_limits<Index32>::max();
-/// Marks a piece's triangle corner as a slot of the shared pool rather than an interior index.
-constexpr Index32 kBorder = Index32(1) << 31;
 /// A change box spanning more chunks than this is first clipped to where the clay or its
 /// surface is (edits log whole 128^3 or 4096^3 regions when they write tiles).
 constexpr std::int64_t kClipChunks = 4096;
@@ -115,6 +114,17 @@ struct IncrementalMesher::Meshed {
     std::vector<Vec3I> triangles;
 };
 
+/// One chunk's share of the mesh: its triangles in local vertex numbers, where each local
+/// vertex and triangle sits in the mesh, and which triangles use each vertex (to fix them when
+/// a vertex moves).
+struct IncrementalMesher::Piece {
+    std::vector<Vec3I> triangles;          ///< local vertex indices
+    std::vector<Index32> vertex;           ///< local vertex -> index in the mesh's vertices
+    std::vector<Index32> shared;           ///< local vertex -> shared vertex, kUnset when interior
+    std::vector<Index32> trianglePosition; ///< local triangle -> index in the mesh's triangles
+    std::vector<Index32> useStart, uses;   ///< local vertex v is used by triangles uses[useStart[v] .. useStart[v + 1])
+};
+
 std::size_t IncrementalMesher::PositionHash::operator()(const PositionKey& k) const
 {
     std::uint64_t h = k.x * 0x9E3779B97F4A7C15ull;
@@ -134,6 +144,8 @@ IncrementalMesher::IncrementalMesher(const Clay& clay, std::optional<double> iso
     }
     mLog = clay.watchChanges(); // from now on every change lands here
 }
+
+IncrementalMesher::~IncrementalMesher() = default;
 
 const TriangleMesh& IncrementalMesher::update() { return run(false); }
 
@@ -275,93 +287,181 @@ IncrementalMesher::Meshed IncrementalMesher::meshChunk(const Coord& origin) cons
     return out;
 }
 
-void IncrementalMesher::dropPiece(const Piece& piece)
+Index32 IncrementalMesher::placeVertex(const Vec3s& position, Holder holder)
 {
-    for (const Index32 slot : piece.border) {
-        if (--mSharedReferences[slot] > 0) continue;
-        const Vec3s& p = mSharedPositions[slot];
-        mSharedSlots.erase(PositionKey{bitsOf(p[0]), bitsOf(p[1]), bitsOf(p[2])});
-        mFreeSlots.push_back(slot);
+    if (!mFreeVertices.empty()) { // a place a dropped piece left
+        const Index32 at = mFreeVertices.back();
+        mFreeVertices.pop_back();
+        mMesh.vertices[at] = position;
+        mVertexHolders[at] = holder;
+        return at;
     }
+    if (mMesh.vertices.size() >= std::size_t(kUnset))
+        throw BudgetExceeded("IncrementalMesher: the mesh would exceed 2^32 - 1 vertices");
+    mMesh.vertices.push_back(position);
+    mVertexHolders.push_back(holder);
+    return Index32(mMesh.vertices.size() - 1);
+}
+
+void IncrementalMesher::rewriteTrianglesOf(Piece& piece, Index32 localVertex)
+{
+    for (Index32 k = piece.useStart[localVertex]; k < piece.useStart[localVertex + 1]; ++k) {
+        const Index32 t = piece.uses[k];
+        const Vec3I& local = piece.triangles[t];
+        mMesh.triangles[piece.trianglePosition[t]] =
+            Vec3I(piece.vertex[local[0]], piece.vertex[local[1]], piece.vertex[local[2]]);
+    }
+}
+
+void IncrementalMesher::removeVertex(Index32 index)
+{
+    // Swap-remove: the last vertex fills the hole, and the triangles using it are fixed.
+    const Index32 last = Index32(mMesh.vertices.size() - 1);
+    if (index != last) {
+        mMesh.vertices[index] = mMesh.vertices[last];
+        const Holder holder = mVertexHolders[last];
+        mVertexHolders[index] = holder;
+        if (holder.piece) {
+            holder.piece->vertex[holder.local] = index;
+            rewriteTrianglesOf(*holder.piece, holder.local);
+        } else {
+            SharedVertex& shared = mShared[holder.local];
+            shared.index = index;
+            for (const auto& [user, local] : shared.users) {
+                user->vertex[local] = index;
+                rewriteTrianglesOf(*user, local);
+            }
+        }
+    }
+    mMesh.vertices.pop_back();
+    mVertexHolders.pop_back();
+}
+
+void IncrementalMesher::removeTriangle(Index32 index)
+{
+    const Index32 last = Index32(mMesh.triangles.size() - 1);
+    if (index != last) {
+        mMesh.triangles[index] = mMesh.triangles[last];
+        const Holder holder = mTriangleHolders[last];
+        mTriangleHolders[index] = holder;
+        holder.piece->trianglePosition[holder.local] = index;
+    }
+    mMesh.triangles.pop_back();
+    mTriangleHolders.pop_back();
+}
+
+void IncrementalMesher::detachPiece(Piece& piece)
+{
+    // Its places in the mesh become free for the new pieces; its shared vertices stay where
+    // they are until the end of the update, for a new piece may use them again.
+    mFreeTriangles.insert(mFreeTriangles.end(), piece.trianglePosition.begin(), piece.trianglePosition.end());
+    for (Index32 v = 0; v < Index32(piece.vertex.size()); ++v) {
+        if (piece.shared[v] == kUnset) {
+            mFreeVertices.push_back(piece.vertex[v]);
+            continue;
+        }
+        const Index32 id = piece.shared[v];
+        auto& users = mShared[id].users;
+        users.erase(std::find(users.begin(), users.end(), std::make_pair(&piece, v)));
+        if (users.empty()) mOrphans.push_back(id);
+    }
+}
+
+void IncrementalMesher::removeLeftovers()
+{
+    // Free places no new piece took, and shared vertices no piece uses any more, are removed
+    // from the highest index down: the last element that fills a hole is then never one that
+    // is itself waiting for removal.
+    std::vector<Index32> vertices = std::move(mFreeVertices);
+    for (const Index32 id : mOrphans) {
+        if (!mShared[id].users.empty()) continue; // used again by a new piece
+        const Vec3s p = mMesh.vertices[mShared[id].index];
+        mSharedByPosition.erase(PositionKey{bitsOf(p[0]), bitsOf(p[1]), bitsOf(p[2])});
+        vertices.push_back(mShared[id].index);
+        mFreeShared.push_back(id);
+    }
+    std::sort(vertices.begin(), vertices.end(), std::greater<>());
+    for (const Index32 v : vertices) removeVertex(v);
+    std::sort(mFreeTriangles.begin(), mFreeTriangles.end(), std::greater<>());
+    for (const Index32 t : mFreeTriangles) removeTriangle(t);
+    mFreeVertices.clear();
+    mFreeTriangles.clear();
+    mOrphans.clear();
 }
 
 void IncrementalMesher::addPiece(const Coord& origin, Meshed&& meshed)
 {
-    Piece piece;
-    std::vector<Index32> corner(meshed.points.size());
-    for (std::size_t v = 0; v < meshed.points.size(); ++v) {
+    auto owned = std::make_unique<Piece>();
+    Piece& piece = *owned;
+    const std::size_t n = meshed.points.size();
+    piece.vertex.resize(n);
+    piece.shared.assign(n, kUnset);
+    for (Index32 v = 0; v < Index32(n); ++v) {
         const Vec3s& p = meshed.points[v];
         if (!meshed.shared[v]) {
-            corner[v] = Index32(piece.interior.size());
-            piece.interior.push_back(p);
+            piece.vertex[v] = placeVertex(p, Holder{&piece, v});
             continue;
         }
-        auto [it, added] = mSharedSlots.try_emplace(PositionKey{bitsOf(p[0]), bitsOf(p[1]), bitsOf(p[2])}, 0);
+        auto [it, added] = mSharedByPosition.try_emplace(PositionKey{bitsOf(p[0]), bitsOf(p[1]), bitsOf(p[2])}, 0);
         if (added) {
-            if (!mFreeSlots.empty()) {
-                it->second = mFreeSlots.back();
-                mFreeSlots.pop_back();
-                mSharedPositions[it->second] = p;
+            if (mFreeShared.empty()) {
+                it->second = Index32(mShared.size());
+                mShared.emplace_back();
             } else {
-                if (mSharedPositions.size() >= std::size_t(kBorder)) {
-                    mSharedSlots.erase(it);
-                    throw BudgetExceeded("IncrementalMesher: more than 2^31 chunk-border vertices");
-                }
-                it->second = Index32(mSharedPositions.size());
-                mSharedPositions.push_back(p);
-                mSharedReferences.push_back(0);
+                it->second = mFreeShared.back();
+                mFreeShared.pop_back();
             }
+            mShared[it->second].index = placeVertex(p, Holder{nullptr, it->second});
         }
-        ++mSharedReferences[it->second];
-        piece.border.push_back(it->second);
-        corner[v] = kBorder | it->second;
+        SharedVertex& shared = mShared[it->second];
+        shared.users.emplace_back(&piece, v);
+        piece.vertex[v] = shared.index;
+        piece.shared[v] = it->second;
     }
+
     piece.triangles = std::move(meshed.triangles);
-    for (Vec3I& t : piece.triangles) t = Vec3I(corner[t[0]], corner[t[1]], corner[t[2]]);
-    mPieces[origin] = std::move(piece);
+    const std::size_t count = piece.triangles.size();
+    if (mMesh.triangles.size() + count >= std::size_t(kUnset))
+        throw BudgetExceeded("IncrementalMesher: the mesh would exceed 2^32 - 1 triangles");
+    piece.trianglePosition.resize(count);
+    piece.useStart.assign(n + 1, 0);
+    for (Index32 t = 0; t < Index32(count); ++t) {
+        const Vec3I& local = piece.triangles[t];
+        const Vec3I global(piece.vertex[local[0]], piece.vertex[local[1]], piece.vertex[local[2]]);
+        if (mFreeTriangles.empty()) {
+            piece.trianglePosition[t] = Index32(mMesh.triangles.size());
+            mMesh.triangles.push_back(global);
+            mTriangleHolders.push_back(Holder{&piece, t});
+        } else {
+            const Index32 at = mFreeTriangles.back();
+            mFreeTriangles.pop_back();
+            piece.trianglePosition[t] = at;
+            mMesh.triangles[at] = global;
+            mTriangleHolders[at] = Holder{&piece, t};
+        }
+        for (int c = 0; c < 3; ++c) ++piece.useStart[local[c] + 1];
+    }
+    for (std::size_t v = 0; v < n; ++v) piece.useStart[v + 1] += piece.useStart[v];
+    piece.uses.resize(3 * count);
+    std::vector<Index32> next(piece.useStart.begin(), piece.useStart.end() - 1);
+    for (Index32 t = 0; t < Index32(count); ++t)
+        for (int c = 0; c < 3; ++c) piece.uses[next[piece.triangles[t][c]]++] = t;
+    mPieces[origin] = std::move(owned);
 }
 
-void IncrementalMesher::assemble()
+void IncrementalMesher::clearAll()
 {
-    // Where each piece goes: interior vertices piece after piece in chunk order, then the
-    // live border vertices in slot order.
-    std::vector<const Piece*> pieces;
-    pieces.reserve(mPieces.size());
-    std::vector<std::size_t> vertexBase, triangleBase;
-    std::size_t vertexCount = 0, triangleCount = 0;
-    for (const auto& entry : mPieces) {
-        pieces.push_back(&entry.second);
-        vertexBase.push_back(vertexCount);
-        triangleBase.push_back(triangleCount);
-        vertexCount += entry.second.interior.size();
-        triangleCount += entry.second.triangles.size();
-    }
-    std::vector<Index32> borderIndex(mSharedPositions.size(), kUnset);
-    std::size_t borderCount = 0;
-    for (std::size_t slot = 0; slot < mSharedReferences.size(); ++slot)
-        if (mSharedReferences[slot] > 0) borderIndex[slot] = Index32(vertexCount + borderCount++);
-    if (vertexCount + borderCount >= std::size_t(kUnset))
-        throw BudgetExceeded("IncrementalMesher: the mesh would exceed 2^32 - 1 vertices");
-
-    TriangleMesh& mesh = mMesh;
-    mesh.vertices.resize(vertexCount + borderCount);
-    mesh.triangles.resize(triangleCount);
-    for (std::size_t slot = 0; slot < borderIndex.size(); ++slot)
-        if (borderIndex[slot] != kUnset) mesh.vertices[borderIndex[slot]] = mSharedPositions[slot];
-    // Each piece fills its own ranges: a copy of its vertices and one pass over its
-    // triangles, in parallel, with the same result on any number of threads.
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pieces.size(), 4), [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t i = r.begin(); i < r.end(); ++i) {
-            const Piece& piece = *pieces[i];
-            std::copy(piece.interior.begin(), piece.interior.end(), mesh.vertices.begin() + vertexBase[i]);
-            const Index32 base = Index32(vertexBase[i]);
-            Vec3I* out = mesh.triangles.data() + triangleBase[i];
-            for (const Vec3I& t : piece.triangles) {
-                for (int c = 0; c < 3; ++c) (*out)[c] = t[c] & kBorder ? borderIndex[t[c] & ~kBorder] : base + t[c];
-                ++out;
-            }
-        }
-    });
+    mPieces.clear();
+    mShared.clear();
+    mFreeShared.clear();
+    mSharedByPosition.clear();
+    mVertexHolders.clear();
+    mTriangleHolders.clear();
+    mFreeVertices.clear();
+    mFreeTriangles.clear();
+    mOrphans.clear();
+    mMesh.vertices.clear();
+    mMesh.triangles.clear();
 }
 
 const TriangleMesh& IncrementalMesher::run(bool everything)
@@ -370,13 +470,7 @@ const TriangleMesh& IncrementalMesher::run(bool everything)
     IncrementalMeshStats stats;
     stats.full = everything || mNeedsFull || mLog->everything();
     stats.dirtyBoxes = stats.full ? 0 : mLog->boxes().size();
-    if (stats.full) {
-        mPieces.clear();
-        mSharedPositions.clear();
-        mSharedReferences.clear();
-        mFreeSlots.clear();
-        mSharedSlots.clear();
-    }
+    if (stats.full) clearAll();
     const std::vector<Coord> chunks = dirtyChunks(stats.full);
     // From here on the log is consumed: if anything below throws, the pieces are no longer
     // trusted and the next update re-meshes everything.
@@ -393,23 +487,27 @@ const TriangleMesh& IncrementalMesher::run(bool everything)
     stats.meshMilliseconds = milliseconds(start);
 
     const auto weldStart = std::chrono::steady_clock::now();
+    // The new pieces take the places the old ones leave, so a chunk whose surface hardly
+    // changed is rewritten where it was and little else in the mesh moves.
+    std::vector<std::unique_ptr<Piece>> old;
     for (const Coord& c : chunks) {
         auto it = mPieces.find(c);
         if (it == mPieces.end()) continue;
-        dropPiece(it->second);
+        detachPiece(*it->second);
+        old.push_back(std::move(it->second));
         mPieces.erase(it);
     }
     stats.chunksKept = mPieces.size();
     for (std::size_t i = 0; i < chunks.size(); ++i)
         if (!meshed[i].triangles.empty()) addPiece(chunks[i], std::move(meshed[i]));
+    removeLeftovers();
     mNeedsFull = false;
 
-    assemble();
     stats.chunksRemeshed = chunks.size();
     stats.chunks = mPieces.size();
     stats.vertices = mMesh.vertices.size();
     stats.triangles = mMesh.triangles.size();
-    stats.assembleMilliseconds = milliseconds(weldStart);
+    stats.weldMilliseconds = milliseconds(weldStart);
     stats.totalMilliseconds = milliseconds(start);
     mStats = stats;
     return mMesh;

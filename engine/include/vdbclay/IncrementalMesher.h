@@ -29,6 +29,7 @@
 #include <memory>
 #include <optional>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 namespace vdbclay {
@@ -42,7 +43,7 @@ struct IncrementalMeshStats {
     std::size_t chunks = 0;         ///< chunks holding surface after the update
     std::size_t vertices = 0, triangles = 0; ///< of the mesh returned
     double meshMilliseconds = 0.0;     ///< meshing the re-meshed chunks
-    double assembleMilliseconds = 0.0; ///< welding their pieces in and assembling the mesh
+    double weldMilliseconds = 0.0; ///< dropping the old pieces from the mesh and welding the new ones in
     double totalMilliseconds = 0.0;
 };
 
@@ -54,6 +55,7 @@ public:
     /// the per-chunk overhead of volume-to-mesh stays small). Nothing is meshed until the
     /// first update().
     explicit IncrementalMesher(const Clay& clay, std::optional<double> iso = std::nullopt, int chunkSize = 32);
+    ~IncrementalMesher();
     IncrementalMesher(const IncrementalMesher&) = delete;
     IncrementalMesher& operator=(const IncrementalMesher&) = delete;
 
@@ -74,14 +76,7 @@ public:
     double iso() const { return mIso; }
 
 private:
-    /// One chunk's share of the mesh. Its interior vertices (used by no other chunk) are its
-    /// own; the vertices of its border cells live in the shared pool. A triangle corner is an
-    /// index into `interior`, or kBorder | a slot of the shared pool.
-    struct Piece {
-        std::vector<openvdb::Vec3s> interior;
-        std::vector<openvdb::Index32> border;  ///< shared slots this piece holds a reference to
-        std::vector<openvdb::Vec3I> triangles;
-    };
+    struct Piece;  // one chunk's share of the mesh
     struct Meshed; // one chunk's fresh polygons, before they are welded in
 
     struct PositionKey {
@@ -91,12 +86,28 @@ private:
     struct PositionHash {
         std::size_t operator()(const PositionKey& k) const;
     };
+    /// Who holds an element of the mesh: a piece and the element's index in it, or (piece
+    /// null, for a vertex) the shared border vertex `local`.
+    struct Holder {
+        Piece* piece;
+        openvdb::Index32 local;
+    };
+    /// A vertex of a chunk border, used by the pieces of up to eight chunks.
+    struct SharedVertex {
+        openvdb::Index32 index = 0; ///< in the mesh's vertices
+        std::vector<std::pair<Piece*, openvdb::Index32>> users; ///< pieces and their local index of it
+    };
 
     std::vector<openvdb::Coord> dirtyChunks(bool everything) const;
     Meshed meshChunk(const openvdb::Coord& origin) const;
-    void dropPiece(const Piece& piece);
+    void detachPiece(Piece& piece);
     void addPiece(const openvdb::Coord& origin, Meshed&& meshed);
-    void assemble();
+    void removeLeftovers();
+    openvdb::Index32 placeVertex(const openvdb::Vec3s& position, Holder holder);
+    void removeVertex(openvdb::Index32 index);
+    void removeTriangle(openvdb::Index32 index);
+    void rewriteTrianglesOf(Piece& piece, openvdb::Index32 localVertex);
+    void clearAll();
     const TriangleMesh& run(bool everything);
 
     const Clay& mClay;
@@ -105,12 +116,16 @@ private:
     int mChunkSize;
     bool mNeedsFull = true; ///< nothing meshed yet, or the pieces are not trustworthy
 
-    std::map<openvdb::Coord, Piece> mPieces; ///< chunk origin -> piece; ordered, so assembly is deterministic
-    // The shared pool: chunk-border vertices, one slot each, found by their exact position.
-    std::vector<openvdb::Vec3s> mSharedPositions;   ///< by slot (world units)
-    std::vector<std::uint32_t> mSharedReferences;   ///< by slot: pieces holding it (0: free slot)
-    std::vector<openvdb::Index32> mFreeSlots;
-    std::unordered_map<PositionKey, openvdb::Index32, PositionHash> mSharedSlots;
+    // The mesh is kept as it is returned and edited in place: a piece's triangles and
+    // interior vertices are appended when it is added and swap-removed when it is dropped,
+    // and the holders say whose index to fix when an element moves.
+    std::map<openvdb::Coord, std::unique_ptr<Piece>> mPieces; ///< chunk origin -> piece (stable addresses)
+    std::vector<SharedVertex> mShared;
+    std::vector<openvdb::Index32> mFreeShared;
+    std::unordered_map<PositionKey, openvdb::Index32, PositionHash> mSharedByPosition;
+    std::vector<Holder> mVertexHolders, mTriangleHolders; ///< parallel to the mesh's arrays
+    // During an update: places the dropped pieces left, and shared vertices they alone used.
+    std::vector<openvdb::Index32> mFreeVertices, mFreeTriangles, mOrphans;
     TriangleMesh mMesh;
     IncrementalMeshStats mStats;
 };
