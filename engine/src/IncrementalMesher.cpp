@@ -25,13 +25,18 @@
 // (and one in the layer just below a chunk by the chunk below). Such border vertices are found
 // by position -- a cell's vertices lie in its unit cube, so a vertex within a small tolerance of
 // the chunk's first or last cell layer may be shared -- and are kept once, in a map from their
-// exact position bits to a slot and a count of the pieces using them. Interior vertices get a
-// slot of their own. Misjudging an interior vertex as a border one only costs a map entry;
-// the tolerance errs that way.
+// exact position bits to a shared vertex that lists the pieces using it. Interior vertices
+// belong to their piece alone. Misjudging an interior vertex as a border one only costs a map
+// entry; the tolerance errs that way.
 //
-// Assembly walks the pieces in chunk order and numbers the vertices in order of first use, so
-// the output depends only on the pieces, not on the order the slots were reused in: a linear
-// pass over the triangles, with no meshing and no hashing.
+// The mesh is kept as it is returned and edited in place. Assembling it from the pieces would
+// cost a pass over every triangle (measured: 25-40 ms for 2 M triangles, more than meshing the
+// few chunks of a press). Instead each element of the mesh has a holder (the piece, or the
+// shared vertex, and its index there): the new pieces of an update take the places the old ones
+// leave, and the places left over are swap-removed, the moved element's holder telling which
+// triangles to fix. An update thus costs what it re-meshes. The price: the order of vertices and
+// triangles follows the history of edits, not a canonical order (the same history gives the same
+// mesh, on any number of threads).
 #include "vdbclay/IncrementalMesher.h"
 
 #include "Validate.h"

@@ -30,7 +30,7 @@ py::dict toDict(const vdbclay::IncrementalMeshStats& s)
     return py::dict("full"_a = s.full, "dirty_boxes"_a = s.dirtyBoxes, "chunks_remeshed"_a = s.chunksRemeshed,
                     "chunks_kept"_a = s.chunksKept, "chunks"_a = s.chunks, "vertices"_a = s.vertices,
                     "triangles"_a = s.triangles, "mesh_ms"_a = s.meshMilliseconds,
-                    "assemble_ms"_a = s.assembleMilliseconds, "total_ms"_a = s.totalMilliseconds);
+                    "weld_ms"_a = s.weldMilliseconds, "total_ms"_a = s.totalMilliseconds);
 }
 
 } // namespace
@@ -57,14 +57,14 @@ void bindMesher(py::module_& m)
              "edge, a power of two in [8, 256] (32).")
         .def("update", [](PyMesher& self) { return self.locked([](vdbclay::IncrementalMesher& m) { return m.update(); }); },
              "The surface now as a Mesh, re-meshing only the chunks changed since the last update (all of them the "
-             "first time).")
+             "first time). The engine edits its mesh in place; the Mesh returned is a copy that stays as it is.")
         .def("full_remesh",
              [](PyMesher& self) { return self.locked([](vdbclay::IncrementalMesher& m) { return m.fullRemesh(); }); },
              "The surface now as a Mesh, every chunk re-meshed from scratch.")
         .def_property_readonly(
             "stats", [](PyMesher& self) { return toDict(self.mesher->stats()); },
             "dict about the last update: full, dirty_boxes, chunks_remeshed, chunks_kept, chunks, vertices, "
-            "triangles, mesh_ms, assemble_ms, total_ms.")
+            "triangles, mesh_ms, weld_ms, total_ms.")
         .def_property_readonly("chunks_remeshed", [](PyMesher& self) { return self.mesher->stats().chunksRemeshed; },
                                "Chunks meshed again by the last update.")
         .def_property_readonly("chunks", [](PyMesher& self) { return self.mesher->stats().chunks; },

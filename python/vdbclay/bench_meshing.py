@@ -5,7 +5,10 @@
 A block n x n x n/2 (pruned: full interior as tiles) is pressed a few voxels into its top by a
 sphere tool through a Scene (fluid clay, components not counted), one step at a time. After each
 step, IncrementalMesher.update() re-meshes what the step changed; the full remesh is clay.mesh().
-measure() returns the figures as a dict for the benchmark suite; nothing here asserts a time.
+Two incremental figures: the engine's own time for the update (stats["total_ms"]), and the wall
+time of the Python call, which also copies the whole mesh into the returned Mesh (the engine
+edits its mesh in place; a Python Mesh must own its arrays). measure() returns the figures as a
+dict for the benchmark suite; nothing here asserts a time.
 """
 
 from __future__ import annotations
@@ -69,7 +72,8 @@ def press_figures(n: int, steps: int = 6, chunk_size: int = 32, radius: float = 
         "chunks_remeshed": statistics.median(remeshed),
         "chunks_remeshed_max": max(remeshed),
         "scene_step_ms": statistics.median(step_ms),
-        "speedup": statistics.median(full_ms) / statistics.median(update_ms),
+        "speedup": statistics.median(full_ms) / statistics.median(engine_ms),
+        "speedup_python": statistics.median(full_ms) / statistics.median(update_ms),
         "same_counts": len(mesh.faces) == len(full.faces) and len(mesh.vertices) == len(full.vertices),
     }
 
@@ -80,14 +84,14 @@ def measure(sizes=(256, 512), steps: int = 6, chunk_size: int = 32) -> dict:
 
 
 def table(figures: dict) -> str:
-    head = ("| n | block | triangles | chunks | full remesh ms | incremental ms (median / max) | chunks re-meshed "
-            "(median / max) | speed-up | scene step ms |")
-    rows = [head, "|" + "---|" * 9]
+    head = ("| n | block | triangles | chunks | full remesh ms | incremental ms, engine | speed-up | "
+            "incremental ms, Python call with the copy | speed-up | chunks re-meshed (median / max) | scene step ms |")
+    rows = [head, "|" + "---|" * 11]
     for f in figures.values():
         rows.append(f"| {f['n']} | {'x'.join(map(str, f['block']))} | {f['triangles']} | {f['chunks']} | "
-                    f"{f['full_remesh_ms']:.0f} | {f['incremental_ms']:.1f} / {f['incremental_max_ms']:.1f} | "
-                    f"{f['chunks_remeshed']:g} / {f['chunks_remeshed_max']} | {f['speedup']:.0f}x | "
-                    f"{f['scene_step_ms']:.0f} |")
+                    f"{f['full_remesh_ms']:.0f} | {f['incremental_engine_ms']:.1f} | {f['speedup']:.0f}x | "
+                    f"{f['incremental_ms']:.1f} | {f['speedup_python']:.0f}x | "
+                    f"{f['chunks_remeshed']:g} / {f['chunks_remeshed_max']} | {f['scene_step_ms']:.0f} |")
     return "\n".join(rows)
 
 

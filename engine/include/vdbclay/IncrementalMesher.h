@@ -13,8 +13,8 @@
 //   a surface mask that keeps only its own quads. The vertices come from the same voxel values
 //   through the same code as in a full remesh, so they are bitwise equal to the full remesh's,
 //   and a vertex that two chunks share is recognised by its position.
-// - Each chunk's piece is kept (its triangles indexing shared vertex slots); the output mesh
-//   is assembled from the pieces in a linear pass, without meshing anything.
+// - The mesh is edited in place: a re-meshed chunk's new piece takes the places its old one
+//   leaves, so an update costs what it re-meshes, not the size of the whole mesh.
 #pragma once
 
 #include "vdbclay/Clay.h"
