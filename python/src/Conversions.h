@@ -209,5 +209,7 @@ void bindScene(py::module_& m);
 /// Binds the private benchmark helpers vdbclay._core._bench (reference.cpp, surface_distance.cpp).
 void bindBench(py::module_& m);
 void bindSurfaceDistance(py::module_& m);
+/// Binds IncrementalMesher (mesher.cpp).
+void bindMesher(py::module_& m);
 
 } // namespace vdbclay_python

@@ -335,4 +335,5 @@ PYBIND11_MODULE(_core, m)
     bindClay(m);
     bindScene(m);
     bindBench(m);
+    bindMesher(m);
 }
