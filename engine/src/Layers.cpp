@@ -60,8 +60,11 @@ void SurfaceTensionLayer::apply(LayerContext& c)
 {
     SurfaceTensionParams p = mParams;
     p.iso = c.iso;
-    // Crumbs can only appear where matter moved this step, unless the clay changed elsewhere.
-    const SurfaceTensionStats s = applySurfaceTension(c.density, c.toolDensity, p, c.wholeClay ? nullptr : &c.touched);
+    // Crumbs can only appear where matter moved this step, unless the clay changed elsewhere:
+    // the search starts near the cells changed. When they are many (the search looks at 27
+    // cells around each), one scan of the whole clay costs less.
+    const bool local = !c.wholeClay && c.touched.size() < 16 * std::size_t(c.density.tree().leafCount());
+    const SurfaceTensionStats s = applySurfaceTension(c.density, c.toolDensity, p, local ? &c.touched : nullptr);
     c.report.cellsTouched += s.cellsMoved;
     c.report.crumbsRemoved += s.crumbsRemoved;
 }
