@@ -78,6 +78,11 @@ def press_figures(n: int, steps: int = 6, chunk_size: int = 32, radius: float = 
     }
 
 
+def incremental_vs_full(n: int = 512) -> dict:
+    """The benchmark suite's figure: incremental against full remesh during a press at n."""
+    return press_figures(n)
+
+
 def measure(sizes=(256, 512), steps: int = 6, chunk_size: int = 32) -> dict:
     """{n: figures} for each size, figures as press_figures returns them."""
     return {n: press_figures(n, steps=steps, chunk_size=chunk_size) for n in sizes}

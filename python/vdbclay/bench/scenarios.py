@@ -90,7 +90,9 @@ def locality(size=(64, 64, 64)) -> dict:
     voxels (the issue: 64^3 and 512 x 512 x 256), voxel size 1/64 in all (the tools are identical)."""
     size = tuple(size)
     spec = press(64, depth_voxels=2, radius_voxels=8, size=size, voxel_size=1.0 / 64)
-    spec.update(name="L", n=size[0], size=list(size))
+    # A local press: the tool's influence fades out at two radii (layer 1's reach), so the
+    # step's cost follows the tool's neighbourhood rather than the block.
+    spec.update(name="L", n=size[0], size=list(size), reach=16.0)
     return spec
 
 
@@ -114,7 +116,8 @@ def build_clay(spec: dict) -> Clay:
 
 def build_scene(spec: dict, threshold: float, cap: int):
     clay = build_clay(spec)
-    scene = Scene(clay, fluidity=spec["fluidity"], excess_threshold=threshold, max_relax_iterations=int(cap))
+    scene = Scene(clay, fluidity=spec["fluidity"], excess_threshold=threshold, max_relax_iterations=int(cap),
+                  reach=spec.get("reach"))
     # Counting pieces visits every cell each step: a diagnostic, not one of the paper's layers.
     scene.set_count_components(False)
     if spec["support"]:
