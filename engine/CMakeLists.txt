@@ -18,12 +18,17 @@ add_library(vdbclay STATIC
   src/SurfaceTension.cpp
   src/Layers.cpp
   src/Scene.cpp
+  src/HeightfieldView.cpp
+  src/RenderPolicy.cpp
+  src/Render.cpp
 )
 add_library(vdbclay::vdbclay ALIAS vdbclay)
 target_include_directories(vdbclay PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(vdbclay PUBLIC OpenVDB::openvdb TBB::tbb PRIVATE CGAL::CGAL Eigen3::Eigen)
+# zlib writes the PNG pictures; OpenVDB's find module requires it already.
+find_package(ZLIB REQUIRED)
+target_link_libraries(vdbclay PUBLIC OpenVDB::openvdb TBB::tbb PRIVATE CGAL::CGAL Eigen3::Eigen ZLIB::ZLIB)
 target_compile_options(vdbclay PRIVATE -Wall -Wextra)
 
 include(GNUInstallDirs)

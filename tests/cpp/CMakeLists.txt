@@ -12,6 +12,8 @@ add_executable(vdbclay_tests
   test_large_scale.cpp
   test_scene.cpp
   test_change_log.cpp
+  test_heightfield.cpp
+  test_render.cpp
 )
 target_link_libraries(vdbclay_tests PRIVATE vdbclay GTest::gtest GTest::gtest_main)
 target_include_directories(vdbclay_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
