@@ -256,12 +256,24 @@ HeightfieldStats HeightfieldView::fullScan(CoordBBox domain)
     return stats;
 }
 
+CoordBBox HeightfieldView::domainHolding(const CoordBBox& bounds) const
+{
+    // Kept while every cell holding matter lies inside it, one cell in from its border (the
+    // row's first cell stays empty for the interpolation); otherwise grown to hold the clay with
+    // the margin again. Never shrunk: a view's picture keeps its size while the clay is worked.
+    CoordBBox inner = mDomain;
+    if (!inner.empty()) inner.expand(-1);
+    if (bounds.empty() || (!inner.empty() && inner.isInside(bounds))) return mDomain;
+    CoordBBox grown = bounds;
+    grown.expand(mSettings.margin);
+    if (!mDomain.empty()) grown.expand(mDomain);
+    return grown;
+}
+
 HeightfieldStats HeightfieldView::rebuild()
 {
     const auto started = std::chrono::steady_clock::now();
-    CoordBBox domain = activeBounds(mClay.grid().tree());
-    if (!domain.empty()) domain.expand(mSettings.margin);
-    HeightfieldStats stats = fullScan(domain);
+    HeightfieldStats stats = fullScan(domainHolding(activeBounds(mClay.grid().tree())));
     stats.milliseconds = elapsedMs(started);
     return stats;
 }
@@ -269,24 +281,24 @@ HeightfieldStats HeightfieldView::rebuild()
 HeightfieldStats HeightfieldView::update()
 {
     const auto started = std::chrono::steady_clock::now();
-    if (!mScanned || mLog->everything()) return rebuild();
+    if (!mScanned || mLog->everything()) {
+        // A replaced clay may lie anywhere: the domain starts again from its bounds.
+        mDomain = CoordBBox();
+        return rebuild();
+    }
 
     const std::vector<CoordBBox>& boxes = mLog->boxes();
-    // Every cell holding matter must lie inside the domain, one cell in from its border (the
-    // row's first cell stays empty for the interpolation). Only a box reaching that rim can
-    // have put matter there; then the clay's bounds decide whether the domain must grow.
+    // Matter can only have reached the domain's rim inside a box that reaches it; then the
+    // clay's bounds decide whether the domain must grow (and every row be scanned again).
     CoordBBox inner = mDomain;
     if (!inner.empty()) inner.expand(-1);
     const bool reachesRim = std::any_of(boxes.begin(), boxes.end(), [&](const CoordBBox& b) {
         return inner.empty() || !inner.isInside(b);
     });
     if (reachesRim) {
-        const CoordBBox bounds = activeBounds(mClay.grid().tree());
-        if (!bounds.empty() && (inner.empty() || !inner.isInside(bounds))) {
-            CoordBBox grown = bounds;
-            grown.expand(mSettings.margin);
-            if (!mDomain.empty()) grown.expand(mDomain);
-            HeightfieldStats stats = fullScan(grown);
+        const CoordBBox domain = domainHolding(activeBounds(mClay.grid().tree()));
+        if (domain != mDomain) {
+            HeightfieldStats stats = fullScan(domain);
             stats.boxes = boxes.size();
             stats.milliseconds = elapsedMs(started);
             return stats;

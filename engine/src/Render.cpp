@@ -250,7 +250,8 @@ Image shade(const Samples& s, const Camera& camera, const RenderSettings& settin
                 const double lambert = std::max(0.0, -n.dot(key)) * 0.75 + std::max(0.0, -n.dot(fill)) * 0.25;
                 // A little specular from the key light (Blinn), so round and flat parts differ.
                 const Vec3d half = (-key + Vec3d(0.0, 0.0, -1.0)).unitSafe();
-                const double specular = 0.12 * std::pow(std::max(0.0, -n.dot(-half)), 24.0);
+                const double c1 = std::max(0.0, n.dot(half)), c3 = c1 * c1 * c1, c6 = c3 * c3, c12 = c6 * c6;
+                const double specular = 0.12 * c12 * c12; // exponent 24, without pow in the hot loop
                 const double light = (settings.ambient + (1.0 - settings.ambient) * lambert)
                                      * (1.0 - settings.crease * occlusion);
                 colour[i] = settings.colour * light + Vec3d(specular);

@@ -73,6 +73,7 @@ public:
     /// Brings the rows up to date with the changes logged since the last update (§4.3).
     HeightfieldStats update();
     /// Forgets the cache and searches every row from the camera (the full scan update() avoids).
+    /// The domain is kept while it holds the clay, grown otherwise.
     HeightfieldStats rebuild();
 
     ViewAxis axis() const { return mAxis; }
@@ -108,6 +109,7 @@ public:
 private:
     HeightfieldStats fullScan(openvdb::CoordBBox domain);
     void setDomain(const openvdb::CoordBBox& domain);
+    openvdb::CoordBBox domainHolding(const openvdb::CoordBBox& bounds) const;
 
     const Clay& mClay;
     std::shared_ptr<ChangeLog> mLog;
