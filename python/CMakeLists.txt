@@ -1,7 +1,7 @@
 # The extension module vdbclay._core; the pure-Python package around it is python/vdbclay.
 find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
 find_package(pybind11 CONFIG REQUIRED)
-pybind11_add_module(_core MODULE src/bindings.cpp src/scene.cpp)
+pybind11_add_module(_core MODULE src/bindings.cpp src/scene.cpp src/view.cpp)
 target_link_libraries(_core PRIVATE vdbclay)
 target_link_options(_core PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
 set_property(TARGET _core APPEND PROPERTY LINK_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")

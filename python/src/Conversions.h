@@ -206,5 +206,7 @@ inline py::tuple toTuple(const openvdb::Vec3d& v) { return py::make_tuple(v[0], 
 
 /// Binds Tool, Scene and the layers (scene.cpp).
 void bindScene(py::module_& m);
+/// Binds HeightfieldView, Camera, the renderer and RenderPolicy (view.cpp).
+void bindView(py::module_& m);
 
 } // namespace vdbclay_python

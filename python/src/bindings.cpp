@@ -334,4 +334,5 @@ PYBIND11_MODULE(_core, m)
     bindMesh(m);
     bindClay(m);
     bindScene(m);
+    bindView(m);
 }

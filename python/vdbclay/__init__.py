@@ -1,13 +1,18 @@
 """vdbclay: virtual clay on a sparse OpenVDB grid (Dewaele & Cani 2003).
 
 Clay holds a density in [0, 1]; Mesh is the iso-surface it extracts; Scene deforms a clay with
-rigid Tools through the paper's three layers. Engine errors arrive as
-ValueError (bad argument), OSError (unreadable or unwritable file) and MemoryError (beyond a budget).
+rigid Tools through the paper's three layers. HeightfieldView is the fast view of section 4.2
+kept up to date incrementally (4.3); render and turntable make shaded PNG and GIF pictures
+without a GPU; RenderPolicy chooses between marching cubes and the heightfield. Engine errors
+arrive as ValueError (bad argument), OSError (unreadable or unwritable file) and MemoryError
+(beyond a budget).
 """
 
 from importlib.metadata import version as _installed_version
 
-from ._core import Clay, LayerList, Mesh, Scene, Tool
+from ._core import Camera, Clay, HeightfieldView, LayerList, Mesh, RenderPolicy, Scene, Tool
+from .render import render, turntable
 
-__all__ = ["Clay", "LayerList", "Mesh", "Scene", "Tool", "__version__"]
+__all__ = ["Camera", "Clay", "HeightfieldView", "LayerList", "Mesh", "RenderPolicy", "Scene", "Tool", "render",
+           "turntable", "__version__"]
 __version__ = _installed_version("vdbclay")

@@ -1,0 +1,45 @@
+"""Headless pictures of the clay: shaded PNG pictures from any camera and turntable GIFs.
+
+The engine rasterises the clay's marching-cubes surface (or any Mesh) with a z-buffer, lit by
+two lights fixed to the camera, ambient light and a crease term; PNG and GIF are written by the
+engine too, atomically. No GPU, display or imaging library is involved.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from . import _core
+from ._core import Camera
+
+__all__ = ["Camera", "render", "turntable"]
+
+
+def _path(path):
+    return None if path is None else os.fspath(path)
+
+
+def render(subject, path: str | os.PathLike | None = None, camera: Camera | None = None, *, width: int = 640,
+           height: int = 480, supersample: int = 2, crease: float = 0.5, colour=None, background=None,
+           alpha: bool = False, return_depth: bool = False):
+    """A shaded picture of a Clay or a Mesh; written as PNG when `path` is given.
+
+    camera: a vdbclay.Camera; None frames the subject from the front right, above (z up).
+    supersample: samples per pixel side in [1, 4]; crease in [0, 1] darkens folds and prints;
+    colour, background: RGB in [0, 1]. Returns a uint8 (height, width, 3) array, (height, width, 4)
+    with the coverage as alpha when `alpha`; with return_depth, also a float32 (height, width)
+    array of distances along the view axis (inf where no surface).
+    """
+    image, depth = _core._render(subject, _path(path), camera, width, height, supersample, crease, colour,
+                                 background, alpha)
+    return (image, depth) if return_depth else image
+
+
+def turntable(subject, path: str | os.PathLike | None = None, frames: int = 36, camera: Camera | None = None, *,
+              width: int = 320, height: int = 240, supersample: int = 2, delay: int = 8) -> np.ndarray:
+    """`frames` pictures of a Clay or a Mesh, the camera turning a full circle about its up axis
+    through its target; written as a looping GIF (`delay` centiseconds a frame) when `path` is
+    given. Returns the frames, uint8 (frames, height, width, 3)."""
+    return _core._turntable(subject, _path(path), frames, camera, width, height, supersample, delay)
