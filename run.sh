@@ -13,7 +13,7 @@ usage() { echo "usage: ./run.sh main|test|install" >&2; exit 2; }
 APT_PACKAGES=(build-essential cmake ninja-build ccache git pkg-config
   python3 python3-venv python3-dev
   libopenvdb-dev libtbb-dev libboost-iostreams-dev libblosc-dev libimath-dev python3-imath
-  libcgal-dev libgmp-dev libmpfr-dev libeigen3-dev googletest libgtest-dev)
+  libcgal-dev libgmp-dev libmpfr-dev libeigen3-dev zlib1g-dev googletest libgtest-dev)
 PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "pytest>=7" "hypothesis>=6")
 
 install_system_packages() {

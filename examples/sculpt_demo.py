@@ -1,6 +1,7 @@
 """Sculpts a small figure with every edit of the engine and writes it under --out:
 the mesh in the formats DCC tools read (OBJ, PLY, STL, GLB), the clay as .vdb (Blender and
-Houdini open it as a fog volume) and a shaded depth picture.
+Houdini open it as a fog volume), shaded pictures from the front and from above, a turntable
+GIF, and the fast heightfield view of the paper's section 4.2 (its mesh and shaded image).
 
     python examples/sculpt_demo.py --out out
 """
@@ -12,7 +13,6 @@ import time
 import numpy as np
 
 import vdbclay
-from vdbclay.pictures import save_depth_picture
 
 
 def sculpt(voxel_size: float) -> vdbclay.Clay:
@@ -50,15 +50,28 @@ def main() -> None:
     for ext in ("obj", "ply", "stl", "glb"):
         mesh.save(str(out / f"figure.{ext}"))
     clay.save(str(out / "figure.vdb"))
-    save_depth_picture(clay, out / "figure_front.png", view="-y")
-    save_depth_picture(clay, out / "figure_top.png", view="+z")
+    pictured = time.perf_counter()
+    lo, hi = clay.bounds()
+    front = vdbclay.Camera.framing(lo, hi, width=640, height=480, direction=(0.3, -1.0, 0.25))
+    top = vdbclay.Camera.framing(lo, hi, width=640, height=480, direction=(0.0, -0.35, 1.0))
+    vdbclay.render(clay, out / "figure_front.png", front)
+    vdbclay.render(clay, out / "figure_top.png", top)
+    drawn = time.perf_counter()
+    vdbclay.turntable(clay, out / "figure_turntable.gif", frames=36, camera=front, width=320, height=240)
+    turned = time.perf_counter()
+    # The fast view: a heightfield seen from the front, its mesh drawn from the same side.
+    view = vdbclay.HeightfieldView(clay, axis="-y")
+    view.update()
+    view.mesh().save(str(out / "figure_heightfield.obj"))
+    vdbclay.render(view.mesh(), out / "figure_heightfield.png", front)
 
     stats = clay.statistics()
     print(f"figure: {stats['active_voxels']} voxels holding matter, {stats['leaf_count']} leaves, "
           f"{stats['tile_count']} tiles, {clay.memory_bytes() / 1e6:.1f} MB")
     print(f"mass {clay.mass():.2f}, mesh volume {mesh.volume():.2f}, area {mesh.area():.1f}, "
           f"{len(mesh.faces)} triangles, closed {mesh.is_closed()}")
-    print(f"sculpted in {sculpted - start:.2f} s, meshed in {meshed - sculpted:.2f} s; wrote {out}/figure.*")
+    print(f"sculpted in {sculpted - start:.2f} s, meshed in {meshed - sculpted:.2f} s, two pictures in "
+          f"{drawn - pictured:.2f} s, a 36-frame turntable in {turned - drawn:.2f} s; wrote {out}/figure*")
 
 
 if __name__ == "__main__":

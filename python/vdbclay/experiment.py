@@ -1,5 +1,6 @@
 """Helpers for the scripts that reproduce the paper's results: run steps, keep a few frames as
-pictures, write the final mesh, and report the figures (steps per second, mass drift)."""
+shaded pictures, follow the run with the fast heightfield view, write the final mesh, and report
+the figures (steps per second, mass drift, heightfield update time)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,15 @@ import time
 
 import numpy as np
 
-from .pictures import save_depth_picture
+from ._core import HeightfieldView
+from .render import Camera, render
+
+# The side each view looks from, tilted a little so that relief reads in the picture.
+_VIEW_DIRECTIONS = {
+    "+z": (0.25, -0.45, 1.0), "-z": (0.25, 0.45, -1.0),
+    "+y": (0.35, 1.0, 0.45), "-y": (0.35, -1.0, 0.45),
+    "+x": (1.0, 0.35, 0.45), "-x": (-1.0, -0.35, 0.45),
+}
 
 
 class Experiment:
@@ -26,6 +35,11 @@ class Experiment:
         self.contact_seconds = 0.0
         self.contact_steps = 0
         self.frames = 0
+        self.cameras = {}
+        # The paper's fast view during interaction, kept up to date after every step (section 4.3).
+        self.view = HeightfieldView(clay, axis=views[0])
+        self.view.update()
+        self.view_ms = []
 
     def step(self, run):
         """Runs one step (a callable returning the step's statistics) and tracks its figures."""
@@ -48,14 +62,26 @@ class Experiment:
         for i in range(1, steps + 1):
             position = tuple(start + (end - start) * (i / steps))
             self.step(lambda: scene.move_tool(tool, position=position))
+            self.view_ms.append(self.view.update()["ms"])
             if i % every == 0:
                 self.frame()
 
+    def camera(self, view: str) -> Camera:
+        """The camera of a view, framed on the clay at its first frame (with room for the matter to
+        move) and kept for the later frames so that they compare."""
+        if view not in self.cameras:
+            lo, hi = (np.asarray(c) for c in self.clay.bounds())
+            pad = 0.15 * (hi - lo)
+            self.cameras[view] = Camera.framing(tuple(lo - pad), tuple(hi + pad), width=480, height=360,
+                                                direction=_VIEW_DIRECTIONS[view])
+        return self.cameras[view]
+
     def frame(self):
-        """Writes a picture of the clay from each view."""
+        """Writes a shaded picture of the clay from each view."""
         for view in self.views:
             tag = view.replace("+", "p").replace("-", "m")
-            save_depth_picture(self.clay, self.out / f"{self.name}_{tag}_{self.frames:02d}.png", view=view)
+            render(self.clay, self.out / f"{self.name}_{tag}_{self.frames:02d}.png", self.camera(view),
+                   width=480, height=360)
         self.frames += 1
 
     def finish(self):
@@ -64,6 +90,8 @@ class Experiment:
         mesh.save(str(self.out / f"{self.name}.glb"))
         mesh.save(str(self.out / f"{self.name}.obj"))
         rate = self.contact_steps / self.contact_seconds if self.contact_seconds > 0 else float("nan")
+        view_ms = float(np.median(self.view_ms)) if self.view_ms else float("nan")
         print(f"{self.name}: {self.steps} steps, {rate:.1f} steps/s in contact, worst mass drift "
-              f"{self.worst_drift:.2e}, {len(mesh.faces)} triangles, {self.frames} frames")
+              f"{self.worst_drift:.2e}, {len(mesh.faces)} triangles, {self.frames} frames, heightfield "
+              f"update {view_ms:.2f} ms a step")
         return rate
