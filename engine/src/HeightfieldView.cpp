@@ -175,7 +175,8 @@ void HeightfieldView::setDomain(const CoordBBox& domain)
         mHeight = extent[mUpIndex];
         mLength = extent[mAxisIndex];
         const std::uint64_t rows = std::uint64_t(mWidth) * std::uint64_t(mHeight);
-        if (rows > (std::uint64_t(1) << 31))
+        // 2^28 rows (16384 x 16384 cells across the axis) already take 2 GB of row cache.
+        if (rows > (std::uint64_t(1) << 28))
             throw BudgetExceeded("the heightfield would have " + std::to_string(rows)
                                  + " rows; the clay's extent across the axis is too large");
     }
@@ -360,6 +361,9 @@ HeightfieldStats HeightfieldView::update()
                           localReads};
             const int first = mFirst[i]; // n: the row holds no node (every cell below iso)
             const int c0 = changedLo[i], c1 = changedHi[i];
+            // Changes only beyond the node leave the row as it was, its crossing included (§4.3:
+            // nothing changed between znear and the camera).
+            if (c0 > first) continue;
             // The cache between updates: znear = zfar = the first node; every cell before znear
             // is below iso and the one at zfar is at or above it (when zfar < n).
             int znear = first, zfar = first;

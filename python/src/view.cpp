@@ -191,23 +191,29 @@ void bindView(py::module_& m)
              "between points of nearby depth, extra rays where the depth varies quickly.")
         .def("row_start",
              [](PyHeightfieldView& self, int px, int py) {
-                 if (px < 0 || py < 0 || px >= self.view->width() || py >= self.view->height())
+                 auto [start, w, h] = self.locked([&](HeightfieldView& v) {
+                     const bool inside = px >= 0 && py >= 0 && px < v.width() && py < v.height();
+                     return std::make_tuple(inside ? std::optional(v.rowStart(px, py)) : std::nullopt, v.width(),
+                                            v.height());
+                 });
+                 if (!start)
                      throw py::value_error("pixel (" + std::to_string(px) + ", " + std::to_string(py)
-                                           + ") is outside the " + std::to_string(self.view->width()) + " x "
-                                           + std::to_string(self.view->height()) + " heightfield");
-                 return toTuple(self.view->rowStart(px, py));
+                                           + ") is outside the " + std::to_string(w) + " x " + std::to_string(h)
+                                           + " heightfield");
+                 return toTuple(*start);
              },
              "px"_a, "py"_a, "Index (i, j, k) of the cell nearest the camera in the row of pixel (px, py).")
         .def_property_readonly("row_step", [](PyHeightfieldView& self) { return toTuple(self.view->rowStep()); },
                                "Index step along a row, away from the camera.")
-        .def_property_readonly("row_length", [](PyHeightfieldView& self) { return self.view->rowLength(); })
-        .def_property_readonly("width", [](PyHeightfieldView& self) { return self.view->width(); })
-        .def_property_readonly("height", [](PyHeightfieldView& self) { return self.view->height(); })
+        // Read under the clay's lock: an update on another thread may be growing the domain.
+        .def_property_readonly("row_length", [](PyHeightfieldView& self) { return self.locked([](HeightfieldView& v) { return v.rowLength(); }); })
+        .def_property_readonly("width", [](PyHeightfieldView& self) { return self.locked([](HeightfieldView& v) { return v.width(); }); })
+        .def_property_readonly("height", [](PyHeightfieldView& self) { return self.locked([](HeightfieldView& v) { return v.height(); }); })
         .def_property_readonly("axis", [](PyHeightfieldView& self) { return vdbclay::toString(self.view->axis()); })
         .def_property_readonly(
             "domain",
             [](PyHeightfieldView& self) -> py::object {
-                const auto box = self.view->domain();
+                const auto box = self.locked([](HeightfieldView& v) { return v.domain(); });
                 if (box.empty()) return py::none();
                 return py::make_tuple(toTuple(box.min()), toTuple(box.max()));
             },

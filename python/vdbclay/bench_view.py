@@ -4,7 +4,9 @@ a press on a large block, and the time of each picture.
     python -m vdbclay.bench_view            # prints the figures
     python -m vdbclay.bench_view --quick    # a smaller block, for a smoke run
 
-run() returns the figures as a dict, for the benchmark suite.
+run() (the press) and run_local_edits() (a carving stroke) return the figures as dicts, for the
+benchmark suite. In the press every column's surface moves a little each step (fluid clay moves
+as a whole), so every row under the block must be redone; the stroke changes a few rows.
 """
 
 from __future__ import annotations
@@ -81,12 +83,43 @@ def run(size=(256, 256, 128), steps: int = 8, step: float = 0.25) -> dict:
     }
 
 
+def run_local_edits(size=(256, 256, 128), edits: int = 8) -> dict:
+    """A carving stroke on the same block: `edits` small spheres (radius 4) removed along the top
+    surface, each followed by an incremental update and a full scan (ms, medians)."""
+    nx, ny, nz = size
+    clay = Clay()
+    clay.add_box((-nx / 2 + 0.5, -ny / 2 + 0.5, -0.5), (nx / 2 - 0.5, ny / 2 - 0.5, nz - 0.5))
+    cached = HeightfieldView(clay, axis="z")
+    scanned = HeightfieldView(clay, axis="z")
+    cached.update()
+    scanned.update()
+    update_ms, scan_ms, touched, identical = [], [], [], True
+    for i in range(edits):
+        clay.remove_sphere((-nx / 4 + i * nx / (2 * edits), 0.3, nz - 0.5), 4.0)
+        u = cached.update()
+        f = scanned.rebuild()
+        update_ms.append(u["ms"])
+        scan_ms.append(f["ms"])
+        touched.append(u["rows_touched"])
+        identical &= bool(np.array_equal(cached.depth(), scanned.depth(), equal_nan=True))
+    return {
+        "edits": edits,
+        "edit_update_ms": statistics.median(update_ms),
+        "edit_full_scan_ms": statistics.median(scan_ms),
+        "edit_speedup": statistics.median(scan_ms) / max(1e-9, statistics.median(update_ms)),
+        "edit_rows_touched": int(statistics.median(touched)),
+        "edit_identical": identical,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="a 64 x 64 x 32 block")
     parser.add_argument("--steps", type=int, default=8)
     args = parser.parse_args()
-    figures = run((64, 64, 32) if args.quick else (256, 256, 128), steps=args.steps)
+    size = (64, 64, 32) if args.quick else (256, 256, 128)
+    figures = run(size, steps=args.steps)
+    figures.update(run_local_edits(size))
     for key, value in figures.items():
         print(f"{key:>22}: {value:.2f}" if isinstance(value, float) else f"{key:>22}: {value}")
 
