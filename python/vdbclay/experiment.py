@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from ._core import HeightfieldView
+from ._core import HeightfieldView, RenderPolicy
 from .render import Camera, render
 
 # The side each view looks from, tilted a little so that relief reads in the picture.
@@ -40,12 +40,18 @@ class Experiment:
         self.view = HeightfieldView(clay, axis=views[0])
         self.view.update()
         self.view_ms = []
+        # The switch of section 4.2 between marching cubes and the heightfield, fed with the measured
+        # times. Marching cubes here remeshes the whole clay (no incremental mesher yet), so its time
+        # per marked cell is an upper bound and the policy leans to the heightfield.
+        self.policy = RenderPolicy(frame_budget_ms=40.0)
+        self.modes = {"marching_cubes": 0, "heightfield": 0}
 
     def step(self, run):
         """Runs one step (a callable returning the step's statistics) and tracks its figures."""
         start = time.perf_counter()
         stats = run()
         elapsed = time.perf_counter() - start
+        self.policy.record_simulation(elapsed * 1e3)
         self.steps += 1
         if stats["contact"]:
             self.contact_seconds += elapsed
@@ -61,10 +67,25 @@ class Experiment:
         every = max(1, steps // frames)
         for i in range(1, steps + 1):
             position = tuple(start + (end - start) * (i / steps))
-            self.step(lambda: scene.move_tool(tool, position=position))
-            self.view_ms.append(self.view.update()["ms"])
+            stats = self.step(lambda: scene.move_tool(tool, position=position))
+            self.draw(stats)
             if i % every == 0:
                 self.frame()
+
+    def draw(self, stats):
+        """Updates the surface the policy chooses for this frame, as an interactive session would."""
+        dirty = stats["cells_touched"]
+        mode = self.policy.choose(dirty, stats["contact"])
+        self.modes[mode] += 1
+        if mode == "marching_cubes" and dirty > 0:  # nothing marked: the last mesh is current
+            start = time.perf_counter()
+            self.clay.mesh()
+            self.policy.record_marching_cubes((time.perf_counter() - start) * 1e3, dirty)
+        # The heightfield follows every step, so that its cache stays small to update.
+        ms = self.view.update()["ms"]
+        self.view_ms.append(ms)
+        if mode == "heightfield":
+            self.policy.record_heightfield(ms)
 
     def camera(self, view: str) -> Camera:
         """The camera of a view, framed on the clay at its first frame (with room for the matter to
@@ -93,5 +114,6 @@ class Experiment:
         view_ms = float(np.median(self.view_ms)) if self.view_ms else float("nan")
         print(f"{self.name}: {self.steps} steps, {rate:.1f} steps/s in contact, worst mass drift "
               f"{self.worst_drift:.2e}, {len(mesh.faces)} triangles, {self.frames} frames, heightfield "
-              f"update {view_ms:.2f} ms a step")
+              f"update {view_ms:.2f} ms a step; frames drawn with marching cubes / heightfield: "
+              f"{self.modes['marching_cubes']} / {self.modes['heightfield']}")
         return rate
