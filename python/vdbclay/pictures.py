@@ -3,6 +3,10 @@
 No GPU, display or imaging library is needed: the image comes from the density itself (the
 first cell above iso along each row, refined by linear interpolation, as the paper's fast
 raycast of section 4.2 does) and PNG is written with zlib.
+
+Shaded pictures from any camera come from vdbclay.render and the engine's HeightfieldView keeps
+the section 4.2 depth up to date incrementally; this module stays as a NumPy reference of that
+depth and a PNG writer for any array.
 """
 
 from __future__ import annotations
