@@ -1,7 +1,7 @@
 # The extension module vdbclay._core; the pure-Python package around it is python/vdbclay.
 find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
 find_package(pybind11 CONFIG REQUIRED)
-pybind11_add_module(_core MODULE src/bindings.cpp src/scene.cpp src/mesher.cpp src/reference.cpp
+pybind11_add_module(_core MODULE src/bindings.cpp src/scene.cpp src/mesher.cpp src/view.cpp src/reference.cpp
   src/surface_distance.cpp)
 # vdbclay_reference: the dense layers of the benchmarks' baseline; CGAL: their surface distance.
 target_link_libraries(_core PRIVATE vdbclay vdbclay_reference CGAL::CGAL)

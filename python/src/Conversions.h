@@ -211,5 +211,7 @@ void bindBench(py::module_& m);
 void bindSurfaceDistance(py::module_& m);
 /// Binds IncrementalMesher (mesher.cpp).
 void bindMesher(py::module_& m);
+/// Binds HeightfieldView, Camera, the renderer and RenderPolicy (view.cpp).
+void bindView(py::module_& m);
 
 } // namespace vdbclay_python

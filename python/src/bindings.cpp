@@ -336,4 +336,5 @@ PYBIND11_MODULE(_core, m)
     bindScene(m);
     bindBench(m);
     bindMesher(m);
+    bindView(m);
 }

@@ -2,13 +2,17 @@
 
 Clay holds a density in [0, 1]; Mesh is the iso-surface it extracts; Scene deforms a clay with
 rigid Tools through the paper's three layers; IncrementalMesher keeps a clay's Mesh up to date,
-re-meshing only what changed. Engine errors arrive as
+re-meshing only what changed. HeightfieldView is the fast view of section 4.2 kept up to date
+incrementally (4.3); render and turntable make shaded PNG and GIF pictures without a GPU;
+RenderPolicy chooses between marching cubes and the heightfield. Engine errors arrive as
 ValueError (bad argument), OSError (unreadable or unwritable file) and MemoryError (beyond a budget).
 """
 
 from importlib.metadata import version as _installed_version
 
-from ._core import Clay, IncrementalMesher, LayerList, Mesh, Scene, Tool
+from ._core import Camera, Clay, HeightfieldView, IncrementalMesher, LayerList, Mesh, RenderPolicy, Scene, Tool
+from .render import render, turntable
 
-__all__ = ["Clay", "IncrementalMesher", "LayerList", "Mesh", "Scene", "Tool", "__version__"]
+__all__ = ["Camera", "Clay", "HeightfieldView", "IncrementalMesher", "LayerList", "Mesh", "RenderPolicy", "Scene",
+           "Tool", "render", "turntable", "__version__"]
 __version__ = _installed_version("vdbclay")

@@ -14,6 +14,8 @@ add_executable(vdbclay_tests
   test_change_log.cpp
   test_hard_cases.cpp
   test_incremental_mesher.cpp
+  test_heightfield.cpp
+  test_render.cpp
 )
 target_link_libraries(vdbclay_tests PRIVATE vdbclay vdbclay_reference GTest::gtest GTest::gtest_main)
 target_include_directories(vdbclay_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
