@@ -112,6 +112,14 @@ def run_local_edits(size=(256, 256, 128), edits: int = 8) -> dict:
     }
 
 
+def measure() -> dict:
+    """The benchmark suite's figures: the heightfield update per press step against a full scan,
+    and per step of a local carving stroke."""
+    press = run()
+    local = run_local_edits()
+    return {f"press {k}": v for k, v in press.items()} | {f"carving {k}": v for k, v in local.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="a 64 x 64 x 32 block")
