@@ -5,6 +5,7 @@
 
 #include "vdbclay/Errors.h"
 
+#include "RelaxationRules.h"
 #include "WindowRelaxation.h"
 
 #include <algorithm>
@@ -16,8 +17,6 @@
 namespace vdbclay {
 namespace {
 
-// §3.2.3: a sixth of what a cell gives to its six neighbours comes back to it.
-constexpr double kOverMoveFactor = 6.0 / 5.0;
 
 void validate(const MassConservationParams& params)
 {
@@ -118,15 +117,14 @@ public:
 private:
     double capacity(const openvdb::Coord& c)
     {
-        return mTool ? std::max(0.0, 1.0 - double(mTool->getValue(c))) : 1.0;
+        return mTool ? detail::capacityUnder(mTool->getValue(c)) : 1.0;
     }
 
     /// density - capacity if the cell holds excess, else 0. Under a full tool (capacity 0) any
     /// matter is excess.
     double excess(const openvdb::Coord& c, double d)
     {
-        const double cap = capacity(c);
-        return d > mParams.excessThreshold * cap ? d - cap : 0.0;
+        return detail::excessOf(d, capacity(c), mParams.excessThreshold);
     }
 
     bool queued(const openvdb::Coord& c) { return mFlagAcc.getValue(c); }
@@ -154,16 +152,13 @@ private:
         // grid aliases the clay.
         if (e <= 0.0) return;
         const int mask = directions(c);
-        int count = 0;
-        for (int i = 0; i < 6; ++i) count += (mask >> i) & 1;
+        const int count = detail::allowedCount(mask);
         if (count == 0) {
             // Pinned matter stays (nothing is lost); it is reported in excessLeft.
             mStuck.push_back(c);
             return;
         }
-        const double moved = mParams.overMove ? std::min(d, kOverMoveFactor * e) : e;
-        const double share = moved / count;
-        const float rest = static_cast<float>(d - moved);
+        const auto [share, rest] = detail::releaseOf(d, e, count, mParams.overMove);
         if (rest > 0.0f) {
             leaf->setValueOn(offset, rest);
         } else {

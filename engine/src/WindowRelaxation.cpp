@@ -1,5 +1,7 @@
 #include "WindowRelaxation.h"
 
+#include "RelaxationRules.h"
+
 #include <openvdb/tools/Dense.h>
 
 #include <algorithm>
@@ -13,7 +15,6 @@ namespace {
 using openvdb::Coord;
 using openvdb::CoordBBox;
 
-constexpr double kOverMoveFactor = 6.0 / 5.0; // §3.2.3: a sixth of what a cell gives comes back
 constexpr std::uint8_t kQueued = 1, kWritten = 2;
 constexpr int kMargin = 6; // room around the seeds before the first growth
 
@@ -176,13 +177,9 @@ private:
         return mBox.min() + Coord(x, y, z);
     }
 
-    // The same arithmetic as the sparse relaxation, in the same order, so the floats agree.
-    double capacity(std::size_t i) const { return mToolGrid ? std::max(0.0, 1.0 - double(mTool[i])) : 1.0; }
-    double excess(std::size_t i, double d) const
-    {
-        const double cap = capacity(i);
-        return d > mParams.excessThreshold * cap ? d - cap : 0.0;
-    }
+    // The same rules as the relaxation on the tree (RelaxationRules.h), so the floats agree.
+    double capacity(std::size_t i) const { return mToolGrid ? capacityUnder(mTool[i]) : 1.0; }
+    double excess(std::size_t i, double d) const { return excessOf(d, capacity(i), mParams.excessThreshold); }
 
     void relax(std::size_t c)
     {
@@ -190,15 +187,12 @@ private:
         const double e = excess(c, d);
         if (e <= 0.0) return;
         const int mask = mDirections[c];
-        int count = 0;
-        for (int i = 0; i < 6; ++i) count += (mask >> i) & 1;
+        const int count = allowedCount(mask);
         if (count == 0) {
             mStuck.push_back(c);
             return;
         }
-        const double moved = mParams.overMove ? std::min(d, kOverMoveFactor * e) : e;
-        const double share = moved / count;
-        const float rest = static_cast<float>(d - moved);
+        const auto [share, rest] = releaseOf(d, e, count, mParams.overMove);
         mDensity[c] = rest > 0.0f ? rest : 0.0f;
         mFlags[c] |= kWritten;
         for (int i = 0; i < 6; ++i) {
