@@ -1,6 +1,9 @@
 #include "vdbclay/LargeScaleDisplacement.h"
 
+#include "ClayBlocks.h"
 #include "vdbclay/Errors.h"
+
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -8,17 +11,16 @@
 #include <optional>
 #include <queue>
 #include <string>
-#include <tuple>
+#include <utility>
 
 namespace vdbclay {
 
 using openvdb::Coord;
+using namespace detail;
 
 namespace {
 
 constexpr float kFar = std::numeric_limits<float>::infinity();
-const Coord kSixNeighbours[6] = {Coord(1, 0, 0), Coord(-1, 0, 0), Coord(0, 1, 0),
-                                 Coord(0, -1, 0), Coord(0, 0, 1), Coord(0, 0, -1)};
 
 /// Which source (a moving tool, or the immobile set of supports and fixed cells) holds each
 /// clay cell: the cells a tool covers and those touching it.
@@ -55,7 +57,12 @@ public:
         }
     }
 
-    int owner(const Coord& c) const { return mAcc.getValue(c); }
+    /// The attachment of each cell of the block at `origin`, in leaf order (nullptr: none).
+    const std::int32_t* block(const Coord& origin) const
+    {
+        const auto* leaf = mOwner->tree().probeConstLeaf(origin);
+        return leaf ? leaf->buffer().data() : nullptr;
+    }
     /// Cells of `source`, in the owner grid's order (deterministic).
     std::vector<Coord> cellsOf(int source) const
     {
@@ -69,7 +76,7 @@ private:
     void attachAround(int source, const Coord& c, const openvdb::FloatGrid::ConstAccessor& clay, float border)
     {
         attach(source, c, clay, border);
-        for (const Coord& step : kSixNeighbours) attach(source, c + step, clay, border);
+        for (const Coord& step : faceSteps()) attach(source, c + step, clay, border);
     }
     void attach(int source, const Coord& c, const openvdb::FloatGrid::ConstAccessor& clay, float border)
     {
@@ -79,78 +86,6 @@ private:
     openvdb::Int32Grid::Ptr mOwner;
     openvdb::Int32Grid::Accessor mAcc;
 };
-
-/// The pseudo-distance field of one source (§3.1) and the distances at which it met the others.
-struct Propagation {
-    openvdb::FloatGrid::Ptr distance = openvdb::FloatGrid::create(kFar);
-    std::vector<Coord> reached;          // in order of settlement
-    std::vector<double> toSource;        // pseudo-distance to each other source's cells
-    std::vector<Coord> metImmobile;      // cells of the immobile set met (finite reach only)
-};
-
-/// Limits of one propagation: how far it may go, and (for the immobile set under a finite
-/// reach) which cells it may enter.
-struct PropagationLimits {
-    float maxDistance = kFar;
-    const std::vector<openvdb::FloatGrid::ConstAccessor>* within = nullptr; // enter only cells these reach
-    bool recordImmobile = false;
-};
-
-template<typename OwnerOf>
-Propagation propagate(int source, int sourceCount, int immobile, const std::vector<Coord>& seeds, OwnerOf&& ownerOf,
-                      const openvdb::FloatGrid::ConstAccessor& clay, float border, const PropagationLimits& limits)
-{
-    Propagation p;
-    p.toSource.assign(sourceCount, double(kFar));
-    auto dist = p.distance->getAccessor();
-    const auto inside = [&](const Coord& c) {
-        if (!limits.within) return true;
-        for (const auto& field : *limits.within)
-            if (field.getValue(c) < kFar) return true;
-        return false;
-    };
-    // Ties are broken by coordinate, so the settlement order does not depend on the heap.
-    using Entry = std::tuple<float, int, int, int>;
-    std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
-    for (const Coord& c : seeds) {
-        dist.setValueOn(c, 0.0f);
-        heap.emplace(0.0f, c.x(), c.y(), c.z());
-    }
-    while (!heap.empty()) {
-        const auto [d, x, y, z] = heap.top();
-        heap.pop();
-        const Coord c(x, y, z);
-        if (d > dist.getValue(c)) continue; // a stale entry: the cell settled nearer
-        p.reached.push_back(c);
-        for (const Coord& step : kSixNeighbours) {
-            const Coord n = c + step;
-            const float density = clay.getValue(n);
-            if (!(density > border)) continue; // the clay's border
-            const float nd = d + 1.0f / density;
-            const int owner = ownerOf(n);
-            if (owner == source) continue;
-            if (owner != Attachments::kNone) { // another tool, or the immobile set: stop there
-                p.toSource[owner] = std::min(p.toSource[owner], double(nd));
-                if (limits.recordImmobile && owner == immobile) p.metImmobile.push_back(n);
-                continue;
-            }
-            if (nd > limits.maxDistance || !inside(n)) continue;
-            if (nd < dist.getValue(n)) {
-                dist.setValueOn(n, nd);
-                heap.emplace(nd, n.x(), n.y(), n.z());
-            }
-        }
-    }
-    return p;
-}
-
-/// 1 at pseudo-distance 0, fading smoothly to 0 at `reach` (1 everywhere for an infinite reach).
-double fade(double d, double reach)
-{
-    if (!std::isfinite(reach)) return 1.0;
-    const double s = std::clamp(d / reach, 0.0, 1.0);
-    return 1.0 - s * s * (3.0 - 2.0 * s);
-}
 
 /// Whether a clay cell belongs to the immobile set: a fixed cell, or a cell a support covers
 /// or touches (the same rule as Attachments, asked cell by cell so that a finite reach never
@@ -167,7 +102,7 @@ public:
         if (mFixed && mFixed->isValueOn(c)) return true;
         if (!mStatic) return false;
         if (mStatic->getValue(c) > 0.0f) return true;
-        for (const Coord& step : kSixNeighbours)
+        for (const Coord& step : faceSteps())
             if (mStatic->getValue(c + step) > 0.0f) return true;
         return false;
     }
@@ -176,6 +111,180 @@ private:
     std::optional<openvdb::FloatGrid::ConstAccessor> mStatic;
     std::optional<openvdb::BoolGrid::ConstAccessor> mFixed;
 };
+
+/// The owner of each cell: the attachments, and (under a finite reach) the immobile set probed
+/// cell by cell, each cell once.
+class Owners {
+public:
+    Owners(ClayBlocks& blocks, const Attachments& attached, const ImmobileProbe* probe, int immobile)
+        : mBlocks(blocks), mAttached(attached), mProbe(probe), mImmobile(immobile)
+    {}
+
+    int operator()(CellId cell)
+    {
+        const std::uint32_t b = blockOf(cell);
+        if (b >= mAttachedBlock.size()) mAttachedBlock.resize(mBlocks.size(), kUnread);
+        if (mAttachedBlock[b] == kUnread) mAttachedBlock[b] = mAttached.block(mBlocks.block(b).origin);
+        const std::int32_t* attached = mAttachedBlock[b];
+        const int owner = attached ? attached[offsetOf(cell)] : Attachments::kNone;
+        if (owner != Attachments::kNone || !mProbe) return owner;
+        std::int8_t& probed = mProbed[cell];
+        if (probed < 0) probed = (*mProbe)(mBlocks.coord(cell)) ? 1 : 0;
+        return probed ? mImmobile : Attachments::kNone;
+    }
+
+private:
+    static inline const std::int32_t* const kUnread = reinterpret_cast<const std::int32_t*>(std::uintptr_t(1));
+    ClayBlocks& mBlocks;
+    const Attachments& mAttached;
+    const ImmobileProbe* mProbe;
+    int mImmobile;
+    std::vector<const std::int32_t*> mAttachedBlock;
+    BlockArray<std::int8_t> mProbed{-1};
+};
+
+/// The pseudo-distance field of one source (§3.1) and the distances at which it met the others.
+struct Propagation {
+    BlockArray<float> distance{kFar};
+    std::vector<double> toSource;   // pseudo-distance to each other source's cells
+    std::vector<Coord> metImmobile; // cells of the immobile set met (finite reach only)
+};
+
+/// Limits of one propagation: how far it may go, and (for the immobile set under a finite
+/// reach) which cells it may enter.
+struct PropagationLimits {
+    float maxDistance = kFar;
+    const std::vector<Propagation>* within = nullptr; // enter only cells these reach
+    std::size_t withinCount = 0;
+    bool recordImmobile = false;
+};
+
+/// Dijkstra's order, with buckets instead of a heap (Dinitz): every step into a cell adds
+/// 1 / density >= `width`, so no cell of a bucket can lower another cell of the same bucket
+/// and a bucket's cells may settle in any order. The distances are those of a binary heap,
+/// bit for bit (each is the least of the same float sums), at the cost of a vector push per
+/// cell instead of a heap operation. Buckets beyond a ring's horizon wait in a small heap.
+class BucketQueue {
+public:
+    explicit BucketQueue(double width) : mScale(1.0 / width), mRing(kRing) {}
+
+    std::uint64_t bucketOf(float distance) const { return std::uint64_t(double(distance) * mScale); }
+    void push(float distance, CellId cell)
+    {
+        const std::uint64_t b = bucketOf(distance);
+        if (b - mCurrent < kRing) {
+            mRing[b & (kRing - 1)].push_back(cell);
+            ++mInRing;
+        } else {
+            mFar.emplace(b, cell);
+        }
+    }
+    /// The next bucket's cells, or false when none is left.
+    bool next(std::vector<CellId>& out, std::uint64_t& bucket)
+    {
+        out.clear();
+        while (true) {
+            if (mInRing == 0) {
+                if (mFar.empty()) return false;
+                mCurrent = mFar.top().first;
+            }
+            while (!mFar.empty() && mFar.top().first - mCurrent < kRing) {
+                mRing[mFar.top().first & (kRing - 1)].push_back(mFar.top().second);
+                ++mInRing;
+                mFar.pop();
+            }
+            auto& cells = mRing[mCurrent & (kRing - 1)];
+            bucket = mCurrent++;
+            if (cells.empty()) continue;
+            mInRing -= cells.size();
+            out.swap(cells);
+            return true;
+        }
+    }
+
+private:
+    static constexpr std::uint64_t kRing = 1024;
+    double mScale;
+    std::uint64_t mCurrent = 0;
+    std::size_t mInRing = 0;
+    std::vector<std::vector<CellId>> mRing;
+    using Far = std::pair<std::uint64_t, CellId>;
+    std::priority_queue<Far, std::vector<Far>, std::greater<Far>> mFar;
+};
+
+/// One propagation with a bucket width; empty when a step into some cell was shorter than the
+/// width (a density above 1 / width), so the caller retries with a finer width.
+std::optional<Propagation> propagateWithWidth(int source, int sourceCount, int immobile,
+                                              const std::vector<Coord>& seeds, Owners& ownerOf,
+                                              ClayBlocks& blocks, float border, const PropagationLimits& limits,
+                                              float width)
+{
+    Propagation p;
+    p.toSource.assign(sourceCount, double(kFar));
+    const auto inside = [&](CellId c) {
+        if (!limits.within) return true;
+        for (std::size_t f = 0; f < limits.withinCount; ++f)
+            if ((*limits.within)[f].distance.value(c) < kFar) return true;
+        return false;
+    };
+    BucketQueue queue(width);
+    for (const Coord& s : seeds) {
+        const CellId c = blocks.idOf(s);
+        p.distance[c] = 0.0f;
+        queue.push(0.0f, c);
+    }
+    std::vector<CellId> bucket;
+    std::uint64_t current;
+    while (queue.next(bucket, current)) {
+        for (const CellId c : bucket) {
+            const float d = p.distance.value(c);
+            // An entry left behind when the cell came nearer, into a bucket already done. (A
+            // cell lowered within its bucket settles twice, the second time changing nothing.)
+            if (queue.bucketOf(d) != current) continue;
+            for (int dir = 0; dir < 6; ++dir) {
+                const CellId n = blocks.neighbour(c, dir);
+                const float density = blocks.density(n);
+                if (!(density > border)) continue; // the clay's border
+                const float step = 1.0f / density;
+                if (step < width) return std::nullopt;
+                const float nd = d + step;
+                const int owner = ownerOf(n);
+                if (owner == source) continue;
+                if (owner != Attachments::kNone) { // another tool, or the immobile set: stop there
+                    p.toSource[owner] = std::min(p.toSource[owner], double(nd));
+                    if (limits.recordImmobile && owner == immobile) p.metImmobile.push_back(blocks.coord(n));
+                    continue;
+                }
+                if (nd > limits.maxDistance || !inside(n)) continue;
+                if (nd < p.distance.value(n)) {
+                    p.distance[n] = nd;
+                    queue.push(nd, n);
+                }
+            }
+        }
+    }
+    return p;
+}
+
+Propagation propagate(int source, int sourceCount, int immobile, const std::vector<Coord>& seeds, Owners& ownerOf,
+                      ClayBlocks& blocks, float border, const PropagationLimits& limits)
+{
+    // Widths are powers of two, so a distance's bucket is computed exactly; 1/4 suits any
+    // density up to 4, and over-full clay beyond that only costs a retry.
+    for (float width = 0.25f;; width *= 0.5f) {
+        if (auto p = propagateWithWidth(source, sourceCount, immobile, seeds, ownerOf, blocks, border, limits, width))
+            return std::move(*p);
+        if (width < 1e-30f) throw std::logic_error("large-scale displacement: a density beyond float range");
+    }
+}
+
+/// 1 at pseudo-distance 0, fading smoothly to 0 at `reach` (1 everywhere for an infinite reach).
+double fade(double d, double reach)
+{
+    if (!std::isfinite(reach)) return 1.0;
+    const double s = std::clamp(d / reach, 0.0, 1.0);
+    return 1.0 - s * s * (3.0 - 2.0 * s);
+}
 
 void requireParams(const LargeScaleParams& params)
 {
@@ -188,6 +297,43 @@ void requireParams(const LargeScaleParams& params)
     if (std::isnan(params.reach) || !(params.reach > 0.0))
         throw InvalidArgument("reach must be > 0 (infinity: no fading), got " + std::to_string(params.reach));
 }
+
+/// The 27 blocks around one block, looked up once each: a splat lands within a cell of its
+/// source, so nearly every destination is found without a hash lookup.
+class NearBlocks {
+public:
+    explicit NearBlocks(ClayBlocks& blocks) : mBlocks(blocks) {}
+    void centre(std::uint32_t block)
+    {
+        if (block == mCentre) return;
+        mCentre = block;
+        mOrigin = mBlocks.block(block).origin;
+        mNear.fill(kNoBlock);
+    }
+    std::uint32_t blockAt(const Coord& cell)
+    {
+        const Coord o = blockOrigin(cell) - mOrigin;
+        const int i = o.x() / kBlockDim + 1, j = o.y() / kBlockDim + 1, k = o.z() / kBlockDim + 1;
+        if (i < 0 || j < 0 || k < 0 || i > 2 || j > 2 || k > 2) return mBlocks.blockAt(cell);
+        std::uint32_t& n = mNear[(i * 3 + j) * 3 + k];
+        if (n == kNoBlock) n = mBlocks.blockAt(cell);
+        return n;
+    }
+
+private:
+    ClayBlocks& mBlocks;
+    std::uint32_t mCentre = kNoBlock;
+    Coord mOrigin;
+    std::array<std::uint32_t, 27> mNear{};
+};
+
+/// Where the matter of each moved cell of one block goes (§3.1.2).
+struct BlockMoves {
+    std::uint32_t block = 0;
+    std::unique_ptr<openvdb::Vec3d[]> destination; // valid where `moved`
+    std::array<bool, kBlockCells> moved{};
+    std::size_t reached = 0, movedCount = 0;
+};
 
 } // namespace
 
@@ -205,50 +351,49 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     const float border = float(params.borderDensity);
     const int moving = int(tools.size());
     const int immobile = moving; // the index of the set of supports and fixed cells
+    const bool local = std::isfinite(params.reach);
     auto clay = density.getConstAccessor();
     Attachments attached;
     for (int i = 0; i < moving; ++i) attached.attachTool(i, *tools[i].density, clay, border);
+    if (!local) {
+        if (fixedCells) attached.attachCells(immobile, *fixedCells, clay, border);
+        if (staticDensity) attached.attachTool(immobile, *staticDensity, clay, border);
+    }
+    ClayBlocks blocks(density);
+    const ImmobileProbe probe(staticDensity, fixedCells);
+    Owners ownerOf(blocks, attached, local ? &probe : nullptr, immobile);
 
     std::vector<Propagation> fields;
     bool hasImmobile = false;
-    if (std::isfinite(params.reach)) {
+    if (local) {
         // Local mode: the moving tools first, each stopping at its reach; then the immobile set
         // from the supporting cells they met, only where they reached.
-        const ImmobileProbe isImmobile(staticDensity, fixedCells);
-        const auto ownerOf = [&](const Coord& c) {
-            const int owner = attached.owner(c);
-            return owner != Attachments::kNone ? owner : (isImmobile(c) ? immobile : Attachments::kNone);
-        };
         PropagationLimits limits;
         limits.maxDistance = float(params.reach);
         limits.recordImmobile = true;
         std::vector<Coord> met;
         for (int i = 0; i < moving; ++i) {
-            fields.push_back(propagate(i, moving + 1, immobile, attached.cellsOf(i), ownerOf, clay, border, limits));
+            fields.push_back(propagate(i, moving + 1, immobile, attached.cellsOf(i), ownerOf, blocks, border, limits));
             met.insert(met.end(), fields.back().metImmobile.begin(), fields.back().metImmobile.end());
         }
         std::sort(met.begin(), met.end());
         met.erase(std::unique(met.begin(), met.end()), met.end());
         hasImmobile = !met.empty();
         if (hasImmobile) {
-            std::vector<openvdb::FloatGrid::ConstAccessor> reachedBy;
-            for (const Propagation& f : fields) reachedBy.push_back(f.distance->getConstAccessor());
             PropagationLimits within;
-            within.within = &reachedBy;
-            fields.push_back(propagate(immobile, moving + 1, immobile, met, ownerOf, clay, border, within));
+            within.within = &fields;
+            within.withinCount = fields.size();
+            fields.push_back(propagate(immobile, moving + 1, immobile, met, ownerOf, blocks, border, within));
         } else {
             for (Propagation& f : fields) f.toSource.resize(moving);
         }
     } else {
-        if (fixedCells) attached.attachCells(immobile, *fixedCells, clay, border);
-        if (staticDensity) attached.attachTool(immobile, *staticDensity, clay, border);
         const std::vector<Coord> immobileCells = attached.cellsOf(immobile);
         hasImmobile = !immobileCells.empty();
         const int sources = moving + (hasImmobile ? 1 : 0);
-        const auto ownerOf = [&](const Coord& c) { return attached.owner(c); };
         for (int s = 0; s < sources; ++s)
             fields.push_back(propagate(s, sources, immobile, s == immobile ? immobileCells : attached.cellsOf(s),
-                                       ownerOf, clay, border, PropagationLimits{}));
+                                       ownerOf, blocks, border, PropagationLimits{}));
     }
     const int sources = int(fields.size());
     // d_ij: the lowest pseudo-distance between the cells of two sources, from either side.
@@ -256,79 +401,164 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
         return std::min(fields[i].toSource[j], fields[j].toSource[i]) + 2.0 * params.distanceOffset;
     };
 
-    // Every cell a moving tool reached, once, in coordinate order.
-    std::vector<Coord> cells;
-    for (int i = 0; i < moving; ++i) cells.insert(cells.end(), fields[i].reached.begin(), fields[i].reached.end());
-    std::sort(cells.begin(), cells.end());
-    cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
-    stats.cellsReached = cells.size();
-
-    std::vector<openvdb::FloatGrid::ConstAccessor> dist;
-    for (const Propagation& f : fields) dist.push_back(f.distance->getConstAccessor());
-    struct Move {
-        Coord cell;
-        float matter;
-        openvdb::Vec3d destination;
-    };
-    std::vector<Move> moves;
-    std::vector<int> reaching;
-    std::vector<double> d, raw; // pseudo-distances with and without the constant offset
-    for (const Coord& c : cells) {
-        reaching.clear();
-        d.clear();
-        raw.clear();
-        for (int s = 0; s < sources; ++s) {
-            const float ds = dist[s].getValue(c);
-            if (ds < kFar) {
-                reaching.push_back(s);
-                raw.push_back(ds);
-                d.push_back(ds + (ds > 0.0f ? params.distanceOffset : 0.0));
-            }
-        }
-        const openvdb::Vec3d p = c.asVec3d();
-        openvdb::Vec3d delta(0.0);
-        const std::size_t r = reaching.size();
-        for (std::size_t a = 0; a < r; ++a) {
-            if (reaching[a] == immobile && hasImmobile) continue; // the immobile set moves by 0
-            double w = 1.0;
-            if (r > 1) {
-                w = 0.0;
-                for (std::size_t b = 0; b < r; ++b) {
-                    if (b == a) continue;
-                    const double dab = between(reaching[a], reaching[b]);
-                    const double k = dab > 0.0 && dab < double(kFar) ? std::clamp((d[a] - d[b]) / dab, -1.0, 1.0)
-                                                                      : (d[a] < d[b] ? -1.0 : 1.0);
-                    w += 0.5 * (1.0 - k);
+    // The blocks some moving tool reached, in coordinate order.
+    std::vector<std::uint32_t> reachedBlocks;
+    {
+        std::vector<char> seen(blocks.size(), 0);
+        for (int i = 0; i < moving; ++i)
+            for (std::uint32_t b : fields[i].distance.blocks())
+                if (!seen[b]) {
+                    seen[b] = 1;
+                    reachedBlocks.push_back(b);
                 }
-                w *= 2.0 / double(r * (r - 1));
-            }
-            delta += w * fade(raw[a], params.reach) * tools[reaching[a]].displacement(p);
-        }
-        delta *= params.fluidity;
-        const float matter = clay.getValue(c);
-        if (delta.lengthSqr() > 1e-14 && matter > 0.0f) moves.push_back({c, matter, p + delta});
     }
-    stats.cellsMoved = moves.size();
+    std::sort(reachedBlocks.begin(), reachedBlocks.end(),
+              [&](std::uint32_t a, std::uint32_t b) { return blocks.block(a).origin < blocks.block(b).origin; });
+
+    // Each reached cell's displacement (§3.1.1), block by block in parallel: all reads.
+    std::vector<BlockMoves> moves(reachedBlocks.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, reachedBlocks.size()), [&](const auto& range) {
+        std::vector<int> reaching;
+        std::vector<double> d, raw; // pseudo-distances with and without the constant offset
+        std::vector<const float*> dist(sources);
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            BlockMoves& out = moves[i];
+            out.block = reachedBlocks[i];
+            const auto& block = blocks.block(out.block);
+            for (int s = 0; s < sources; ++s) dist[s] = fields[s].distance.find(out.block);
+            for (int offset = 0; offset < kBlockCells; ++offset) {
+                bool reachedByTool = false;
+                for (int s = 0; s < moving; ++s) reachedByTool = reachedByTool || (dist[s] && dist[s][offset] < kFar);
+                if (!reachedByTool) continue;
+                ++out.reached;
+                reaching.clear();
+                d.clear();
+                raw.clear();
+                for (int s = 0; s < sources; ++s) {
+                    const float ds = dist[s] ? dist[s][offset] : kFar;
+                    if (ds < kFar) {
+                        reaching.push_back(s);
+                        raw.push_back(ds);
+                        d.push_back(ds + (ds > 0.0f ? params.distanceOffset : 0.0));
+                    }
+                }
+                const openvdb::Vec3d p = (block.origin + offsetCoord(offset)).asVec3d();
+                openvdb::Vec3d delta(0.0);
+                const std::size_t r = reaching.size();
+                for (std::size_t a = 0; a < r; ++a) {
+                    if (reaching[a] == immobile && hasImmobile) continue; // the immobile set moves by 0
+                    double w = 1.0;
+                    if (r > 1) {
+                        w = 0.0;
+                        for (std::size_t b = 0; b < r; ++b) {
+                            if (b == a) continue;
+                            const double dab = between(reaching[a], reaching[b]);
+                            const double k = dab > 0.0 && dab < double(kFar)
+                                                 ? std::clamp((d[a] - d[b]) / dab, -1.0, 1.0)
+                                                 : (d[a] < d[b] ? -1.0 : 1.0);
+                            w += 0.5 * (1.0 - k);
+                        }
+                        w *= 2.0 / double(r * (r - 1));
+                    }
+                    delta += w * fade(raw[a], params.reach) * tools[reaching[a]].displacement(p);
+                }
+                delta *= params.fluidity;
+                if (delta.lengthSqr() > 1e-14 && block.density[offset] > 0.0f) {
+                    if (!out.destination) out.destination = std::make_unique<openvdb::Vec3d[]>(kBlockCells);
+                    out.destination[offset] = p + delta;
+                    out.moved[offset] = true;
+                    ++out.movedCount;
+                }
+            }
+        }
+    });
 
     // §3.1.2: every moved cell gives all its matter; the 8 cells around its destination receive
-    // it with trilinear weights. All reads were done above, so the order of writes is free.
+    // it with trilinear weights. The new densities build up in a copy of each block written to.
+    BlockArray<float> result(0.0f);
+    BlockArray<std::uint8_t> written(0); // 1: gave its matter, 2: received
+    const auto resultBlock = [&](std::uint32_t b) {
+        const bool fresh = !result.find(b);
+        float* values = result.touch(b);
+        if (fresh) std::copy(blocks.block(b).density, blocks.block(b).density + kBlockCells, values);
+        return values;
+    };
+    for (const BlockMoves& m : moves) {
+        stats.cellsReached += m.reached;
+        stats.cellsMoved += m.movedCount;
+        if (!m.movedCount) continue;
+        float* values = resultBlock(m.block);
+        std::uint8_t* flags = written.touch(m.block);
+        for (int offset = 0; offset < kBlockCells; ++offset)
+            if (m.moved[offset]) {
+                values[offset] = 0.0f;
+                flags[offset] = 1;
+            }
+    }
+    // The matter is added cell by cell in coordinate order (x, then y, then z): each
+    // destination then sums its shares in the same order as a plain scan of the box would.
+    // Blocks sorted by origin: a slab of equal x holds rows of equal y, each sorted by z.
+    NearBlocks near(blocks);
+    std::size_t slabBegin = 0;
+    while (slabBegin < moves.size()) {
+        const int slabX = blocks.block(moves[slabBegin].block).origin.x();
+        std::size_t slabEnd = slabBegin;
+        while (slabEnd < moves.size() && blocks.block(moves[slabEnd].block).origin.x() == slabX) ++slabEnd;
+        for (int x = 0; x < kBlockDim; ++x) {
+            std::size_t rowBegin = slabBegin;
+            while (rowBegin < slabEnd) {
+                const int rowY = blocks.block(moves[rowBegin].block).origin.y();
+                std::size_t rowEnd = rowBegin;
+                while (rowEnd < slabEnd && blocks.block(moves[rowEnd].block).origin.y() == rowY) ++rowEnd;
+                for (int y = 0; y < kBlockDim; ++y)
+                    for (std::size_t i = rowBegin; i < rowEnd; ++i) {
+                        const BlockMoves& m = moves[i];
+                        if (!m.movedCount) continue;
+                        const float* source = blocks.block(m.block).density;
+                        near.centre(m.block);
+                        for (int z = 0; z < kBlockDim; ++z) {
+                            const int offset = (x << 6) | (y << 3) | z;
+                            if (!m.moved[offset]) continue;
+                            const float matter = source[offset];
+                            const openvdb::Vec3d& q = m.destination[offset];
+                            const Coord base(int(std::floor(q[0])), int(std::floor(q[1])), int(std::floor(q[2])));
+                            const openvdb::Vec3d f = q - base.asVec3d();
+                            for (int corner = 0; corner < 8; ++corner) {
+                                const Coord n = base + Coord(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
+                                const double w = (corner & 1 ? f[0] : 1.0 - f[0])
+                                                 * ((corner >> 1) & 1 ? f[1] : 1.0 - f[1])
+                                                 * ((corner >> 2) & 1 ? f[2] : 1.0 - f[2]);
+                                if (w <= 0.0) continue;
+                                const std::uint32_t target = near.blockAt(n);
+                                const int at = offsetOf(n);
+                                float* values = resultBlock(target);
+                                values[at] = values[at] + float(matter * w);
+                                written.touch(target)[at] |= 2;
+                                if (touched) touched->push_back(n);
+                            }
+                        }
+                    }
+                rowBegin = rowEnd;
+            }
+        }
+        slabBegin = slabEnd;
+    }
+
+    // Into the grid: moved cells that received nothing become empty (inactive, 0), receivers
+    // active. Leaves are created serially (tiles and empty space get a leaf where written).
     auto acc = density.getAccessor();
-    for (const Move& m : moves) acc.setValueOff(m.cell, 0.0f);
-    for (const Move& m : moves) {
-        const openvdb::Vec3d& q = m.destination;
-        const Coord base(int(std::floor(q[0])), int(std::floor(q[1])), int(std::floor(q[2])));
-        const openvdb::Vec3d f = q - base.asVec3d();
-        for (int corner = 0; corner < 8; ++corner) {
-            const Coord n = base + Coord(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
-            const double w = (corner & 1 ? f[0] : 1.0 - f[0]) * ((corner >> 1) & 1 ? f[1] : 1.0 - f[1])
-                             * ((corner >> 2) & 1 ? f[2] : 1.0 - f[2]);
-            if (w <= 0.0) continue;
-            acc.setValueOn(n, acc.getValue(n) + float(m.matter * w));
-            if (touched) touched->push_back(n);
+    for (const std::uint32_t b : result.blocks()) {
+        const Coord origin = blocks.block(b).origin;
+        auto* leaf = acc.touchLeaf(origin);
+        const float* values = result.find(b);
+        const std::uint8_t* flags = written.find(b);
+        for (int offset = 0; offset < kBlockCells; ++offset) {
+            if (!flags[offset]) continue;
+            if (flags[offset] & 2) leaf->setValueOn(offset, values[offset]);
+            else leaf->setValueOff(offset, 0.0f);
+            if (touched && flags[offset] == 1) touched->push_back(origin + offsetCoord(offset));
         }
     }
-    if (touched)
-        for (const Move& m : moves) touched->push_back(m.cell);
     return stats;
 }
 
