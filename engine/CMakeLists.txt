@@ -20,6 +20,7 @@ add_library(vdbclay STATIC
   src/SurfaceTension.cpp
   src/Layers.cpp
   src/Scene.cpp
+  src/ToolRoom.cpp
   src/HeightfieldView.cpp
   src/RenderPolicy.cpp
   src/Render.cpp

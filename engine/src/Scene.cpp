@@ -4,6 +4,7 @@
 #include "vdbclay/Layers.h"
 #include "vdbclay/Topology.h"
 
+#include "ToolRoom.h"
 #include "Validate.h"
 
 #include <openvdb/math/Quat.h>
@@ -106,12 +107,13 @@ ToolId Scene::addTool(const Tool& tool, const Pose& pose, bool isStatic)
                               + ": make the tool with the clay's voxel size");
     PlacedTool placed = tool.place(pose); // validates the pose before the scene changes
     mTools.push_back(std::make_unique<ToolSlot>(ToolSlot{tool, pose, isStatic, std::move(placed)}));
+    if (isStatic) mRoom.reset(); // the supports changed
     return mTools.size() - 1;
 }
 
 void Scene::removeTool(ToolId id)
 {
-    slot(id);
+    if (slot(id).isStatic) mRoom.reset(); // the supports changed
     mTools[id].reset();
 }
 
@@ -286,33 +288,12 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
 void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
                       const std::vector<bool>& isStatic, bool wholeClay, StepStats& stats)
 {
-    // The tools' room: their densities summed (clamped to 1), with each cell's outward
-    // directions taken from the tool that fills it most; the supports' density on its own.
-    auto toolDensity = openvdb::FloatGrid::create(0.0f);
-    auto directions = openvdb::Int32Grid::create(kAllToolDirections);
-    auto staticDensity = openvdb::FloatGrid::create(0.0f);
-    {
-        auto dAcc = toolDensity->getAccessor();
-        auto mAcc = directions->getAccessor();
-        auto sAcc = staticDensity->getAccessor();
-        auto best = openvdb::FloatGrid::create(0.0f);
-        auto bAcc = best->getAccessor();
-        for (std::size_t t = 0; t < placed.size(); ++t) {
-            auto dirAcc = placed[t]->directions->getConstAccessor();
-            for (auto it = placed[t]->density->cbeginValueOn(); it; ++it) {
-                const Coord c = it.getCoord();
-                const float v = *it;
-                if (!(v > 0.0f)) continue;
-                dAcc.setValueOn(c, std::min(1.0f, dAcc.getValue(c) + v));
-                if (v > bAcc.getValue(c)) {
-                    bAcc.setValueOn(c, v);
-                    mAcc.setValueOn(c, dirAcc.getValue(c));
-                }
-                if (isStatic[t]) sAcc.setValueOn(c, std::min(1.0f, sAcc.getValue(c) + v));
-            }
-        }
-    }
-    const bool anyStatic = staticDensity->activeVoxelCount() > 0;
+    // The tools' room (ToolRoom.h): the supports' part is kept from step to step.
+    std::vector<const PlacedTool*> supports, movable;
+    for (std::size_t t = 0; t < placed.size(); ++t) (isStatic[t] ? supports : movable).push_back(placed[t]);
+    if (!mRoom) mRoom = std::make_unique<detail::ToolRoom>();
+    mRoom->setSupports(supports);
+    const detail::ToolRoom::Overlay overlay(*mRoom, movable);
     const bool anyFixed = mFixed->activeVoxelCount() > 0;
     std::vector<Coord> touched;
     for (auto& [layer, enabled] : mLayers) {
@@ -322,9 +303,9 @@ void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vec
                              mClay.voxelSize(),
                              mClay.iso(),
                              moving,
-                             toolDensity.get(),
-                             directions.get(),
-                             anyStatic ? staticDensity.get() : nullptr,
+                             mRoom->density(),
+                             mRoom->directions(),
+                             mRoom->supportDensity(),
                              anyFixed ? mFixed.get() : nullptr,
                              touched,
                              report,

@@ -19,6 +19,10 @@ namespace vdbclay {
 
 using ToolId = std::size_t;
 
+namespace detail {
+class ToolRoom;
+}
+
 /// What one step did. Masses in world units (double); times in milliseconds.
 struct StepStats {
     double massBefore = 0.0, massAfter = 0.0;
@@ -95,6 +99,7 @@ private:
     std::vector<std::unique_ptr<ToolSlot>> mTools; // index = ToolId; removed tools leave null
     openvdb::BoolGrid::Ptr mFixed;
     std::vector<std::pair<std::unique_ptr<Layer>, bool>> mLayers; // layer, enabled
+    std::unique_ptr<detail::ToolRoom> mRoom; // the tools' densities and directions, as the layers read them
     bool mCountComponents = true;
     std::optional<std::uint64_t> mSeenEditRevision; // the clay's edit revision after the last step
 };

@@ -1,0 +1,57 @@
+// The tools' room for the clay, as the layers read it: every tool's density summed (clamped to
+// 1), each tool cell's allowed outward directions (those of the tool that fills it most), and
+// the supports' density on its own.
+//
+// Supports never move, and they can be large (a table under a wide block): their part is built
+// once and kept. At each step the moving tools are written over it and taken off again after
+// the layers ran, so a step costs what the moving tools cover, not what the supports do.
+#pragma once
+
+#include "vdbclay/Tool.h"
+
+#include <openvdb/openvdb.h>
+
+#include <vector>
+
+namespace vdbclay::detail {
+
+class ToolRoom {
+public:
+    ToolRoom();
+
+    /// Rebuilds the supports' part when the set of supports (their placements) changed.
+    void setSupports(const std::vector<const PlacedTool*>& supports);
+
+    /// The moving tools written over the supports' part while it lives.
+    class Overlay {
+    public:
+        Overlay(ToolRoom& room, const std::vector<const PlacedTool*>& moving);
+        ~Overlay();
+        Overlay(const Overlay&) = delete;
+        Overlay& operator=(const Overlay&) = delete;
+
+    private:
+        struct Saved {
+            openvdb::Coord cell;
+            float density, best;
+            openvdb::Int32 directions;
+            bool densityOn, bestOn, directionsOn;
+        };
+        ToolRoom& mRoom;
+        std::vector<Saved> mSaved;
+    };
+
+    const openvdb::FloatGrid* density() const { return mDensity.get(); }
+    const openvdb::Int32Grid* directions() const { return mDirections.get(); }
+    /// The supports' density; nullptr when there is none.
+    const openvdb::FloatGrid* supportDensity() const { return mAnySupport ? mSupport.get() : nullptr; }
+
+private:
+    openvdb::FloatGrid::Ptr mDensity, mBest, mSupport;
+    openvdb::Int32Grid::Ptr mDirections;
+    std::vector<const PlacedTool*> mSupports;
+    bool mBuilt = false, mAnySupport = false;
+    openvdb::Index64 mSupportLeaves = 0;
+};
+
+} // namespace vdbclay::detail
