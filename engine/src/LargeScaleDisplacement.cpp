@@ -534,7 +534,6 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
                                 float* values = resultBlock(target);
                                 values[at] = values[at] + float(matter * w);
                                 written.touch(target)[at] |= 2;
-                                if (touched) touched->push_back(n);
                             }
                         }
                     }
@@ -556,7 +555,7 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
             if (!flags[offset]) continue;
             if (flags[offset] & 2) leaf->setValueOn(offset, values[offset]);
             else leaf->setValueOff(offset, 0.0f);
-            if (touched && flags[offset] == 1) touched->push_back(origin + offsetCoord(offset));
+            if (touched) touched->push_back(origin + offsetCoord(offset));
         }
     }
     return stats;

@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <map>
 #include <cmath>
 
 namespace vdbclay {
@@ -190,12 +191,14 @@ void Scene::addLayer(std::unique_ptr<Layer> layer, std::size_t index)
 {
     if (!layer) throw InvalidArgument("the layer is null");
     if (index == std::size_t(-1) || index > mLayers.size()) index = mLayers.size();
+    forgetChanges(); // a new layer may reuse a removed one's address
     mLayers.insert(mLayers.begin() + index, {std::move(layer), true});
 }
 
 void Scene::removeLayer(std::size_t index)
 {
     layer(index);
+    forgetChanges();
     mLayers.erase(mLayers.begin() + index);
 }
 
@@ -267,6 +270,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
         }
     } catch (...) {
         mClay.mGrid = snapshot;
+        forgetChanges();
         for (std::size_t t = 0; t < targets.size(); ++t) {
             slot(targets[t].first).pose = startPoses[t];
             slot(targets[t].first).placed.reset();
@@ -295,9 +299,18 @@ void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vec
     mRoom->setSupports(supports);
     const detail::ToolRoom::Overlay overlay(*mRoom, movable);
     const bool anyFixed = mFixed->activeVoxelCount() > 0;
-    std::vector<Coord> touched;
+    // Each layer is told the cells the other layers changed since it last ran (this step's
+    // before it, and the previous step's after it), so that a layer working near the changes
+    // also sees what, say, surface tension over-filled at the end of the previous step. A layer
+    // without that record (new, re-enabled, or the record dropped as too long) sees the whole clay.
+    const std::size_t logLimit = 16 * std::size_t(mClay.mGrid->tree().leafCount()) + 4096;
     for (auto& [layer, enabled] : mLayers) {
         if (!enabled) continue;
+        const auto seen = mLayerSeen.find(layer.get());
+        const bool known = seen != mLayerSeen.end();
+        std::vector<Coord> touched(mChanges.begin() + std::ptrdiff_t(known ? seen->second : mChanges.size()),
+                                   mChanges.end());
+        const std::size_t given = touched.size();
         LayerReport report;
         LayerContext context{*mClay.mGrid,
                              mClay.voxelSize(),
@@ -309,7 +322,7 @@ void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vec
                              anyFixed ? mFixed.get() : nullptr,
                              touched,
                              report,
-                             wholeClay};
+                             wholeClay || !known};
         const auto start = std::chrono::steady_clock::now();
         layer->apply(context);
         const double ms = milliseconds(start);
@@ -321,7 +334,28 @@ void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vec
         stats.relaxIterations += report.relaxIterations;
         if (report.excessLeft) stats.excessLeft = *report.excessLeft;
         stats.crumbs += report.crumbsRemoved;
+        mChanges.insert(mChanges.end(), touched.begin() + std::ptrdiff_t(given), touched.end());
+        mLayerSeen[layer.get()] = mChanges.size();
+        if (mChanges.size() > logLimit) forgetChanges();
     }
+    // Keep only what some enabled layer has not seen yet.
+    std::map<const Layer*, std::size_t> kept;
+    std::size_t oldest = mChanges.size();
+    for (auto& [layer, enabled] : mLayers) {
+        const auto seen = mLayerSeen.find(layer.get());
+        if (!enabled || seen == mLayerSeen.end()) continue;
+        kept.insert(*seen);
+        oldest = std::min(oldest, seen->second);
+    }
+    mChanges.erase(mChanges.begin(), mChanges.begin() + std::ptrdiff_t(oldest));
+    for (auto& entry : kept) entry.second -= oldest;
+    mLayerSeen = std::move(kept);
+}
+
+void Scene::forgetChanges()
+{
+    mChanges.clear();
+    mLayerSeen.clear();
 }
 
 } // namespace vdbclay

@@ -61,7 +61,7 @@ struct LargeScaleStats {
 
 /// Moves the clay's matter by the displacement field the tools induce (§3.1), in place; the
 /// mass is kept to float rounding. staticDensity: the supports' density (nullptr: none);
-/// fixedCells: cells whose matter never moves (nullptr: none). touched, when given, receives
+/// fixedCells: cells whose matter never moves (nullptr: none). touched, when given, receives, once each,
 /// every cell whose density changed. Serial and deterministic. Throws InvalidArgument for
 /// parameters out of range, before touching the grid.
 LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,

@@ -32,7 +32,9 @@ struct LayerContext {
     const openvdb::Int32Grid* toolDirections;        ///< the allowed outward directions in tool cells
     const openvdb::FloatGrid* staticDensity;         ///< the supports
     const openvdb::BoolGrid* fixedCells;             ///< cells whose matter never moves
-    std::vector<openvdb::Coord>& touched;            ///< cells changed so far this step (append)
+    /// The cells the other layers changed since this one last ran: this step's before it and
+    /// the previous step's after it (duplicates possible). Append the cells you change.
+    std::vector<openvdb::Coord>& touched;
     LayerReport& report;
     /// True when the clay may have changed outside the pipeline since the last step (the first
     /// step, a sculpting edit, undo, or a layer that is not one of the three built-in ones in

@@ -9,6 +9,7 @@
 #include "vdbclay/Tool.h"
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -92,6 +93,7 @@ private:
     struct ToolSlot;
     void runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
                    const std::vector<bool>& isStatic, bool wholeClay, StepStats& stats);
+    void forgetChanges();
     ToolSlot& slot(ToolId id);
     const ToolSlot& slot(ToolId id) const;
 
@@ -101,6 +103,8 @@ private:
     std::vector<std::pair<std::unique_ptr<Layer>, bool>> mLayers; // layer, enabled
     std::unique_ptr<detail::ToolRoom> mRoom; // the tools' densities and directions, as the layers read them
     bool mCountComponents = true;
+    std::vector<openvdb::Coord> mChanges;              // cells the layers changed, oldest first
+    std::map<const Layer*, std::size_t> mLayerSeen;    // per layer: how much of mChanges it has seen
     std::optional<std::uint64_t> mSeenEditRevision; // the clay's edit revision after the last step
 };
 
