@@ -1,5 +1,8 @@
 #include "vdbclay/Layers.h"
 
+#include <algorithm>
+#include <optional>
+
 namespace vdbclay {
 
 namespace {
@@ -41,8 +44,21 @@ void MassConservationLayer::setParams(const MassConservationParams& params)
 
 void MassConservationLayer::apply(LayerContext& c)
 {
+    // Excess can only be where matter changed since this layer last ran, or under a tool that
+    // moved into the clay, unless some was left over: then the seeds are those cells, in the
+    // order a scan of the whole clay would queue them, and the result is the scan's. When the
+    // changes are many, the scan costs less than sorting them.
+    std::optional<std::vector<openvdb::Coord>> seeds;
+    if (!c.wholeClay && !mExcessCarried && c.touched.size() < 16 * std::size_t(c.density.tree().leafCount())) {
+        seeds.emplace(c.touched);
+        for (const MovingToolField& tool : c.movingTools)
+            for (auto it = tool.density->cbeginValueOn(); it; ++it) seeds->push_back(it.getCoord());
+        std::sort(seeds->begin(), seeds->end());
+        seeds->erase(std::unique(seeds->begin(), seeds->end()), seeds->end());
+    }
     const MassConservationStats s =
-        conserveMass(c.density, c.toolDensity, c.toolDirections, mParams, nullptr, &c.touched);
+        conserveMass(c.density, c.toolDensity, c.toolDirections, mParams, seeds ? &*seeds : nullptr, &c.touched);
+    mExcessCarried = s.excessLeft > 0.0;
     c.report.cellsTouched += s.cellsTouched;
     c.report.relaxIterations += s.iterations;
     c.report.excessLeft = s.excessLeft;

@@ -11,6 +11,7 @@ add_executable(vdbclay_tests
   test_surface_tension.cpp
   test_large_scale.cpp
   test_scene.cpp
+  test_locality.cpp
   test_change_log.cpp
   test_hard_cases.cpp
   test_incremental_mesher.cpp

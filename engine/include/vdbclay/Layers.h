@@ -32,6 +32,7 @@ public:
 
 private:
     MassConservationParams mParams;
+    bool mExcessCarried = true; // the last run left excess (or there was none): scan the clay
 };
 
 class SurfaceTensionLayer final : public Layer {
