@@ -1,6 +1,6 @@
 // Layer 3, surface tension (§3.3): faint flat cells give their matter to denser ones, a stretched
-// neck separates, crumbs are eaten by the clay or dropped, tools are respected, and the result is
-// deterministic with any number of threads.
+// neck separates, crumbs are eaten by the clay or dropped, tools are respected, the result is
+// deterministic with any number of threads, and both passes agree with the dense reference.
 #include "vdbclay/reference/DenseSurfaceTension.h"
 #include "Fixtures.h"
 
@@ -12,9 +12,12 @@
 #include <openvdb/openvdb.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
+#include <iostream>
 #include <limits>
+#include <random>
 #include <set>
 #include <vector>
 
@@ -399,7 +402,7 @@ TEST_P(SurfaceTensionVsDense, FaintCellsMoveAsTheReferenceSays)
     const vdbclay::reference::DenseBox box{20, 20, 20};
     std::mt19937 rng(k.seed);
     // Faint enough that no cell can gather up to the iso value in one pass (6 x 0.08 + 0.08 < 0.6):
-    // the pass then makes no crumb, which the reference leaves out.
+    // the pass then makes no crumb, so the case checks the faint-cell pass alone.
     std::uniform_real_distribution<float> faint(0.01f, 0.08f), u(0.0f, 1.0f);
     // One dense block (a single piece: no crumbs) in a random haze of faint cells.
     std::vector<float> clay(box.size(), 0.0f), tool(box.size(), 0.0f);
@@ -434,3 +437,103 @@ TEST_P(SurfaceTensionVsDense, FaintCellsMoveAsTheReferenceSays)
 INSTANTIATE_TEST_SUITE_P(RandomHaze, SurfaceTensionVsDense,
                          ::testing::Values(FaintCase{1, 1, false}, FaintCase{2, 8, false}, FaintCase{3, 3, true},
                                            FaintCase{4, 8, true}));
+
+// --- Crumbs against the dense reference -----------------------------------------------------
+
+struct CrumbCase {
+    unsigned seed;
+    std::size_t crumbMaxCells, returnRadius;
+    bool returnCrumbs, withTool;
+};
+
+class CrumbsVsDense : public ::testing::TestWithParam<CrumbCase> {};
+
+TEST_P(CrumbsVsDense, CrumbsGoWhereTheReferenceSays)
+{
+    const CrumbCase k = GetParam();
+    const vdbclay::reference::DenseBox box{24, 24, 24};
+    std::mt19937 rng(k.seed);
+    std::uniform_real_distribution<float> faint(0.01f, 0.08f), soft(0.1f, 0.55f), solid(0.6f, 1.0f), u(0.0f, 1.0f);
+    std::uniform_int_distribution<int> size(1, 12), face(0, 5);
+    const int steps[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    std::vector<float> clay(box.size(), 0.0f), tool(box.size(), 0.0f);
+    // Matter stays in [3, 20]^3: the box's faces are empty, as the reference needs.
+    const auto inner = [](int x, int y, int z) { return x >= 3 && y >= 3 && z >= 3 && x <= 20 && y <= 20 && z <= 20; };
+    for (int x = 3; x <= 20; ++x)
+        for (int y = 3; y <= 20; ++y)
+            for (int z = 3; z <= 20; ++z) {
+                const bool block = x >= 9 && x < 15 && y >= 9 && y < 15 && z >= 9 && z < 15;
+                clay[box.at(x, y, z)] = block ? 1.0f : (u(rng) < 0.1f ? faint(rng) : 0.0f);
+            }
+    // Blobs of 1 to 12 cells >= iso grown by random steps from centres 6 apart, some with a soft
+    // rim: crumbs, pieces just over the crumb size, and blobs merged with the block or each other.
+    std::vector<openvdb::Coord> centres;
+    for (int x : {4, 10, 16})
+        for (int y : {4, 10, 16})
+            for (int z : {4, 10, 16})
+                if (!(x == 10 && y == 10 && z == 10)) centres.emplace_back(x + 2, y + 2, z + 2);
+    std::shuffle(centres.begin(), centres.end(), rng);
+    for (int b = 0; b < 10; ++b) {
+        std::vector<openvdb::Coord> cells{centres[b]};
+        const int n = size(rng);
+        for (int tries = 0; int(cells.size()) < n && tries < 100; ++tries) {
+            const openvdb::Coord c = cells[std::uniform_int_distribution<std::size_t>(0, cells.size() - 1)(rng)];
+            const auto& s = steps[face(rng)];
+            const openvdb::Coord m = c.offsetBy(s[0], s[1], s[2]);
+            if (inner(m.x(), m.y(), m.z()) && std::find(cells.begin(), cells.end(), m) == cells.end()) cells.push_back(m);
+        }
+        for (const openvdb::Coord& c : cells) clay[box.at(c.x(), c.y(), c.z())] = solid(rng);
+        for (const openvdb::Coord& c : cells)
+            for (const auto& s : steps) {
+                const int x = c.x() + s[0], y = c.y() + s[1], z = c.z() + s[2];
+                if (inner(x, y, z) && clay[box.at(x, y, z)] < 0.1f && u(rng) < 0.4f) clay[box.at(x, y, z)] = soft(rng);
+            }
+    }
+    if (k.withTool)
+        for (int x = 3; x <= 20; ++x)
+            for (int y = 3; y <= 20; ++y) tool[box.at(x, y, 17)] = 0.7f;
+    auto grid = vdbclay::reference::toSparse(box, clay);
+    auto toolGrid = vdbclay::reference::toSparse(box, tool);
+    const double massBefore = vdbclay::testing::densitySum(*grid);
+    SurfaceTensionParams params;
+    params.crumbMaxCells = k.crumbMaxCells;
+    params.returnRadius = k.returnRadius;
+    params.returnCrumbs = k.returnCrumbs;
+    const SurfaceTensionStats stats = vdbclay::applySurfaceTension(*grid, k.withTool ? toolGrid.get() : nullptr, params);
+    const std::size_t givers = vdbclay::reference::denseFaintCellPass(box, clay, tool, params.lowDensity,
+                                                                    params.targetGradient, int(params.searchRadius));
+    const vdbclay::reference::DenseCrumbStats dense = vdbclay::reference::denseCrumbPass(
+        box, clay, tool, params.iso, params.crumbMaxCells, params.returnRadius, params.returnCrumbs);
+    std::cout << "[ figures  ] crumbs vs dense, seed " << k.seed << ": crumbs " << stats.crumbsRemoved << " / "
+              << dense.crumbs << ", returned " << stats.crumbMassReturned << ", dropped " << stats.crumbMassDropped
+              << ", faint givers " << stats.cellsMoved << ", interacting " << dense.interacting << "\n";
+    EXPECT_EQ(stats.cellsMoved, givers);
+    EXPECT_GE(dense.crumbs, 2u); // the case holds crumbs
+    EXPECT_EQ(dense.interacting, 0u); // ... that the order of their removal does not affect
+    EXPECT_EQ(stats.crumbsRemoved, dense.crumbs);
+    EXPECT_NEAR(stats.crumbMassReturned, dense.massReturned, 1e-9 * massBefore);
+    EXPECT_NEAR(stats.crumbMassDropped, dense.massDropped, 1e-9 * massBefore);
+    auto acc = grid->getConstAccessor();
+    double worst = 0.0;
+    std::size_t activeMismatch = 0;
+    for (int x = 0; x < box.nx; ++x)
+        for (int y = 0; y < box.ny; ++y)
+            for (int z = 0; z < box.nz; ++z) {
+                const openvdb::Coord c(x, y, z);
+                const float expected = clay[box.at(x, y, z)];
+                worst = std::max(worst, std::abs(double(acc.getValue(c)) - expected));
+                if (acc.isValueOn(c) != (expected > 0.0f)) ++activeMismatch;
+            }
+    EXPECT_LT(worst, 1e-6);
+    EXPECT_EQ(activeMismatch, 0u);
+    EXPECT_EQ(grid->activeVoxelCount(), openvdb::Index64(std::count_if(clay.begin(), clay.end(), [](float v) { return v > 0.0f; })));
+    const double massAfter = vdbclay::testing::densitySum(*grid);
+    expectRelativelyNear(massAfter, massBefore - stats.crumbMassDropped, 1e-6);
+}
+
+// Seeds whose crumbs are independent (see DenseCrumbStats::interacting): crumbs returned, dropped,
+// of at most 3 or 12 cells, out of reach (radius 2 or 3) and beside a tool.
+INSTANTIATE_TEST_SUITE_P(RandomCrumbs, CrumbsVsDense,
+                         ::testing::Values(CrumbCase{11, 8, 32, true, false}, CrumbCase{21, 8, 32, true, true},
+                                           CrumbCase{21, 3, 32, true, false}, CrumbCase{30, 8, 3, true, false},
+                                           CrumbCase{15, 8, 32, false, true}, CrumbCase{31, 12, 2, false, false}));

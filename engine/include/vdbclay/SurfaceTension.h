@@ -82,7 +82,11 @@ struct SurfaceTensionStats {
 /// cell >= iso of a larger component lies within returnRadius steps (through cells under no tool);
 /// with returnCrumbs its matter goes to the cells >= iso of larger components at the closest such
 /// level, in proportion to their densities. Otherwise it is kept and not counted, so a clay made
-/// of small pieces only is never erased.
+/// of small pieces only is never erased. Crumbs are removed one after another in the order they
+/// are found, each seeing the clay the earlier ones left: when two crumbs share an eater, the later
+/// one's shares use the eater's density after the earlier one fed it, and a faint cell between
+/// two crumbs goes with the later one. Independent crumbs (no shared eater, no shared halo
+/// neighbour) come out as if all were decided at once (tested against the dense reference).
 ///
 /// Deterministic: the same input gives bit-identical output with any number of threads.
 ///
