@@ -67,10 +67,15 @@ TEST(Scene, PressInFluidClayLeavesADentOfThePressedDepthAndARaisedRim)
             else rimVolume += change;
         }
     std::cout << "[ figures  ] press: centre " << surfaceHeight(press.clay, 0, 0, -2, 30) << " (top " << press.kTop
-              << "), rim rise " << rimRise << ", dent volume " << dentVolume << ", rim volume " << rimVolume << "\n";
+              << "), rim rise " << rimRise << ", dent volume " << dentVolume << ", rim volume " << rimVolume
+              << ", rim / dent " << rimVolume / dentVolume << "\n";
     EXPECT_GT(rimRise, 0.5);
-    // A third or more of what left the dent is in the rim; the rest spread through the block
-    // (each cell may hold up to the 1.01 threshold) and out of its sides.
+    // What this measures: the volumes are the fall and the rise of the iso surface, summed over the
+    // columns of the block's top. A third or more of the dent's volume shows as a rise; the rest
+    // of the matter did leave the dent but does not show in the surface's height: the relaxation
+    // carries it through the whole block (the finger's layer-1 motion plays no part at fluidity 0,
+    // so a reach changes nothing here), where full cells keep up to the 1.01 threshold, thin
+    // deposits below the iso land on the top far from the finger, and some leaves by the sides.
     EXPECT_GT(rimVolume, 0.3 * dentVolume);
     EXPECT_LT(rimVolume, dentVolume);
 }
