@@ -80,7 +80,10 @@ void SurfaceTensionLayer::apply(LayerContext& c)
     // the search starts near the cells changed. When they are many (the search looks at 27
     // cells around each), one scan of the whole clay costs less.
     const bool local = !c.wholeClay && c.touched.size() < 16 * std::size_t(c.density.tree().leafCount());
-    const SurfaceTensionStats s = applySurfaceTension(c.density, c.toolDensity, p, local ? &c.touched : nullptr);
+    std::vector<openvdb::Coord> changed;
+    const SurfaceTensionStats s =
+        applySurfaceTension(c.density, c.toolDensity, p, local ? &c.touched : nullptr, &changed);
+    c.touched.insert(c.touched.end(), changed.begin(), changed.end());
     c.report.cellsTouched += s.cellsMoved;
     c.report.crumbsRemoved += s.crumbsRemoved;
 }

@@ -247,9 +247,10 @@ std::size_t moveFaintCells(FloatTree& tree, const openvdb::FloatGrid* tool, cons
 class CrumbRemoval {
 public:
     CrumbRemoval(FloatTree& tree, const openvdb::FloatGrid* tool, const SurfaceTensionParams& params,
-                 SurfaceTensionStats& stats)
+                 SurfaceTensionStats& stats, std::vector<Coord>& changed)
         : mParams(params)
         , mStats(stats)
+        , mChanged(changed)
         , mAcc(tree)
         , mTool(tool)
         , mExplored(false)
@@ -369,6 +370,7 @@ private:
         for (const Coord& c : matter) {
             mass += mAcc.getValue(c);
             mAcc.setValueOff(c, 0.0f);
+            mChanged.push_back(c);
         }
         ++mStats.crumbsRemoved;
         if (!mParams.returnCrumbs) {
@@ -377,13 +379,16 @@ private:
         }
         double total = 0.0;
         for (const auto& e : eaters) total += e.second;
-        for (const auto& e : eaters)
+        for (const auto& e : eaters) {
             mAcc.setValueOn(e.first, float(double(mAcc.getValue(e.first)) + mass * e.second / total));
+            mChanged.push_back(e.first);
+        }
         mStats.crumbMassReturned += mass;
     }
 
     const SurfaceTensionParams& mParams;
     SurfaceTensionStats& mStats;
+    std::vector<Coord>& mChanged;
     openvdb::FloatGrid::Accessor mAcc;
     ToolLookup mTool;
     // Active: explored; value: the cell's component is larger than a crumb.
@@ -428,7 +433,8 @@ std::vector<Coord> crumbStarts(const FloatTree& tree, const std::vector<Coord>* 
 } // namespace
 
 SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
-                                        const SurfaceTensionParams& params, const std::vector<Coord>* seeds)
+                                        const SurfaceTensionParams& params, const std::vector<Coord>* seeds,
+                                        std::vector<Coord>* changedOut)
 {
     validate(params);
     SurfaceTensionStats stats;
@@ -436,8 +442,13 @@ SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openv
     splitFaintTiles(tree, params.lowDensity);
     std::vector<Coord> changed;
     stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed);
-    CrumbRemoval crumbs(tree, toolDensity, params, stats);
+    std::vector<Coord> crumbed;
+    CrumbRemoval crumbs(tree, toolDensity, params, stats, crumbed);
     crumbs.run(crumbStarts(tree, seeds, changed, params.iso));
+    if (changedOut) {
+        changedOut->insert(changedOut->end(), changed.begin(), changed.end());
+        changedOut->insert(changedOut->end(), crumbed.begin(), crumbed.end());
+    }
     // Leaves emptied by the pass would otherwise stay allocated.
     if (stats.cellsMoved > 0 || stats.crumbsRemoved > 0) openvdb::tools::pruneInactive(tree);
     return stats;

@@ -90,9 +90,13 @@ struct SurfaceTensionStats {
 ///
 /// Deterministic: the same input gives bit-identical output with any number of threads.
 ///
+/// changed, when given, receives every cell whose density this call wrote (for the layers
+/// after, and the relaxation of the next step: a receiver may be over-full).
+///
 /// Throws InvalidArgument, before touching the grid, when a parameter is out of range.
 SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                         const SurfaceTensionParams& params,
-                                        const std::vector<openvdb::Coord>* seeds = nullptr);
+                                        const std::vector<openvdb::Coord>* seeds = nullptr,
+                                        std::vector<openvdb::Coord>* changed = nullptr);
 
 } // namespace vdbclay
