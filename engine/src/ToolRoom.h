@@ -1,10 +1,12 @@
 // The tools' room for the clay, as the layers read it: every tool's density summed (clamped to
-// 1), each tool cell's allowed outward directions (those of the tool that fills it most), and
-// the supports' density on its own.
+// 1), each tool cell's allowed outward directions (the rule of overlayTools() in Tool.h: where
+// tools overlap, the directions leading out of all of them; where none does, along the contact
+// to its rim), and the supports' density on its own.
 //
 // Supports never move, and they can be large (a table under a wide block): their part is built
 // once and kept. At each step the moving tools are written over it and taken off again after
-// the layers ran, so a step costs what the moving tools cover, not what the supports do.
+// the layers ran, so a step costs what the moving tools cover, not what the supports do. The
+// result is that of overlayTools() on the supports followed by the moving tools.
 #pragma once
 
 #include "vdbclay/Tool.h"
@@ -33,9 +35,9 @@ public:
     private:
         struct Saved {
             openvdb::Coord cell;
-            float density, best;
-            openvdb::Int32 directions;
-            bool densityOn, bestOn, directionsOn;
+            float density;
+            openvdb::Int32 state, directions;
+            bool densityOn, stateOn, directionsOn;
         };
         ToolRoom& mRoom;
         std::vector<Saved> mSaved;
@@ -45,11 +47,17 @@ public:
     const openvdb::Int32Grid* directions() const { return mDirections.get(); }
     /// The supports' density; nullptr when there is none.
     const openvdb::FloatGrid* supportDensity() const { return mAnySupport ? mSupport.get() : nullptr; }
+    /// The summed density and the directions as a PlacedTool (sharing the room's grids).
+    PlacedTool combined() const;
 
 private:
-    openvdb::FloatGrid::Ptr mDensity, mBest, mSupport;
+    openvdb::FloatGrid::Ptr mDensity, mSupport;
+    // Per tool cell, the directions every covering tool allows (low 6 bits) and those any of
+    // them forbids (the next 6): what the directions are made from.
+    openvdb::Int32Grid::Ptr mState;
     openvdb::Int32Grid::Ptr mDirections;
     std::vector<const PlacedTool*> mSupports;
+    std::vector<openvdb::Coord> mSupportBlocked; // the supports' cells no direction leads out of
     bool mBuilt = false, mAnySupport = false;
     openvdb::Index64 mSupportLeaves = 0;
 };

@@ -248,12 +248,49 @@ TEST(HardCase, ClaySqueezedToZeroGapKeepsTheMassAndReportsWhatIsLeftInTheTools)
 
 TEST(HardCase, ClaySqueezedToZeroGapLeavesTheGap)
 {
-    GTEST_SKIP() << "engine bug: at zero gap the relaxation never converges; about 141 of 343 units stay in the "
-                    "closed gap, bouncing between the two plates' cells (each pointing into the other), and "
-                    "every step spends the whole iteration cap";
+    // Where the plates meet each cell's plates push against each other; the matter caught there
+    // flows along the contact to its rim and out of both.
     const ZeroGap gap(8);
     const Core core = gap.core();
+    std::cout << "[ figures  ] zero gap, settled: relax iterations " << gap.last.relaxIterations << ", excess left "
+              << gap.last.excessLeft << ", matter in the core " << core.density << " (max " << core.maxDensity
+              << ") of " << gap.mass << ", worst mass drift " << gap.worstDrift << "\n";
+    EXPECT_LT(gap.worstDrift, kMassTolerance);
     EXPECT_EQ(gap.last.excessLeft, 0.0);
+    EXPECT_LE(core.maxDensity, kCoreBound);
+    EXPECT_LT(core.density, 1e-3);
+}
+
+TEST(HardCase, ClayPressedToZeroGapOntoASplitSupportLeavesTheGap)
+{
+    // A plate presses a 7^3 cube flat onto a table made of two supports that abut along x = 0:
+    // the table's seam is a contact of its own (kept from step to step), which the plate's
+    // contact with the table then crosses.
+    Clay clay;
+    clay.addBox(Vec3d(-3.5, -3.5, 0.5), Vec3d(3.5, 3.5, 7.5));
+    const double mass = clay.mass();
+    Scene scene(clay);
+    const Tool left = Tool::box(Vec3d(-6, -6, -3), Vec3d(0, 6, 0), 1.0);
+    const Tool right = Tool::box(Vec3d(0, -6, -3), Vec3d(6, 6, 0), 1.0);
+    const Tool plate = Tool::box(Vec3d(-6, -6, 0), Vec3d(6, 6, 3), 1.0);
+    scene.addTool(left, Pose{}, true);
+    scene.addTool(right, Pose{}, true);
+    const ToolId id = scene.addTool(plate, at(0, 0, 8.0));
+    double worst = 0.0;
+    StepStats st;
+    for (int i = 1; i <= 40; ++i) {
+        st = i <= 32 ? scene.moveTool(id, at(0, 0, 8.0 - 0.25 * i)) : scene.step();
+        expectTerminated(st);
+        worst = std::max(worst, std::abs(st.massAfter - mass) / mass);
+    }
+    const Core core = coreOf(clay, {{&left, Pose{}}, {&right, Pose{}}, {&plate, at(0, 0, 0)}});
+    std::cout << "[ figures  ] zero gap on a split support: worst mass drift " << worst << ", relax iterations "
+              << st.relaxIterations << ", excess left " << st.excessLeft << ", matter in the core " << core.density
+              << " (max " << core.maxDensity << ", " << core.cells << " cells) of " << mass << "\n";
+    EXPECT_LT(worst, kMassTolerance);
+    EXPECT_EQ(badValues(clay.grid()), 0u);
+    EXPECT_EQ(st.excessLeft, 0.0);
+    EXPECT_GT(core.cells, 0u);
     EXPECT_LE(core.maxDensity, kCoreBound);
     EXPECT_LT(core.density, 1e-3);
 }

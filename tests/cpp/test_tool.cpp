@@ -331,3 +331,82 @@ TEST(Tool, RejectsBadInput)
 }
 
 } // namespace
+
+TEST(Tool, OverlaidPlatesThatMeetLetTheMatterBetweenThemOutSideways)
+{
+    // Two plates whose faces meet at z = 0: there each cell is half full of either, and each
+    // plate's outward direction points into the other.
+    const PlacedTool below = Tool::box(Vec3d(-6, -6, -3), Vec3d(6, 6, 0), 1.0).place(Pose());
+    const PlacedTool above = Tool::box(Vec3d(-6, -6, 0), Vec3d(6, 6, 3), 1.0).place(Pose());
+    const PlacedTool room = overlayTools({&below, &above});
+    auto dirs = room.directions->getConstAccessor();
+    auto density = room.density->getConstAccessor();
+    EXPECT_EQ(below.directions->tree().getValue(Coord(0, 0, 0)), kToolPlusZ);
+    EXPECT_EQ(above.directions->tree().getValue(Coord(0, 0, 0)), kToolMinusZ);
+    EXPECT_EQ(density.getValue(Coord(0, 0, 0)), 1.0f);
+    EXPECT_EQ(room.directions->activeVoxelCount(), room.density->activeVoxelCount());
+    // Covered by one plate: its own directions.
+    EXPECT_EQ(dirs.getValue(Coord(0, 0, 1)), kToolMinusZ);
+    EXPECT_EQ(dirs.getValue(Coord(2, -1, -1)), kToolPlusZ);
+    // On the rim both plates allow +x: that is kept.
+    EXPECT_EQ(dirs.getValue(Coord(6, 0, 0)), kToolPlusX);
+    EXPECT_EQ(dirs.getValue(Coord(-6, -6, 0)), kToolMinusX | kToolMinusY);
+    // Inside the contact, towards the nearest rim, never into a plate.
+    EXPECT_EQ(dirs.getValue(Coord(0, 0, 0)), kToolPlusX | kToolMinusX | kToolPlusY | kToolMinusY);
+    EXPECT_EQ(dirs.getValue(Coord(3, 1, 0)), kToolPlusX);
+    EXPECT_EQ(dirs.getValue(Coord(-4, 4, 0)), kToolMinusX | kToolPlusY);
+    // From every cell of the contact, following the first allowed direction leaves both plates
+    // within 6 steps, through the contact only.
+    std::size_t longest = 0, intoAPlate = 0;
+    for (int x = -6; x <= 6; ++x)
+        for (int y = -6; y <= 6; ++y) {
+            Coord c(x, y, 0);
+            std::size_t steps = 0;
+            while (density.isValueOn(c) && steps < 50) {
+                const int mask = dirs.getValue(c);
+                if (mask & (kToolPlusZ | kToolMinusZ)) ++intoAPlate;
+                int bit = 0;
+                while (!((mask >> bit) & 1)) ++bit;
+                c = c + Coord(int(kAxes[bit].x()), int(kAxes[bit].y()), int(kAxes[bit].z()));
+                ++steps;
+            }
+            longest = std::max(longest, steps);
+        }
+    EXPECT_EQ(intoAPlate, 0u);
+    EXPECT_EQ(longest, 7u); // from the centre: 6 cells to the rim, then out
+}
+
+TEST(Tool, OverlaidToolsAllowOnlyTheDirectionsLeadingOutOfAll)
+{
+    // Two balls overlapping along x: where both cover a cell, every direction it allows is one
+    // each ball allows; elsewhere the single ball's own; and the densities add up, clamped.
+    const Tool ball = Tool::sphere(5.0, 1.0);
+    const PlacedTool left = ball.place(Pose());
+    Pose shifted;
+    shifted.translation = Vec3d(4, 0, 0);
+    const PlacedTool right = ball.place(shifted);
+    const PlacedTool room = overlayTools({&left, &right});
+    auto l = left.directions->getConstAccessor(), r = right.directions->getConstAccessor();
+    auto ld = left.density->getConstAccessor(), rd = right.density->getConstAccessor();
+    std::size_t both = 0, wrong = 0, badDensity = 0;
+    for (auto it = room.directions->cbeginValueOn(); it; ++it) {
+        const Coord c = it.getCoord();
+        const bool inLeft = ld.isValueOn(c), inRight = rd.isValueOn(c);
+        const int mask = *it;
+        if (inLeft && inRight) {
+            ++both;
+            if ((l.getValue(c) & r.getValue(c)) && mask != (l.getValue(c) & r.getValue(c))) ++wrong;
+        } else if (mask != (inLeft ? l.getValue(c) : r.getValue(c))) {
+            ++wrong;
+        }
+        if (room.density->tree().getValue(c) != std::min(1.0f, ld.getValue(c) + rd.getValue(c))) ++badDensity;
+        if (mask == 0) ++wrong;
+    }
+    EXPECT_GT(both, 100u);
+    EXPECT_EQ(wrong, 0u);
+    EXPECT_EQ(badDensity, 0u);
+    // A cell in the lens between the centres: each ball pushes it towards the other's side.
+    EXPECT_EQ(left.directions->tree().getValue(Coord(3, 0, 3)) & right.directions->tree().getValue(Coord(3, 0, 3)),
+              kToolPlusZ);
+    EXPECT_EQ(room.directions->tree().getValue(Coord(3, 0, 3)), kToolPlusZ);
+}

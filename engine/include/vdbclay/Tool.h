@@ -22,6 +22,7 @@
 #include <openvdb/openvdb.h>
 
 #include <memory>
+#include <vector>
 
 namespace vdbclay {
 
@@ -61,6 +62,23 @@ struct PlacedTool {
     /// The tight inclusive index box of the active cells of `density` (empty if there are none).
     openvdb::CoordBBox bounds;
 };
+
+/// Several placed tools as one room for the mass-conservation layer (§3.2.2 with more than one
+/// tool). `density` is the tools' densities summed in order, clamped to 1; `bounds` is left
+/// empty. The allowed directions of a cell:
+/// - covered by one tool: that tool's;
+/// - covered by several: those that every one of them allows (the directions leading out of
+///   all of them), so that matter pushed out of one tool is never pushed into another;
+/// - when no direction is allowed by all (the tools push against each other, as two faces that
+///   meet): the cell is blocked. A tool forbids the mirror of its allowed set (the directions
+///   within 60 degrees of its inward direction; a cell where it allows all six forbids nothing).
+///   A blocked cell allows the directions that no covering tool forbids and that lead, through
+///   blocked cells, by the fewest steps to a cell that is not blocked: matter caught where tools
+///   meet flows along the contact to its rim, and from there out of the tools. A blocked cell
+///   with no such path allows every direction no tool forbids, or all six if none is left, so
+///   that matter is never trapped (it may then stay, as excess, never lost).
+/// Computed serially in tree order: the same tools give the same grids.
+PlacedTool overlayTools(const std::vector<const PlacedTool*>& tools);
 
 /// A rigid tool: its density and inward distance in its own frame, made once, placed at any
 /// number of poses. Cheap to copy (its fields are shared, never modified after creation).
