@@ -21,9 +21,10 @@ using openvdb::Vec3d;
 
 struct Scene::ToolSlot {
     Tool tool;
-    Pose pose;
+    Pose pose;  // as the caller gave it (world units)
+    Pose index; // the same in index space (toIndexPose): every computation of the scene uses it
     bool isStatic;
-    std::optional<PlacedTool> placed; // the tool at `pose`, kept while it does not move
+    std::optional<PlacedTool> placed; // the tool at `index`, kept while it does not move
 };
 
 namespace {
@@ -38,20 +39,20 @@ Pose interpolate(const Pose& a, const Pose& b, double t)
     return p;
 }
 
+// Poses here are in index space (toIndexPose): local and clay positions in voxels.
 Vec3d apply(const Pose& p, const Vec3d& local) { return p.rotation * local + p.translation; }
-Vec3d applyInverse(const Pose& p, const Vec3d& world) { return p.rotation.transpose() * (world - p.translation); }
+Vec3d applyInverse(const Pose& p, const Vec3d& clay) { return p.rotation.transpose() * (clay - p.translation); }
 
 /// The largest distance, in voxels, that a corner of the tool's box travels from a to b.
 double travelVoxels(const Tool& tool, const Pose& a, const Pose& b)
 {
     const openvdb::CoordBBox box = tool.localBounds();
     if (box.empty()) return 0.0;
-    const double h = tool.voxelSize();
     double longest = 0.0;
     for (int corner = 0; corner < 8; ++corner) {
         const Vec3d local(corner & 1 ? box.max().x() : box.min().x(), corner & 2 ? box.max().y() : box.min().y(),
                           corner & 4 ? box.max().z() : box.min().z());
-        longest = std::max(longest, (apply(b, local * h) - apply(a, local * h)).length() / h);
+        longest = std::max(longest, (apply(b, local) - apply(a, local)).length());
     }
     return longest;
 }
@@ -71,7 +72,7 @@ Pose contactPose(const Tool& tool, const Pose& a, const Pose& b, const openvdb::
     double lo = 0.0, hi = 1.0;
     for (int i = 0; i < 8; ++i) {
         const double mid = 0.5 * (lo + hi);
-        if (touchesClay(tool.place(interpolate(a, b, mid)), clay)) hi = mid;
+        if (touchesClay(tool.placeInIndexSpace(interpolate(a, b, mid)), clay)) hi = mid;
         else lo = mid;
     }
     return interpolate(a, b, hi);
@@ -106,8 +107,9 @@ ToolId Scene::addTool(const Tool& tool, const Pose& pose, bool isStatic)
         throw InvalidArgument("the tool was made at voxel size " + std::to_string(tool.voxelSize())
                               + " but the clay's is " + std::to_string(mClay.voxelSize())
                               + ": make the tool with the clay's voxel size");
-    PlacedTool placed = tool.place(pose); // validates the pose before the scene changes
-    mTools.push_back(std::make_unique<ToolSlot>(ToolSlot{tool, pose, isStatic, std::move(placed)}));
+    const Pose index = toIndexPose(pose, mClay.voxelSize()); // validates the pose before the scene changes
+    PlacedTool placed = tool.placeInIndexSpace(index);
+    mTools.push_back(std::make_unique<ToolSlot>(ToolSlot{tool, pose, index, isStatic, std::move(placed)}));
     if (isStatic) mRoom.reset(); // the supports changed
     return mTools.size() - 1;
 }
@@ -210,15 +212,20 @@ StepStats Scene::moveTool(ToolId id, const Pose& pose) { return moveTools({{id, 
 
 StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
 {
-    // Everything is checked before the clay changes.
+    // Everything is checked before the clay changes. The caller's poses enter index space here,
+    // once; from here on all pose and displacement arithmetic is in voxels.
+    std::vector<Pose> targetPoses;
     for (const auto& [id, pose] : targets) {
         if (slot(id).isStatic) throw InvalidArgument("tool " + std::to_string(id) + " is static: it cannot move");
-        requireValidPose(pose);
+        targetPoses.push_back(toIndexPose(pose, mClay.voxelSize()));
     }
     openvdb::FloatGrid& grid = *mClay.mGrid;
     const openvdb::FloatGrid::Ptr snapshot = grid.deepCopy();
-    std::vector<Pose> startPoses;
-    for (const auto& [id, pose] : targets) startPoses.push_back(slot(id).pose);
+    std::vector<Pose> startPoses, startWorldPoses;
+    for (const auto& [id, pose] : targets) {
+        startPoses.push_back(slot(id).index);
+        startWorldPoses.push_back(slot(id).pose);
+    }
 
     StepStats stats;
     stats.massBefore = mClay.mass();
@@ -235,33 +242,33 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
     try {
         double travel = 0.0;
         for (std::size_t t = 0; t < targets.size(); ++t)
-            travel = std::max(travel, travelVoxels(slot(targets[t].first).tool, startPoses[t], targets[t].second));
+            travel = std::max(travel, travelVoxels(slot(targets[t].first).tool, startPoses[t], targetPoses[t]));
         const std::size_t substeps = std::max<std::size_t>(1, std::size_t(std::ceil(travel / kMaxStepVoxels)));
         for (std::size_t s = 1; s <= substeps; ++s) {
             std::vector<MovingToolField> moving;
             for (std::size_t t = 0; t < targets.size(); ++t) {
                 ToolSlot& ts = slot(targets[t].first);
-                const Pose from = ts.pose;
-                const Pose to = interpolate(startPoses[t], targets[t].second, double(s) / double(substeps));
-                PlacedTool now = ts.tool.place(to);
+                const Pose from = ts.index;
+                const Pose to =
+                    s == substeps ? targetPoses[t] : interpolate(startPoses[t], targetPoses[t], double(s) / double(substeps));
+                PlacedTool now = ts.tool.placeInIndexSpace(to);
                 std::optional<Pose> contact;
                 if (ts.placed && touchesClay(*ts.placed, grid)) contact = from;
                 else if (touchesClay(now, grid)) contact = contactPose(ts.tool, from, to, grid);
-                ts.pose = to;
+                ts.index = to;
                 ts.placed = std::move(now);
                 if (!contact) continue;
                 stats.contact = true;
-                const double h = mClay.voxelSize();
                 const Pose c = *contact;
-                moving.push_back({ts.placed->density.get(), [c, to, h](const Vec3d& index) {
-                                      return apply(to, applyInverse(c, index * h)) / h - index;
+                moving.push_back({ts.placed->density.get(), [c, to](const Vec3d& index) {
+                                      return apply(to, applyInverse(c, index)) - index;
                                   }});
             }
             std::vector<const PlacedTool*> placed;
             std::vector<bool> isStatic;
             for (auto& ts : mTools) {
                 if (!ts) continue;
-                if (!ts->placed) ts->placed = ts->tool.place(ts->pose);
+                if (!ts->placed) ts->placed = ts->tool.placeInIndexSpace(ts->index);
                 placed.push_back(&*ts->placed);
                 isStatic.push_back(ts->isStatic);
             }
@@ -272,11 +279,13 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
         mClay.mGrid = snapshot;
         forgetChanges();
         for (std::size_t t = 0; t < targets.size(); ++t) {
-            slot(targets[t].first).pose = startPoses[t];
+            slot(targets[t].first).pose = startWorldPoses[t];
+            slot(targets[t].first).index = startPoses[t];
             slot(targets[t].first).placed.reset();
         }
         throw;
     }
+    for (const auto& [id, pose] : targets) slot(id).pose = pose;
     mClay.mHistory.clear();
     mSeenEditRevision = mClay.mEditRevision;
     if (mClay.watched()) mClay.noteChanged(differingRegions(snapshot->tree(), mClay.mGrid->tree()));

@@ -319,16 +319,28 @@ Tool Tool::fromDensity(const openvdb::FloatGrid& density)
     return Tool(grid);
 }
 
-PlacedTool Tool::place(const Pose& pose) const
+Pose toIndexPose(const Pose& world, double voxelSize)
 {
-    requireValidPose(pose);
-    const openvdb::Mat3d& r = pose.rotation;
+    requireValidPose(world);
+    detail::requirePositive(voxelSize, "voxel_size");
+    Pose index = world;
+    for (int a = 0; a < 3; ++a) {
+        const double voxels = world.translation[a] / voxelSize;
+        // Scaling by a power of two is exact, so the only rounding is to the quantum.
+        index.translation[a] = std::round(voxels / kIndexTranslationQuantum) * kIndexTranslationQuantum;
+    }
+    detail::requireFinite(index.translation, "pose.translation / voxel_size");
+    return index;
+}
+
+PlacedTool Tool::place(const Pose& pose) const { return placeInIndexSpace(toIndexPose(pose, mVoxelSize)); }
+
+PlacedTool Tool::placeInIndexSpace(const Pose& indexPose) const
+{
+    requireValidPose(indexPose);
+    const openvdb::Mat3d& r = indexPose.rotation;
     const detail::ToolFields& fields = *mFields;
-    // Work in index units. A translation that is a whole number of voxels up to rounding (0.3
-    // world units at h = 0.1) is snapped to it, so that such poses reproduce the tool exactly.
-    Vec3d shift = pose.translation / mVoxelSize;
-    for (int a = 0; a < 3; ++a)
-        if (std::abs(shift[a] - std::round(shift[a])) < 1e-9) shift[a] = std::round(shift[a]);
+    const Vec3d shift = indexPose.translation; // in voxels
 
     // A clay index c maps to local index R^T (c - shift), stored relative to the fields' box.
     // Steps along the clay's axes are the rows of R, so a translation adds whole numbers only.

@@ -506,9 +506,6 @@ TEST(HardCase, VoxelSize1em4KeepsTheInvariants)
 
 TEST(HardCase, VoxelSize1em4GivesTheDensitiesOfVoxelSize1)
 {
-    GTEST_SKIP() << "engine bug: at voxel size 1e-4 the press differs from voxel size 1 by up to 0.026; poses "
-                    "and displacements computed in world units differ in their last bits (6e-8 in density after "
-                    "the 2nd step), and the relaxation's threshold tests amplify that from the 7th step on";
     EXPECT_LE(pressAtVoxelSize(1e-4), 1e-5);
 }
 

@@ -410,3 +410,33 @@ TEST(Tool, OverlaidToolsAllowOnlyTheDirectionsLeadingOutOfAll)
               kToolPlusZ);
     EXPECT_EQ(room.directions->tree().getValue(Coord(3, 0, 3)), kToolPlusZ);
 }
+
+TEST(Tool, IndexPoseDoesNotDependOnTheVoxelSize)
+{
+    // A caller's pose x * h comes back as x voxels exactly at every voxel size, although the
+    // division alone misses some (10.5e-4 / 1e-4 = 10.500000000000002).
+    ASSERT_NE(10.5e-4 / 1e-4, 10.5);
+    const openvdb::Mat3d turn = openvdb::math::rotation<openvdb::Mat3d>(Vec3d(1, 2, -1).unit(), 0.3);
+    std::size_t inexact = 0, cases = 0;
+    for (double h : {1e-4, 0.1, 0.3, 1.0, 1e3})
+        for (int i = -48; i <= 48; ++i) {
+            const Vec3d voxels(0.25 * i, 11.0 - 0.25 * i, (1 << 20) + 0.5 * i);
+            Pose world;
+            world.rotation = turn;
+            world.translation = voxels * h;
+            const Pose index = toIndexPose(world, h);
+            ++cases;
+            if (index.translation != voxels || index.rotation != turn) ++inexact;
+        }
+    EXPECT_EQ(inexact, 0u) << "of " << cases;
+    // Any other translation moves by at most half the quantum.
+    Pose odd;
+    odd.translation = Vec3d(0.1234567891, -7.777777777, 3.0e-9);
+    const Pose index = toIndexPose(odd, 1.0);
+    for (int a = 0; a < 3; ++a) EXPECT_LE(std::abs(index.translation[a] - odd.translation[a]), 0.5 * kIndexTranslationQuantum);
+    EXPECT_EQ(index.translation[2], 0.0);
+    Pose bad;
+    bad.translation = Vec3d(std::nan(""), 0, 0);
+    EXPECT_THROW(toIndexPose(bad, 1.0), InvalidArgument);
+    EXPECT_THROW(toIndexPose(Pose(), 0.0), InvalidArgument);
+}

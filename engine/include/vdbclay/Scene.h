@@ -52,6 +52,8 @@ public:
     ToolId addTool(const Tool& tool, const Pose& pose = {}, bool isStatic = false);
     void removeTool(ToolId id);
     std::size_t toolCount() const;
+    /// The pose last given for the tool, as given (world units); the scene computes with its
+    /// index-space form (toIndexPose).
     const Pose& pose(ToolId id) const;
     /// Cells whose matter never moves (a held region): the cells of the clay whose centres lie
     /// in the world box [minCorner, maxCorner].

@@ -40,6 +40,19 @@ struct Pose {
 /// Throws InvalidArgument unless the pose is finite and its rotation orthonormal with det +1.
 void requireValidPose(const Pose& pose);
 
+/// The quantum of a pose's translation in index space: 2^-24 voxel.
+constexpr double kIndexTranslationQuantum = 1.0 / double(1 << 24);
+
+/// A world pose in the clay's index space at voxel size h: the same rotation, the translation
+/// divided by h and rounded to the nearest multiple of kIndexTranslationQuantum. The engine
+/// converts the caller's pose once, here, and does all its pose and displacement arithmetic in
+/// voxels. The rounding makes the result independent of h: a caller's x * h comes back from the
+/// division as x within a few ulps of x (2e-15 for 10.5 at h = 1e-4), which the quantum absorbs
+/// up to 2^27 voxels from the origin, while the quantum itself is below what the float fields
+/// resolve (a float near 1 has an ulp of 2^-23). A whole number of voxels thus comes back whole
+/// (0.3 world units at h = 0.1 is exactly 3 voxels). Throws InvalidArgument for a bad pose.
+Pose toIndexPose(const Pose& world, double voxelSize);
+
 /// Direction bits of PlacedTool::directions: bit i allows matter to leave a tool cell towards
 /// its neighbour along +x, -x, +y, -y, +z, -z for i = 0..5.
 constexpr int kToolPlusX = 1 << 0;
@@ -129,6 +142,9 @@ public:
     /// or a ridge of a symmetric tool) there is no outward direction, and all six are allowed
     /// so that matter is never trapped inside the tool. Throws InvalidArgument for a bad pose.
     PlacedTool place(const Pose& pose) const;
+    /// place(pose) is placeInIndexSpace(toIndexPose(pose, voxelSize())): the tool at a pose in
+    /// index space (translation in voxels), as the scene places it.
+    PlacedTool placeInIndexSpace(const Pose& indexPose) const;
 
 private:
     explicit Tool(openvdb::FloatGrid::Ptr density);
