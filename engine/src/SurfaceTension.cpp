@@ -416,8 +416,12 @@ std::vector<Coord> crumbStarts(const FloatTree& tree, const std::vector<Coord>* 
         return starts;
     }
     openvdb::FloatGrid::ConstAccessor acc(tree);
-    for (const std::vector<Coord>* cells : {seeds, &changed})
-        for (const Coord& c : *cells)
+    // The seeds come from several layers and repeat cells: each is expanded once.
+    std::vector<Coord> near(seeds->begin(), seeds->end());
+    near.insert(near.end(), changed.begin(), changed.end());
+    std::sort(near.begin(), near.end());
+    near.erase(std::unique(near.begin(), near.end()), near.end());
+    for (const Coord& c : near)
             for (int dx = -1; dx <= 1; ++dx)
                 for (int dy = -1; dy <= 1; ++dy)
                     for (int dz = -1; dz <= 1; ++dz) {
