@@ -45,14 +45,15 @@ class Plan:
     scenarios: tuple = ("P", "B", "H")
 
 
-# About ten minutes here. The layers' cost grows with the clay reached (today a press reaches the
-# whole block) and the reference's uncapped relaxation at threshold 1.001 pops millions of cells a
-# step (P(128)'s took over 7 minutes before it was stopped), so the default compares the sweeps at
-# n = 32 with a reference at 2n = 64, stops short of n = 512 and keeps the large locality block at
-# 256 x 256 x 128; each departure from the issue's specification is labelled in the report.
-DEFAULT = Plan(label="default", sizes=(32, 64, 128), partial={256: 2}, sweep_n=32, reference_n=64,
+# About ten minutes here. Under the paper's rule a press moves every cell of its block at every
+# step, and the reference's uncapped relaxation at threshold 1.001 pops millions of cells a step
+# (P(128)'s took over 7 minutes before it was stopped), so the default compares the sweeps at
+# n = 32 with a reference at 2n = 64, and measures P and B at n = 256 and 512 on their first
+# contact steps only (their speed, not their end shape); each departure from the issue's
+# specification is labelled in the report.
+DEFAULT = Plan(label="default", sizes=(32, 64, 128), partial={256: 3, 512: 2}, sweep_n=32, reference_n=64,
                dense_sizes=(32, 64, 128), memory_sizes=(64, 128, 256, 512), mass_n=32, mass_steps=1000,
-               dense_steps={128: 6}, locality_large=(256, 256, 128), locality_steps=2)
+               dense_steps={128: 6}, locality_large=(512, 512, 256), locality_steps=4)
 FULL = Plan(label="full", sizes=(64, 128, 256, 512), partial={}, sweep_n=128, reference_n=512,
             dense_sizes=(64, 128, 256), memory_sizes=(64, 128, 256, 512), mass_n=64, mass_steps=1000,
             dense_steps={}, locality_large=(512, 512, 256), locality_steps=None)
