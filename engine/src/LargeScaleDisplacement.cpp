@@ -123,9 +123,12 @@ public:
     int operator()(CellId cell)
     {
         const std::uint32_t b = blockOf(cell);
-        if (b >= mAttachedBlock.size()) mAttachedBlock.resize(mBlocks.size(), kUnread);
-        if (mAttachedBlock[b] == kUnread) mAttachedBlock[b] = mAttached.block(mBlocks.block(b).origin);
-        const std::int32_t* attached = mAttachedBlock[b];
+        if (b >= mAttachedBlock.size()) mAttachedBlock.resize(mBlocks.size());
+        auto& [read, attached] = mAttachedBlock[b];
+        if (!read) {
+            attached = mAttached.block(mBlocks.block(b).origin);
+            read = true;
+        }
         const int owner = attached ? attached[offsetOf(cell)] : Attachments::kNone;
         if (owner != Attachments::kNone || !mProbe) return owner;
         std::int8_t& probed = mProbed[cell];
@@ -134,12 +137,11 @@ public:
     }
 
 private:
-    static inline const std::int32_t* const kUnread = reinterpret_cast<const std::int32_t*>(std::uintptr_t(1));
     ClayBlocks& mBlocks;
     const Attachments& mAttached;
     const ImmobileProbe* mProbe;
     int mImmobile;
-    std::vector<const std::int32_t*> mAttachedBlock;
+    std::vector<std::pair<bool, const std::int32_t*>> mAttachedBlock; // (looked up, attachments)
     BlockArray<std::int8_t> mProbed{-1};
 };
 

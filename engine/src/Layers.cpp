@@ -7,6 +7,13 @@ namespace vdbclay {
 
 namespace {
 
+/// Whether the cells changed are few enough for a layer to work near them: beyond 16 a leaf,
+/// one pass over the clay's leaves costs less than sorting and visiting them.
+bool fewChanges(const LayerContext& c)
+{
+    return !c.wholeClay && c.touched.size() < 16 * std::size_t(c.density.tree().leafCount());
+}
+
 /// The free functions check their parameters before touching a grid: a run on an empty one
 /// is how a layer checks new parameters without keeping invalid ones.
 template<typename Run>
@@ -49,7 +56,7 @@ void MassConservationLayer::apply(LayerContext& c)
     // order a scan of the whole clay would queue them, and the result is the scan's. When the
     // changes are many, the scan costs less than sorting them.
     std::optional<std::vector<openvdb::Coord>> seeds;
-    if (!c.wholeClay && !mExcessCarried && c.touched.size() < 16 * std::size_t(c.density.tree().leafCount())) {
+    if (!mExcessCarried && fewChanges(c)) {
         seeds.emplace(c.touched);
         for (const MovingToolField& tool : c.movingTools)
             for (auto it = tool.density->cbeginValueOn(); it; ++it) seeds->push_back(it.getCoord());
@@ -79,7 +86,7 @@ void SurfaceTensionLayer::apply(LayerContext& c)
     // Crumbs can only appear where matter moved this step, unless the clay changed elsewhere:
     // the search starts near the cells changed. When they are many (the search looks at 27
     // cells around each), one scan of the whole clay costs less.
-    const bool local = !c.wholeClay && c.touched.size() < 16 * std::size_t(c.density.tree().leafCount());
+    const bool local = fewChanges(c);
     std::vector<openvdb::Coord> changed;
     const SurfaceTensionStats s =
         applySurfaceTension(c.density, c.toolDensity, p, local ? &c.touched : nullptr, &changed);

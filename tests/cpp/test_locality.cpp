@@ -36,20 +36,20 @@ struct Twins {
     template<typename Move>
     void stepBoth(int steps, Move&& move)
     {
-        std::size_t relaxed = 0, tension = 0;
+        std::size_t relaxed = 0, touched = 0;
         for (int i = 0; i < steps; ++i) {
             const StepStats a = move(local, i), b = move(whole, i);
             ASSERT_EQ(a.relaxIterations, b.relaxIterations) << "step " << i;
             ASSERT_EQ(a.crumbs, b.crumbs) << "step " << i;
             relaxed += a.relaxIterations;
-            tension += a.cellsTouched;
+            touched += a.cellsTouched;
             expectSameDensity(localClay.grid(), wholeClay.grid());
             if (::testing::Test::HasFailure()) {
                 ADD_FAILURE() << "the grids part at step " << i;
                 return;
             }
         }
-        std::cout << "[ figures  ] " << steps << " steps, relaxation pops " << relaxed << ", cells touched " << tension
+        std::cout << "[ figures  ] " << steps << " steps, relaxation pops " << relaxed << ", cells touched " << touched
                   << "\n";
         EXPECT_GT(relaxed, 0u); // the relaxation had work to do
     }
