@@ -31,28 +31,30 @@ public:
     Attachments() : mOwner(openvdb::Int32Grid::create(kNone)), mAcc(mOwner->tree()) {}
 
     /// Attaches to `source` the clay cells where `tool` is, and their six neighbours. Cells
-    /// already attached keep their first source, so the order of calls decides overlaps.
+    /// already attached keep their first source, so the order of calls decides overlaps. Only
+    /// the tool's cells within one cell of `clayBounds` (the clay's active box) can attach: a
+    /// support or fixed box wider than the clay costs what it shares with the clay.
     void attachTool(int source, const openvdb::FloatGrid& tool, const openvdb::FloatGrid::ConstAccessor& clay,
-                    float border)
+                    float border, const std::optional<openvdb::CoordBBox>& clayBounds)
     {
+        std::optional<openvdb::CoordBBox> near = clayBounds;
+        if (near) near->expand(1);
         for (auto it = tool.cbeginValueOn(); it; ++it) {
             if (!(*it > 0.0f)) continue;
-            if (it.isVoxelValue()) {
-                attachAround(source, it.getCoord(), clay, border);
-            } else {
-                openvdb::CoordBBox box;
-                it.getBoundingBox(box);
-                for (auto c = box.begin(); c; ++c) attachAround(source, *c, clay, border);
-            }
+            openvdb::CoordBBox box;
+            it.getBoundingBox(box);
+            if (near) box.intersect(*near);
+            for (auto c = box.begin(); c; ++c) attachAround(source, *c, clay, border);
         }
     }
 
     void attachCells(int source, const openvdb::BoolGrid& cells, const openvdb::FloatGrid::ConstAccessor& clay,
-                     float border)
+                     float border, const std::optional<openvdb::CoordBBox>& clayBounds)
     {
         for (auto it = cells.cbeginValueOn(); it; ++it) {
             openvdb::CoordBBox box;
             it.getBoundingBox(box);
+            if (clayBounds) box.intersect(*clayBounds);
             for (auto c = box.begin(); c; ++c) attach(source, *c, clay, border);
         }
     }
@@ -356,10 +358,14 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     const bool local = std::isfinite(params.reach);
     auto clay = density.getConstAccessor();
     Attachments attached;
-    for (int i = 0; i < moving; ++i) attached.attachTool(i, *tools[i].density, clay, border);
+    // (Under a finite reach the supports are probed cell by cell, and the clay's box, a pass
+    // over its tree, is not needed.)
+    const std::optional<openvdb::CoordBBox> clayBounds =
+        local ? std::nullopt : std::optional<openvdb::CoordBBox>(density.evalActiveVoxelBoundingBox());
+    for (int i = 0; i < moving; ++i) attached.attachTool(i, *tools[i].density, clay, border, clayBounds);
     if (!local) {
-        if (fixedCells) attached.attachCells(immobile, *fixedCells, clay, border);
-        if (staticDensity) attached.attachTool(immobile, *staticDensity, clay, border);
+        if (fixedCells) attached.attachCells(immobile, *fixedCells, clay, border, clayBounds);
+        if (staticDensity) attached.attachTool(immobile, *staticDensity, clay, border, clayBounds);
     }
     ClayBlocks blocks(density);
     const ImmobileProbe probe(staticDensity, fixedCells);
