@@ -421,13 +421,14 @@ std::vector<Coord> crumbStarts(const FloatTree& tree, const std::vector<Coord>* 
     near.insert(near.end(), changed.begin(), changed.end());
     std::sort(near.begin(), near.end());
     near.erase(std::unique(near.begin(), near.end()), near.end());
-    for (const Coord& c : near)
-            for (int dx = -1; dx <= 1; ++dx)
-                for (int dy = -1; dy <= 1; ++dy)
-                    for (int dz = -1; dz <= 1; ++dz) {
-                        const Coord n = c.offsetBy(dx, dy, dz);
-                        if (double(acc.getValue(n)) >= iso) starts.push_back(n);
-                    }
+    // A piece that became a crumb holds a changed cell, or lost one: then, pieces being
+    // 6-connected, one of its cells is a face neighbour of a cell that changed. So the changed
+    // cells and their six face neighbours reach every new crumb.
+    for (const Coord& c : near) {
+        if (double(acc.getValue(c)) >= iso) starts.push_back(c);
+        for (const Coord& f : kFaces)
+            if (double(acc.getValue(c + f)) >= iso) starts.push_back(c + f);
+    }
     // Sorted, the result does not depend on the seeds' order.
     std::sort(starts.begin(), starts.end());
     starts.erase(std::unique(starts.begin(), starts.end()), starts.end());

@@ -297,9 +297,14 @@ TEST(SurfaceTension, CrumbSearchStartsAtTheSeeds)
     const std::vector<Coord> farAway = {Coord(100, 100, 100), Coord(0, 0, 0)};
     EXPECT_EQ(applySurfaceTension(*grid, nullptr, SurfaceTensionParams(), &farAway).crumbsRemoved, 0u);
     expectSameDensity(*grid, *before);
-    // A seed next to the crumb (a 26-neighbour of its corner) finds it.
-    const std::vector<Coord> nextToCrumb = {Coord(14, -1, -1)};
-    EXPECT_EQ(applySurfaceTension(*grid, nullptr, SurfaceTensionParams(), &nextToCrumb).crumbsRemoved, 1u);
+    // Only the seeds and their face neighbours start the search (a piece that became a crumb
+    // holds such a cell): a seed diagonal to the crumb's corner does not reach it, a seed face
+    // to face with it does.
+    const std::vector<Coord> diagonal = {Coord(14, -1, -1)};
+    EXPECT_EQ(applySurfaceTension(*grid, nullptr, SurfaceTensionParams(), &diagonal).crumbsRemoved, 0u);
+    expectSameDensity(*grid, *before);
+    const std::vector<Coord> faceToFace = {Coord(14, 0, 0)};
+    EXPECT_EQ(applySurfaceTension(*grid, nullptr, SurfaceTensionParams(), &faceToFace).crumbsRemoved, 1u);
 }
 
 TEST(SurfaceTension, CellsUnderToolsNeitherGiveNorReceive)

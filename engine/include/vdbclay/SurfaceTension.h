@@ -62,9 +62,10 @@ struct SurfaceTensionStats {
 ///   neither give nor receive, the searches below do not pass through them (matter never jumps
 ///   through a tool), and a crumb touching a tool is kept (the tool holds it).
 /// seeds: cells near which matter changed this step (nullptr: the whole clay). The crumb search
-///   starts only from the cells >= iso among the seeds, the cells this pass changed, and their 26
-///   neighbours, so it costs what changed. The faint-cell pass always scans the whole clay: it
-///   reads raw leaf buffers, which is cheap, and computes gradients only at faint cells.
+///   starts only from the cells >= iso among the seeds, the cells this pass changed, and their 6
+///   face neighbours (a piece that became a crumb holds such a cell), so it costs what changed.
+///   The faint-cell pass always scans the whole clay: it reads raw leaf buffers, which is cheap,
+///   and computes gradients only at faint cells.
 ///
 /// Faint cells (Jacobi: every decision is made from the densities before the pass, so the result
 /// does not depend on traversal order or threads). A cell under no tool with 0 < d < lowDensity
