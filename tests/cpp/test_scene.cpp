@@ -193,31 +193,50 @@ TEST(Scene, HoleThroughAThinPlateChangesItsTopology)
     for (float v : core) EXPECT_LT(v, 0.05f);
 }
 
-TEST(Scene, StretchingABarApartTearsItAtItsWeakNeck)
+TEST(Scene, StretchingABarApartTearsItAtItsWeakNeckIntoTwoPieces)
 {
-    // Two blocks joined by a thin neck, pulled apart by tools on their end faces: the neck is
-    // far in pseudo-distance (1/density), so the blocks follow their tools and the neck tears.
+    // Two blocks joined by a thin neck. Each is pulled by a hand of two fingers hooked behind
+    // it, on either side of the neck, pushing its inner face outwards; the hands move apart at
+    // unequal speeds, as hands do. Between the hands the k-rule strains only the neck (a block
+    // lies behind its own hand: it moves with it), so the neck thins and tears, and the blocks
+    // end as two compact pieces.
     Clay clay;
     clay.addBox(Vec3d(-20.5, -3.5, -3.5), Vec3d(-6.5, 3.5, 3.5));
     clay.addBox(Vec3d(6.5, -3.5, -3.5), Vec3d(20.5, 3.5, 3.5));
     clay.addBox(Vec3d(-7.0, -1.5, -1.5), Vec3d(7.0, 1.5, 1.5));
     Scene scene(clay);
-    const ToolId left = scene.addTool(Tool::box(Vec3d(-3, -4, -4), Vec3d(3, 4, 4), 1.0), at(-23.5, 0, 0));
-    const ToolId right = scene.addTool(Tool::box(Vec3d(-3, -4, -4), Vec3d(3, 4, 4), 1.0), at(23.5, 0, 0));
+    const Tool finger = Tool::box(Vec3d(-1, -1.5, -4), Vec3d(1, 1.5, 4), 1.0);
+    const double start = 5.2; // a finger spans x in [4.2, 6.2], beside the neck, at the block's face
+    std::vector<ToolId> fingers;
+    for (double side : {-1.0, 1.0})
+        for (double y : {-3.5, 3.5}) fingers.push_back(scene.addTool(finger, at(side * start, y, 0)));
     EXPECT_EQ(countComponents(clay.grid(), clay.iso()), 1u);
+    const double leftBefore = centroid(clay, Coord(-60, -10, -10), Coord(-4, 10, 10)).x();
+    const double rightBefore = centroid(clay, Coord(4, -10, -10), Coord(70, 10, 10)).x();
     std::size_t splits = 0;
-    expectMassKeptOver(clay, 60, 1e-6, [&](int i) {
-        const double s = 0.25 * (i + 1);
-        splits += scene.moveTools({{left, at(-23.5 - s, 0, 0)}, {right, at(23.5 + s, 0, 0)}}).splits;
+    const int steps = 60;
+    expectMassKeptOver(clay, steps, 1e-6, [&](int i) {
+        const double left = 0.125 * (i + 1), right = 0.375 * (i + 1);
+        splits += scene.moveTools({{fingers[0], at(-start - left, -3.5, 0)}, {fingers[1], at(-start - left, 3.5, 0)},
+                                   {fingers[2], at(start + right, -3.5, 0)}, {fingers[3], at(start + right, 3.5, 0)}})
+                      .splits;
     });
     const std::size_t pieces = countComponents(clay.grid(), clay.iso());
-    std::cout << "[ figures  ] stretch: pieces " << pieces << ", splits " << splits << "\n";
-    // The two blocks end apart; a remnant of the neck may stay between them as a third piece.
-    EXPECT_GE(pieces, 2u);
-    EXPECT_LE(pieces, 3u);
+    const double leftCentre = centroid(clay, Coord(-60, -10, -10), Coord(-4, 10, 10)).x();
+    const double rightCentre = centroid(clay, Coord(4, -10, -10), Coord(70, 10, 10)).x();
+    // The cut: the slabs of constant x between the blocks that hold no matter at all.
+    int cut = 0;
+    for (int x = int(leftCentre); x <= int(rightCentre); ++x)
+        cut += vdbclay::testing::densitySumWhere(clay.grid(), [&](const Coord& c) { return c.x() == x; }) == 0.0;
+    std::cout << "[ figures  ] stretch: pieces " << pieces << ", splits " << splits << ", centroids " << leftCentre
+              << " / " << rightCentre << " (from " << leftBefore << " / " << rightBefore << "), empty slabs between them "
+              << cut << "\n";
+    EXPECT_EQ(pieces, 2u);
     EXPECT_GE(splits, 1u);
-    EXPECT_GT(centroid(clay, Coord(8, -10, -10), Coord(60, 10, 10)).x(), 20.0);
-    EXPECT_LT(centroid(clay, Coord(-60, -10, -10), Coord(-8, 10, 10)).x(), -20.0);
+    // Each block followed its hand, the right one faster; the neck is cut clean.
+    EXPECT_LT(leftCentre, leftBefore - 2.0);
+    EXPECT_GT(rightCentre, rightBefore + 12.0);
+    EXPECT_GE(cut, 3);
 }
 
 TEST(Scene, SqueezeBetweenClosingToolsTerminatesAndKeepsTheMass)
