@@ -16,6 +16,7 @@ add_library(vdbclay STATIC
   src/Topology.cpp
   src/LargeScaleDisplacement.cpp
   src/MassConservation.cpp
+  src/RoomRoutes.cpp
   src/WindowRelaxation.cpp
   src/SurfaceTension.cpp
   src/Layers.cpp

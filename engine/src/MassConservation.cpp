@@ -6,6 +6,7 @@
 #include "vdbclay/Errors.h"
 
 #include "RelaxationRules.h"
+#include "RoomRoutes.h"
 #include "WindowRelaxation.h"
 
 #include <algorithm>
@@ -24,6 +25,8 @@ void validate(const MassConservationParams& params)
         throw InvalidArgument("excessThreshold must be a finite number >= 1, got "
                               + std::to_string(params.excessThreshold));
     if (params.maxIterations == 0) throw InvalidArgument("maxIterations must be > 0, got 0");
+    if (params.routeRadius < 0 || params.routeRadius > 64)
+        throw InvalidArgument("routeRadius must be in [0, 64], got " + std::to_string(params.routeRadius));
 }
 
 class Relaxation {
@@ -33,7 +36,7 @@ class Relaxation {
 
 public:
     Relaxation(openvdb::FloatGrid& density, const openvdb::FloatGrid* tool, const openvdb::Int32Grid* directions,
-               const MassConservationParams& params)
+               const openvdb::Int32Grid* routes, const MassConservationParams& params)
         : mParams(params)
         , mDensityTree(density.tree())
         , mDensity(density.tree())
@@ -45,6 +48,7 @@ public:
             mTool.emplace(tool->constTree());
         }
         if (directions) mDirections.emplace(directions->constTree());
+        if (routes) mRoutes.emplace(routes->constTree());
     }
 
     /// Queues the given cells that hold excess, in order; returns the excess they hold.
@@ -151,14 +155,16 @@ private:
         // A queued cell only gains matter until it is popped, so this holds unless the tool
         // grid aliases the clay.
         if (e <= 0.0) return;
-        const int mask = directions(c);
+        int mask = directions(c);
+        bool overMove = mParams.overMove;
+        if (mRoutes) detail::followRoute(mRoutes->getValue(c), mask, overMove);
         const int count = detail::allowedCount(mask);
         if (count == 0) {
             // Pinned matter stays (nothing is lost); it is reported in excessLeft.
             mStuck.push_back(c);
             return;
         }
-        const auto [share, rest] = detail::releaseOf(d, e, count, mParams.overMove);
+        const auto [share, rest] = detail::releaseOf(d, e, count, overMove);
         if (rest > 0.0f) {
             leaf->setValueOn(offset, rest);
         } else {
@@ -201,6 +207,7 @@ private:
     const openvdb::FloatTree* mToolTree = nullptr;
     std::optional<openvdb::FloatGrid::ConstAccessor> mTool;
     std::optional<openvdb::Int32Grid::ConstAccessor> mDirections;
+    std::optional<openvdb::Int32Grid::ConstAccessor> mRoutes;
     // The flags' active states record the cells written, their values the cells queued.
     openvdb::BoolTree mFlags;
     openvdb::tree::ValueAccessor<openvdb::BoolTree> mFlagAcc;
@@ -218,14 +225,23 @@ MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::F
 {
     validate(params);
     MassConservationStats stats;
-    Relaxation relaxation(density, toolDensity, allowedDirections, params);
-    const std::vector<openvdb::Coord> found = seeds ? std::vector<openvdb::Coord>{} : relaxation.findExcessCells();
+    // The routes are found before the first pop, from the densities the relaxation starts from.
+    openvdb::Int32Grid::Ptr routes;
+    const auto findRoutes = [&](const std::vector<openvdb::Coord>& from) {
+        if (params.routeRadius > 0)
+            routes = detail::routesToRoom(density, toolDensity, allowedDirections, params.excessThreshold,
+                                          params.routeRadius, from);
+    };
+    std::vector<openvdb::Coord> found;
+    if (!seeds) found = Relaxation(density, toolDensity, allowedDirections, nullptr, params).findExcessCells();
     const std::vector<openvdb::Coord>& queued = seeds ? *seeds : found;
+    findRoutes(queued);
+    Relaxation relaxation(density, toolDensity, allowedDirections, routes.get(), params);
     // The same pops on flat arrays when the excess fits the window budget; the tree otherwise.
     if (params.windowCells > 0)
         if (auto windowed =
-                detail::relaxInWindow(density, toolDensity, allowedDirections, params, queued, params.windowCells,
-                                      changed))
+                detail::relaxInWindow(density, toolDensity, allowedDirections, routes.get(), params, queued,
+                                      params.windowCells, changed))
             return *windowed;
     stats.excessBefore = relaxation.seed(queued);
     relaxation.run(stats, changed);

@@ -34,6 +34,14 @@ struct Release {
     float rest;
 };
 
+/// A routed cell (RoomRoutes.h) gives only towards the closest room, and exactly its excess.
+inline void followRoute(int route, int& mask, bool& overMove)
+{
+    if (!(route & 0x40) || !(route & 0x3F)) return;
+    mask = route & 0x3F;
+    overMove = false;
+}
+
 inline Release releaseOf(double d, double e, int count, bool overMove)
 {
     const double moved = overMove ? std::min(d, kOverMoveFactor * e) : e;

@@ -21,8 +21,8 @@ constexpr int kMargin = 6; // room around the seeds before the first growth
 class Window {
 public:
     Window(openvdb::FloatGrid& density, const openvdb::FloatGrid* tool, const openvdb::Int32Grid* directions,
-           const MassConservationParams& params)
-        : mGrid(density), mToolGrid(tool), mDirectionGrid(directions), mParams(params)
+           const openvdb::Int32Grid* routes, const MassConservationParams& params)
+        : mGrid(density), mToolGrid(tool), mDirectionGrid(directions), mRouteGrid(routes), mParams(params)
     {
     }
 
@@ -35,7 +35,7 @@ public:
         const Coord dim = box.dim();
         const std::size_t count = std::size_t(box.volume());
         std::vector<float> density(count), tool(mToolGrid ? count : 0);
-        std::vector<std::uint8_t> directions(count, kAllDirections), flags(count, 0);
+        std::vector<std::uint8_t> directions(count, kAllDirections), flags(count, 0), routes(mRouteGrid ? count : 0, 0);
         {
             openvdb::tools::Dense<float, openvdb::tools::LayoutZYX> d(box, density.data());
             openvdb::tools::copyToDense(mGrid, d);
@@ -49,6 +49,12 @@ public:
             openvdb::tools::Dense<std::int32_t, openvdb::tools::LayoutZYX> m(box, masks.data());
             openvdb::tools::copyToDense(*mDirectionGrid, m);
             for (std::size_t i = 0; i < count; ++i) directions[i] = std::uint8_t(masks[i] & kAllDirections);
+        }
+        if (mRouteGrid) {
+            std::vector<std::int32_t> masks(count);
+            openvdb::tools::Dense<std::int32_t, openvdb::tools::LayoutZYX> m(box, masks.data());
+            openvdb::tools::copyToDense(*mRouteGrid, m);
+            for (std::size_t i = 0; i < count; ++i) routes[i] = std::uint8_t(masks[i] & 0x7F);
         }
         if (!mBox.empty()) { // carry over the cells already relaxed, and re-index the queue
             for (int x = mBox.min().x(); x <= mBox.max().x(); ++x)
@@ -69,6 +75,7 @@ public:
         mDensity.swap(density);
         mTool.swap(tool);
         mDirections.swap(directions);
+        mRoutes.swap(routes);
         mFlags.swap(flags);
         return true;
     }
@@ -186,13 +193,15 @@ private:
         const double d = mDensity[c];
         const double e = excess(c, d);
         if (e <= 0.0) return;
-        const int mask = mDirections[c];
+        int mask = mDirections[c];
+        bool overMove = mParams.overMove;
+        if (mRouteGrid) followRoute(mRoutes[c], mask, overMove);
         const int count = allowedCount(mask);
         if (count == 0) {
             mStuck.push_back(c);
             return;
         }
-        const auto [share, rest] = releaseOf(d, e, count, mParams.overMove);
+        const auto [share, rest] = releaseOf(d, e, count, overMove);
         mDensity[c] = rest > 0.0f ? rest : 0.0f;
         mFlags[c] |= kWritten;
         for (int i = 0; i < 6; ++i) {
@@ -213,12 +222,13 @@ private:
     openvdb::FloatGrid& mGrid;
     const openvdb::FloatGrid* mToolGrid;
     const openvdb::Int32Grid* mDirectionGrid;
+    const openvdb::Int32Grid* mRouteGrid;
     const MassConservationParams& mParams;
     CoordBBox mBox;
     Coord mDim;
     std::ptrdiff_t mStride[3] = {0, 0, 0};
     std::vector<float> mDensity, mTool;
-    std::vector<std::uint8_t> mDirections, mFlags;
+    std::vector<std::uint8_t> mDirections, mRoutes, mFlags;
     std::deque<std::size_t> mQueue;
     std::vector<std::size_t> mStuck;
 };
@@ -227,6 +237,7 @@ private:
 
 std::optional<MassConservationStats> relaxInWindow(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                                    const openvdb::Int32Grid* allowedDirections,
+                                                   const openvdb::Int32Grid* routes,
                                                    const MassConservationParams& params,
                                                    const std::vector<Coord>& seeds, std::size_t budgetCells,
                                                    std::vector<Coord>* changed)
@@ -239,7 +250,7 @@ std::optional<MassConservationStats> relaxInWindow(openvdb::FloatGrid& density, 
     CoordBBox box;
     for (const Coord& c : seeds) box.expand(c);
     box.expand(kMargin);
-    Window window(density, toolDensity, allowedDirections, params);
+    Window window(density, toolDensity, allowedDirections, routes, params);
     if (!window.cover(box, budgetCells)) return std::nullopt;
     stats.excessBefore = window.seed(seeds);
     Coord escaped;

@@ -116,6 +116,7 @@ struct LayerSettings {
     std::optional<double> fluidity, distanceOffset, excessThreshold, tensionThreshold, targetGradient, reach;
     std::optional<std::size_t> maxRelaxIterations, crumbMaxCells;
     std::optional<bool> overMove, returnCrumbs;
+    std::optional<int> routeRadius;
 };
 
 /// The scene's first layer of type LayerT (the user may have removed it: then none).
@@ -143,6 +144,7 @@ void configure(vdbclay::Scene& scene, const LayerSettings& s)
     if (s.excessThreshold) mp.excessThreshold = *s.excessThreshold;
     if (s.maxRelaxIterations) mp.maxIterations = *s.maxRelaxIterations;
     if (s.overMove) mp.overMove = *s.overMove;
+    if (s.routeRadius) mp.routeRadius = *s.routeRadius;
     if (s.tensionThreshold) tp.lowDensity = *s.tensionThreshold;
     if (s.targetGradient) tp.targetGradient = *s.targetGradient;
     if (s.crumbMaxCells) tp.crumbMaxCells = *s.crumbMaxCells;
@@ -159,16 +161,16 @@ void configure(vdbclay::Scene& scene, const LayerSettings& s)
     "fluidity"_a = py::none(), "excess_threshold"_a = py::none(), "max_relax_iterations"_a = py::none(),        \
     "tension_threshold"_a = py::none(), "distance_offset"_a = py::none(), "over_move"_a = py::none(),           \
     "target_gradient"_a = py::none(), "crumb_max_cells"_a = py::none(), "return_crumbs"_a = py::none(), \
-        "reach"_a = py::none()
+        "reach"_a = py::none(), "route_radius"_a = py::none()
 
 LayerSettings settings(std::optional<double> fluidity, std::optional<double> excessThreshold,
                        std::optional<std::size_t> maxRelax, std::optional<double> tensionThreshold,
                        std::optional<double> distanceOffset, std::optional<bool> overMove,
                        std::optional<double> targetGradient, std::optional<std::size_t> crumbMaxCells,
-                       std::optional<bool> returnCrumbs, std::optional<double> reach)
+                       std::optional<bool> returnCrumbs, std::optional<double> reach, std::optional<int> routeRadius)
 {
     return LayerSettings{fluidity, distanceOffset, excessThreshold, tensionThreshold, targetGradient, reach,
-                         maxRelax, crumbMaxCells,  overMove,        returnCrumbs};
+                         maxRelax, crumbMaxCells,  overMove,        returnCrumbs,    routeRadius};
 }
 
 /// The pipeline as Python sees it: layer names in order, with enable, disable and move.
@@ -279,11 +281,12 @@ void bindScene(py::module_& m)
                          std::optional<std::size_t> maxRelax, std::optional<double> tensionThreshold,
                          std::optional<double> distanceOffset, std::optional<bool> overMove,
                          std::optional<double> targetGradient, std::optional<std::size_t> crumbMaxCells,
-                         std::optional<bool> returnCrumbs, std::optional<double> reach) {
+                         std::optional<bool> returnCrumbs, std::optional<double> reach,
+                         std::optional<int> routeRadius) {
                  auto& clay = clayObject.cast<PyClay&>();
                  auto scene = std::make_unique<vdbclay::Scene>(clay.clay);
                  configure(*scene, settings(fluidity, excessThreshold, maxRelax, tensionThreshold, distanceOffset,
-                                            overMove, targetGradient, crumbMaxCells, returnCrumbs, reach));
+                                            overMove, targetGradient, crumbMaxCells, returnCrumbs, reach, routeRadius));
                  return PyScene{clayObject, &clay, std::move(scene)};
              }),
              "clay"_a, VDBCLAY_LAYER_KWARGS,
@@ -291,16 +294,18 @@ void bindScene(py::module_& m)
              "(1.01); max_relax_iterations > 0 (300000); tension_threshold in (0, 1) (0.3); distance_offset >= 0 "
              "(0); over_move (True); target_gradient >= 0 (0.25); crumb_max_cells >= 1 (8); return_crumbs (True); reach > 0, the pseudo-distance at which a moving "
              "tool's influence fades to 0 (infinity: the paper's rule; a finite reach keeps a press local and "
-             "its cost local).")
+             "its cost local); route_radius in [0, 64] (16): within this many voxels of the excess the relaxation "
+             "sends it towards the closest room, as plastic clay flows to the nearest free surface (0: the paper's "
+             "rule, equal shares to the six neighbours, a random walk through full clay).")
         .def(
             "configure",
             [](PyScene& self, std::optional<double> fluidity, std::optional<double> excessThreshold,
                std::optional<std::size_t> maxRelax, std::optional<double> tensionThreshold,
                std::optional<double> distanceOffset, std::optional<bool> overMove,
                std::optional<double> targetGradient, std::optional<std::size_t> crumbMaxCells,
-               std::optional<bool> returnCrumbs, std::optional<double> reach) {
+               std::optional<bool> returnCrumbs, std::optional<double> reach, std::optional<int> routeRadius) {
                 const auto s = settings(fluidity, excessThreshold, maxRelax, tensionThreshold, distanceOffset,
-                                        overMove, targetGradient, crumbMaxCells, returnCrumbs, reach);
+                                        overMove, targetGradient, crumbMaxCells, returnCrumbs, reach, routeRadius);
                 self.locked([&](vdbclay::Scene& scene) {
                     configure(scene, s);
                     return 0;

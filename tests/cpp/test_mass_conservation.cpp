@@ -223,10 +223,41 @@ TEST_F(MassConservation, APrintRaisesARimAroundTheTool)
     std::cout << "[ info     ] displaced " << left << ", rim " << rim << " (" << rimHeight << " per column), "
               << "elsewhere above the slab " << far << " (" << farHeight << " per column), pops "
               << stats.iterations << "\n";
-    EXPECT_GT(rim, 0.25 * left);
+    EXPECT_GT(rim, 0.8 * left); // the excess is routed to the closest room, by the tool
     EXPECT_GT(rimHeight, 0.5);
     EXPECT_GT(rimHeight, 10.0 * farHeight);
     EXPECT_EQ(invariantViolations(*clay), 0u);
+}
+
+TEST_F(MassConservation, RoutedExcessRisesStraightToTheClosestSurface)
+{
+    // A full block z in [0, 10) with one unit of excess three cells under its top: the closest
+    // room is straight up (the sides are 10 cells away). Routed, the unit climbs its column and
+    // fills the air cell above the top, in three pops; under the paper's rule it random-walks.
+    const Coord source(10, 10, 7), above(10, 10, 10);
+    auto routed = makeBlock(CoordBBox(Coord(0), Coord(20, 20, 9)), 1.0f);
+    routed->tree().setValueOn(source, 2.0f);
+    auto paper = routed->deepCopy();
+    const double mass = vdbclay::testing::densitySum(*routed);
+
+    MassConservationParams withRoutes = uncapped(), paperRule = uncapped();
+    withRoutes.routeRadius = 16;
+    paperRule.routeRadius = 0;
+    const MassConservationStats r = conserveMass(*routed, nullptr, nullptr, withRoutes);
+    const MassConservationStats p = conserveMass(*paper, nullptr, nullptr, paperRule);
+    const double routedAbove = routed->tree().getValue(above), paperAbove = paper->tree().getValue(above);
+    std::cout << "[ figures  ] one unit of excess 3 cells deep: routed " << r.iterations << " pops, " << r.cellsTouched
+              << " cells touched, " << routedAbove << " above the top; paper's rule " << p.iterations << " pops, "
+              << p.cellsTouched << " cells touched, " << paperAbove << " above the top\n";
+    EXPECT_EQ(r.iterations, 3u);
+    EXPECT_EQ(r.cellsTouched, 4u);
+    EXPECT_NEAR(routedAbove, 1.0, 1e-6);
+    for (int z = 7; z <= 9; ++z) EXPECT_EQ(routed->tree().getValue(Coord(10, 10, z)), 1.0f);
+    EXPECT_GT(p.cellsTouched, 20u);
+    EXPECT_LT(paperAbove, 0.5);
+    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*routed), mass, 1e-6);
+    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*paper), mass, 1e-6);
+    EXPECT_EQ(invariantViolations(*routed), 0u);
 }
 
 // --- Directions ----------------------------------------------------------------------------
@@ -460,12 +491,14 @@ TEST_F(MassConservation, RejectsBadParamsAndLeavesTheGridUnchanged)
     clay->tree().setValue(Coord(4), 3.0f);
     auto before = clay->deepCopy();
 
-    MassConservationParams lowThreshold, nanThreshold, infiniteThreshold, noIterations;
+    MassConservationParams lowThreshold, nanThreshold, infiniteThreshold, noIterations, negativeRoutes, farRoutes;
     lowThreshold.excessThreshold = 0.5;
     nanThreshold.excessThreshold = std::numeric_limits<double>::quiet_NaN();
     infiniteThreshold.excessThreshold = std::numeric_limits<double>::infinity();
     noIterations.maxIterations = 0;
-    for (const auto& params : {lowThreshold, nanThreshold, infiniteThreshold, noIterations}) {
+    negativeRoutes.routeRadius = -1;
+    farRoutes.routeRadius = 65;
+    for (const auto& params : {lowThreshold, nanThreshold, infiniteThreshold, noIterations, negativeRoutes, farRoutes}) {
         EXPECT_THROW(conserveMass(*clay, nullptr, nullptr, params), vdbclay::InvalidArgument);
         vdbclay::testing::expectSameDensity(*clay, *before);
     }
@@ -499,31 +532,39 @@ TEST_F(MassConservation, IsDeterministic)
 
 TEST_F(MassConservation, TheWindowAndTheTreeGiveBitIdenticalResults)
 {
-    // A sphere pushed into a block: the excess spreads far from the seeds, so the window grows
-    // several times; a small budget makes it give up halfway and leave the work to the tree.
+    // A sphere pushed into a block. Under the paper's rule (no routes) the excess spreads far
+    // from the seeds, so the window grows several times, and a small budget makes it give up
+    // halfway and leave the work to the tree. Routed, the excess goes straight to the surface
+    // by the sphere; the three paths must agree there too.
     const Vec3d center(16.0, 16.0, 24.0);
     auto tool = makeSphereTool(center, 7.0);
     auto masks = makeSphereMasks(center, 7.0);
     auto block = makeBlock(CoordBBox(Coord(0), Coord(31, 31, 23)), 1.0f);
-    for (std::size_t cap : {std::size_t(3000), std::size_t(50000000)}) {
-        MassConservationParams onTree = uncapped(), windowed = uncapped(), overBudget = uncapped();
-        onTree.maxIterations = windowed.maxIterations = overBudget.maxIterations = cap;
-        onTree.windowCells = 0;
-        overBudget.windowCells = 20000; // the seeds fit, the spread does not
-        auto a = block->deepCopy(), b = block->deepCopy(), c = block->deepCopy();
-        const MassConservationStats sa = conserveMass(*a, tool.get(), masks.get(), onTree);
-        const MassConservationStats sb = conserveMass(*b, tool.get(), masks.get(), windowed);
-        const MassConservationStats sc = conserveMass(*c, tool.get(), masks.get(), overBudget);
-        if (cap > 3000) EXPECT_GT(sa.cellsTouched, 20000u) << "the excess must spread beyond the small budget";
-        else EXPECT_FALSE(sa.converged);
-        vdbclay::testing::expectSameDensity(*a, *b);
-        vdbclay::testing::expectSameDensity(*a, *c);
-        for (const MassConservationStats* s : {&sb, &sc}) {
-            EXPECT_EQ(s->iterations, sa.iterations);
-            EXPECT_EQ(s->cellsTouched, sa.cellsTouched);
-            EXPECT_EQ(s->excessBefore, sa.excessBefore);
-            EXPECT_EQ(s->excessLeft, sa.excessLeft);
-            EXPECT_EQ(s->converged, sa.converged);
+    for (int routeRadius : {0, 16})
+        for (std::size_t cap : {std::size_t(3000), std::size_t(50000000)}) {
+            MassConservationParams onTree = uncapped(), windowed = uncapped(), overBudget = uncapped();
+            onTree.maxIterations = windowed.maxIterations = overBudget.maxIterations = cap;
+            onTree.routeRadius = windowed.routeRadius = overBudget.routeRadius = routeRadius;
+            onTree.windowCells = 0;
+            overBudget.windowCells = 20000; // the seeds fit, the paper rule's spread does not
+            auto a = block->deepCopy(), b = block->deepCopy(), c = block->deepCopy();
+            const MassConservationStats sa = conserveMass(*a, tool.get(), masks.get(), onTree);
+            const MassConservationStats sb = conserveMass(*b, tool.get(), masks.get(), windowed);
+            const MassConservationStats sc = conserveMass(*c, tool.get(), masks.get(), overBudget);
+            if (routeRadius == 0) {
+                if (cap > 3000) EXPECT_GT(sa.cellsTouched, 20000u) << "the excess must spread beyond the small budget";
+                else EXPECT_FALSE(sa.converged);
+            } else {
+                EXPECT_GT(sa.iterations, 1000u);
+            }
+            vdbclay::testing::expectSameDensity(*a, *b);
+            vdbclay::testing::expectSameDensity(*a, *c);
+            for (const MassConservationStats* s : {&sb, &sc}) {
+                EXPECT_EQ(s->iterations, sa.iterations);
+                EXPECT_EQ(s->cellsTouched, sa.cellsTouched);
+                EXPECT_EQ(s->excessBefore, sa.excessBefore);
+                EXPECT_EQ(s->excessLeft, sa.excessLeft);
+                EXPECT_EQ(s->converged, sa.converged);
+            }
         }
-    }
 }

@@ -69,15 +69,13 @@ TEST(Scene, PressInFluidClayLeavesADentOfThePressedDepthAndARaisedRim)
     std::cout << "[ figures  ] press: centre " << surfaceHeight(press.clay, 0, 0, -2, 30) << " (top " << press.kTop
               << "), rim rise " << rimRise << ", dent volume " << dentVolume << ", rim volume " << rimVolume
               << ", rim / dent " << rimVolume / dentVolume << "\n";
-    EXPECT_GT(rimRise, 0.5);
-    // What this measures: the volumes are the fall and the rise of the iso surface, summed over the
-    // columns of the block's top. A third or more of the dent's volume shows as a rise; the rest
-    // of the matter did leave the dent but does not show in the surface's height: the relaxation
-    // carries it through the whole block (the finger's layer-1 motion plays no part at fluidity 0,
-    // so a reach changes nothing here), where full cells keep up to the 1.01 threshold, thin
-    // deposits below the iso land on the top far from the finger, and some leaves by the sides.
-    EXPECT_GT(rimVolume, 0.3 * dentVolume);
-    EXPECT_LT(rimVolume, dentVolume);
+    EXPECT_GT(rimRise, 2.0);
+    // The volumes are the fall and the rise of the iso surface, summed over the columns of the
+    // block's top. The relaxation sends the excess to the closest room, the surface by the finger,
+    // so the rim holds most of the dent's volume (the paper's equal shares, routeRadius 0, let
+    // it random-walk through the whole block: 0.37).
+    EXPECT_GT(rimVolume, 0.8 * dentVolume);
+    EXPECT_LT(rimVolume, 1.05 * dentVolume);
 }
 
 TEST(Scene, PressInDryClayWithAReachDentsLocallyAndLeavesTheFarSurface)
@@ -85,8 +83,7 @@ TEST(Scene, PressInDryClayWithAReachDentsLocallyAndLeavesTheFarSurface)
     // Dry clay (fluidity 1) under the paper's k-rule moves the whole top of the block with the
     // finger; with a short reach, the press is local: a dent of the pressed depth, the surface
     // far from the finger where it was (up to the block's swelling under the 1.01 threshold,
-    // 0.01 x its 16 voxels of height) and a low rim: dry clay is pushed down ahead of the
-    // finger and compressed into the block, where fluid clay is pushed out sideways.
+    // 0.01 x its 16 voxels of height) and a rim by the finger.
     PressScene press(1.0, 0.6 * PressScene::kRadius);
     const double mass = press.clay.mass();
     const double depth = 4.0;
@@ -105,7 +102,7 @@ TEST(Scene, PressInDryClayWithAReachDentsLocallyAndLeavesTheFarSurface)
         }
     std::cout << "[ figures  ] dry press with reach: centre " << centre << " (top " << press.kTop << "), rim rise "
               << rimRise << ", largest change beyond 3 radii " << farChange << "\n";
-    EXPECT_GT(rimRise, 0.03);
+    EXPECT_GT(rimRise, 1.0);
     EXPECT_LT(farChange, 0.2);
     // Without the reach the same press sinks the far surface too (the paper's rule).
     PressScene global(1.0);
@@ -313,11 +310,17 @@ TEST(Scene, FluidClayTransmitsLessOfTheToolsMotion)
         large.setParams(p);
         scene.fixBox(Vec3d(-9, -9, -1), Vec3d(9, 9, 0.5));
         const ToolId finger = scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 12.0));
+        const double top = surfaceHeight(clay, 7, 0, -2, 20);
         for (int i = 1; i <= 16; ++i) scene.moveTool(finger, at(0, 0, 12.0 - 0.25 * i));
-        // How far down the matter 4 voxels under the finger moved: the centroid of a mid slab.
-        return centroid(clay, Coord(-2, -2, 2), Coord(2, 2, 6)).z();
+        // Dry clay carries the finger's motion into the block (the k-rule sinks its whole top
+        // towards the fixed bottom); fluid clay only makes way, so the top 7 voxels from the
+        // finger does not sink.
+        return surfaceHeight(clay, 7, 0, -2, 20) - top;
     };
-    EXPECT_LT(push(1.0), push(0.0));
+    const double dry = push(1.0), fluid = push(0.0);
+    std::cout << "[ figures  ] the top 7 voxels from the finger moved: dry " << dry << ", fluid " << fluid << "\n";
+    EXPECT_LT(dry, -0.5);
+    EXPECT_GT(fluid, -0.1);
 }
 
 TEST(Scene, BadInputIsRefusedAndLeavesTheSceneUnchanged)

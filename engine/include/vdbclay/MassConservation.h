@@ -38,6 +38,12 @@ struct MassConservationParams {
     /// §3.2.3: move min(density, 6/5 * excess) instead of the excess, since a sixth of what a cell
     /// gives comes back to it from its neighbours; fewer round trips, faster convergence.
     bool overMove = true;
+    /// Plastic flow to the closest free surface: within this many steps of the cells holding
+    /// excess, a full cell sends its excess only towards the closest cells with room (and
+    /// exactly the excess: nothing comes back), instead of to all six neighbours alike, which
+    /// makes it random-walk through full clay (engine/src/RoomRoutes.h). 0: the paper's rule
+    /// everywhere. In [0, 64].
+    int routeRadius = 16;
     /// The pops run on a dense copy of a box around the excess (several times faster than on
     /// the tree), which grows as the excess spreads, up to this many cells (10 bytes each);
     /// beyond, and with 0, they run on the tree. Both give bit-identical results.

@@ -58,6 +58,64 @@ inline DenseMassResult denseConserveMass(const DenseRegion& box, std::vector<flo
         return d > params.excessThreshold * capacity(i) ? d - capacity(i) : 0.0;
     };
 
+    // Routes (params.routeRadius > 0): from the cells holding excess, walks of up to routeRadius
+    // steps in allowed directions through full cells, never into a cell under a tool; a cell
+    // with room (density < capacity - (threshold - 1)) ends a walk. Then the distance to the
+    // closest such room cell, backwards, and each full cell's allowed directions one step closer.
+    const double slack = params.excessThreshold - 1.0;
+    auto hasRoom = [&](std::size_t i) { return double(density[i]) < capacity(i) - slack; };
+    std::vector<int> route(box.size(), 0); // 0: not routed; else the directions to take
+    if (params.routeRadius > 0) {
+        std::vector<int> region(box.size(), 0); // 1 full, 2 room
+        std::vector<std::size_t> level, room;
+        for (std::size_t i = 0; i < box.size(); ++i)
+            if (excess(i) > 0.0) {
+                region[i] = 1;
+                level.push_back(i);
+            }
+        for (int step = 0; step < params.routeRadius; ++step) {
+            std::vector<std::size_t> next;
+            for (std::size_t i : level)
+                for (int b = 0; b < 6; ++b) {
+                    if (!(directions[i] & (1 << b))) continue;
+                    const openvdb::Coord n = box.coord(i).offsetBy(kNeighbourOffsets[b][0], kNeighbourOffsets[b][1],
+                                                                   kNeighbourOffsets[b][2]);
+                    if (!box.contains(n)) continue;
+                    const std::size_t j = box.index(n);
+                    if (region[j] || tool[j] > 0.0f) continue;
+                    region[j] = hasRoom(j) ? 2 : 1;
+                    (region[j] == 2 ? room : next).push_back(j);
+                }
+            level = next;
+        }
+        std::vector<int> distance(box.size(), -1);
+        for (std::size_t r : room) distance[r] = 0;
+        level = room;
+        for (int d = 1; !level.empty(); ++d) {
+            std::vector<std::size_t> next;
+            for (std::size_t j : level)
+                for (int b = 0; b < 6; ++b) {
+                    const openvdb::Coord c = box.coord(j).offsetBy(-kNeighbourOffsets[b][0], -kNeighbourOffsets[b][1],
+                                                                   -kNeighbourOffsets[b][2]);
+                    if (!box.contains(c)) continue;
+                    const std::size_t i = box.index(c);
+                    if (region[i] != 1 || distance[i] >= 0 || !(directions[i] & (1 << b))) continue;
+                    distance[i] = d;
+                    next.push_back(i);
+                }
+            level = next;
+        }
+        for (std::size_t i = 0; i < box.size(); ++i) {
+            if (distance[i] <= 0) continue;
+            for (int b = 0; b < 6; ++b) {
+                if (!(directions[i] & (1 << b))) continue;
+                const openvdb::Coord n =
+                    box.coord(i).offsetBy(kNeighbourOffsets[b][0], kNeighbourOffsets[b][1], kNeighbourOffsets[b][2]);
+                if (box.contains(n) && distance[box.index(n)] == distance[i] - 1) route[i] |= 1 << b;
+            }
+        }
+    }
+
     std::deque<std::size_t> queue;
     std::vector<bool> queued(box.size(), false);
     for (std::size_t i = 0; i < box.size(); ++i) {
@@ -76,14 +134,16 @@ inline DenseMassResult denseConserveMass(const DenseRegion& box, std::vector<flo
 
         const double e = excess(i);
         if (e <= 0.0) continue;
-        const int mask = directions[i];
+        // A routed cell gives only towards the closest room, and exactly its excess.
+        const int mask = route[i] ? route[i] : directions[i];
+        const bool overMove = params.overMove && !route[i];
         int count = 0;
         for (int b = 0; b < 6; ++b)
             if (mask & (1 << b)) ++count;
         if (count == 0) continue;
 
         const double d = density[i];
-        const double moved = params.overMove ? std::min(d, 1.2 * e) : e;
+        const double moved = overMove ? std::min(d, 1.2 * e) : e;
         const double share = moved / count;
         density[i] = std::max(0.0f, float(d - moved));
 
