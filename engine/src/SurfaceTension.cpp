@@ -154,29 +154,37 @@ private:
         return sum;
     }
 
-    /// Fills mFound with the cells of density > d at the closest level of a breadth-first search
-    /// from c that does not enter tool cells; empty if there are none within the radius.
+    /// Fills mFound with the cells of the clay (density >= iso) at the closest level of a
+    /// breadth-first search from c that does not enter tool cells. With none within the radius,
+    /// the cells denser than d at the closest level holding any (a haze far from the clay
+    /// gathers on its own densest cells); empty if there are none either. Giving to any denser
+    /// cell first grew spikes: a faint cell a little denser than its faint neighbours gathers
+    /// theirs, crosses the iso value, and gathers more (the bend example's side bristled).
     void findClosestDenser(const Coord& c, float d)
     {
         mFound.clear();
+        mDenser.clear();
         mFrontier.assign(1, c);
         mark(c, c);
         for (int level = 1; level <= mRadius && mFound.empty() && !mFrontier.empty(); ++level) {
             mNext.clear();
+            const bool denserFound = !mDenser.empty();
             for (const Coord& p : mFrontier) {
                 for (const Coord& f : kFaces) {
                     const Coord n = p + f;
                     if (!mark(c, n) || mTool.covers(n)) continue;
                     const float v = mAcc.getValue(n);
-                    if (v > d) {
+                    if (double(v) >= mParams.iso) {
                         mFound.emplace_back(n, double(v));
                     } else {
+                        if (v > d && !denserFound) mDenser.emplace_back(n, double(v));
                         mNext.push_back(n);
                     }
                 }
             }
             std::swap(mFrontier, mNext);
         }
+        if (mFound.empty()) std::swap(mFound, mDenser);
         for (std::size_t m : mMarked) mMarks[m] = 0;
         mMarked.clear();
     }
@@ -200,7 +208,7 @@ private:
     std::vector<unsigned char> mMarks;
     std::vector<std::size_t> mMarked;
     std::vector<Coord> mFrontier, mNext;
-    std::vector<std::pair<Coord, double>> mFound;
+    std::vector<std::pair<Coord, double>> mFound, mDenser;
 };
 
 /// Moves the matter of the flat faint cells; appends the cells it changed to `changed`.

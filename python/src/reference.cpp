@@ -122,7 +122,7 @@ public:
             layerMs["mass_conservation"] = msSince(t);
 
             t = std::chrono::steady_clock::now();
-            givers = ref::denseFaintCellPass(mBox, mClay, mRoom, mTension, mGradient, mSearch);
+            givers = ref::denseFaintCellPass(mBox, mClay, mRoom, mTension, mGradient, mSearch, mIso);
             layerMs["surface_tension"] = msSince(t);
             layerMs["place_tools"] = placeMs;
         }

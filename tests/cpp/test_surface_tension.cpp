@@ -188,6 +188,35 @@ TEST(SurfaceTension, FaintTilesAreSeen)
     expectFogInvariant(*grid);
 }
 
+TEST(SurfaceTension, FaintMatterGoesToTheClayNotToADenserFaintNeighbour)
+{
+    // A faint plateau (0.2, x in [0, 2]) with one slightly denser faint cell (0.25) in its
+    // middle, and a block of clay from x = 4. Each faint cell's closest denser cell is the 0.25
+    // one, where the plateau's matter would gather, cross the iso value and grow a spike; its
+    // closest cells of the clay are the block's face, two to four steps away.
+    FloatGrid::Ptr grid = FloatGrid::create(0.0f);
+    auto acc = grid->getAccessor();
+    for (int x = 4; x <= 11; ++x)
+        for (int y = -4; y <= 4; ++y)
+            for (int z = -4; z <= 4; ++z) acc.setValueOn(Coord(x, y, z), 1.0f);
+    for (int x = 0; x <= 2; ++x)
+        for (int y = -2; y <= 2; ++y)
+            for (int z = -2; z <= 2; ++z) acc.setValueOn(Coord(x, y, z), 0.2f);
+    acc.setValueOn(Coord(1, 0, 0), 0.25f);
+    const auto plateau = [](const Coord& c) { return c.x() <= 2; };
+    const auto block = [](const Coord& c) { return c.x() >= 4; };
+    const double plateauBefore = vdbclay::testing::densitySumWhere(*grid, plateau);
+    const double blockBefore = vdbclay::testing::densitySumWhere(*grid, block);
+
+    const SurfaceTensionStats stats = applySurfaceTension(*grid, nullptr, SurfaceTensionParams());
+
+    EXPECT_EQ(stats.cellsMoved, 75u); // every plateau cell gave
+    EXPECT_EQ(vdbclay::testing::densitySumWhere(*grid, plateau), 0.0);
+    EXPECT_NEAR(vdbclay::testing::densitySumWhere(*grid, block), blockBefore + plateauBefore, 1e-5);
+    EXPECT_EQ(grid->tree().getValue(Coord(1, 0, 0)), 0.0f);
+    expectFogInvariant(*grid);
+}
+
 TEST(SurfaceTension, StretchedNeckSeparatesIntoTwoParts)
 {
     // Two blocks whose faces (density 0.5) are joined by a one-voxel neck of density 0.2.
@@ -425,8 +454,8 @@ TEST_P(SurfaceTensionVsDense, FaintCellsMoveAsTheReferenceSays)
     SurfaceTensionParams params;
     params.searchRadius = k.searchRadius;
     const SurfaceTensionStats stats = vdbclay::applySurfaceTension(*grid, k.withTool ? toolGrid.get() : nullptr, params);
-    const std::size_t givers = vdbclay::reference::denseFaintCellPass(box, clay, tool, params.lowDensity,
-                                                                    params.targetGradient, int(params.searchRadius));
+    const std::size_t givers = vdbclay::reference::denseFaintCellPass(
+        box, clay, tool, params.lowDensity, params.targetGradient, int(params.searchRadius), params.iso);
     EXPECT_EQ(stats.cellsMoved, givers);
     EXPECT_GT(givers, 50u);
     EXPECT_EQ(stats.crumbsRemoved, 0u);
@@ -505,8 +534,8 @@ TEST_P(CrumbsVsDense, CrumbsGoWhereTheReferenceSays)
     params.returnRadius = k.returnRadius;
     params.returnCrumbs = k.returnCrumbs;
     const SurfaceTensionStats stats = vdbclay::applySurfaceTension(*grid, k.withTool ? toolGrid.get() : nullptr, params);
-    const std::size_t givers = vdbclay::reference::denseFaintCellPass(box, clay, tool, params.lowDensity,
-                                                                    params.targetGradient, int(params.searchRadius));
+    const std::size_t givers = vdbclay::reference::denseFaintCellPass(
+        box, clay, tool, params.lowDensity, params.targetGradient, int(params.searchRadius), params.iso);
     const vdbclay::reference::DenseCrumbStats dense = vdbclay::reference::denseCrumbPass(
         box, clay, tool, params.iso, params.crumbMaxCells, params.returnRadius, params.returnCrumbs);
     std::cout << "[ figures  ] crumbs vs dense, seed " << k.seed << ": crumbs " << stats.crumbsRemoved << " / "

@@ -4,9 +4,11 @@
 // then pushes invisible matter in front of it, and clay "pops from nowhere" when it crosses the
 // iso-value. This layer
 // - moves the matter of every faint cell (density below 0.3, the paper's footnote) whose density
-//   gradient is flat (below the gradient wanted near the surface) to the closest cells of higher
-//   density. A neck stretched until its density falls below the threshold thereby loses its matter
-//   to the two denser sides: the object separates into two compact parts;
+//   gradient is flat (below the gradient wanted near the surface) to the closest cells of the
+//   clay (the paper: "to closest cells with higher ones"; to any denser cell would let a faint
+//   cell a little denser than its neighbours gather them and grow a spike). A neck stretched
+//   until its density falls below the threshold thereby loses its matter to the two sides: the
+//   object separates into two compact parts;
 // - removes crumbs, the small sets of neighbouring cells above the iso-value that broke off the
 //   main block, returning their matter to the closest dense cell ("as if the crumb had been eaten
 //   up by the clay") so that the mass is kept, or dropping it if the caller asks.
@@ -35,8 +37,8 @@ struct SurfaceTensionParams {
     std::size_t crumbMaxCells = 8;
     /// true: a crumb's matter goes to the closest dense cells (mass kept); false: it is dropped.
     bool returnCrumbs = true;
-    /// How far, in 6-neighbour steps, a giving cell looks for the closest cells denser than itself
-    /// (1: its six neighbours only). A faint haze detached from the clay needs the reach of its
+    /// How far, in 6-neighbour steps, a giving cell looks for the closest cells of the clay, or
+    /// denser than itself (1: its six neighbours only). A faint haze detached from the clay needs the reach of its
     /// distance to the clay's border. In [1, 16].
     std::size_t searchRadius = 8;
     /// How far, in 6-neighbour steps from a crumb, the dense cell that takes its matter is looked
@@ -69,10 +71,12 @@ struct SurfaceTensionStats {
 ///
 /// Faint cells (Jacobi: every decision is made from the densities before the pass, so the result
 /// does not depend on traversal order or threads). A cell under no tool with 0 < d < lowDensity
-/// and |grad d| < targetGradient looks for the closest cells of density > d, level by level of a
-/// 6-neighbour breadth-first search up to searchRadius steps; its whole matter goes to the cells
-/// of the first level holding any, in proportion to their densities (the denser side takes more).
-/// At level 1 these are its denser 6-neighbours. A cell that finds none keeps its matter. A giver
+/// and |grad d| < targetGradient looks for the closest cells of the clay (density >= iso), level
+/// by level of a 6-neighbour breadth-first search up to searchRadius steps; its whole matter goes
+/// to the cells of the first level holding any, in proportion to their densities (the denser side
+/// takes more). With none within reach (a haze far from the clay), it goes the same way to the
+/// cells of density > d at the first level holding any, so the haze gathers on its densest
+/// cells. A cell that finds neither keeps its matter. A giver
 /// may receive in the same pass: its new density is what it received. Mass is conserved up to
 /// float rounding. Receivers may exceed 1; the mass-conservation layer spreads that excess.
 ///

@@ -1,6 +1,7 @@
 // A plain dense-array implementation of the surface-tension layer (§3.3), the reference the
 // sparse layer is checked against. Faint cells: every decision from a snapshot, a breadth-first
-// search per faint cell for the closest denser cells, shares in proportion to their densities.
+// search per faint cell for the closest cells of the clay (or, with none in reach, the closest
+// denser cells), shares in proportion to their densities.
 // Crumbs: all 6-connected components of cells >= iso labelled once, every decision from a
 // snapshot of the densities the faint pass left, then applied.
 #pragma once
@@ -14,7 +15,7 @@ namespace vdbclay::reference {
 
 /// One pass over `clay` in place; returns the number of cells that gave their matter away.
 inline std::size_t denseFaintCellPass(const DenseBox& box, std::vector<float>& clay, const std::vector<float>& tool,
-                                      double lowDensity, double targetGradient, int searchRadius)
+                                      double lowDensity, double targetGradient, int searchRadius, double iso)
 {
     const std::vector<float> before = clay;
     const int steps[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
@@ -36,13 +37,14 @@ inline std::size_t denseFaintCellPass(const DenseBox& box, std::vector<float>& c
                 const double gy = 0.5 * (value(x, y + 1, z) - value(x, y - 1, z));
                 const double gz = 0.5 * (value(x, y, z + 1) - value(x, y, z - 1));
                 if (!(std::sqrt(gx * gx + gy * gy + gz * gz) < targetGradient)) continue;
-                // Level by level through cells under no tool, until a level holds denser cells.
+                // Level by level through cells under no tool, until a level holds cells of the
+                // clay (>= iso); with none within the radius, the first level holding denser cells.
                 for (std::size_t m : marked) seen[m] = 0;
                 marked.clear();
-                std::vector<std::size_t> level{c};
+                std::vector<std::size_t> level{c}, takers, denser;
                 seen[c] = 1;
                 marked.push_back(c);
-                for (int l = 1; l <= searchRadius && !level.empty(); ++l) {
+                for (int l = 1; l <= searchRadius && !level.empty() && takers.empty(); ++l) {
                     std::vector<std::size_t> next;
                     for (std::size_t cell : level) {
                         const openvdb::Coord at = box.coords(cell);
@@ -57,17 +59,20 @@ inline std::size_t denseFaintCellPass(const DenseBox& box, std::vector<float>& c
                             next.push_back(n);
                         }
                     }
-                    double total = 0.0;
-                    for (std::size_t n : next)
-                        if (before[n] > d) total += before[n];
-                    if (total > 0.0) {
-                        for (std::size_t n : next)
-                            if (before[n] > d) received[n] += d * before[n] / total;
-                        gave[c] = 1;
-                        ++givers;
-                        break;
+                    const bool hadDenser = !denser.empty();
+                    for (std::size_t n : next) {
+                        if (before[n] >= iso) takers.push_back(n);
+                        else if (before[n] > d && !hadDenser) denser.push_back(n);
                     }
                     level = std::move(next);
+                }
+                if (takers.empty()) takers = denser;
+                double total = 0.0;
+                for (std::size_t n : takers) total += before[n];
+                if (total > 0.0) {
+                    for (std::size_t n : takers) received[n] += d * before[n] / total;
+                    gave[c] = 1;
+                    ++givers;
                 }
             }
     for (std::size_t c = 0; c < box.size(); ++c)
