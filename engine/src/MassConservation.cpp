@@ -11,7 +11,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <deque>
+#include <unordered_map>
 #include <optional>
 #include <string>
 
@@ -157,7 +159,11 @@ private:
         if (e <= 0.0) return;
         int mask = directions(c);
         bool overMove = mParams.overMove;
-        if (mRoutes) detail::followRoute(mRoutes->getValue(c), mask, overMove);
+        if (mRoutes) {
+            int uses = mRouteUses[c];
+            detail::followRoute(mRoutes->getValue(c), uses, mask, overMove);
+            mRouteUses[c] = std::uint8_t(uses);
+        }
         const int count = detail::allowedCount(mask);
         if (count == 0) {
             // Pinned matter stays (nothing is lost); it is reported in excessLeft.
@@ -208,6 +214,7 @@ private:
     std::optional<openvdb::FloatGrid::ConstAccessor> mTool;
     std::optional<openvdb::Int32Grid::ConstAccessor> mDirections;
     std::optional<openvdb::Int32Grid::ConstAccessor> mRoutes;
+    std::unordered_map<openvdb::Coord, std::uint8_t> mRouteUses; // lookups only: order-free
     // The flags' active states record the cells written, their values the cells queued.
     openvdb::BoolTree mFlags;
     openvdb::tree::ValueAccessor<openvdb::BoolTree> mFlagAcc;
@@ -225,17 +232,14 @@ MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::F
 {
     validate(params);
     MassConservationStats stats;
-    // The routes are found before the first pop, from the densities the relaxation starts from.
-    openvdb::Int32Grid::Ptr routes;
-    const auto findRoutes = [&](const std::vector<openvdb::Coord>& from) {
-        if (params.routeRadius > 0)
-            routes = detail::routesToRoom(density, toolDensity, allowedDirections, params.excessThreshold,
-                                          params.routeRadius, from);
-    };
     std::vector<openvdb::Coord> found;
     if (!seeds) found = Relaxation(density, toolDensity, allowedDirections, nullptr, params).findExcessCells();
     const std::vector<openvdb::Coord>& queued = seeds ? *seeds : found;
-    findRoutes(queued);
+    // The routes are found once, before the first pop, from the densities the relaxation starts from.
+    openvdb::Int32Grid::Ptr routes;
+    if (params.routeRadius > 0)
+        routes = detail::routesToRoom(density, toolDensity, allowedDirections, params.excessThreshold,
+                                      params.routeRadius, queued);
     Relaxation relaxation(density, toolDensity, allowedDirections, routes.get(), params);
     // The same pops on flat arrays when the excess fits the window budget; the tree otherwise.
     if (params.windowCells > 0)

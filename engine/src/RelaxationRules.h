@@ -34,11 +34,23 @@ struct Release {
     float rest;
 };
 
-/// A routed cell (RoomRoutes.h) gives only towards the closest room, and exactly its excess.
-inline void followRoute(int route, int& mask, bool& overMove)
+/// Marks a routed cell in a route mask (RoomRoutes.h); the low six bits are its directions.
+constexpr int kRouted = 0x40;
+constexpr int kDirectionBits = 0x3F;
+
+/// How many of its pops a routed cell gives along its route; after that the paper's rule. The
+/// routes are found once per call, so the room they lead to may fill up; where all of it lies in
+/// a pocket (a cavity inside the clay), matter would circle between the pocket and the cells
+/// routed to it for ever. The bound keeps the relaxation a finite walk, whatever the routes.
+constexpr int kRouteUses = 16;
+
+/// A routed cell gives only towards the closest room, and exactly its excess (nothing comes
+/// back), for its first kRouteUses pops (`uses` counts them).
+inline void followRoute(int route, int& uses, int& mask, bool& overMove)
 {
-    if (!(route & 0x40) || !(route & 0x3F)) return;
-    mask = route & 0x3F;
+    if (!(route & kRouted) || !(route & kDirectionBits) || uses >= kRouteUses) return;
+    ++uses;
+    mask = route & kDirectionBits;
     overMove = false;
 }
 

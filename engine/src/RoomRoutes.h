@@ -10,15 +10,14 @@
 // sends the excess of such a cell down these only, and nothing comes back.
 #pragma once
 
+#include "RelaxationRules.h" // kRouted
+
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
 #include <vector>
 
 namespace vdbclay::detail {
-
-/// Marks a routed cell in a route mask; the low six bits are the directions (kNeighbourOffsets).
-constexpr int kRouted = 0x40;
 
 /// Route masks (background 0: not routed) for the cells within `radius` 6-neighbour steps of the
 /// seeds that hold excess, walking only in the directions each cell allows and never into a cell

@@ -16,6 +16,8 @@ using openvdb::Coord;
 using openvdb::CoordBBox;
 
 constexpr std::uint8_t kQueued = 1, kWritten = 2;
+constexpr int kUsesShift = 2; // the flags' upper six bits count a routed cell's uses of its route
+static_assert(kRouteUses < (1 << (8 - kUsesShift)), "the uses must fit the flags' upper bits");
 constexpr int kMargin = 6; // room around the seeds before the first growth
 
 class Window {
@@ -54,7 +56,7 @@ public:
             std::vector<std::int32_t> masks(count);
             openvdb::tools::Dense<std::int32_t, openvdb::tools::LayoutZYX> m(box, masks.data());
             openvdb::tools::copyToDense(*mRouteGrid, m);
-            for (std::size_t i = 0; i < count; ++i) routes[i] = std::uint8_t(masks[i] & 0x7F);
+            for (std::size_t i = 0; i < count; ++i) routes[i] = std::uint8_t(masks[i] & (kRouted | kDirectionBits));
         }
         if (!mBox.empty()) { // carry over the cells already relaxed, and re-index the queue
             for (int x = mBox.min().x(); x <= mBox.max().x(); ++x)
@@ -195,7 +197,11 @@ private:
         if (e <= 0.0) return;
         int mask = mDirections[c];
         bool overMove = mParams.overMove;
-        if (mRouteGrid) followRoute(mRoutes[c], mask, overMove);
+        if (mRouteGrid) {
+            int uses = mFlags[c] >> kUsesShift;
+            followRoute(mRoutes[c], uses, mask, overMove);
+            mFlags[c] = std::uint8_t((mFlags[c] & ((1 << kUsesShift) - 1)) | (uses << kUsesShift));
+        }
         const int count = allowedCount(mask);
         if (count == 0) {
             mStuck.push_back(c);

@@ -260,6 +260,30 @@ TEST_F(MassConservation, RoutedExcessRisesStraightToTheClosestSurface)
     EXPECT_EQ(invariantViolations(*routed), 0u);
 }
 
+TEST_F(MassConservation, RoutesIntoAFullPocketStillConverge)
+{
+    // Five units of excess two cells from a one-cell cavity deep in a full block: the cavity is
+    // the closest room of every cell around, so the routes lead there, and it holds one unit.
+    // Without a bound on how often a cell follows its route, the rest would circle between the
+    // cavity and its routed neighbours for ever; with it, the paper's rule takes over.
+    auto clay = makeBlock(CoordBBox(Coord(0), Coord(20)), 1.0f, false);
+    clay->tree().setValueOff(Coord(10, 10, 10), 0.0f);
+    clay->tree().setValueOn(Coord(10, 10, 12), 6.0f);
+    const double mass = vdbclay::testing::densitySum(*clay);
+    MassConservationParams routed = uncapped();
+    routed.routeRadius = 16;
+    const MassConservationStats stats = conserveMass(*clay, nullptr, nullptr, routed);
+    std::cout << "[ figures  ] pocket: " << stats.iterations << " pops, converged " << stats.converged
+              << ", cavity " << clay->tree().getValue(Coord(10, 10, 10)) << "\n";
+    EXPECT_TRUE(stats.converged);
+    EXPECT_LT(stats.iterations, 10000000u);
+    EXPECT_EQ(stats.excessLeft, 0.0);
+    EXPECT_EQ(cellsWithExcess(*clay, nullptr, 1.01), 0u);
+    EXPECT_GE(clay->tree().getValue(Coord(10, 10, 10)), 0.99f); // the cavity filled
+    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*clay), mass, 1e-6);
+    EXPECT_EQ(invariantViolations(*clay), 0u);
+}
+
 // --- Directions ----------------------------------------------------------------------------
 
 TEST_F(MassConservation, HonoursDirectionMasks)
@@ -363,37 +387,44 @@ TEST_F(MassConservation, CappedCallsCarryTheExcessOverAndConverge)
     const Vec3d center(12.0, 12.0, 22.0);
     auto tool = makeSphereTool(center, 6.0);
     auto masks = makeSphereMasks(center, 6.0);
-    auto clay = makeBlock(CoordBBox(Coord(0), Coord(23)), 1.0f);
-    auto reference = clay->deepCopy();
-    const double before = vdbclay::testing::densitySum(*clay);
+    const double before = vdbclay::testing::densitySum(*makeBlock(CoordBBox(Coord(0), Coord(23)), 1.0f));
 
-    MassConservationParams capped;
-    capped.maxIterations = 5000;
-    MassConservationStats stats = conserveMass(*clay, tool.get(), masks.get(), capped);
-    EXPECT_FALSE(stats.converged);
-    EXPECT_EQ(stats.iterations, 5000u);
-    EXPECT_GT(stats.excessLeft, 1.0);
-    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*clay), before, 1e-6);
+    // Under the paper's rule and routed (which needs fewer pops, so a smaller cap).
+    for (const auto& [routeRadius, cap] : {std::pair<int, std::size_t>{0, 5000}, {16, 300}}) {
+        SCOPED_TRACE("routeRadius " + std::to_string(routeRadius));
+        auto clay = makeBlock(CoordBBox(Coord(0), Coord(23)), 1.0f);
+        auto reference = clay->deepCopy();
+        MassConservationParams capped;
+        capped.maxIterations = cap;
+        capped.routeRadius = routeRadius;
+        MassConservationStats stats = conserveMass(*clay, tool.get(), masks.get(), capped);
+        EXPECT_FALSE(stats.converged);
+        EXPECT_EQ(stats.iterations, cap);
+        EXPECT_GT(stats.excessLeft, 1.0);
+        vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*clay), before, 1e-6);
 
-    int calls = 1;
-    while (!stats.converged && calls < 100000) {
-        const double carried = stats.excessLeft;
-        stats = conserveMass(*clay, tool.get(), masks.get(), capped);
-        ++calls;
-        // Every cell holding excess is still queued when the cap hits, so the next call's
-        // seeding finds exactly what was left: nothing is lost.
-        EXPECT_DOUBLE_EQ(stats.excessBefore, carried);
+        int calls = 1;
+        while (!stats.converged && calls < 100000) {
+            const double carried = stats.excessLeft;
+            stats = conserveMass(*clay, tool.get(), masks.get(), capped);
+            ++calls;
+            // Every cell holding excess is still queued when the cap hits, so the next call's
+            // seeding finds exactly what was left: nothing is lost.
+            EXPECT_DOUBLE_EQ(stats.excessBefore, carried);
+        }
+        EXPECT_TRUE(stats.converged);
+        EXPECT_GT(calls, 3);
+        vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*clay), before, 1e-6);
+        EXPECT_EQ(cellsWithExcess(*clay, tool.get(), 1.01), 0u);
+        EXPECT_EQ(invariantViolations(*clay), 0u);
+
+        // The restarts change the FIFO order, so the result is not the uncapped one voxel by voxel;
+        // it is an equally valid relaxation of the same print.
+        MassConservationParams whole = uncapped();
+        whole.routeRadius = routeRadius;
+        ASSERT_TRUE(conserveMass(*reference, tool.get(), masks.get(), whole).converged);
+        vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*reference), vdbclay::testing::densitySum(*clay), 1e-6);
     }
-    EXPECT_TRUE(stats.converged);
-    EXPECT_GT(calls, 3);
-    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*clay), before, 1e-6);
-    EXPECT_EQ(cellsWithExcess(*clay, tool.get(), 1.01), 0u);
-    EXPECT_EQ(invariantViolations(*clay), 0u);
-
-    // The restarts change the FIFO order, so the result is not the uncapped one voxel by voxel;
-    // it is an equally valid relaxation of the same print.
-    ASSERT_TRUE(conserveMass(*reference, tool.get(), masks.get(), uncapped()).converged);
-    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*reference), vdbclay::testing::densitySum(*clay), 1e-6);
 }
 
 // --- Agreement with the dense reference ----------------------------------------------------

@@ -116,6 +116,7 @@ inline DenseMassResult denseConserveMass(const DenseRegion& box, std::vector<flo
         }
     }
 
+    std::vector<int> routeUses(box.size(), 0);
     std::deque<std::size_t> queue;
     std::vector<bool> queued(box.size(), false);
     for (std::size_t i = 0; i < box.size(); ++i) {
@@ -134,9 +135,12 @@ inline DenseMassResult denseConserveMass(const DenseRegion& box, std::vector<flo
 
         const double e = excess(i);
         if (e <= 0.0) continue;
-        // A routed cell gives only towards the closest room, and exactly its excess.
-        const int mask = route[i] ? route[i] : directions[i];
-        const bool overMove = params.overMove && !route[i];
+        // A routed cell gives only towards the closest room, and exactly its excess, for its
+        // first 16 pops; after that, and elsewhere, the paper's rule.
+        const bool routed = route[i] && routeUses[i] < 16;
+        if (routed) ++routeUses[i];
+        const int mask = routed ? route[i] : directions[i];
+        const bool overMove = params.overMove && !routed;
         int count = 0;
         for (int b = 0; b < 6; ++b)
             if (mask & (1 << b)) ++count;
