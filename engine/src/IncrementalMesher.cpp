@@ -46,6 +46,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -114,6 +115,7 @@ inline std::uint32_t bitsOf(float v)
 
 /// One chunk freshly meshed: the vertices its quads use and its triangles into them.
 struct IncrementalMesher::Meshed {
+    bool byVolumeToMesh = false;
     std::vector<Vec3s> points;
     std::vector<bool> shared;
     std::vector<Vec3I> triangles;
@@ -211,11 +213,222 @@ std::vector<Coord> IncrementalMesher::dirtyChunks(bool everything) const
     return chunks;
 }
 
+namespace {
+
+namespace vtm = openvdb::tools::volume_to_mesh_internal;
+
+/// Voxels of margin below and above a chunk that its quads read: a cell's corners reach c + 1,
+/// the ambiguous-face correction the cell beyond, so the cells [O - 1, O + S - 1] around the
+/// chunk's edges read the voxels [O - 2, O + S + 1].
+constexpr int kMargin = 2;
+
+/// One thread's arrays for meshing chunks, kept from chunk to chunk (a chunk of 32^3 needs
+/// 36^3 voxels: fresh allocations and zeroing for each chunk cost more than the meshing of a
+/// flat patch of surface). Dense, x slowest and z fastest, over [O - 2, O + S + 2).
+struct ChunkScratch {
+    std::vector<float> values;
+    std::vector<std::uint8_t> inside; ///< value < iso (OpenVDB's "inside" of a fog volume: void)
+    std::vector<std::uint8_t> signs;  ///< the cell at each voxel: its corners' inside bits
+    std::vector<std::uint8_t> corrected; ///< its signs after the ambiguous-face correction
+    std::vector<Index32> firstPoint;  ///< the cell's first local vertex, kUnset before it is used
+    std::vector<Index32> touched;     ///< cells whose firstPoint was set (to reset them)
+
+    void resize(std::size_t n)
+    {
+        if (values.size() == n) return;
+        values.assign(n, 0.0f);
+        inside.assign(n, 0);
+        signs.assign(n, 0);
+        corrected.assign(n, 0);
+        firstPoint.assign(n, kUnset);
+    }
+};
+
+/// What copying a region of the grid found.
+struct RegionFill {
+    bool anyActive = false;     ///< an active voxel or tile lies in (or beside) the region
+    bool inactiveMatter = false; ///< an inactive value not below the iso (see meshChunk)
+};
+
+/// Copies the values of the voxels [lo, lo + dim) into `out` (dim^3, x slowest) through the leaf
+/// buffers, one probe per 8^3 block.
+RegionFill copyRegion(const FloatTree& tree, const Coord& lo, int dim, float iso, float* out)
+{
+    RegionFill fill;
+    fill.inactiveMatter = !(tree.background() < iso);
+    openvdb::tree::ValueAccessor<const FloatTree> acc(tree);
+    const Coord hi = lo.offsetBy(dim - 1);
+    const int blockMask = ~(kLeafDim - 1);
+    for (int bx = lo.x() & blockMask; bx <= hi.x(); bx += kLeafDim) {
+        const int x0 = std::max(bx, lo.x()), x1 = std::min(bx + kLeafDim - 1, hi.x());
+        for (int by = lo.y() & blockMask; by <= hi.y(); by += kLeafDim) {
+            const int y0 = std::max(by, lo.y()), y1 = std::min(by + kLeafDim - 1, hi.y());
+            for (int bz = lo.z() & blockMask; bz <= hi.z(); bz += kLeafDim) {
+                const int z0 = std::max(bz, lo.z()), z1 = std::min(bz + kLeafDim - 1, hi.z());
+                const int n = z1 - z0 + 1;
+                const Coord block(bx, by, bz);
+                if (const FloatLeaf* leaf = acc.probeConstLeaf(block)) {
+                    const float* data = leaf->buffer().data();
+                    const auto& mask = leaf->getValueMask();
+                    fill.anyActive = fill.anyActive || !mask.isOff();
+                    for (int x = x0; x <= x1; ++x)
+                        for (int y = y0; y <= y1; ++y) {
+                            const int row = ((x - bx) << 3) | (y - by);
+                            const float* src = data + (row << 3) + (z0 - bz);
+                            float* dst = out + (std::size_t(x - lo.x()) * dim + (y - lo.y())) * dim + (z0 - lo.z());
+                            std::memcpy(dst, src, sizeof(float) * n);
+                            const unsigned on = mask.getWord<std::uint8_t>(row);
+                            if (on == 0xFF) continue;
+                            for (int z = 0; z < n; ++z)
+                                if (!((on >> (z0 - bz + z)) & 1u) && !(src[z] < iso)) fill.inactiveMatter = true;
+                        }
+                } else {
+                    float value = 0.0f;
+                    const bool on = acc.probeValue(block, value);
+                    fill.anyActive = fill.anyActive || on;
+                    if (!on && !(value < iso)) fill.inactiveMatter = true;
+                    for (int x = x0; x <= x1; ++x)
+                        for (int y = y0; y <= y1; ++y) {
+                            float* dst = out + (std::size_t(x - lo.x()) * dim + (y - lo.y())) * dim + (z0 - lo.z());
+                            std::fill(dst, dst + n, value);
+                        }
+                }
+            }
+        }
+    }
+    return fill;
+}
+
+} // namespace
+
 IncrementalMesher::Meshed IncrementalMesher::meshChunk(const Coord& origin) const
 {
     const openvdb::FloatGrid& grid = mClay.grid();
     const int size = mChunkSize;
+    const int dim = size + 2 * kMargin;
+    const float isoF = float(mIso);
+    const Coord lo = origin.offsetBy(-kMargin);
+    thread_local ChunkScratch scratch;
+    scratch.resize(std::size_t(dim) * dim * dim);
+
+    const RegionFill fill = copyRegion(grid.tree(), lo, dim, isoF, scratch.values.data());
+    if (!fill.anyActive) return Meshed{}; // no matter near: no surface
+    // OpenVDB finds the crossed edges among those with an active end (and at active tiles'
+    // borders); the clay keeps its matter active and its void at 0, so that is every crossed
+    // edge, which is what the cell loop below meshes. A grid given with inactive matter (a
+    // loaded file) is meshed by OpenVDB's own code, whatever it makes of such values.
+    if (fill.inactiveMatter) return meshChunkWithVolumeToMesh(origin);
+
+    const std::size_t X = std::size_t(dim) * dim, Y = std::size_t(dim), Z = 1;
+    const float* values = scratch.values.data();
+    std::uint8_t* inside = scratch.inside.data();
+    std::uint8_t* signs = scratch.signs.data();
+    const std::size_t count = X * dim;
+    for (std::size_t i = 0; i < count; ++i) inside[i] = values[i] < isoF ? 1 : 0;
+    // The sign configuration of each cell, its corners numbered as computeSignFlags does.
+    for (int x = 0; x + 1 < dim; ++x)
+        for (int y = 0; y + 1 < dim; ++y) {
+            const std::size_t base = std::size_t(x) * X + std::size_t(y) * Y;
+            const std::uint8_t* a = inside + base;
+            std::uint8_t* s = signs + base;
+            for (int z = 0; z + 1 < dim; ++z) {
+                s[z] = std::uint8_t(a[z] | a[z + X] << 1 | a[z + X + Z] << 2 | a[z + Z] << 3 | a[z + Y] << 4
+                                    | a[z + X + Y] << 5 | a[z + X + Y + Z] << 6 | a[z + Y + Z] << 7);
+            }
+        }
+
     Meshed out;
+    const openvdb::math::Transform& xform = grid.transform();
+    const double iso = mIso;
+    std::uint8_t* corrected = scratch.corrected.data();
+    Index32* firstPoint = scratch.firstPoint.data();
+    scratch.touched.clear();
+    std::array<openvdb::Vec3d, 4> cellPoints;
+    std::array<double, 8> corners;
+
+    // The cell at local index c: its vertices are computed the first time a quad uses it, as
+    // ComputePoints does (the same corner values in double, the same corrected signs, the same
+    // functions), and numbered in order of first use.
+    auto vertexOf = [&](std::size_t c, int edge) -> Index32 {
+        if (firstPoint[c] == kUnset) {
+            std::uint8_t s = signs[c];
+            // correctCellSigns, with the neighbour cell's signs from the array.
+            switch (int(vtm::sAmbiguousFace[s])) {
+            case 1: if (vtm::sAmbiguousFace[signs[c - Z]] == 3) s = std::uint8_t(~s); break;
+            case 2: if (vtm::sAmbiguousFace[signs[c + X]] == 4) s = std::uint8_t(~s); break;
+            case 3: if (vtm::sAmbiguousFace[signs[c + Z]] == 1) s = std::uint8_t(~s); break;
+            case 4: if (vtm::sAmbiguousFace[signs[c - X]] == 2) s = std::uint8_t(~s); break;
+            case 5: if (vtm::sAmbiguousFace[signs[c - Y]] == 6) s = std::uint8_t(~s); break;
+            case 6: if (vtm::sAmbiguousFace[signs[c + Y]] == 5) s = std::uint8_t(~s); break;
+            default: break;
+            }
+            corrected[c] = s;
+            corners[0] = values[c];
+            corners[1] = values[c + X];
+            corners[2] = values[c + X + Z];
+            corners[3] = values[c + Z];
+            corners[4] = values[c + Y];
+            corners[5] = values[c + X + Y];
+            corners[6] = values[c + X + Y + Z];
+            corners[7] = values[c + Y + Z];
+            const std::size_t n = vtm::computeCellPoints(cellPoints, corners, s, iso);
+            const int cx = int(c / X), cy = int((c / Y) % dim), cz = int(c % dim);
+            const openvdb::Vec3d ijk(lo.x() + cx, lo.y() + cy, lo.z() + cz);
+            // A cell's vertices are used by the chunks holding its voxels c .. c + 1: by this
+            // chunk alone unless the cell lies on the chunk's first or last cell layer.
+            const bool border = cx == kMargin - 1 || cy == kMargin - 1 || cz == kMargin - 1 || cx == kMargin + size - 1
+                                || cy == kMargin + size - 1 || cz == kMargin + size - 1;
+            firstPoint[c] = Index32(out.points.size());
+            scratch.touched.push_back(Index32(c));
+            for (std::size_t i = 0; i < n; ++i) {
+                const openvdb::Vec3d p = xform.indexToWorld(cellPoints[i] + ijk);
+                out.points.emplace_back(float(p[0]), float(p[1]), float(p[2]));
+                out.shared.push_back(border);
+            }
+        }
+        const std::uint8_t s = corrected[c];
+        return firstPoint[c] + (vtm::sEdgeGroupTable[s][0] > 1 ? Index32(vtm::sEdgeGroupTable[s][edge] - 1) : 0u);
+    };
+    // A quad q0..q3 as ComputePolygons builds it (reversed when `reverse`), split into two
+    // triangles as extractIsoSurface splits it.
+    auto addQuad = [&](Index32 q0, Index32 q1, Index32 q2, Index32 q3, bool reverse) {
+        if (!reverse) {
+            out.triangles.emplace_back(q3, q2, q1);
+            out.triangles.emplace_back(q3, q1, q0);
+        } else {
+            out.triangles.emplace_back(q0, q1, q2);
+            out.triangles.emplace_back(q0, q2, q3);
+        }
+    };
+
+    // The chunk's edges: those starting at its voxels. A fog volume's orientation is inverted
+    // (the grid class is never a level set here), so "inside" is the void side.
+    for (int x = kMargin; x < kMargin + size; ++x)
+        for (int y = kMargin; y < kMargin + size; ++y) {
+            const std::size_t row = std::size_t(x) * X + std::size_t(y) * Y;
+            for (int z = kMargin; z < kMargin + size; ++z) {
+                const std::size_t e = row + std::size_t(z);
+                const unsigned s = signs[e];
+                if (s == 0 || s == 0xFF) continue;
+                const bool isInside = !(s & 1u);
+                if ((s ^ (s >> 1)) & 1u) // x: cells e, e - y, e - y - z, e - z
+                    addQuad(vertexOf(e, 1), vertexOf(e - Y, 5), vertexOf(e - Y - Z, 7), vertexOf(e - Z, 3), isInside);
+                if ((s ^ (s >> 4)) & 1u) // y: cells e, e - z, e - x - z, e - x
+                    addQuad(vertexOf(e, 9), vertexOf(e - Z, 12), vertexOf(e - X - Z, 11), vertexOf(e - X, 10), isInside);
+                if ((s ^ (s >> 3)) & 1u) // z: cells e, e - y, e - x - y, e - x
+                    addQuad(vertexOf(e, 4), vertexOf(e - Y, 8), vertexOf(e - X - Y, 6), vertexOf(e - X, 2), !isInside);
+            }
+        }
+    for (const Index32 c : scratch.touched) firstPoint[c] = kUnset;
+    return out;
+}
+
+IncrementalMesher::Meshed IncrementalMesher::meshChunkWithVolumeToMesh(const Coord& origin) const
+{
+    const openvdb::FloatGrid& grid = mClay.grid();
+    const int size = mChunkSize;
+    Meshed out;
+    out.byVolumeToMesh = true;
 
     // The grid's blocks over the chunk and one block around it, as they are: leaves copied
     // whole, a block inside a larger tile as a leaf-sized tile of the same value and state.
@@ -503,6 +716,7 @@ const TriangleMesh& IncrementalMesher::run(bool everything)
         mPieces.erase(it);
     }
     stats.chunksKept = mPieces.size();
+    for (const Meshed& m : meshed) stats.chunksByVolumeToMesh += m.byVolumeToMesh ? 1 : 0;
     for (std::size_t i = 0; i < chunks.size(); ++i)
         if (!meshed[i].triangles.empty()) addPiece(chunks[i], std::move(meshed[i]));
     removeLeftovers();

@@ -115,6 +115,7 @@ TEST_P(RandomSequences, EveryUpdateEqualsAFullRemesh)
         const TriangleMesh mesh = mesher.update();
         expectSameSurface(mesh, fullOf(clay), "step " + std::to_string(step));
         EXPECT_FALSE(mesher.stats().full);
+        EXPECT_EQ(mesher.stats().chunksByVolumeToMesh, 0u); // the clay keeps its void inactive at 0
         remeshed += mesher.stats().chunksRemeshed;
         kept += mesher.stats().chunksKept;
     }
@@ -128,6 +129,58 @@ INSTANTIATE_TEST_SUITE_P(IncrementalMesher, RandomSequences,
                          ::testing::Values(RandomCase{1, 8, false}, RandomCase{2, 8, true}, RandomCase{3, 16, false},
                                            RandomCase{4, 32, true}, RandomCase{5, 32, false},
                                            RandomCase{6, 64, true}));
+
+/// Densities drawn uniformly in [0, 1]: most surface cells are ambiguous or hold several
+/// vertices, and the ambiguous-face correction reads the cell beyond, across chunk borders.
+class NoisyDensities : public ::testing::TestWithParam<int> {};
+
+TEST_P(NoisyDensities, EveryUpdateEqualsAFullRemesh)
+{
+    const int chunkSize = GetParam();
+    std::mt19937 rng(17 + chunkSize);
+    std::uniform_real_distribution<float> density(0.0f, 1.0f);
+    const Coord dims(40, 36, 44);
+    std::vector<float> values(std::size_t(dims.x()) * dims.y() * dims.z());
+    for (float& v : values) v = density(rng);
+    Clay clay = Clay::fromDense(values.data(), dims, 1.0, Coord(-20, -17, -23));
+    IncrementalMesher mesher(clay, std::nullopt, chunkSize);
+    const TriangleMesh first = mesher.update();
+    expectSameSurface(first, fullOf(clay), "noise");
+    EXPECT_EQ(mesher.stats().chunksByVolumeToMesh, 0u);
+    // Far more vertices than a smooth surface of that extent: the cells are full of surface.
+    EXPECT_GT(first.vertices.size(), std::size_t(dims.x()) * dims.y() * dims.z() / 4);
+    for (int step = 0; step < 6; ++step) {
+        randomEdit(clay, rng, 20.0);
+        expectSameSurface(mesher.update(), fullOf(clay), "noise, step " + std::to_string(step));
+        EXPECT_FALSE(mesher.stats().full);
+    }
+    std::cout << "[ figures  ] noise, chunk " << chunkSize << ": " << first.vertices.size() << " vertices, "
+              << first.triangles.size() << " triangles at the first update\n";
+}
+
+INSTANTIATE_TEST_SUITE_P(IncrementalMesher, NoisyDensities, ::testing::Values(8, 16, 32));
+
+TEST(IncrementalMesher, InactiveMatterIsMeshedAsAFullRemeshDoes)
+{
+    // A grid given from outside may hold inactive voxels and tiles at or above the iso, which
+    // the clay's own edits never write. Their chunks go to OpenVDB's VolumeToMesh, the others
+    // to the mesher's cell loop, and together they still give the full remesh.
+    Clay sphere = makeSphere(10.0);
+    auto grid = sphere.grid().deepCopy();
+    auto acc = grid->getAccessor();
+    for (int z = -3; z <= 3; ++z) acc.setValueOff(Coord(9, 0, z), 0.9f); // on the surface, switched off
+    grid->tree().addTile(1, Coord(32, 0, 0), 1.0f, false); // an inactive full block apart
+    Clay clay = Clay::fromGrid(grid);
+    IncrementalMesher mesher(clay, std::nullopt, 8);
+    expectSameSurface(mesher.update(), fullOf(clay), "inactive matter");
+    const std::size_t fallback = mesher.stats().chunksByVolumeToMesh;
+    EXPECT_GT(fallback, 0u);
+    EXPECT_LT(fallback, mesher.stats().chunksRemeshed / 2);
+    clay.removeSphere(Vec3d(-11.5, 0, 0), 1.5); // a dent in the blocks at x = -16 .. -9, far from it
+    expectSameSurface(mesher.update(), fullOf(clay), "an edit elsewhere");
+    EXPECT_EQ(mesher.stats().chunksByVolumeToMesh, 0u);
+    std::cout << "[ figures  ] inactive matter: " << fallback << " chunks by VolumeToMesh at the first update\n";
+}
 
 TEST(IncrementalMesher, DeformationStepsEqualAFullRemesh)
 {

@@ -36,6 +36,7 @@ def test_updates_after_random_edits_equal_a_full_remesh(seed, chunk_size):
             clay.undo()
         assert_same_surface(mesher.update(), clay.mesh())
         assert not mesher.stats["full"]
+        assert mesher.stats["chunks_by_volume_to_mesh"] == 0  # the clay's own cells, never the fallback
         kept += mesher.stats["chunks_kept"]
     assert kept > 0
 

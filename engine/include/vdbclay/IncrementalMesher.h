@@ -41,6 +41,9 @@ struct IncrementalMeshStats {
     std::size_t chunksRemeshed = 0; ///< chunks meshed again (including those found empty)
     std::size_t chunksKept = 0;     ///< chunks holding surface that were kept as they were
     std::size_t chunks = 0;         ///< chunks holding surface after the update
+    /// Chunks meshed by OpenVDB's VolumeToMesh instead of the mesher's own cell loop: those whose
+    /// grid holds inactive values at or above the iso (never the case for the clay's own edits).
+    std::size_t chunksByVolumeToMesh = 0;
     std::size_t vertices = 0, triangles = 0; ///< of the mesh returned
     double meshMilliseconds = 0.0;     ///< meshing the re-meshed chunks
     double weldMilliseconds = 0.0; ///< dropping the old pieces from the mesh and welding the new ones in
@@ -100,6 +103,7 @@ private:
 
     std::vector<openvdb::Coord> dirtyChunks(bool everything) const;
     Meshed meshChunk(const openvdb::Coord& origin) const;
+    Meshed meshChunkWithVolumeToMesh(const openvdb::Coord& origin) const;
     void detachPiece(Piece& piece);
     void addPiece(const openvdb::Coord& origin, Meshed&& meshed);
     void removeLeftovers();
