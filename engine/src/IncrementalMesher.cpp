@@ -221,39 +221,76 @@ namespace vtm = openvdb::tools::volume_to_mesh_internal;
 /// the ambiguous-face correction the cell beyond, so the cells [O - 1, O + S - 1] around the
 /// chunk's edges read the voxels [O - 2, O + S + 1].
 constexpr int kMargin = 2;
+/// The start voxel of each of a cell's edges (OpenVDB's edge numbers 1 .. 12, between its
+/// corners 0 (0,0,0), 1 (1,0,0), 2 (1,0,1), 3 (0,0,1), 4 (0,1,0), 5 (1,1,0), 6 (1,1,1), 7 (0,1,1)),
+/// relative to the cell: the voxel whose chunk owns the edge's quad.
+constexpr int kEdgeStart[13][3] = {{0, 0, 0}, {0, 0, 0}, {1, 0, 0}, {0, 0, 1}, {0, 0, 0}, {0, 1, 0}, {1, 1, 0},
+                                   {0, 1, 1}, {0, 1, 0}, {0, 0, 0}, {1, 0, 0}, {1, 0, 1}, {0, 0, 1}};
 
-/// One thread's arrays for meshing chunks, kept from chunk to chunk (a chunk of 32^3 needs
-/// 36^3 voxels: fresh allocations and zeroing for each chunk cost more than the meshing of a
-/// flat patch of surface). Dense, x slowest and z fastest, over [O - 2, O + S + 2).
+/// A surface cell's vertices (one per edge group), and their numbers in the chunk once used.
+struct CellVertices {
+    std::uint8_t signs = 0; ///< after the ambiguous-face correction
+    std::array<Vec3s, 4> points;
+    std::array<Index32, 4> local{kUnset, kUnset, kUnset, kUnset};
+};
+
+/// The voxels [O - 2, O + S + 2) of a chunk at O, copied densely (x slowest, z fastest), with
+/// their signs packed as bits along z. One per thread, kept from chunk to chunk: fresh arrays
+/// for each chunk cost more than meshing its patch of surface.
 struct ChunkScratch {
-    std::vector<float> values;
-    std::vector<std::uint8_t> inside; ///< value < iso (OpenVDB's "inside" of a fog volume: void)
-    std::vector<std::uint8_t> signs;  ///< the cell at each voxel: its corners' inside bits
-    std::vector<std::uint8_t> corrected; ///< its signs after the ambiguous-face correction
-    std::vector<Index32> firstPoint;  ///< the cell's first local vertex, kUnset before it is used
-    std::vector<Index32> touched;     ///< cells whose firstPoint was set (to reset them)
+    int dim = 0, words = 0;            ///< voxels along an edge (S + 4); 64-bit words per row of signs
+    std::vector<float> values;         ///< dim^3
+    std::vector<std::uint64_t> inside; ///< row (x, y), bit z: value < iso (OpenVDB's "inside": the void)
+    std::vector<Index32> firstPoint;   ///< a cell's place in `cells`, kUnset until a quad uses it
+    std::vector<CellVertices> cells;
+    std::vector<Index32> touched;      ///< cells whose firstPoint was set (to reset them)
+    std::vector<Vec3s> points;         ///< the chunk's vertices and triangles, copied out at the end
+    std::vector<bool> shared;
+    std::vector<Vec3I> triangles;
 
-    void resize(std::size_t n)
+    void resize(int d)
     {
-        if (values.size() == n) return;
+        if (dim == d) return;
+        dim = d;
+        words = (d + 63) / 64;
+        const std::size_t n = std::size_t(d) * d * d;
         values.assign(n, 0.0f);
-        inside.assign(n, 0);
-        signs.assign(n, 0);
-        corrected.assign(n, 0);
+        inside.assign(std::size_t(d) * d * words, 0);
         firstPoint.assign(n, kUnset);
+    }
+    const std::uint64_t* row(int x, int y) const { return inside.data() + (std::size_t(x) * dim + y) * words; }
+    std::uint64_t* row(int x, int y) { return inside.data() + (std::size_t(x) * dim + y) * words; }
+    unsigned bit(int x, int y, int z) const { return unsigned(row(x, y)[z >> 6] >> (z & 63)) & 1u; }
+    /// The cell at local (x, y, z): its corners' inside bits in computeSignFlags' order.
+    std::uint8_t signs(int x, int y, int z) const
+    {
+        return std::uint8_t(bit(x, y, z) | bit(x + 1, y, z) << 1 | bit(x + 1, y, z + 1) << 2 | bit(x, y, z + 1) << 3
+                            | bit(x, y + 1, z) << 4 | bit(x + 1, y + 1, z) << 5 | bit(x + 1, y + 1, z + 1) << 6
+                            | bit(x, y + 1, z + 1) << 7);
     }
 };
 
+/// ORs the low n bits of m into a row of bits at bit `pos`.
+inline void setBits(std::uint64_t* row, int pos, int n, std::uint64_t m)
+{
+    const int w = pos >> 6, b = pos & 63;
+    row[w] |= m << b;
+    if (b + n > 64) row[w + 1] |= m >> (64 - b);
+}
+
 /// What copying a region of the grid found.
 struct RegionFill {
-    bool anyActive = false;     ///< an active voxel or tile lies in (or beside) the region
+    bool anyActive = false;      ///< an active voxel or tile lies in (or beside) the region
     bool inactiveMatter = false; ///< an inactive value not below the iso (see meshChunk)
 };
 
-/// Copies the values of the voxels [lo, lo + dim) into `out` (dim^3, x slowest) through the leaf
-/// buffers, one probe per 8^3 block.
-RegionFill copyRegion(const FloatTree& tree, const Coord& lo, int dim, float iso, float* out)
+/// Copies the voxels [lo, lo + dim) of the tree into the scratch arrays, values and sign bits,
+/// through the leaf buffers (one probe per 8^3 block; a tile fills its part at once).
+RegionFill copyRegion(const FloatTree& tree, const Coord& lo, float iso, ChunkScratch& scratch)
 {
+    const int dim = scratch.dim;
+    float* out = scratch.values.data();
+    std::fill(scratch.inside.begin(), scratch.inside.end(), 0);
     RegionFill fill;
     fill.inactiveMatter = !(tree.background() < iso);
     openvdb::tree::ValueAccessor<const FloatTree> acc(tree);
@@ -265,7 +302,7 @@ RegionFill copyRegion(const FloatTree& tree, const Coord& lo, int dim, float iso
             const int y0 = std::max(by, lo.y()), y1 = std::min(by + kLeafDim - 1, hi.y());
             for (int bz = lo.z() & blockMask; bz <= hi.z(); bz += kLeafDim) {
                 const int z0 = std::max(bz, lo.z()), z1 = std::min(bz + kLeafDim - 1, hi.z());
-                const int n = z1 - z0 + 1;
+                const int n = z1 - z0 + 1, pos = z0 - lo.z();
                 const Coord block(bx, by, bz);
                 if (const FloatLeaf* leaf = acc.probeConstLeaf(block)) {
                     const float* data = leaf->buffer().data();
@@ -273,24 +310,30 @@ RegionFill copyRegion(const FloatTree& tree, const Coord& lo, int dim, float iso
                     fill.anyActive = fill.anyActive || !mask.isOff();
                     for (int x = x0; x <= x1; ++x)
                         for (int y = y0; y <= y1; ++y) {
-                            const int row = ((x - bx) << 3) | (y - by);
-                            const float* src = data + (row << 3) + (z0 - bz);
-                            float* dst = out + (std::size_t(x - lo.x()) * dim + (y - lo.y())) * dim + (z0 - lo.z());
+                            const int leafRow = ((x - bx) << 3) | (y - by);
+                            const float* src = data + (leafRow << 3) + (z0 - bz);
+                            float* dst = out + (std::size_t(x - lo.x()) * dim + (y - lo.y())) * dim + pos;
                             std::memcpy(dst, src, sizeof(float) * n);
-                            const unsigned on = mask.getWord<std::uint8_t>(row);
-                            if (on == 0xFF) continue;
-                            for (int z = 0; z < n; ++z)
-                                if (!((on >> (z0 - bz + z)) & 1u) && !(src[z] < iso)) fill.inactiveMatter = true;
+                            std::uint64_t m = 0;
+                            for (int z = 0; z < n; ++z) m |= std::uint64_t(src[z] < iso) << z;
+                            if (m) setBits(scratch.row(x - lo.x(), y - lo.y()), pos, n, m);
+                            const unsigned on = unsigned(mask.getWord<std::uint8_t>(leafRow)) >> (z0 - bz);
+                            const unsigned all = (1u << n) - 1;
+                            // Inactive voxels that are not inside: (~on & ~m) over the row.
+                            if (~on & ~unsigned(m) & all) fill.inactiveMatter = true;
                         }
                 } else {
                     float value = 0.0f;
                     const bool on = acc.probeValue(block, value);
                     fill.anyActive = fill.anyActive || on;
-                    if (!on && !(value < iso)) fill.inactiveMatter = true;
+                    const bool in = value < iso;
+                    if (!on && !in) fill.inactiveMatter = true;
+                    const std::uint64_t m = in ? (std::uint64_t(1) << n) - 1 : 0;
                     for (int x = x0; x <= x1; ++x)
                         for (int y = y0; y <= y1; ++y) {
-                            float* dst = out + (std::size_t(x - lo.x()) * dim + (y - lo.y())) * dim + (z0 - lo.z());
+                            float* dst = out + (std::size_t(x - lo.x()) * dim + (y - lo.y())) * dim + pos;
                             std::fill(dst, dst + n, value);
+                            if (m) setBits(scratch.row(x - lo.x(), y - lo.y()), pos, n, m);
                         }
                 }
             }
@@ -306,63 +349,50 @@ IncrementalMesher::Meshed IncrementalMesher::meshChunk(const Coord& origin) cons
     const openvdb::FloatGrid& grid = mClay.grid();
     const int size = mChunkSize;
     const int dim = size + 2 * kMargin;
-    const float isoF = float(mIso);
     const Coord lo = origin.offsetBy(-kMargin);
     thread_local ChunkScratch scratch;
-    scratch.resize(std::size_t(dim) * dim * dim);
+    scratch.resize(dim);
 
-    const RegionFill fill = copyRegion(grid.tree(), lo, dim, isoF, scratch.values.data());
+    const RegionFill fill = copyRegion(grid.tree(), lo, float(mIso), scratch);
     if (!fill.anyActive) return Meshed{}; // no matter near: no surface
     // OpenVDB finds the crossed edges among those with an active end (and at active tiles'
     // borders); the clay keeps its matter active and its void at 0, so that is every crossed
-    // edge, which is what the cell loop below meshes. A grid given with inactive matter (a
-    // loaded file) is meshed by OpenVDB's own code, whatever it makes of such values.
+    // edge, which is what the loop below meshes. A grid given with inactive matter (a loaded
+    // file) is meshed by OpenVDB's own code, whatever it makes of such values.
     if (fill.inactiveMatter) return meshChunkWithVolumeToMesh(origin);
 
     const std::size_t X = std::size_t(dim) * dim, Y = std::size_t(dim), Z = 1;
+    const int words = scratch.words;
     const float* values = scratch.values.data();
-    std::uint8_t* inside = scratch.inside.data();
-    std::uint8_t* signs = scratch.signs.data();
-    const std::size_t count = X * dim;
-    for (std::size_t i = 0; i < count; ++i) inside[i] = values[i] < isoF ? 1 : 0;
-    // The sign configuration of each cell, its corners numbered as computeSignFlags does.
-    for (int x = 0; x + 1 < dim; ++x)
-        for (int y = 0; y + 1 < dim; ++y) {
-            const std::size_t base = std::size_t(x) * X + std::size_t(y) * Y;
-            const std::uint8_t* a = inside + base;
-            std::uint8_t* s = signs + base;
-            for (int z = 0; z + 1 < dim; ++z) {
-                s[z] = std::uint8_t(a[z] | a[z + X] << 1 | a[z + X + Z] << 2 | a[z + Z] << 3 | a[z + Y] << 4
-                                    | a[z + X + Y] << 5 | a[z + X + Y + Z] << 6 | a[z + Y + Z] << 7);
-            }
-        }
-
-    Meshed out;
-    const openvdb::math::Transform& xform = grid.transform();
-    const double iso = mIso;
-    std::uint8_t* corrected = scratch.corrected.data();
     Index32* firstPoint = scratch.firstPoint.data();
     scratch.touched.clear();
+    scratch.cells.clear();
+    scratch.points.clear();
+    scratch.shared.clear();
+    scratch.triangles.clear();
+    const openvdb::math::Transform& xform = grid.transform();
+    const double iso = mIso;
     std::array<openvdb::Vec3d, 4> cellPoints;
     std::array<double, 8> corners;
 
-    // The cell at local index c: its vertices are computed the first time a quad uses it, as
+    // The cell at local (x, y, z): its vertices are computed the first time a quad uses it, as
     // ComputePoints does (the same corner values in double, the same corrected signs, the same
-    // functions), and numbered in order of first use.
-    auto vertexOf = [&](std::size_t c, int edge) -> Index32 {
+    // functions); each joins the chunk's vertices when a quad uses it, numbered in order of
+    // first use. (A cell on the chunk's border may have a vertex only a neighbour uses.)
+    auto vertexOf = [&](int x, int y, int z, int edge) -> Index32 {
+        const std::size_t c = std::size_t(x) * X + std::size_t(y) * Y + std::size_t(z);
         if (firstPoint[c] == kUnset) {
-            std::uint8_t s = signs[c];
-            // correctCellSigns, with the neighbour cell's signs from the array.
+            std::uint8_t s = scratch.signs(x, y, z);
+            // correctCellSigns: an ambiguous face is decided with the cell across it.
             switch (int(vtm::sAmbiguousFace[s])) {
-            case 1: if (vtm::sAmbiguousFace[signs[c - Z]] == 3) s = std::uint8_t(~s); break;
-            case 2: if (vtm::sAmbiguousFace[signs[c + X]] == 4) s = std::uint8_t(~s); break;
-            case 3: if (vtm::sAmbiguousFace[signs[c + Z]] == 1) s = std::uint8_t(~s); break;
-            case 4: if (vtm::sAmbiguousFace[signs[c - X]] == 2) s = std::uint8_t(~s); break;
-            case 5: if (vtm::sAmbiguousFace[signs[c - Y]] == 6) s = std::uint8_t(~s); break;
-            case 6: if (vtm::sAmbiguousFace[signs[c + Y]] == 5) s = std::uint8_t(~s); break;
+            case 1: if (vtm::sAmbiguousFace[scratch.signs(x, y, z - 1)] == 3) s = std::uint8_t(~s); break;
+            case 2: if (vtm::sAmbiguousFace[scratch.signs(x + 1, y, z)] == 4) s = std::uint8_t(~s); break;
+            case 3: if (vtm::sAmbiguousFace[scratch.signs(x, y, z + 1)] == 1) s = std::uint8_t(~s); break;
+            case 4: if (vtm::sAmbiguousFace[scratch.signs(x - 1, y, z)] == 2) s = std::uint8_t(~s); break;
+            case 5: if (vtm::sAmbiguousFace[scratch.signs(x, y - 1, z)] == 6) s = std::uint8_t(~s); break;
+            case 6: if (vtm::sAmbiguousFace[scratch.signs(x, y + 1, z)] == 5) s = std::uint8_t(~s); break;
             default: break;
             }
-            corrected[c] = s;
             corners[0] = values[c];
             corners[1] = values[c + X];
             corners[2] = values[c + X + Z];
@@ -371,55 +401,96 @@ IncrementalMesher::Meshed IncrementalMesher::meshChunk(const Coord& origin) cons
             corners[5] = values[c + X + Y];
             corners[6] = values[c + X + Y + Z];
             corners[7] = values[c + Y + Z];
+            CellVertices cell;
+            cell.signs = s;
             const std::size_t n = vtm::computeCellPoints(cellPoints, corners, s, iso);
-            const int cx = int(c / X), cy = int((c / Y) % dim), cz = int(c % dim);
-            const openvdb::Vec3d ijk(lo.x() + cx, lo.y() + cy, lo.z() + cz);
-            // A cell's vertices are used by the chunks holding its voxels c .. c + 1: by this
-            // chunk alone unless the cell lies on the chunk's first or last cell layer.
-            const bool border = cx == kMargin - 1 || cy == kMargin - 1 || cz == kMargin - 1 || cx == kMargin + size - 1
-                                || cy == kMargin + size - 1 || cz == kMargin + size - 1;
-            firstPoint[c] = Index32(out.points.size());
-            scratch.touched.push_back(Index32(c));
+            const openvdb::Vec3d ijk(lo.x() + x, lo.y() + y, lo.z() + z);
             for (std::size_t i = 0; i < n; ++i) {
                 const openvdb::Vec3d p = xform.indexToWorld(cellPoints[i] + ijk);
-                out.points.emplace_back(float(p[0]), float(p[1]), float(p[2]));
-                out.shared.push_back(border);
+                cell.points[i] = Vec3s(float(p[0]), float(p[1]), float(p[2]));
             }
+            firstPoint[c] = Index32(scratch.cells.size());
+            scratch.cells.push_back(cell);
+            scratch.touched.push_back(Index32(c));
         }
-        const std::uint8_t s = corrected[c];
-        return firstPoint[c] + (vtm::sEdgeGroupTable[s][0] > 1 ? Index32(vtm::sEdgeGroupTable[s][edge] - 1) : 0u);
+        CellVertices& cell = scratch.cells[firstPoint[c]];
+        const std::uint8_t s = cell.signs;
+        const int group = vtm::sEdgeGroupTable[s][0] > 1 ? vtm::sEdgeGroupTable[s][edge] - 1 : 0;
+        if (cell.local[group] == kUnset) {
+            cell.local[group] = Index32(scratch.points.size());
+            scratch.points.push_back(cell.points[group]);
+            // The vertex is used by the quads of its group's crossed edges, which belong to the
+            // chunks holding their start voxels: it is shared when one of them lies outside.
+            // Every chunk using it computes the same signs from the same values, so they all
+            // call it shared. Only a cell on the chunk's first or last layer can be.
+            const int at[3] = {x, y, z};
+            bool shared = false;
+            for (int a = 0; a < 3; ++a) shared = shared || at[a] == kMargin - 1 || at[a] == kMargin + size - 1;
+            if (shared) {
+                shared = false;
+                for (int k = 1; k <= 12 && !shared; ++k) {
+                    if (vtm::sEdgeGroupTable[s][k] == 0) continue;
+                    if ((vtm::sEdgeGroupTable[s][0] > 1 ? vtm::sEdgeGroupTable[s][k] - 1 : 0) != group) continue;
+                    for (int a = 0; a < 3; ++a) {
+                        const int start = at[a] + kEdgeStart[k][a];
+                        shared = shared || start < kMargin || start >= kMargin + size;
+                    }
+                }
+            }
+            scratch.shared.push_back(shared);
+        }
+        return cell.local[group];
     };
     // A quad q0..q3 as ComputePolygons builds it (reversed when `reverse`), split into two
     // triangles as extractIsoSurface splits it.
     auto addQuad = [&](Index32 q0, Index32 q1, Index32 q2, Index32 q3, bool reverse) {
         if (!reverse) {
-            out.triangles.emplace_back(q3, q2, q1);
-            out.triangles.emplace_back(q3, q1, q0);
+            scratch.triangles.emplace_back(q3, q2, q1);
+            scratch.triangles.emplace_back(q3, q1, q0);
         } else {
-            out.triangles.emplace_back(q0, q1, q2);
-            out.triangles.emplace_back(q0, q2, q3);
+            scratch.triangles.emplace_back(q0, q1, q2);
+            scratch.triangles.emplace_back(q0, q2, q3);
         }
     };
 
-    // The chunk's edges: those starting at its voxels. A fog volume's orientation is inverted
-    // (the grid class is never a level set here), so "inside" is the void side.
+    // The chunk's edges, those starting at its voxels, found a row of 64 at a time from the
+    // sign bits: an edge is crossed where its two ends differ. A fog volume's orientation is
+    // inverted (the grid is never a level set here), so "inside" is the void side.
     for (int x = kMargin; x < kMargin + size; ++x)
         for (int y = kMargin; y < kMargin + size; ++y) {
-            const std::size_t row = std::size_t(x) * X + std::size_t(y) * Y;
-            for (int z = kMargin; z < kMargin + size; ++z) {
-                const std::size_t e = row + std::size_t(z);
-                const unsigned s = signs[e];
-                if (s == 0 || s == 0xFF) continue;
-                const bool isInside = !(s & 1u);
-                if ((s ^ (s >> 1)) & 1u) // x: cells e, e - y, e - y - z, e - z
-                    addQuad(vertexOf(e, 1), vertexOf(e - Y, 5), vertexOf(e - Y - Z, 7), vertexOf(e - Z, 3), isInside);
-                if ((s ^ (s >> 4)) & 1u) // y: cells e, e - z, e - x - z, e - x
-                    addQuad(vertexOf(e, 9), vertexOf(e - Z, 12), vertexOf(e - X - Z, 11), vertexOf(e - X, 10), isInside);
-                if ((s ^ (s >> 3)) & 1u) // z: cells e, e - y, e - x - y, e - x
-                    addQuad(vertexOf(e, 4), vertexOf(e - Y, 8), vertexOf(e - X - Y, 6), vertexOf(e - X, 2), !isInside);
+            const std::uint64_t* r = scratch.row(x, y);
+            const std::uint64_t* rx = scratch.row(x + 1, y);
+            const std::uint64_t* ry = scratch.row(x, y + 1);
+            for (int w = 0; w < words; ++w) {
+                const int first = std::max(kMargin - 64 * w, 0), last = std::min(kMargin + size - 64 * w, 64);
+                if (first >= last) continue;
+                const std::uint64_t range =
+                    (last == 64 ? ~std::uint64_t(0) : (std::uint64_t(1) << last) - 1) & ~((std::uint64_t(1) << first) - 1);
+                const std::uint64_t above = (r[w] >> 1) | (w + 1 < words ? r[w + 1] << 63 : 0);
+                const std::uint64_t crossX = (r[w] ^ rx[w]) & range, crossY = (r[w] ^ ry[w]) & range,
+                                    crossZ = (r[w] ^ above) & range;
+                for (std::uint64_t any = crossX | crossY | crossZ; any; any &= any - 1) {
+                    const int b = __builtin_ctzll(any), z = 64 * w + b;
+                    const std::uint64_t m = std::uint64_t(1) << b;
+                    const bool isInside = !((r[w] >> b) & 1u);
+                    if (crossX & m) // cells e, e - y, e - y - z, e - z
+                        addQuad(vertexOf(x, y, z, 1), vertexOf(x, y - 1, z, 5), vertexOf(x, y - 1, z - 1, 7),
+                                vertexOf(x, y, z - 1, 3), isInside);
+                    if (crossY & m) // cells e, e - z, e - x - z, e - x
+                        addQuad(vertexOf(x, y, z, 9), vertexOf(x, y, z - 1, 12), vertexOf(x - 1, y, z - 1, 11),
+                                vertexOf(x - 1, y, z, 10), isInside);
+                    if (crossZ & m) // cells e, e - y, e - x - y, e - x
+                        addQuad(vertexOf(x, y, z, 4), vertexOf(x, y - 1, z, 8), vertexOf(x - 1, y - 1, z, 6),
+                                vertexOf(x - 1, y, z, 2), !isInside);
+                }
             }
         }
     for (const Index32 c : scratch.touched) firstPoint[c] = kUnset;
+
+    Meshed out;
+    out.points.assign(scratch.points.begin(), scratch.points.end());
+    out.shared.assign(scratch.shared.begin(), scratch.shared.end());
+    out.triangles.assign(scratch.triangles.begin(), scratch.triangles.end());
     return out;
 }
 
@@ -720,6 +791,20 @@ const TriangleMesh& IncrementalMesher::run(bool everything)
     for (std::size_t i = 0; i < chunks.size(); ++i)
         if (!meshed[i].triangles.empty()) addPiece(chunks[i], std::move(meshed[i]));
     removeLeftovers();
+    old.clear();
+    if (stats.full) {
+        // Room to grow: a press adds triangles, and a vector of millions grown past its capacity
+        // is copied whole (measured: 36 ms at 2 M triangles, ten updates' worth). Reserved pages
+        // cost nothing until they are written.
+        auto roomy = [](auto& v) {
+            const std::size_t want = v.size() + v.size() / 4 + 1024;
+            if (v.capacity() < want) v.reserve(want);
+        };
+        roomy(mMesh.vertices);
+        roomy(mMesh.triangles);
+        roomy(mVertexHolders);
+        roomy(mTriangleHolders);
+    }
     mNeedsFull = false;
 
     stats.chunksRemeshed = chunks.size();
