@@ -12,22 +12,34 @@
 // and every quad that uses a changed vertex is among them. That is the reach (kReach) by which a
 // change box is grown before the chunks it touches are re-meshed.
 //
-// A chunk owns the quads of the edges starting at its voxels. It is meshed with OpenVDB's own
-// VolumeToMesh on a copy of the grid's leaf blocks (and leaf-sized tiles) over the chunk and one
-// block around it, with a surface mask of the chunk: masked cells still get their vertices,
-// only their edges get no quad, so the chunk's quads come out with the vertices they use. The
-// copy holds the true values of every voxel those vertices read (the block of margin covers the
-// reach), and the same code computes them from the same values: positions equal the full
-// remesh's bit for bit. Meshing the whole grid with a mask instead would scan every leaf of the
-// clay for each chunk (the intersection pass is not masked), which is the cost we avoid.
+// A chunk owns the quads of the edges starting at its voxels. It is meshed by a loop of our own
+// over those edges, which does what VolumeToMesh does for them: the voxels [O - 2, O + S + 2)
+// are copied from the leaf buffers into a dense array (a tile fills its part at once) with their
+// signs (value < iso) packed as bits along z, so the crossed edges of a row of voxels come out of
+// three XORs; each crossed edge gives the quad of its four cells, vertex order and orientation as
+// ComputePolygons builds it and split as extractIsoSurface splits it; a cell's vertices are
+// computed the first time a quad uses it with OpenVDB's own sEdgeGroupTable, sAmbiguousFace
+// (the ambiguous-face correction, reading the cell beyond) and computeCellPoints, from the same
+// corner values in double, then moved by the cell's index and the grid's transform as
+// ComputePoints does: positions equal the full remesh's bit for bit. (Running VolumeToMesh on a
+// copy of the chunk's blocks with a surface mask gives the same, but its fixed passes over
+// trees, and over the cut faces of the copy that it finds and then masks out, cost about 2 ms
+// of CPU for a 32^3 chunk with a 32 x 32 patch of surface: ten times the loop.)
+// VolumeToMesh finds crossed edges only among those with an active end (and at active tiles'
+// borders). The clay's own edits keep matter active and the void inactive at 0, so that is every
+// crossed edge; a grid loaded with inactive matter (an inactive value >= iso in the chunk's copy)
+// has that chunk meshed by VolumeToMesh on a copy instead, as before, whatever it makes of it.
 //
-// Welding: a vertex of a cell on a chunk's upper face layer is used by the chunk above too
-// (and one in the layer just below a chunk by the chunk below). Such border vertices are found
-// by position -- a cell's vertices lie in its unit cube, so a vertex within a small tolerance of
-// the chunk's first or last cell layer may be shared -- and are kept once, in a map from their
-// exact position bits to a shared vertex that lists the pieces using it. Interior vertices
-// belong to their piece alone. Misjudging an interior vertex as a border one only costs a map
-// entry; the tolerance errs that way.
+// Welding: the vertex of a cell group is used by the quads of the group's crossed edges, and
+// those belong to the chunks holding their start voxels; when one of them lies outside the
+// chunk (possible only for a cell on the chunk's first or last cell layer) the vertex is shared.
+// Every chunk using it decides so from the same signs, computed from the same values. Shared
+// vertices are kept once, in a map from their exact position bits to a shared vertex that lists
+// the pieces using it; interior vertices belong to their piece alone. (Deciding by the cell
+// layer alone made every vertex of a face lying in a border layer shared: a million map entries
+// for the top of the 512 benchmark block, whose lookups dominated the weld of a press.) Chunks
+// meshed by VolumeToMesh call every vertex near their border layers shared, by a tolerance,
+// which includes the truly shared ones.
 //
 // The mesh is kept as it is returned and edited in place. Assembling it from the pieces would
 // cost a pass over every triangle (measured: 25-40 ms for 2 M triangles, more than meshing the
@@ -811,6 +823,7 @@ const TriangleMesh& IncrementalMesher::run(bool everything)
     stats.chunks = mPieces.size();
     stats.vertices = mMesh.vertices.size();
     stats.triangles = mMesh.triangles.size();
+    stats.sharedVertices = mSharedByPosition.size();
     stats.weldMilliseconds = milliseconds(weldStart);
     stats.totalMilliseconds = milliseconds(start);
     mStats = stats;

@@ -30,7 +30,7 @@ py::dict toDict(const vdbclay::IncrementalMeshStats& s)
     return py::dict("full"_a = s.full, "dirty_boxes"_a = s.dirtyBoxes, "chunks_remeshed"_a = s.chunksRemeshed,
                     "chunks_kept"_a = s.chunksKept, "chunks"_a = s.chunks,
                     "chunks_by_volume_to_mesh"_a = s.chunksByVolumeToMesh, "vertices"_a = s.vertices,
-                    "triangles"_a = s.triangles, "mesh_ms"_a = s.meshMilliseconds,
+                    "triangles"_a = s.triangles, "shared_vertices"_a = s.sharedVertices, "mesh_ms"_a = s.meshMilliseconds,
                     "weld_ms"_a = s.weldMilliseconds, "total_ms"_a = s.totalMilliseconds);
 }
 
@@ -66,7 +66,7 @@ void bindMesher(py::module_& m)
             "stats", [](PyMesher& self) { return toDict(self.mesher->stats()); },
             "dict about the last update: full, dirty_boxes, chunks_remeshed, chunks_kept, chunks, "
             "chunks_by_volume_to_mesh, vertices, "
-            "triangles, mesh_ms, weld_ms, total_ms.")
+            "triangles, shared_vertices, mesh_ms, weld_ms, total_ms.")
         .def_property_readonly("chunks_remeshed", [](PyMesher& self) { return self.mesher->stats().chunksRemeshed; },
                                "Chunks meshed again by the last update.")
         .def_property_readonly("chunks", [](PyMesher& self) { return self.mesher->stats().chunks; },

@@ -241,6 +241,43 @@ TEST(IncrementalMesher, ALocalEditReMeshesOnlyTheChunksItReaches)
               << dentChunks << "\n";
 }
 
+TEST(IncrementalMesher, OnlyVerticesOfEdgesInTwoChunksAreShared)
+{
+    // A block whose faces lie in the last cell layer of their chunks (top at z = 63.5, chunk
+    // border at 64): a cell there is on the border, but its vertex is shared only when the
+    // quads using it belong to two chunks, along the lines where chunks meet.
+    Clay clay;
+    clay.addBox(Vec3d(-0.5), Vec3d(127.5, 127.5, 63.5));
+    IncrementalMesher mesher(clay);
+    const TriangleMesh& mesh = mesher.update();
+    const std::size_t shared = mesher.stats().sharedVertices, vertices = mesh.vertices.size();
+    EXPECT_GT(shared, 0u);
+    EXPECT_LT(shared * 10, vertices); // every vertex of the top face lies in a border cell layer
+    clay.removeSphere(Vec3d(64, 64, 65), 3.0); // a dent across the chunk corner
+    expectSameSurface(mesher.update(), fullOf(clay), "dent at the corner");
+    std::cout << "[ figures  ] 128 x 128 x 64 block: " << shared << " of " << vertices << " vertices shared\n";
+}
+
+TEST(IncrementalMesher, UpdatesKeepTheMeshBuffers)
+{
+    // The mesh is edited in place; after the first (full) update its buffers have room for a
+    // press to add triangles without moving millions of them.
+    Clay clay;
+    clay.addBox(Vec3d(-0.5), Vec3d(63.5, 63.5, 31.5));
+    IncrementalMesher mesher(clay);
+    const TriangleMesh& mesh = mesher.update();
+    const void* vertices = mesh.vertices.data();
+    const void* triangles = mesh.triangles.data();
+    const std::size_t before = mesh.triangles.size();
+    clay.addSphere(Vec3d(30, 30, 33), 4.0); // a bump on the top face
+    expectSameSurface(mesher.update(), fullOf(clay), "bump");
+    EXPECT_GT(mesh.triangles.size(), before);
+    EXPECT_EQ(mesh.vertices.data(), vertices);
+    EXPECT_EQ(mesh.triangles.data(), triangles);
+    std::cout << "[ figures  ] a bump added " << mesh.triangles.size() - before << " triangles to " << before
+              << " in place\n";
+}
+
 TEST(IncrementalMesher, EmptyAndEmptiedClay)
 {
     Clay clay;

@@ -65,6 +65,7 @@ def test_a_local_edit_remeshes_a_few_chunks():
     assert_same_surface(mesher.update(), clay.mesh())
     assert 1 <= mesher.chunks_remeshed <= 4
     assert mesher.stats["chunks_kept"] >= chunks - 4
+    assert 0 < mesher.stats["shared_vertices"] < mesher.stats["vertices"]
     assert mesher.milliseconds >= 0.0
     mesher.update()
     assert mesher.chunks_remeshed == 0

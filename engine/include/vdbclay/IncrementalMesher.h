@@ -9,10 +9,11 @@
 //   volume-to-mesh puts one vertex (rarely up to four) in each surface cell (the cube between
 //   voxels c and c + 1) and one quad on each voxel edge the surface crosses. A chunk owns the
 //   quads of the edges that start at its voxels.
-// - A chunk is meshed from a copy of the grid's blocks over it and a margin of one leaf, with
-//   a surface mask that keeps only its own quads. The vertices come from the same voxel values
-//   through the same code as in a full remesh, so they are bitwise equal to the full remesh's,
-//   and a vertex that two chunks share is recognised by its position.
+// - A chunk is meshed by a loop over its own edges, on a dense copy of its voxels and a margin
+//   of 2, with OpenVDB's own per-cell functions (sign correction, cell points): the vertices
+//   come from the same voxel values through the same code as in a full remesh, so they are
+//   bitwise equal to the full remesh's. A vertex whose quads belong to two chunks is shared
+//   and recognised by its position.
 // - The mesh is edited in place: a re-meshed chunk's new piece takes the places its old one
 //   leaves, so an update costs what it re-meshes, not the size of the whole mesh.
 #pragma once
@@ -45,6 +46,7 @@ struct IncrementalMeshStats {
     /// grid holds inactive values at or above the iso (never the case for the clay's own edits).
     std::size_t chunksByVolumeToMesh = 0;
     std::size_t vertices = 0, triangles = 0; ///< of the mesh returned
+    std::size_t sharedVertices = 0; ///< vertices used by the quads of more than one chunk
     double meshMilliseconds = 0.0;     ///< meshing the re-meshed chunks
     double weldMilliseconds = 0.0; ///< dropping the old pieces from the mesh and welding the new ones in
     double totalMilliseconds = 0.0;
