@@ -362,7 +362,11 @@ IncrementalMesher::Meshed IncrementalMesher::meshChunk(const Coord& origin) cons
     const int size = mChunkSize;
     const int dim = size + 2 * kMargin;
     const Coord lo = origin.offsetBy(-kMargin);
-    thread_local ChunkScratch scratch;
+    // Each thread keeps its arrays for chunks up to 64^3 (2.5 MB); those of larger chunks
+    // (up to 260^3 voxels, 140 MB) are freed after each chunk.
+    thread_local ChunkScratch kept;
+    ChunkScratch fresh;
+    ChunkScratch& scratch = size <= 64 ? kept : fresh;
     scratch.resize(dim);
 
     const RegionFill fill = copyRegion(grid.tree(), lo, float(mIso), scratch);

@@ -128,7 +128,7 @@ TEST_P(RandomSequences, EveryUpdateEqualsAFullRemesh)
 INSTANTIATE_TEST_SUITE_P(IncrementalMesher, RandomSequences,
                          ::testing::Values(RandomCase{1, 8, false}, RandomCase{2, 8, true}, RandomCase{3, 16, false},
                                            RandomCase{4, 32, true}, RandomCase{5, 32, false},
-                                           RandomCase{6, 64, true}));
+                                           RandomCase{6, 64, true}, RandomCase{7, 128, false}));
 
 /// Densities drawn uniformly in [0, 1]: most surface cells are ambiguous or hold several
 /// vertices, and the ambiguous-face correction reads the cell beyond, across chunk borders.
