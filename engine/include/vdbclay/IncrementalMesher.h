@@ -56,9 +56,9 @@ class IncrementalMesher {
 public:
     /// Meshes `clay`, which must outlive the mesher, at `iso` (the clay's iso by default, in
     /// (0, 1)). chunkSize: voxels along a chunk's edge, a power of two in [8, 256] (32 by
-    /// default: small enough that a local press re-meshes a few chunks, large enough that
-    /// the per-chunk overhead of volume-to-mesh stays small). Nothing is meshed until the
-    /// first update().
+    /// default: the benchmark's press re-meshes 8 chunks of 32^3 in about 1 ms; at 16 its
+    /// change boxes, whole 8^3 blocks grown by 2 voxels, reach 44-48 chunks and it takes about
+    /// twice as long, at 64 ten to fifteen times). Nothing is meshed until the first update().
     explicit IncrementalMesher(const Clay& clay, std::optional<double> iso = std::nullopt, int chunkSize = 32);
     ~IncrementalMesher();
     IncrementalMesher(const IncrementalMesher&) = delete;
