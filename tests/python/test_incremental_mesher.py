@@ -36,6 +36,7 @@ def test_updates_after_random_edits_equal_a_full_remesh(seed, chunk_size):
             clay.undo()
         assert_same_surface(mesher.update(), clay.mesh())
         assert not mesher.stats["full"]
+        assert mesher.stats["chunks_by_volume_to_mesh"] == 0  # the clay's own cells, never the fallback
         kept += mesher.stats["chunks_kept"]
     assert kept > 0
 
@@ -64,6 +65,7 @@ def test_a_local_edit_remeshes_a_few_chunks():
     assert_same_surface(mesher.update(), clay.mesh())
     assert 1 <= mesher.chunks_remeshed <= 4
     assert mesher.stats["chunks_kept"] >= chunks - 4
+    assert 0 < mesher.stats["shared_vertices"] < mesher.stats["vertices"]
     assert mesher.milliseconds >= 0.0
     mesher.update()
     assert mesher.chunks_remeshed == 0

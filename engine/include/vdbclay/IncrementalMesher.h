@@ -9,10 +9,11 @@
 //   volume-to-mesh puts one vertex (rarely up to four) in each surface cell (the cube between
 //   voxels c and c + 1) and one quad on each voxel edge the surface crosses. A chunk owns the
 //   quads of the edges that start at its voxels.
-// - A chunk is meshed from a copy of the grid's blocks over it and a margin of one leaf, with
-//   a surface mask that keeps only its own quads. The vertices come from the same voxel values
-//   through the same code as in a full remesh, so they are bitwise equal to the full remesh's,
-//   and a vertex that two chunks share is recognised by its position.
+// - A chunk is meshed by a loop over its own edges, on a dense copy of its voxels and a margin
+//   of 2, with OpenVDB's own per-cell functions (sign correction, cell points): the vertices
+//   come from the same voxel values through the same code as in a full remesh, so they are
+//   bitwise equal to the full remesh's. A vertex whose quads belong to two chunks is shared
+//   and recognised by its position.
 // - The mesh is edited in place: a re-meshed chunk's new piece takes the places its old one
 //   leaves, so an update costs what it re-meshes, not the size of the whole mesh.
 #pragma once
@@ -41,7 +42,11 @@ struct IncrementalMeshStats {
     std::size_t chunksRemeshed = 0; ///< chunks meshed again (including those found empty)
     std::size_t chunksKept = 0;     ///< chunks holding surface that were kept as they were
     std::size_t chunks = 0;         ///< chunks holding surface after the update
+    /// Chunks meshed by OpenVDB's VolumeToMesh instead of the mesher's own cell loop: those whose
+    /// grid holds inactive values at or above the iso (never the case for the clay's own edits).
+    std::size_t chunksByVolumeToMesh = 0;
     std::size_t vertices = 0, triangles = 0; ///< of the mesh returned
+    std::size_t sharedVertices = 0; ///< vertices used by the quads of more than one chunk
     double meshMilliseconds = 0.0;     ///< meshing the re-meshed chunks
     double weldMilliseconds = 0.0; ///< dropping the old pieces from the mesh and welding the new ones in
     double totalMilliseconds = 0.0;
@@ -51,9 +56,9 @@ class IncrementalMesher {
 public:
     /// Meshes `clay`, which must outlive the mesher, at `iso` (the clay's iso by default, in
     /// (0, 1)). chunkSize: voxels along a chunk's edge, a power of two in [8, 256] (32 by
-    /// default: small enough that a local press re-meshes a few chunks, large enough that
-    /// the per-chunk overhead of volume-to-mesh stays small). Nothing is meshed until the
-    /// first update().
+    /// default: the benchmark's press re-meshes 8 chunks of 32^3 in about 1 ms; at 16 its
+    /// change boxes, whole 8^3 blocks grown by 2 voxels, reach 44-48 chunks and it takes about
+    /// twice as long, at 64 ten to fifteen times). Nothing is meshed until the first update().
     explicit IncrementalMesher(const Clay& clay, std::optional<double> iso = std::nullopt, int chunkSize = 32);
     ~IncrementalMesher();
     IncrementalMesher(const IncrementalMesher&) = delete;
@@ -100,6 +105,7 @@ private:
 
     std::vector<openvdb::Coord> dirtyChunks(bool everything) const;
     Meshed meshChunk(const openvdb::Coord& origin) const;
+    Meshed meshChunkWithVolumeToMesh(const openvdb::Coord& origin) const;
     void detachPiece(Piece& piece);
     void addPiece(const openvdb::Coord& origin, Meshed&& meshed);
     void removeLeftovers();
