@@ -46,14 +46,12 @@ class Plan:
 
 
 # About ten minutes here. Under the paper's rule a press moves every cell of its block at every
-# step, so P and B at n = 256 and 512 are measured on their first contact steps only (their
-# speed, not their end shape). The reference (relaxation uncapped, threshold 1.001) runs at
-# n = 256, the finest that finishes in minutes, so the n = 128 runs have distances to a finer
-# solution; the issue's reference at 512 is `--full`. (Before the relaxation's routes to room,
-# the uncapped relaxation random-walked millions of pops a step: P(128)'s reference took over
-# 7 minutes before it was stopped, and the default's reference was at n = 64.) Each departure
-# from the issue's specification is labelled in the report.
-DEFAULT = Plan(label="default", sizes=(32, 64, 128), partial={256: 3, 512: 2}, sweep_n=32, reference_n=256,
+# step, and the reference's uncapped relaxation at threshold 1.001 pops millions of cells a step
+# (P(128)'s took over 7 minutes before it was stopped), so the default compares the sweeps at
+# n = 32 with a reference at 2n = 64, and measures P and B at n = 256 and 512 on their first
+# contact steps only (their speed, not their end shape); each departure from the issue's
+# specification is labelled in the report.
+DEFAULT = Plan(label="default", sizes=(32, 64, 128), partial={256: 3, 512: 2}, sweep_n=32, reference_n=64,
                dense_sizes=(32, 64, 128), memory_sizes=(64, 128, 256, 512), mass_n=32, mass_steps=1000,
                dense_steps={128: 6}, locality_large=(512, 512, 256), locality_steps=4)
 FULL = Plan(label="full", sizes=(64, 128, 256, 512), partial={}, sweep_n=128, reference_n=512,
