@@ -45,12 +45,13 @@ class Plan:
     scenarios: tuple = ("P", "B", "H")
 
 
-# About ten minutes here. Under the paper's rule a press moves every cell of its block at every
+# A few minutes here (3.3 measured). Under the paper's rule a press moves every cell of its block at every
 # step, and the reference's uncapped relaxation at threshold 1.001 pops millions of cells a step
-# (P(128)'s took over 7 minutes before it was stopped), so the default compares the sweeps at
-# n = 32 with a reference at 2n = 64, and measures P and B at n = 256 and 512 on their first
-# contact steps only (their speed, not their end shape); each departure from the issue's
-# specification is labelled in the report.
+# (P(128)'s took over 7 minutes before it was stopped; with the relaxation's routes to room a
+# reference at n = 256 was tried, and its P(256) alone had not finished after 18 minutes), so the
+# default compares the sweeps at n = 32 with a reference at 2n = 64, and measures P and B at
+# n = 256 and 512 on their first contact steps only (their speed, not their end shape); each
+# departure from the issue's specification is labelled in the report.
 DEFAULT = Plan(label="default", sizes=(32, 64, 128), partial={256: 3, 512: 2}, sweep_n=32, reference_n=64,
                dense_sizes=(32, 64, 128), memory_sizes=(64, 128, 256, 512), mass_n=32, mass_steps=1000,
                dense_steps={128: 6}, locality_large=(512, 512, 256), locality_steps=4)
