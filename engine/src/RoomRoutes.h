@@ -7,23 +7,20 @@
 // 1% compression the threshold allows. A print's rim then holds a third of the dent's volume.
 // Plastic clay flows to the closest free surface instead. So, near the excess, each full cell
 // gets the directions that lead, step by step, to the closest cells with room; the relaxation
-// sends the excess of such a cell down these only, and nothing comes back.
+// sends the excess of such a cell down these only (for its first kRouteUses pops, since the
+// room may fill up), and nothing comes back.
 #pragma once
-
-#include "RelaxationRules.h" // kRouted
 
 #include <openvdb/openvdb.h>
 
-#include <cstdint>
 #include <vector>
 
 namespace vdbclay::detail {
 
 /// Route masks (background 0: not routed) for the cells within `radius` 6-neighbour steps of the
 /// seeds that hold excess, walking only in the directions each cell allows and never into a cell
-/// under a tool. A cell has room when its density is
-/// below capacity - (threshold - 1), capacity = 1 - tool density (the smallest excess the
-/// relaxation moves would fit). Each full cell from which a cell with room is reached, within
+/// under a tool. A cell has room when its density is below capacity - (threshold - 1), capacity
+/// = 1 - tool density (the smallest excess the relaxation moves would fit). Each full cell from which a cell with room is reached, within
 /// the region, gets kRouted and the allowed directions to its neighbours one step closer to room
 /// (the closest-room distance is the length of the shortest walk). Cells with room, and cells
 /// from which no room is reached, are not routed: the paper's rule applies there.
