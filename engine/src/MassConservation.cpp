@@ -159,10 +159,12 @@ private:
         if (e <= 0.0) return;
         int mask = directions(c);
         bool overMove = mParams.overMove;
-        if (mRoutes) {
-            int uses = mRouteUses[c];
-            detail::followRoute(mRoutes->getValue(c), uses, mask, overMove);
-            mRouteUses[c] = std::uint8_t(uses);
+        // Only routed cells get a count: a lookup for every pop would fill the map with them all.
+        if (const int route = mRoutes ? mRoutes->getValue(c) : 0; route & detail::kRouted) {
+            std::uint8_t& used = mRouteUses[c];
+            int uses = used;
+            detail::followRoute(route, uses, mask, overMove);
+            used = std::uint8_t(uses);
         }
         const int count = detail::allowedCount(mask);
         if (count == 0) {
@@ -214,7 +216,7 @@ private:
     std::optional<openvdb::FloatGrid::ConstAccessor> mTool;
     std::optional<openvdb::Int32Grid::ConstAccessor> mDirections;
     std::optional<openvdb::Int32Grid::ConstAccessor> mRoutes;
-    std::unordered_map<openvdb::Coord, std::uint8_t> mRouteUses; // lookups only: order-free
+    std::unordered_map<openvdb::Coord, std::uint8_t> mRouteUses; // routed pops per cell; lookups only, so order-free
     // The flags' active states record the cells written, their values the cells queued.
     openvdb::BoolTree mFlags;
     openvdb::tree::ValueAccessor<openvdb::BoolTree> mFlagAcc;

@@ -4,7 +4,7 @@
 
 #include "RelaxationRules.h"
 
-#include <algorithm>
+#include <utility>
 #include <optional>
 
 namespace vdbclay::detail {
