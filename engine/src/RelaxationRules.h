@@ -38,6 +38,14 @@ struct Release {
 constexpr int kRouted = 0x40;
 constexpr int kDirectionBits = 0x3F;
 
+/// How much room a cell needs to end a route (RoomRoutes.h): a tenth of a cell, or the smallest
+/// excess the relaxation moves (threshold - 1) if that is more. A deformed block's interior
+/// holds cells a little under full (0.98, where the splat rounds); when those counted as room,
+/// the routes led to them, they filled at once, and the excess wandered from one such pocket to
+/// the next: pressing at 128^3 spent whole 300,000-pop steps so, and carried its excess on
+/// until a cell held 170 times its capacity.
+inline double roomMargin(double threshold) { return std::max(0.1, threshold - 1.0); }
+
 /// How many of its pops a routed cell gives along its route; after that the paper's rule. The
 /// routes are found once per call, so the room they lead to may fill up; where all of it lies in
 /// a pocket (a cavity inside the clay), matter would circle between the pocket and the cells

@@ -21,9 +21,9 @@ openvdb::Int32Grid::Ptr routesToRoom(const openvdb::FloatGrid& density, const op
     std::optional<openvdb::Int32Grid::ConstAccessor> allowed;
     if (allowedDirections) allowed.emplace(allowedDirections->getConstAccessor());
     const auto directions = [&](const Coord& c) { return allowed ? allowed->getValue(c) & kAllDirections : kAllDirections; };
-    const double slack = threshold - 1.0;
+    const double margin = roomMargin(threshold);
     const auto capacity = [&](const Coord& c) { return tool ? capacityUnder(tool->getValue(c)) : 1.0; };
-    const auto hasRoom = [&](const Coord& c) { return double(clay.getValue(c)) < capacity(c) - slack; };
+    const auto hasRoom = [&](const Coord& c) { return double(clay.getValue(c)) < capacity(c) - margin; };
     const auto underTool = [&](const Coord& c) { return tool && tool->getValue(c) > 0.0f; };
     const auto neighbour = [](const Coord& c, int i) {
         return c.offsetBy(kNeighbourOffsets[i][0], kNeighbourOffsets[i][1], kNeighbourOffsets[i][2]);

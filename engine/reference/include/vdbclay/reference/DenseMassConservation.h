@@ -60,10 +60,11 @@ inline DenseMassResult denseConserveMass(const DenseRegion& box, std::vector<flo
 
     // Routes (params.routeRadius > 0): from the cells holding excess, walks of up to routeRadius
     // steps in allowed directions through full cells, never into a cell under a tool; a cell
-    // with room (density < capacity - (threshold - 1)) ends a walk. Then the distance to the
-    // closest such room cell, backwards, and each full cell's allowed directions one step closer.
-    const double slack = params.excessThreshold - 1.0;
-    auto hasRoom = [&](std::size_t i) { return double(density[i]) < capacity(i) - slack; };
+    // with room (density < capacity - max(0.1, threshold - 1): a tenth of the cell free, or the
+    // smallest excess moved) ends a walk. Then the distance to the closest such room cell,
+    // backwards, and each full cell's allowed directions one step closer.
+    const double margin = std::max(0.1, params.excessThreshold - 1.0);
+    auto hasRoom = [&](std::size_t i) { return double(density[i]) < capacity(i) - margin; };
     std::vector<int> route(box.size(), 0); // 0: not routed; else the directions to take
     if (params.routeRadius > 0) {
         std::vector<int> region(box.size(), 0); // 1 full, 2 room
