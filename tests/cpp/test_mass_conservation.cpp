@@ -260,6 +260,33 @@ TEST_F(MassConservation, RoutedExcessRisesStraightToTheClosestSurface)
     EXPECT_EQ(invariantViolations(*routed), 0u);
 }
 
+TEST_F(MassConservation, RoutesPassCellsALittleUnderFullOnTheirWayToTheSurface)
+{
+    // The same unit of excess three cells deep, but the cells of its column's neighbourhood
+    // hold 0.98, as a deformed block's interior does where the splat rounds. Those are not
+    // room (less than a tenth free): the unit still climbs straight to the air above, in three
+    // pops, instead of filling the 0.98 cells around it and wandering on from there.
+    const Coord source(10, 10, 7), above(10, 10, 10);
+    auto clay = makeBlock(CoordBBox(Coord(0), Coord(20, 20, 9)), 1.0f);
+    for (int x = 7; x <= 13; ++x)
+        for (int y = 7; y <= 13; ++y)
+            for (int z = 4; z <= 9; ++z)
+                if (x != 10 || y != 10) clay->tree().setValueOn(Coord(x, y, z), 0.98f);
+    clay->tree().setValueOn(source, 2.0f);
+    const double mass = vdbclay::testing::densitySum(*clay);
+    MassConservationParams routed = uncapped();
+    routed.routeRadius = 16;
+    const MassConservationStats stats = conserveMass(*clay, nullptr, nullptr, routed);
+    const double arrived = clay->tree().getValue(above);
+    std::cout << "[ figures  ] excess among cells at 0.98: " << stats.iterations << " pops, " << stats.cellsTouched
+              << " cells touched, " << arrived << " above the top\n";
+    EXPECT_EQ(stats.iterations, 3u);
+    EXPECT_NEAR(arrived, 1.0, 1e-6);
+    EXPECT_EQ(clay->tree().getValue(Coord(11, 10, 7)), 0.98f);
+    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*clay), mass, 1e-6);
+    EXPECT_EQ(invariantViolations(*clay), 0u);
+}
+
 TEST_F(MassConservation, RoutesIntoAFullPocketStillConverge)
 {
     // Five units of excess two cells from a one-cell cavity deep in a full block: the cavity is
