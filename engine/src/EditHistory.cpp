@@ -96,7 +96,7 @@ void EditHistory::push(Delta before)
 }
 
 bool EditHistory::swapNewest(std::deque<Delta>& from, std::deque<Delta>& to, openvdb::FloatTree& tree,
-                             std::vector<Region>* changed)
+                             std::vector<Region>* changed, bool undoing)
 {
     if (from.empty()) return false;
     Delta& saved = from.back();
@@ -107,22 +107,25 @@ bool EditHistory::swapNewest(std::deque<Delta>& from, std::deque<Delta>& to, ope
     // it is counted for as much as the delta it replaces, so the total does not change.
     Delta current = Delta::capture(tree, regions);
     current.mReservedBytes = saved.memoryBytes();
+    current.mOnSwap = saved.mOnSwap;
     saved.restore(tree);
     mBytes = mBytes - saved.memoryBytes() + current.memoryBytes();
+    std::function<void(bool)> onSwap = std::move(saved.mOnSwap);
     to.push_back(std::move(current));
     from.pop_back();
     if (changed) *changed = std::move(regions);
+    if (onSwap) onSwap(undoing);
     return true;
 }
 
 bool EditHistory::undo(openvdb::FloatTree& tree, std::vector<Region>* changed)
 {
-    return swapNewest(mUndo, mRedo, tree, changed);
+    return swapNewest(mUndo, mRedo, tree, changed, true);
 }
 
 bool EditHistory::redo(openvdb::FloatTree& tree, std::vector<Region>* changed)
 {
-    return swapNewest(mRedo, mUndo, tree, changed);
+    return swapNewest(mRedo, mUndo, tree, changed, false);
 }
 
 void EditHistory::clear()

@@ -85,7 +85,7 @@ double milliseconds(std::chrono::steady_clock::time_point since)
 
 } // namespace
 
-Scene::Scene(Clay& clay) : mClay(clay), mFixed(openvdb::BoolGrid::create(false))
+Scene::Scene(Clay& clay) : mClay(clay), mFixed(openvdb::BoolGrid::create(false)), mSelf(std::make_shared<Scene*>(this))
 {
     mLayers.emplace_back(std::make_unique<LargeScaleDisplacementLayer>(), true);
     mLayers.emplace_back(std::make_unique<MassConservationLayer>(), true);
@@ -285,10 +285,18 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
         }
         throw;
     }
-    for (const auto& [id, pose] : targets) slot(id).pose = pose;
-    mClay.mHistory.clear();
+    Placements from, to;
+    for (std::size_t t = 0; t < targets.size(); ++t) {
+        from.emplace_back(targets[t].first, startWorldPoses[t]);
+        to.push_back(targets[t]);
+        slot(targets[t].first).pose = targets[t].second;
+    }
+    std::vector<openvdb::CoordBBox> changed;
+    if (mUndoable || mClay.watched()) changed = differingRegions(snapshot->tree(), mClay.mGrid->tree());
+    if (mUndoable) recordStep(*snapshot, changed, std::move(from), std::move(to));
+    else mClay.mHistory.clear(); // the step changed the clay outside the history
     mSeenEditRevision = mClay.mEditRevision;
-    if (mClay.watched()) mClay.noteChanged(differingRegions(snapshot->tree(), mClay.mGrid->tree()));
+    if (mClay.watched()) mClay.noteChanged(changed);
     stats.massAfter = mClay.mass();
     if (mCountComponents) {
         stats.components = countComponents(grid, mClay.iso());
@@ -365,6 +373,37 @@ void Scene::forgetChanges()
 {
     mChanges.clear();
     mLayerSeen.clear();
+}
+
+void Scene::recordStep(const openvdb::FloatGrid& before, const std::vector<openvdb::CoordBBox>& changed,
+                       Placements from, Placements to)
+{
+    if (changed.empty() && from.empty()) return; // nothing to undo
+    // Each box is a leaf block or a tile that `before` holds whole (differingRegions), so its
+    // content there is one leaf or one value: what a Region saves.
+    std::vector<Region> regions;
+    regions.reserve(changed.size());
+    for (const openvdb::CoordBBox& box : changed) {
+        const int dim = box.dim().x();
+        regions.push_back(Region{box.min(), openvdb::Index(dim <= 8 ? 1 : dim <= 128 ? 2 : 3)});
+    }
+    Delta delta = Delta::capture(before.tree(), regions);
+    delta.reserveFor(mClay.mGrid->tree());
+    delta.setOnSwap([self = std::weak_ptr<Scene*>(mSelf), from = std::move(from), to = std::move(to)](bool undone) {
+        if (const auto scene = self.lock()) (*scene)->placeTools(undone ? from : to);
+    });
+    mClay.mHistory.push(std::move(delta));
+}
+
+void Scene::placeTools(const Placements& poses)
+{
+    for (const auto& [id, pose] : poses) {
+        if (id >= mTools.size() || !mTools[id]) continue; // removed since the step
+        ToolSlot& ts = *mTools[id];
+        ts.pose = pose;
+        ts.index = toIndexPose(pose, mClay.voxelSize());
+        ts.placed.reset();
+    }
 }
 
 } // namespace vdbclay

@@ -389,6 +389,22 @@ void bindScene(py::module_& m)
             "layer"_a, "name"_a = py::none(), "index"_a = py::none(),
             "Adds a Python layer, called as layer(clay, info) in each step (slow, but allowed), at index (the end "
             "by default). An exception in it rolls the step back.")
+        .def("undo", [](PyScene& self) { return self.locked([](vdbclay::Scene& s) { return s.undo(); }); },
+             "Undoes the newest step or sculpting edit of the clay, whichever came last (the clay's undo): a "
+             "step's clay comes back bit for bit, and the tools it moved go back to their poses. False when "
+             "there is nothing to undo.")
+        .def("redo", [](PyScene& self) { return self.locked([](vdbclay::Scene& s) { return s.redo(); }); },
+             "Redoes the newest undone step or edit (the clay's redo); False when there is nothing to redo.")
+        .def_property(
+            "undoable", [](PyScene& self) { return self.locked([](vdbclay::Scene& s) { return s.undoable(); }); },
+            [](PyScene& self, bool on) {
+                self.locked([&](vdbclay::Scene& s) {
+                    s.setUndoable(on);
+                    return 0;
+                });
+            },
+            "Whether steps enter the clay's undo history (True by default), within its memory budget "
+            "(Clay.undo_budget_bytes); False: a step clears the history and keeps no copy (long batch runs).")
         .def("set_count_components", [](PyScene& self, bool on) { self.scene->setCountComponents(on); }, "on"_a,
              "Counting pieces each step (for split and fusion events) visits every cell; large scenes may turn it off.");
 }

@@ -414,3 +414,96 @@ TEST(Scene, ACrumbSculptedBetweenStepsFarFromTheToolIsStillRemoved)
     // The next step, with no edit in between, searches only near what it changed: the speck is gone.
     EXPECT_EQ(press.scene.step().crumbs, 0u);
 }
+
+TEST(Scene, UndoingStepsPutsBackTheClayAndTheToolBitForBitAndRedoingReplaysThem)
+{
+    PressScene press(0.5);
+    press.pressTo(1.0);
+    const Clay halfway = press.clay.copy();
+    const Pose halfwayPose = press.scene.pose(press.finger);
+    const double mass = press.clay.mass();
+    // Three more steps, then the same three again after undoing them.
+    std::vector<Pose> poses;
+    for (int i = 1; i <= 3; ++i) poses.push_back(at(0, 0, halfwayPose.translation.z() - 0.25 * i));
+    for (const Pose& p : poses) press.scene.moveTool(press.finger, p);
+    const Clay pressed = press.clay.copy();
+    ASSERT_GE(press.clay.history().undoDepth(), 3u);
+
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(press.scene.undo());
+    expectSameDensity(press.clay.grid(), halfway.grid());
+    EXPECT_EQ(press.scene.pose(press.finger).translation, halfwayPose.translation);
+    expectRelativelyNear(press.clay.mass(), mass, 1e-6);
+
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(press.scene.redo());
+    expectSameDensity(press.clay.grid(), pressed.grid());
+    EXPECT_EQ(press.scene.pose(press.finger).translation, poses.back().translation);
+
+    // Undone, then stepped again along the same poses: the same press. (Not bit for bit: after
+    // an undo, as after any edit, the next step's layers look at the whole clay, whose excess
+    // they queue in another order than the cells the previous step changed.)
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(press.scene.undo());
+    for (const Pose& p : poses) press.scene.moveTool(press.finger, p);
+    EXPECT_EQ(press.clay.history().redoDepth(), 0u); // a new step clears the redo stack
+    expectRelativelyNear(press.clay.mass(), mass, 1e-6);
+    const auto replayed = press.clay.toDense(Coord(-16, -16, -1), Coord(16, 16, 20));
+    const auto original = pressed.toDense(Coord(-16, -16, -1), Coord(16, 16, 20));
+    double largest = 0.0;
+    for (std::size_t i = 0; i < replayed.size(); ++i)
+        largest = std::max(largest, double(std::abs(replayed[i] - original[i])));
+    const double height = surfaceHeight(press.clay, 0, 0, -2, 30), first = surfaceHeight(pressed, 0, 0, -2, 30);
+    std::cout << "[ figures  ] replayed after undo: largest density difference " << largest << ", centre height "
+              << height << " against " << first << "\n";
+    EXPECT_NEAR(height, first, 0.05);
+}
+
+TEST(Scene, StepsAndSculptingEditsUndoInTheOrderTheyHappened)
+{
+    PressScene press(0.0);
+    press.pressTo(0.5);
+    const Clay beforeEdit = press.clay.copy();
+    press.clay.addSphere(Vec3d(0, 0, 20), 2.0); // a ball above the finger's path
+    const Clay afterEdit = press.clay.copy();
+    const Pose edited = press.scene.pose(press.finger);
+    press.scene.moveTool(press.finger, at(0, 0, edited.translation.z() - 0.25));
+    ASSERT_TRUE(press.clay.undo()); // the step
+    expectSameDensity(press.clay.grid(), afterEdit.grid());
+    EXPECT_EQ(press.scene.pose(press.finger).translation, edited.translation);
+    ASSERT_TRUE(press.clay.undo()); // the edit
+    expectSameDensity(press.clay.grid(), beforeEdit.grid());
+    EXPECT_EQ(press.scene.pose(press.finger).translation, edited.translation); // edits move no tool
+}
+
+TEST(Scene, StepsOutsideTheHistoryClearItAndAStepBeyondTheBudgetIsNotKept)
+{
+    PressScene press(0.0);
+    press.clay.addSphere(Vec3d(0, 0, 25), 1.5);
+    ASSERT_EQ(press.clay.history().undoDepth(), 2u); // the block and the ball
+    press.scene.setUndoable(false);
+    press.scene.step();
+    EXPECT_EQ(press.clay.history().undoDepth(), 0u);
+    EXPECT_FALSE(press.scene.undo());
+
+    press.scene.setUndoable(true);
+    press.clay.setUndoBudgetBytes(4096); // less than one changed leaf block and its copy
+    press.pressTo(0.5);
+    EXPECT_EQ(press.clay.history().undoDepth(), 0u);
+    const Clay pressed = press.clay.copy();
+    EXPECT_FALSE(press.scene.undo());
+    expectSameDensity(press.clay.grid(), pressed.grid());
+}
+
+TEST(Scene, TheClayUndoesAStepAfterItsSceneIsGone)
+{
+    Clay clay;
+    clay.addBox(Vec3d(-6.5, -6.5, -0.5), Vec3d(6.5, 6.5, 6.5));
+    const Clay before = clay.copy();
+    {
+        Scene scene(clay);
+        const ToolId finger = scene.addTool(Tool::sphere(2.0, 1.0), at(0, 0, 9.0));
+        for (int i = 1; i <= 8; ++i) scene.moveTool(finger, at(0, 0, 9.0 - 0.25 * i));
+    }
+    ASSERT_EQ(clay.history().undoDepth(), 9u); // the block and the 8 steps
+    for (int i = 0; i < 8; ++i) ASSERT_TRUE(clay.undo());
+    expectSameDensity(clay.grid(), before.grid());
+    ASSERT_TRUE(clay.redo());
+}

@@ -38,6 +38,30 @@ def test_press_keeps_the_mass_and_reports_each_step():
     assert column[6] < 0.6 and column[3] >= 0.6
 
 
+def test_undo_puts_back_the_clay_and_the_tool_of_each_step_and_redo_replays_it():
+    clay, scene, finger = block_on_support(fluidity=0.5)
+    for i in range(1, 9):
+        scene.move_tool(finger, position=(0, 0, 11.0 - 0.25 * i))
+    before, pose = snapshot(clay), scene.pose(finger)[0]
+    for i in range(9, 13):
+        scene.move_tool(finger, position=(0, 0, 11.0 - 0.25 * i))
+    after = snapshot(clay)
+    assert not np.array_equal(before["dense"], after["dense"])
+    for _ in range(4):
+        assert scene.undo()
+    assert_same_density(before, snapshot(clay))
+    assert scene.pose(finger)[0] == pytest.approx(pose, abs=1e-12)
+    for _ in range(4):
+        assert scene.redo()
+    assert_same_density(after, snapshot(clay))
+    assert scene.pose(finger)[0] == pytest.approx((0, 0, 8.0), abs=1e-12)
+    assert not scene.redo()
+
+    scene.undoable = False
+    scene.move_tool(finger, position=(0, 0, 7.75))
+    assert not scene.undoable and clay.undo_depth == 0 and not scene.undo()
+
+
 def test_every_tool_kind_can_press():
     vertices, faces = cube_mesh((-2, -2, -2), 4)
     piece = vdbclay.Clay()

@@ -7,6 +7,7 @@
 
 #include <cstddef>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -45,12 +46,17 @@ public:
     /// Memory this delta is counted for: its own, or more as reserved.
     std::size_t memoryBytes() const;
     const std::vector<RegionState>& states() const { return mStates; }
+    /// Called after the delta is swapped back into a tree: with true when that undid the edit,
+    /// false when it redid it. Lets an edit restore state the tree does not hold (a deformation
+    /// step puts its tools back where they were).
+    void setOnSwap(std::function<void(bool undone)> onSwap) { mOnSwap = std::move(onSwap); }
 
 private:
     friend class EditHistory;
     std::size_t ownBytes() const;
     std::vector<RegionState> mStates;
     std::size_t mReservedBytes = 0;
+    std::function<void(bool)> mOnSwap;
 };
 
 /// The undo and redo stacks, bounded by a memory budget: the oldest edits are forgotten first.
@@ -78,7 +84,7 @@ public:
 
 private:
     bool swapNewest(std::deque<Delta>& from, std::deque<Delta>& to, openvdb::FloatTree& tree,
-                    std::vector<Region>* changed);
+                    std::vector<Region>* changed, bool undoing);
     void enforceBudget();
 
     std::deque<Delta> mUndo, mRedo;

@@ -39,8 +39,10 @@ struct StepStats {
 
 class Scene {
 public:
-    /// The scene deforms `clay`, which must outlive it. A deformation step is not an undoable
-    /// edit: it clears the clay's undo history (sculpting undo covers what came after).
+    /// The scene deforms `clay`, which must outlive it. Each deformation step (one moveTool,
+    /// moveTools or step call) is an entry of the clay's undo history, as a sculpting edit is:
+    /// clay.undo() puts back the clay from before the step and the tools it moved where they
+    /// were, redo() moves them again (see setUndoable).
     explicit Scene(Clay& clay);
     ~Scene();
     Scene(const Scene&) = delete;
@@ -84,6 +86,16 @@ public:
     void addLayer(std::unique_ptr<Layer> layer, std::size_t index = std::size_t(-1));
     void removeLayer(std::size_t index);
 
+    /// Whether steps enter the clay's undo history (the default). A step's entry holds the
+    /// leaf blocks it changed (under the paper's rule a press changes every block of its clay),
+    /// within the history's memory budget (Clay::setUndoBudgetBytes), oldest forgotten first.
+    /// Off, a step clears the history instead: long batch runs then keep no copies.
+    void setUndoable(bool on) { mUndoable = on; }
+    bool undoable() const { return mUndoable; }
+    /// The clay's undo and redo (Clay::undo): the last step or edit, whichever came last.
+    bool undo() { return mClay.undo(); }
+    bool redo() { return mClay.redo(); }
+
     /// Counting pieces (for the split and fusion events) visits every cell >= iso each step;
     /// large scenes may turn it off.
     void setCountComponents(bool on) { mCountComponents = on; }
@@ -96,6 +108,13 @@ private:
     void runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
                    const std::vector<bool>& isStatic, bool wholeClay, StepStats& stats);
     void forgetChanges();
+    using Placements = std::vector<std::pair<ToolId, Pose>>; // tools and their world poses
+    /// Enters the step into the clay's history: the regions `changed` as `before` held them,
+    /// and the tools' poses on either side.
+    void recordStep(const openvdb::FloatGrid& before, const std::vector<openvdb::CoordBBox>& changed,
+                    Placements from, Placements to);
+    /// Puts tools at the given world poses (an undone or redone step); removed tools are skipped.
+    void placeTools(const Placements& poses);
     ToolSlot& slot(ToolId id);
     const ToolSlot& slot(ToolId id) const;
 
@@ -108,6 +127,10 @@ private:
     std::vector<openvdb::Coord> mChanges;              // cells the layers changed, oldest first
     std::map<const Layer*, std::size_t> mLayerSeen;    // per layer: how much of mChanges it has seen
     std::optional<std::uint64_t> mSeenEditRevision; // the clay's edit revision after the last step
+    bool mUndoable = true;
+    // The steps in the clay's history reach the scene through this while it lives: the clay
+    // may outlive the scene, and its undo then restores the clay alone.
+    std::shared_ptr<Scene*> mSelf;
 };
 
 } // namespace vdbclay
