@@ -43,7 +43,7 @@ constexpr int kDirectionBits = 0x3F;
 /// holds cells a little under full (0.98, where the splat rounds); when those counted as room,
 /// the routes led to them, they filled at once, and the excess wandered from one such pocket to
 /// the next: pressing at 128^3 spent whole 300,000-pop steps so, and carried its excess on
-/// until a cell held 170 times its capacity.
+/// until a cell held over 170 times its capacity.
 inline double roomMargin(double threshold) { return std::max(0.1, threshold - 1.0); }
 
 /// How many of its pops a routed cell gives along its route; after that the paper's rule. The

@@ -20,9 +20,10 @@ namespace vdbclay::detail {
 /// Route masks (background 0: not routed) for the cells within `radius` 6-neighbour steps of the
 /// seeds that hold excess, walking only in the directions each cell allows and never into a cell
 /// under a tool. A cell has room when its density is below capacity - roomMargin(threshold)
-/// (RelaxationRules.h), capacity = 1 - tool density: at least a tenth of a cell is free. Each full cell from which a cell with room is reached, within
-/// the region, gets kRouted and the allowed directions to its neighbours one step closer to room
-/// (the closest-room distance is the length of the shortest walk). Cells with room, and cells
+/// (RelaxationRules.h), capacity = 1 - tool density: at least a tenth of a cell is free. Each
+/// full cell from which a cell with room is reached, within the region, gets kRouted and the
+/// allowed directions to its neighbours one step closer to room (the closest-room distance is
+/// the length of the shortest walk). Cells with room, and cells
 /// from which no room is reached, are not routed: the paper's rule applies there.
 openvdb::Int32Grid::Ptr routesToRoom(const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                      const openvdb::Int32Grid* allowedDirections, double threshold, int radius,
