@@ -155,7 +155,8 @@ private:
     }
 
     /// Fills mFound with the cells of the clay (density >= iso) at the closest level of a
-    /// breadth-first search from c that does not enter tool cells. With none within the radius,
+    /// breadth-first search from c that does not enter tool cells, each weighted by its density
+    /// times hollowWeight. With none within the radius,
     /// the cells denser than d at the closest level holding any (a haze far from the clay
     /// gathers on its own densest cells); empty if there are none either. Giving to any denser
     /// cell first grew spikes: a faint cell a little denser than its faint neighbours gathers
@@ -175,7 +176,7 @@ private:
                     if (!mark(c, n) || mTool.covers(n)) continue;
                     const float v = mAcc.getValue(n);
                     if (double(v) >= mParams.iso) {
-                        mFound.emplace_back(n, double(v));
+                        mFound.emplace_back(n, double(v) * hollowWeight(n));
                     } else {
                         if (v > d && !denserFound) mDenser.emplace_back(n, double(v));
                         mNext.push_back(n);
@@ -187,6 +188,19 @@ private:
         if (mFound.empty()) std::swap(mFound, mDenser);
         for (std::size_t m : mMarked) mMarks[m] = 0;
         mMarked.clear();
+    }
+
+    /// How much a cell of the clay is preferred as a taker: 1 + k^4, k its 6-neighbours in the
+    /// clay (1 + so that a lone clay cell still takes).
+    /// The closest clay cells of a faint cell are often a tip's: a tip is the closest cell for a
+    /// wide cone of the space around it, so taking in proportion to density alone fed the tips,
+    /// and each step they reached further (the folds example bristled with spikes). Clay fills
+    /// hollows, not points: a cell with 5 clay neighbours takes 313 times what a tip with one does.
+    double hollowWeight(const Coord& n)
+    {
+        int k = 0;
+        for (const Coord& f : kFaces) k += double(mAcc.getValue(n + f)) >= mParams.iso ? 1 : 0;
+        return double(1 + k * k * k * k);
     }
 
     /// Marks n (within the search radius of c); false if it was marked already.

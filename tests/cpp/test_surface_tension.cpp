@@ -217,6 +217,37 @@ TEST(SurfaceTension, FaintMatterGoesToTheClayNotToADenserFaintNeighbour)
     expectFogInvariant(*grid);
 }
 
+TEST(SurfaceTension, FaintMatterFillsTheFlatSurfaceRatherThanFeedingATip)
+{
+    // A flat block (top z = 0) with a two-cell spike at x = y = 0, and one faint cell at
+    // (2, 0, 2): the spike's tip (0, 0, 2) and the surface cell (2, 0, 0) below it are both two
+    // steps away. By density alone each would take half, and the tip would grow; weighted by
+    // 1 + k^4 (k the neighbours in the clay: 1 for the tip, 5 for the surface cell) the surface
+    // takes 626 / 628 of it.
+    FloatGrid::Ptr grid = FloatGrid::create(0.0f);
+    auto acc = grid->getAccessor();
+    for (int x = -6; x <= 6; ++x)
+        for (int y = -6; y <= 6; ++y)
+            for (int z = -5; z <= 0; ++z) acc.setValueOn(Coord(x, y, z), 1.0f);
+    acc.setValueOn(Coord(0, 0, 1), 1.0f);
+    acc.setValueOn(Coord(0, 0, 2), 1.0f);
+    const Coord faint(2, 0, 2), tip(0, 0, 2), flat(2, 0, 0);
+    acc.setValueOn(faint, 0.1f);
+    const double mass = vdbclay::testing::densitySum(*grid);
+
+    const SurfaceTensionStats stats = applySurfaceTension(*grid, nullptr, SurfaceTensionParams());
+
+    const double toTip = double(grid->tree().getValue(tip)) - 1.0, toFlat = double(grid->tree().getValue(flat)) - 1.0;
+    std::cout << "[ figures  ] faint cell between a tip and a flat surface: tip took " << toTip << ", surface "
+              << toFlat << " of 0.1\n";
+    EXPECT_EQ(stats.cellsMoved, 1u);
+    EXPECT_EQ(grid->tree().getValue(faint), 0.0f);
+    EXPECT_NEAR(toFlat, 0.1 * 626.0 / 628.0, 1e-6);
+    EXPECT_NEAR(toTip, 0.1 * 2.0 / 628.0, 1e-6);
+    EXPECT_NEAR(vdbclay::testing::densitySum(*grid), mass, 1e-5);
+    expectFogInvariant(*grid);
+}
+
 TEST(SurfaceTension, StretchedNeckSeparatesIntoTwoParts)
 {
     // Two blocks whose faces (density 0.5) are joined by a one-voxel neck of density 0.2.

@@ -73,8 +73,9 @@ struct SurfaceTensionStats {
 /// does not depend on traversal order or threads). A cell under no tool with 0 < d < lowDensity
 /// and |grad d| < targetGradient looks for the closest cells of the clay (density >= iso), level
 /// by level of a 6-neighbour breadth-first search up to searchRadius steps; its whole matter goes
-/// to the cells of the first level holding any, in proportion to their densities (the denser side
-/// takes more). With none within reach (a haze far from the clay), it goes the same way to the
+/// to the cells of the first level holding any, in proportion to density times 1 + k^4, k the cell's
+/// 6-neighbours in the clay (the denser side takes more, and a hollow far more than a tip: fed
+/// in proportion to density alone, tips grew into spikes). With none within reach (a haze far from the clay), it goes the same way to the
 /// cells of density > d at the first level holding any, so the haze gathers on its densest
 /// cells. A cell that finds neither keeps its matter. A giver
 /// may receive in the same pass: its new density is what it received. Mass is conserved up to

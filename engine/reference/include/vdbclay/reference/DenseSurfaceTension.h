@@ -1,7 +1,8 @@
 // A plain dense-array implementation of the surface-tension layer (§3.3), the reference the
 // sparse layer is checked against. Faint cells: every decision from a snapshot, a breadth-first
-// search per faint cell for the closest cells of the clay (or, with none in reach, the closest
-// denser cells), shares in proportion to their densities.
+// search per faint cell for the closest cells of the clay, shares in proportion to density
+// times 1 + k^4, k the cell's 6-neighbours in the clay (or, with none in reach, the closest denser
+// cells, shares in proportion to their densities).
 // Crumbs: all 6-connected components of cells >= iso labelled once, every decision from a
 // snapshot of the densities the faint pass left, then applied.
 #pragma once
@@ -66,11 +67,22 @@ inline std::size_t denseFaintCellPass(const DenseBox& box, std::vector<float>& c
                     }
                     level = std::move(next);
                 }
-                if (takers.empty()) takers = denser;
+                std::vector<double> weight;
+                for (std::size_t n : takers) {
+                    const openvdb::Coord at = box.coords(n);
+                    int k = 0;
+                    for (const auto& s : steps)
+                        if (value(at.x() + s[0], at.y() + s[1], at.z() + s[2]) >= iso) ++k;
+                    weight.push_back(double(before[n]) * double(1 + k * k * k * k));
+                }
+                if (takers.empty()) {
+                    takers = denser;
+                    for (std::size_t n : takers) weight.push_back(before[n]);
+                }
                 double total = 0.0;
-                for (std::size_t n : takers) total += before[n];
+                for (double w : weight) total += w;
                 if (total > 0.0) {
-                    for (std::size_t n : takers) received[n] += d * before[n] / total;
+                    for (std::size_t i = 0; i < takers.size(); ++i) received[takers[i]] += d * weight[i] / total;
                     gave[c] = 1;
                     ++givers;
                 }
