@@ -35,13 +35,21 @@ def test_dense_baseline_runs_the_same_scene(build):
     assert r["mass_drift_end"] < 1e-4
 
 
+def test_a_run_is_compared_with_the_finest_reference_finer_than_itself():
+    refs = [dict(n=64), dict(n=256), dict(n=512, error="stopped")]
+    assert suite.finest_reference(refs, 128)["n"] == 256
+    assert suite.finest_reference(refs, 32)["n"] == 256
+    assert suite.finest_reference(refs, 256) is None  # the failed 512 does not count
+    assert suite.finest_reference([], 32) is None
+
+
 def test_report_writes_tables_from_figures(tmp_path):
     spec = scenarios.press(16)
     run = scenarios.run_sparse(spec, max_contact_steps=3)
     run.update(mean_pct=0.1, hausdorff_pct=0.5)
     results = dict(plan=dict(suite.DEFAULT.__dict__, sizes=(16,), partial={}, sweep_n=16, reference_n=16),
                    runs=[run], sweeps=[run], dense=[scenarios.run_dense(spec, max_contact_steps=3)],
-                   memory=[scenarios.shape_memory(spec, 2)], locality=[], references={"P": run}, static=[],
+                   memory=[scenarios.shape_memory(spec, 2)], locality=[], references={"P": [dict(run, n=32)]}, static=[],
                    mass=scenarios.mass_cycles(16, 5), meshing=None, view=None, wall_s=1.0, machine="test")
     text = report.write(results, tmp_path / "benchmarks.md")
     assert "## Targets" in text and "P(16)" in text

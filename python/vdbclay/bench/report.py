@@ -161,12 +161,13 @@ def targets(results) -> list:
     r = _find(results["runs"], "P", 128)
     add("mesh volume error <= 0.5% after P(128)", abs(r["volume_change_pct"]) if r else None, 0.5, higher=False,
         fmt="{:.2f}%", notes=f"final mesh against the initial mesh ({r['volume_change_pct']:+.2f}%)" if r else "")
-    ref_n = results["plan"]["reference_n"]
     for scenario in results["plan"]["scenarios"]:
-        r = _find(results["runs"], scenario, 128) if ref_n > 128 else None
-        label = (f"reference at n = {ref_n}" if ref_n > 128 else
-                 f"needs a reference finer than 128; this plan's is at n = {ref_n}") + (
-                 "" if ref_n == 512 else " (the issue's reference at 512: `--full`)")
+        r = _find(results["runs"], scenario, 128)
+        r = r if r and "mean_pct" in r else None
+        finest = max((ref["n"] for ref in _ok(results["references"].get(scenario, []))), default=0)
+        label = (f"reference at n = {r['reference_n']}" if r else
+                 f"needs a reference finer than 128; this plan's finest for {scenario} is at n = {finest}") + (
+                 "" if finest == 512 else " (the issue's reference at 512: `--full`)")
         add(f"{scenario}(128): mean distance to the reference <= 0.5% of the diagonal",
             r.get("mean_pct") if r else None, 0.5, higher=False, fmt="{:.3f}%", notes=label)
         add(f"{scenario}(128): Hausdorff distance to the reference <= 2% of the diagonal",
@@ -279,9 +280,11 @@ def write(results, out: pathlib.Path) -> str:
              f"Plan ({plan['label']}): P, B, H pressed to the end at n = {', '.join(map(str, plan['sizes']))}; "
              + (f"P and B at n = {', '.join(f'{n} (first {s} contact steps)' for n, s in plan['partial'].items())} "
                 "for their speed only; " if plan["partial"] else "")
-             + f"the threshold and cap sweeps at n = {plan['sweep_n']}; the reference run (relaxation uncapped, "
+             + f"the threshold and cap sweeps at n = {plan['sweep_n']}; the reference runs (relaxation uncapped, "
              f"threshold 1.001) at n = {plan['reference_n']}"
-             + ("" if plan["reference_n"] == 512 else " instead of the issue's 512, which `--full` runs")
+             + "".join(f", and {name} also at {n}" for name, n in plan.get("fine_references", {}).items()
+                       if n != plan["reference_n"])
+             + ("" if plan["reference_n"] == 512 else ", instead of the issue's 512, which `--full` runs")
              + ". Scenes live in a unit world (voxel size 1/n), so runs at different n compare in the same units. "
              "Counting pieces each step (a diagnostic, not a layer) is off in every run.", "",
              "Layer abbreviations: LS large-scale displacement, MC mass conservation, ST surface tension, rest "
@@ -304,7 +307,8 @@ def write(results, out: pathlib.Path) -> str:
               "threshold: worst at the end of a step. Excess carried: what a capped relaxation leaves to the next "
               "step (density units). Volume change: final mesh against the initial mesh (the same "
               "marching-cubes error on both), with the initial mesh's static error against the box beside it. "
-              "Distances: to the reference, % of its bounding-box diagonal.", ""]
+              "Distances: to the finest reference of the scenario finer than the run (its n in the last column), "
+              "% of its bounding-box diagonal.", ""]
     rows = []
     for r in sorted(_ok(results["runs"]), key=lambda r: (r["scenario"], r["n"])):
         rows.append((f"{r['scenario']}({r['n']})" + (" partial" if r.get("partial") else ""),
@@ -314,32 +318,35 @@ def write(results, out: pathlib.Path) -> str:
                      _f(r["peak_rss_bytes"] / 1e6, 0), f"{r['mass_drift_worst']:.1e}", _f(r["max_density_worst"], 3),
                      _f(100 * r["above_fraction_worst"], 3), _f(r["excess_left_end"], 1),
                      f"{r['volume_change_pct']:+.2f} ({r['static_mc_error_pct']:+.2f})",
-                     _f(r.get("mean_pct") if r["n"] < plan["reference_n"] else None, 3),
-                     _f(r.get("hausdorff_pct") if r["n"] < plan["reference_n"] else None, 3)))
+                     _f(r.get("mean_pct"), 3), _f(r.get("hausdorff_pct"), 3), r.get("reference_n", "-")))
     lines += _table(("scene", "contact/steps", "steps/s", "ms/step", "ms per layer", "cells touched", "M cells/s",
                      "relax pops", "MB / B per voxel", "peak RSS MB", "mass drift", "max density", "% above thr.",
-                     "excess carried at the end", "volume change % (static)", "mean dist %", "Hausdorff %"), rows)
+                     "excess carried at the end", "volume change % (static)", "mean dist %", "Hausdorff %",
+                     "reference n"), rows)
     if results["static"]:
-        lines += ["", f"Resolution alone: distance between the undeformed shapes at n and at n = {plan['reference_n']}: "
-                  + "; ".join(f"{s['scenario']}({s['n']}) mean {s['mean_pct']:.3f}% / Hausdorff {s['hausdorff_pct']:.3f}%"
+        lines += ["", "Resolution alone: distance between the undeformed shapes at n and at the reference's n: "
+                  + "; ".join(f"{s['scenario']}({s['n']}) against {s.get('reference_n', plan['reference_n'])}: mean "
+                              f"{s['mean_pct']:.3f}% / Hausdorff {s['hausdorff_pct']:.3f}%"
                               for s in results["static"]) + "."]
 
     lines += ["", f"## Speed against error: threshold and cap sweeps at n = {plan['sweep_n']}", "",
               "Threshold sweep at cap 3e5; cap sweep at threshold 1.01. Error: distance of the final surface to the "
-              f"reference run at n = {plan['reference_n']}. A cap above the pops a step needs gives the same result "
+              "finest reference run of the scenario (its n in the last column). A cap above the pops a step needs gives the same result "
               "as no cap: the speed differences between such rows are the machine's noise.", ""]
     rows = []
     for r in sorted(_ok(results["sweeps"]), key=lambda r: (r["scenario"], -r["threshold"], r["cap"])):
         rows.append((r["scenario"], r["threshold"], _cap(r["cap"]), _f(r["steps_per_s"], 2), _layer_text(r),
                      _f(r["relax_iterations"], 0), _f(r["relax_max"], 0), f"{r['mass_drift_worst']:.1e}",
                      _f(r["max_density_worst"], 3), _f(100 * r["above_fraction_worst"], 3),
-                     f"{r['volume_change_pct']:+.2f}", _f(r.get("mean_pct"), 3), _f(r.get("hausdorff_pct"), 3)))
+                     f"{r['volume_change_pct']:+.2f}", _f(r.get("mean_pct"), 3), _f(r.get("hausdorff_pct"), 3),
+                     r.get("reference_n", "-")))
     lines += _table(("scene", "threshold", "cap", "steps/s", "ms per layer", "relax pops (median)", "relax pops (max)",
-                     "mass drift", "max density", "% above thr.", "volume change %", "mean dist %", "Hausdorff %"), rows)
-    refs = results["references"]
+                     "mass drift", "max density", "% above thr.", "volume change %", "mean dist %", "Hausdorff %",
+                     "reference n"), rows)
+    refs = [(k, r) for k, runs in results["references"].items() for r in _ok(runs)]
     lines += ["", "Reference runs: " + "; ".join(
         f"{k}({r['n']}) {r['steps_per_s']:.2f} steps/s, {r['relax_iterations']:.0f} relax pops per step (max "
-        f"{r['relax_max']:.0f}), max density {r['max_density_worst']:.4f}" for k, r in refs.items() if "error" not in r) + "."]
+        f"{r['relax_max']:.0f}), max density {r['max_density_worst']:.4f}, {r.get('wall_s', 0):.0f} s" for k, r in refs) + "."]
 
     lines += ["", "## Dense baseline (the reference layers of the tests, on dense arrays)", "",
               "The same scenes through the dense implementations the tests check the sparse layers against "

@@ -43,6 +43,9 @@ class Plan:
     locality_large: tuple      # the large block of L (the small one is 64^3)
     locality_steps: int | None
     scenarios: tuple = ("P", "B", "H")
+    # Finer reference runs of some scenarios (name -> n); a run is compared with the finest
+    # reference of its scenario that is finer than itself.
+    fine_references: dict = dataclasses.field(default_factory=dict)
 
 
 # A few minutes here (3.3 measured). Under the paper's rule a press moves every cell of its block at every
@@ -51,10 +54,14 @@ class Plan:
 # reference at n = 256 was tried, and its P(256) alone had not finished after 18 minutes), so the
 # default compares the sweeps at n = 32 with a reference at 2n = 64, and measures P and B at
 # n = 256 and 512 on their first contact steps only (their speed, not their end shape); each
-# departure from the issue's specification is labelled in the report.
+# departure from the issue's specification is labelled in the report. B and H also get a
+# reference at 256 (48 s and 85 s measured), so their runs at 128 are compared with a finer
+# solution; P's at 256 had not finished after 6 minutes (with the relaxation's room a tenth of
+# a cell), and stays for `--full`.
 DEFAULT = Plan(label="default", sizes=(32, 64, 128), partial={256: 3, 512: 2}, sweep_n=32, reference_n=64,
                dense_sizes=(32, 64, 128), memory_sizes=(64, 128, 256, 512), mass_n=32, mass_steps=1000,
-               dense_steps={128: 6}, locality_large=(512, 512, 256), locality_steps=4)
+               dense_steps={128: 6}, locality_large=(512, 512, 256), locality_steps=4,
+               fine_references={"B": 256, "H": 256})
 FULL = Plan(label="full", sizes=(64, 128, 256, 512), partial={}, sweep_n=128, reference_n=512,
             dense_sizes=(64, 128, 256), memory_sizes=(64, 128, 256, 512), mass_n=64, mass_steps=1000,
             dense_steps={}, locality_large=(512, 512, 256), locality_steps=None)
@@ -94,6 +101,13 @@ def surface_distance(path: str, reference_path: str, samples: int = 100_000) -> 
                 hausdorff_pct=100.0 * max(max_ab, max_ba) / diagonal)
 
 
+def finest_reference(references: list, n: int) -> dict | None:
+    """The finest successful reference finer than n: only a finer solution measures an error
+    (a coarser one is the less accurate of the two)."""
+    finer = [r for r in references if "error" not in r and r["n"] > n]
+    return max(finer, key=lambda r: r["n"]) if finer else None
+
+
 def static_distance(name: str, n: int, reference_n: int) -> dict:
     """The distance between the undeformed shapes at n and at the reference's n: the part of a
     run's distance to the reference that resolution alone explains."""
@@ -120,11 +134,13 @@ def run(plan: Plan, log=_log) -> dict:
 
         log("== reference runs (relaxation uncapped, threshold 1.001)")
         for name in plan.scenarios:
-            path = saved(name, plan.reference_n, "ref")
-            r = run_job(dict(kind="sparse", spec=scenarios.BUILDERS[name](plan.reference_n), threshold=1.001,
-                             cap=UNLIMITED, save=path, remesh=False), log)
-            r["path"] = path
-            results["references"][name] = r
+            results["references"][name] = []
+            for n in sorted({plan.reference_n, plan.fine_references.get(name, plan.reference_n)}):
+                path = saved(name, n, "ref")
+                r = run_job(dict(kind="sparse", spec=scenarios.BUILDERS[name](n), threshold=1.001,
+                                 cap=UNLIMITED, save=path, remesh=False), log)
+                r["path"] = path
+                results["references"][name].append(r)
 
         log("== scenarios against n, default settings")
         for name in plan.scenarios:
@@ -156,14 +172,17 @@ def run(plan: Plan, log=_log) -> dict:
 
         log("== surface distances to the references")
         for r in results["runs"] + [r for r in results["sweeps"] if r not in results["runs"]]:
-            ref = results["references"].get(r.get("scenario"))
-            # Only a finer reference measures an error: a coarser one is the less accurate of the two.
-            if "path" in r and ref and "error" not in ref and "error" not in r and r["n"] < plan.reference_n:
-                r.update(surface_distance(r["path"], ref["path"]))
+            if "path" not in r or "error" in r:
+                continue
+            ref = finest_reference(results["references"].get(r["scenario"], []), r["n"])
+            if ref:
+                r.update(surface_distance(r["path"], ref["path"]), reference_n=ref["n"])
         for name in plan.scenarios:
             for n in sorted(set(plan.sizes) | {plan.sweep_n}):
-                if n < plan.reference_n:
-                    results["static"].append(dict(scenario=name, n=n, **static_distance(name, n, plan.reference_n)))
+                ref = finest_reference(results["references"].get(name, []), n)
+                if ref:
+                    results["static"].append(dict(scenario=name, n=n, reference_n=ref["n"],
+                                                  **static_distance(name, n, ref["n"])))
 
     log("== diagnostics: the densest cell with a layer switched off")
     # Surface tension gives faint cells' matter to denser cells after mass conservation has run;
