@@ -239,6 +239,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
             && !dynamic_cast<const SurfaceTensionLayer*>(layer.get()))
             customLayer = true;
     const std::size_t componentsBefore = mCountComponents ? countComponents(grid, mClay.iso()) : 0;
+    mStepBlocks.clear();
     try {
         double travel = 0.0;
         for (std::size_t t = 0; t < targets.size(); ++t)
@@ -276,6 +277,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
             ++stats.substeps;
         }
     } catch (...) {
+        mStepBlocks = {};
         mClay.mGrid = snapshot;
         forgetChanges();
         for (std::size_t t = 0; t < targets.size(); ++t) {
@@ -291,9 +293,20 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
         to.push_back(targets[t]);
         slot(targets[t].first).pose = targets[t].second;
     }
-    std::vector<openvdb::CoordBBox> changed;
-    if (mUndoable || mClay.watched()) changed = differingRegions(snapshot->tree(), mClay.mGrid->tree());
-    if (mUndoable) recordStep(*snapshot, changed, std::move(from), std::move(to));
+    // The built-in layers report every cell they change, so an undoable step saves the blocks
+    // holding those, at a cost that follows the step (the locality scene's large block is
+    // 512 x 512 x 256). A layer of unknown behaviour may change cells it does not report: then,
+    // and for the change watchers, the whole trees are compared.
+    std::vector<openvdb::CoordBBox> changed, reported;
+    if (mClay.watched() || (mUndoable && customLayer)) changed = differingRegions(snapshot->tree(), mClay.mGrid->tree());
+    if (mUndoable && !customLayer) {
+        std::sort(mStepBlocks.begin(), mStepBlocks.end());
+        mStepBlocks.erase(std::unique(mStepBlocks.begin(), mStepBlocks.end()), mStepBlocks.end());
+        for (const Coord& origin : mStepBlocks)
+            reported.push_back(openvdb::CoordBBox::createCube(origin, openvdb::FloatTree::LeafNodeType::DIM));
+    }
+    mStepBlocks = {};
+    if (mUndoable) recordStep(*snapshot, customLayer ? changed : reported, std::move(from), std::move(to));
     else mClay.mHistory.clear(); // the step changed the clay outside the history
     mSeenEditRevision = mClay.mEditRevision;
     if (mClay.watched()) mClay.noteChanged(changed);
@@ -352,6 +365,12 @@ void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vec
         if (report.excessLeft) stats.excessLeft = *report.excessLeft;
         stats.crumbs += report.crumbsRemoved;
         mChanges.insert(mChanges.end(), touched.begin() + std::ptrdiff_t(given), touched.end());
+        if (mUndoable)
+            for (auto c = touched.begin() + std::ptrdiff_t(given); c != touched.end(); ++c) {
+                constexpr int kMask = ~int(openvdb::FloatTree::LeafNodeType::DIM - 1);
+                const Coord origin(c->x() & kMask, c->y() & kMask, c->z() & kMask);
+                if (mStepBlocks.empty() || mStepBlocks.back() != origin) mStepBlocks.push_back(origin);
+            }
         mLayerSeen[layer.get()] = mChanges.size();
         if (mChanges.size() > logLimit) forgetChanges();
     }
@@ -388,6 +407,7 @@ void Scene::recordStep(const openvdb::FloatGrid& before, const std::vector<openv
         regions.push_back(Region{box.min(), openvdb::Index(dim <= 8 ? 1 : dim <= 128 ? 2 : 3)});
     }
     Delta delta = Delta::capture(before.tree(), regions);
+    delta.dropUnchanged(mClay.mGrid->tree()); // a block reported but left as it was
     delta.reserveFor(mClay.mGrid->tree());
     delta.setOnSwap([self = std::weak_ptr<Scene*>(mSelf), from = std::move(from), to = std::move(to)](bool undone) {
         if (const auto scene = self.lock()) (*scene)->placeTools(undone ? from : to);

@@ -371,7 +371,26 @@ public:
     }
 };
 
+/// A layer that changes a cell it does not report, as a user's layer may.
+class SilentLayer final : public Layer {
+public:
+    std::string name() const override { return "silent"; }
+    void apply(LayerContext& context) override { context.density.tree().setValueOn(Coord(40, 40, 40), 0.5f); }
+};
+
 } // namespace
+
+TEST(Scene, AStepWithALayerThatDoesNotReportItsChangesStillUndoesExactly)
+{
+    PressScene press(0.5);
+    press.pressTo(0.5);
+    const Clay before = press.clay.copy();
+    press.scene.addLayer(std::make_unique<SilentLayer>());
+    press.scene.moveTool(press.finger, at(0, 0, press.scene.pose(press.finger).translation.z() - 0.25));
+    ASSERT_EQ(press.clay.grid().tree().getValue(Coord(40, 40, 40)), 0.5f);
+    ASSERT_TRUE(press.scene.undo());
+    expectSameDensity(press.clay.grid(), before.grid());
+}
 
 TEST(Scene, LayersCanBeAddedReorderedDisabledAndAFailedStepRollsBack)
 {

@@ -128,6 +128,9 @@ private:
     std::map<const Layer*, std::size_t> mLayerSeen;    // per layer: how much of mChanges it has seen
     std::optional<std::uint64_t> mSeenEditRevision; // the clay's edit revision after the last step
     bool mUndoable = true;
+    // Origins of the leaf blocks holding the cells the layers reported changed in this call,
+    // oldest first, repeats possible: what an undoable step saves, in the time of what changed.
+    std::vector<openvdb::Coord> mStepBlocks;
     // The steps in the clay's history reach the scene through this while it lives: the clay
     // may outlive the scene, and its undo then restores the clay alone.
     std::shared_ptr<Scene*> mSelf;
