@@ -48,7 +48,7 @@ class Plan:
     fine_references: dict = dataclasses.field(default_factory=dict)
 
 
-# A few minutes here (3.3 measured). Under the paper's rule a press moves every cell of its block at every
+# A few minutes here (5.1 measured). Under the paper's rule a press moves every cell of its block at every
 # step, and the reference's uncapped relaxation at threshold 1.001 pops millions of cells a step
 # (P(128)'s took over 7 minutes before it was stopped; with the relaxation's routes to room a
 # reference at n = 256 was tried, and its P(256) alone had not finished after 18 minutes), so the
