@@ -397,9 +397,9 @@ void Scene::forgetChanges()
 void Scene::recordStep(const openvdb::FloatGrid& before, const std::vector<openvdb::CoordBBox>& changed,
                        Placements from, Placements to)
 {
-    if (changed.empty() && from.empty()) return; // nothing to undo
-    // Each box is a leaf block or a tile that `before` holds whole (differingRegions), so its
-    // content there is one leaf or one value: what a Region saves.
+    // Each box is a leaf block (reported by the layers, or found by differingRegions) or a tile
+    // that `before` holds whole (differingRegions), so its content there in `before` is one leaf
+    // or one value: what a Region saves.
     std::vector<Region> regions;
     regions.reserve(changed.size());
     for (const openvdb::CoordBBox& box : changed) {
@@ -408,6 +408,7 @@ void Scene::recordStep(const openvdb::FloatGrid& before, const std::vector<openv
     }
     Delta delta = Delta::capture(before.tree(), regions);
     delta.dropUnchanged(mClay.mGrid->tree()); // a block reported but left as it was
+    if (delta.empty() && from.empty()) return;  // nothing to undo
     delta.reserveFor(mClay.mGrid->tree());
     delta.setOnSwap([self = std::weak_ptr<Scene*>(mSelf), from = std::move(from), to = std::move(to)](bool undone) {
         if (const auto scene = self.lock()) (*scene)->placeTools(undone ? from : to);
