@@ -156,11 +156,11 @@ private:
 
     /// Fills mFound with the cells of the clay (density >= iso) at the closest level of a
     /// breadth-first search from c that does not enter tool cells, each weighted by its density
-    /// times hollowWeight. With none within the radius,
-    /// the cells denser than d at the closest level holding any (a haze far from the clay
-    /// gathers on its own densest cells); empty if there are none either. Giving to any denser
-    /// cell first grew spikes: a faint cell a little denser than its faint neighbours gathers
-    /// theirs, crosses the iso value, and gathers more (the bend example's side bristled).
+    /// times hollowWeight. With none within the radius, the cells denser than d at the closest
+    /// level holding any, weighted by density (a haze far from the clay gathers on its own
+    /// densest cells); empty if there are none either. Giving to any denser cell first grew
+    /// spikes: a faint cell a little denser than its faint neighbours gathers theirs, crosses
+    /// the iso value, and gathers more (the bend example's side bristled).
     void findClosestDenser(const Coord& c, float d)
     {
         mFound.clear();
@@ -191,8 +191,7 @@ private:
     }
 
     /// How much a cell of the clay is preferred as a taker: 1 + k^4, k its 6-neighbours in the
-    /// clay (1 + so that a lone clay cell still takes).
-    /// The closest clay cells of a faint cell are often a tip's: a tip is the closest cell for a
+    /// clay (the 1 so that a lone clay cell still takes). The closest clay cells of a faint cell are often a tip's: a tip is the closest cell for a
     /// wide cone of the space around it, so taking in proportion to density alone fed the tips,
     /// and each step they reached further (the folds example bristled with spikes). Clay fills
     /// hollows, not points: a cell with 5 clay neighbours takes 313 times what a tip with one does.
