@@ -27,6 +27,7 @@ constexpr int kBlockMask = kBlockDim - 1;
 constexpr std::uint32_t kNoBlock = 0xffffffffu;
 
 using CellId = std::uint64_t;
+constexpr CellId kNoCell = ~CellId(0);
 
 inline CellId cellId(std::uint32_t block, int offset) { return (CellId(block) << 9) | CellId(offset); }
 inline std::uint32_t blockOf(CellId cell) { return std::uint32_t(cell >> 9); }
@@ -96,18 +97,27 @@ public:
     /// The cell one face step away (direction as in faceSteps()).
     CellId neighbour(CellId cell, int direction)
     {
+        const CellId n = linkedNeighbour(cell, direction);
+        if (n != kNoCell) return n;
+        const std::uint32_t b = blockOf(cell);
+        const openvdb::Coord& s = faceSteps()[direction];
+        const std::uint32_t next =
+            at(mBlocks[b].origin + openvdb::Coord(s.x() * kBlockDim, s.y() * kBlockDim, s.z() * kBlockDim));
+        mBlocks[b].next[direction] = next;
+        return linkedNeighbour(cell, direction);
+    }
+    /// The cell one face step away, or kNoCell when it lies in a block not linked to this one
+    /// yet. It never discovers a block, so threads may call it together while nothing else
+    /// changes the map. A cell a propagation settled has all its neighbours linked.
+    CellId linkedNeighbour(CellId cell, int direction) const
+    {
         const int offset = offsetOf(cell);
         const int axis = direction >> 1, shift = 6 - 3 * axis;
         const int along = (offset >> shift) & kBlockMask;
         const bool up = (direction & 1) == 0;
         if (up ? along < kBlockMask : along > 0) return cell + (up ? CellId(1) << shift : -(CellId(1) << shift));
-        const std::uint32_t b = blockOf(cell);
-        std::uint32_t n = mBlocks[b].next[direction];
-        if (n == kNoBlock) {
-            const openvdb::Coord& s = faceSteps()[direction];
-            n = at(mBlocks[b].origin + openvdb::Coord(s.x() * kBlockDim, s.y() * kBlockDim, s.z() * kBlockDim));
-            mBlocks[b].next[direction] = n;
-        }
+        const std::uint32_t n = mBlocks[blockOf(cell)].next[direction];
+        if (n == kNoBlock) return kNoCell;
         const int wrapped = offset + (up ? -(kBlockMask << shift) : (kBlockMask << shift));
         return cellId(n, wrapped);
     }

@@ -331,10 +331,27 @@ private:
     std::array<std::uint32_t, 27> mNear{};
 };
 
+/// Splat::Cell along one axis: the fraction of the box [centre - length / 2, centre + length / 2]
+/// that falls in each cell (cell i spans [i - 1/2, i + 1/2]). Returns how many cells, from
+/// `first` on; a box of length at most 3 meets at most 4 cells.
+int boxShares(double centre, double length, int& first, std::array<double, 4>& share)
+{
+    const double lo = centre - 0.5 * length, hi = centre + 0.5 * length;
+    first = int(std::floor(lo + 0.5));
+    const int last = int(std::floor(hi + 0.5));
+    int count = 0;
+    for (int i = first; i <= last && count < 4; ++i)
+        share[count++] = (std::min(hi, i + 0.5) - std::max(lo, i - 0.5)) / length;
+    return count;
+}
+
+constexpr double kShortestBox = 0.25, kLongestBox = 3.0;
+
 /// Where the matter of each moved cell of one block goes (§3.1.2).
 struct BlockMoves {
     std::uint32_t block = 0;
-    std::unique_ptr<openvdb::Vec3d[]> destination; // valid where `moved`
+    std::unique_ptr<openvdb::Vec3d[]> displacement; // valid where `moved`
+    std::unique_ptr<openvdb::Vec3f[]> length;       // Splat::Cell: the box's length per axis
     std::array<bool, kBlockCells> moved{};
     std::size_t reached = 0, movedCount = 0;
 };
@@ -472,8 +489,8 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
                 }
                 delta *= params.fluidity;
                 if (delta.lengthSqr() > 1e-14 && block.density[offset] > 0.0f) {
-                    if (!out.destination) out.destination = std::make_unique<openvdb::Vec3d[]>(kBlockCells);
-                    out.destination[offset] = p + delta;
+                    if (!out.displacement) out.displacement = std::make_unique<openvdb::Vec3d[]>(kBlockCells);
+                    out.displacement[offset] = delta;
                     out.moved[offset] = true;
                     ++out.movedCount;
                 }
@@ -481,8 +498,49 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
         }
     });
 
-    // §3.1.2: every moved cell gives all its matter; the 8 cells around its destination receive
-    // it with trilinear weights. The new densities build up in a copy of each block written to.
+    // Splat::Cell: each moved cell's box length along each axis, 1 + the derivative of the
+    // displacement's component there. Neighbours outside the clay (at or below the border) have
+    // no displacement of their own: the difference is taken on the other side. All reads.
+    if (params.splat == Splat::Cell) {
+        std::vector<std::int32_t> movesOf(blocks.size(), -1);
+        for (std::size_t i = 0; i < moves.size(); ++i) movesOf[moves[i].block] = std::int32_t(i);
+        const auto displacementOf = [&](CellId cell, openvdb::Vec3d& u) { // false: not clay
+            if (cell == kNoCell) return false;
+            const std::uint32_t b = blockOf(cell);
+            const int offset = offsetOf(cell);
+            const auto& block = blocks.block(b);
+            if (!(block.density[offset] > border)) return false;
+            const BlockMoves* m = movesOf[b] >= 0 ? &moves[movesOf[b]] : nullptr;
+            u = m && m->moved[offset] ? m->displacement[offset] : openvdb::Vec3d(0.0);
+            return true;
+        };
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, moves.size()), [&](const auto& range) {
+            for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                BlockMoves& m = moves[i];
+                if (!m.movedCount) continue;
+                m.length = std::make_unique<openvdb::Vec3f[]>(kBlockCells);
+                for (int offset = 0; offset < kBlockCells; ++offset) {
+                    if (!m.moved[offset]) continue;
+                    const CellId cell = cellId(m.block, offset);
+                    const openvdb::Vec3d& own = m.displacement[offset];
+                    for (int axis = 0; axis < 3; ++axis) {
+                        openvdb::Vec3d up, down;
+                        const bool hasUp = displacementOf(blocks.linkedNeighbour(cell, 2 * axis), up);
+                        const bool hasDown = displacementOf(blocks.linkedNeighbour(cell, 2 * axis + 1), down);
+                        const double gradient = hasUp && hasDown ? 0.5 * (up[axis] - down[axis])
+                                                : hasUp          ? up[axis] - own[axis]
+                                                : hasDown        ? own[axis] - down[axis]
+                                                                 : 0.0;
+                        m.length[offset][axis] = float(std::clamp(1.0 + gradient, kShortestBox, kLongestBox));
+                    }
+                }
+            }
+        });
+    }
+
+    // §3.1.2: every moved cell gives all its matter; the cells around its destination receive it
+    // (trilinear weights of the 8 closest, or the shares of its box). The new densities build up
+    // in a copy of each block written to.
     BlockArray<float> result(0.0f);
     BlockArray<std::uint8_t> written(0); // 1: gave its matter, 2: received
     const auto resultBlock = [&](std::uint32_t b) {
@@ -523,25 +581,41 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
                         const BlockMoves& m = moves[i];
                         if (!m.movedCount) continue;
                         const float* source = blocks.block(m.block).density;
+                        const Coord origin = blocks.block(m.block).origin;
                         near.centre(m.block);
                         for (int z = 0; z < kBlockDim; ++z) {
                             const int offset = (x << 6) | (y << 3) | z;
                             if (!m.moved[offset]) continue;
                             const float matter = source[offset];
-                            const openvdb::Vec3d& q = m.destination[offset];
-                            const Coord base(int(std::floor(q[0])), int(std::floor(q[1])), int(std::floor(q[2])));
-                            const openvdb::Vec3d f = q - base.asVec3d();
-                            for (int corner = 0; corner < 8; ++corner) {
-                                const Coord n = base + Coord(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
-                                const double w = (corner & 1 ? f[0] : 1.0 - f[0])
-                                                 * ((corner >> 1) & 1 ? f[1] : 1.0 - f[1])
-                                                 * ((corner >> 2) & 1 ? f[2] : 1.0 - f[2]);
-                                if (w <= 0.0) continue;
+                            const openvdb::Vec3d q = (origin + Coord(x, y, z)).asVec3d() + m.displacement[offset];
+                            const auto give = [&](const Coord& n, double w) {
                                 const std::uint32_t target = near.blockAt(n);
                                 const int at = offsetOf(n);
                                 float* values = resultBlock(target);
                                 values[at] = values[at] + float(matter * w);
                                 written.touch(target)[at] |= 2;
+                            };
+                            if (m.length) {
+                                std::array<std::array<double, 4>, 3> share;
+                                int first[3], count[3];
+                                for (int axis = 0; axis < 3; ++axis)
+                                    count[axis] = boxShares(q[axis], double(m.length[offset][axis]), first[axis],
+                                                            share[axis]);
+                                for (int i = 0; i < count[0]; ++i)
+                                    for (int j = 0; j < count[1]; ++j)
+                                        for (int k = 0; k < count[2]; ++k) {
+                                            const double w = share[0][i] * share[1][j] * share[2][k];
+                                            if (w > 0.0) give(Coord(first[0] + i, first[1] + j, first[2] + k), w);
+                                        }
+                                continue;
+                            }
+                            const Coord base(int(std::floor(q[0])), int(std::floor(q[1])), int(std::floor(q[2])));
+                            const openvdb::Vec3d f = q - base.asVec3d();
+                            for (int corner = 0; corner < 8; ++corner) {
+                                const double w = (corner & 1 ? f[0] : 1.0 - f[0])
+                                                 * ((corner >> 1) & 1 ? f[1] : 1.0 - f[1])
+                                                 * ((corner >> 2) & 1 ? f[2] : 1.0 - f[2]);
+                                if (w > 0.0) give(base + Coord(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1), w);
                             }
                         }
                     }

@@ -117,7 +117,17 @@ struct LayerSettings {
     std::optional<std::size_t> maxRelaxIterations, crumbMaxCells;
     std::optional<bool> overMove, returnCrumbs;
     std::optional<int> routeRadius;
+    std::optional<std::string> splat;
 };
+
+/// "cell" or "point", the names of LargeScaleParams::splat in Python.
+vdbclay::Splat splatNamed(const std::string& name)
+{
+    if (name == "cell") return vdbclay::Splat::Cell;
+    if (name == "point") return vdbclay::Splat::Point;
+    throw vdbclay::InvalidArgument("splat must be 'cell' (the moved cell's stretched box) or 'point' (the paper's "
+                                   "trilinear point splat), got '" + name + "'");
+}
 
 /// The scene's first layer of type LayerT (the user may have removed it: then none).
 template<typename LayerT>
@@ -141,6 +151,7 @@ void configure(vdbclay::Scene& scene, const LayerSettings& s)
     if (s.fluidity) lp.fluidity = *s.fluidity;
     if (s.distanceOffset) lp.distanceOffset = *s.distanceOffset;
     if (s.reach) lp.reach = *s.reach;
+    if (s.splat) lp.splat = splatNamed(*s.splat);
     if (s.excessThreshold) mp.excessThreshold = *s.excessThreshold;
     if (s.maxRelaxIterations) mp.maxIterations = *s.maxRelaxIterations;
     if (s.overMove) mp.overMove = *s.overMove;
@@ -161,16 +172,17 @@ void configure(vdbclay::Scene& scene, const LayerSettings& s)
     "fluidity"_a = py::none(), "excess_threshold"_a = py::none(), "max_relax_iterations"_a = py::none(),        \
     "tension_threshold"_a = py::none(), "distance_offset"_a = py::none(), "over_move"_a = py::none(),           \
     "target_gradient"_a = py::none(), "crumb_max_cells"_a = py::none(), "return_crumbs"_a = py::none(), \
-        "reach"_a = py::none(), "route_radius"_a = py::none()
+        "reach"_a = py::none(), "route_radius"_a = py::none(), "splat"_a = py::none()
 
 LayerSettings settings(std::optional<double> fluidity, std::optional<double> excessThreshold,
                        std::optional<std::size_t> maxRelax, std::optional<double> tensionThreshold,
                        std::optional<double> distanceOffset, std::optional<bool> overMove,
                        std::optional<double> targetGradient, std::optional<std::size_t> crumbMaxCells,
-                       std::optional<bool> returnCrumbs, std::optional<double> reach, std::optional<int> routeRadius)
+                       std::optional<bool> returnCrumbs, std::optional<double> reach, std::optional<int> routeRadius,
+                       std::optional<std::string> splat)
 {
-    return LayerSettings{fluidity, distanceOffset, excessThreshold, tensionThreshold, targetGradient, reach,
-                         maxRelax, crumbMaxCells,  overMove,        returnCrumbs,    routeRadius};
+    return LayerSettings{fluidity,      distanceOffset, excessThreshold, tensionThreshold, targetGradient, reach,
+                         maxRelax,      crumbMaxCells,  overMove,        returnCrumbs,     routeRadius,    splat};
 }
 
 /// The pipeline as Python sees it: layer names in order, with enable, disable and move.
@@ -282,11 +294,12 @@ void bindScene(py::module_& m)
                          std::optional<double> distanceOffset, std::optional<bool> overMove,
                          std::optional<double> targetGradient, std::optional<std::size_t> crumbMaxCells,
                          std::optional<bool> returnCrumbs, std::optional<double> reach,
-                         std::optional<int> routeRadius) {
+                         std::optional<int> routeRadius, std::optional<std::string> splat) {
                  auto& clay = clayObject.cast<PyClay&>();
                  auto scene = std::make_unique<vdbclay::Scene>(clay.clay);
                  configure(*scene, settings(fluidity, excessThreshold, maxRelax, tensionThreshold, distanceOffset,
-                                            overMove, targetGradient, crumbMaxCells, returnCrumbs, reach, routeRadius));
+                                            overMove, targetGradient, crumbMaxCells, returnCrumbs, reach, routeRadius,
+                                            splat));
                  return PyScene{clayObject, &clay, std::move(scene)};
              }),
              "clay"_a, VDBCLAY_LAYER_KWARGS,
@@ -296,16 +309,21 @@ void bindScene(py::module_& m)
              "tool's influence fades to 0 (infinity: the paper's rule; a finite reach keeps a press local and "
              "its cost local); route_radius in [0, 64] (16): within this many voxels of the excess the relaxation "
              "sends it towards the closest room, as plastic clay flows to the nearest free surface (0: the paper's "
-             "rule, equal shares to the six neighbours, a random walk through full clay).")
+             "rule, equal shares to the six neighbours, a random walk through full clay); splat 'cell' (default) or "
+             "'point': how moved matter lands, as the moved cell's box stretched by the displacement's gradient, or "
+             "as the paper's point shared trilinearly by 8 cells (the point leaves a bead where a pulled bar's flow "
+             "stands still).")
         .def(
             "configure",
             [](PyScene& self, std::optional<double> fluidity, std::optional<double> excessThreshold,
                std::optional<std::size_t> maxRelax, std::optional<double> tensionThreshold,
                std::optional<double> distanceOffset, std::optional<bool> overMove,
                std::optional<double> targetGradient, std::optional<std::size_t> crumbMaxCells,
-               std::optional<bool> returnCrumbs, std::optional<double> reach, std::optional<int> routeRadius) {
+               std::optional<bool> returnCrumbs, std::optional<double> reach, std::optional<int> routeRadius,
+               std::optional<std::string> splat) {
                 const auto s = settings(fluidity, excessThreshold, maxRelax, tensionThreshold, distanceOffset,
-                                        overMove, targetGradient, crumbMaxCells, returnCrumbs, reach, routeRadius);
+                                        overMove, targetGradient, crumbMaxCells, returnCrumbs, reach, routeRadius,
+                                        splat);
                 self.locked([&](vdbclay::Scene& scene) {
                     configure(scene, s);
                     return 0;

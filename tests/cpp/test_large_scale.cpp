@@ -18,6 +18,7 @@ struct Case {
     int movingTools;
     bool support, fixedCells;
     double fluidity, offset;
+    Splat splat = Splat::Cell;
 };
 
 float ball(const Vec3d& p, const Vec3d& c, double r)
@@ -78,11 +79,12 @@ TEST_P(LargeScaleVsDense, AgreesBitForBit)
     LargeScaleParams params;
     params.fluidity = k.fluidity;
     params.distanceOffset = k.offset;
+    params.splat = k.splat;
     const double massBefore = densitySum(*grid);
     const LargeScaleStats stats = displaceLargeScale(*grid, fields, k.support ? supportGrid.get() : nullptr,
                                                      k.fixedCells ? fixedGrid.get() : nullptr, params);
 
-    denseLargeScale(box, clay, tools, support, fixed, k.fluidity, k.offset, float(params.borderDensity));
+    denseLargeScale(box, clay, tools, support, fixed, k.fluidity, k.offset, float(params.borderDensity), k.splat);
     const Clay sparse = Clay::fromGrid(grid);
     const auto result = sparse.toDense(Coord(0), Coord(21));
     std::size_t differing = 0;
@@ -96,7 +98,10 @@ INSTANTIATE_TEST_SUITE_P(RandomBlocks, LargeScaleVsDense,
                          ::testing::Values(Case{1, 1, true, false, 1.0, 0.0}, Case{2, 1, false, true, 1.0, 0.0},
                                            Case{3, 1, true, true, 0.5, 0.0}, Case{4, 1, true, false, 1.0, 2.0},
                                            Case{5, 2, false, false, 1.0, 0.0}, Case{6, 2, true, true, 0.8, 1.0},
-                                           Case{7, 1, false, false, 1.0, 0.0}));
+                                           Case{7, 1, false, false, 1.0, 0.0},
+                                           Case{8, 1, true, false, 1.0, 0.0, Splat::Point},
+                                           Case{9, 2, true, true, 0.8, 1.0, Splat::Point},
+                                           Case{10, 1, false, false, 1.0, 0.0, Splat::Point}));
 
 TEST(LargeScale, WithoutSupportThePieceMovesRigidly)
 {
@@ -142,6 +147,82 @@ TEST(LargeScale, TheSupportHoldsAndTheMiddleMovesPartway)
     EXPECT_GT(drop, 0.15);
     EXPECT_LT(drop, 0.35);
     expectRelativelyNear(moved.mass(), clay.mass(), 1e-6);
+}
+
+namespace {
+
+/// The densities along the middle row (y = z = 0) of a bar x in [0, 39], 3 x 3 thick, after one
+/// step of layer 1 alone: tools holding its two ends pull it apart, the left end by 0.1 voxel
+/// and the right by 0.3, so the k-rule stretches it evenly and the flow stands still a quarter
+/// of the way along.
+std::vector<float> pulledBarRow(Splat splat)
+{
+    Clay clay;
+    clay.addBox(Vec3d(-0.5, -1.5, -1.5), Vec3d(39.5, 1.5, 1.5));
+    auto grid = clay.grid().deepCopy();
+    auto left = openvdb::FloatGrid::create(0.0f), right = openvdb::FloatGrid::create(0.0f);
+    for (int y = -2; y <= 2; ++y)
+        for (int z = -2; z <= 2; ++z) {
+            left->tree().setValueOn(Coord(-1, y, z), 1.0f);
+            right->tree().setValueOn(Coord(40, y, z), 1.0f);
+        }
+    const std::vector<MovingToolField> fields{{left.get(), [](const Vec3d&) { return Vec3d(-0.1, 0.0, 0.0); }},
+                                              {right.get(), [](const Vec3d&) { return Vec3d(0.3, 0.0, 0.0); }}};
+    LargeScaleParams params;
+    params.splat = splat;
+    const double massBefore = densitySum(*grid);
+    displaceLargeScale(*grid, fields, nullptr, nullptr, params);
+    expectRelativelyNear(densitySum(*grid), massBefore, 1e-6);
+    std::vector<float> row;
+    auto acc = grid->getConstAccessor();
+    for (int x = 0; x < 40; ++x) row.push_back(acc.getValue(Coord(x, 0, 0)));
+    return row;
+}
+
+} // namespace
+
+TEST(LargeScale, AStretchedBarDilutesEvenlyUnderTheCellSplatWhereThePointSplatKeepsAFullCell)
+{
+    // The bar is 40 long and grows by 0.4: a cell inside should hold about 1 / 1.01. The point
+    // splat leaves the cell whose displacement is nearly 0 almost full and its neighbours, which
+    // move away, diluted; the cell splat stretches each cell's box by the same 1% and dilutes
+    // all alike. (Cells 0 to 4 and 35 to 39 are near the ends, where the k-rule bends.)
+    const auto spread = [](const std::vector<float>& row) {
+        const auto [lo, hi] = std::minmax_element(row.begin() + 5, row.end() - 5);
+        return std::make_pair(*lo, *hi);
+    };
+    const auto [pointLow, pointHigh] = spread(pulledBarRow(Splat::Point));
+    const auto [cellLow, cellHigh] = spread(pulledBarRow(Splat::Cell));
+    std::cout << "[ figures  ] pulled bar's inner row: point splat " << pointLow << " to " << pointHigh
+              << ", cell splat " << cellLow << " to " << cellHigh << "\n";
+    EXPECT_GT(pointHigh, 0.995f);
+    EXPECT_GT(pointHigh - pointLow, 0.005f);
+    EXPECT_NEAR(cellHigh, 1.0f / 1.01f, 2e-3f);
+    EXPECT_NEAR(cellLow, 1.0f / 1.01f, 2e-3f);
+}
+
+TEST(LargeScale, UnderARigidMotionTheCellSplatIsThePointSplat)
+{
+    // With no support the piece moves rigidly: every box keeps its length of 1, and a unit box
+    // shares its matter as the trilinear weights do (to rounding).
+    Clay clay;
+    clay.addSphere(Vec3d(0.2, -0.3, 0.1), 5.0);
+    auto tool = openvdb::FloatGrid::create(0.0f);
+    tool->tree().setValueOn(Coord(0, 0, 6), 1.0f);
+    const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.3, -0.45, 0.2); }}};
+    std::vector<openvdb::FloatGrid::Ptr> results;
+    for (Splat splat : {Splat::Point, Splat::Cell}) {
+        LargeScaleParams params;
+        params.splat = splat;
+        results.push_back(clay.grid().deepCopy());
+        displaceLargeScale(*results.back(), fields, nullptr, nullptr, params);
+    }
+    const auto point = Clay::fromGrid(results[0]).toDense(Coord(-8), Coord(8));
+    const auto cell = Clay::fromGrid(results[1]).toDense(Coord(-8), Coord(8));
+    float largest = 0.0f;
+    for (std::size_t i = 0; i < point.size(); ++i) largest = std::max(largest, std::abs(point[i] - cell[i]));
+    EXPECT_LT(largest, 1e-6f);
+    EXPECT_GT(densitySum(*results[1]), 400.0);
 }
 
 TEST(LargeScale, BadParametersAreRefusedBeforeTheGridChanges)

@@ -190,50 +190,87 @@ TEST(Scene, HoleThroughAThinPlateChangesItsTopology)
     for (float v : core) EXPECT_LT(v, 0.05f);
 }
 
-TEST(Scene, StretchingABarApartTearsItAtItsWeakNeckIntoTwoPieces)
+namespace {
+
+struct StretchFigures {
+    std::size_t pieces = 0, splits = 0;
+    double leftBefore = 0, rightBefore = 0, leftCentre = 0, rightCentre = 0;
+    int cut = 0; ///< slabs of constant x between the blocks that hold no matter at all
+};
+
+/// Two blocks joined by a thin neck. Each is pulled by a hand of two fingers hooked behind it,
+/// on either side of the neck, pushing its inner face outwards; the hands move apart at unequal
+/// speeds, as hands do. handIsOneTool: each hand is one tool (its two fingers made into one
+/// field); otherwise each finger is a tool of its own (four tools).
+StretchFigures stretchDumbbell(bool handIsOneTool, int steps)
 {
-    // Two blocks joined by a thin neck. Each is pulled by a hand of two fingers hooked behind
-    // it, on either side of the neck, pushing its inner face outwards; the hands move apart at
-    // unequal speeds, as hands do. Between the hands the k-rule strains only the neck (a block
-    // lies behind its own hand: it moves with it), so the neck thins and tears, and the blocks
-    // end as two compact pieces.
     Clay clay;
     clay.addBox(Vec3d(-20.5, -3.5, -3.5), Vec3d(-6.5, 3.5, 3.5));
     clay.addBox(Vec3d(6.5, -3.5, -3.5), Vec3d(20.5, 3.5, 3.5));
     clay.addBox(Vec3d(-7.0, -1.5, -1.5), Vec3d(7.0, 1.5, 1.5));
     Scene scene(clay);
     const Tool finger = Tool::box(Vec3d(-1, -1.5, -4), Vec3d(1, 1.5, 4), 1.0);
+    Clay fingers;
+    fingers.addBox(Vec3d(-1, -5, -4), Vec3d(1, -2, 4));
+    fingers.addBox(Vec3d(-1, 2, -4), Vec3d(1, 5, 4));
+    const Tool hand = Tool::fromDensity(fingers.grid());
     const double start = 5.2; // a finger spans x in [4.2, 6.2], beside the neck, at the block's face
-    std::vector<ToolId> fingers;
-    for (double side : {-1.0, 1.0})
-        for (double y : {-3.5, 3.5}) fingers.push_back(scene.addTool(finger, at(side * start, y, 0)));
+    // The tools and the y at which each is placed.
+    std::vector<std::pair<ToolId, double>> tools;
+    for (double side : {-1.0, 1.0}) {
+        if (handIsOneTool) tools.push_back({scene.addTool(hand, at(side * start, 0, 0)), 0.0});
+        else
+            for (double y : {-3.5, 3.5}) tools.push_back({scene.addTool(finger, at(side * start, y, 0)), y});
+    }
     EXPECT_EQ(countComponents(clay.grid(), clay.iso()), 1u);
-    const double leftBefore = centroid(clay, Coord(-60, -10, -10), Coord(-4, 10, 10)).x();
-    const double rightBefore = centroid(clay, Coord(4, -10, -10), Coord(70, 10, 10)).x();
-    std::size_t splits = 0;
-    const int steps = 60;
+    StretchFigures f;
+    f.leftBefore = centroid(clay, Coord(-60, -10, -10), Coord(-4, 10, 10)).x();
+    f.rightBefore = centroid(clay, Coord(4, -10, -10), Coord(70, 10, 10)).x();
     expectMassKeptOver(clay, steps, 1e-6, [&](int i) {
-        const double left = 0.125 * (i + 1), right = 0.375 * (i + 1);
-        splits += scene.moveTools({{fingers[0], at(-start - left, -3.5, 0)}, {fingers[1], at(-start - left, 3.5, 0)},
-                                   {fingers[2], at(start + right, -3.5, 0)}, {fingers[3], at(start + right, 3.5, 0)}})
-                      .splits;
+        std::vector<std::pair<ToolId, Pose>> moves;
+        for (std::size_t t = 0; t < tools.size(); ++t) {
+            const bool isLeft = t < tools.size() / 2;
+            const double x = isLeft ? -start - 0.125 * (i + 1) : start + 0.375 * (i + 1);
+            moves.push_back({tools[t].first, at(x, tools[t].second, 0)});
+        }
+        f.splits += scene.moveTools(moves).splits;
     });
-    const std::size_t pieces = countComponents(clay.grid(), clay.iso());
-    const double leftCentre = centroid(clay, Coord(-60, -10, -10), Coord(-4, 10, 10)).x();
-    const double rightCentre = centroid(clay, Coord(4, -10, -10), Coord(70, 10, 10)).x();
-    // The cut: the slabs of constant x between the blocks that hold no matter at all.
-    int cut = 0;
-    for (int x = int(leftCentre); x <= int(rightCentre); ++x)
-        cut += vdbclay::testing::densitySumWhere(clay.grid(), [&](const Coord& c) { return c.x() == x; }) == 0.0;
-    std::cout << "[ figures  ] stretch: pieces " << pieces << ", splits " << splits << ", centroids " << leftCentre
-              << " / " << rightCentre << " (from " << leftBefore << " / " << rightBefore << "), empty slabs between them "
-              << cut << "\n";
-    EXPECT_EQ(pieces, 2u);
-    EXPECT_GE(splits, 1u);
+    f.pieces = countComponents(clay.grid(), clay.iso());
+    f.leftCentre = centroid(clay, Coord(-60, -10, -10), Coord(-4, 10, 10)).x();
+    f.rightCentre = centroid(clay, Coord(4, -10, -10), Coord(70, 10, 10)).x();
+    for (int x = int(f.leftCentre); x <= int(f.rightCentre); ++x)
+        f.cut += vdbclay::testing::densitySumWhere(clay.grid(), [&](const Coord& c) { return c.x() == x; }) == 0.0;
+    std::cout << "[ figures  ] stretch (" << tools.size() << " tools, " << steps << " steps): pieces " << f.pieces
+              << ", splits " << f.splits << ", centroids " << f.leftCentre << " / " << f.rightCentre << " (from "
+              << f.leftBefore << " / " << f.rightBefore << "), empty slabs between them " << f.cut << "\n";
+    return f;
+}
+
+void expectTornIntoTwoPieces(const StretchFigures& f)
+{
+    EXPECT_EQ(f.pieces, 2u);
+    EXPECT_GE(f.splits, 1u);
     // Each block followed its hand, the right one faster; the neck is cut clean.
-    EXPECT_LT(leftCentre, leftBefore - 2.0);
-    EXPECT_GT(rightCentre, rightBefore + 12.0);
-    EXPECT_GE(cut, 3);
+    EXPECT_LT(f.leftCentre, f.leftBefore - 2.0);
+    EXPECT_GT(f.rightCentre, f.rightBefore + 12.0);
+    EXPECT_GE(f.cut, 3);
+}
+
+} // namespace
+
+TEST(Scene, StretchingABarApartWithTwoToolsTearsItAtItsWeakNeckIntoTwoPieces)
+{
+    // Between the hands the k-rule strains only the neck (a block lies behind its own hand: it
+    // moves with it), so the neck thins and tears, and the blocks end as two compact pieces.
+    expectTornIntoTwoPieces(stretchDumbbell(true, 60));
+}
+
+TEST(Scene, HandsOfTwoFingerToolsEachTearTheNeckToo)
+{
+    // Four tools: the many-tool weights share each cell's motion among the fingers (a cell at
+    // one hand moves by 5/6 of it), the neck stretches a little more evenly and thins to below
+    // the surface-tension threshold a few steps later than with two tools.
+    expectTornIntoTwoPieces(stretchDumbbell(false, 72));
 }
 
 TEST(Scene, SqueezeBetweenClosingToolsTerminatesAndKeepsTheMass)

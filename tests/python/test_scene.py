@@ -145,6 +145,7 @@ BAD_SCENE_CALLS = [
     ("excess threshold below 1", lambda s, f: s.configure(excess_threshold=0.5), ValueError),
     ("zero relaxation cap", lambda s, f: s.configure(max_relax_iterations=0), ValueError),
     ("negative route radius", lambda s, f: s.configure(route_radius=-1), ValueError),
+    ("unknown splat", lambda s, f: s.configure(splat="trilinear"), ValueError),
     ("negative tension threshold", lambda s, f: s.configure(tension_threshold=-0.3), ValueError),
     ("fixed box inverted", lambda s, f: s.fix_box((1, 1, 1), (0, 0, 0)), ValueError),
     ("unknown layer", lambda s, f: s.layers.disable("no such layer"), ValueError),

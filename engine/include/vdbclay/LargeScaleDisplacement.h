@@ -10,7 +10,12 @@
 //   sum_i w_i delta_i with w_i = 2 / (|R| (|R| - 1)) * sum_{j != i} (1 - k_ij) / 2, which is the
 //   paper's rule for two tools; a cell reached by one tool only moves rigidly with it.
 // - §3.1.2: matter moves by a trilinear splat of each cell's content to the 8 cells around its
-//   destination.
+//   destination (Splat::Point). Splat::Cell, the default, spreads it instead over the cell's own
+//   extent, centred on the same destination and stretched along each axis by the displacement's
+//   gradient there. For a rigid motion the two are the same; where the clay is stretched the point
+//   splat keeps a cell whose displacement is a whole number of voxels full while its neighbours
+//   move away from it (the cell where the flow stands still, in a pulled bar), and that full
+//   cell becomes a bead; the stretched cell dilutes evenly.
 // - §3.1.3: fluidity alpha in [0, 1] scales the transmitted displacements (1 dry, 0 fluid);
 //   the alternative adds a constant to every pseudo-distance (and twice it to d12).
 // - §3.1 also names, and sets aside, a second single-tool rule: "decrease the amplitude of
@@ -39,6 +44,17 @@ struct MovingToolField {
     std::function<openvdb::Vec3d(const openvdb::Vec3d&)> displacement;
 };
 
+/// How a moved cell's matter is spread over the cells around its destination (§3.1.2).
+enum class Splat {
+    /// The paper's rule: the matter as a point, shared trilinearly by the 8 closest cells.
+    Point,
+    /// The matter as the cell's unit box, centred on the destination, its length along each
+    /// axis 1 + the displacement's derivative along that axis (central differences with the
+    /// neighbours in the clay, one-sided at the border, clamped to [0.25, 3]); each cell
+    /// receives the fraction of the box it overlaps. A box of length 1 gives the point weights.
+    Cell,
+};
+
 struct LargeScaleParams {
     /// Fraction of the tools' displacement transmitted, in [0, 1] (§3.1.3).
     double fluidity = 1.0;
@@ -52,6 +68,8 @@ struct LargeScaleParams {
     /// ends). With a finite reach, the supports' and fixed cells' field is computed only where
     /// some moving tool reaches, from the supporting cells that tool met.
     double reach = std::numeric_limits<double>::infinity();
+    /// How moved matter lands (§3.1.2).
+    Splat splat = Splat::Cell;
 };
 
 struct LargeScaleStats {

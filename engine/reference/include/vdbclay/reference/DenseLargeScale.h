@@ -5,6 +5,8 @@
 // in, so it stays the obvious algorithm while the benchmarks can run it on whole scenes.
 #pragma once
 
+#include "vdbclay/LargeScaleDisplacement.h"
+
 #include <openvdb/openvdb.h>
 
 #include <algorithm>
@@ -45,10 +47,11 @@ struct DenseMovingTool {
 };
 
 /// Moves the matter of `clay` in place. Sources: each moving tool, then one immobile source made
-/// of the fixed cells and the static tool. Cells on the box's faces must be empty.
+/// of the fixed cells and the static tool. Cells on the box's faces must be empty (and, for
+/// Splat::Cell, the boxes must stay inside: the box's second layer of cells empty too).
 inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const std::vector<DenseMovingTool>& tools,
                             const std::vector<float>& staticTool, const std::vector<char>& fixed, double fluidity,
-                            double offset, float border)
+                            double offset, float border, Splat splat = Splat::Cell)
 {
     const int moving = int(tools.size()), immobile = moving;
     const int steps[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
@@ -113,12 +116,9 @@ inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const
         }
     }
 
-    struct Move {
-        std::size_t cell;
-        float matter;
-        openvdb::Vec3d to;
-    };
-    std::vector<Move> moves;
+    // Each cell's displacement (0 where it does not move), then the moves.
+    std::vector<openvdb::Vec3d> displacement(box.size(), openvdb::Vec3d(0.0));
+    std::vector<char> moved(box.size(), 0);
     for (int x = 0; x < box.nx; ++x)
         for (int y = 0; y < box.ny; ++y)
             for (int z = 0; z < box.nz; ++z) {
@@ -151,20 +151,74 @@ inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const
                     delta += w * tools[r[a]].displacement;
                 }
                 delta *= fluidity;
-                if (delta.lengthSqr() > 1e-14 && clay[c] > 0.0f)
-                    moves.push_back({c, clay[c], openvdb::Vec3d(x, y, z) + delta});
+                if (delta.lengthSqr() > 1e-14 && clay[c] > 0.0f) {
+                    displacement[c] = delta;
+                    moved[c] = 1;
+                }
             }
+
+    // Each moved cell's matter goes to the cells its box overlaps: Splat::Point, a unit box
+    // shared trilinearly; Splat::Cell, the box stretched along each axis by the displacement's
+    // derivative (central difference over the neighbours in the clay, else one-sided).
+    struct Move {
+        std::size_t cell;
+        float matter;
+        openvdb::Vec3d to;
+        float length[3];
+    };
+    std::vector<Move> moves;
+    for (std::size_t c = 0; c < box.size(); ++c) {
+        if (!moved[c]) continue;
+        const openvdb::Coord at = box.coords(c);
+        Move m{c, clay[c], at.asVec3d() + displacement[c], {1.0f, 1.0f, 1.0f}};
+        if (splat == Splat::Cell)
+            for (int axis = 0; axis < 3; ++axis) {
+                openvdb::Coord up = at, down = at;
+                up[axis] += 1;
+                down[axis] -= 1;
+                const bool hasUp = box.inside(up.x(), up.y(), up.z()) && clay[box.at(up.x(), up.y(), up.z())] > border;
+                const bool hasDown =
+                    box.inside(down.x(), down.y(), down.z()) && clay[box.at(down.x(), down.y(), down.z())] > border;
+                const double u = displacement[c][axis];
+                const double uUp = hasUp ? displacement[box.at(up.x(), up.y(), up.z())][axis] : 0.0;
+                const double uDown = hasDown ? displacement[box.at(down.x(), down.y(), down.z())][axis] : 0.0;
+                const double gradient = hasUp && hasDown ? 0.5 * (uUp - uDown)
+                                        : hasUp          ? uUp - u
+                                        : hasDown        ? u - uDown
+                                                         : 0.0;
+                m.length[axis] = float(std::clamp(1.0 + gradient, 0.25, 3.0));
+            }
+        moves.push_back(m);
+    }
     for (const Move& m : moves) clay[m.cell] = 0.0f;
     for (const Move& m : moves) {
-        const int bx = int(std::floor(m.to[0])), by = int(std::floor(m.to[1])), bz = int(std::floor(m.to[2]));
-        const double fx = m.to[0] - bx, fy = m.to[1] - by, fz = m.to[2] - bz;
-        for (int corner = 0; corner < 8; ++corner) {
-            const int dx = corner & 1, dy = (corner >> 1) & 1, dz = (corner >> 2) & 1;
-            const double w = (dx ? fx : 1.0 - fx) * (dy ? fy : 1.0 - fy) * (dz ? fz : 1.0 - fz);
-            if (w <= 0.0) continue;
-            const std::size_t n = box.at(bx + dx, by + dy, bz + dz);
-            clay[n] = clay[n] + float(m.matter * w);
+        if (splat == Splat::Point) {
+            const int bx = int(std::floor(m.to[0])), by = int(std::floor(m.to[1])), bz = int(std::floor(m.to[2]));
+            const double fx = m.to[0] - bx, fy = m.to[1] - by, fz = m.to[2] - bz;
+            for (int corner = 0; corner < 8; ++corner) {
+                const int dx = corner & 1, dy = (corner >> 1) & 1, dz = (corner >> 2) & 1;
+                const double w = (dx ? fx : 1.0 - fx) * (dy ? fy : 1.0 - fy) * (dz ? fz : 1.0 - fz);
+                if (w <= 0.0) continue;
+                const std::size_t n = box.at(bx + dx, by + dy, bz + dz);
+                clay[n] = clay[n] + float(m.matter * w);
+            }
+            continue;
         }
+        // The overlap of [centre - length / 2, centre + length / 2] with cell i's [i - 1/2, i + 1/2].
+        const auto share = [&](int axis, int i) {
+            const double length = m.length[axis], lo = m.to[axis] - 0.5 * length, hi = m.to[axis] + 0.5 * length;
+            return std::max(0.0, std::min(hi, i + 0.5) - std::max(lo, i - 0.5)) / length;
+        };
+        const openvdb::Coord centre(int(std::floor(m.to[0] + 0.5)), int(std::floor(m.to[1] + 0.5)),
+                                    int(std::floor(m.to[2] + 0.5)));
+        for (int x = centre.x() - 2; x <= centre.x() + 2; ++x)
+            for (int y = centre.y() - 2; y <= centre.y() + 2; ++y)
+                for (int z = centre.z() - 2; z <= centre.z() + 2; ++z) {
+                    const double w = share(0, x) * share(1, y) * share(2, z);
+                    if (w <= 0.0 || !box.inside(x, y, z)) continue;
+                    const std::size_t n = box.at(x, y, z);
+                    clay[n] = clay[n] + float(m.matter * w);
+                }
     }
 }
 
