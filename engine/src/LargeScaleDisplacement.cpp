@@ -350,9 +350,10 @@ constexpr double kShortestBox = 0.25, kLongestBox = 3.0;
 /// Where the matter of each moved cell of one block goes (§3.1.2).
 struct BlockMoves {
     std::uint32_t block = 0;
-    std::unique_ptr<openvdb::Vec3d[]> displacement; // valid where `moved`
+    std::unique_ptr<openvdb::Vec3d[]> displacement; // valid where `displaced`
     std::unique_ptr<openvdb::Vec3f[]> length;       // Splat::Cell: the box's length per axis
-    std::array<bool, kBlockCells> moved{};
+    std::array<bool, kBlockCells> displaced{};      // a cell of matter some tool reached
+    std::array<bool, kBlockCells> moved{};          // its matter is splatted
     std::size_t reached = 0, movedCount = 0;
 };
 
@@ -373,6 +374,7 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     const int moving = int(tools.size());
     const int immobile = moving; // the index of the set of supports and fixed cells
     const bool local = std::isfinite(params.reach);
+    const bool cellSplat = params.splat == Splat::Cell;
     auto clay = density.getConstAccessor();
     Attachments attached;
     // (Under a finite reach the supports are probed cell by cell, and the clay's box, a pass
@@ -488,20 +490,26 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
                     delta += w * fade(raw[a], params.reach) * tools[reaching[a]].displacement(p);
                 }
                 delta *= params.fluidity;
-                if (delta.lengthSqr() > 1e-14 && block.density[offset] > 0.0f) {
+                // A cell that does not move may still be stretched (where a pulled bar's flow
+                // stands still): under the cell splat its displacement is kept for its box.
+                const bool shifts = delta.lengthSqr() > 1e-14;
+                if (block.density[offset] > 0.0f && (shifts || cellSplat)) {
                     if (!out.displacement) out.displacement = std::make_unique<openvdb::Vec3d[]>(kBlockCells);
                     out.displacement[offset] = delta;
-                    out.moved[offset] = true;
-                    ++out.movedCount;
+                    out.displaced[offset] = true;
+                    out.moved[offset] = shifts;
+                    out.movedCount += shifts;
                 }
             }
         }
     });
 
-    // Splat::Cell: each moved cell's box length along each axis, 1 + the derivative of the
-    // displacement's component there. Neighbours outside the clay (at or below the border) have
-    // no displacement of their own: the difference is taken on the other side. All reads.
-    if (params.splat == Splat::Cell) {
+    // Splat::Cell: each displaced cell's box length along each axis, 1 + the derivative of the
+    // displacement's component there; a cell moves if its box is not the unit box, even where
+    // its displacement is 0. Neighbours outside the clay (at or below the border) have no
+    // displacement of their own: the difference is taken on the other side. Each block writes
+    // only its own lengths and moves, and reads its neighbours' displacements.
+    if (cellSplat) {
         std::vector<std::int32_t> movesOf(blocks.size(), -1);
         for (std::size_t i = 0; i < moves.size(); ++i) movesOf[moves[i].block] = std::int32_t(i);
         const auto displacementOf = [&](CellId cell, openvdb::Vec3d& u) { // false: not clay
@@ -511,16 +519,16 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
             const auto& block = blocks.block(b);
             if (!(block.density[offset] > border)) return false;
             const BlockMoves* m = movesOf[b] >= 0 ? &moves[movesOf[b]] : nullptr;
-            u = m && m->moved[offset] ? m->displacement[offset] : openvdb::Vec3d(0.0);
+            u = m && m->displaced[offset] ? m->displacement[offset] : openvdb::Vec3d(0.0);
             return true;
         };
         tbb::parallel_for(tbb::blocked_range<std::size_t>(0, moves.size()), [&](const auto& range) {
             for (std::size_t i = range.begin(); i != range.end(); ++i) {
                 BlockMoves& m = moves[i];
-                if (!m.movedCount) continue;
+                if (!m.displacement) continue;
                 m.length = std::make_unique<openvdb::Vec3f[]>(kBlockCells);
                 for (int offset = 0; offset < kBlockCells; ++offset) {
-                    if (!m.moved[offset]) continue;
+                    if (!m.displaced[offset]) continue;
                     const CellId cell = cellId(m.block, offset);
                     const openvdb::Vec3d& own = m.displacement[offset];
                     for (int axis = 0; axis < 3; ++axis) {
@@ -532,6 +540,10 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
                                                 : hasDown        ? own[axis] - down[axis]
                                                                  : 0.0;
                         m.length[offset][axis] = float(std::clamp(1.0 + gradient, kShortestBox, kLongestBox));
+                    }
+                    if (!m.moved[offset] && m.length[offset] != openvdb::Vec3f(1.0f)) {
+                        m.moved[offset] = true;
+                        ++m.movedCount;
                     }
                 }
             }

@@ -199,10 +199,10 @@ struct StretchFigures {
 };
 
 /// Two blocks joined by a thin neck. Each is pulled by a hand of two fingers hooked behind it,
-/// on either side of the neck, pushing its inner face outwards; the hands move apart at unequal
-/// speeds, as hands do. handIsOneTool: each hand is one tool (its two fingers made into one
-/// field); otherwise each finger is a tool of its own (four tools).
-StretchFigures stretchDumbbell(bool handIsOneTool, int steps)
+/// on either side of the neck, pushing its inner face outwards; the left hand moves by
+/// leftSpeed voxels a step, the right by rightSpeed. handIsOneTool: each hand is one tool (its
+/// two fingers made into one field); otherwise each finger is a tool of its own (four tools).
+StretchFigures stretchDumbbell(bool handIsOneTool, int steps, double leftSpeed = 0.125, double rightSpeed = 0.375)
 {
     Clay clay;
     clay.addBox(Vec3d(-20.5, -3.5, -3.5), Vec3d(-6.5, 3.5, 3.5));
@@ -230,7 +230,7 @@ StretchFigures stretchDumbbell(bool handIsOneTool, int steps)
         std::vector<std::pair<ToolId, Pose>> moves;
         for (std::size_t t = 0; t < tools.size(); ++t) {
             const bool isLeft = t < tools.size() / 2;
-            const double x = isLeft ? -start - 0.125 * (i + 1) : start + 0.375 * (i + 1);
+            const double x = isLeft ? -start - leftSpeed * (i + 1) : start + rightSpeed * (i + 1);
             moves.push_back({tools[t].first, at(x, tools[t].second, 0)});
         }
         f.splits += scene.moveTools(moves).splits;
@@ -246,13 +246,14 @@ StretchFigures stretchDumbbell(bool handIsOneTool, int steps)
     return f;
 }
 
-void expectTornIntoTwoPieces(const StretchFigures& f)
+/// Two pieces, each block moved by at least `leftMoved` and `rightMoved` with its hand, and the
+/// neck cut clean.
+void expectTornIntoTwoPieces(const StretchFigures& f, double leftMoved = 2.0, double rightMoved = 12.0)
 {
     EXPECT_EQ(f.pieces, 2u);
     EXPECT_GE(f.splits, 1u);
-    // Each block followed its hand, the right one faster; the neck is cut clean.
-    EXPECT_LT(f.leftCentre, f.leftBefore - 2.0);
-    EXPECT_GT(f.rightCentre, f.rightBefore + 12.0);
+    EXPECT_LT(f.leftCentre, f.leftBefore - leftMoved);
+    EXPECT_GT(f.rightCentre, f.rightBefore + rightMoved);
     EXPECT_GE(f.cut, 3);
 }
 
@@ -263,6 +264,15 @@ TEST(Scene, StretchingABarApartWithTwoToolsTearsItAtItsWeakNeckIntoTwoPieces)
     // Between the hands the k-rule strains only the neck (a block lies behind its own hand: it
     // moves with it), so the neck thins and tears, and the blocks end as two compact pieces.
     expectTornIntoTwoPieces(stretchDumbbell(true, 60));
+}
+
+TEST(Scene, AMirrorSymmetricPullTearsTheNeckOnceWithNoBeadBetweenThePieces)
+{
+    // The flow stands still at the neck's centre. The point splat kept that cell full while its
+    // neighbours thinned, and it stayed as a bead between two tears; the cell splat stretches it.
+    const StretchFigures f = stretchDumbbell(true, 60, 0.25, 0.25);
+    expectTornIntoTwoPieces(f, 8.0, 8.0);
+    EXPECT_NEAR(f.leftCentre, -f.rightCentre, 0.01); // mirror images
 }
 
 TEST(Scene, HandsOfTwoFingerToolsEachTearTheNeckToo)

@@ -211,3 +211,27 @@ def test_random_scenes_keep_mass_stay_finite_and_repeat_exactly(motions, radius,
     assert np.array_equal(dense, again.to_dense((-20, -20, -10), (20, 20, 25)))
     # No clay in the tool's core (a voxel inside its surface).
     assert clay.sample([tuple(position)])[0] < 0.05 or radius < 2.0
+
+
+def pulled_bar_row(splat):
+    """The densities along the middle row of a bar 40 long after one step of layer 1 alone: boxes
+    holding its two ends pull it apart, the left by 0.1 voxel and the right by 0.3."""
+    clay = vdbclay.Clay()
+    clay.add_box((-0.5, -1.5, -1.5), (39.5, 1.5, 1.5))
+    scene = vdbclay.Scene(clay, splat=splat)
+    scene.layers.disable("mass_conservation")
+    scene.layers.disable("surface_tension")
+    left = scene.add_tool(vdbclay.Tool.box((-3, -3, -3), (0, 3, 3)), position=(0, 0, 0))
+    right = scene.add_tool(vdbclay.Tool.box((0, -3, -3), (3, 3, 3)), position=(39, 0, 0))
+    mass = clay.mass()
+    stats = scene.move_tools([(left, (-0.1, 0, 0), None), (right, (39.3, 0, 0), None)])
+    assert abs(clay.mass() - mass) <= 1e-6 * mass
+    assert stats["contact"]
+    return np.array(clay.sample([(float(x), 0.0, 0.0) for x in range(6, 34)]))
+
+
+def test_the_cell_splat_dilutes_a_pulled_bar_evenly_where_the_point_splat_keeps_a_full_cell():
+    point, cell = pulled_bar_row("point"), pulled_bar_row("cell")
+    # The bar grows by about 1%: each inner cell should hold about 0.99.
+    assert point.max() > 0.995 and point.max() - point.min() > 0.005, point
+    assert cell.max() - cell.min() < 1e-3 and abs(cell.mean() - 1 / 1.01) < 3e-3, cell

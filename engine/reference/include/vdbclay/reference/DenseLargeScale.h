@@ -116,9 +116,9 @@ inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const
         }
     }
 
-    // Each cell's displacement (0 where it does not move), then the moves.
+    // Each cell's displacement (0 where no tool reaches), then the moves.
     std::vector<openvdb::Vec3d> displacement(box.size(), openvdb::Vec3d(0.0));
-    std::vector<char> moved(box.size(), 0);
+    std::vector<char> displaced(box.size(), 0), moved(box.size(), 0);
     for (int x = 0; x < box.nx; ++x)
         for (int y = 0; y < box.ny; ++y)
             for (int z = 0; z < box.nz; ++z) {
@@ -151,15 +151,17 @@ inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const
                     delta += w * tools[r[a]].displacement;
                 }
                 delta *= fluidity;
-                if (delta.lengthSqr() > 1e-14 && clay[c] > 0.0f) {
+                if (clay[c] > 0.0f) {
                     displacement[c] = delta;
-                    moved[c] = 1;
+                    displaced[c] = 1;
+                    moved[c] = delta.lengthSqr() > 1e-14;
                 }
             }
 
     // Each moved cell's matter goes to the cells its box overlaps: Splat::Point, a unit box
     // shared trilinearly; Splat::Cell, the box stretched along each axis by the displacement's
-    // derivative (central difference over the neighbours in the clay, else one-sided).
+    // derivative (central difference over the neighbours in the clay, else one-sided), and a
+    // cell whose box is not the unit box moves even if its displacement is 0.
     struct Move {
         std::size_t cell;
         float matter;
@@ -168,7 +170,7 @@ inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const
     };
     std::vector<Move> moves;
     for (std::size_t c = 0; c < box.size(); ++c) {
-        if (!moved[c]) continue;
+        if (!displaced[c] || (splat == Splat::Point && !moved[c])) continue;
         const openvdb::Coord at = box.coords(c);
         Move m{c, clay[c], at.asVec3d() + displacement[c], {1.0f, 1.0f, 1.0f}};
         if (splat == Splat::Cell)
@@ -188,7 +190,8 @@ inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const
                                                          : 0.0;
                 m.length[axis] = float(std::clamp(1.0 + gradient, 0.25, 3.0));
             }
-        moves.push_back(m);
+        const bool unitBox = m.length[0] == 1.0f && m.length[1] == 1.0f && m.length[2] == 1.0f;
+        if (moved[c] || !unitBox) moves.push_back(m);
     }
     for (const Move& m : moves) clay[m.cell] = 0.0f;
     for (const Move& m : moves) {
