@@ -264,6 +264,16 @@ std::size_t moveFaintCells(FloatTree& tree, const openvdb::FloatGrid* tool, cons
     return moved;
 }
 
+/// Whether every cell of the leaf is active and >= iso.
+bool isFull(const FloatLeaf& leaf, double iso)
+{
+    if (!leaf.isDense()) return false;
+    const float* values = leaf.buffer().data();
+    for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i)
+        if (!(double(values[i]) >= iso)) return false;
+    return true;
+}
+
 /// Finds and removes crumbs, serially.
 class CrumbRemoval {
 public:
@@ -277,6 +287,15 @@ public:
         , mExplored(false)
         , mExploredAcc(mExplored)
     {
+    }
+
+    /// Marks as explored, in a component larger than a crumb, the cells of every leaf whose
+    /// cells are all >= iso: a leaf holds 512 cells, more than any crumb, and they are 6-connected.
+    /// The search then never walks the clay's inside cell by cell.
+    void markFullLeaves(const FloatTree& tree)
+    {
+        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf)
+            if (isFull(*leaf, mParams.iso)) mExplored.fill(leaf->getNodeBoundingBox(), true, true);
     }
 
     /// Explores the components of the given cells >= iso (each at most once) and removes crumbs.
@@ -304,12 +323,12 @@ private:
     bool explore(const Coord& start, std::vector<Coord>& component)
     {
         component.assign(1, start);
-        CoordSet seen{start};
         bool large = false;
         for (std::size_t i = 0; i < component.size() && !large; ++i) {
             for (const Coord& f : kFaces) {
                 const Coord n = component[i] + f;
-                if (seen.count(n) || !dense(n)) continue;
+                // The component seen so far is at most crumbMaxCells cells: a scan beats a set.
+                if (std::find(component.begin(), component.end(), n) != component.end() || !dense(n)) continue;
                 // An explored neighbour lies in this very component; had that been found small,
                 // it would have been explored whole, `start` included. So it was found larger.
                 if (mExploredAcc.isValueOn(n) || component.size() == mParams.crumbMaxCells) {
@@ -317,7 +336,6 @@ private:
                     break;
                 }
                 component.push_back(n);
-                seen.insert(n);
             }
         }
         for (const Coord& c : component) mExploredAcc.setValueOn(c, large);
@@ -418,13 +436,15 @@ private:
     std::deque<std::vector<Coord>> mCrumbs;
 };
 
-/// Where the crumb search starts: every cell >= iso (one per tile), or those around the seeds.
+/// Where the crumb search starts: every cell >= iso (one per tile; none of the full leaves
+/// when skipFullLeaves), or those around the seeds.
 std::vector<Coord> crumbStarts(const FloatTree& tree, const std::vector<Coord>* seeds,
-                               const std::vector<Coord>& changed, double iso)
+                               const std::vector<Coord>& changed, double iso, bool skipFullLeaves)
 {
     std::vector<Coord> starts;
     if (!seeds) {
         for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
+            if (skipFullLeaves && isFull(*leaf, iso)) continue;
             const float* values = leaf->buffer().data();
             for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i)
                 if (double(values[i]) >= iso && leaf->isValueOn(i)) starts.push_back(leaf->offsetToGlobalCoord(i));
@@ -470,7 +490,11 @@ SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openv
     stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed);
     std::vector<Coord> crumbed;
     CrumbRemoval crumbs(tree, toolDensity, params, stats, crumbed);
-    crumbs.run(crumbStarts(tree, seeds, changed, params.iso));
+    // Over the whole clay, its full leaves are known to be in large components at once (a leaf's
+    // 512 cells are more than a crumb); near the seeds the search is small anyway.
+    const bool skipFullLeaves = !seeds && params.crumbMaxCells < FloatLeaf::SIZE;
+    if (skipFullLeaves) crumbs.markFullLeaves(tree);
+    crumbs.run(crumbStarts(tree, seeds, changed, params.iso, skipFullLeaves));
     if (changedOut) {
         changedOut->insert(changedOut->end(), changed.begin(), changed.end());
         changedOut->insert(changedOut->end(), crumbed.begin(), crumbed.end());

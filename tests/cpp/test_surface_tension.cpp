@@ -299,6 +299,41 @@ TEST(SurfaceTension, CrumbIsEatenByTheClay)
     expectFogInvariant(*grid);
 }
 
+TEST(SurfaceTension, OverTheWholeClayFullLeavesCountAsLargeAndTheCrumbsBesideThemGoTheSameWay)
+{
+    // A block [0, 24)^3 of full cells (27 full leaves, their 8^3 cells all >= iso), a crumb of 8
+    // cells 3 voxels off its +x face and a crumb of 2 cells touching nothing. Over the whole
+    // clay the full leaves are marked large at once; given every cell as a seed, the search
+    // walks them. Both give the same clay, bit for bit.
+    const auto build = [] {
+        FloatGrid::Ptr grid = FloatGrid::create(0.0f);
+        auto acc = grid->getAccessor();
+        for (auto c = openvdb::CoordBBox(Coord(0), Coord(23)).begin(); c; ++c) acc.setValueOn(*c, 1.0f);
+        addCube(*grid, Coord(27, 10, 10));
+        acc.setValueOn(Coord(12, 12, 28), 0.9f);
+        acc.setValueOn(Coord(12, 13, 28), 0.8f);
+        return grid;
+    };
+    FloatGrid::Ptr whole = build(), seeded = build();
+    const double massBefore = vdbclay::testing::densitySum(*whole);
+    std::vector<Coord> everyCell;
+    for (auto it = seeded->cbeginValueOn(); it; ++it) everyCell.push_back(it.getCoord());
+    const SurfaceTensionStats wholeStats = applySurfaceTension(*whole, nullptr, SurfaceTensionParams());
+    const SurfaceTensionStats seededStats = applySurfaceTension(*seeded, nullptr, SurfaceTensionParams(), &everyCell);
+    EXPECT_EQ(wholeStats.crumbsRemoved, 2u);
+    EXPECT_EQ(seededStats.crumbsRemoved, 2u);
+    EXPECT_NEAR(wholeStats.crumbMassReturned, 8.0 + 0.9 + 0.8, 1e-6);
+    // Nothing is left off the block, and the block kept every cell.
+    EXPECT_EQ(vdbclay::testing::densitySumWhere(*whole, [](const Coord& c) { return c.x() >= 24 || c.z() >= 24; }),
+              0.0);
+    EXPECT_EQ(whole->activeVoxelCount(), openvdb::Index64(24 * 24 * 24));
+    expectRelativelyNear(vdbclay::testing::densitySum(*whole), massBefore, 1e-6);
+    std::size_t differing = 0;
+    for (auto c = openvdb::CoordBBox(Coord(-2), Coord(32)).begin(); c; ++c)
+        differing += !vdbclay::testing::sameBits(whole->tree().getValue(*c), seeded->tree().getValue(*c));
+    EXPECT_EQ(differing, 0u);
+}
+
 TEST(SurfaceTension, CrumbIsDroppedWhenAsked)
 {
     FloatGrid::Ptr grid = sphereGrid(8.0);
