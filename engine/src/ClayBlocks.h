@@ -16,6 +16,7 @@
 #include <cstring>
 #include <map>
 #include <memory>
+#include <stdexcept>
 #include <unordered_map>
 #include <vector>
 
@@ -77,6 +78,7 @@ public:
     {
         const auto found = mIndex.find(origin);
         if (found != mIndex.end()) return found->second;
+        if (mSealed) throw std::logic_error("a walk left the sealed blocks of the clay");
         Block b;
         b.origin = origin;
         b.next.fill(kNoBlock);
@@ -94,18 +96,49 @@ public:
     std::uint32_t blockAt(const openvdb::Coord& cell) { return at(blockOrigin(cell)); }
     CellId idOf(const openvdb::Coord& cell) { return cellId(blockAt(cell), offsetOf(cell)); }
 
+    /// Discovers every block of the grid (its leaves, and the blocks inside its active tiles)
+    /// and the blocks next to them, links them, and seals the map: from then on a walk through
+    /// the cells of the clay never discovers a block, so threads may walk together (a step out
+    /// of the sealed blocks throws std::logic_error). Returns false, sealing nothing, when the
+    /// tiles would make more than maxBlocks blocks.
+    bool discoverAll(const openvdb::FloatGrid& grid, std::size_t maxBlocks)
+    {
+        std::size_t count = grid.tree().leafCount();
+        auto tile = grid.tree().cbeginValueOn();
+        tile.setMaxDepth(tile.getLeafDepth() - 1);
+        for (; tile; ++tile) {
+            const openvdb::CoordBBox box = tile.getBoundingBox();
+            count += box.volume() / kBlockCells;
+            if (count > maxBlocks) return false;
+        }
+        for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) at(leaf->origin());
+        tile = grid.tree().cbeginValueOn();
+        tile.setMaxDepth(tile.getLeafDepth() - 1);
+        for (; tile; ++tile) {
+            const openvdb::CoordBBox box = tile.getBoundingBox();
+            for (int x = box.min().x(); x <= box.max().x(); x += kBlockDim)
+                for (int y = box.min().y(); y <= box.max().y(); y += kBlockDim)
+                    for (int z = box.min().z(); z <= box.max().z(); z += kBlockDim) at(openvdb::Coord(x, y, z));
+        }
+        const std::size_t clay = mBlocks.size();
+        for (std::uint32_t b = 0; b < clay; ++b)
+            for (int direction = 0; direction < 6; ++direction) link(b, direction);
+        mSealed = true;
+        return true;
+    }
+
+    /// Lets the map discover blocks again (after the walks that needed it sealed).
+    void unseal() { mSealed = false; }
+
     /// The cell one face step away (direction as in faceSteps()).
     CellId neighbour(CellId cell, int direction)
     {
         const CellId n = linkedNeighbour(cell, direction);
         if (n != kNoCell) return n;
-        const std::uint32_t b = blockOf(cell);
-        const openvdb::Coord& s = faceSteps()[direction];
-        const std::uint32_t next =
-            at(mBlocks[b].origin + openvdb::Coord(s.x() * kBlockDim, s.y() * kBlockDim, s.z() * kBlockDim));
-        mBlocks[b].next[direction] = next;
+        link(blockOf(cell), direction);
         return linkedNeighbour(cell, direction);
     }
+
     /// The cell one face step away, or kNoCell when it lies in a block not linked to this one
     /// yet. It never discovers a block, so threads may call it together while nothing else
     /// changes the map. A cell a propagation settled has all its neighbours linked.
@@ -128,6 +161,15 @@ public:
     std::size_t size() const { return mBlocks.size(); }
 
 private:
+    void link(std::uint32_t b, int direction)
+    {
+        if (mBlocks[b].next[direction] != kNoBlock) return;
+        const openvdb::Coord& s = faceSteps()[direction];
+        const std::uint32_t next =
+            at(mBlocks[b].origin + openvdb::Coord(s.x() * kBlockDim, s.y() * kBlockDim, s.z() * kBlockDim));
+        mBlocks[b].next[direction] = next;
+    }
+
     const float* constant(float value)
     {
         std::uint32_t bits;
@@ -144,6 +186,7 @@ private:
     std::vector<Block> mBlocks;
     std::unordered_map<openvdb::Coord, std::uint32_t, CoordHash> mIndex;
     std::map<std::uint32_t, std::unique_ptr<float[]>> mConstants; // tile value (bits) -> its block
+    bool mSealed = false;
 };
 
 /// A value per cell for the blocks that have been given one, `fill` elsewhere. Each block's 512

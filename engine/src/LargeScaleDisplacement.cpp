@@ -21,6 +21,9 @@ using namespace detail;
 namespace {
 
 constexpr float kFar = std::numeric_limits<float>::infinity();
+/// Beyond this many blocks (clay inside huge tiles) the fields are computed one after another,
+/// discovering only the blocks they enter.
+constexpr std::size_t kMostBlocksToDiscover = std::size_t(1) << 22;
 
 /// Which source (a moving tool, or the immobile set of supports and fixed cells) holds each
 /// clay cell: the cells a tool covers and those touching it.
@@ -418,9 +421,23 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
         const std::vector<Coord> immobileCells = attached.cellsOf(immobile);
         hasImmobile = !immobileCells.empty();
         const int sources = moving + (hasImmobile ? 1 : 0);
-        for (int s = 0; s < sources; ++s)
-            fields.push_back(propagate(s, sources, immobile, s == immobile ? immobileCells : attached.cellsOf(s),
-                                       ownerOf, blocks, border, PropagationLimits{}));
+        // The paper's rule: the sources' fields are independent. With the blocks of the clay
+        // discovered beforehand they are computed side by side, each with its own owner cache;
+        // each field is the same as computed alone.
+        fields.resize(sources);
+        const auto field = [&](int s, Owners& owners) {
+            fields[s] = propagate(s, sources, immobile, s == immobile ? immobileCells : attached.cellsOf(s), owners,
+                                  blocks, border, PropagationLimits{});
+        };
+        if (sources > 1 && blocks.discoverAll(density, kMostBlocksToDiscover)) {
+            tbb::parallel_for(0, sources, [&](int s) {
+                Owners owners(blocks, attached, nullptr, immobile);
+                field(s, owners);
+            });
+            blocks.unseal(); // the splat may land in blocks beyond the clay's face neighbours
+        } else {
+            for (int s = 0; s < sources; ++s) field(s, ownerOf);
+        }
     }
     const int sources = int(fields.size());
     // d_ij: the lowest pseudo-distance between the cells of two sources, from either side.
