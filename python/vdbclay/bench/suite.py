@@ -48,20 +48,20 @@ class Plan:
     fine_references: dict = dataclasses.field(default_factory=dict)
 
 
-# A few minutes here (5.1 measured). Under the paper's rule a press moves every cell of its block at every
+# About 10 minutes here. Under the paper's rule a press moves every cell of its block at every
 # step, and the reference's uncapped relaxation at threshold 1.001 pops millions of cells a step
 # (P(128)'s took over 7 minutes before it was stopped; with the relaxation's routes to room a
 # reference at n = 256 was tried, and its P(256) alone had not finished after 18 minutes), so the
 # default compares the sweeps at n = 32 with a reference at 2n = 64, and measures P and B at
 # n = 256 and 512 on their first contact steps only (their speed, not their end shape); each
 # departure from the issue's specification is labelled in the report. B and H also get a
-# reference at 256 (48 s and 85 s measured), so their runs at 128 are compared with a finer
-# solution; P's at 256 had not finished after 6 minutes (with the relaxation's room a tenth of
-# a cell), and stays for `--full`.
+# reference at 256 (48 s and 85 s measured), and P one at 192 (231 s measured; its reference at
+# 256 had not finished after 17 minutes), so that the runs at 128 are compared with a finer
+# solution.
 DEFAULT = Plan(label="default", sizes=(32, 64, 128), partial={256: 3, 512: 2}, sweep_n=32, reference_n=64,
                dense_sizes=(32, 64, 128), memory_sizes=(64, 128, 256, 512), mass_n=32, mass_steps=1000,
                dense_steps={128: 6}, locality_large=(512, 512, 256), locality_steps=4,
-               fine_references={"B": 256, "H": 256})
+               fine_references={"B": 256, "H": 256, "P": 192})
 FULL = Plan(label="full", sizes=(64, 128, 256, 512), partial={}, sweep_n=128, reference_n=512,
             dense_sizes=(64, 128, 256), memory_sizes=(64, 128, 256, 512), mass_n=64, mass_steps=1000,
             dense_steps={}, locality_large=(512, 512, 256), locality_steps=None)
