@@ -69,15 +69,23 @@ private:
 /// Sculpted clay has only full tiles; a grid adopted from elsewhere may have any.
 void splitFaintTiles(FloatTree& tree, double lowDensity)
 {
+    // Node by node: a large clay is mostly tiles, and a node's own mask iterator walks them
+    // several times faster than the tree's value iterator (the locality block's 131,000 tiles).
     std::vector<openvdb::CoordBBox> boxes;
-    auto tile = tree.cbeginValueOn();
-    tile.setMaxDepth(tile.getLeafDepth() - 1);
-    for (; tile; ++tile) {
-        if (double(*tile) >= lowDensity) continue;
-        openvdb::CoordBBox box;
-        tile.getBoundingBox(box);
-        boxes.push_back(box);
-    }
+    const auto faint = [&](const auto& tile, int dim) {
+        if (double(*tile) < lowDensity) boxes.push_back(openvdb::CoordBBox::createCube(tile.getCoord(), dim));
+    };
+    using Upper = FloatTree::RootNodeType::ChildNodeType;
+    using Lower = Upper::ChildNodeType;
+    for (auto tile = tree.root().cbeginValueOn(); tile; ++tile) faint(tile, int(Upper::DIM));
+    std::vector<const Upper*> uppers;
+    std::vector<const Lower*> lowers;
+    tree.getNodes(uppers);
+    tree.getNodes(lowers);
+    for (const Upper* node : uppers)
+        for (auto tile = node->cbeginValueOn(); tile; ++tile) faint(tile, int(Lower::DIM));
+    for (const Lower* node : lowers)
+        for (auto tile = node->cbeginValueOn(); tile; ++tile) faint(tile, int(FloatLeaf::DIM));
     openvdb::FloatGrid::Accessor acc(tree);
     const int dim = int(FloatLeaf::DIM);
     for (const openvdb::CoordBBox& box : boxes)

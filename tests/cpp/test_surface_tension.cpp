@@ -188,6 +188,27 @@ TEST(SurfaceTension, FaintTilesAreSeen)
     expectFogInvariant(*grid);
 }
 
+TEST(SurfaceTension, AFaintTileOfAnUpperNodeIsSeenToo)
+{
+    // A faint 128^3 tile (one value of an upper internal node) and a full 8^3 tile beside its
+    // +x face. With a search of one step and any gradient allowed (so that the 2 M faint cells
+    // cost little), exactly the faint layer touching the block gives it its matter.
+    FloatGrid::Ptr grid = FloatGrid::create(0.0f);
+    grid->fill(openvdb::CoordBBox(Coord(0, 0, 0), Coord(127, 127, 127)), 0.1f, true);
+    grid->fill(openvdb::CoordBBox(Coord(128, 0, 0), Coord(135, 7, 7)), 1.0f, true);
+    ASSERT_EQ(grid->tree().leafCount(), 0u);
+    SurfaceTensionParams params;
+    params.searchRadius = 1;
+    params.targetGradient = 1.0;
+    const double massBefore = vdbclay::testing::densitySum(*grid);
+    EXPECT_EQ(applySurfaceTension(*grid, nullptr, params).cellsMoved, 64u);
+    EXPECT_EQ(vdbclay::testing::densitySumWhere(
+                  *grid, [](const Coord& c) { return c.x() == 127 && c.y() <= 7 && c.z() <= 7; }),
+              0.0);
+    expectRelativelyNear(vdbclay::testing::densitySum(*grid), massBefore, 1e-6);
+    expectFogInvariant(*grid);
+}
+
 TEST(SurfaceTension, FaintMatterGoesToTheClayNotToADenserFaintNeighbour)
 {
     // A faint plateau (0.2, x in [0, 2]) with one slightly denser faint cell (0.25) in its
