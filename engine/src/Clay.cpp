@@ -2,6 +2,7 @@
 
 #include "vdbclay/Errors.h"
 
+#include "TileWalk.h"
 #include "Validate.h"
 
 #include <openvdb/tools/Dense.h>
@@ -447,15 +448,19 @@ double Clay::mass() const
             const float* v = leaves[i]->buffer().data();
             const auto& mask = leaves[i]->getValueMask();
             double s = 0.0;
-            for (Index j = 0; j < LeafT::SIZE; ++j) s += mask.isOn(j) ? double(v[j]) : 0.0;
+            if (mask.isOn()) { // a full leaf (most of a large clay's): no test per cell
+                for (Index j = 0; j < LeafT::SIZE; ++j) s += double(v[j]);
+            } else {
+                for (Index j = 0; j < LeafT::SIZE; ++j) s += mask.isOn(j) ? double(v[j]) : 0.0;
+            }
             sums[i] = s;
         }
     });
     double total = std::accumulate(sums.begin(), sums.end(), 0.0);
     // Tiles above the leaf level: LeafManager and leaf iterators miss them.
-    auto tile = tree.cbeginValueOn();
-    tile.setMaxDepth(TreeT::ValueOnCIter::LEAF_DEPTH - 1);
-    for (; tile; ++tile) total += double(*tile) * double(tile.getVoxelCount());
+    detail::forEachActiveTile(tree, [&](float value, const Coord&, int dim) {
+        total += double(value) * (double(dim) * double(dim) * double(dim));
+    });
     return total * mVoxelSize * mVoxelSize * mVoxelSize;
 }
 

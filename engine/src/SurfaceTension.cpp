@@ -6,6 +6,8 @@
 // Crumbs: serial bounded searches through accessors; crumbs are rare and small.
 #include "vdbclay/SurfaceTension.h"
 
+#include "TileWalk.h"
+
 #include "vdbclay/Errors.h"
 
 #include <openvdb/tools/Prune.h>
@@ -69,23 +71,10 @@ private:
 /// Sculpted clay has only full tiles; a grid adopted from elsewhere may have any.
 void splitFaintTiles(FloatTree& tree, double lowDensity)
 {
-    // Node by node: a large clay is mostly tiles, and a node's own mask iterator walks them
-    // several times faster than the tree's value iterator (the locality block's 131,000 tiles).
     std::vector<openvdb::CoordBBox> boxes;
-    const auto faint = [&](const auto& tile, int dim) {
-        if (double(*tile) < lowDensity) boxes.push_back(openvdb::CoordBBox::createCube(tile.getCoord(), dim));
-    };
-    using Upper = FloatTree::RootNodeType::ChildNodeType;
-    using Lower = Upper::ChildNodeType;
-    for (auto tile = tree.root().cbeginValueOn(); tile; ++tile) faint(tile, int(Upper::DIM));
-    std::vector<const Upper*> uppers;
-    std::vector<const Lower*> lowers;
-    tree.getNodes(uppers);
-    tree.getNodes(lowers);
-    for (const Upper* node : uppers)
-        for (auto tile = node->cbeginValueOn(); tile; ++tile) faint(tile, int(Lower::DIM));
-    for (const Lower* node : lowers)
-        for (auto tile = node->cbeginValueOn(); tile; ++tile) faint(tile, int(FloatLeaf::DIM));
+    detail::forEachActiveTile(tree, [&](float value, const Coord& origin, int dim) {
+        if (double(value) < lowDensity) boxes.push_back(openvdb::CoordBBox::createCube(origin, dim));
+    });
     openvdb::FloatGrid::Accessor acc(tree);
     const int dim = int(FloatLeaf::DIM);
     for (const openvdb::CoordBBox& box : boxes)

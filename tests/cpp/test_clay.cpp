@@ -53,6 +53,22 @@ TEST(Clay, FullInteriorIsStoredAsTilesAndCounted)
     EXPECT_EQ(clay.activeVoxelCount(), nonzero);
 }
 
+TEST(Clay, MassCountsTheTilesOfEveryLevel)
+{
+    // A tile of the root (4096^3), one of an upper internal node (128^3), one of a lower node
+    // (8^3) and a leaf voxel: the mass is their exact sum.
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->fill(openvdb::CoordBBox(Coord(4096, 0, 0), Coord(8191, 4095, 4095)), 0.125f, true);
+    grid->fill(openvdb::CoordBBox(Coord(0, 0, 0), Coord(127, 127, 127)), 1.0f, true);
+    grid->fill(openvdb::CoordBBox(Coord(128, 0, 0), Coord(135, 7, 7)), 0.5f, true);
+    grid->tree().setValueOn(Coord(200, 0, 0), 0.25f);
+    ASSERT_EQ(grid->tree().leafCount(), 1u);
+    ASSERT_EQ(grid->tree().activeTileCount(), 3u);
+    const Clay clay = Clay::fromGrid(grid);
+    EXPECT_DOUBLE_EQ(clay.mass() / std::pow(clay.voxelSize(), 3),
+                     0.125 * std::pow(4096.0, 3) + std::pow(128.0, 3) + 0.5 * 512 + 0.25);
+}
+
 TEST(Clay, MemoryOfLargeSphereIsFarBelowDenseArray)
 {
     const Clay clay = makeSphere(128.0);
