@@ -9,6 +9,8 @@
 // shared constant block.
 #pragma once
 
+#include "TileWalk.h"
+
 #include <openvdb/openvdb.h>
 
 #include <array>
@@ -104,22 +106,17 @@ public:
     bool discoverAll(const openvdb::FloatGrid& grid, std::size_t maxBlocks)
     {
         std::size_t count = grid.tree().leafCount();
-        auto tile = grid.tree().cbeginValueOn();
-        tile.setMaxDepth(tile.getLeafDepth() - 1);
-        for (; tile; ++tile) {
-            const openvdb::CoordBBox box = tile.getBoundingBox();
-            count += box.volume() / kBlockCells;
-            if (count > maxBlocks) return false;
-        }
+        std::vector<openvdb::CoordBBox> tiles;
+        forEachActiveTile(grid.tree(), [&](float, const openvdb::Coord& origin, int dim) {
+            tiles.push_back(openvdb::CoordBBox::createCube(origin, dim));
+            count += std::size_t(dim / kBlockDim) * std::size_t(dim / kBlockDim) * std::size_t(dim / kBlockDim);
+        });
+        if (count > maxBlocks) return false;
         for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) at(leaf->origin());
-        tile = grid.tree().cbeginValueOn();
-        tile.setMaxDepth(tile.getLeafDepth() - 1);
-        for (; tile; ++tile) {
-            const openvdb::CoordBBox box = tile.getBoundingBox();
+        for (const openvdb::CoordBBox& box : tiles)
             for (int x = box.min().x(); x <= box.max().x(); x += kBlockDim)
                 for (int y = box.min().y(); y <= box.max().y(); y += kBlockDim)
                     for (int z = box.min().z(); z <= box.max().z(); z += kBlockDim) at(openvdb::Coord(x, y, z));
-        }
         const std::size_t clay = mBlocks.size();
         for (std::uint32_t b = 0; b < clay; ++b)
             for (int direction = 0; direction < 6; ++direction) link(b, direction);
