@@ -80,7 +80,8 @@ struct LargeScaleStats {
 /// Moves the clay's matter by the displacement field the tools induce (§3.1), in place; the
 /// mass is kept to float rounding. staticDensity: the supports' density (nullptr: none);
 /// fixedCells: cells whose matter never moves (nullptr: none). touched, when given, receives, once each,
-/// every cell whose density changed. Serial and deterministic. Throws InvalidArgument for
+/// every cell whose density changed. Deterministic: the same result with any number of threads
+/// (the propagations and displacements run in parallel, the splat serially). Throws InvalidArgument for
 /// parameters out of range, before touching the grid.
 LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
                                    const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
