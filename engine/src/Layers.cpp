@@ -1,5 +1,7 @@
 #include "vdbclay/Layers.h"
 
+#include "ClayUnderTool.h"
+
 #include <algorithm>
 #include <optional>
 
@@ -52,14 +54,15 @@ void MassConservationLayer::setParams(const MassConservationParams& params)
 void MassConservationLayer::apply(LayerContext& c)
 {
     // Excess can only be where matter changed since this layer last ran, or under a tool that
-    // moved into the clay, unless some was left over: then the seeds are those cells, in the
+    // moved into the clay (where it holds matter), unless some was left over: then the seeds are those cells, in the
     // order a scan of the whole clay would queue them, and the result is the scan's. When the
     // changes are many, the scan costs less than sorting them.
     std::optional<std::vector<openvdb::Coord>> seeds;
     if (!mExcessCarried && fewChanges(c)) {
         seeds.emplace(c.touched);
         for (const MovingToolField& tool : c.movingTools)
-            for (auto it = tool.density->cbeginValueOn(); it; ++it) seeds->push_back(it.getCoord());
+            detail::forEachClayCellUnderTool(tool.density->tree(), c.density.tree(),
+                                             [&](const openvdb::Coord& cell, float) { seeds->push_back(cell); });
         std::sort(seeds->begin(), seeds->end());
         seeds->erase(std::unique(seeds->begin(), seeds->end()), seeds->end());
     }

@@ -5,6 +5,7 @@
 
 #include "vdbclay/Errors.h"
 
+#include "ClayUnderTool.h"
 #include "RelaxationRules.h"
 #include "RoomRoutes.h"
 #include "WindowRelaxation.h"
@@ -70,8 +71,7 @@ public:
 
     /// Every cell holding excess, in lexicographic order. Outside tools only a density above the
     /// threshold is excess, so the clay's voxels and tiles are checked against the threshold
-    /// alone; every tool cell is checked through the accessor, which also reads tile values
-    /// (a leaf scan would miss the clay's tiles under a tool).
+    /// alone; under the tools, every cell the clay holds matter in (its tiles included) is asked.
     std::vector<openvdb::Coord> findExcessCells()
     {
         std::vector<openvdb::Coord> cells;
@@ -82,23 +82,17 @@ public:
                 if (double(values[i]) > mParams.excessThreshold && leaf->isValueOn(i))
                     cells.push_back(leaf->offsetToGlobalCoord(i));
         }
-        auto tiles = mDensityTree.cbeginValueOn();
-        tiles.setMaxDepth(tiles.getLeafDepth() - 1);
-        for (; tiles; ++tiles) {
-            if (!(double(*tiles) > mParams.excessThreshold)) continue;
-            openvdb::CoordBBox box;
-            tiles.getBoundingBox(box);
+        detail::forEachActiveTile(mDensityTree, [&](float value, const openvdb::Coord& origin, int dim) {
+            if (!(double(value) > mParams.excessThreshold)) return;
+            const auto box = openvdb::CoordBBox::createCube(origin, dim);
             for (auto c = box.begin(); c; ++c) cells.push_back(*c);
-        }
-        if (mToolTree) {
-            for (auto it = mToolTree->cbeginValueOn(); it; ++it) {
-                if (!(*it > 0.0f)) continue;
-                openvdb::CoordBBox box;
-                it.getBoundingBox(box);
-                for (auto c = box.begin(); c; ++c)
-                    if (excess(*c, mDensity.getValue(*c)) > 0.0) cells.push_back(*c);
-            }
-        }
+        });
+        // Under a tool, matter below the threshold can be excess too; a cell without matter never
+        // is, so only the cells the tool and the clay share are asked.
+        if (mToolTree)
+            detail::forEachClayCellUnderTool(*mToolTree, mDensityTree, [&](const openvdb::Coord& c, float d) {
+                if (excess(c, d) > 0.0) cells.push_back(c);
+            });
         std::sort(cells.begin(), cells.end());
         cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
         return cells;

@@ -395,6 +395,40 @@ TEST_F(MassConservation, TilesAndLeavesGiveTheSameResult)
     EXPECT_EQ(tiled->activeVoxelCount(), dense->activeVoxelCount());
 }
 
+TEST_F(MassConservation, AToolsTilesAndLeavesGiveTheSameResult)
+{
+    // A support far wider than the clay, as tiles of every level, covering its bottom 4 layers:
+    // the matter there (all of it excess under a full tool) is found as when the support is
+    // made of leaves, and the relaxation is the same bit for bit.
+    const CoordBBox box(Coord(0, 0, 0), Coord(31, 31, 15));
+    auto viaTiles = makeBlock(box, 1.0f, true);
+    auto viaLeaves = makeBlock(box, 1.0f, true);
+    auto tiledTool = FloatGrid::create(0.0f);
+    tiledTool->fill(CoordBBox(Coord(-256, -256, -256), Coord(511, 511, 3)), 1.0f, true);
+    ASSERT_GT(tiledTool->tree().activeTileCount(), 0u);
+    auto leafTool = tiledTool->deepCopy();
+    leafTool->tree().voxelizeActiveTiles();
+    ASSERT_EQ(leafTool->tree().activeTileCount(), 0u);
+    auto up = Int32Grid::create(kAllDirections); // matter leaves the support upwards only
+    up->fill(CoordBBox(Coord(-256, -256, -256), Coord(511, 511, 3)), 1 << 4, true);
+
+    const auto a = conserveMass(*viaTiles, tiledTool.get(), up.get(), uncapped());
+    const auto b = conserveMass(*viaLeaves, leafTool.get(), up.get(), uncapped());
+    EXPECT_TRUE(a.converged);
+    EXPECT_DOUBLE_EQ(a.excessBefore, 32.0 * 32.0 * 4.0);
+    EXPECT_DOUBLE_EQ(b.excessBefore, a.excessBefore);
+    EXPECT_EQ(a.iterations, b.iterations);
+    EXPECT_NEAR(vdbclay::testing::densitySum(*viaTiles), 32.0 * 32.0 * 16.0, 1e-6 * 32.0 * 32.0 * 16.0);
+    EXPECT_EQ(cellsWithExcess(*viaTiles, tiledTool.get(), 1.01), 0u);
+    std::size_t mismatches = 0;
+    auto acc = viaLeaves->getConstAccessor();
+    forEachActiveCell(*viaTiles, [&](const Coord& c, float v) {
+        if (!vdbclay::testing::sameBits(v, acc.getValue(c))) ++mismatches;
+    });
+    EXPECT_EQ(mismatches, 0u);
+    EXPECT_EQ(viaTiles->activeVoxelCount(), viaLeaves->activeVoxelCount());
+}
+
 TEST_F(MassConservation, FindsExcessHeldByTiles)
 {
     // An over-full tile (one whole 8^3 node at 1.5) is found without seeds, with no tool at all.
