@@ -16,10 +16,13 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
+#include <bitset>
 #include <cmath>
 #include <deque>
 #include <optional>
 #include <string>
+#include <unordered_map>
 #include <unordered_set>
 #include <utility>
 
@@ -271,6 +274,73 @@ bool isFull(const FloatLeaf& leaf, double iso)
     return true;
 }
 
+/// The cells of a leaf (>= iso, active) that lie in a 6-connected component of more than `most`
+/// such cells within the leaf alone, found by a flood fill over its buffer.
+std::bitset<FloatLeaf::SIZE> largeWithinLeaf(const FloatLeaf& leaf, double iso, std::size_t most)
+{
+    constexpr int kDim = int(FloatLeaf::DIM);
+    const float* values = leaf.buffer().data();
+    std::bitset<FloatLeaf::SIZE> dense, seen, large;
+    for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) dense[i] = double(values[i]) >= iso && leaf.isValueOn(i);
+    std::array<int, FloatLeaf::SIZE> component;
+    for (int first = 0; first < int(FloatLeaf::SIZE); ++first) {
+        if (!dense[first] || seen[first]) continue;
+        std::size_t size = 0;
+        component[size++] = first;
+        seen[first] = true;
+        for (std::size_t k = 0; k < size; ++k) {
+            const int i = component[k], x = i >> 6, y = (i >> 3) & 7, z = i & 7;
+            const int next[6] = {x + 1 < kDim ? i + 64 : -1, x > 0 ? i - 64 : -1, y + 1 < kDim ? i + 8 : -1,
+                                 y > 0 ? i - 8 : -1,         z + 1 < kDim ? i + 1 : -1, z > 0 ? i - 1 : -1};
+            for (const int n : next)
+                if (n >= 0 && dense[n] && !seen[n]) {
+                    seen[n] = true;
+                    component[size++] = n;
+                }
+        }
+        if (size > most)
+            for (std::size_t k = 0; k < size; ++k) large[component[k]] = true;
+    }
+    return large;
+}
+
+/// Whether a cell >= iso is known to lie in a component larger than a crumb without a search:
+/// a cell of an active tile (a tile holds 512 connected cells or more), or a cell of a component
+/// larger than a crumb within its leaf alone (in a full leaf, every cell). When crumbs may be as
+/// large as a leaf, only the search tells. Crumb removal never changes what this says of a
+/// cell >= iso: it empties crumbs (in no such component) and faint cells, and only adds to
+/// cells >= iso already, so each leaf's answer is computed once, when first asked.
+class KnownLarge {
+public:
+    KnownLarge(const FloatTree& tree, const SurfaceTensionParams& params)
+        : mAcc(tree), mParams(params), mEnabled(params.crumbMaxCells < FloatLeaf::SIZE)
+    {
+    }
+
+    /// c must be >= iso.
+    bool holds(const Coord& c)
+    {
+        if (!mEnabled) return false;
+        const FloatLeaf* leaf = mAcc.probeConstLeaf(c);
+        if (!leaf) return true; // a tile, >= iso since c is
+        if (leaf != mLast) {
+            auto [entry, fresh] = mLarge.try_emplace(leaf);
+            if (fresh) entry->second = largeWithinLeaf(*leaf, mParams.iso, mParams.crumbMaxCells);
+            mLast = leaf;
+            mLastLarge = &entry->second;
+        }
+        return (*mLastLarge)[FloatLeaf::coordToOffset(c)];
+    }
+
+private:
+    openvdb::tree::ValueAccessor<const FloatTree> mAcc;
+    const SurfaceTensionParams& mParams;
+    bool mEnabled;
+    std::unordered_map<const FloatLeaf*, std::bitset<FloatLeaf::SIZE>> mLarge;
+    const FloatLeaf* mLast = nullptr;
+    const std::bitset<FloatLeaf::SIZE>* mLastLarge = nullptr;
+};
+
 /// Finds and removes crumbs, serially.
 class CrumbRemoval {
 public:
@@ -281,18 +351,10 @@ public:
         , mChanged(changed)
         , mAcc(tree)
         , mTool(tool)
+        , mKnownLarge(tree, params)
         , mExplored(false)
         , mExploredAcc(mExplored)
     {
-    }
-
-    /// Marks as explored, in a component larger than a crumb, the cells of every leaf whose
-    /// cells are all >= iso: a leaf holds 512 cells, more than any crumb, and they are 6-connected.
-    /// The search then never walks the clay's inside cell by cell.
-    void markFullLeaves(const FloatTree& tree)
-    {
-        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf)
-            if (isFull(*leaf, mParams.iso)) mExplored.fill(leaf->getNodeBoundingBox(), true, true);
     }
 
     /// Explores the components of the given cells >= iso (each at most once) and removes crumbs.
@@ -320,7 +382,7 @@ private:
     bool explore(const Coord& start, std::vector<Coord>& component)
     {
         component.assign(1, start);
-        bool large = false;
+        bool large = mKnownLarge.holds(start);
         for (std::size_t i = 0; i < component.size() && !large; ++i) {
             for (const Coord& f : kFaces) {
                 const Coord n = component[i] + f;
@@ -328,7 +390,8 @@ private:
                 if (std::find(component.begin(), component.end(), n) != component.end() || !dense(n)) continue;
                 // An explored neighbour lies in this very component; had that been found small,
                 // it would have been explored whole, `start` included. So it was found larger.
-                if (mExploredAcc.isValueOn(n) || component.size() == mParams.crumbMaxCells) {
+                if (mExploredAcc.isValueOn(n) || component.size() == mParams.crumbMaxCells
+                    || mKnownLarge.holds(n)) {
                     large = true;
                     break;
                 }
@@ -427,30 +490,47 @@ private:
     std::vector<Coord>& mChanged;
     openvdb::FloatGrid::Accessor mAcc;
     ToolLookup mTool;
+    KnownLarge mKnownLarge;
     // Active: explored; value: the cell's component is larger than a crumb.
     openvdb::BoolTree mExplored;
     openvdb::tree::ValueAccessor<openvdb::BoolTree> mExploredAcc;
     std::deque<std::vector<Coord>> mCrumbs;
 };
 
-/// Where the crumb search starts: every cell >= iso (one per tile; none of the full leaves
-/// when skipFullLeaves), or those around the seeds.
+/// Where the crumb search starts: every cell >= iso (one per tile) not known to be in a large
+/// component, or those around the seeds.
 std::vector<Coord> crumbStarts(const FloatTree& tree, const std::vector<Coord>* seeds,
-                               const std::vector<Coord>& changed, double iso, bool skipFullLeaves)
+                               const std::vector<Coord>& changed, const SurfaceTensionParams& params)
 {
+    const double iso = params.iso;
+    KnownLarge knownLarge(tree, params);
     std::vector<Coord> starts;
     if (!seeds) {
-        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
-            if (skipFullLeaves && isFull(*leaf, iso)) continue;
-            const float* values = leaf->buffer().data();
-            for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i)
-                if (double(values[i]) >= iso && leaf->isValueOn(i)) starts.push_back(leaf->offsetToGlobalCoord(i));
-        }
+        // When crumbs are smaller than a leaf, no search starts in a cell known to be in a large
+        // component: a full leaf has none to offer, a tile neither.
+        // Leaves are read in parallel, their starts joined in leaf order.
+        const bool knownLarge = params.crumbMaxCells < FloatLeaf::SIZE;
+        std::vector<const FloatLeaf*> leaves;
+        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
+        std::vector<std::vector<Coord>> perLeaf(leaves.size());
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
+            for (std::size_t l = range.begin(); l != range.end(); ++l) {
+                const FloatLeaf& leaf = *leaves[l];
+                if (knownLarge && isFull(leaf, iso)) continue;
+                const std::bitset<FloatLeaf::SIZE> large =
+                    knownLarge ? largeWithinLeaf(leaf, iso, params.crumbMaxCells) : std::bitset<FloatLeaf::SIZE>();
+                const float* values = leaf.buffer().data();
+                for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i)
+                    if (double(values[i]) >= iso && leaf.isValueOn(i) && !large[i])
+                        perLeaf[l].push_back(leaf.offsetToGlobalCoord(i));
+            }
+        });
+        for (const std::vector<Coord>& cells : perLeaf) starts.insert(starts.end(), cells.begin(), cells.end());
         // A tile is connected: one of its cells stands for all.
-        auto tile = tree.cbeginValueOn();
-        tile.setMaxDepth(tile.getLeafDepth() - 1);
-        for (; tile; ++tile)
-            if (double(*tile) >= iso) starts.push_back(tile.getCoord());
+        if (!knownLarge)
+            detail::forEachActiveTile(tree, [&](float value, const Coord& origin, int) {
+                if (double(value) >= iso) starts.push_back(origin);
+            });
         return starts;
     }
     openvdb::FloatGrid::ConstAccessor acc(tree);
@@ -462,10 +542,14 @@ std::vector<Coord> crumbStarts(const FloatTree& tree, const std::vector<Coord>* 
     // A piece that became a crumb holds a changed cell, or lost one: then, pieces being
     // 6-connected, one of its cells is a face neighbour of a cell that changed. So the changed
     // cells and their six face neighbours reach every new crumb.
+    // A start known to be in a large component is in no crumb: it is left out, and so is the
+    // sort's cost.
+    const auto start = [&](const Coord& c) {
+        if (double(acc.getValue(c)) >= iso && !knownLarge.holds(c)) starts.push_back(c);
+    };
     for (const Coord& c : near) {
-        if (double(acc.getValue(c)) >= iso) starts.push_back(c);
-        for (const Coord& f : kFaces)
-            if (double(acc.getValue(c + f)) >= iso) starts.push_back(c + f);
+        start(c);
+        for (const Coord& f : kFaces) start(c + f);
     }
     // Sorted, the result does not depend on the seeds' order.
     std::sort(starts.begin(), starts.end());
@@ -487,11 +571,9 @@ SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openv
     stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed);
     std::vector<Coord> crumbed;
     CrumbRemoval crumbs(tree, toolDensity, params, stats, crumbed);
-    // Over the whole clay, its full leaves are known to be in large components at once (a leaf's
-    // 512 cells are more than a crumb); near the seeds the search is small anyway.
-    const bool skipFullLeaves = !seeds && params.crumbMaxCells < FloatLeaf::SIZE;
-    if (skipFullLeaves) crumbs.markFullLeaves(tree);
-    crumbs.run(crumbStarts(tree, seeds, changed, params.iso, skipFullLeaves));
+    // Cells known to be in large components (KnownLarge) start no search, and a search that
+    // meets one stops.
+    crumbs.run(crumbStarts(tree, seeds, changed, params));
     if (changedOut) {
         changedOut->insert(changedOut->end(), changed.begin(), changed.end());
         changedOut->insert(changedOut->end(), crumbed.begin(), crumbed.end());

@@ -355,6 +355,47 @@ TEST(SurfaceTension, OverTheWholeClayFullLeavesCountAsLargeAndTheCrumbsBesideThe
     EXPECT_EQ(differing, 0u);
 }
 
+TEST(SurfaceTension, APieceSmallWithinItsLeafButJoinedToTheBlockAcrossTheLeafFaceIsKept)
+{
+    // A block [0, 16)^3 (full leaves); in the leaf beside it (x in [16, 24)) a bar of 3 cells
+    // joined to the block through the leaf's face, a piece of 9 cells on its own, and a crumb of
+    // 2. Within their leaf all three are small; only the crumb is small in the clay. Over the
+    // whole clay and from seeds, the crumb alone goes, and both give the same clay, bit for bit.
+    const std::vector<Coord> bar{{16, 5, 5}, {17, 5, 5}, {18, 5, 5}};
+    const std::vector<Coord> piece = [] {
+        std::vector<Coord> cells;
+        for (int y = 1; y <= 3; ++y)
+            for (int z = 11; z <= 13; ++z) cells.emplace_back(21, y, z);
+        return cells;
+    }();
+    const std::vector<Coord> crumb{{20, 12, 12}, {20, 12, 13}};
+    const auto build = [&] {
+        FloatGrid::Ptr grid = FloatGrid::create(0.0f);
+        auto acc = grid->getAccessor();
+        for (auto c = openvdb::CoordBBox(Coord(0), Coord(15)).begin(); c; ++c) acc.setValueOn(*c, 1.0f);
+        for (const std::vector<Coord>* cells : {&bar, &piece, &crumb})
+            for (const Coord& c : *cells) acc.setValueOn(c, 0.9f);
+        return grid;
+    };
+    FloatGrid::Ptr whole = build(), seeded = build();
+    const double massBefore = vdbclay::testing::densitySum(*whole);
+    std::vector<Coord> everyCell;
+    for (auto it = seeded->cbeginValueOn(); it; ++it) everyCell.push_back(it.getCoord());
+    const SurfaceTensionStats wholeStats = applySurfaceTension(*whole, nullptr, SurfaceTensionParams());
+    const SurfaceTensionStats seededStats = applySurfaceTension(*seeded, nullptr, SurfaceTensionParams(), &everyCell);
+    EXPECT_EQ(wholeStats.crumbsRemoved, 1u);
+    EXPECT_EQ(seededStats.crumbsRemoved, 1u);
+    EXPECT_NEAR(wholeStats.crumbMassReturned, 2 * 0.9, 1e-6);
+    for (const Coord& c : crumb) EXPECT_EQ(whole->tree().getValue(c), 0.0f);
+    for (const std::vector<Coord>* cells : {&bar, &piece})
+        for (const Coord& c : *cells) EXPECT_GE(whole->tree().getValue(c), 0.9f);
+    expectRelativelyNear(vdbclay::testing::densitySum(*whole), massBefore, 1e-6);
+    std::size_t differing = 0;
+    for (auto c = openvdb::CoordBBox(Coord(-2), Coord(26)).begin(); c; ++c)
+        differing += !vdbclay::testing::sameBits(whole->tree().getValue(*c), seeded->tree().getValue(*c));
+    EXPECT_EQ(differing, 0u);
+}
+
 TEST(SurfaceTension, CrumbIsDroppedWhenAsked)
 {
     FloatGrid::Ptr grid = sphereGrid(8.0);
