@@ -54,3 +54,26 @@ def test_report_writes_tables_from_figures(tmp_path):
     text = report.write(results, tmp_path / "benchmarks.md")
     assert "## Targets" in text and "P(16)" in text
     assert "pending" in text  # no incremental mesher yet: marked, not invented
+
+
+def test_a_reach_keeps_the_press_local_and_the_report_shows_it(tmp_path):
+    spec = scenarios.press(16)
+    paper = scenarios.run_sparse(spec, max_contact_steps=3, remesh=False)
+    local = scenarios.run_sparse(scenarios.with_reach(spec, 1 / 8), max_contact_steps=3, remesh=False)
+    assert local["reach"] == pytest.approx(2.0) and local["reach_fraction"] == pytest.approx(0.125)
+    assert paper["reach"] is None
+    # Under the paper's rule the press moves the block's every cell; with a reach of 2 voxels,
+    # the tool's neighbourhood only.
+    assert local["cells_touched"] < 0.5 * paper["cells_touched"]
+    assert local["mass_drift_worst"] < 1e-6
+    # As if pressed to the end and compared with a reference at 32.
+    paper.update(mean_pct=0.1, hausdorff_pct=0.5, reference_n=32, partial=False)
+    local.update(mean_pct=0.2, hausdorff_pct=0.7, reference_n=32, partial=False)
+    results = dict(plan=dict(suite.DEFAULT.__dict__, sizes=(16,), partial={}, sweep_n=16, reference_n=16, reach_n=16),
+                   runs=[paper], sweeps=[paper], reaches=[local], dense=[], memory=[], locality=[],
+                   references={"P": []}, static=[], mass=None, meshing=None, view=None, wall_s=1.0, machine="test")
+    text = report.write(results, tmp_path / "benchmarks.md")
+    assert "## Speed against error: layer 1's reach at n = 16" in text
+    row = next(line for line in text.splitlines() if line.startswith("| P(16) | n/8 |"))
+    assert "| 0.200 | 0.700 | 32 |" in row
+    assert "P(256) >= 40 steps/s with layer 1's reach n/8 | - | not measured" in text

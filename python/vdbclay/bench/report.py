@@ -94,6 +94,39 @@ def _speed(results, scenario, n):
     return r["steps_per_s"], f"{note}; ms per layer {_layer_text(r)}{_bound(r)}{floor}"
 
 
+def _reach_label(fraction):
+    return "none" if fraction is None else f"n/{round(1 / fraction)}"
+
+
+def _reach_runs(results, scenario, n=None, partial=None):
+    return [r for r in _ok(results.get("reaches", [])) if r["scenario"] == scenario and (n is None or r["n"] == n)
+            and (partial is None or bool(r.get("partial")) == partial)]
+
+
+def _reach_speed_rows(results, add):
+    """The speed targets again, with layer 1's reach: a local model, its error measured at reach_n."""
+    plan = results["plan"]
+    for scenario, n, goal in (("P", 256, 40), ("P", 512, 10), ("B", 256, 25), ("B", 512, 4)):
+        fraction = plan.get("partial_reach", {}).get(scenario)
+        if fraction is None:
+            continue
+        r = next((r for r in _reach_runs(results, scenario, n) if r.get("reach_fraction") == fraction), None)
+        name = f"{scenario}({n}) >= {goal} steps/s with layer 1's reach {_reach_label(fraction)}"
+        if not r:
+            add(name, None, goal)
+            continue
+        small = next((x for x in _reach_runs(results, scenario, plan.get("reach_n"), partial=False)
+                      if x.get("reach_fraction") == fraction and "mean_pct" in x), None)
+        paper = _find(results["runs"], scenario, plan.get("reach_n"), partial=False)
+        error = (f"; at n = {small['n']} this reach is {small['mean_pct']:.3f}% mean / {small['hausdorff_pct']:.3f}% "
+                 f"Hausdorff from the reference" + (f", the paper's rule {paper['mean_pct']:.3f}% / "
+                                                     f"{paper['hausdorff_pct']:.3f}%" if paper and "mean_pct" in paper else "")
+                 if small else "")
+        add(name, r["steps_per_s"], goal,
+            notes=f"first {r['contact_steps']} contact steps; ms per layer {_layer_text(r)}{_bound(r)}; "
+                  f"{r['cells_touched']:.0f} cells touched per step{error}")
+
+
 def targets(results) -> list:
     """(target, figure, status, notes) rows; status met / missed / not measured."""
     rows = []
@@ -108,6 +141,7 @@ def targets(results) -> list:
     for scenario, n, goal in (("P", 256, 40), ("P", 512, 10), ("B", 256, 25), ("B", 512, 4)):
         value, note = _speed(results, scenario, n)
         add(f"{scenario}({n}) >= {goal} steps/s", value, goal, notes=note)
+    _reach_speed_rows(results, add)
     runs = [r for r in _ok(results["runs"]) if r["scenario"] == "P" and r.get("cells_touched")]
     if runs:
         r = max(runs, key=lambda r: r["n"])
@@ -201,7 +235,10 @@ def plots(results, out_dir: pathlib.Path) -> list:
         return []
     written = []
     names = results["plan"]["scenarios"]
-    fig, axes = plt.subplots(1, len(names), figsize=(10, 3.4))
+    with_reach = bool(results.get("reaches"))
+    fig, grid = plt.subplots(2 if with_reach else 1, len(names), figsize=(10, 6.6 if with_reach else 3.4),
+                             squeeze=False)
+    axes = grid[0]
     for ax, name in zip(axes, names):
         runs = [r for r in _ok(results["sweeps"]) if r["scenario"] == name and "mean_pct" in r]
         pts = [(r["mean_pct"], r["steps_per_s"]) for r in runs]
@@ -217,6 +254,24 @@ def plots(results, out_dir: pathlib.Path) -> list:
         ax.set_xlabel("mean distance to reference, % diag", fontsize=8)
         ax.tick_params(labelsize=7)
     axes[0].set_ylabel("steps/s", fontsize=8)
+    if with_reach:
+        reach_n = results["plan"].get("reach_n")
+        for ax, name in zip(grid[1], names):
+            paper = _find(results["runs"], name, reach_n, partial=False)
+            runs = ([paper] if paper else []) + _reach_runs(results, name, reach_n, partial=False)
+            runs = [r for r in runs if "mean_pct" in r]
+            pts = [(r["mean_pct"], r["steps_per_s"]) for r in runs]
+            if pts:
+                front = sorted((pts[i] for i in _pareto(pts)))
+                ax.plot([p[0] for p in front], [p[1] for p in front], "-", color="tab:blue", lw=1)
+                for r, (e, v) in zip(runs, pts):
+                    ax.plot(e, v, "o", color="tab:red" if r.get("reach_fraction") else "tab:gray", ms=4)
+                    ax.annotate(f"reach {_reach_label(r.get('reach_fraction'))}", (e, v), fontsize=6, xytext=(2, 2),
+                                textcoords="offset points")
+            ax.set_title(f"{name}({reach_n}), layer 1's reach", fontsize=9)
+            ax.set_xlabel("mean distance to reference, % diag", fontsize=8)
+            ax.tick_params(labelsize=7)
+        grid[1][0].set_ylabel("steps/s", fontsize=8)
     fig.tight_layout()
     path = out_dir / "bench_pareto.png"
     fig.savefig(path, dpi=80)
@@ -280,7 +335,11 @@ def write(results, out: pathlib.Path) -> str:
              f"Plan ({plan['label']}): P, B, H pressed to the end at n = {', '.join(map(str, plan['sizes']))}; "
              + (f"P and B at n = {', '.join(f'{n} (first {s} contact steps)' for n, s in plan['partial'].items())} "
                 "for their speed only; " if plan["partial"] else "")
-             + f"the threshold and cap sweeps at n = {plan['sweep_n']}; the reference runs (relaxation uncapped, "
+             + f"the threshold and cap sweeps at n = {plan['sweep_n']}; "
+             + (f"layer 1's reach at n = {plan['reach_n']} (n/8, n/4, n/2), and on "
+                + ", ".join(f"{k} at n/{round(1 / f)}" for k, f in plan.get("partial_reach", {}).items())
+                + " at the partial sizes; " if plan.get("reach_n") else "")
+             + "the reference runs (relaxation uncapped, "
              f"threshold 1.001) at n = {plan['reference_n']}"
              + "".join(f", and {name} also at {n}" for name, n in plan.get("fine_references", {}).items()
                        if n != plan["reference_n"])
@@ -343,6 +402,31 @@ def write(results, out: pathlib.Path) -> str:
     lines += _table(("scene", "threshold", "cap", "steps/s", "ms per layer", "relax pops (median)", "relax pops (max)",
                      "mass drift", "max density", "% above thr.", "volume change %", "mean dist %", "Hausdorff %",
                      "reference n"), rows)
+    if results.get("reaches"):
+        reach_n = plan.get("reach_n")
+        lines += ["", f"## Speed against error: layer 1's reach at n = {reach_n}", "",
+                  "The paper's layer 1 moves every cell of the clay at every step (§3.1's k-rule interpolates between "
+                  "the tool and the supports across the whole piece). The paper names, and sets aside, a second rule: "
+                  "the displacement fades with the pseudo-distance to the tool, so that matter far from it does not "
+                  "move. `Scene(reach=...)` is that rule; here the reach is a fraction of n, in voxels of "
+                  "pseudo-distance, and \"none\" is the paper's rule (the default run above). A step then costs "
+                  "what the tool's neighbourhood holds. Whether a scene allows it is in the error: a press stays "
+                  "local, a bend of dry clay does not. The rows at 256 and 512 are partial runs (speed only).", ""]
+        rows = []
+        for name in plan["scenarios"]:
+            paper = _find(results["runs"], name, reach_n, partial=False)
+            group = ([paper] if paper else []) + sorted(_reach_runs(results, name, reach_n, partial=False),
+                                                         key=lambda r: -r["reach_fraction"])
+            group += sorted(_reach_runs(results, name, partial=True), key=lambda r: r["n"])
+            for r in group:
+                rows.append((f"{name}({r['n']})" + (" partial" if r.get("partial") else ""),
+                             _reach_label(r.get("reach_fraction")), _f(r.get("reach"), 0),
+                             _f(r["steps_per_s"], 2), _f(r["step_ms"]), _layer_text(r), _f(r["cells_touched"], 0),
+                             f"{r['mass_drift_worst']:.1e}", f"{r['volume_change_pct']:+.2f}" if not r.get("partial") else "-",
+                             _f(r.get("mean_pct"), 3), _f(r.get("hausdorff_pct"), 3), r.get("reference_n", "-")))
+        lines += _table(("scene", "reach", "reach voxels", "steps/s", "ms/step", "ms per layer", "cells touched",
+                         "mass drift", "volume change %", "mean dist %", "Hausdorff %", "reference n"), rows)
+
     refs = [(k, r) for k, runs in results["references"].items() for r in _ok(runs)]
     lines += ["", "Reference runs: " + "; ".join(
         f"{k}({r['n']}) {r['steps_per_s']:.2f} steps/s, {r['relax_iterations']:.0f} relax pops per step (max "
@@ -430,7 +514,7 @@ def write(results, out: pathlib.Path) -> str:
         lines += ["", f"## Mass drift over {mass['steps']} steps", "",
                   f"P({mass['n']}), its tool pressed in by n/16 and pulled out again, repeatedly: worst relative drift "
                   f"{mass['mass_drift_worst']:.2e}, at the end {mass['mass_drift_end']:.2e} ({mass['seconds']:.0f} s)."]
-    failures = [r for group in ("runs", "sweeps", "dense", "locality", "memory") for r in results[group]
+    failures = [r for group in ("runs", "sweeps", "reaches", "dense", "locality", "memory") for r in results.get(group, [])
                 if r and "error" in r]
     if failures:
         lines += ["", "## Failed jobs", ""] + [f"- {r['error']}" for r in failures]

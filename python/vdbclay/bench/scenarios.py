@@ -99,6 +99,11 @@ def locality(size=(64, 64, 64)) -> dict:
 BUILDERS = {"P": press, "B": bend, "H": hole}
 
 
+def with_reach(spec: dict, fraction: float) -> dict:
+    """The scene with layer 1's reach at `fraction` of n (voxels of pseudo-distance)."""
+    return dict(spec, reach=fraction * spec["n"], reach_fraction=fraction)
+
+
 def _tool(kind, params):
     if kind == "sphere":
         return Tool.sphere(params[0])
@@ -180,7 +185,7 @@ def run_sparse(spec: dict, threshold: float = DEFAULT_THRESHOLD, cap: int = DEFA
     stats_grid = clay.statistics()
     result = dict(
         scenario=spec["name"], n=spec["n"], size=spec.get("size"), threshold=threshold, cap=cap, steps=steps,
-        disabled=list(disable),
+        disabled=list(disable), reach=spec.get("reach"), reach_fraction=spec.get("reach_fraction"),
         contact_steps=contact_steps, partial=bool(max_contact_steps and contact_steps >= max_contact_steps
                                                   and steps < spec["steps"]),
         steps_per_s=1.0 / _median(times) if times else float("nan"),

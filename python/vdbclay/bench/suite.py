@@ -23,6 +23,10 @@ from .scenarios import DEFAULT_CAP, DEFAULT_THRESHOLD, UNLIMITED
 
 THRESHOLDS = (1.1, 1.05, 1.01, 1.001)
 CAPS = (10_000, 30_000, 100_000, 300_000, UNLIMITED)
+# Layer 1's reach (the rule the paper names and sets aside: matter far from the tool does not
+# move), as fractions of n: "model only what a scene needs". The default, no reach, is the
+# paper's rule.
+REACHES = (1 / 8, 1 / 4, 1 / 2)
 
 
 @dataclasses.dataclass
@@ -46,6 +50,10 @@ class Plan:
     # Finer reference runs of some scenarios (name -> n); a run is compared with the finest
     # reference of its scenario that is finer than itself.
     fine_references: dict = dataclasses.field(default_factory=dict)
+    # The reach sweep: each scenario pressed to the end at reach_n with each reach of REACHES,
+    # and P and B at the partial sizes with the reach given here (a fraction of n) for their speed.
+    reach_n: int = 128
+    partial_reach: dict = dataclasses.field(default_factory=lambda: {"P": 1 / 8, "B": 1 / 2})
 
 
 # About 10 minutes here. Under the paper's rule a press moves every cell of its block at every
@@ -125,7 +133,7 @@ def _log(text: str) -> None:
 
 
 def run(plan: Plan, log=_log) -> dict:
-    results = dict(plan=dataclasses.asdict(plan), runs=[], sweeps=[], dense=[], memory=[], locality=[],
+    results = dict(plan=dataclasses.asdict(plan), runs=[], sweeps=[], reaches=[], dense=[], memory=[], locality=[],
                    references={}, static=[], mass=None, diagnostics=[])
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
@@ -156,6 +164,21 @@ def run(plan: Plan, log=_log) -> dict:
                                      cap=DEFAULT_CAP, max_contact_steps=steps), log)
                     results["runs"].append(r)
 
+        log(f"== layer 1's reach at n = {plan.reach_n}, and on the partial sizes")
+        for name in plan.scenarios:
+            for fraction in REACHES:
+                spec = scenarios.with_reach(scenarios.BUILDERS[name](plan.reach_n), fraction)
+                path = saved(name, plan.reach_n, f"reach{fraction}")
+                r = run_job(dict(kind="sparse", spec=spec, threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP, save=path,
+                                 remesh=False), log)
+                r["path"] = path
+                results["reaches"].append(r)
+            if name in plan.partial_reach:
+                for n, steps in plan.partial.items():
+                    spec = scenarios.with_reach(scenarios.BUILDERS[name](n), plan.partial_reach[name])
+                    results["reaches"].append(run_job(dict(kind="sparse", spec=spec, threshold=DEFAULT_THRESHOLD,
+                                                           cap=DEFAULT_CAP, max_contact_steps=steps), log))
+
         log(f"== sweeps at n = {plan.sweep_n}")
         settings = [(t, DEFAULT_CAP) for t in THRESHOLDS] + [(DEFAULT_THRESHOLD, c) for c in CAPS if c != DEFAULT_CAP]
         for name in plan.scenarios:
@@ -171,7 +194,7 @@ def run(plan: Plan, log=_log) -> dict:
                 results["sweeps"].append(r)
 
         log("== surface distances to the references")
-        for r in results["runs"] + [r for r in results["sweeps"] if r not in results["runs"]]:
+        for r in results["runs"] + results["reaches"] + [r for r in results["sweeps"] if r not in results["runs"]]:
             if "path" not in r or "error" in r:
                 continue
             ref = finest_reference(results["references"].get(r["scenario"], []), r["n"])
