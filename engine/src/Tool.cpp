@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <optional>
 #include <deque>
 #include <limits>
 #include <memory>
@@ -134,14 +135,56 @@ struct ToolFields {
         if (fx < 0.0 || fy < 0.0 || fz < 0.0 || fx + 1.0 >= double(nx) || fy + 1.0 >= double(ny)
             || fz + 1.0 >= double(nz))
             return 0.0f;
-        const float wx = float(p[0] - fx), wy = float(p[1] - fy), wz = float(p[2] - fz);
+        return interpolate(field, std::size_t(fx), std::size_t(fy), std::size_t(fz), float(p[0] - fx),
+                           float(p[1] - fy), float(p[2] - fz));
+    }
+
+    /// The trilinear value in the cell (x, y, z) at weights (wx, wy, wz): sample()'s arithmetic.
+    float interpolate(const std::vector<float>& field, std::size_t x, std::size_t y, std::size_t z, float wx,
+                      float wy, float wz) const
+    {
         const std::size_t sx = ny * nz;
-        const float* v = field.data() + (std::size_t(fx) * ny + std::size_t(fy)) * nz + std::size_t(fz);
+        const float* v = field.data() + (x * ny + y) * nz + z;
         const auto lerp = [](float a, float b, float w) { return a + (b - a) * w; };
         const float c0 = lerp(lerp(v[0], v[1], wz), lerp(v[nz], v[nz + 1], wz), wy);
         const float c1 = lerp(lerp(v[sx], v[sx + 1], wz), lerp(v[sx + nz], v[sx + nz + 1], wz), wy);
         return lerp(c0, c1, wx);
     }
+};
+
+/// The points base + (i, j, k), i, j, k in [-1, kBlockDim], of an unrotated placement: each axis
+/// is sampled on its own, so the floors, weights and bounds sample() computes per point are
+/// computed once per axis and point, with the same arithmetic (the same values, bit for bit).
+class AxisAlignedLattice {
+public:
+    static constexpr int kPoints = kBlockDim + 2; // index i + 1 holds the point at offset i
+
+    AxisAlignedLattice(const ToolFields& fields, const Vec3d& base) : mFields(fields)
+    {
+        const std::size_t size[3] = {fields.nx, fields.ny, fields.nz};
+        for (int a = 0; a < 3; ++a)
+            for (int i = 0; i < kPoints; ++i) {
+                const double p = base[a] + double(i - 1), f = std::floor(p);
+                mInside[a][i] = !(f < 0.0) && !(f + 1.0 >= double(size[a]));
+                mCell[a][i] = mInside[a][i] ? std::size_t(f) : 0;
+                mWeight[a][i] = float(p - f);
+            }
+    }
+
+    /// The field at the point of offset (x, y, z), each in [-1, kBlockDim].
+    float at(const std::vector<float>& field, int x, int y, int z) const
+    {
+        ++x, ++y, ++z;
+        if (!mInside[0][x] || !mInside[1][y] || !mInside[2][z]) return 0.0f;
+        return mFields.interpolate(field, mCell[0][x], mCell[1][y], mCell[2][z], mWeight[0][x], mWeight[1][y],
+                                   mWeight[2][z]);
+    }
+
+private:
+    const ToolFields& mFields;
+    bool mInside[3][kPoints];
+    std::size_t mCell[3][kPoints];
+    float mWeight[3][kPoints];
 };
 
 } // namespace detail
@@ -345,6 +388,9 @@ PlacedTool Tool::placeInIndexSpace(const Pose& indexPose) const
     // A clay index c maps to local index R^T (c - shift), stored relative to the fields' box.
     // Steps along the clay's axes are the rows of R, so a translation adds whole numbers only.
     const Vec3d boxMin = fields.box.min().asVec3d();
+    bool axisAligned = true;
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) axisAligned = axisAligned && r(i, j) == (i == j ? 1.0 : 0.0);
     const Vec3d step[3] = {Vec3d(r(0, 0), r(0, 1), r(0, 2)), Vec3d(r(1, 0), r(1, 1), r(1, 2)),
                            Vec3d(r(2, 0), r(2, 1), r(2, 2))};
     const auto toLocal = [&](const Vec3d& c) {
@@ -381,20 +427,27 @@ PlacedTool Tool::placeInIndexSpace(const Pose& indexPose) const
                 || local.min()[0] >= extent[0] || local.min()[1] >= extent[1] || local.min()[2] >= extent[2])
                 continue;
             const Vec3d base = toLocal(origin);
+            // Unrotated, a point's coordinates are base + (x, y, z) exactly, as the general sum gives them.
+            std::optional<detail::AxisAlignedLattice> lattice;
+            if (axisAligned) lattice.emplace(fields, base);
             for (int x = 0; x < kBlockDim; ++x)
                 for (int y = 0; y < kBlockDim; ++y)
                     for (int z = 0; z < kBlockDim; ++z)
-                        values[(x << 6) | (y << 3) | z] = fields.sample(
-                            fields.density, base + double(x) * step[0] + double(y) * step[1] + double(z) * step[2]);
+                        values[(x << 6) | (y << 3) | z] =
+                            lattice ? lattice->at(fields.density, x, y, z)
+                                    : fields.sample(fields.density, base + double(x) * step[0] + double(y) * step[1]
+                                                                        + double(z) * step[2]);
             std::unique_ptr<FloatLeaf> densityLeaf = makeDensityLeaf(origins[b], values);
             if (!densityLeaf) continue;
 
             for (int x = 0; x < kPadded; ++x)
                 for (int y = 0; y < kPadded; ++y)
                     for (int z = 0; z < kPadded; ++z)
-                        distance[x][y][z] = fields.sample(fields.distance, base + double(x - 1) * step[0]
-                                                                               + double(y - 1) * step[1]
-                                                                               + double(z - 1) * step[2]);
+                        distance[x][y][z] =
+                            lattice ? lattice->at(fields.distance, x - 1, y - 1, z - 1)
+                                    : fields.sample(fields.distance, base + double(x - 1) * step[0]
+                                                                         + double(y - 1) * step[1]
+                                                                         + double(z - 1) * step[2]);
             auto directionLeaf = std::make_unique<Int32Leaf>(origins[b], kAllToolDirections);
             for (auto v = densityLeaf->cbeginValueOn(); v; ++v) {
                 const int i = int(v.pos()), x = (i >> 6) + 1, y = ((i >> 3) & 7) + 1, z = (i & 7) + 1;

@@ -138,6 +138,27 @@ TEST(Tool, QuarterTurnOfABoxSwapsItsExtents)
     expectRelativelyNear(densitySum(*placed.density), (hi - lo).product(), 1e-6);
 }
 
+TEST(Tool, AnUnrotatedPlacementMatchesARotationByAHairsBreadth)
+{
+    // Unrotated, the tool is sampled axis by axis; a rotation of 1e-10 rad takes the general
+    // path, point by point. The two agree to rounding: no sample is shifted, none dropped.
+    const Tool tool = Tool::capsule(Vec3d(-5, 1, 0), Vec3d(9, -3, 4), 4.5, 1.0);
+    Pose unrotated;
+    unrotated.translation = Vec3d(10.3, -4.1, 2.7);
+    Pose hair = unrotated;
+    hair.rotation = openvdb::math::rotation<openvdb::Mat3d>(Vec3d(1, 2, 3).unit(), 1e-10);
+    const PlacedTool a = tool.place(unrotated), b = tool.place(hair);
+    ASSERT_GT(a.density->activeVoxelCount(), 1000u);
+    EXPECT_EQ(a.density->activeVoxelCount(), b.density->activeVoxelCount());
+    EXPECT_LE(maxDifference(*a.density, *b.density), 1e-6);
+    std::size_t mismatches = 0;
+    auto acc = b.directions->getConstAccessor();
+    for (auto it = a.directions->cbeginValueOn(); it; ++it)
+        if (acc.getValue(it.getCoord()) != *it) ++mismatches;
+    EXPECT_LE(mismatches, a.directions->activeVoxelCount() / 1000);
+    expectRelativelyNear(densitySum(*a.density), densitySum(tool.localDensity()), 2e-3);
+}
+
 TEST(Tool, PlacementDoesNotDependOnThreadCount)
 {
     const Tool tool = Tool::capsule(Vec3d(-5, 1, 0), Vec3d(9, -3, 4), 4.5, 1.0);
