@@ -6,6 +6,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <bitset>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -25,8 +26,85 @@ constexpr float kFar = std::numeric_limits<float>::infinity();
 /// discovering only the blocks they enter.
 constexpr std::size_t kMostBlocksToDiscover = std::size_t(1) << 22;
 
+/// Cells of 8^3 blocks as bits (leaf order), by block origin.
+using BlockMask = std::bitset<kBlockCells>;
+using BlockMasks = std::unordered_map<Coord, BlockMask, CoordHash>;
+
+/// The cells of a block on each of its six faces.
+struct FacePlanes {
+    BlockMask lowX, highX, lowY, highY, lowZ, highZ;
+};
+
+const FacePlanes& facePlanes()
+{
+    static const FacePlanes planes = [] {
+        FacePlanes p;
+        for (int i = 0; i < kBlockCells; ++i) {
+            const Coord c = offsetCoord(i);
+            p.lowX[i] = c.x() == 0, p.highX[i] = c.x() == kBlockMask;
+            p.lowY[i] = c.y() == 0, p.highY[i] = c.y() == kBlockMask;
+            p.lowZ[i] = c.z() == 0, p.highZ[i] = c.z() == kBlockMask;
+        }
+        return p;
+    }();
+    return planes;
+}
+
+/// The cells of `masks` and their six face neighbours. Offsets are x-major (x << 6 | y << 3 | z):
+/// a step along z shifts a bit by 1, along y by 8, along x by 64; cells on a face step into the
+/// neighbouring block.
+BlockMasks withFaceNeighbours(const BlockMasks& masks)
+{
+    const FacePlanes& f = facePlanes();
+    BlockMasks out;
+    const auto spill = [&](const Coord& origin, const BlockMask& bits) {
+        if (bits.any()) out[origin] |= bits;
+    };
+    for (const auto& [origin, m] : masks) {
+        out[origin] |= m | ((m & ~f.highZ) << 1) | ((m & ~f.lowZ) >> 1) | ((m & ~f.highY) << 8)
+                       | ((m & ~f.lowY) >> 8) | (m << 64) | (m >> 64);
+        spill(origin.offsetBy(kBlockDim, 0, 0), (m & f.highX) >> 448);
+        spill(origin.offsetBy(-kBlockDim, 0, 0), (m & f.lowX) << 448);
+        spill(origin.offsetBy(0, kBlockDim, 0), (m & f.highY) >> 56);
+        spill(origin.offsetBy(0, -kBlockDim, 0), (m & f.lowY) << 56);
+        spill(origin.offsetBy(0, 0, kBlockDim), (m & f.highZ) >> 7);
+        spill(origin.offsetBy(0, 0, -kBlockDim), (m & f.lowZ) << 7);
+    }
+    return out;
+}
+
+/// The active cells of a grid (those with a value > 0 when `positiveOnly`) as block masks,
+/// only in blocks that meet `near` when given: leaves bit by bit, tiles block by block.
+template<typename GridT>
+BlockMasks cellMasks(const GridT& grid, bool positiveOnly, const std::optional<openvdb::CoordBBox>& near)
+{
+    BlockMasks masks;
+    const auto meets = [&](const Coord& origin) {
+        return !near || near->hasOverlap(openvdb::CoordBBox::createCube(origin, kBlockDim));
+    };
+    for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) {
+        if (!meets(leaf->origin())) continue;
+        BlockMask m;
+        for (auto v = leaf->cbeginValueOn(); v; ++v)
+            if (!positiveOnly || *v > 0) m[v.pos()] = true;
+        if (m.any()) masks[leaf->origin()] |= m;
+    }
+    detail::forEachActiveTile(grid.tree(), [&](auto value, const Coord& origin, int dim) {
+        if (positiveOnly && !(value > 0)) return;
+        openvdb::CoordBBox box = openvdb::CoordBBox::createCube(origin, dim);
+        if (near) box.intersect(*near);
+        if (box.empty()) return;
+        for (int x = blockOrigin(box.min()).x(); x <= box.max().x(); x += kBlockDim)
+            for (int y = blockOrigin(box.min()).y(); y <= box.max().y(); y += kBlockDim)
+                for (int z = blockOrigin(box.min()).z(); z <= box.max().z(); z += kBlockDim)
+                    masks[Coord(x, y, z)].set();
+    });
+    return masks;
+}
+
 /// Which source (a moving tool, or the immobile set of supports and fixed cells) holds each
-/// clay cell: the cells a tool covers and those touching it.
+/// clay cell: the cells a tool covers and those touching it. Built block by block: a tool's
+/// cells and their neighbours as bit masks, then one look at the clay's leaf per block.
 class Attachments {
 public:
     static constexpr int kNone = -1;
@@ -35,31 +113,21 @@ public:
 
     /// Attaches to `source` the clay cells where `tool` is, and their six neighbours. Cells
     /// already attached keep their first source, so the order of calls decides overlaps. Only
-    /// the tool's cells within one cell of `clayBounds` (the clay's active box) can attach: a
-    /// support or fixed box wider than the clay costs what it shares with the clay.
+    /// the tool's blocks within one cell of `clayBounds` (the clay's active box) are looked at:
+    /// a support or fixed box wider than the clay costs what it shares with the clay (beyond
+    /// that box the clay holds nothing to attach).
     void attachTool(int source, const openvdb::FloatGrid& tool, const openvdb::FloatGrid::ConstAccessor& clay,
                     float border, const std::optional<openvdb::CoordBBox>& clayBounds)
     {
         std::optional<openvdb::CoordBBox> near = clayBounds;
         if (near) near->expand(1);
-        for (auto it = tool.cbeginValueOn(); it; ++it) {
-            if (!(*it > 0.0f)) continue;
-            openvdb::CoordBBox box;
-            it.getBoundingBox(box);
-            if (near) box.intersect(*near);
-            for (auto c = box.begin(); c; ++c) attachAround(source, *c, clay, border);
-        }
+        attach(source, withFaceNeighbours(cellMasks(tool, true, near)), clay, border);
     }
 
     void attachCells(int source, const openvdb::BoolGrid& cells, const openvdb::FloatGrid::ConstAccessor& clay,
                      float border, const std::optional<openvdb::CoordBBox>& clayBounds)
     {
-        for (auto it = cells.cbeginValueOn(); it; ++it) {
-            openvdb::CoordBBox box;
-            it.getBoundingBox(box);
-            if (clayBounds) box.intersect(*clayBounds);
-            for (auto c = box.begin(); c; ++c) attach(source, *c, clay, border);
-        }
+        attach(source, cellMasks(cells, false, clayBounds), clay, border);
     }
 
     /// The attachment of each cell of the block at `origin`, in leaf order (nullptr: none).
@@ -68,24 +136,31 @@ public:
         const auto* leaf = mOwner->tree().probeConstLeaf(origin);
         return leaf ? leaf->buffer().data() : nullptr;
     }
-    /// Cells of `source`, in the owner grid's order (deterministic).
+    /// Cells of `source`, in the owner grid's order (deterministic; the grid has leaves only).
     std::vector<Coord> cellsOf(int source) const
     {
         std::vector<Coord> cells;
-        for (auto it = mOwner->cbeginValueOn(); it; ++it)
-            if (*it == source) cells.push_back(it.getCoord());
+        for (auto leaf = mOwner->tree().cbeginLeaf(); leaf; ++leaf)
+            for (auto v = leaf->cbeginValueOn(); v; ++v)
+                if (*v == source) cells.push_back(v.getCoord());
         return cells;
     }
 
 private:
-    void attachAround(int source, const Coord& c, const openvdb::FloatGrid::ConstAccessor& clay, float border)
+    /// The cells of `masks` where the clay is denser than `border` and no source holds yet.
+    void attach(int source, const BlockMasks& masks, const openvdb::FloatGrid::ConstAccessor& clay, float border)
     {
-        attach(source, c, clay, border);
-        for (const Coord& step : faceSteps()) attach(source, c + step, clay, border);
-    }
-    void attach(int source, const Coord& c, const openvdb::FloatGrid::ConstAccessor& clay, float border)
-    {
-        if (clay.getValue(c) > border && mAcc.getValue(c) == kNone) mAcc.setValueOn(c, source);
+        for (const auto& [origin, m] : masks) {
+            const auto* leaf = clay.probeConstLeaf(origin);
+            const float tile = leaf ? 0.0f : clay.getValue(origin);
+            if (!leaf && !(tile > border)) continue;
+            openvdb::Int32Tree::LeafNodeType* owner = nullptr;
+            for (int i = 0; i < kBlockCells; ++i) {
+                if (!m[i] || !((leaf ? leaf->getValue(i) : tile) > border)) continue;
+                if (!owner) owner = mAcc.touchLeaf(origin);
+                if (owner->getValue(i) == kNone) owner->setValueOn(i, source);
+            }
+        }
     }
 
     openvdb::Int32Grid::Ptr mOwner;

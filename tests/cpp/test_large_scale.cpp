@@ -19,6 +19,9 @@ struct Case {
     bool support, fixedCells;
     double fluidity, offset;
     Splat splat = Splat::Cell;
+    // The first tool beside the block, mostly outside the clay's box on its low side along y: only
+    // the cells it touches hold to it, not the block's face under its whole cross-section.
+    bool beside = false;
 };
 
 float ball(const Vec3d& p, const Vec3d& c, double r)
@@ -44,12 +47,15 @@ TEST_P(LargeScaleVsDense, AgreesBitForBit)
             for (int z = 4; z < 14; ++z) clay[box.at(x, y, z)] = density(rng);
     std::vector<DenseMovingTool> tools;
     for (int i = 0; i < k.movingTools; ++i) {
+        const bool beside = k.beside && i == 0;
         DenseMovingTool t{std::vector<float>(box.size(), 0.0f),
-                          Vec3d(0.3 * (i ? -1 : 1) + jitter(rng), jitter(rng), -0.35 + 0.1 * jitter(rng))};
-        const Vec3d centre(i ? 14.0 : 8.0, 11.0 + jitter(rng), 14.5);
+                          beside ? Vec3d(jitter(rng), 0.35 + 0.1 * jitter(rng), jitter(rng))
+                                 : Vec3d(0.3 * (i ? -1 : 1) + jitter(rng), jitter(rng), -0.35 + 0.1 * jitter(rng))};
+        const Vec3d centre = beside ? Vec3d(11.0 + jitter(rng), 1.0, 9.0) : Vec3d(i ? 14.0 : 8.0, 11.0 + jitter(rng), 14.5);
+        const double radius = beside ? 4.5 : 2.5;
         for (int x = 0; x < box.nx; ++x)
             for (int y = 0; y < box.ny; ++y)
-                for (int z = 0; z < box.nz; ++z) t.density[box.at(x, y, z)] = ball(Vec3d(x, y, z), centre, 2.5);
+                for (int z = 0; z < box.nz; ++z) t.density[box.at(x, y, z)] = ball(Vec3d(x, y, z), centre, radius);
         tools.push_back(std::move(t));
     }
     std::vector<float> support(box.size(), 0.0f);
@@ -101,7 +107,9 @@ INSTANTIATE_TEST_SUITE_P(RandomBlocks, LargeScaleVsDense,
                                            Case{7, 1, false, false, 1.0, 0.0},
                                            Case{8, 1, true, false, 1.0, 0.0, Splat::Point},
                                            Case{9, 2, true, true, 0.8, 1.0, Splat::Point},
-                                           Case{10, 1, false, false, 1.0, 0.0, Splat::Point}));
+                                           Case{10, 1, false, false, 1.0, 0.0, Splat::Point},
+                                           Case{11, 1, true, false, 1.0, 0.0, Splat::Cell, true},
+                                           Case{12, 2, false, true, 0.8, 0.0, Splat::Point, true}));
 
 TEST(LargeScale, WithoutSupportThePieceMovesRigidly)
 {
