@@ -197,6 +197,7 @@ public:
     {
         return block < mSlots.size() && mSlots[block] ? mSlots[block].get() : nullptr;
     }
+    T* find(std::uint32_t block) { return block < mSlots.size() && mSlots[block] ? mSlots[block].get() : nullptr; }
     T* touch(std::uint32_t block)
     {
         if (block >= mSlots.size()) mSlots.resize(std::size_t(block) + 1);

@@ -202,18 +202,30 @@ public:
 
     int operator()(CellId cell)
     {
-        const std::uint32_t b = blockOf(cell);
+        const std::int32_t* attached = attachedOf(blockOf(cell));
+        const int owner = attached ? attached[offsetOf(cell)] : Attachments::kNone;
+        return owner != Attachments::kNone ? owner : probed(cell);
+    }
+
+    /// The attachments of a block, in leaf order (nullptr: none).
+    const std::int32_t* attachedOf(std::uint32_t b)
+    {
         if (b >= mAttachedBlock.size()) mAttachedBlock.resize(mBlocks.size());
         auto& [read, attached] = mAttachedBlock[b];
         if (!read) {
             attached = mAttached.block(mBlocks.block(b).origin);
             read = true;
         }
-        const int owner = attached ? attached[offsetOf(cell)] : Attachments::kNone;
-        if (owner != Attachments::kNone || !mProbe) return owner;
-        std::int8_t& probed = mProbed[cell];
-        if (probed < 0) probed = (*mProbe)(mBlocks.coord(cell)) ? 1 : 0;
-        return probed ? mImmobile : Attachments::kNone;
+        return attached;
+    }
+
+    /// The owner of a cell no attachment holds: the immobile set if the probe says so.
+    int probed(CellId cell)
+    {
+        if (!mProbe) return Attachments::kNone;
+        std::int8_t& found = mProbed[cell];
+        if (found < 0) found = (*mProbe)(mBlocks.coord(cell)) ? 1 : 0;
+        return found ? mImmobile : Attachments::kNone;
     }
 
 private:
@@ -315,22 +327,45 @@ std::optional<Propagation> propagateWithWidth(int source, int sourceCount, int i
         p.distance[c] = 0.0f;
         queue.push(0.0f, c);
     }
+    // Most neighbours lie in the cell's own block: its arrays are looked up once per cell, and
+    // those of the last other block met are kept too.
+    struct BlockView {
+        std::uint32_t block = kNoBlock;
+        const float* density = nullptr;
+        const std::int32_t* attached = nullptr;
+        float* distance = nullptr; // nullptr: no distance in this block yet
+    };
+    BlockView centre, other;
+    const auto look = [&](std::uint32_t b, BlockView& view) {
+        if (view.block == b) return;
+        view.block = b;
+        view.density = blocks.block(b).density;
+        view.attached = ownerOf.attachedOf(b);
+        view.distance = p.distance.find(b);
+    };
     std::vector<CellId> bucket;
     std::uint64_t current;
     while (queue.next(bucket, current)) {
         for (const CellId c : bucket) {
-            const float d = p.distance.value(c);
+            const std::uint32_t cb = blockOf(c);
+            look(cb, centre);
+            const float d = centre.distance[offsetOf(c)]; // queued, so it has a distance
             // An entry left behind when the cell came nearer, into a bucket already done. (A
             // cell lowered within its bucket settles twice, the second time changing nothing.)
             if (queue.bucketOf(d) != current) continue;
             for (int dir = 0; dir < 6; ++dir) {
                 const CellId n = blocks.neighbour(c, dir);
-                const float density = blocks.density(n);
+                const std::uint32_t nb = blockOf(n);
+                BlockView& view = nb == cb ? centre : other;
+                look(nb, view);
+                const int at = offsetOf(n);
+                const float density = view.density[at];
                 if (!(density > border)) continue; // the clay's border
                 const float step = 1.0f / density;
                 if (step < width) return std::nullopt;
                 const float nd = d + step;
-                const int owner = ownerOf(n);
+                int owner = view.attached ? view.attached[at] : Attachments::kNone;
+                if (owner == Attachments::kNone) owner = ownerOf.probed(n);
                 if (owner == source) continue;
                 if (owner != Attachments::kNone) { // another tool, or the immobile set: stop there
                     p.toSource[owner] = std::min(p.toSource[owner], double(nd));
@@ -338,10 +373,14 @@ std::optional<Propagation> propagateWithWidth(int source, int sourceCount, int i
                     continue;
                 }
                 if (nd > limits.maxDistance || !inside(n)) continue;
-                if (nd < p.distance.value(n)) {
-                    p.distance[n] = nd;
-                    queue.push(nd, n);
+                if (!(nd < (view.distance ? view.distance[at] : kFar))) continue;
+                if (!view.distance) {
+                    view.distance = p.distance.touch(nb);
+                    for (BlockView* v : {&centre, &other})
+                        if (v->block == nb) v->distance = view.distance;
                 }
+                view.distance[at] = nd;
+                queue.push(nd, n);
             }
         }
     }
