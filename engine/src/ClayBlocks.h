@@ -126,6 +126,9 @@ public:
 
     /// Lets the map discover blocks again (after the walks that needed it sealed).
     void unseal() { mSealed = false; }
+    /// Stops the map discovering blocks: threads may then look blocks up together (a block not
+    /// discovered yet throws std::logic_error).
+    void seal() { mSealed = true; }
 
     /// The cell one face step away (direction as in faceSteps()).
     CellId neighbour(CellId cell, int direction)

@@ -4,6 +4,7 @@
 #include "vdbclay/Errors.h"
 
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <bitset>
@@ -690,6 +691,7 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
         const bool fresh = !result.find(b);
         float* values = result.touch(b);
         if (fresh) std::copy(blocks.block(b).density, blocks.block(b).density + kBlockCells, values);
+        written.touch(b);
         return values;
     };
     for (const BlockMoves& m : moves) {
@@ -697,85 +699,174 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
         stats.cellsMoved += m.movedCount;
         if (!m.movedCount) continue;
         float* values = resultBlock(m.block);
-        std::uint8_t* flags = written.touch(m.block);
+        std::uint8_t* flags = written.find(m.block);
         for (int offset = 0; offset < kBlockCells; ++offset)
             if (m.moved[offset]) {
                 values[offset] = 0.0f;
                 flags[offset] = 1;
             }
     }
+    // Where each block's matter may land (the cells both splats may give to),
+    // and the farthest any lands along x from its cell, in parallel; then every block that may
+    // receive is found and given its copy here, so that the splat below creates nothing.
+    std::vector<openvdb::CoordBBox> landing(moves.size());
+    std::vector<int> reachX(moves.size(), 0);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, moves.size()), [&](const auto& range) {
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            const BlockMoves& m = moves[i];
+            if (!m.movedCount) continue;
+            const Coord origin = blocks.block(m.block).origin;
+            for (int offset = 0; offset < kBlockCells; ++offset) {
+                if (!m.moved[offset]) continue;
+                const Coord cell = origin + offsetCoord(offset);
+                const openvdb::Vec3d q = cell.asVec3d() + m.displacement[offset];
+                Coord lo, hi;
+                for (int axis = 0; axis < 3; ++axis) {
+                    const double half = 0.5 * (m.length ? double(m.length[offset][axis]) : 1.0);
+                    lo[axis] = int(std::floor(q[axis] - half));
+                    hi[axis] = int(std::floor(q[axis] + half)) + 1;
+                }
+                landing[i].expand(openvdb::CoordBBox(lo, hi));
+                reachX[i] = std::max({reachX[i], cell.x() - lo.x(), hi.x() - cell.x()});
+            }
+        }
+    });
+    for (std::size_t i = 0; i < moves.size(); ++i) {
+        if (!moves[i].movedCount) continue;
+        const openvdb::CoordBBox& box = landing[i];
+        for (int x = blockOrigin(box.min()).x(); x <= box.max().x(); x += kBlockDim)
+            for (int y = blockOrigin(box.min()).y(); y <= box.max().y(); y += kBlockDim)
+                for (int z = blockOrigin(box.min()).z(); z <= box.max().z(); z += kBlockDim)
+                    resultBlock(blocks.at(Coord(x, y, z)));
+    }
+    const int zone = moves.empty() ? 0 : *std::max_element(reachX.begin(), reachX.end());
+
     // The matter is added cell by cell in coordinate order (x, then y, then z): each
     // destination then sums its shares in the same order as a plain scan of the box would.
     // Blocks sorted by origin: a slab of equal x holds rows of equal y, each sorted by z.
-    NearBlocks near(blocks);
-    std::size_t slabBegin = 0;
-    while (slabBegin < moves.size()) {
-        const int slabX = blocks.block(moves[slabBegin].block).origin.x();
-        std::size_t slabEnd = slabBegin;
-        while (slabEnd < moves.size() && blocks.block(moves[slabEnd].block).origin.x() == slabX) ++slabEnd;
-        for (int x = 0; x < kBlockDim; ++x) {
-            std::size_t rowBegin = slabBegin;
-            while (rowBegin < slabEnd) {
-                const int rowY = blocks.block(moves[rowBegin].block).origin.y();
-                std::size_t rowEnd = rowBegin;
-                while (rowEnd < slabEnd && blocks.block(moves[rowEnd].block).origin.y() == rowY) ++rowEnd;
-                for (int y = 0; y < kBlockDim; ++y)
-                    for (std::size_t i = rowBegin; i < rowEnd; ++i) {
-                        const BlockMoves& m = moves[i];
-                        if (!m.movedCount) continue;
-                        const float* source = blocks.block(m.block).density;
-                        const Coord origin = blocks.block(m.block).origin;
-                        near.centre(m.block);
-                        for (int z = 0; z < kBlockDim; ++z) {
-                            const int offset = (x << 6) | (y << 3) | z;
-                            if (!m.moved[offset]) continue;
-                            const float matter = source[offset];
-                            const openvdb::Vec3d q = (origin + Coord(x, y, z)).asVec3d() + m.displacement[offset];
-                            const auto give = [&](const Coord& n, double w) {
-                                const std::uint32_t target = near.blockAt(n);
-                                const int at = offsetOf(n);
-                                float* values = resultBlock(target);
-                                values[at] = values[at] + float(matter * w);
-                                written.touch(target)[at] |= 2;
-                            };
-                            if (m.length) {
-                                std::array<std::array<double, 4>, 3> share;
-                                int first[3], count[3];
-                                for (int axis = 0; axis < 3; ++axis)
-                                    count[axis] = boxShares(q[axis], double(m.length[offset][axis]), first[axis],
-                                                            share[axis]);
-                                for (int i = 0; i < count[0]; ++i)
-                                    for (int j = 0; j < count[1]; ++j)
-                                        for (int k = 0; k < count[2]; ++k) {
-                                            const double w = share[0][i] * share[1][j] * share[2][k];
-                                            if (w > 0.0) give(Coord(first[0] + i, first[1] + j, first[2] + k), w);
-                                        }
-                                continue;
-                            }
-                            const Coord base(int(std::floor(q[0])), int(std::floor(q[1])), int(std::floor(q[2])));
-                            const openvdb::Vec3d f = q - base.asVec3d();
-                            for (int corner = 0; corner < 8; ++corner) {
-                                const double w = (corner & 1 ? f[0] : 1.0 - f[0])
-                                                 * ((corner >> 1) & 1 ? f[1] : 1.0 - f[1])
-                                                 * ((corner >> 2) & 1 ? f[2] : 1.0 - f[2]);
-                                if (w > 0.0) give(base + Coord(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1), w);
+    // Slabs are cut into groups splatted side by side. A group's matter lands within `zone`
+    // cells along x of where it was, so only the cells within `zone` of a group's first slab
+    // can also receive from the groups before it: those shares are kept aside, in order, and
+    // added after all groups, group by group. Every cell thus sums its shares in the serial
+    // order, with any number of threads.
+    std::vector<std::size_t> slabStarts;
+    for (std::size_t i = 0; i < moves.size(); ++i)
+        if (i == 0 || blocks.block(moves[i].block).origin.x() != blocks.block(moves[i - 1].block).origin.x())
+            slabStarts.push_back(i);
+    slabStarts.push_back(moves.size());
+    // Groups of whole slabs, each about an equal share of the moved cells.
+    const std::size_t slabCount = slabStarts.size() - 1;
+    // A few groups per thread balance the load; more would set more shares aside.
+    const std::size_t groupCount =
+        std::min<std::size_t>(slabCount, 2 * std::size_t(std::max(1, tbb::this_task_arena::max_concurrency())));
+    std::vector<std::size_t> groupStarts{0}; // indices into slabStarts
+    {
+        std::size_t total = 0, sum = 0;
+        for (const BlockMoves& m : moves) total += m.movedCount;
+        for (std::size_t s = 0; s < slabCount; ++s) {
+            if (groupStarts.size() < groupCount && sum * groupCount >= total * groupStarts.size() && s > groupStarts.back())
+                groupStarts.push_back(s);
+            for (std::size_t i = slabStarts[s]; i < slabStarts[s + 1]; ++i) sum += moves[i].movedCount;
+        }
+        groupStarts.push_back(slabCount);
+    }
+    struct Share {
+        std::uint32_t block;
+        int at;
+        float amount;
+    };
+    std::vector<std::vector<Share>> aside(groupStarts.size() - 1);
+    blocks.seal(); // every block the splat may reach is known: a lookup outside them throws
+    tbb::parallel_for(std::size_t(0), groupStarts.size() - 1, [&](std::size_t g) {
+        const std::size_t begin = slabStarts[groupStarts[g]], end = slabStarts[groupStarts[g + 1]];
+        if (begin == end) return; // no block moved at all
+        const int firstX = blocks.block(moves[begin].block).origin.x();
+        const long long asideBelow = g == 0 ? std::numeric_limits<long long>::min() : (long long)firstX + zone;
+        NearBlocks near(blocks);
+        std::size_t slabBegin = begin;
+        while (slabBegin < end) {
+            const int slabX = blocks.block(moves[slabBegin].block).origin.x();
+            std::size_t slabEnd = slabBegin;
+            while (slabEnd < end && blocks.block(moves[slabEnd].block).origin.x() == slabX) ++slabEnd;
+            for (int x = 0; x < kBlockDim; ++x) {
+                std::size_t rowBegin = slabBegin;
+                while (rowBegin < slabEnd) {
+                    const int rowY = blocks.block(moves[rowBegin].block).origin.y();
+                    std::size_t rowEnd = rowBegin;
+                    while (rowEnd < slabEnd && blocks.block(moves[rowEnd].block).origin.y() == rowY) ++rowEnd;
+                    for (int y = 0; y < kBlockDim; ++y)
+                        for (std::size_t i = rowBegin; i < rowEnd; ++i) {
+                            const BlockMoves& m = moves[i];
+                            if (!m.movedCount) continue;
+                            const float* source = blocks.block(m.block).density;
+                            const Coord origin = blocks.block(m.block).origin;
+                            near.centre(m.block);
+                            for (int z = 0; z < kBlockDim; ++z) {
+                                const int offset = (x << 6) | (y << 3) | z;
+                                if (!m.moved[offset]) continue;
+                                const float matter = source[offset];
+                                const openvdb::Vec3d q =
+                                    (origin + Coord(x, y, z)).asVec3d() + m.displacement[offset];
+                                const auto give = [&](const Coord& n, double w) {
+                                    const std::uint32_t target = near.blockAt(n);
+                                    const int at = offsetOf(n);
+                                    const float amount = float(matter * w);
+                                    if (n.x() < asideBelow) {
+                                        aside[g].push_back({target, at, amount});
+                                        return;
+                                    }
+                                    float* values = result.find(target);
+                                    values[at] = values[at] + amount;
+                                    written.find(target)[at] |= 2;
+                                };
+                                if (m.length) {
+                                    std::array<std::array<double, 4>, 3> share;
+                                    int first[3], count[3];
+                                    for (int axis = 0; axis < 3; ++axis)
+                                        count[axis] = boxShares(q[axis], double(m.length[offset][axis]), first[axis],
+                                                                share[axis]);
+                                    for (int a = 0; a < count[0]; ++a)
+                                        for (int b = 0; b < count[1]; ++b)
+                                            for (int c = 0; c < count[2]; ++c) {
+                                                const double w = share[0][a] * share[1][b] * share[2][c];
+                                                if (w > 0.0) give(Coord(first[0] + a, first[1] + b, first[2] + c), w);
+                                            }
+                                    continue;
+                                }
+                                const Coord base(int(std::floor(q[0])), int(std::floor(q[1])), int(std::floor(q[2])));
+                                const openvdb::Vec3d f = q - base.asVec3d();
+                                for (int corner = 0; corner < 8; ++corner) {
+                                    const double w = (corner & 1 ? f[0] : 1.0 - f[0])
+                                                     * ((corner >> 1) & 1 ? f[1] : 1.0 - f[1])
+                                                     * ((corner >> 2) & 1 ? f[2] : 1.0 - f[2]);
+                                    if (w > 0.0)
+                                        give(base + Coord(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1), w);
+                                }
                             }
                         }
-                    }
-                rowBegin = rowEnd;
+                    rowBegin = rowEnd;
+                }
             }
+            slabBegin = slabEnd;
         }
-        slabBegin = slabEnd;
-    }
+    });
+    blocks.unseal();
+    for (const std::vector<Share>& shares : aside)
+        for (const Share& s : shares) {
+            float* values = result.find(s.block);
+            values[s.at] = values[s.at] + s.amount;
+            written.find(s.block)[s.at] |= 2;
+        }
 
     // Into the grid: moved cells that received nothing become empty (inactive, 0), receivers
     // active. Leaves are created serially (tiles and empty space get a leaf where written).
     auto acc = density.getAccessor();
     for (const std::uint32_t b : result.blocks()) {
+        const std::uint8_t* flags = written.find(b);
+        if (std::none_of(flags, flags + kBlockCells, [](std::uint8_t f) { return f != 0; })) continue;
         const Coord origin = blocks.block(b).origin;
         auto* leaf = acc.touchLeaf(origin);
         const float* values = result.find(b);
-        const std::uint8_t* flags = written.find(b);
         for (int offset = 0; offset < kBlockCells; ++offset) {
             if (!flags[offset]) continue;
             if (flags[offset] & 2) leaf->setValueOn(offset, values[offset]);
