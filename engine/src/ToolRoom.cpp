@@ -3,7 +3,9 @@
 #include <openvdb/tools/Prune.h>
 
 #include <algorithm>
+#include <bitset>
 #include <deque>
+#include <unordered_map>
 
 namespace vdbclay {
 namespace detail {
@@ -158,39 +160,118 @@ PlacedTool ToolRoom::combined() const
     return out;
 }
 
+namespace {
+
+template<typename GridT>
+using LeafOf = typename GridT::TreeType::LeafNodeType;
+
+template<typename GridT, typename SavedT>
+void saveBlock(typename GridT::Accessor& acc, const Coord& origin, SavedT& saved)
+{
+    if (const auto* leaf = acc.probeConstLeaf(origin)) saved.leaf = std::make_unique<LeafOf<GridT>>(*leaf);
+    else saved.on = acc.probeValue(origin, saved.value);
+}
+
+template<typename GridT, typename SavedT>
+void restoreBlock(typename GridT::Accessor& acc, const Coord& origin, const SavedT& saved)
+{
+    auto* leaf = acc.touchLeaf(origin);
+    if (saved.leaf) {
+        leaf->buffer() = saved.leaf->buffer();
+        leaf->setValueMask(saved.leaf->getValueMask());
+    } else {
+        leaf->fill(saved.value, saved.on);
+    }
+}
+
+} // namespace
+
+void ToolRoom::Overlay::save(const Coord& cell)
+{
+    const Coord origin = cell & ~(openvdb::FloatTree::LeafNodeType::DIM - 1);
+    if (origin == mLastSaved) return;
+    mLastSaved = origin;
+    if (!mSavedAt.emplace(origin, mSaved.size()).second) return;
+    Saved s;
+    s.origin = origin;
+    auto d = mRoom.mDensity->getAccessor();
+    auto st = mRoom.mState->getAccessor();
+    auto m = mRoom.mDirections->getAccessor();
+    saveBlock<openvdb::FloatGrid>(d, origin, s.density);
+    saveBlock<openvdb::Int32Grid>(st, origin, s.state);
+    saveBlock<openvdb::Int32Grid>(m, origin, s.directions);
+    mSaved.push_back(std::move(s));
+}
+
 ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>& moving) : mRoom(room)
 {
+    // Block by block: each block of the room is saved whole before its first write, and a tool's
+    // leaf is written through the room's leaves. The arithmetic per cell is addTool's.
     auto d = room.mDensity->getAccessor();
     auto st = room.mState->getAccessor();
     auto m = room.mDirections->getAccessor();
-    const auto save = [&](const Coord& c) {
-        Saved s;
-        s.cell = c;
-        s.densityOn = d.probeValue(c, s.density);
-        s.stateOn = st.probeValue(c, s.state);
-        s.directionsOn = m.probeValue(c, s.directions);
-        mSaved.push_back(s);
+    const auto saveCell = [&](const Coord& c) { save(c); };
+    std::vector<std::pair<Coord, std::bitset<512>>> touchedBlocks; // in the order first written
+    std::unordered_map<Coord, std::size_t> touchedAt;
+    const auto touchedIn = [&](const Coord& origin) -> std::bitset<512>& {
+        const auto [at, fresh] = touchedAt.emplace(origin, touchedBlocks.size());
+        if (fresh) touchedBlocks.emplace_back(origin, std::bitset<512>());
+        return touchedBlocks[at->second].second;
     };
-    std::vector<Coord> touched;
-    for (const PlacedTool* tool : moving)
-        addTool(*tool, d, st, [&](const Coord& c) {
-            save(c);
-            touched.push_back(c);
-        });
-    sortUnique(touched);
+    for (const PlacedTool* tool : moving) {
+        if (tool->density->tree().activeTileCount() > 0) { // placed tools have leaves only; others cell by cell
+            addTool(*tool, d, st, [&](const Coord& c) {
+                save(c);
+                touchedIn(c & ~7)[openvdb::FloatTree::LeafNodeType::coordToOffset(c)] = true;
+            });
+            continue;
+        }
+        auto toolDirections = tool->directions->getConstAccessor();
+        for (auto leaf = tool->density->tree().cbeginLeaf(); leaf; ++leaf) {
+            const Coord origin = leaf->origin();
+            const auto* directionLeaf = toolDirections.probeConstLeaf(origin);
+            auto* densityLeaf = static_cast<openvdb::FloatTree::LeafNodeType*>(nullptr);
+            auto* stateLeaf = static_cast<openvdb::Int32Tree::LeafNodeType*>(nullptr);
+            std::bitset<512>* touched = nullptr;
+            for (auto v = leaf->cbeginValueOn(); v; ++v) {
+                const float value = *v;
+                if (!(value > 0.0f)) continue;
+                if (!touched) {
+                    save(origin);
+                    densityLeaf = d.touchLeaf(origin);
+                    stateLeaf = st.touchLeaf(origin);
+                    touched = &touchedIn(origin);
+                }
+                const openvdb::Index i = v.pos();
+                densityLeaf->setValueOn(i, std::min(1.0f, densityLeaf->getValue(i) + value));
+                const int mask = (directionLeaf ? directionLeaf->getValue(i) : toolDirections.getValue(v.getCoord()))
+                                 & kAllToolDirections;
+                const int s = stateLeaf->getValue(i);
+                const int allowed = s & kAllToolDirections & mask;
+                const int forbidden = (s >> kForbiddenShift) | forbiddenBy(mask);
+                stateLeaf->setValueOn(i, allowed | (forbidden << kForbiddenShift));
+                (*touched)[i] = true;
+            }
+        }
+    }
     // A tool added to a cell only narrows what its tools allow and widens what they forbid, so
     // the supports' blocked cells stay blocked; the search runs again when a moving tool covers a
     // blocked cell, since the paths through the contact may then change.
     std::vector<Coord> blocked;
-    for (const Coord& c : touched) {
-        const int allowed = st.getValue(c) & kAllToolDirections;
-        if (allowed) m.setValueOn(c, allowed);
-        else blocked.push_back(c);
+    for (const auto& [origin, cells] : touchedBlocks) {
+        const auto* stateLeaf = st.probeConstLeaf(origin);
+        auto* directionLeaf = m.touchLeaf(origin);
+        for (openvdb::Index i = 0; i < 512; ++i) {
+            if (!cells[i]) continue;
+            const int allowed = stateLeaf->getValue(i) & kAllToolDirections;
+            if (allowed) directionLeaf->setValueOn(i, allowed);
+            else blocked.push_back(directionLeaf->offsetToGlobalCoord(i));
+        }
     }
     if (blocked.empty()) return;
     blocked.insert(blocked.end(), room.mSupportBlocked.begin(), room.mSupportBlocked.end());
     sortUnique(blocked);
-    resolveBlocked(blocked, st, m, save);
+    resolveBlocked(blocked, st, m, saveCell);
 }
 
 ToolRoom::Overlay::~Overlay()
@@ -198,14 +279,10 @@ ToolRoom::Overlay::~Overlay()
     auto d = mRoom.mDensity->getAccessor();
     auto st = mRoom.mState->getAccessor();
     auto m = mRoom.mDirections->getAccessor();
-    // Newest first: a cell written several times gets back the value from before the first.
-    for (auto s = mSaved.rbegin(); s != mSaved.rend(); ++s) {
-        if (s->densityOn) d.setValueOn(s->cell, s->density);
-        else d.setValueOff(s->cell, s->density);
-        if (s->stateOn) st.setValueOn(s->cell, s->state);
-        else st.setValueOff(s->cell, s->state);
-        if (s->directionsOn) m.setValueOn(s->cell, s->directions);
-        else m.setValueOff(s->cell, s->directions);
+    for (const Saved& s : mSaved) {
+        restoreBlock<openvdb::FloatGrid>(d, s.origin, s.density);
+        restoreBlock<openvdb::Int32Grid>(st, s.origin, s.state);
+        restoreBlock<openvdb::Int32Grid>(m, s.origin, s.directions);
     }
     // The leaves the moving tools made stay behind, empty; drop them once they outnumber the
     // supports' own, so that a tool wandering far does not grow the room for ever.

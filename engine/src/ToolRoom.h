@@ -13,6 +13,9 @@
 
 #include <openvdb/openvdb.h>
 
+#include <limits>
+#include <memory>
+#include <unordered_map>
 #include <vector>
 
 namespace vdbclay::detail {
@@ -33,14 +36,26 @@ public:
         Overlay& operator=(const Overlay&) = delete;
 
     private:
-        struct Saved {
-            openvdb::Coord cell;
-            float density;
-            openvdb::Int32 state, directions;
-            bool densityOn, stateOn, directionsOn;
+        /// One 8^3 block of a grid as it was before the overlay wrote to it: a copy of its leaf,
+        /// or the value and state of the tile (or background) it lay in.
+        template<typename GridT>
+        struct SavedBlock {
+            std::unique_ptr<typename GridT::TreeType::LeafNodeType> leaf;
+            typename GridT::ValueType value{};
+            bool on = false;
         };
+        struct Saved {
+            openvdb::Coord origin;
+            SavedBlock<openvdb::FloatGrid> density;
+            SavedBlock<openvdb::Int32Grid> state, directions;
+        };
+        /// Saves the block holding `cell` in the three grids, the first time it is written.
+        void save(const openvdb::Coord& cell);
+
         ToolRoom& mRoom;
         std::vector<Saved> mSaved;
+        std::unordered_map<openvdb::Coord, std::size_t> mSavedAt;
+        openvdb::Coord mLastSaved{std::numeric_limits<openvdb::Int32>::max()};
     };
 
     const openvdb::FloatGrid* density() const { return mDensity.get(); }

@@ -425,7 +425,66 @@ public:
     void apply(LayerContext& context) override { context.density.tree().setValueOn(Coord(40, 40, 40), 0.5f); }
 };
 
+/// A layer that compares, at every step, the tools' room the scene gives the layers with
+/// overlayTools() made afresh from the tools' placements.
+class RoomCheckLayer final : public Layer {
+public:
+    std::function<std::vector<PlacedTool>()> placements;
+    std::size_t steps = 0, differing = 0, cells = 0, overlapping = 0;
+    std::string name() const override { return "room_check"; }
+    void apply(LayerContext& context) override
+    {
+        const std::vector<PlacedTool> placed = placements();
+        std::vector<const PlacedTool*> tools;
+        for (const PlacedTool& p : placed) tools.push_back(&p);
+        const PlacedTool expected = overlayTools(tools);
+        ++steps;
+        auto density = context.toolDensity->getConstAccessor();
+        auto directions = context.toolDirections->getConstAccessor();
+        auto expectedDirections = expected.directions->getConstAccessor();
+        auto first = placed.front().density->getConstAccessor();
+        for (auto it = expected.density->cbeginValueOn(); it; ++it) {
+            ++cells;
+            const Coord c = it.getCoord();
+            if (!density.isValueOn(c) || !sameBits(density.getValue(c), *it)
+                || directions.getValue(c) != expectedDirections.getValue(c))
+                ++differing;
+        }
+        for (auto it = placed.back().density->cbeginValueOn(); it; ++it) overlapping += first.getValue(it.getCoord()) > 0.0f;
+        differing += context.toolDensity->activeVoxelCount() != expected.density->activeVoxelCount();
+    }
+};
+
 } // namespace
+
+TEST(Scene, TheToolsRoomIsTheOverlayOfTheSupportsAndTheMovingToolsAtEveryStep)
+{
+    // A finger pressed through a thin slab down into its table and drawn back a little: the room
+    // is written over the table each step and taken off after; at every step it must equal the
+    // overlay made afresh (what the finger left must be the table's again).
+    Clay clay;
+    clay.addBox(Vec3d(-11.5, -11.5, 0.5), Vec3d(11.5, 11.5, 4.5));
+    Scene scene(clay);
+    scene.setCountComponents(false);
+    const Tool table = Tool::box(Vec3d(-16, -16, -4), Vec3d(16, 16, 0.5), 1.0);
+    const Tool finger = Tool::sphere(4.0, 1.0);
+    scene.addTool(table, Pose{}, true);
+    Pose pose;
+    pose.translation = Vec3d(0.3, -0.2, 9.0);
+    const ToolId id = scene.addTool(finger, pose);
+    auto layer = std::make_unique<RoomCheckLayer>();
+    RoomCheckLayer* check = layer.get();
+    check->placements = [&] { return std::vector<PlacedTool>{table.place(Pose{}), finger.place(pose)}; };
+    scene.addLayer(std::move(layer), 0);
+    for (int i = 0; i < 26; ++i) { // down into the table, then back up a little
+        pose.translation[2] += i < 18 ? -0.45 : 0.3;
+        scene.moveTool(id, pose);
+    }
+    EXPECT_EQ(check->steps, 26u);
+    EXPECT_GT(check->cells, 26u * 1000u);
+    EXPECT_GT(check->overlapping, 100u); // the finger reached into the table: their directions meet
+    EXPECT_EQ(check->differing, 0u);
+}
 
 TEST(Scene, AStepWithALayerThatDoesNotReportItsChangesStillUndoesExactly)
 {
