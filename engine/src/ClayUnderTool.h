@@ -14,36 +14,51 @@
 namespace vdbclay::detail {
 
 /// Calls visit(cell, clayValue) for every cell where the tool's value is > 0 (active) and the
-/// clay's value is > 0 (the clay's tiles included), in no particular order.
+/// clay's value is > 0 (the clay's tiles included), in no particular order, until a call
+/// returns true; returns whether one did.
 template<typename Visit>
-void forEachClayCellUnderTool(const openvdb::FloatTree& tool, const openvdb::FloatTree& clay, Visit&& visit)
+bool findClayCellUnderTool(const openvdb::FloatTree& tool, const openvdb::FloatTree& clay, Visit&& visit)
 {
     using Leaf = openvdb::FloatTree::LeafNodeType;
     constexpr int kDim = int(Leaf::DIM);
     openvdb::tree::ValueAccessor<const openvdb::FloatTree> clayAcc(clay);
+    bool found = false;
     // toolAt(offset): the tool's value at a cell of the block, <= 0 where it is not there.
     const auto block = [&](const openvdb::Coord& origin, const auto& toolAt) {
         if (const Leaf* leaf = clayAcc.probeConstLeaf(origin)) {
             const float* values = leaf->buffer().data();
-            for (openvdb::Index i = 0; i < Leaf::SIZE; ++i)
-                if (values[i] > 0.0f && toolAt(i) > 0.0f) visit(leaf->offsetToGlobalCoord(i), values[i]);
+            for (openvdb::Index i = 0; i < Leaf::SIZE && !found; ++i)
+                if (values[i] > 0.0f && toolAt(i) > 0.0f) found = visit(leaf->offsetToGlobalCoord(i), values[i]);
             return;
         }
         const float value = clayAcc.getValue(origin);
         if (!(value > 0.0f)) return;
-        for (openvdb::Index i = 0; i < Leaf::SIZE; ++i)
-            if (toolAt(i) > 0.0f) visit(origin + Leaf::offsetToLocalCoord(i), value);
+        for (openvdb::Index i = 0; i < Leaf::SIZE && !found; ++i)
+            if (toolAt(i) > 0.0f) found = visit(origin + Leaf::offsetToLocalCoord(i), value);
     };
-    for (auto leaf = tool.cbeginLeaf(); leaf; ++leaf) {
+    for (auto leaf = tool.cbeginLeaf(); leaf && !found; ++leaf) {
         const float* values = leaf->buffer().data();
         block(leaf->origin(), [&](openvdb::Index i) { return leaf->isValueOn(i) ? values[i] : 0.0f; });
     }
-    forEachActiveTile(tool, [&](float value, const openvdb::Coord& origin, int dim) {
-        if (!(value > 0.0f)) return;
-        for (int x = 0; x < dim; x += kDim)
-            for (int y = 0; y < dim; y += kDim)
-                for (int z = 0; z < dim; z += kDim)
-                    block(origin.offsetBy(x, y, z), [value](openvdb::Index) { return value; });
+    if (!found)
+        forEachActiveTile(tool, [&](float value, const openvdb::Coord& origin, int dim) {
+            if (found || !(value > 0.0f)) return;
+            for (int x = 0; x < dim && !found; x += kDim)
+                for (int y = 0; y < dim && !found; y += kDim)
+                    for (int z = 0; z < dim && !found; z += kDim)
+                        block(origin.offsetBy(x, y, z), [value](openvdb::Index) { return value; });
+        });
+    return found;
+}
+
+/// Calls visit(cell, clayValue) for every cell where the tool's value is > 0 (active) and the
+/// clay's value is > 0 (the clay's tiles included), in no particular order.
+template<typename Visit>
+void forEachClayCellUnderTool(const openvdb::FloatTree& tool, const openvdb::FloatTree& clay, Visit&& visit)
+{
+    findClayCellUnderTool(tool, clay, [&](const openvdb::Coord& c, float v) {
+        visit(c, v);
+        return false;
     });
 }
 

@@ -4,6 +4,7 @@
 #include "vdbclay/Layers.h"
 #include "vdbclay/Topology.h"
 
+#include "ClayUnderTool.h"
 #include "ToolRoom.h"
 #include "Validate.h"
 
@@ -59,10 +60,8 @@ double travelVoxels(const Tool& tool, const Pose& a, const Pose& b)
 
 bool touchesClay(const PlacedTool& placed, const openvdb::FloatGrid& clay)
 {
-    auto acc = clay.getConstAccessor();
-    for (auto it = placed.density->cbeginValueOn(); it; ++it)
-        if (*it > 0.0f && acc.getValue(it.getCoord()) > 0.0f) return true;
-    return false;
+    return detail::findClayCellUnderTool(placed.density->tree(), clay.tree(),
+                                         [](const openvdb::Coord&, float) { return true; });
 }
 
 /// The first pose between a and b at which the tool touches the clay (§3.1: "the exact time of

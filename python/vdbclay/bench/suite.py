@@ -174,10 +174,12 @@ def run(plan: Plan, log=_log) -> dict:
                 r["path"] = path
                 results["reaches"].append(r)
             if name in plan.partial_reach:
+                # A local step is cheap: more contact steps than the paper's rule can afford, so
+                # that the median is not the first contact's (its bisection places the tool 8 times).
                 for n, steps in plan.partial.items():
                     spec = scenarios.with_reach(scenarios.BUILDERS[name](n), plan.partial_reach[name])
                     results["reaches"].append(run_job(dict(kind="sparse", spec=spec, threshold=DEFAULT_THRESHOLD,
-                                                           cap=DEFAULT_CAP, max_contact_steps=steps), log))
+                                                           cap=DEFAULT_CAP, max_contact_steps=max(steps, 6)), log))
 
         log(f"== sweeps at n = {plan.sweep_n}")
         settings = [(t, DEFAULT_CAP) for t in THRESHOLDS] + [(DEFAULT_THRESHOLD, c) for c in CAPS if c != DEFAULT_CAP]
