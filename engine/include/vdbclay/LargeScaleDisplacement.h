@@ -81,8 +81,8 @@ struct LargeScaleStats {
 /// mass is kept to float rounding. staticDensity: the supports' density (nullptr: none);
 /// fixedCells: cells whose matter never moves (nullptr: none). touched, when given, receives, once each,
 /// every cell whose density changed. Deterministic: the same result with any number of threads
-/// (the propagations and displacements run in parallel, the splat serially). Throws InvalidArgument for
-/// parameters out of range, before touching the grid.
+/// (the propagations, displacements and splat run in parallel; each cell sums its shares in
+/// one fixed order). Throws InvalidArgument for parameters out of range, before touching the grid.
 LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
                                    const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
                                    const LargeScaleParams& params, std::vector<openvdb::Coord>* touched = nullptr);
