@@ -201,13 +201,6 @@ public:
         : mBlocks(blocks), mAttached(attached), mProbe(probe), mImmobile(immobile)
     {}
 
-    int operator()(CellId cell)
-    {
-        const std::int32_t* attached = attachedOf(blockOf(cell));
-        const int owner = attached ? attached[offsetOf(cell)] : Attachments::kNone;
-        return owner != Attachments::kNone ? owner : probed(cell);
-    }
-
     /// The attachments of a block, in leaf order (nullptr: none).
     const std::int32_t* attachedOf(std::uint32_t b)
     {

@@ -420,13 +420,7 @@ TEST_F(MassConservation, AToolsTilesAndLeavesGiveTheSameResult)
     EXPECT_EQ(a.iterations, b.iterations);
     EXPECT_NEAR(vdbclay::testing::densitySum(*viaTiles), 32.0 * 32.0 * 16.0, 1e-6 * 32.0 * 32.0 * 16.0);
     EXPECT_EQ(cellsWithExcess(*viaTiles, tiledTool.get(), 1.01), 0u);
-    std::size_t mismatches = 0;
-    auto acc = viaLeaves->getConstAccessor();
-    forEachActiveCell(*viaTiles, [&](const Coord& c, float v) {
-        if (!vdbclay::testing::sameBits(v, acc.getValue(c))) ++mismatches;
-    });
-    EXPECT_EQ(mismatches, 0u);
-    EXPECT_EQ(viaTiles->activeVoxelCount(), viaLeaves->activeVoxelCount());
+    vdbclay::testing::expectSameDensity(*viaTiles, *viaLeaves);
 }
 
 TEST_F(MassConservation, FindsExcessHeldByTiles)

@@ -320,6 +320,32 @@ TEST(SurfaceTension, CrumbIsEatenByTheClay)
     expectFogInvariant(*grid);
 }
 
+/// Surface tension over the whole clay, and over a second copy seeded with its every active cell:
+/// the two paths of the crumb search on the same clay.
+struct WholeAndSeeded {
+    FloatGrid::Ptr whole, seeded;
+    SurfaceTensionStats wholeStats, seededStats;
+    double massBefore = 0.0;
+
+    explicit WholeAndSeeded(const std::function<FloatGrid::Ptr()>& build) : whole(build()), seeded(build())
+    {
+        massBefore = vdbclay::testing::densitySum(*whole);
+        std::vector<Coord> everyCell;
+        for (auto it = seeded->cbeginValueOn(); it; ++it) everyCell.push_back(it.getCoord());
+        wholeStats = applySurfaceTension(*whole, nullptr, SurfaceTensionParams());
+        seededStats = applySurfaceTension(*seeded, nullptr, SurfaceTensionParams(), &everyCell);
+    }
+
+    /// Cells of the box whose values (active or not) differ between the two, bit for bit.
+    std::size_t differingIn(const openvdb::CoordBBox& box) const
+    {
+        std::size_t differing = 0;
+        for (auto c = box.begin(); c; ++c)
+            differing += !vdbclay::testing::sameBits(whole->tree().getValue(*c), seeded->tree().getValue(*c));
+        return differing;
+    }
+};
+
 TEST(SurfaceTension, OverTheWholeClayFullLeavesCountAsLargeAndTheCrumbsBesideThemGoTheSameWay)
 {
     // A block [0, 24)^3 of full cells (27 full leaves, their 8^3 cells all >= iso), a crumb of 8
@@ -335,24 +361,16 @@ TEST(SurfaceTension, OverTheWholeClayFullLeavesCountAsLargeAndTheCrumbsBesideThe
         acc.setValueOn(Coord(12, 13, 28), 0.8f);
         return grid;
     };
-    FloatGrid::Ptr whole = build(), seeded = build();
-    const double massBefore = vdbclay::testing::densitySum(*whole);
-    std::vector<Coord> everyCell;
-    for (auto it = seeded->cbeginValueOn(); it; ++it) everyCell.push_back(it.getCoord());
-    const SurfaceTensionStats wholeStats = applySurfaceTension(*whole, nullptr, SurfaceTensionParams());
-    const SurfaceTensionStats seededStats = applySurfaceTension(*seeded, nullptr, SurfaceTensionParams(), &everyCell);
-    EXPECT_EQ(wholeStats.crumbsRemoved, 2u);
-    EXPECT_EQ(seededStats.crumbsRemoved, 2u);
-    EXPECT_NEAR(wholeStats.crumbMassReturned, 8.0 + 0.9 + 0.8, 1e-6);
+    const WholeAndSeeded r(build);
+    EXPECT_EQ(r.wholeStats.crumbsRemoved, 2u);
+    EXPECT_EQ(r.seededStats.crumbsRemoved, 2u);
+    EXPECT_NEAR(r.wholeStats.crumbMassReturned, 8.0 + 0.9 + 0.8, 1e-6);
     // Nothing is left off the block, and the block kept every cell.
-    EXPECT_EQ(vdbclay::testing::densitySumWhere(*whole, [](const Coord& c) { return c.x() >= 24 || c.z() >= 24; }),
+    EXPECT_EQ(vdbclay::testing::densitySumWhere(*r.whole, [](const Coord& c) { return c.x() >= 24 || c.z() >= 24; }),
               0.0);
-    EXPECT_EQ(whole->activeVoxelCount(), openvdb::Index64(24 * 24 * 24));
-    expectRelativelyNear(vdbclay::testing::densitySum(*whole), massBefore, 1e-6);
-    std::size_t differing = 0;
-    for (auto c = openvdb::CoordBBox(Coord(-2), Coord(32)).begin(); c; ++c)
-        differing += !vdbclay::testing::sameBits(whole->tree().getValue(*c), seeded->tree().getValue(*c));
-    EXPECT_EQ(differing, 0u);
+    EXPECT_EQ(r.whole->activeVoxelCount(), openvdb::Index64(24 * 24 * 24));
+    expectRelativelyNear(vdbclay::testing::densitySum(*r.whole), r.massBefore, 1e-6);
+    EXPECT_EQ(r.differingIn(openvdb::CoordBBox(Coord(-2), Coord(32))), 0u);
 }
 
 TEST(SurfaceTension, APieceSmallWithinItsLeafButJoinedToTheBlockAcrossTheLeafFaceIsKept)
@@ -377,23 +395,15 @@ TEST(SurfaceTension, APieceSmallWithinItsLeafButJoinedToTheBlockAcrossTheLeafFac
             for (const Coord& c : *cells) acc.setValueOn(c, 0.9f);
         return grid;
     };
-    FloatGrid::Ptr whole = build(), seeded = build();
-    const double massBefore = vdbclay::testing::densitySum(*whole);
-    std::vector<Coord> everyCell;
-    for (auto it = seeded->cbeginValueOn(); it; ++it) everyCell.push_back(it.getCoord());
-    const SurfaceTensionStats wholeStats = applySurfaceTension(*whole, nullptr, SurfaceTensionParams());
-    const SurfaceTensionStats seededStats = applySurfaceTension(*seeded, nullptr, SurfaceTensionParams(), &everyCell);
-    EXPECT_EQ(wholeStats.crumbsRemoved, 1u);
-    EXPECT_EQ(seededStats.crumbsRemoved, 1u);
-    EXPECT_NEAR(wholeStats.crumbMassReturned, 2 * 0.9, 1e-6);
-    for (const Coord& c : crumb) EXPECT_EQ(whole->tree().getValue(c), 0.0f);
+    const WholeAndSeeded r(build);
+    EXPECT_EQ(r.wholeStats.crumbsRemoved, 1u);
+    EXPECT_EQ(r.seededStats.crumbsRemoved, 1u);
+    EXPECT_NEAR(r.wholeStats.crumbMassReturned, 2 * 0.9, 1e-6);
+    for (const Coord& c : crumb) EXPECT_EQ(r.whole->tree().getValue(c), 0.0f);
     for (const std::vector<Coord>* cells : {&bar, &piece})
-        for (const Coord& c : *cells) EXPECT_GE(whole->tree().getValue(c), 0.9f);
-    expectRelativelyNear(vdbclay::testing::densitySum(*whole), massBefore, 1e-6);
-    std::size_t differing = 0;
-    for (auto c = openvdb::CoordBBox(Coord(-2), Coord(26)).begin(); c; ++c)
-        differing += !vdbclay::testing::sameBits(whole->tree().getValue(*c), seeded->tree().getValue(*c));
-    EXPECT_EQ(differing, 0u);
+        for (const Coord& c : *cells) EXPECT_GE(r.whole->tree().getValue(c), 0.9f);
+    expectRelativelyNear(vdbclay::testing::densitySum(*r.whole), r.massBefore, 1e-6);
+    EXPECT_EQ(r.differingIn(openvdb::CoordBBox(Coord(-2), Coord(26))), 0u);
 }
 
 TEST(SurfaceTension, CrumbIsDroppedWhenAsked)
