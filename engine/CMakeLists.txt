@@ -1,35 +1,16 @@
-# The engine: one static library, one source per feature. CGAL and MeshToVolume are heavy to
-# compile, so each lives in a translation unit of its own.
-add_library(vdbclay STATIC
-  src/Shapes.cpp
-  src/MeshShape.cpp
-  src/EditHistory.cpp
-  src/ChangeLog.cpp
-  src/Clay.cpp
-  src/ClayIO.cpp
-  src/Meshing.cpp
-  src/IncrementalMesher.cpp
-  src/MeshMeasures.cpp
-  src/MeshExport.cpp
-  src/AtomicFile.cpp
-  src/Tool.cpp
-  src/Topology.cpp
-  src/LargeScaleDisplacement.cpp
-  src/MassConservation.cpp
-  src/RoomRoutes.cpp
-  src/WindowRelaxation.cpp
-  src/SurfaceTension.cpp
-  src/Layers.cpp
-  src/Scene.cpp
-  src/ToolRoom.cpp
-  src/HeightfieldView.cpp
-  src/RenderPolicy.cpp
-  src/Render.cpp
-)
+# The engine: one static library, its sources listed by the components' own CMakeLists (the
+# index comment at the top of each names which file does what). CGAL and MeshToVolume are heavy
+# to compile, so each lives in a translation unit of its own.
+add_library(vdbclay STATIC)
 add_library(vdbclay::vdbclay ALIAS vdbclay)
 target_include_directories(vdbclay PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
+# The components' private headers, included as "component/File.h".
+target_include_directories(vdbclay PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+foreach(component core io tools scene layers mesh view)
+  add_subdirectory(src/${component})
+endforeach()
 # zlib writes the PNG pictures; OpenVDB's find module requires it already.
 find_package(ZLIB REQUIRED)
 target_link_libraries(vdbclay PUBLIC OpenVDB::openvdb TBB::tbb PRIVATE CGAL::CGAL Eigen3::Eigen ZLIB::ZLIB)
@@ -39,7 +20,8 @@ target_compile_options(vdbclay PRIVATE -Wall -Wextra)
 # the tests check the sparse layers against, and the dense baseline of the benchmarks. Header-only
 # and not installed (not part of the engine's API).
 add_library(vdbclay_reference INTERFACE)
-target_include_directories(vdbclay_reference INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/reference/include>)
+# Each layer keeps its reference in its own folder (layers/<name>/Dense*.h).
+target_include_directories(vdbclay_reference INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/src>)
 target_link_libraries(vdbclay_reference INTERFACE vdbclay)
 
 include(GNUInstallDirs)

@@ -1,6 +1,6 @@
 // Sculpts a small piece, checks its mass against its mesh and writes both: the least a C++
 // program needs to use the engine. Exits non-zero if the figures disagree.
-#include <vdbclay/Clay.h>
+#include <vdbclay/core/Clay.h>
 
 #include <iostream>
 

@@ -2,9 +2,9 @@
 // engine values, and the Python-side Clay (a clay with the lock that serialises its calls).
 #pragma once
 
-#include "vdbclay/Clay.h"
-#include "vdbclay/Errors.h"
-#include "vdbclay/Mesh.h"
+#include "vdbclay/core/Clay.h"
+#include "vdbclay/core/Errors.h"
+#include "vdbclay/core/Mesh.h"
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>

@@ -1,9 +1,9 @@
 // The Python module vdbclay._core: the C++ API mirrored mechanically (classes keep their names,
 // methods become snake_case). Arrays cross the boundary through the conversions of
 // Conversions.h; engine exceptions become ValueError, OSError, MemoryError or RuntimeError.
-#include "vdbclay/Clay.h"
-#include "vdbclay/Errors.h"
-#include "vdbclay/Mesh.h"
+#include "vdbclay/core/Clay.h"
+#include "vdbclay/core/Errors.h"
+#include "vdbclay/core/Mesh.h"
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>

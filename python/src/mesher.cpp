@@ -2,7 +2,7 @@
 // the surface, re-meshing only what changed since the last update.
 #include "Conversions.h"
 
-#include "vdbclay/IncrementalMesher.h"
+#include "vdbclay/mesh/IncrementalMesher.h"
 
 #include <pybind11/stl.h>
 

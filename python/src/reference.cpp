@@ -4,11 +4,11 @@
 // volumeToMesh timing (the meshing baseline). Not part of the public API: no stability promise.
 #include "Conversions.h"
 
-#include "vdbclay/MassConservation.h"
-#include "vdbclay/Tool.h"
-#include "vdbclay/reference/DenseLargeScale.h"
-#include "vdbclay/reference/DenseMassConservation.h"
-#include "vdbclay/reference/DenseSurfaceTension.h"
+#include "vdbclay/layers/mass_conservation/MassConservation.h"
+#include "vdbclay/tools/Tool.h"
+#include "layers/large_scale_displacement/DenseLargeScale.h"
+#include "layers/mass_conservation/DenseMassConservation.h"
+#include "layers/surface_tension/DenseSurfaceTension.h"
 
 #include <openvdb/tools/VolumeToMesh.h>
 #include <pybind11/stl.h>

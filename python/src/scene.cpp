@@ -1,10 +1,10 @@
 // Python bindings of the deformation scene: Tool, Scene, the layer pipeline and step statistics.
 #include "Conversions.h"
 
-#include "vdbclay/Layers.h"
-#include "vdbclay/Scene.h"
-#include "vdbclay/Shapes.h"
-#include "vdbclay/Tool.h"
+#include "vdbclay/scene/Layers.h"
+#include "vdbclay/scene/Scene.h"
+#include "vdbclay/core/Shapes.h"
+#include "vdbclay/tools/Tool.h"
 
 #include <pybind11/stl.h>
 

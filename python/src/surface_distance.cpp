@@ -3,7 +3,7 @@
 // tree. CGAL is heavy to compile, so it has this translation unit to itself.
 #include "Conversions.h"
 
-#include "vdbclay/Mesh.h"
+#include "vdbclay/core/Mesh.h"
 
 #include <CGAL/AABB_traits.h>
 #include <CGAL/AABB_tree.h>

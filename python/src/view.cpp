@@ -2,9 +2,9 @@
 // (Camera, render, turntable) and RenderPolicy.
 #include "Conversions.h"
 
-#include "vdbclay/HeightfieldView.h"
-#include "vdbclay/Render.h"
-#include "vdbclay/RenderPolicy.h"
+#include "vdbclay/view/HeightfieldView.h"
+#include "vdbclay/view/Render.h"
+#include "vdbclay/view/RenderPolicy.h"
 
 #include <pybind11/stl.h>
 #include <pybind11/stl/filesystem.h>

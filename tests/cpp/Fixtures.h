@@ -1,8 +1,8 @@
 // Builders and checkers shared by the engine tests.
 #pragma once
 
-#include "vdbclay/Clay.h"
-#include "vdbclay/Mesh.h"
+#include "vdbclay/core/Clay.h"
+#include "vdbclay/core/Mesh.h"
 
 #include <gtest/gtest.h>
 #include <openvdb/openvdb.h>

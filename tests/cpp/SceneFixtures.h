@@ -3,8 +3,8 @@
 
 #include "Fixtures.h"
 
-#include "vdbclay/Scene.h"
-#include "vdbclay/Topology.h"
+#include "vdbclay/scene/Scene.h"
+#include "vdbclay/core/Topology.h"
 
 #include <algorithm>
 #include <limits>

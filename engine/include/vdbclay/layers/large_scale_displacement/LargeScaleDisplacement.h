@@ -1,0 +1,83 @@
+// Layer 1 of the deformation model, large-scale displacement (Dewaele & Cani 2003, §3.1).
+//
+// - §3.1: from the cells a tool holds, a pseudo-distance is propagated through the clay, each
+//   step into a cell adding 1 / density, until the clay's border, fixed cells or the cells of
+//   another tool. Weak (low-density) regions are far: tears happen there.
+// - §3.1.1: with the pseudo-distances d1, d2 to two tools and d12 between them,
+//   k = (d1 - d2) / d12 clamped to [-1, 1] and the matter of a cell moves by
+//   (1 - k) / 2 * delta1 + (1 + k) / 2 * delta2. Static tools and fixed cells form one immobile
+//   tool (delta 0). With more tools, a cell reached by the set R of them moves by
+//   sum_i w_i delta_i with w_i = 2 / (|R| (|R| - 1)) * sum_{j != i} (1 - k_ij) / 2, which is the
+//   paper's rule for two tools; a cell reached by one tool only moves rigidly with it.
+// - §3.1.2: matter moves by a trilinear splat of each cell's content to the 8 cells around its
+//   destination (Splat::Point). Splat::Cell, the default, spreads it instead over the cell's own
+//   extent, centred on the same destination and stretched along each axis by the displacement's
+//   gradient there. For a rigid motion the two are the same; where the clay is stretched the point
+//   splat keeps a cell whose displacement is a whole number of voxels full while its neighbours
+//   move away from it (the cell where the flow stands still, in a pulled bar), and that full
+//   cell becomes a bead; the stretched cell dilutes evenly.
+// - §3.1.3: fluidity alpha in [0, 1] scales the transmitted displacements (1 dry, 0 fluid);
+//   the alternative adds a constant to every pseudo-distance (and twice it to d12).
+// - §3.1 also names, and sets aside, a second single-tool rule: "decrease the amplitude of
+//   displacement according to the pseudo-distance to the tool (this way, matter far from the
+//   tool will not move)". `reach` is that rule, as an option: a moving tool's weight fades
+//   smoothly to 0 at pseudo-distance `reach`, and its propagation stops there. It is what
+//   makes a local press local -- without it a finger pressed into a wide block on a table
+//   moves the whole top of the block (the k-rule interpolates across the full thickness) --
+//   and what makes the cost of a step follow the tool's neighbourhood instead of the clay.
+#pragma once
+
+#include "vdbclay/tools/MovingTool.h"
+
+#include <openvdb/openvdb.h>
+
+#include <functional>
+#include <limits>
+#include <vector>
+
+namespace vdbclay {
+
+/// How a moved cell's matter is spread over the cells around its destination (§3.1.2).
+enum class Splat {
+    /// The paper's rule: the matter as a point, shared trilinearly by the 8 closest cells.
+    Point,
+    /// The matter as the cell's unit box, centred on the destination, its length along each
+    /// axis 1 + the displacement's derivative along that axis (central differences with the
+    /// neighbours in the clay, one-sided at the border, clamped to [0.25, 3]); each cell
+    /// receives the fraction of the box it overlaps. A box of length 1 gives the point weights.
+    Cell,
+};
+
+struct LargeScaleParams {
+    /// Fraction of the tools' displacement transmitted, in [0, 1] (§3.1.3).
+    double fluidity = 1.0;
+    /// Constant added to every pseudo-distance, >= 0 (§3.1.3, the other mode).
+    double distanceOffset = 0.0;
+    /// Cells below this density are outside the clay for the propagation (its border).
+    double borderDensity = 0.05;
+    /// Pseudo-distance (voxels through full clay) at which a moving tool's influence fades to
+    /// 0, > 0; infinity (the default) is the paper's rule, with no fading. The weight of a tool
+    /// at pseudo-distance d is multiplied by 1 - 3 s^2 + 2 s^3, s = d / reach (smooth at both
+    /// ends). With a finite reach, the supports' and fixed cells' field is computed only where
+    /// some moving tool reaches, from the supporting cells that tool met.
+    double reach = std::numeric_limits<double>::infinity();
+    /// How moved matter lands (§3.1.2).
+    Splat splat = Splat::Cell;
+};
+
+struct LargeScaleStats {
+    std::size_t cellsReached = 0; ///< cells some moving tool's propagation reached
+    std::size_t cellsMoved = 0;   ///< cells whose matter was moved
+};
+
+/// Moves the clay's matter by the displacement field the tools induce (§3.1), in place; the
+/// mass is kept to float rounding. staticDensity: the supports' density (nullptr: none);
+/// fixedCells: cells whose matter never moves (nullptr: none). touched, when given, receives, once each,
+/// every cell whose density changed. Deterministic: the same result with any number of threads
+/// (the propagations, displacements and splat run in parallel; each cell sums its shares in
+/// one fixed order). Throws InvalidArgument for parameters out of range, before touching the grid.
+LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
+                                   const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
+                                   const LargeScaleParams& params, std::vector<openvdb::Coord>* touched = nullptr);
+
+} // namespace vdbclay

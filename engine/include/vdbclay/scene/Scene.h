@@ -1,0 +1,139 @@
+// A deformation scene (paper §3 and §5): the clay, rigid tools (moving ones driven by the
+// caller, static ones as supports), fixed cells, and an ordered pipeline of layers that each
+// step runs in turn -- by default large-scale displacement, mass conservation and surface
+// tension, as the paper does.
+#pragma once
+
+#include "vdbclay/core/Clay.h"
+#include "vdbclay/scene/Layer.h"
+#include "vdbclay/tools/Tool.h"
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace vdbclay {
+
+using ToolId = std::size_t;
+
+namespace detail {
+class ToolRoom;
+}
+
+/// What one step did. Masses in world units (double); times in milliseconds.
+struct StepStats {
+    double massBefore = 0.0, massAfter = 0.0;
+    std::size_t substeps = 0;        ///< a motion beyond half a voxel is cut into several
+    std::size_t relaxIterations = 0; ///< mass-conservation queue pops
+    double excessLeft = 0.0;         ///< excess carried to the next step (density units)
+    std::size_t cellsTouched = 0;
+    std::vector<std::pair<std::string, double>> layerMilliseconds;
+    std::size_t splits = 0, fusions = 0, crumbs = 0; ///< topology events of the >= iso cells
+    std::size_t components = 0;                      ///< pieces of clay after the step
+    bool contact = false;                            ///< a moving tool touched the clay
+};
+
+class Scene {
+public:
+    /// The scene deforms `clay`, which must outlive it. Each deformation step (one moveTool,
+    /// moveTools or step call) is an entry of the clay's undo history, as a sculpting edit is:
+    /// clay.undo() puts back the clay from before the step and the tools it moved where they
+    /// were, redo() moves them again (see setUndoable).
+    explicit Scene(Clay& clay);
+    ~Scene();
+    Scene(const Scene&) = delete;
+    Scene& operator=(const Scene&) = delete;
+
+    // --- Tools and supports ---------------------------------------------------------
+    /// Adds a tool at `pose`; a static one is a support that never moves. The tool's voxel
+    /// size must be the clay's.
+    ToolId addTool(const Tool& tool, const Pose& pose = {}, bool isStatic = false);
+    void removeTool(ToolId id);
+    std::size_t toolCount() const;
+    /// The pose last given for the tool, as given (world units); the scene computes with its
+    /// index-space form (toIndexPose).
+    const Pose& pose(ToolId id) const;
+    /// Cells whose matter never moves (a held region): the cells of the clay whose centres lie
+    /// in the world box [minCorner, maxCorner].
+    void fixBox(const openvdb::Vec3d& minCorner, const openvdb::Vec3d& maxCorner);
+    void clearFixed();
+
+    // --- Stepping -------------------------------------------------------------------
+    /// Moves a tool to `pose` and runs the layers; a motion beyond half a voxel is cut into
+    /// sub-steps so that the tool never jumps over clay. A failed call leaves scene and clay
+    /// as they were.
+    StepStats moveTool(ToolId id, const Pose& pose);
+    /// Moves several tools at once (each to its pose) and runs the layers.
+    StepStats moveTools(const std::vector<std::pair<ToolId, Pose>>& targets);
+    /// Runs the layers once with no motion.
+    StepStats step();
+
+    // --- The pipeline ---------------------------------------------------------------
+    std::size_t layerCount() const { return mLayers.size(); }
+    Layer& layer(std::size_t index);
+    /// Index of the layer called `name`; throws InvalidArgument if there is none.
+    std::size_t layerIndex(const std::string& name) const;
+    std::vector<std::string> layerNames() const;
+    bool layerEnabled(std::size_t index) const;
+    void setLayerEnabled(std::size_t index, bool enabled);
+    /// Moves the layer at `from` to position `to`.
+    void moveLayer(std::size_t from, std::size_t to);
+    /// Inserts a layer at `index` (the end by default).
+    void addLayer(std::unique_ptr<Layer> layer, std::size_t index = std::size_t(-1));
+    void removeLayer(std::size_t index);
+
+    /// Whether steps enter the clay's undo history (the default). A step's entry holds the
+    /// leaf blocks it changed (under the paper's rule a press changes every block of its clay),
+    /// within the history's memory budget (Clay::setUndoBudgetBytes), oldest forgotten first.
+    /// Off, a step clears the history instead: long batch runs then keep no copies.
+    void setUndoable(bool on) { mUndoable = on; }
+    bool undoable() const { return mUndoable; }
+    /// The clay's undo and redo (Clay::undo): the last step or edit, whichever came last.
+    bool undo() { return mClay.undo(); }
+    bool redo() { return mClay.redo(); }
+
+    /// Counting pieces (for the split and fusion events) visits every cell >= iso each step;
+    /// large scenes may turn it off.
+    void setCountComponents(bool on) { mCountComponents = on; }
+
+    Clay& clay() { return mClay; }
+    const Clay& clay() const { return mClay; }
+
+private:
+    struct ToolSlot;
+    void runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
+                   const std::vector<bool>& isStatic, bool wholeClay, StepStats& stats);
+    void forgetChanges();
+    using Placements = std::vector<std::pair<ToolId, Pose>>; // tools and their world poses
+    /// Enters the step into the clay's history: the regions `changed` as `before` held them,
+    /// and the tools' poses on either side.
+    void recordStep(const openvdb::FloatGrid& before, const std::vector<openvdb::CoordBBox>& changed,
+                    Placements from, Placements to);
+    /// Puts tools at the given world poses (an undone or redone step); removed tools are skipped.
+    void placeTools(const Placements& poses);
+    ToolSlot& slot(ToolId id);
+    const ToolSlot& slot(ToolId id) const;
+
+    Clay& mClay;
+    std::vector<std::unique_ptr<ToolSlot>> mTools; // index = ToolId; removed tools leave null
+    openvdb::BoolGrid::Ptr mFixed;
+    std::vector<std::pair<std::unique_ptr<Layer>, bool>> mLayers; // layer, enabled
+    std::unique_ptr<detail::ToolRoom> mRoom; // the tools' densities and directions, as the layers read them
+    bool mCountComponents = true;
+    std::vector<openvdb::Coord> mChanges;              // cells the layers changed, oldest first
+    std::map<const Layer*, std::size_t> mLayerSeen;    // per layer: how much of mChanges it has seen
+    std::optional<std::uint64_t> mSeenEditRevision; // the clay's edit revision after the last step
+    bool mUndoable = true;
+    // Origins of the leaf blocks holding the cells the layers reported changed in this call,
+    // oldest first, repeats possible: what an undoable step saves, in the time of what changed.
+    std::vector<openvdb::Coord> mStepBlocks;
+    // The steps in the clay's history reach the scene through this while it lives: the clay
+    // may outlive the scene, and its undo then restores the clay alone.
+    std::shared_ptr<Scene*> mSelf;
+};
+
+} // namespace vdbclay

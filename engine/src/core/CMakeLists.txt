@@ -1,0 +1,12 @@
+# core: the clay and what every component shares.
+#   Clay.cpp        the density grid, sculpting edits, mass and statistics (Clay.h)
+#   Shapes.cpp      the soft-edged solids the edits add and remove (Shapes.h)
+#   MeshShape.cpp   a closed triangle mesh as a solid (meshToLevelSet; heavy, on its own)
+#   EditHistory.cpp undo and redo: the leaf blocks an edit changed, within a memory budget
+#   ChangeLog.cpp   the regions that changed, for the watchers (meshing, views)
+#   Topology.cpp    pieces of clay (components of the cells >= iso)
+#   Validate.h      argument checks shared by every component (private)
+#   TileWalk.h      visits tiles node by node (private)
+#   ClayBlocks.h    the leaf blocks of the clay as flat tables (private)
+#   DenseBox.h      the dense box of the layers' references (private)
+target_sources(vdbclay PRIVATE Clay.cpp Shapes.cpp MeshShape.cpp EditHistory.cpp ChangeLog.cpp Topology.cpp)

@@ -1,0 +1,83 @@
+// The mesh tool in a translation unit of its own: MeshToVolume.h is costly to compile.
+#include "vdbclay/core/Errors.h"
+#include "vdbclay/core/Mesh.h"
+#include "vdbclay/core/Shapes.h"
+
+#include "core/Validate.h"
+
+#include <openvdb/tools/MeshToVolume.h>
+
+#include <algorithm>
+#include <string>
+
+namespace vdbclay {
+
+namespace {
+
+constexpr float kHalfBandVoxels = 3.0f;
+
+inline float rampDensity(float signedDistance, double voxelSize)
+{
+    return float(std::clamp(0.5 - double(signedDistance) / voxelSize, 0.0, 1.0));
+}
+
+} // namespace
+
+MeshShape::MeshShape(const std::vector<openvdb::Vec3s>& vertices,
+                     const std::vector<openvdb::Vec3I>& triangles, double voxelSize)
+    : mVoxelSize(voxelSize)
+{
+    detail::requirePositive(voxelSize, "voxel_size");
+    TriangleMesh mesh{vertices, triangles};
+    validateMesh(mesh);
+    for (const openvdb::Vec3s& v : vertices) detail::requireIndexRange(v, voxelSize, "a mesh vertex");
+    if (triangles.empty()) throw InvalidArgument("the mesh has no triangles: give at least one closed surface");
+    // A sign flood fill of an open mesh would leak the inside to the whole band.
+    if (!isClosed(mesh))
+        throw InvalidArgument("the mesh is not closed (some edge is not shared by exactly two triangles): "
+                              "a tool mesh must bound a solid");
+    const auto transform = openvdb::math::Transform::createLinearTransform(voxelSize);
+    std::vector<openvdb::Vec4I> noQuads;
+    mDistance = openvdb::tools::meshToLevelSet<openvdb::FloatGrid>(*transform, vertices, triangles, noQuads,
+                                                                  kHalfBandVoxels);
+    mBounds = mDistance->evalActiveVoxelBoundingBox();
+}
+
+void MeshShape::requireVoxelSize(double voxelSize) const
+{
+    if (voxelSize != mVoxelSize)
+        throw InvalidArgument("this mesh shape was rasterised at voxel size " + std::to_string(mVoxelSize)
+                              + ", not " + std::to_string(voxelSize) + ": build it for the clay it edits");
+}
+
+openvdb::CoordBBox MeshShape::indexBounds(double voxelSize) const
+{
+    requireVoxelSize(voxelSize);
+    return mBounds;
+}
+
+Coverage MeshShape::classify(double voxelSize, const openvdb::Coord& origin, int size) const
+{
+    requireVoxelSize(voxelSize);
+    const openvdb::CoordBBox cube(origin, origin.offsetBy(size - 1));
+    if (!cube.hasOverlap(mBounds)) return Coverage::Empty;
+    if (size > kBlockDim) return Coverage::Partial;
+    const auto& tree = mDistance->tree();
+    if (tree.probeConstLeaf(origin)) return Coverage::Partial;
+    // Outside the narrow band the level set holds +-background: wholly outside or inside.
+    return tree.getValue(origin) < 0.0f ? Coverage::Full : Coverage::Empty;
+}
+
+void MeshShape::fillBlock(double voxelSize, const openvdb::Coord& origin, float* out) const
+{
+    requireVoxelSize(voxelSize);
+    const auto& tree = mDistance->tree();
+    if (const auto* leaf = tree.probeConstLeaf(origin)) {
+        const float* distance = leaf->buffer().data();
+        for (int i = 0; i < kBlockSize; ++i) out[i] = rampDensity(distance[i], voxelSize);
+    } else {
+        std::fill(out, out + kBlockSize, rampDensity(tree.getValue(origin), voxelSize));
+    }
+}
+
+} // namespace vdbclay

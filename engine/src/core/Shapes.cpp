@@ -1,0 +1,154 @@
+#include "vdbclay/core/Shapes.h"
+
+#include "core/Validate.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace vdbclay {
+
+namespace {
+
+// The soft edge: density 0.5 on the surface, falling linearly to 0 half a voxel outside and
+// rising to 1 half a voxel inside, so the density integrates to the solid's volume.
+inline float rampDensity(double signedDistance, double voxelSize)
+{
+    return float(std::clamp(0.5 - signedDistance / voxelSize, 0.0, 1.0));
+}
+
+} // namespace
+
+openvdb::CoordBBox DistanceShape::indexBounds(double voxelSize) const
+{
+    const openvdb::BBoxd box = worldBounds();
+    detail::requireIndexRange(box.min(), voxelSize, "the shape's lower corner");
+    detail::requireIndexRange(box.max(), voxelSize, "the shape's upper corner");
+    // Half a voxel of soft edge beyond the surface, then the cells whose centres fall inside.
+    const double pad = 0.5 * voxelSize;
+    openvdb::Coord lo, hi;
+    for (int a = 0; a < 3; ++a) {
+        lo[a] = int(std::ceil((box.min()[a] - pad) / voxelSize));
+        hi[a] = int(std::floor((box.max()[a] + pad) / voxelSize));
+    }
+    return openvdb::CoordBBox(lo, hi);
+}
+
+Coverage DistanceShape::classify(double voxelSize, const openvdb::Coord& origin, int size) const
+{
+    // A 1-Lipschitz distance changes by at most the half diagonal between the cube's centre and
+    // any of its voxel centres.
+    const double half = 0.5 * (size - 1);
+    const openvdb::Vec3d centre = (origin.asVec3d() + openvdb::Vec3d(half)) * voxelSize;
+    const double reach = std::sqrt(3.0) * half * voxelSize + 0.5 * voxelSize;
+    const double d = signedDistance(centre);
+    if (d >= reach) return Coverage::Empty;
+    if (d <= -reach) return Coverage::Full;
+    return Coverage::Partial;
+}
+
+void DistanceShape::fillBlock(double voxelSize, const openvdb::Coord& origin, float* out) const
+{
+    for (int dx = 0; dx < kBlockDim; ++dx)
+        for (int dy = 0; dy < kBlockDim; ++dy)
+            for (int dz = 0; dz < kBlockDim; ++dz) {
+                const openvdb::Vec3d p((origin.x() + dx) * voxelSize, (origin.y() + dy) * voxelSize,
+                                       (origin.z() + dz) * voxelSize);
+                out[(dx << 6) | (dy << 3) | dz] = rampDensity(signedDistance(p), voxelSize);
+            }
+}
+
+SphereShape::SphereShape(const openvdb::Vec3d& center, double radius)
+    : mCenter(center), mRadius(radius)
+{
+    detail::requireFinite(center, "center");
+    detail::requirePositive(radius, "radius");
+}
+
+double SphereShape::signedDistance(const openvdb::Vec3d& p) const
+{
+    return (p - mCenter).length() - mRadius;
+}
+
+openvdb::BBoxd SphereShape::worldBounds() const
+{
+    return openvdb::BBoxd(mCenter - openvdb::Vec3d(mRadius), mCenter + openvdb::Vec3d(mRadius));
+}
+
+BoxShape::BoxShape(const openvdb::Vec3d& minCorner, const openvdb::Vec3d& maxCorner)
+{
+    detail::requireFinite(minCorner, "min_corner");
+    detail::requireFinite(maxCorner, "max_corner");
+    detail::requireOrdered(minCorner, maxCorner, "min_corner", "max_corner");
+    mCenter = 0.5 * (minCorner + maxCorner);
+    mHalf = 0.5 * (maxCorner - minCorner);
+}
+
+double BoxShape::signedDistance(const openvdb::Vec3d& p) const
+{
+    const openvdb::Vec3d q = openvdb::Vec3d(std::abs(p[0] - mCenter[0]), std::abs(p[1] - mCenter[1]),
+                                            std::abs(p[2] - mCenter[2]))
+                             - mHalf;
+    const openvdb::Vec3d outside(std::max(q[0], 0.0), std::max(q[1], 0.0), std::max(q[2], 0.0));
+    return outside.length() + std::min(std::max(q[0], std::max(q[1], q[2])), 0.0);
+}
+
+openvdb::BBoxd BoxShape::worldBounds() const
+{
+    return openvdb::BBoxd(mCenter - mHalf, mCenter + mHalf);
+}
+
+Coverage BoxShape::classify(double voxelSize, const openvdb::Coord& origin, int size) const
+{
+    // The separable density is 0 where some axis is half a voxel outside, 1 where every axis is
+    // half a voxel inside: the per-axis (Chebyshev) distance decides.
+    const double half = 0.5 * (size - 1);
+    double farthest = -std::numeric_limits<double>::infinity(), nearest = farthest;
+    for (int a = 0; a < 3; ++a) {
+        const double centre = (origin[a] + half) * voxelSize;
+        const double q = std::abs(centre - mCenter[a]) - mHalf[a];
+        farthest = std::max(farthest, q + half * voxelSize); // the cube's worst voxel on this axis
+        nearest = std::max(nearest, q - half * voxelSize);
+    }
+    if (nearest >= 0.5 * voxelSize) return Coverage::Empty;
+    if (farthest <= -0.5 * voxelSize) return Coverage::Full;
+    return Coverage::Partial;
+}
+
+void BoxShape::fillBlock(double voxelSize, const openvdb::Coord& origin, float* out) const
+{
+    double ramp[3][kBlockDim];
+    for (int a = 0; a < 3; ++a)
+        for (int i = 0; i < kBlockDim; ++i)
+            ramp[a][i] = rampDensity(std::abs((origin[a] + i) * voxelSize - mCenter[a]) - mHalf[a], voxelSize);
+    for (int dx = 0; dx < kBlockDim; ++dx)
+        for (int dy = 0; dy < kBlockDim; ++dy)
+            for (int dz = 0; dz < kBlockDim; ++dz)
+                out[(dx << 6) | (dy << 3) | dz] = float(ramp[0][dx] * ramp[1][dy] * ramp[2][dz]);
+}
+
+CapsuleShape::CapsuleShape(const openvdb::Vec3d& a, const openvdb::Vec3d& b, double radius)
+    : mA(a), mB(b), mRadius(radius)
+{
+    detail::requireFinite(a, "a");
+    detail::requireFinite(b, "b");
+    detail::requirePositive(radius, "radius");
+}
+
+double CapsuleShape::signedDistance(const openvdb::Vec3d& p) const
+{
+    const openvdb::Vec3d ab = mB - mA;
+    const double len2 = ab.lengthSqr();
+    const double t = len2 > 0.0 ? std::clamp((p - mA).dot(ab) / len2, 0.0, 1.0) : 0.0;
+    return (p - (mA + t * ab)).length() - mRadius;
+}
+
+openvdb::BBoxd CapsuleShape::worldBounds() const
+{
+    openvdb::BBoxd box(mA, mA);
+    box.expand(mB);
+    box.expand(mRadius);
+    return box;
+}
+
+} // namespace vdbclay

@@ -1,0 +1,84 @@
+// Argument checks shared by the public entry points. Each throws InvalidArgument with a
+// message that names the argument, the value given and what is expected.
+#pragma once
+
+#include "vdbclay/core/Errors.h"
+
+#include <openvdb/openvdb.h>
+
+#include <cmath>
+#include <sstream>
+#include <string>
+
+namespace vdbclay::detail {
+
+inline std::string describe(const openvdb::Vec3d& v)
+{
+    std::ostringstream s;
+    s << "(" << v[0] << ", " << v[1] << ", " << v[2] << ")";
+    return s.str();
+}
+
+inline void requireFinite(const openvdb::Vec3d& v, const char* name)
+{
+    if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]))
+        throw InvalidArgument(std::string(name) + " must have finite coordinates, got " + describe(v));
+}
+
+inline void requirePositive(double value, const char* name)
+{
+    if (!std::isfinite(value) || value <= 0.0)
+        throw InvalidArgument(std::string(name) + " must be a finite number > 0, got " + std::to_string(value));
+}
+
+inline void requireStrength(double strength)
+{
+    if (!std::isfinite(strength) || strength <= 0.0 || strength > 1.0)
+        throw InvalidArgument("strength must be in (0, 1], got " + std::to_string(strength));
+}
+
+inline void requireIso(double iso)
+{
+    if (!std::isfinite(iso) || iso <= 0.0 || iso >= 1.0)
+        throw InvalidArgument("iso must be in (0, 1), got " + std::to_string(iso));
+}
+
+inline void requireOrdered(const openvdb::Vec3d& lo, const openvdb::Vec3d& hi, const char* loName,
+                           const char* hiName)
+{
+    for (int a = 0; a < 3; ++a) {
+        if (lo[a] > hi[a])
+            throw InvalidArgument(std::string(loName) + " " + describe(lo) + " is above " + hiName + " "
+                                  + describe(hi) + " on axis " + "xyz"[a] + ": swap them");
+    }
+}
+
+/// OpenVDB addresses voxels with 32-bit coordinates; the engine keeps every index within
+/// +-2^30 so that block, node and neighbour arithmetic can never overflow.
+constexpr double kIndexLimit = double(1 << 30);
+
+/// The world point (or box corner) must map to an index inside +-2^30 at this voxel size.
+inline void requireIndexRange(const openvdb::Vec3d& world, double voxelSize, const char* name)
+{
+    for (int a = 0; a < 3; ++a) {
+        if (!(std::abs(world[a] / voxelSize) < kIndexLimit))
+            throw InvalidArgument(std::string(name) + " " + describe(world) + " lies beyond the grid's index range ("
+                                  + "+-2^30 voxels of size " + std::to_string(voxelSize)
+                                  + "): move it nearer the origin or use a larger voxel size");
+    }
+}
+
+/// An inclusive index box inside +-2^30, min <= max on every axis.
+inline void requireIndexBox(const openvdb::Coord& lo, const openvdb::Coord& hi, const char* name)
+{
+    for (int a = 0; a < 3; ++a) {
+        if (!(std::abs(double(lo[a])) < kIndexLimit) || !(std::abs(double(hi[a])) < kIndexLimit))
+            throw InvalidArgument(std::string(name) + " must lie within +-2^30 voxels of the origin");
+        if (lo[a] > hi[a])
+            throw InvalidArgument(std::string(name) + ": the minimum is above the maximum on axis "
+                                  + std::string(1, "xyz"[a]) + " (" + std::to_string(lo[a]) + " > "
+                                  + std::to_string(hi[a]) + "): swap them");
+    }
+}
+
+} // namespace vdbclay::detail

@@ -1,0 +1,251 @@
+// The FIFO relaxation of §3.2.3. Serial by nature: each pop reads what earlier pops wrote, so
+// the order is part of the result. Each grid has one cached ValueAccessor; a cell costs one probe
+// per grid, after which its leaf is read and written by offset (about 5 M pops/s here).
+#include "vdbclay/layers/mass_conservation/MassConservation.h"
+
+#include "vdbclay/core/Errors.h"
+
+#include "tools/ClayUnderTool.h"
+#include "layers/mass_conservation/RelaxationRules.h"
+#include "layers/mass_conservation/RoomRoutes.h"
+#include "layers/mass_conservation/WindowRelaxation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <deque>
+#include <unordered_map>
+#include <optional>
+#include <string>
+
+namespace vdbclay {
+namespace {
+
+
+void validate(const MassConservationParams& params)
+{
+    if (!std::isfinite(params.excessThreshold) || params.excessThreshold < 1.0)
+        throw InvalidArgument("excessThreshold must be a finite number >= 1, got "
+                              + std::to_string(params.excessThreshold));
+    if (params.maxIterations == 0) throw InvalidArgument("maxIterations must be > 0, got 0");
+    if (params.routeRadius < 0 || params.routeRadius > 64)
+        throw InvalidArgument("routeRadius must be in [0, 64], got " + std::to_string(params.routeRadius));
+}
+
+class Relaxation {
+    using FloatLeaf = openvdb::FloatTree::LeafNodeType;
+    using FlagLeaf = openvdb::BoolTree::LeafNodeType;
+    static_assert(FloatLeaf::DIM == FlagLeaf::DIM, "a cell's offset must be the same in both leaves");
+
+public:
+    Relaxation(openvdb::FloatGrid& density, const openvdb::FloatGrid* tool, const openvdb::Int32Grid* directions,
+               const openvdb::Int32Grid* routes, const MassConservationParams& params)
+        : mParams(params)
+        , mDensityTree(density.tree())
+        , mDensity(density.tree())
+        , mFlags(false)
+        , mFlagAcc(mFlags)
+    {
+        if (tool) {
+            mToolTree = &tool->constTree();
+            mTool.emplace(tool->constTree());
+        }
+        if (directions) mDirections.emplace(directions->constTree());
+        if (routes) mRoutes.emplace(routes->constTree());
+    }
+
+    /// Queues the given cells that hold excess, in order; returns the excess they hold.
+    double seed(const std::vector<openvdb::Coord>& cells)
+    {
+        double total = 0.0;
+        for (const openvdb::Coord& c : cells) {
+            if (queued(c)) continue;
+            const double e = excess(c, mDensity.getValue(c));
+            if (e > 0.0) {
+                push(c);
+                total += e;
+            }
+        }
+        return total;
+    }
+
+    /// Every cell holding excess, in lexicographic order. Outside tools only a density above the
+    /// threshold is excess, so the clay's voxels and tiles are checked against the threshold
+    /// alone; under the tools, every cell the clay holds matter in (its tiles included) is asked.
+    std::vector<openvdb::Coord> findExcessCells()
+    {
+        std::vector<openvdb::Coord> cells;
+        for (auto leaf = mDensityTree.cbeginLeaf(); leaf; ++leaf) {
+            // The raw buffer, since this pass sees every voxel of the clay; inactive values are 0.
+            const float* values = leaf->buffer().data();
+            for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i)
+                if (double(values[i]) > mParams.excessThreshold && leaf->isValueOn(i))
+                    cells.push_back(leaf->offsetToGlobalCoord(i));
+        }
+        detail::forEachActiveTile(mDensityTree, [&](float value, const openvdb::Coord& origin, int dim) {
+            if (!(double(value) > mParams.excessThreshold)) return;
+            const auto box = openvdb::CoordBBox::createCube(origin, dim);
+            for (auto c = box.begin(); c; ++c) cells.push_back(*c);
+        });
+        // Under a tool, matter below the threshold can be excess too; a cell without matter never
+        // is, so only the cells the tool and the clay share are asked.
+        if (mToolTree)
+            detail::forEachClayCellUnderTool(*mToolTree, mDensityTree, [&](const openvdb::Coord& c, float d) {
+                if (excess(c, d) > 0.0) cells.push_back(c);
+            });
+        std::sort(cells.begin(), cells.end());
+        cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
+        return cells;
+    }
+
+    void run(MassConservationStats& stats, std::vector<openvdb::Coord>* changed)
+    {
+        while (!mQueue.empty() && stats.iterations < mParams.maxIterations) {
+            const openvdb::Coord c = mQueue.front();
+            mQueue.pop_front();
+            mFlagAcc.setValueOnly(c, false);
+            ++stats.iterations;
+            relax(c);
+        }
+        stats.converged = mQueue.empty();
+        stats.cellsTouched = static_cast<std::size_t>(mFlags.activeVoxelCount());
+        if (changed)
+            for (auto it = mFlags.cbeginValueOn(); it; ++it) changed->push_back(it.getCoord());
+        stats.excessLeft = excessLeft();
+    }
+
+private:
+    double capacity(const openvdb::Coord& c)
+    {
+        return mTool ? detail::capacityUnder(mTool->getValue(c)) : 1.0;
+    }
+
+    /// density - capacity if the cell holds excess, else 0. Under a full tool (capacity 0) any
+    /// matter is excess.
+    double excess(const openvdb::Coord& c, double d)
+    {
+        return detail::excessOf(d, capacity(c), mParams.excessThreshold);
+    }
+
+    bool queued(const openvdb::Coord& c) { return mFlagAcc.getValue(c); }
+
+    void push(const openvdb::Coord& c)
+    {
+        mFlagAcc.setValueOnly(c, true);
+        mQueue.push_back(c);
+    }
+
+    int directions(const openvdb::Coord& c)
+    {
+        return mDirections ? mDirections->getValue(c) & kAllDirections : kAllDirections;
+    }
+
+    void relax(const openvdb::Coord& c)
+    {
+        // One probe per grid and cell: the leaf is fetched once and read and written by offset.
+        // touchLeaf densifies a tile into a leaf with the tile's value, so tiles just work.
+        FloatLeaf* leaf = mDensity.touchLeaf(c);
+        const openvdb::Index offset = FloatLeaf::coordToOffset(c);
+        const double d = leaf->getValue(offset);
+        const double e = excess(c, d);
+        // A queued cell only gains matter until it is popped, so this holds unless the tool
+        // grid aliases the clay.
+        if (e <= 0.0) return;
+        int mask = directions(c);
+        bool overMove = mParams.overMove;
+        // Only routed cells get a count: a lookup for every pop would fill the map with them all.
+        if (const int route = mRoutes ? mRoutes->getValue(c) : 0; route & detail::kRouted) {
+            std::uint8_t& used = mRouteUses[c];
+            int uses = used;
+            detail::followRoute(route, uses, mask, overMove);
+            used = std::uint8_t(uses);
+        }
+        const int count = detail::allowedCount(mask);
+        if (count == 0) {
+            // Pinned matter stays (nothing is lost); it is reported in excessLeft.
+            mStuck.push_back(c);
+            return;
+        }
+        const auto [share, rest] = detail::releaseOf(d, e, count, overMove);
+        if (rest > 0.0f) {
+            leaf->setValueOn(offset, rest);
+        } else {
+            leaf->setValueOff(offset, 0.0f);
+        }
+        mFlagAcc.touchLeaf(c)->setActiveState(offset, true);
+        for (int i = 0; i < 6; ++i) {
+            if (!((mask >> i) & 1)) continue;
+            const auto& o = kNeighbourOffsets[i];
+            const openvdb::Coord n = c.offsetBy(o[0], o[1], o[2]);
+            FloatLeaf* nLeaf = mDensity.touchLeaf(n);
+            const openvdb::Index nOffset = FloatLeaf::coordToOffset(n);
+            const float value = static_cast<float>(double(nLeaf->getValue(nOffset)) + share);
+            // Only a share below the smallest float can round to 0; keep the cell void then.
+            if (!(value > 0.0f)) continue;
+            nLeaf->setValueOn(nOffset, value);
+            FlagLeaf* flags = mFlagAcc.touchLeaf(n);
+            flags->setActiveState(nOffset, true);
+            if (!flags->getValue(nOffset) && excess(n, value) > 0.0) {
+                flags->setValueOnly(nOffset, true);
+                mQueue.push_back(n);
+            }
+        }
+    }
+
+    double excessLeft()
+    {
+        std::vector<openvdb::Coord> cells(mQueue.begin(), mQueue.end());
+        cells.insert(cells.end(), mStuck.begin(), mStuck.end());
+        std::sort(cells.begin(), cells.end());
+        cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
+        double total = 0.0;
+        for (const openvdb::Coord& c : cells) total += excess(c, mDensity.getValue(c));
+        return total;
+    }
+
+    const MassConservationParams& mParams;
+    const openvdb::FloatTree& mDensityTree;
+    openvdb::FloatGrid::Accessor mDensity;
+    const openvdb::FloatTree* mToolTree = nullptr;
+    std::optional<openvdb::FloatGrid::ConstAccessor> mTool;
+    std::optional<openvdb::Int32Grid::ConstAccessor> mDirections;
+    std::optional<openvdb::Int32Grid::ConstAccessor> mRoutes;
+    std::unordered_map<openvdb::Coord, std::uint8_t> mRouteUses; // routed pops per cell; lookups only, so order-free
+    // The flags' active states record the cells written, their values the cells queued.
+    openvdb::BoolTree mFlags;
+    openvdb::tree::ValueAccessor<openvdb::BoolTree> mFlagAcc;
+    std::deque<openvdb::Coord> mQueue;
+    std::vector<openvdb::Coord> mStuck;
+};
+
+} // namespace
+
+MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
+                                   const openvdb::Int32Grid* allowedDirections,
+                                   const MassConservationParams& params,
+                                   const std::vector<openvdb::Coord>* seeds,
+                                   std::vector<openvdb::Coord>* changed)
+{
+    validate(params);
+    MassConservationStats stats;
+    std::vector<openvdb::Coord> found;
+    if (!seeds) found = Relaxation(density, toolDensity, allowedDirections, nullptr, params).findExcessCells();
+    const std::vector<openvdb::Coord>& queued = seeds ? *seeds : found;
+    // The routes are found once, before the first pop, from the densities the relaxation starts from.
+    openvdb::Int32Grid::Ptr routes;
+    if (params.routeRadius > 0)
+        routes = detail::routesToRoom(density, toolDensity, allowedDirections, params.excessThreshold,
+                                      params.routeRadius, queued);
+    Relaxation relaxation(density, toolDensity, allowedDirections, routes.get(), params);
+    // The same pops on flat arrays when the excess fits the window budget; the tree otherwise.
+    if (params.windowCells > 0)
+        if (auto windowed =
+                detail::relaxInWindow(density, toolDensity, allowedDirections, routes.get(), params, queued,
+                                      params.windowCells, changed))
+            return *windowed;
+    stats.excessBefore = relaxation.seed(queued);
+    relaxation.run(stats, changed);
+    return stats;
+}
+
+} // namespace vdbclay

@@ -1,0 +1,586 @@
+// Surface tension (§3.3) in two phases.
+// Faint cells: a parallel, read-only scan of the raw leaf buffers records per leaf the transfers
+// its givers make, decided from the unchanged grid (which is the Jacobi snapshot); a serial pass
+// then adds them up per cell in a fixed order. So the result is bit-identical with any number of
+// threads, and no leaf is ever created from several threads.
+// Crumbs: serial bounded searches through accessors; crumbs are rare and small.
+#include "vdbclay/layers/surface_tension/SurfaceTension.h"
+
+#include "core/TileWalk.h"
+
+#include "vdbclay/core/Errors.h"
+
+#include <openvdb/tools/Prune.h>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <array>
+#include <bitset>
+#include <cmath>
+#include <deque>
+#include <optional>
+#include <string>
+#include <unordered_map>
+#include <unordered_set>
+#include <utility>
+
+namespace vdbclay {
+namespace {
+
+using openvdb::Coord;
+using FloatTree = openvdb::FloatTree;
+using FloatLeaf = FloatTree::LeafNodeType;
+using CoordSet = std::unordered_set<Coord>;
+
+// Bounds the giver's search cube, (2r + 1)^3 marks per thread.
+constexpr std::size_t kMaxSearchRadius = 16;
+
+const Coord kFaces[6] = {Coord(1, 0, 0), Coord(-1, 0, 0), Coord(0, 1, 0),
+                         Coord(0, -1, 0), Coord(0, 0, 1), Coord(0, 0, -1)};
+
+void validate(const SurfaceTensionParams& p)
+{
+    const auto requireOpenUnit = [](double value, const char* name) {
+        if (!std::isfinite(value) || value <= 0.0 || value >= 1.0)
+            throw InvalidArgument(std::string(name) + " must be in (0, 1), got " + std::to_string(value));
+    };
+    requireOpenUnit(p.lowDensity, "lowDensity");
+    requireOpenUnit(p.iso, "iso");
+    if (!std::isfinite(p.targetGradient) || p.targetGradient < 0.0)
+        throw InvalidArgument("targetGradient must be a finite number >= 0, got " + std::to_string(p.targetGradient));
+    if (p.crumbMaxCells == 0) throw InvalidArgument("crumbMaxCells must be >= 1, got 0");
+    if (p.searchRadius == 0 || p.searchRadius > kMaxSearchRadius)
+        throw InvalidArgument("searchRadius must be in [1, " + std::to_string(kMaxSearchRadius) + "], got "
+                              + std::to_string(p.searchRadius));
+    if (p.returnRadius == 0) throw InvalidArgument("returnRadius must be >= 1, got 0");
+}
+
+/// Whether a cell lies under a tool. One per thread.
+class ToolLookup {
+public:
+    explicit ToolLookup(const openvdb::FloatGrid* tool)
+    {
+        if (tool) mAcc.emplace(tool->constTree());
+    }
+    bool covers(const Coord& c) { return mAcc && mAcc->getValue(c) > 0.0f; }
+
+private:
+    std::optional<openvdb::FloatGrid::ConstAccessor> mAcc;
+};
+
+/// Splits active tiles below lowDensity into leaves, so that the leaf scan sees every faint cell.
+/// Sculpted clay has only full tiles; a grid adopted from elsewhere may have any.
+void splitFaintTiles(FloatTree& tree, double lowDensity)
+{
+    std::vector<openvdb::CoordBBox> boxes;
+    detail::forEachActiveTile(tree, [&](float value, const Coord& origin, int dim) {
+        if (double(value) < lowDensity) boxes.push_back(openvdb::CoordBBox::createCube(origin, dim));
+    });
+    openvdb::FloatGrid::Accessor acc(tree);
+    const int dim = int(FloatLeaf::DIM);
+    for (const openvdb::CoordBBox& box : boxes)
+        for (int x = box.min().x(); x <= box.max().x(); x += dim)
+            for (int y = box.min().y(); y <= box.max().y(); y += dim)
+                for (int z = box.min().z(); z <= box.max().z(); z += dim) acc.touchLeaf(Coord(x, y, z));
+}
+
+/// Matter added to (> 0) or taken from (< 0) a cell.
+struct Transfer {
+    Coord cell;
+    double amount;
+};
+
+/// The faint-cell decisions of one thread: reads the grid, never writes it.
+class FaintCellScan {
+public:
+    FaintCellScan(const FloatTree& tree, const openvdb::FloatGrid* tool, const SurfaceTensionParams& params)
+        : mParams(params)
+        , mAcc(tree)
+        , mTool(tool)
+        , mRadius(int(params.searchRadius))
+        , mSide(2 * mRadius + 1)
+        , mMarks(std::size_t(mSide) * mSide * mSide, 0)
+    {
+    }
+
+    /// Appends the transfers of the leaf's givers to `out`; returns the number of givers.
+    std::size_t scan(const FloatLeaf& leaf, std::vector<Transfer>& out)
+    {
+        const float* values = leaf.buffer().data();
+        const double targetSq = mParams.targetGradient * mParams.targetGradient;
+        std::size_t givers = 0;
+        for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) {
+            const float d = values[i];
+            if (!(d > 0.0f) || !(double(d) < mParams.lowDensity) || !leaf.isValueOn(i)) continue;
+            const Coord c = leaf.offsetToGlobalCoord(i);
+            if (mTool.covers(c)) continue;
+            if (!(gradientSq(leaf, values, i) < targetSq)) continue;
+            findClosestDenser(c, d);
+            if (mFound.empty()) continue;
+            double total = 0.0;
+            for (const auto& f : mFound) total += f.second;
+            out.push_back({c, -double(d)});
+            for (const auto& f : mFound) out.push_back({f.first, double(d) * f.second / total});
+            ++givers;
+        }
+        return givers;
+    }
+
+private:
+    /// |grad d|^2 by central differences; neighbours inside the leaf are read from its buffer.
+    double gradientSq(const FloatLeaf& leaf, const float* values, openvdb::Index offset)
+    {
+        static constexpr openvdb::Index kStride[3] = {FloatLeaf::DIM * FloatLeaf::DIM, FloatLeaf::DIM, 1};
+        const Coord local = FloatLeaf::offsetToLocalCoord(offset);
+        double sum = 0.0;
+        for (int axis = 0; axis < 3; ++axis) {
+            double side[2];
+            for (int s = 0; s < 2; ++s) {
+                const int step = s ? 1 : -1;
+                const int l = local[axis] + step;
+                if (l >= 0 && l < int(FloatLeaf::DIM)) {
+                    side[s] = values[step > 0 ? offset + kStride[axis] : offset - kStride[axis]];
+                } else {
+                    Coord n = leaf.offsetToGlobalCoord(offset);
+                    n[axis] += step;
+                    side[s] = mAcc.getValue(n);
+                }
+            }
+            const double g = 0.5 * (side[1] - side[0]);
+            sum += g * g;
+        }
+        return sum;
+    }
+
+    /// Fills mFound with the cells of the clay (density >= iso) at the closest level of a
+    /// breadth-first search from c that does not enter tool cells, each weighted by its density
+    /// times hollowWeight. With none within the radius, the cells denser than d at the closest
+    /// level holding any, weighted by density (a haze far from the clay gathers on its own
+    /// densest cells); empty if there are none either. Giving to any denser cell first grew
+    /// spikes: a faint cell a little denser than its faint neighbours gathers theirs, crosses
+    /// the iso value, and gathers more (the bend example's side bristled).
+    void findClosestDenser(const Coord& c, float d)
+    {
+        mFound.clear();
+        mDenser.clear();
+        mFrontier.assign(1, c);
+        mark(c, c);
+        for (int level = 1; level <= mRadius && mFound.empty() && !mFrontier.empty(); ++level) {
+            mNext.clear();
+            const bool denserFound = !mDenser.empty();
+            for (const Coord& p : mFrontier) {
+                for (const Coord& f : kFaces) {
+                    const Coord n = p + f;
+                    if (!mark(c, n) || mTool.covers(n)) continue;
+                    const float v = mAcc.getValue(n);
+                    if (double(v) >= mParams.iso) {
+                        mFound.emplace_back(n, double(v) * hollowWeight(n));
+                    } else {
+                        if (v > d && !denserFound) mDenser.emplace_back(n, double(v));
+                        mNext.push_back(n);
+                    }
+                }
+            }
+            std::swap(mFrontier, mNext);
+        }
+        if (mFound.empty()) std::swap(mFound, mDenser);
+        for (std::size_t m : mMarked) mMarks[m] = 0;
+        mMarked.clear();
+    }
+
+    /// How much a cell of the clay is preferred as a taker: 1 + k^4, k its 6-neighbours in the
+    /// clay (the 1 so that a lone clay cell still takes). The closest clay cells of a faint cell are often a tip's: a tip is the closest cell for a
+    /// wide cone of the space around it, so taking in proportion to density alone fed the tips,
+    /// and each step they reached further (the folds example bristled with spikes). Clay fills
+    /// hollows, not points: a cell with 5 clay neighbours takes 313 times what a tip with one does.
+    double hollowWeight(const Coord& n)
+    {
+        int k = 0;
+        for (const Coord& f : kFaces) k += double(mAcc.getValue(n + f)) >= mParams.iso ? 1 : 0;
+        return double(1 + k * k * k * k);
+    }
+
+    /// Marks n (within the search radius of c); false if it was marked already.
+    bool mark(const Coord& c, const Coord& n)
+    {
+        const std::size_t m = (std::size_t(n.x() - c.x() + mRadius) * mSide + std::size_t(n.y() - c.y() + mRadius))
+                                  * mSide
+                              + std::size_t(n.z() - c.z() + mRadius);
+        if (mMarks[m]) return false;
+        mMarks[m] = 1;
+        mMarked.push_back(m);
+        return true;
+    }
+
+    const SurfaceTensionParams& mParams;
+    openvdb::FloatGrid::ConstAccessor mAcc;
+    ToolLookup mTool;
+    int mRadius, mSide;
+    std::vector<unsigned char> mMarks;
+    std::vector<std::size_t> mMarked;
+    std::vector<Coord> mFrontier, mNext;
+    std::vector<std::pair<Coord, double>> mFound, mDenser;
+};
+
+/// Moves the matter of the flat faint cells; appends the cells it changed to `changed`.
+std::size_t moveFaintCells(FloatTree& tree, const openvdb::FloatGrid* tool, const SurfaceTensionParams& params,
+                           std::vector<Coord>& changed)
+{
+    std::vector<const FloatLeaf*> leaves;
+    for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
+    std::vector<std::vector<Transfer>> transfers(leaves.size());
+    std::vector<std::size_t> givers(leaves.size(), 0);
+    const FloatTree& snapshot = tree;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const tbb::blocked_range<std::size_t>& r) {
+        FaintCellScan scan(snapshot, tool, params);
+        for (std::size_t i = r.begin(); i != r.end(); ++i) givers[i] = scan.scan(*leaves[i], transfers[i]);
+    });
+
+    // Concatenated in leaf order and sorted stably, each cell's transfers are summed in an order
+    // fixed by the grid alone.
+    std::vector<Transfer> all;
+    std::size_t moved = 0;
+    for (std::size_t i = 0; i < leaves.size(); ++i) {
+        all.insert(all.end(), transfers[i].begin(), transfers[i].end());
+        moved += givers[i];
+    }
+    std::stable_sort(all.begin(), all.end(), [](const Transfer& a, const Transfer& b) { return a.cell < b.cell; });
+    openvdb::FloatGrid::Accessor acc(tree);
+    for (std::size_t i = 0; i < all.size();) {
+        const Coord c = all[i].cell;
+        double sum = 0.0;
+        for (; i < all.size() && all[i].cell == c; ++i) sum += all[i].amount;
+        // A giver that received nothing comes to d - d, exactly 0.
+        const float value = float(double(acc.getValue(c)) + sum);
+        if (value > 0.0f) {
+            acc.setValueOn(c, value);
+        } else {
+            acc.setValueOff(c, 0.0f);
+        }
+        changed.push_back(c);
+    }
+    return moved;
+}
+
+/// Whether every cell of the leaf is active and >= iso.
+bool isFull(const FloatLeaf& leaf, double iso)
+{
+    if (!leaf.isDense()) return false;
+    const float* values = leaf.buffer().data();
+    for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i)
+        if (!(double(values[i]) >= iso)) return false;
+    return true;
+}
+
+/// The cells of a leaf (>= iso, active) that lie in a 6-connected component of more than `most`
+/// such cells within the leaf alone, found by a flood fill over its buffer.
+std::bitset<FloatLeaf::SIZE> largeWithinLeaf(const FloatLeaf& leaf, double iso, std::size_t most)
+{
+    constexpr int kDim = int(FloatLeaf::DIM);
+    const float* values = leaf.buffer().data();
+    std::bitset<FloatLeaf::SIZE> dense, seen, large;
+    for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) dense[i] = double(values[i]) >= iso && leaf.isValueOn(i);
+    std::array<int, FloatLeaf::SIZE> component;
+    for (int first = 0; first < int(FloatLeaf::SIZE); ++first) {
+        if (!dense[first] || seen[first]) continue;
+        std::size_t size = 0;
+        component[size++] = first;
+        seen[first] = true;
+        for (std::size_t k = 0; k < size; ++k) {
+            const int i = component[k], x = i >> 6, y = (i >> 3) & 7, z = i & 7;
+            const int next[6] = {x + 1 < kDim ? i + 64 : -1, x > 0 ? i - 64 : -1, y + 1 < kDim ? i + 8 : -1,
+                                 y > 0 ? i - 8 : -1,         z + 1 < kDim ? i + 1 : -1, z > 0 ? i - 1 : -1};
+            for (const int n : next)
+                if (n >= 0 && dense[n] && !seen[n]) {
+                    seen[n] = true;
+                    component[size++] = n;
+                }
+        }
+        if (size > most)
+            for (std::size_t k = 0; k < size; ++k) large[component[k]] = true;
+    }
+    return large;
+}
+
+/// Whether a cell >= iso is known to lie in a component larger than a crumb without a search:
+/// a cell of an active tile (a tile holds 512 connected cells or more), or a cell of a component
+/// larger than a crumb within its leaf alone (in a full leaf, every cell). When crumbs may be as
+/// large as a leaf, only the search tells. Crumb removal never changes what this says of a
+/// cell >= iso: it empties crumbs (in no such component) and faint cells, and only adds to
+/// cells >= iso already, so each leaf's answer is computed once, when first asked.
+class KnownLarge {
+public:
+    KnownLarge(const FloatTree& tree, const SurfaceTensionParams& params)
+        : mAcc(tree), mParams(params), mEnabled(params.crumbMaxCells < FloatLeaf::SIZE)
+    {
+    }
+
+    /// c must be >= iso.
+    bool holds(const Coord& c)
+    {
+        if (!mEnabled) return false;
+        const FloatLeaf* leaf = mAcc.probeConstLeaf(c);
+        if (!leaf) return true; // a tile, >= iso since c is
+        if (leaf != mLast) {
+            auto [entry, fresh] = mLarge.try_emplace(leaf);
+            if (fresh) entry->second = largeWithinLeaf(*leaf, mParams.iso, mParams.crumbMaxCells);
+            mLast = leaf;
+            mLastLarge = &entry->second;
+        }
+        return (*mLastLarge)[FloatLeaf::coordToOffset(c)];
+    }
+
+private:
+    openvdb::tree::ValueAccessor<const FloatTree> mAcc;
+    const SurfaceTensionParams& mParams;
+    bool mEnabled;
+    std::unordered_map<const FloatLeaf*, std::bitset<FloatLeaf::SIZE>> mLarge;
+    const FloatLeaf* mLast = nullptr;
+    const std::bitset<FloatLeaf::SIZE>* mLastLarge = nullptr;
+};
+
+/// Finds and removes crumbs, serially.
+class CrumbRemoval {
+public:
+    CrumbRemoval(FloatTree& tree, const openvdb::FloatGrid* tool, const SurfaceTensionParams& params,
+                 SurfaceTensionStats& stats, std::vector<Coord>& changed)
+        : mParams(params)
+        , mStats(stats)
+        , mChanged(changed)
+        , mAcc(tree)
+        , mTool(tool)
+        , mKnownLarge(tree, params)
+        , mExplored(false)
+        , mExploredAcc(mExplored)
+    {
+    }
+
+    /// Explores the components of the given cells >= iso (each at most once) and removes crumbs.
+    void run(const std::vector<Coord>& starts)
+    {
+        for (const Coord& s : starts) {
+            if (!dense(s) || mExploredAcc.isValueOn(s)) continue;
+            std::vector<Coord> component;
+            if (!explore(s, component)) mCrumbs.push_back(std::move(component));
+            // Searching a crumb's surroundings may find more crumbs; they are handled here too.
+            while (!mCrumbs.empty()) {
+                const std::vector<Coord> crumb = std::move(mCrumbs.front());
+                mCrumbs.pop_front();
+                remove(crumb);
+            }
+        }
+    }
+
+private:
+    bool dense(const Coord& c) { return double(mAcc.getValue(c)) >= mParams.iso; }
+
+    /// The 6-connected component of cells >= iso holding `start` (not explored yet), searched
+    /// until it exceeds crumbMaxCells. Marks the cells seen as explored, their value telling
+    /// whether the component is larger; returns that. `component` gets the cells seen.
+    bool explore(const Coord& start, std::vector<Coord>& component)
+    {
+        component.assign(1, start);
+        bool large = mKnownLarge.holds(start);
+        for (std::size_t i = 0; i < component.size() && !large; ++i) {
+            for (const Coord& f : kFaces) {
+                const Coord n = component[i] + f;
+                // The component seen so far is at most crumbMaxCells cells: a scan beats a set.
+                if (std::find(component.begin(), component.end(), n) != component.end() || !dense(n)) continue;
+                // An explored neighbour lies in this very component; had that been found small,
+                // it would have been explored whole, `start` included. So it was found larger.
+                if (mExploredAcc.isValueOn(n) || component.size() == mParams.crumbMaxCells
+                    || mKnownLarge.holds(n)) {
+                    large = true;
+                    break;
+                }
+                component.push_back(n);
+            }
+        }
+        for (const Coord& c : component) mExploredAcc.setValueOn(c, large);
+        return large;
+    }
+
+    /// Whether the cell >= iso belongs to a component larger than a crumb.
+    bool inLargeComponent(const Coord& c)
+    {
+        if (mExploredAcc.isValueOn(c)) return mExploredAcc.getValue(c);
+        std::vector<Coord> component;
+        if (explore(c, component)) return true;
+        mCrumbs.push_back(std::move(component));
+        return false;
+    }
+
+    /// The cells >= iso of larger components at the closest level of a breadth-first search from
+    /// the crumb through cells under no tool, up to returnRadius steps, with their densities.
+    std::vector<std::pair<Coord, double>> findEaters(const std::vector<Coord>& crumb, const CoordSet& inCrumb)
+    {
+        std::vector<std::pair<Coord, double>> eaters;
+        CoordSet seen(inCrumb);
+        std::vector<Coord> frontier(crumb), next;
+        for (std::size_t level = 1; level <= mParams.returnRadius && eaters.empty() && !frontier.empty(); ++level) {
+            next.clear();
+            for (const Coord& p : frontier) {
+                for (const Coord& f : kFaces) {
+                    const Coord n = p + f;
+                    if (!seen.insert(n).second || mTool.covers(n)) continue;
+                    if (dense(n) && inLargeComponent(n)) {
+                        eaters.emplace_back(n, double(mAcc.getValue(n)));
+                    } else {
+                        next.push_back(n);
+                    }
+                }
+            }
+            std::swap(frontier, next);
+        }
+        return eaters;
+    }
+
+    void remove(const std::vector<Coord>& crumb)
+    {
+        for (const Coord& c : crumb)
+            if (mTool.covers(c)) return;
+        const CoordSet inCrumb(crumb.begin(), crumb.end());
+        const std::vector<std::pair<Coord, double>> eaters = findEaters(crumb, inCrumb);
+        if (eaters.empty()) return;
+
+        // The halo: faint neighbours of the crumb that no other dense cell holds.
+        std::vector<Coord> matter(crumb);
+        CoordSet inHalo;
+        for (const Coord& c : crumb) {
+            for (const Coord& f : kFaces) {
+                const Coord n = c + f;
+                if (inCrumb.count(n) || inHalo.count(n) || !(mAcc.getValue(n) > 0.0f) || dense(n)
+                    || mTool.covers(n))
+                    continue;
+                bool heldElsewhere = false;
+                for (const Coord& g : kFaces) {
+                    const Coord m = n + g;
+                    if (!inCrumb.count(m) && dense(m)) heldElsewhere = true;
+                }
+                if (heldElsewhere) continue;
+                inHalo.insert(n);
+                matter.push_back(n);
+            }
+        }
+
+        double mass = 0.0;
+        for (const Coord& c : matter) {
+            mass += mAcc.getValue(c);
+            mAcc.setValueOff(c, 0.0f);
+            mChanged.push_back(c);
+        }
+        ++mStats.crumbsRemoved;
+        if (!mParams.returnCrumbs) {
+            mStats.crumbMassDropped += mass;
+            return;
+        }
+        double total = 0.0;
+        for (const auto& e : eaters) total += e.second;
+        for (const auto& e : eaters) {
+            mAcc.setValueOn(e.first, float(double(mAcc.getValue(e.first)) + mass * e.second / total));
+            mChanged.push_back(e.first);
+        }
+        mStats.crumbMassReturned += mass;
+    }
+
+    const SurfaceTensionParams& mParams;
+    SurfaceTensionStats& mStats;
+    std::vector<Coord>& mChanged;
+    openvdb::FloatGrid::Accessor mAcc;
+    ToolLookup mTool;
+    KnownLarge mKnownLarge;
+    // Active: explored; value: the cell's component is larger than a crumb.
+    openvdb::BoolTree mExplored;
+    openvdb::tree::ValueAccessor<openvdb::BoolTree> mExploredAcc;
+    std::deque<std::vector<Coord>> mCrumbs;
+};
+
+/// Where the crumb search starts: every cell >= iso (one per tile) not known to be in a large
+/// component, or those around the seeds.
+std::vector<Coord> crumbStarts(const FloatTree& tree, const std::vector<Coord>* seeds,
+                               const std::vector<Coord>& changed, const SurfaceTensionParams& params)
+{
+    const double iso = params.iso;
+    KnownLarge knownLarge(tree, params);
+    std::vector<Coord> starts;
+    if (!seeds) {
+        // When crumbs are smaller than a leaf, no search starts in a cell known to be in a large
+        // component: a full leaf has none to offer, a tile neither.
+        // Leaves are read in parallel, their starts joined in leaf order.
+        const bool knownLarge = params.crumbMaxCells < FloatLeaf::SIZE;
+        std::vector<const FloatLeaf*> leaves;
+        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
+        std::vector<std::vector<Coord>> perLeaf(leaves.size());
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
+            for (std::size_t l = range.begin(); l != range.end(); ++l) {
+                const FloatLeaf& leaf = *leaves[l];
+                if (knownLarge && isFull(leaf, iso)) continue;
+                const std::bitset<FloatLeaf::SIZE> large =
+                    knownLarge ? largeWithinLeaf(leaf, iso, params.crumbMaxCells) : std::bitset<FloatLeaf::SIZE>();
+                const float* values = leaf.buffer().data();
+                for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i)
+                    if (double(values[i]) >= iso && leaf.isValueOn(i) && !large[i])
+                        perLeaf[l].push_back(leaf.offsetToGlobalCoord(i));
+            }
+        });
+        for (const std::vector<Coord>& cells : perLeaf) starts.insert(starts.end(), cells.begin(), cells.end());
+        // A tile is connected: one of its cells stands for all.
+        if (!knownLarge)
+            detail::forEachActiveTile(tree, [&](float value, const Coord& origin, int) {
+                if (double(value) >= iso) starts.push_back(origin);
+            });
+        return starts;
+    }
+    openvdb::FloatGrid::ConstAccessor acc(tree);
+    // The seeds come from several layers and repeat cells: each is expanded once.
+    std::vector<Coord> near(seeds->begin(), seeds->end());
+    near.insert(near.end(), changed.begin(), changed.end());
+    std::sort(near.begin(), near.end());
+    near.erase(std::unique(near.begin(), near.end()), near.end());
+    // A piece that became a crumb holds a changed cell, or lost one: then, pieces being
+    // 6-connected, one of its cells is a face neighbour of a cell that changed. So the changed
+    // cells and their six face neighbours reach every new crumb.
+    // A start known to be in a large component is in no crumb: it is left out, and so is the
+    // sort's cost.
+    const auto start = [&](const Coord& c) {
+        if (double(acc.getValue(c)) >= iso && !knownLarge.holds(c)) starts.push_back(c);
+    };
+    for (const Coord& c : near) {
+        start(c);
+        for (const Coord& f : kFaces) start(c + f);
+    }
+    // Sorted, the result does not depend on the seeds' order.
+    std::sort(starts.begin(), starts.end());
+    starts.erase(std::unique(starts.begin(), starts.end()), starts.end());
+    return starts;
+}
+
+} // namespace
+
+SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
+                                        const SurfaceTensionParams& params, const std::vector<Coord>* seeds,
+                                        std::vector<Coord>* changedOut)
+{
+    validate(params);
+    SurfaceTensionStats stats;
+    FloatTree& tree = density.tree();
+    splitFaintTiles(tree, params.lowDensity);
+    std::vector<Coord> changed;
+    stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed);
+    std::vector<Coord> crumbed;
+    CrumbRemoval crumbs(tree, toolDensity, params, stats, crumbed);
+    // Cells known to be in large components (KnownLarge) start no search, and a search that
+    // meets one stops.
+    crumbs.run(crumbStarts(tree, seeds, changed, params));
+    if (changedOut) {
+        changedOut->insert(changedOut->end(), changed.begin(), changed.end());
+        changedOut->insert(changedOut->end(), crumbed.begin(), crumbed.end());
+    }
+    // Leaves emptied by the pass would otherwise stay allocated.
+    if (stats.cellsMoved > 0 || stats.crumbsRemoved > 0) openvdb::tools::pruneInactive(tree);
+    return stats;
+}
+
+} // namespace vdbclay

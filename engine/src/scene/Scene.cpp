@@ -1,0 +1,429 @@
+#include "vdbclay/scene/Scene.h"
+
+#include "vdbclay/core/Errors.h"
+#include "vdbclay/scene/Layers.h"
+#include "vdbclay/core/Topology.h"
+
+#include "tools/ClayUnderTool.h"
+#include "tools/ToolRoom.h"
+#include "core/Validate.h"
+
+#include <openvdb/math/Quat.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+
+namespace vdbclay {
+
+using openvdb::Coord;
+using openvdb::Vec3d;
+
+struct Scene::ToolSlot {
+    Tool tool;
+    Pose pose;  // as the caller gave it (world units)
+    Pose index; // the same in index space (toIndexPose): every computation of the scene uses it
+    bool isStatic;
+    std::optional<PlacedTool> placed; // the tool at `index`, kept while it does not move
+};
+
+namespace {
+
+constexpr double kMaxStepVoxels = 0.5; // a longer motion is cut into sub-steps
+
+Pose interpolate(const Pose& a, const Pose& b, double t)
+{
+    Pose p;
+    p.translation = a.translation + t * (b.translation - a.translation);
+    p.rotation = openvdb::math::slerp(a.rotation, b.rotation, t);
+    return p;
+}
+
+// Poses here are in index space (toIndexPose): local and clay positions in voxels.
+Vec3d apply(const Pose& p, const Vec3d& local) { return p.rotation * local + p.translation; }
+Vec3d applyInverse(const Pose& p, const Vec3d& clay) { return p.rotation.transpose() * (clay - p.translation); }
+
+/// The largest distance, in voxels, that a corner of the tool's box travels from a to b.
+double travelVoxels(const Tool& tool, const Pose& a, const Pose& b)
+{
+    const openvdb::CoordBBox box = tool.localBounds();
+    if (box.empty()) return 0.0;
+    double longest = 0.0;
+    for (int corner = 0; corner < 8; ++corner) {
+        const Vec3d local(corner & 1 ? box.max().x() : box.min().x(), corner & 2 ? box.max().y() : box.min().y(),
+                          corner & 4 ? box.max().z() : box.min().z());
+        longest = std::max(longest, (apply(b, local) - apply(a, local)).length());
+    }
+    return longest;
+}
+
+bool touchesClay(const PlacedTool& placed, const openvdb::FloatGrid& clay)
+{
+    return detail::findClayCellUnderTool(placed.density->tree(), clay.tree(),
+                                         [](const openvdb::Coord&, float) { return true; });
+}
+
+/// The first pose between a and b at which the tool touches the clay (§3.1: "the exact time of
+/// the collision"), by bisection; b itself when the search cannot do better.
+Pose contactPose(const Tool& tool, const Pose& a, const Pose& b, const openvdb::FloatGrid& clay)
+{
+    double lo = 0.0, hi = 1.0;
+    for (int i = 0; i < 8; ++i) {
+        const double mid = 0.5 * (lo + hi);
+        if (touchesClay(tool.placeInIndexSpace(interpolate(a, b, mid)), clay)) hi = mid;
+        else lo = mid;
+    }
+    return interpolate(a, b, hi);
+}
+
+double milliseconds(std::chrono::steady_clock::time_point since)
+{
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since).count();
+}
+
+} // namespace
+
+Scene::Scene(Clay& clay) : mClay(clay), mFixed(openvdb::BoolGrid::create(false)), mSelf(std::make_shared<Scene*>(this))
+{
+    mLayers.emplace_back(std::make_unique<LargeScaleDisplacementLayer>(), true);
+    mLayers.emplace_back(std::make_unique<MassConservationLayer>(), true);
+    mLayers.emplace_back(std::make_unique<SurfaceTensionLayer>(), true);
+}
+
+Scene::~Scene() = default;
+
+Scene::ToolSlot& Scene::slot(ToolId id)
+{
+    if (id >= mTools.size() || !mTools[id]) throw InvalidArgument("unknown tool id " + std::to_string(id));
+    return *mTools[id];
+}
+const Scene::ToolSlot& Scene::slot(ToolId id) const { return const_cast<Scene*>(this)->slot(id); }
+
+ToolId Scene::addTool(const Tool& tool, const Pose& pose, bool isStatic)
+{
+    if (std::abs(tool.voxelSize() - mClay.voxelSize()) > 1e-12 * mClay.voxelSize())
+        throw InvalidArgument("the tool was made at voxel size " + std::to_string(tool.voxelSize())
+                              + " but the clay's is " + std::to_string(mClay.voxelSize())
+                              + ": make the tool with the clay's voxel size");
+    const Pose index = toIndexPose(pose, mClay.voxelSize()); // validates the pose before the scene changes
+    PlacedTool placed = tool.placeInIndexSpace(index);
+    mTools.push_back(std::make_unique<ToolSlot>(ToolSlot{tool, pose, index, isStatic, std::move(placed)}));
+    if (isStatic) mRoom.reset(); // the supports changed
+    return mTools.size() - 1;
+}
+
+void Scene::removeTool(ToolId id)
+{
+    if (slot(id).isStatic) mRoom.reset(); // the supports changed
+    mTools[id].reset();
+}
+
+std::size_t Scene::toolCount() const
+{
+    return std::count_if(mTools.begin(), mTools.end(), [](const auto& t) { return bool(t); });
+}
+
+const Pose& Scene::pose(ToolId id) const { return slot(id).pose; }
+
+void Scene::fixBox(const Vec3d& minCorner, const Vec3d& maxCorner)
+{
+    detail::requireFinite(minCorner, "min_corner");
+    detail::requireFinite(maxCorner, "max_corner");
+    detail::requireOrdered(minCorner, maxCorner, "min_corner", "max_corner");
+    const double h = mClay.voxelSize();
+    detail::requireIndexRange(minCorner, h, "min_corner");
+    detail::requireIndexRange(maxCorner, h, "max_corner");
+    const Coord lo(int(std::ceil(minCorner[0] / h)), int(std::ceil(minCorner[1] / h)), int(std::ceil(minCorner[2] / h)));
+    const Coord hi(int(std::floor(maxCorner[0] / h)), int(std::floor(maxCorner[1] / h)),
+                   int(std::floor(maxCorner[2] / h)));
+    const openvdb::CoordBBox box(lo, hi);
+    if (!box.empty()) mFixed->tree().fill(box, true, true);
+}
+
+void Scene::clearFixed() { mFixed = openvdb::BoolGrid::create(false); }
+
+// --- The pipeline ---------------------------------------------------------------------
+
+Layer& Scene::layer(std::size_t index)
+{
+    if (index >= mLayers.size())
+        throw InvalidArgument("no layer at index " + std::to_string(index) + " (the scene has "
+                              + std::to_string(mLayers.size()) + ")");
+    return *mLayers[index].first;
+}
+
+std::size_t Scene::layerIndex(const std::string& name) const
+{
+    for (std::size_t i = 0; i < mLayers.size(); ++i)
+        if (mLayers[i].first->name() == name) return i;
+    throw InvalidArgument("no layer named \"" + name + "\"");
+}
+
+std::vector<std::string> Scene::layerNames() const
+{
+    std::vector<std::string> names;
+    for (const auto& l : mLayers) names.push_back(l.first->name());
+    return names;
+}
+
+bool Scene::layerEnabled(std::size_t index) const
+{
+    const_cast<Scene*>(this)->layer(index);
+    return mLayers[index].second;
+}
+
+void Scene::setLayerEnabled(std::size_t index, bool enabled)
+{
+    layer(index);
+    mLayers[index].second = enabled;
+}
+
+void Scene::moveLayer(std::size_t from, std::size_t to)
+{
+    layer(from);
+    layer(to);
+    auto item = std::move(mLayers[from]);
+    mLayers.erase(mLayers.begin() + from);
+    mLayers.insert(mLayers.begin() + to, std::move(item));
+}
+
+void Scene::addLayer(std::unique_ptr<Layer> layer, std::size_t index)
+{
+    if (!layer) throw InvalidArgument("the layer is null");
+    if (index == std::size_t(-1) || index > mLayers.size()) index = mLayers.size();
+    forgetChanges(); // a new layer may reuse a removed one's address
+    mLayers.insert(mLayers.begin() + index, {std::move(layer), true});
+}
+
+void Scene::removeLayer(std::size_t index)
+{
+    layer(index);
+    forgetChanges();
+    mLayers.erase(mLayers.begin() + index);
+}
+
+// --- Stepping ---------------------------------------------------------------------
+
+StepStats Scene::step() { return moveTools({}); }
+
+StepStats Scene::moveTool(ToolId id, const Pose& pose) { return moveTools({{id, pose}}); }
+
+StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
+{
+    // Everything is checked before the clay changes. The caller's poses enter index space here,
+    // once; from here on all pose and displacement arithmetic is in voxels.
+    std::vector<Pose> targetPoses;
+    for (const auto& [id, pose] : targets) {
+        if (slot(id).isStatic) throw InvalidArgument("tool " + std::to_string(id) + " is static: it cannot move");
+        targetPoses.push_back(toIndexPose(pose, mClay.voxelSize()));
+    }
+    openvdb::FloatGrid& grid = *mClay.mGrid;
+    const openvdb::FloatGrid::Ptr snapshot = grid.deepCopy();
+    std::vector<Pose> startPoses, startWorldPoses;
+    for (const auto& [id, pose] : targets) {
+        startPoses.push_back(slot(id).index);
+        startWorldPoses.push_back(slot(id).pose);
+    }
+
+    StepStats stats;
+    stats.massBefore = mClay.mass();
+    // Layers that work near the cells changed this step must see the whole clay when it changed
+    // elsewhere since the last step, or when a layer of unknown behaviour is in the pipeline.
+    const bool editedElsewhere = !mSeenEditRevision || *mSeenEditRevision != mClay.mEditRevision;
+    bool customLayer = false;
+    for (const auto& [layer, enabled] : mLayers)
+        if (enabled && !dynamic_cast<const LargeScaleDisplacementLayer*>(layer.get())
+            && !dynamic_cast<const MassConservationLayer*>(layer.get())
+            && !dynamic_cast<const SurfaceTensionLayer*>(layer.get()))
+            customLayer = true;
+    const std::size_t componentsBefore = mCountComponents ? countComponents(grid, mClay.iso()) : 0;
+    mStepBlocks.clear();
+    try {
+        double travel = 0.0;
+        for (std::size_t t = 0; t < targets.size(); ++t)
+            travel = std::max(travel, travelVoxels(slot(targets[t].first).tool, startPoses[t], targetPoses[t]));
+        const std::size_t substeps = std::max<std::size_t>(1, std::size_t(std::ceil(travel / kMaxStepVoxels)));
+        for (std::size_t s = 1; s <= substeps; ++s) {
+            std::vector<MovingToolField> moving;
+            for (std::size_t t = 0; t < targets.size(); ++t) {
+                ToolSlot& ts = slot(targets[t].first);
+                const Pose from = ts.index;
+                const Pose to =
+                    s == substeps ? targetPoses[t] : interpolate(startPoses[t], targetPoses[t], double(s) / double(substeps));
+                PlacedTool now = ts.tool.placeInIndexSpace(to);
+                std::optional<Pose> contact;
+                if (ts.placed && touchesClay(*ts.placed, grid)) contact = from;
+                else if (touchesClay(now, grid)) contact = contactPose(ts.tool, from, to, grid);
+                ts.index = to;
+                ts.placed = std::move(now);
+                if (!contact) continue;
+                stats.contact = true;
+                const Pose c = *contact;
+                moving.push_back({ts.placed->density.get(), [c, to](const Vec3d& index) {
+                                      return apply(to, applyInverse(c, index)) - index;
+                                  }});
+            }
+            std::vector<const PlacedTool*> placed;
+            std::vector<bool> isStatic;
+            for (auto& ts : mTools) {
+                if (!ts) continue;
+                if (!ts->placed) ts->placed = ts->tool.placeInIndexSpace(ts->index);
+                placed.push_back(&*ts->placed);
+                isStatic.push_back(ts->isStatic);
+            }
+            runLayers(moving, placed, isStatic, customLayer || (editedElsewhere && s == 1), stats);
+            ++stats.substeps;
+        }
+    } catch (...) {
+        mStepBlocks = {};
+        mClay.mGrid = snapshot;
+        forgetChanges();
+        for (std::size_t t = 0; t < targets.size(); ++t) {
+            slot(targets[t].first).pose = startWorldPoses[t];
+            slot(targets[t].first).index = startPoses[t];
+            slot(targets[t].first).placed.reset();
+        }
+        throw;
+    }
+    Placements from, to;
+    for (std::size_t t = 0; t < targets.size(); ++t) {
+        from.emplace_back(targets[t].first, startWorldPoses[t]);
+        to.push_back(targets[t]);
+        slot(targets[t].first).pose = targets[t].second;
+    }
+    // The built-in layers report every cell they change, so an undoable step saves the blocks
+    // holding those, at a cost that follows the step (the locality scene's large block is
+    // 512 x 512 x 256). A layer of unknown behaviour may change cells it does not report: then,
+    // and for the change watchers, the whole trees are compared.
+    std::vector<openvdb::CoordBBox> changed, reported;
+    if (mClay.watched() || (mUndoable && customLayer)) changed = differingRegions(snapshot->tree(), mClay.mGrid->tree());
+    if (mUndoable && !customLayer) {
+        std::sort(mStepBlocks.begin(), mStepBlocks.end());
+        mStepBlocks.erase(std::unique(mStepBlocks.begin(), mStepBlocks.end()), mStepBlocks.end());
+        for (const Coord& origin : mStepBlocks)
+            reported.push_back(openvdb::CoordBBox::createCube(origin, openvdb::FloatTree::LeafNodeType::DIM));
+    }
+    mStepBlocks = {};
+    if (mUndoable) recordStep(*snapshot, customLayer ? changed : reported, std::move(from), std::move(to));
+    else mClay.mHistory.clear(); // the step changed the clay outside the history
+    mSeenEditRevision = mClay.mEditRevision;
+    if (mClay.watched()) mClay.noteChanged(changed);
+    stats.massAfter = mClay.mass();
+    if (mCountComponents) {
+        stats.components = countComponents(grid, mClay.iso());
+        if (stats.components > componentsBefore) stats.splits = stats.components - componentsBefore;
+        else stats.fusions = componentsBefore - stats.components;
+    }
+    return stats;
+}
+
+void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
+                      const std::vector<bool>& isStatic, bool wholeClay, StepStats& stats)
+{
+    // The tools' room (ToolRoom.h): the supports' part is kept from step to step.
+    std::vector<const PlacedTool*> supports, movable;
+    for (std::size_t t = 0; t < placed.size(); ++t) (isStatic[t] ? supports : movable).push_back(placed[t]);
+    if (!mRoom) mRoom = std::make_unique<detail::ToolRoom>();
+    mRoom->setSupports(supports);
+    const detail::ToolRoom::Overlay overlay(*mRoom, movable);
+    const bool anyFixed = mFixed->activeVoxelCount() > 0;
+    // Each layer is told the cells the other layers changed since it last ran (this step's
+    // before it, and the previous step's after it), so that a layer working near the changes
+    // also sees what, say, surface tension over-filled at the end of the previous step. A layer
+    // without that record (new, re-enabled, or the record dropped as too long) sees the whole clay.
+    const std::size_t logLimit = 16 * std::size_t(mClay.mGrid->tree().leafCount()) + 4096;
+    for (auto& [layer, enabled] : mLayers) {
+        if (!enabled) continue;
+        const auto seen = mLayerSeen.find(layer.get());
+        const bool known = seen != mLayerSeen.end();
+        std::vector<Coord> touched(mChanges.begin() + std::ptrdiff_t(known ? seen->second : mChanges.size()),
+                                   mChanges.end());
+        const std::size_t given = touched.size();
+        LayerReport report;
+        LayerContext context{*mClay.mGrid,
+                             mClay.voxelSize(),
+                             mClay.iso(),
+                             moving,
+                             mRoom->density(),
+                             mRoom->directions(),
+                             mRoom->supportDensity(),
+                             anyFixed ? mFixed.get() : nullptr,
+                             touched,
+                             report,
+                             wholeClay || !known};
+        const auto start = std::chrono::steady_clock::now();
+        layer->apply(context);
+        const double ms = milliseconds(start);
+        auto entry = std::find_if(stats.layerMilliseconds.begin(), stats.layerMilliseconds.end(),
+                                  [&](const auto& e) { return e.first == layer->name(); });
+        if (entry == stats.layerMilliseconds.end()) stats.layerMilliseconds.emplace_back(layer->name(), ms);
+        else entry->second += ms;
+        stats.cellsTouched += report.cellsTouched;
+        stats.relaxIterations += report.relaxIterations;
+        if (report.excessLeft) stats.excessLeft = *report.excessLeft;
+        stats.crumbs += report.crumbsRemoved;
+        mChanges.insert(mChanges.end(), touched.begin() + std::ptrdiff_t(given), touched.end());
+        if (mUndoable)
+            for (auto c = touched.begin() + std::ptrdiff_t(given); c != touched.end(); ++c) {
+                constexpr int kMask = ~int(openvdb::FloatTree::LeafNodeType::DIM - 1);
+                const Coord origin(c->x() & kMask, c->y() & kMask, c->z() & kMask);
+                if (mStepBlocks.empty() || mStepBlocks.back() != origin) mStepBlocks.push_back(origin);
+            }
+        mLayerSeen[layer.get()] = mChanges.size();
+        if (mChanges.size() > logLimit) forgetChanges();
+    }
+    // Keep only what some enabled layer has not seen yet.
+    std::map<const Layer*, std::size_t> kept;
+    std::size_t oldest = mChanges.size();
+    for (auto& [layer, enabled] : mLayers) {
+        const auto seen = mLayerSeen.find(layer.get());
+        if (!enabled || seen == mLayerSeen.end()) continue;
+        kept.insert(*seen);
+        oldest = std::min(oldest, seen->second);
+    }
+    mChanges.erase(mChanges.begin(), mChanges.begin() + std::ptrdiff_t(oldest));
+    for (auto& entry : kept) entry.second -= oldest;
+    mLayerSeen = std::move(kept);
+}
+
+void Scene::forgetChanges()
+{
+    mChanges.clear();
+    mLayerSeen.clear();
+}
+
+void Scene::recordStep(const openvdb::FloatGrid& before, const std::vector<openvdb::CoordBBox>& changed,
+                       Placements from, Placements to)
+{
+    // Each box is a leaf block (reported by the layers, or found by differingRegions) or a tile
+    // that `before` holds whole (differingRegions), so its content there in `before` is one leaf
+    // or one value: what a Region saves.
+    std::vector<Region> regions;
+    regions.reserve(changed.size());
+    for (const openvdb::CoordBBox& box : changed) {
+        const int dim = box.dim().x();
+        regions.push_back(Region{box.min(), openvdb::Index(dim <= 8 ? 1 : dim <= 128 ? 2 : 3)});
+    }
+    Delta delta = Delta::capture(before.tree(), regions);
+    delta.dropUnchanged(mClay.mGrid->tree()); // a block reported but left as it was
+    if (delta.empty() && from.empty()) return;  // nothing to undo
+    delta.reserveFor(mClay.mGrid->tree());
+    delta.setOnSwap([self = std::weak_ptr<Scene*>(mSelf), from = std::move(from), to = std::move(to)](bool undone) {
+        if (const auto scene = self.lock()) (*scene)->placeTools(undone ? from : to);
+    });
+    mClay.mHistory.push(std::move(delta));
+}
+
+void Scene::placeTools(const Placements& poses)
+{
+    for (const auto& [id, pose] : poses) {
+        if (id >= mTools.size() || !mTools[id]) continue; // removed since the step
+        ToolSlot& ts = *mTools[id];
+        ts.pose = pose;
+        ts.index = toIndexPose(pose, mClay.voxelSize());
+        ts.placed.reset();
+    }
+}
+
+} // namespace vdbclay

@@ -1,0 +1,491 @@
+#include "vdbclay/tools/Tool.h"
+
+#include "vdbclay/core/Errors.h"
+#include "vdbclay/core/Shapes.h"
+
+#include "core/Validate.h"
+
+#include <openvdb/tools/Dense.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <deque>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace vdbclay {
+
+using openvdb::Coord;
+using openvdb::CoordBBox;
+using openvdb::Vec3d;
+using FloatLeaf = openvdb::FloatTree::LeafNodeType;
+using Int32Leaf = openvdb::Int32Tree::LeafNodeType;
+
+namespace {
+
+/// The cylinder of radius r around the segment a-b with flat caps: the exact signed distance of
+/// the rectangle (radial, axial) in the plane through the axis, hence 1-Lipschitz.
+class CylinderShape final : public DistanceShape {
+public:
+    CylinderShape(const Vec3d& a, const Vec3d& b, double radius) : mA(a), mRadius(radius)
+    {
+        detail::requireFinite(a, "a");
+        detail::requireFinite(b, "b");
+        detail::requirePositive(radius, "radius");
+        mLength = (b - a).length();
+        if (!(mLength > 0.0))
+            throw InvalidArgument("a and b must differ for a cylinder (its axis), got a = b = " + detail::describe(a));
+        mAxis = (b - a) / mLength;
+        mBox = openvdb::BBoxd(a, a);
+        mBox.expand(b);
+        mBox.expand(radius);
+    }
+
+    double signedDistance(const Vec3d& p) const override
+    {
+        const double t = (p - mA).dot(mAxis);
+        const double radial = (p - mA - t * mAxis).length() - mRadius;
+        const double axial = std::abs(t - 0.5 * mLength) - 0.5 * mLength;
+        const double outside = std::hypot(std::max(radial, 0.0), std::max(axial, 0.0));
+        return outside + std::min(std::max(radial, axial), 0.0);
+    }
+
+    openvdb::BBoxd worldBounds() const override { return mBox; }
+
+private:
+    Vec3d mA, mAxis;
+    double mRadius, mLength;
+    openvdb::BBoxd mBox;
+};
+
+openvdb::FloatGrid::Ptr makeDensityGrid(double voxelSize)
+{
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
+    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    grid->setName("tool_density");
+    return grid;
+}
+
+/// Origins of the 8^3 blocks covering `box`.
+std::vector<Coord> blockOrigins(const CoordBBox& box)
+{
+    std::vector<Coord> origins;
+    if (box.empty()) return origins;
+    const Coord lo = box.min() & ~(kBlockDim - 1);
+    for (int x = lo.x(); x <= box.max().x(); x += kBlockDim)
+        for (int y = lo.y(); y <= box.max().y(); y += kBlockDim)
+            for (int z = lo.z(); z <= box.max().z(); z += kBlockDim) origins.emplace_back(x, y, z);
+    return origins;
+}
+
+/// A leaf of `values` (leaf buffer order), active where > 0; null when none is.
+std::unique_ptr<FloatLeaf> makeDensityLeaf(const Coord& origin, const float* values)
+{
+    if (std::none_of(values, values + kBlockSize, [](float v) { return v > 0.0f; })) return nullptr;
+    auto leaf = std::make_unique<FloatLeaf>(origin, 0.0f);
+    for (int i = 0; i < kBlockSize; ++i)
+        if (values[i] > 0.0f) leaf->setValueOn(i, values[i]);
+    return leaf;
+}
+
+/// The shape's density at the voxel centres of its index bounds, one block at a time
+/// (serially: leaves are created in one thread only).
+openvdb::FloatGrid::Ptr rasterise(const Shape& shape, double voxelSize)
+{
+    auto grid = makeDensityGrid(voxelSize);
+    float values[kBlockSize];
+    for (const Coord& origin : blockOrigins(shape.indexBounds(voxelSize))) {
+        if (shape.classify(voxelSize, origin, kBlockDim) == Coverage::Empty) continue;
+        shape.fillBlock(voxelSize, origin, values);
+        if (auto leaf = makeDensityLeaf(origin, values)) grid->tree().addLeaf(leaf.release());
+    }
+    return grid;
+}
+
+} // namespace
+
+namespace detail {
+
+/// A tool's density and inward distance as dense arrays over its bounds padded by one empty
+/// cell, x slowest and z fastest.
+struct ToolFields {
+    CoordBBox box;
+    std::size_t nx = 0, ny = 0, nz = 0;
+    std::vector<float> density, distance;
+
+    std::size_t index(const Coord& c) const
+    {
+        const Coord r = c - box.min();
+        return (std::size_t(r.x()) * ny + std::size_t(r.y())) * nz + std::size_t(r.z());
+    }
+
+    /// Trilinear value of `field` at `p`, in index units relative to box.min(). At integer
+    /// positions the weights are 0 and the stored value comes back unchanged. Outside the box
+    /// the field is 0, as it is on the padding.
+    float sample(const std::vector<float>& field, const Vec3d& p) const
+    {
+        const double fx = std::floor(p[0]), fy = std::floor(p[1]), fz = std::floor(p[2]);
+        if (fx < 0.0 || fy < 0.0 || fz < 0.0 || fx + 1.0 >= double(nx) || fy + 1.0 >= double(ny)
+            || fz + 1.0 >= double(nz))
+            return 0.0f;
+        return interpolate(field, std::size_t(fx), std::size_t(fy), std::size_t(fz), float(p[0] - fx),
+                           float(p[1] - fy), float(p[2] - fz));
+    }
+
+    /// The trilinear value in the cell (x, y, z) at weights (wx, wy, wz): sample()'s arithmetic.
+    float interpolate(const std::vector<float>& field, std::size_t x, std::size_t y, std::size_t z, float wx,
+                      float wy, float wz) const
+    {
+        const std::size_t sx = ny * nz;
+        const float* v = field.data() + (x * ny + y) * nz + z;
+        const auto lerp = [](float a, float b, float w) { return a + (b - a) * w; };
+        const float c0 = lerp(lerp(v[0], v[1], wz), lerp(v[nz], v[nz + 1], wz), wy);
+        const float c1 = lerp(lerp(v[sx], v[sx + 1], wz), lerp(v[sx + nz], v[sx + nz + 1], wz), wy);
+        return lerp(c0, c1, wx);
+    }
+};
+
+/// The points base + (i, j, k), i, j, k in [-1, kBlockDim], of an unrotated placement: each axis
+/// is sampled on its own, so the floors, weights and bounds sample() computes per point are
+/// computed once per axis and point, with the same arithmetic (the same values, bit for bit).
+class AxisAlignedLattice {
+public:
+    static constexpr int kPoints = kBlockDim + 2; // index i + 1 holds the point at offset i
+
+    AxisAlignedLattice(const ToolFields& fields, const Vec3d& base) : mFields(fields)
+    {
+        const std::size_t size[3] = {fields.nx, fields.ny, fields.nz};
+        for (int a = 0; a < 3; ++a)
+            for (int i = 0; i < kPoints; ++i) {
+                const double p = base[a] + double(i - 1), f = std::floor(p);
+                mInside[a][i] = !(f < 0.0) && !(f + 1.0 >= double(size[a]));
+                mCell[a][i] = mInside[a][i] ? std::size_t(f) : 0;
+                mWeight[a][i] = float(p - f);
+            }
+    }
+
+    /// The field at the point of offset (x, y, z), each in [-1, kBlockDim].
+    float at(const std::vector<float>& field, int x, int y, int z) const
+    {
+        ++x, ++y, ++z;
+        if (!mInside[0][x] || !mInside[1][y] || !mInside[2][z]) return 0.0f;
+        return mFields.interpolate(field, mCell[0][x], mCell[1][y], mCell[2][z], mWeight[0][x], mWeight[1][y],
+                                   mWeight[2][z]);
+    }
+
+private:
+    const ToolFields& mFields;
+    bool mInside[3][kPoints];
+    std::size_t mCell[3][kPoints];
+    float mWeight[3][kPoints];
+};
+
+} // namespace detail
+
+namespace {
+
+/// §3.2.2's unclamped field (see Tool::inwardDistance()) into fields.distance. A FIFO
+/// label-correcting propagation, as §3.1 propagates its pseudo-distance, over the dense arrays.
+void propagateInwardDistance(detail::ToolFields& fields)
+{
+    const std::vector<float>& tool = fields.density;
+    const std::size_t count = tool.size(), ny = fields.ny, nz = fields.nz;
+    // Outside the tool the field is 0 and in the soft edge the density: for the ramp
+    // clamp(0.5 - d / h, 0, 1) that is the distance inwards from where the tool begins, so the
+    // field is continuous from the outside in and its gradient is meaningful in the soft edge
+    // too. Full cells are reached from their non-full neighbours, one unit per step.
+    const float unreached = std::numeric_limits<float>::infinity();
+    std::vector<float>& dist = fields.distance;
+    dist.resize(count);
+    for (std::size_t i = 0; i < count; ++i) dist[i] = tool[i] >= 1.0f ? unreached : tool[i];
+    const std::ptrdiff_t step[6] = {std::ptrdiff_t(ny * nz), -std::ptrdiff_t(ny * nz), std::ptrdiff_t(nz),
+                                    -std::ptrdiff_t(nz), 1, -1};
+
+    // Full cells lie inside the tool's bounds, so their six neighbours are within the padding.
+    std::deque<std::size_t> queue;
+    std::vector<std::uint8_t> queued(count, 0);
+    for (std::size_t i = 0; i < count; ++i) {
+        if (tool[i] < 1.0f) continue;
+        float best = unreached;
+        for (std::ptrdiff_t s : step) {
+            const std::size_t n = std::size_t(std::ptrdiff_t(i) + s);
+            if (tool[n] < 1.0f) best = std::min(best, dist[n] + 1.0f);
+        }
+        if (best < unreached) {
+            dist[i] = best;
+            queue.push_back(i);
+            queued[i] = 1;
+        }
+    }
+    while (!queue.empty()) {
+        const std::size_t i = queue.front();
+        queue.pop_front();
+        queued[i] = 0;
+        const float through = dist[i] + 1.0f;
+        for (std::ptrdiff_t s : step) {
+            const std::size_t n = std::size_t(std::ptrdiff_t(i) + s);
+            if (tool[n] >= 1.0f && through < dist[n]) {
+                dist[n] = through;
+                if (!queued[n]) {
+                    queue.push_back(n);
+                    queued[n] = 1;
+                }
+            }
+        }
+    }
+}
+
+/// The inward distance as a grid with the topology of `density` (leaves only).
+openvdb::FloatGrid::Ptr distanceGrid(const openvdb::FloatGrid& density, const detail::ToolFields& fields)
+{
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->setTransform(density.transform().copy());
+    grid->setName("tool_inward_distance");
+    for (auto leafIt = density.tree().cbeginLeaf(); leafIt; ++leafIt) {
+        auto leaf = std::make_unique<FloatLeaf>(leafIt->origin(), 0.0f);
+        for (auto v = leafIt->cbeginValueOn(); v; ++v)
+            leaf->setValueOn(v.pos(), fields.distance[fields.index(v.getCoord())]);
+        grid->tree().addLeaf(leaf.release());
+    }
+    return grid;
+}
+
+std::string describe(const openvdb::Mat3d& m)
+{
+    std::string out = "[";
+    for (int i = 0; i < 3; ++i)
+        out += (i ? ", " : "") + detail::describe(Vec3d(m(i, 0), m(i, 1), m(i, 2)));
+    return out + "]";
+}
+
+
+} // namespace
+
+void requireValidPose(const Pose& pose)
+{
+    const openvdb::Mat3d& r = pose.rotation;
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            if (!std::isfinite(r(i, j))) throw InvalidArgument("pose.rotation must be finite, got " + describe(r));
+    const openvdb::Mat3d gram = r.transpose() * r;
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            if (std::abs(gram(i, j) - (i == j ? 1.0 : 0.0)) > 1e-6)
+                throw InvalidArgument("pose.rotation must be orthonormal (R^T R = I within 1e-6), got " + describe(r));
+    if (r.det() < 0.0)
+        throw InvalidArgument("pose.rotation must be a rotation (determinant +1), got a reflection " + describe(r));
+    detail::requireFinite(pose.translation, "pose.translation");
+}
+
+Tool::Tool(openvdb::FloatGrid::Ptr density)
+    : mVoxelSize(density->voxelSize()[0]), mDensity(std::move(density))
+{
+    mBounds = mDensity->evalActiveVoxelBoundingBox();
+    if (mBounds.empty()) throw InvalidArgument("the tool has no cell of density > 0");
+    auto fields = std::make_shared<detail::ToolFields>();
+    fields->box = mBounds;
+    fields->box.expand(1);
+    const Coord dims = fields->box.dim();
+    fields->nx = dims.x();
+    fields->ny = dims.y();
+    fields->nz = dims.z();
+    fields->density.resize(fields->nx * fields->ny * fields->nz);
+    openvdb::tools::Dense<float, openvdb::tools::LayoutZYX> dense(fields->box, fields->density.data());
+    openvdb::tools::copyToDense(*mDensity, dense);
+    propagateInwardDistance(*fields);
+    mInwardDistance = distanceGrid(*mDensity, *fields);
+    mFields = std::move(fields);
+}
+
+Tool Tool::sphere(double radius, double voxelSize)
+{
+    detail::requirePositive(voxelSize, "voxel_size");
+    return Tool(rasterise(SphereShape(Vec3d(0.0), radius), voxelSize));
+}
+
+Tool Tool::box(const Vec3d& minCorner, const Vec3d& maxCorner, double voxelSize)
+{
+    detail::requirePositive(voxelSize, "voxel_size");
+    return Tool(rasterise(BoxShape(minCorner, maxCorner), voxelSize));
+}
+
+Tool Tool::capsule(const Vec3d& a, const Vec3d& b, double radius, double voxelSize)
+{
+    detail::requirePositive(voxelSize, "voxel_size");
+    return Tool(rasterise(CapsuleShape(a, b, radius), voxelSize));
+}
+
+Tool Tool::cylinder(const Vec3d& a, const Vec3d& b, double radius, double voxelSize)
+{
+    detail::requirePositive(voxelSize, "voxel_size");
+    return Tool(rasterise(CylinderShape(a, b, radius), voxelSize));
+}
+
+Tool Tool::fromMesh(const TriangleMesh& mesh, double voxelSize)
+{
+    detail::requirePositive(voxelSize, "voxel_size");
+    return Tool(rasterise(MeshShape(mesh.vertices, mesh.triangles, voxelSize), voxelSize));
+}
+
+Tool Tool::fromDensity(const openvdb::FloatGrid& density)
+{
+    if (!density.hasUniformVoxels())
+        throw InvalidArgument("the density grid of a tool must have uniform (cubic) voxels");
+    const double voxelSize = density.voxelSize()[0];
+    detail::requirePositive(voxelSize, "voxel_size");
+
+    // Block by block, reading leaves directly and tiles once per block (a tile covers at least
+    // a whole block), since a sculpted interior is mostly tiles.
+    auto grid = makeDensityGrid(voxelSize);
+    auto acc = density.getConstAccessor();
+    float values[kBlockSize];
+    for (const Coord& origin : blockOrigins(density.evalActiveVoxelBoundingBox())) {
+        const FloatLeaf* source = acc.probeConstLeaf(origin);
+        if (!source && !acc.isValueOn(origin)) continue;
+        for (int i = 0; i < kBlockSize; ++i) {
+            const bool on = source ? source->isValueOn(i) : true;
+            const float v = source ? source->getValue(i) : acc.getValue(origin);
+            if (on && !(std::isfinite(v) && v >= 0.0f))
+                throw InvalidArgument("tool densities must be finite and >= 0, got " + std::to_string(v) + " at "
+                                      + detail::describe((source ? source->offsetToGlobalCoord(i) : origin).asVec3d()));
+            values[i] = on ? std::min(v, 1.0f) : 0.0f;
+        }
+        if (auto leaf = makeDensityLeaf(origin, values)) grid->tree().addLeaf(leaf.release());
+    }
+    return Tool(grid);
+}
+
+Pose toIndexPose(const Pose& world, double voxelSize)
+{
+    requireValidPose(world);
+    detail::requirePositive(voxelSize, "voxel_size");
+    Pose index = world;
+    for (int a = 0; a < 3; ++a) {
+        const double voxels = world.translation[a] / voxelSize;
+        // Scaling by a power of two is exact, so the only rounding is to the quantum.
+        index.translation[a] = std::round(voxels / kIndexTranslationQuantum) * kIndexTranslationQuantum;
+    }
+    detail::requireFinite(index.translation, "pose.translation / voxel_size");
+    return index;
+}
+
+PlacedTool Tool::place(const Pose& pose) const { return placeInIndexSpace(toIndexPose(pose, mVoxelSize)); }
+
+PlacedTool Tool::placeInIndexSpace(const Pose& indexPose) const
+{
+    requireValidPose(indexPose);
+    const openvdb::Mat3d& r = indexPose.rotation;
+    const detail::ToolFields& fields = *mFields;
+    const Vec3d shift = indexPose.translation; // in voxels
+
+    // A clay index c maps to local index R^T (c - shift), stored relative to the fields' box.
+    // Steps along the clay's axes are the rows of R, so a translation adds whole numbers only.
+    const Vec3d boxMin = fields.box.min().asVec3d();
+    bool axisAligned = true;
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) axisAligned = axisAligned && r(i, j) == (i == j ? 1.0 : 0.0);
+    const Vec3d step[3] = {Vec3d(r(0, 0), r(0, 1), r(0, 2)), Vec3d(r(1, 0), r(1, 1), r(1, 2)),
+                           Vec3d(r(2, 0), r(2, 1), r(2, 2))};
+    const auto toLocal = [&](const Vec3d& c) {
+        const Vec3d d = c - shift;
+        return d[0] * step[0] + d[1] * step[1] + d[2] * step[2] - boxMin;
+    };
+    const auto toClay = [&](const Vec3d& local) { return r * local + shift; };
+
+    // The fields are 0 on and beyond the faces of their padded box.
+    const Vec3d extent(double(fields.nx - 1), double(fields.ny - 1), double(fields.nz - 1));
+    const auto boxOf = [](const Vec3d& lo, const Vec3d& hi, const auto& map) {
+        openvdb::BBoxd out;
+        for (int i = 0; i < 8; ++i)
+            out.expand(map(Vec3d(i & 1 ? hi[0] : lo[0], i & 2 ? hi[1] : lo[1], i & 4 ? hi[2] : lo[2])));
+        return out;
+    };
+    const openvdb::BBoxd posed = boxOf(boxMin, boxMin + extent, toClay);
+    const std::vector<Coord> origins =
+        blockOrigins(CoordBBox(Coord::floor(posed.min()), Coord::ceil(posed.max())));
+
+    std::vector<std::unique_ptr<FloatLeaf>> densityLeaves(origins.size());
+    std::vector<std::unique_ptr<Int32Leaf>> directionLeaves(origins.size());
+    // Each block is computed on its own from the read-only fields, so the result does not
+    // depend on how blocks are spread over threads; leaves enter the trees serially below.
+    using Range = tbb::blocked_range<std::size_t>;
+    tbb::parallel_for(Range(0, origins.size()), [&](const Range& range) {
+        constexpr int kPadded = kBlockDim + 2; // one more cell each side for central differences
+        float values[kBlockSize];
+        float distance[kPadded][kPadded][kPadded];
+        for (std::size_t b = range.begin(); b != range.end(); ++b) {
+            const Vec3d origin = origins[b].asVec3d();
+            const openvdb::BBoxd local = boxOf(origin, origin + Vec3d(kBlockDim - 1), toLocal);
+            if (local.max()[0] <= 0.0 || local.max()[1] <= 0.0 || local.max()[2] <= 0.0
+                || local.min()[0] >= extent[0] || local.min()[1] >= extent[1] || local.min()[2] >= extent[2])
+                continue;
+            const Vec3d base = toLocal(origin);
+            // Unrotated, a point's coordinates are base + (x, y, z) exactly, as the general sum gives them.
+            std::optional<detail::AxisAlignedLattice> lattice;
+            if (axisAligned) lattice.emplace(fields, base);
+            for (int x = 0; x < kBlockDim; ++x)
+                for (int y = 0; y < kBlockDim; ++y)
+                    for (int z = 0; z < kBlockDim; ++z)
+                        values[(x << 6) | (y << 3) | z] =
+                            lattice ? lattice->at(fields.density, x, y, z)
+                                    : fields.sample(fields.density, base + double(x) * step[0] + double(y) * step[1]
+                                                                        + double(z) * step[2]);
+            std::unique_ptr<FloatLeaf> densityLeaf = makeDensityLeaf(origins[b], values);
+            if (!densityLeaf) continue;
+
+            for (int x = 0; x < kPadded; ++x)
+                for (int y = 0; y < kPadded; ++y)
+                    for (int z = 0; z < kPadded; ++z)
+                        distance[x][y][z] =
+                            lattice ? lattice->at(fields.distance, x - 1, y - 1, z - 1)
+                                    : fields.sample(fields.distance, base + double(x - 1) * step[0]
+                                                                         + double(y - 1) * step[1]
+                                                                         + double(z - 1) * step[2]);
+            auto directionLeaf = std::make_unique<Int32Leaf>(origins[b], kAllToolDirections);
+            for (auto v = densityLeaf->cbeginValueOn(); v; ++v) {
+                const int i = int(v.pos()), x = (i >> 6) + 1, y = ((i >> 3) & 7) + 1, z = (i & 7) + 1;
+                // Outward: down the inward distance.
+                const Vec3d outward(0.5 * (distance[x - 1][y][z] - distance[x + 1][y][z]),
+                                    0.5 * (distance[x][y - 1][z] - distance[x][y + 1][z]),
+                                    0.5 * (distance[x][y][z - 1] - distance[x][y][z + 1]));
+                const double length = outward.length();
+                // The field rises by about one per voxel; a slope below 1e-3 is float rounding of
+                // the samples on a flat ridge or centre, not a direction.
+                int bits = kAllToolDirections;
+                if (length > 1e-3) {
+                    const Vec3d n = outward / length;
+                    bits = 0;
+                    for (int a = 0; a < 3; ++a) {
+                        if (n[a] > 0.5) bits |= 1 << (2 * a);
+                        if (n[a] < -0.5) bits |= 1 << (2 * a + 1);
+                    }
+                }
+                directionLeaf->setValueOn(i, bits);
+            }
+            densityLeaves[b] = std::move(densityLeaf);
+            directionLeaves[b] = std::move(directionLeaf);
+        }
+    });
+
+    PlacedTool placed;
+    placed.density = makeDensityGrid(mVoxelSize);
+    placed.directions = openvdb::Int32Grid::create(kAllToolDirections);
+    placed.directions->setTransform(placed.density->transform().copy());
+    placed.directions->setName("tool_directions");
+    for (std::size_t b = 0; b < origins.size(); ++b) {
+        if (!densityLeaves[b]) continue;
+        densityLeaves[b]->evalActiveBoundingBox(placed.bounds, true);
+        placed.density->tree().addLeaf(densityLeaves[b].release());
+        placed.directions->tree().addLeaf(directionLeaves[b].release());
+    }
+    return placed;
+}
+
+} // namespace vdbclay

@@ -1,0 +1,305 @@
+#include "tools/ToolRoom.h"
+
+#include <openvdb/tools/Prune.h>
+
+#include <algorithm>
+#include <bitset>
+#include <deque>
+#include <unordered_map>
+
+namespace vdbclay {
+namespace detail {
+
+ToolRoom::ToolRoom() = default;
+
+namespace {
+
+using openvdb::Coord;
+
+constexpr int kForbiddenShift = 6; // the state's forbidden directions, above its allowed ones
+/// The state of a cell no tool covers: every direction allowed, none forbidden.
+constexpr int kFreeState = kAllToolDirections;
+
+/// The neighbour along direction bit i (+x, -x, +y, -y, +z, -z).
+Coord neighbourAlong(const Coord& c, int i)
+{
+    Coord n = c;
+    n[i / 2] += i & 1 ? -1 : 1;
+    return n;
+}
+
+/// The directions opposite to those of `mask` (+x <-> -x, ...).
+int mirrored(int mask) { return ((mask & 0x15) << 1) | ((mask >> 1) & 0x15); }
+
+/// What a tool forbids at a cell where it allows `mask`: the directions into it (within 60
+/// degrees of its inward direction). Where it allows all six it knows no outward direction and
+/// forbids nothing.
+int forbiddenBy(int mask) { return mask == kAllToolDirections ? 0 : mirrored(mask); }
+
+/// Adds one tool to the room: density summed and clamped; in the state, the directions allowed
+/// by all covering tools so far and those forbidden by any.
+template<typename Visit>
+void addTool(const PlacedTool& tool, openvdb::FloatGrid::Accessor& density, openvdb::Int32Grid::Accessor& state,
+             Visit&& beforeWrite)
+{
+    auto toolDirections = tool.directions->getConstAccessor();
+    for (auto it = tool.density->cbeginValueOn(); it; ++it) {
+        const float v = *it;
+        if (!(v > 0.0f)) continue;
+        const Coord c = it.getCoord();
+        beforeWrite(c);
+        density.setValueOn(c, std::min(1.0f, density.getValue(c) + v));
+        const int mask = toolDirections.getValue(c) & kAllToolDirections;
+        const int s = state.getValue(c);
+        const int allowed = s & kAllToolDirections & mask;
+        const int forbidden = (s >> kForbiddenShift) | forbiddenBy(mask);
+        state.setValueOn(c, allowed | (forbidden << kForbiddenShift));
+    }
+}
+
+/// Writes the directions of the blocked cells (a tool cell of the state with no direction
+/// allowed by all its tools): those no covering tool forbids that step towards the nearest cell
+/// that is not blocked, by a breadth-first count of steps through blocked cells; with no such
+/// path, all those not forbidden, or all six if none is left. Unweighted shortest steps do not
+/// depend on the order of the cells.
+template<typename Visit>
+void resolveBlocked(const std::vector<Coord>& blocked, openvdb::Int32Grid::Accessor& state,
+                    openvdb::Int32Grid::Accessor& directions, Visit&& beforeWrite)
+{
+    if (blocked.empty()) return;
+    const auto isBlocked = [&](const Coord& c) {
+        int s;
+        return state.probeValue(c, s) && !(s & kAllToolDirections);
+    };
+    const auto candidates = [&](const Coord& c) { return ~(state.getValue(c) >> kForbiddenShift) & kAllToolDirections; };
+    openvdb::Int32Tree steps(0);
+    openvdb::tree::ValueAccessor<openvdb::Int32Tree> stepAcc(steps);
+    std::deque<Coord> queue;
+    for (const Coord& c : blocked) {
+        const int free = candidates(c);
+        for (int i = 0; i < 6; ++i)
+            if (((free >> i) & 1) && !isBlocked(neighbourAlong(c, i))) {
+                stepAcc.setValue(c, 1);
+                queue.push_back(c);
+                break;
+            }
+    }
+    while (!queue.empty()) {
+        const Coord c = queue.front();
+        queue.pop_front();
+        const int through = stepAcc.getValue(c) + 1;
+        for (int i = 0; i < 6; ++i) {
+            const Coord n = neighbourAlong(c, i);
+            // n may step to c along the opposite direction.
+            if (isBlocked(n) && !stepAcc.isValueOn(n) && ((candidates(n) >> (i ^ 1)) & 1)) {
+                stepAcc.setValue(n, through);
+                queue.push_back(n);
+            }
+        }
+    }
+    for (const Coord& c : blocked) {
+        const int free = candidates(c);
+        int mask = 0;
+        if (stepAcc.isValueOn(c)) {
+            const int here = stepAcc.getValue(c);
+            for (int i = 0; i < 6; ++i) {
+                if (!((free >> i) & 1)) continue;
+                const Coord n = neighbourAlong(c, i);
+                if (!isBlocked(n) || (stepAcc.isValueOn(n) && stepAcc.getValue(n) < here)) mask |= 1 << i;
+            }
+        } else {
+            mask = free ? free : kAllToolDirections;
+        }
+        beforeWrite(c);
+        directions.setValueOn(c, mask);
+    }
+}
+
+void sortUnique(std::vector<Coord>& cells)
+{
+    std::sort(cells.begin(), cells.end());
+    cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
+}
+
+} // namespace
+
+void ToolRoom::setSupports(const std::vector<const PlacedTool*>& supports)
+{
+    if (mBuilt && supports == mSupports) return;
+    mDensity = openvdb::FloatGrid::create(0.0f);
+    mState = openvdb::Int32Grid::create(kFreeState);
+    mSupport = openvdb::FloatGrid::create(0.0f);
+    mDirections = openvdb::Int32Grid::create(kAllToolDirections);
+    auto d = mDensity->getAccessor();
+    auto st = mState->getAccessor();
+    auto m = mDirections->getAccessor();
+    auto s = mSupport->getAccessor();
+    for (const PlacedTool* tool : supports) {
+        addTool(*tool, d, st, [](const Coord&) {});
+        for (auto it = tool->density->cbeginValueOn(); it; ++it)
+            if (*it > 0.0f) s.setValueOn(it.getCoord(), std::min(1.0f, s.getValue(it.getCoord()) + *it));
+    }
+    mSupportBlocked.clear();
+    for (auto it = mState->cbeginValueOn(); it; ++it) {
+        const int allowed = *it & kAllToolDirections;
+        if (allowed) m.setValueOn(it.getCoord(), allowed);
+        else mSupportBlocked.push_back(it.getCoord());
+    }
+    resolveBlocked(mSupportBlocked, st, m, [](const Coord&) {});
+    mSupports = supports;
+    mBuilt = true;
+    mAnySupport = mSupport->activeVoxelCount() > 0;
+    mSupportLeaves = mDensity->tree().leafCount();
+}
+
+PlacedTool ToolRoom::combined() const
+{
+    PlacedTool out;
+    out.density = mDensity;
+    out.directions = mDirections;
+    return out;
+}
+
+namespace {
+
+template<typename GridT>
+using LeafOf = typename GridT::TreeType::LeafNodeType;
+
+template<typename GridT, typename SavedT>
+void saveBlock(typename GridT::Accessor& acc, const Coord& origin, SavedT& saved)
+{
+    if (const auto* leaf = acc.probeConstLeaf(origin)) saved.leaf = std::make_unique<LeafOf<GridT>>(*leaf);
+    else saved.on = acc.probeValue(origin, saved.value);
+}
+
+template<typename GridT, typename SavedT>
+void restoreBlock(typename GridT::Accessor& acc, const Coord& origin, const SavedT& saved)
+{
+    auto* leaf = acc.touchLeaf(origin);
+    if (saved.leaf) {
+        leaf->buffer() = saved.leaf->buffer();
+        leaf->setValueMask(saved.leaf->getValueMask());
+    } else {
+        leaf->fill(saved.value, saved.on);
+    }
+}
+
+} // namespace
+
+void ToolRoom::Overlay::save(const Coord& cell)
+{
+    const Coord origin = cell & ~(openvdb::FloatTree::LeafNodeType::DIM - 1);
+    if (origin == mLastSaved) return;
+    mLastSaved = origin;
+    if (!mSavedAt.emplace(origin, mSaved.size()).second) return;
+    Saved s;
+    s.origin = origin;
+    auto d = mRoom.mDensity->getAccessor();
+    auto st = mRoom.mState->getAccessor();
+    auto m = mRoom.mDirections->getAccessor();
+    saveBlock<openvdb::FloatGrid>(d, origin, s.density);
+    saveBlock<openvdb::Int32Grid>(st, origin, s.state);
+    saveBlock<openvdb::Int32Grid>(m, origin, s.directions);
+    mSaved.push_back(std::move(s));
+}
+
+ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>& moving) : mRoom(room)
+{
+    // Block by block: each block of the room is saved whole before its first write, and a tool's
+    // leaf is written through the room's leaves. The arithmetic per cell is addTool's.
+    auto d = room.mDensity->getAccessor();
+    auto st = room.mState->getAccessor();
+    auto m = room.mDirections->getAccessor();
+    const auto saveCell = [&](const Coord& c) { save(c); };
+    std::vector<std::pair<Coord, std::bitset<512>>> touchedBlocks; // in the order first written
+    std::unordered_map<Coord, std::size_t> touchedAt;
+    const auto touchedIn = [&](const Coord& origin) -> std::bitset<512>& {
+        const auto [at, fresh] = touchedAt.emplace(origin, touchedBlocks.size());
+        if (fresh) touchedBlocks.emplace_back(origin, std::bitset<512>());
+        return touchedBlocks[at->second].second;
+    };
+    for (const PlacedTool* tool : moving) {
+        if (tool->density->tree().activeTileCount() > 0) { // placed tools have leaves only; others cell by cell
+            addTool(*tool, d, st, [&](const Coord& c) {
+                save(c);
+                touchedIn(c & ~7)[openvdb::FloatTree::LeafNodeType::coordToOffset(c)] = true;
+            });
+            continue;
+        }
+        auto toolDirections = tool->directions->getConstAccessor();
+        for (auto leaf = tool->density->tree().cbeginLeaf(); leaf; ++leaf) {
+            const Coord origin = leaf->origin();
+            const auto* directionLeaf = toolDirections.probeConstLeaf(origin);
+            auto* densityLeaf = static_cast<openvdb::FloatTree::LeafNodeType*>(nullptr);
+            auto* stateLeaf = static_cast<openvdb::Int32Tree::LeafNodeType*>(nullptr);
+            std::bitset<512>* touched = nullptr;
+            for (auto v = leaf->cbeginValueOn(); v; ++v) {
+                const float value = *v;
+                if (!(value > 0.0f)) continue;
+                if (!touched) {
+                    save(origin);
+                    densityLeaf = d.touchLeaf(origin);
+                    stateLeaf = st.touchLeaf(origin);
+                    touched = &touchedIn(origin);
+                }
+                const openvdb::Index i = v.pos();
+                densityLeaf->setValueOn(i, std::min(1.0f, densityLeaf->getValue(i) + value));
+                const int mask = (directionLeaf ? directionLeaf->getValue(i) : toolDirections.getValue(v.getCoord()))
+                                 & kAllToolDirections;
+                const int s = stateLeaf->getValue(i);
+                const int allowed = s & kAllToolDirections & mask;
+                const int forbidden = (s >> kForbiddenShift) | forbiddenBy(mask);
+                stateLeaf->setValueOn(i, allowed | (forbidden << kForbiddenShift));
+                (*touched)[i] = true;
+            }
+        }
+    }
+    // A tool added to a cell only narrows what its tools allow and widens what they forbid, so
+    // the supports' blocked cells stay blocked; the search runs again when a moving tool covers a
+    // blocked cell, since the paths through the contact may then change.
+    std::vector<Coord> blocked;
+    for (const auto& [origin, cells] : touchedBlocks) {
+        const auto* stateLeaf = st.probeConstLeaf(origin);
+        auto* directionLeaf = m.touchLeaf(origin);
+        for (openvdb::Index i = 0; i < 512; ++i) {
+            if (!cells[i]) continue;
+            const int allowed = stateLeaf->getValue(i) & kAllToolDirections;
+            if (allowed) directionLeaf->setValueOn(i, allowed);
+            else blocked.push_back(directionLeaf->offsetToGlobalCoord(i));
+        }
+    }
+    if (blocked.empty()) return;
+    blocked.insert(blocked.end(), room.mSupportBlocked.begin(), room.mSupportBlocked.end());
+    sortUnique(blocked);
+    resolveBlocked(blocked, st, m, saveCell);
+}
+
+ToolRoom::Overlay::~Overlay()
+{
+    auto d = mRoom.mDensity->getAccessor();
+    auto st = mRoom.mState->getAccessor();
+    auto m = mRoom.mDirections->getAccessor();
+    for (const Saved& s : mSaved) {
+        restoreBlock<openvdb::FloatGrid>(d, s.origin, s.density);
+        restoreBlock<openvdb::Int32Grid>(st, s.origin, s.state);
+        restoreBlock<openvdb::Int32Grid>(m, s.origin, s.directions);
+    }
+    // The leaves the moving tools made stay behind, empty; drop them once they outnumber the
+    // supports' own, so that a tool wandering far does not grow the room for ever.
+    if (mRoom.mDensity->tree().leafCount() > 2 * mRoom.mSupportLeaves + 256) {
+        openvdb::tools::pruneInactive(mRoom.mDensity->tree());
+        openvdb::tools::pruneInactive(mRoom.mState->tree());
+        openvdb::tools::pruneInactive(mRoom.mDirections->tree());
+    }
+}
+
+} // namespace detail
+
+PlacedTool overlayTools(const std::vector<const PlacedTool*>& tools)
+{
+    detail::ToolRoom room;
+    room.setSupports(tools);
+    return room.combined();
+}
+
+} // namespace vdbclay

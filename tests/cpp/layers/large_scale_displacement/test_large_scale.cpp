@@ -1,0 +1,338 @@
+// Layer 1, large-scale displacement (§3.1): against the dense reference, and its own figures.
+#include "layers/large_scale_displacement/DenseLargeScale.h"
+#include "SceneFixtures.h"
+
+#include "vdbclay/core/Errors.h"
+#include "vdbclay/layers/large_scale_displacement/LargeScaleDisplacement.h"
+
+using namespace vdbclay;
+using namespace vdbclay::testing;
+using namespace vdbclay::reference;
+using openvdb::Coord;
+using openvdb::Vec3d;
+
+namespace {
+
+struct Case {
+    unsigned seed;
+    int movingTools;
+    bool support, fixedCells;
+    double fluidity, offset;
+    Splat splat = Splat::Cell;
+    // The first tool beside the block, mostly outside the clay's box on its low side along y: only
+    // the cells it touches hold to it, not the block's face under its whole cross-section.
+    bool beside = false;
+};
+
+float ball(const Vec3d& p, const Vec3d& c, double r)
+{
+    return float(std::clamp(0.5 - ((p - c).length() - r), 0.0, 1.0));
+}
+
+} // namespace
+
+class LargeScaleVsDense : public ::testing::TestWithParam<Case> {};
+
+TEST_P(LargeScaleVsDense, AgreesBitForBit)
+{
+    const Case k = GetParam();
+    const DenseBox box{22, 22, 22};
+    std::mt19937 rng(k.seed);
+    std::uniform_real_distribution<float> density(0.2f, 1.0f);
+    std::uniform_real_distribution<double> jitter(-0.4, 0.4);
+    // A lumpy block of random densities, away from the box's faces.
+    std::vector<float> clay(box.size(), 0.0f);
+    for (int x = 5; x < 17; ++x)
+        for (int y = 5; y < 17; ++y)
+            for (int z = 4; z < 14; ++z) clay[box.at(x, y, z)] = density(rng);
+    std::vector<DenseMovingTool> tools;
+    for (int i = 0; i < k.movingTools; ++i) {
+        const bool beside = k.beside && i == 0;
+        DenseMovingTool t{std::vector<float>(box.size(), 0.0f),
+                          beside ? Vec3d(jitter(rng), 0.35 + 0.1 * jitter(rng), jitter(rng))
+                                 : Vec3d(0.3 * (i ? -1 : 1) + jitter(rng), jitter(rng), -0.35 + 0.1 * jitter(rng))};
+        const Vec3d centre = beside ? Vec3d(11.0 + jitter(rng), 1.0, 9.0) : Vec3d(i ? 14.0 : 8.0, 11.0 + jitter(rng), 14.5);
+        const double radius = beside ? 4.5 : 2.5;
+        for (int x = 0; x < box.nx; ++x)
+            for (int y = 0; y < box.ny; ++y)
+                for (int z = 0; z < box.nz; ++z) t.density[box.at(x, y, z)] = ball(Vec3d(x, y, z), centre, radius);
+        tools.push_back(std::move(t));
+    }
+    std::vector<float> support(box.size(), 0.0f);
+    if (k.support)
+        for (int x = 3; x < 19; ++x)
+            for (int y = 3; y < 19; ++y) support[box.at(x, y, 3)] = 1.0f;
+    std::vector<char> fixed(box.size(), 0);
+    if (k.fixedCells)
+        for (int y = 5; y < 17; ++y)
+            for (int z = 4; z < 8; ++z) fixed[box.at(5, y, z)] = fixed[box.at(6, y, z)] = 1;
+
+    // The sparse layer on the same input.
+    auto grid = toSparse(box, clay);
+    std::vector<openvdb::FloatGrid::Ptr> toolGrids;
+    std::vector<MovingToolField> fields;
+    for (const auto& t : tools) {
+        toolGrids.push_back(toSparse(box, t.density));
+        const Vec3d delta = t.displacement;
+        fields.push_back({toolGrids.back().get(), [delta](const Vec3d&) { return delta; }});
+    }
+    auto supportGrid = toSparse(box, support);
+    auto fixedGrid = openvdb::BoolGrid::create(false);
+    for (int x = 0; x < box.nx; ++x)
+        for (int y = 0; y < box.ny; ++y)
+            for (int z = 0; z < box.nz; ++z)
+                if (fixed[box.at(x, y, z)]) fixedGrid->tree().setValueOn(Coord(x, y, z), true);
+    LargeScaleParams params;
+    params.fluidity = k.fluidity;
+    params.distanceOffset = k.offset;
+    params.splat = k.splat;
+    const double massBefore = densitySum(*grid);
+    const LargeScaleStats stats = displaceLargeScale(*grid, fields, k.support ? supportGrid.get() : nullptr,
+                                                     k.fixedCells ? fixedGrid.get() : nullptr, params);
+
+    denseLargeScale(box, clay, tools, support, fixed, k.fluidity, k.offset, float(params.borderDensity), k.splat);
+    const Clay sparse = Clay::fromGrid(grid);
+    const auto result = sparse.toDense(Coord(0), Coord(21));
+    std::size_t differing = 0;
+    for (std::size_t i = 0; i < box.size(); ++i) differing += !sameBits(result[i], clay[i]);
+    EXPECT_EQ(differing, 0u);
+    EXPECT_GT(stats.cellsMoved, 100u);
+    expectRelativelyNear(densitySum(*grid), massBefore, 1e-6);
+}
+
+INSTANTIATE_TEST_SUITE_P(RandomBlocks, LargeScaleVsDense,
+                         ::testing::Values(Case{1, 1, true, false, 1.0, 0.0}, Case{2, 1, false, true, 1.0, 0.0},
+                                           Case{3, 1, true, true, 0.5, 0.0}, Case{4, 1, true, false, 1.0, 2.0},
+                                           Case{5, 2, false, false, 1.0, 0.0}, Case{6, 2, true, true, 0.8, 1.0},
+                                           Case{7, 1, false, false, 1.0, 0.0},
+                                           Case{8, 1, true, false, 1.0, 0.0, Splat::Point},
+                                           Case{9, 2, true, true, 0.8, 1.0, Splat::Point},
+                                           Case{10, 1, false, false, 1.0, 0.0, Splat::Point},
+                                           Case{11, 1, true, false, 1.0, 0.0, Splat::Cell, true},
+                                           Case{12, 2, false, true, 0.8, 0.0, Splat::Point, true}));
+
+TEST(LargeScale, WithoutSupportThePieceMovesRigidly)
+{
+    // One tool and nothing holding the clay: every reached cell moves by the tool's motion.
+    Clay clay;
+    clay.addBox(Vec3d(0.5, 0.5, 0.5), Vec3d(8.5, 8.5, 8.5));
+    auto grid = clay.grid().deepCopy();
+    auto tool = openvdb::FloatGrid::create(0.0f);
+    tool->tree().setValueOn(Coord(4, 4, 9), 1.0f);
+    const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(1.0, 0.0, 0.0); }}};
+    displaceLargeScale(*grid, fields, nullptr, nullptr, LargeScaleParams{});
+    const Clay moved = Clay::fromGrid(grid);
+    for (int x = 1; x <= 8; ++x)
+        EXPECT_EQ(moved.sample({Vec3d(x + 1, 4, 4)})[0], clay.sample({Vec3d(x, 4, 4)})[0]) << x;
+}
+
+TEST(LargeScale, TheSupportHoldsAndTheMiddleMovesPartway)
+{
+    // A column pressed from the top on a support: the top moves with the tool, the bottom stays,
+    // and in between the displacement falls with the pseudo-distance (k-rule).
+    Clay clay;
+    clay.addBox(Vec3d(-1.5, -1.5, 0.5), Vec3d(1.5, 1.5, 20.5));
+    auto grid = clay.grid().deepCopy();
+    auto tool = openvdb::FloatGrid::create(0.0f), support = openvdb::FloatGrid::create(0.0f);
+    for (int x = -2; x <= 2; ++x)
+        for (int y = -2; y <= 2; ++y) {
+            tool->tree().setValueOn(Coord(x, y, 21), 1.0f);
+            support->tree().setValueOn(Coord(x, y, 0), 1.0f);
+        }
+    const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.0, 0.0, -0.5); }}};
+    std::vector<Coord> touched;
+    displaceLargeScale(*grid, fields, support.get(), nullptr, LargeScaleParams{}, &touched);
+    EXPECT_FALSE(touched.empty());
+    const Clay moved = Clay::fromGrid(grid);
+    // Cell 20 (attached to the tool) moved 0.5 down: half of it left for cell 19.
+    EXPECT_NEAR(moved.sample({Vec3d(0, 0, 20.0)})[0], 0.5f, 1e-5f);
+    // Cell 1 (attached to the support) kept its matter, and received some from above.
+    EXPECT_GE(moved.sample({Vec3d(0, 0, 1.0)})[0], 1.0f);
+    // On average the column moved by about half the tool's motion: the k-rule interpolates
+    // from 0.5 at the tool to 0 at the support.
+    const double drop = centroid(clay, Coord(-3, -3, -2), Coord(3, 3, 24)).z()
+                        - centroid(moved, Coord(-3, -3, -2), Coord(3, 3, 24)).z();
+    EXPECT_GT(drop, 0.15);
+    EXPECT_LT(drop, 0.35);
+    expectRelativelyNear(moved.mass(), clay.mass(), 1e-6);
+}
+
+namespace {
+
+/// The densities along the middle row (y = z = 0) of a bar x in [0, 39], 3 x 3 thick, after one
+/// step of layer 1 alone: tools holding its two ends pull it apart, the left end by 0.1 voxel
+/// and the right by 0.3, so the k-rule stretches it evenly and the flow stands still a quarter
+/// of the way along.
+std::vector<float> pulledBarRow(Splat splat)
+{
+    Clay clay;
+    clay.addBox(Vec3d(-0.5, -1.5, -1.5), Vec3d(39.5, 1.5, 1.5));
+    auto grid = clay.grid().deepCopy();
+    auto left = openvdb::FloatGrid::create(0.0f), right = openvdb::FloatGrid::create(0.0f);
+    for (int y = -2; y <= 2; ++y)
+        for (int z = -2; z <= 2; ++z) {
+            left->tree().setValueOn(Coord(-1, y, z), 1.0f);
+            right->tree().setValueOn(Coord(40, y, z), 1.0f);
+        }
+    const std::vector<MovingToolField> fields{{left.get(), [](const Vec3d&) { return Vec3d(-0.1, 0.0, 0.0); }},
+                                              {right.get(), [](const Vec3d&) { return Vec3d(0.3, 0.0, 0.0); }}};
+    LargeScaleParams params;
+    params.splat = splat;
+    const double massBefore = densitySum(*grid);
+    displaceLargeScale(*grid, fields, nullptr, nullptr, params);
+    expectRelativelyNear(densitySum(*grid), massBefore, 1e-6);
+    std::vector<float> row;
+    auto acc = grid->getConstAccessor();
+    for (int x = 0; x < 40; ++x) row.push_back(acc.getValue(Coord(x, 0, 0)));
+    return row;
+}
+
+} // namespace
+
+TEST(LargeScale, AStretchedBarDilutesEvenlyUnderTheCellSplatWhereThePointSplatKeepsAFullCell)
+{
+    // The bar is 40 long and grows by 0.4: a cell inside should hold about 1 / 1.01. The point
+    // splat leaves the cell whose displacement is nearly 0 almost full and its neighbours, which
+    // move away, diluted; the cell splat stretches each cell's box by the same 1% and dilutes
+    // all alike. (Cells 0 to 4 and 35 to 39 are near the ends, where the k-rule bends.)
+    const auto spread = [](const std::vector<float>& row) {
+        const auto [lo, hi] = std::minmax_element(row.begin() + 5, row.end() - 5);
+        return std::make_pair(*lo, *hi);
+    };
+    const auto [pointLow, pointHigh] = spread(pulledBarRow(Splat::Point));
+    const auto [cellLow, cellHigh] = spread(pulledBarRow(Splat::Cell));
+    std::cout << "[ figures  ] pulled bar's inner row: point splat " << pointLow << " to " << pointHigh
+              << ", cell splat " << cellLow << " to " << cellHigh << "\n";
+    EXPECT_GT(pointHigh, 0.995f);
+    EXPECT_GT(pointHigh - pointLow, 0.005f);
+    EXPECT_NEAR(cellHigh, 1.0f / 1.01f, 2e-3f);
+    EXPECT_NEAR(cellLow, 1.0f / 1.01f, 2e-3f);
+}
+
+TEST(LargeScale, UnderARigidMotionTheCellSplatIsThePointSplat)
+{
+    // With no support the piece moves rigidly: every box keeps its length of 1, and a unit box
+    // shares its matter as the trilinear weights do (to rounding).
+    Clay clay;
+    clay.addSphere(Vec3d(0.2, -0.3, 0.1), 5.0);
+    auto tool = openvdb::FloatGrid::create(0.0f);
+    tool->tree().setValueOn(Coord(0, 0, 6), 1.0f);
+    const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.3, -0.45, 0.2); }}};
+    std::vector<openvdb::FloatGrid::Ptr> results;
+    for (Splat splat : {Splat::Point, Splat::Cell}) {
+        LargeScaleParams params;
+        params.splat = splat;
+        results.push_back(clay.grid().deepCopy());
+        displaceLargeScale(*results.back(), fields, nullptr, nullptr, params);
+    }
+    const auto point = Clay::fromGrid(results[0]).toDense(Coord(-8), Coord(8));
+    const auto cell = Clay::fromGrid(results[1]).toDense(Coord(-8), Coord(8));
+    float largest = 0.0f;
+    for (std::size_t i = 0; i < point.size(); ++i) largest = std::max(largest, std::abs(point[i] - cell[i]));
+    EXPECT_LT(largest, 1e-6f);
+    EXPECT_GT(densitySum(*results[1]), 400.0);
+}
+
+TEST(LargeScale, BadParametersAreRefusedBeforeTheGridChanges)
+{
+    Clay clay = makeSphere(4.0);
+    auto grid = clay.grid().deepCopy();
+    auto tool = openvdb::FloatGrid::create(0.0f);
+    tool->tree().setValueOn(Coord(0, 0, 4), 1.0f);
+    const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.0, 0.0, -0.5); }}};
+    for (auto change : std::vector<std::function<void(LargeScaleParams&)>>{
+             [](LargeScaleParams& p) { p.fluidity = 1.5; }, [](LargeScaleParams& p) { p.fluidity = -0.1; },
+             [](LargeScaleParams& p) { p.distanceOffset = -1.0; },
+             [](LargeScaleParams& p) { p.borderDensity = std::numeric_limits<double>::quiet_NaN(); },
+             [](LargeScaleParams& p) { p.reach = 0.0; }, [](LargeScaleParams& p) { p.reach = -3.0; },
+             [](LargeScaleParams& p) { p.reach = std::numeric_limits<double>::quiet_NaN(); }}) {
+        LargeScaleParams p;
+        change(p);
+        EXPECT_THROW(displaceLargeScale(*grid, fields, nullptr, nullptr, p), InvalidArgument);
+        expectSameDensity(*grid, clay.grid());
+    }
+    const std::vector<MovingToolField> broken{{nullptr, {}}};
+    EXPECT_THROW(displaceLargeScale(*grid, broken, nullptr, nullptr, LargeScaleParams{}), InvalidArgument);
+}
+
+namespace {
+
+/// A flat block [-half, half]^2 x [0, height] on a support plane at z = 0, pressed at the centre
+/// of its top by a 5x5 tool moving down by 0.5: one layer-1 step with `params`.
+struct LocalPress {
+    Clay clay;
+    openvdb::FloatGrid::Ptr grid;
+    LargeScaleStats stats;
+
+    LocalPress(int half, int height, const LargeScaleParams& params)
+    {
+        clay.addBox(Vec3d(-half + 0.5, -half + 0.5, 0.5), Vec3d(half - 0.5, half - 0.5, height + 0.5));
+        grid = clay.grid().deepCopy();
+        auto tool = openvdb::FloatGrid::create(0.0f), support = openvdb::FloatGrid::create(0.0f);
+        for (int x = -2; x <= 2; ++x)
+            for (int y = -2; y <= 2; ++y) tool->tree().setValueOn(Coord(x, y, height + 1), 1.0f);
+        support->tree().fill(openvdb::CoordBBox(Coord(-half - 1, -half - 1, 0), Coord(half + 1, half + 1, 0)), 1.0f);
+        const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.0, 0.0, -0.5); }}};
+        stats = displaceLargeScale(*grid, fields, support.get(), nullptr, params);
+    }
+    float at(int x, int y, int z) const { return grid->tree().getValue(Coord(x, y, z)); }
+    float before(int x, int y, int z) const { return clay.grid().tree().getValue(Coord(x, y, z)); }
+};
+
+LargeScaleParams withReach(double reach)
+{
+    LargeScaleParams p;
+    p.reach = reach;
+    return p;
+}
+
+} // namespace
+
+TEST(LargeScaleReach, MatterBeyondTheReachDoesNotMoveAndNearMatterMovesWithTheTool)
+{
+    const double reach = 8.0;
+    const LocalPress press(20, 16, withReach(reach));
+    const double mass = press.clay.mass();
+    expectRelativelyNear(Clay::fromGrid(press.grid).mass(), mass, 1e-6);
+    // Right under the tool the top moved down with it: half the cell left for the one below.
+    EXPECT_NEAR(press.at(0, 0, 16), 0.5f, 1e-3f);
+    // Every cell farther than the reach (plus the splat's one voxel) kept its density exactly.
+    std::size_t checked = 0, moved = 0;
+    for (int x = -19; x <= 19; ++x)
+        for (int y = -19; y <= 19; ++y)
+            for (int z = 1; z <= 16; ++z) {
+                // Pseudo-distance through full clay is at least the Manhattan distance to the tool's cells.
+                const int manhattan = std::max(0, std::abs(x) - 2) + std::max(0, std::abs(y) - 2) + (16 - z);
+                if (manhattan <= reach + 1) continue;
+                ++checked;
+                if (press.at(x, y, z) != press.before(x, y, z)) ++moved;
+            }
+    EXPECT_GT(checked, 10000u);
+    EXPECT_EQ(moved, 0u);
+}
+
+TEST(LargeScaleReach, TheCellsVisitedDoNotGrowWithTheBlock)
+{
+    // The same press on a block four times as wide: the propagation stops at the reach, so it
+    // reaches and moves exactly the same cells.
+    const LocalPress small(12, 12, withReach(6.0)), large(48, 12, withReach(6.0));
+    EXPECT_GT(small.stats.cellsReached, 100u);
+    EXPECT_EQ(small.stats.cellsReached, large.stats.cellsReached);
+    EXPECT_EQ(small.stats.cellsMoved, large.stats.cellsMoved);
+    // With the paper's rule (no fading) the propagation covers the whole block instead.
+    const LocalPress global(48, 12, LargeScaleParams{});
+    EXPECT_GT(global.stats.cellsReached, 20 * large.stats.cellsReached);
+}
+
+TEST(LargeScaleReach, AVeryLongReachGivesThePapersRule)
+{
+    // A reach far beyond the block fades by less than 1e-9: the local computation of the
+    // support's field then sees the whole block, and the result is the paper's.
+    const LocalPress paper(6, 10, LargeScaleParams{}), local(6, 10, withReach(1e6));
+    EXPECT_EQ(paper.stats.cellsReached, local.stats.cellsReached);
+    float worst = 0.0f;
+    for (auto it = paper.grid->cbeginValueOn(); it; ++it)
+        worst = std::max(worst, std::abs(*it - local.grid->tree().getValue(it.getCoord())));
+    EXPECT_LT(worst, 1e-5f);
+    EXPECT_EQ(paper.grid->activeVoxelCount(), local.grid->activeVoxelCount());
+}

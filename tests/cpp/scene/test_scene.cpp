@@ -1,0 +1,634 @@
+// The deformation model through the scene (paper §3 and §5): the paper's results as figures.
+#include "SceneFixtures.h"
+
+#include "vdbclay/core/Errors.h"
+#include "vdbclay/scene/Layers.h"
+
+#include <tbb/global_control.h>
+
+using namespace vdbclay;
+using namespace vdbclay::testing;
+using openvdb::Coord;
+using openvdb::Vec3d;
+
+namespace {
+
+/// A block [-16, 16) x [-16, 16) x [0, 16) resting on a static box support.
+struct PressScene {
+    Clay clay;
+    Scene scene{clay};
+    ToolId finger;
+    static constexpr double kRadius = 5.0, kTop = 15.5;
+
+    explicit PressScene(double fluidity = 1.0, double reach = std::numeric_limits<double>::infinity())
+    {
+        auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(scene.layer(0));
+        LargeScaleParams p = large.params();
+        p.fluidity = fluidity;
+        p.reach = reach;
+        large.setParams(p);
+        clay.addBox(Vec3d(-15.5, -15.5, -0.5), Vec3d(15.5, 15.5, kTop));
+        scene.addTool(Tool::box(Vec3d(-20, -20, -4), Vec3d(20, 20, -0.5), 1.0), Pose{}, true);
+        finger = scene.addTool(Tool::sphere(kRadius, 1.0), at(0, 0, kTop + kRadius + 0.5));
+    }
+    /// Presses the finger down to `depth` below the top surface, 0.25 voxel a step.
+    void pressTo(double depth)
+    {
+        for (double z = kTop + kRadius + 0.5 - 0.25; z >= kTop + kRadius - depth - 1e-9; z -= 0.25)
+            scene.moveTool(finger, at(0, 0, z));
+    }
+};
+
+} // namespace
+
+TEST(Scene, PressInFluidClayLeavesADentOfThePressedDepthAndARaisedRim)
+{
+    // Prints are made with fluid clay (§5.3): the matter the finger displaces is pushed out by
+    // the mass-conservation layer alone.
+    PressScene press(0.0);
+    double before[31][31];
+    for (int x = -15; x <= 15; ++x)
+        for (int y = -15; y <= 15; ++y) before[x + 15][y + 15] = surfaceHeight(press.clay, x, y, -2, 30);
+    const double mass = press.clay.mass();
+    const double depth = 4.0;
+    press.pressTo(depth);
+    expectRelativelyNear(press.clay.mass(), mass, 1e-6);
+    // The dent: the surface under the finger sits at the finger's lowest point.
+    const double bottom = press.kTop - depth;
+    EXPECT_NEAR(surfaceHeight(press.clay, 0, 0, -2, 30), bottom, 1.0);
+    // The rim: around the finger the surface rose above where it was.
+    double rimRise = -1e9, dentVolume = 0.0, rimVolume = 0.0;
+    for (int x = -15; x <= 15; ++x)
+        for (int y = -15; y <= 15; ++y) {
+            const double change = surfaceHeight(press.clay, x, y, -2, 30) - before[x + 15][y + 15];
+            const double r = std::sqrt(double(x * x + y * y));
+            if (r > PressScene::kRadius + 0.5 && r < PressScene::kRadius + 4.0) rimRise = std::max(rimRise, change);
+            if (change < 0.0) dentVolume -= change;
+            else rimVolume += change;
+        }
+    std::cout << "[ figures  ] press: centre " << surfaceHeight(press.clay, 0, 0, -2, 30) << " (top " << press.kTop
+              << "), rim rise " << rimRise << ", dent volume " << dentVolume << ", rim volume " << rimVolume
+              << ", rim / dent " << rimVolume / dentVolume << "\n";
+    EXPECT_GT(rimRise, 2.0);
+    // The volumes are the fall and the rise of the iso surface, summed over the columns of the
+    // block's top. The relaxation sends the excess to the closest room, the surface by the finger,
+    // so the rim holds most of the dent's volume (the paper's equal shares, routeRadius 0, let
+    // it random-walk through the whole block: 0.37).
+    EXPECT_GT(rimVolume, 0.8 * dentVolume);
+    EXPECT_LT(rimVolume, 1.05 * dentVolume);
+}
+
+TEST(Scene, PressInDryClayWithAReachDentsLocallyAndLeavesTheFarSurface)
+{
+    // Dry clay (fluidity 1) under the paper's k-rule moves the whole top of the block with the
+    // finger; with a short reach, the press is local: a dent of the pressed depth, the surface
+    // far from the finger where it was (up to the block's swelling under the 1.01 threshold,
+    // 0.01 x its 16 voxels of height) and a rim by the finger.
+    PressScene press(1.0, 0.6 * PressScene::kRadius);
+    const double mass = press.clay.mass();
+    const double depth = 4.0;
+    press.pressTo(depth);
+    expectRelativelyNear(press.clay.mass(), mass, 1e-6);
+    const double centre = surfaceHeight(press.clay, 0, 0, -2, 30);
+    EXPECT_NEAR(centre, press.kTop - depth, 1.0);
+    double rimRise = -1e9, farChange = 0.0;
+    for (int x = -15; x <= 15; ++x)
+        for (int y = -15; y <= 15; ++y) {
+            const double change = surfaceHeight(press.clay, x, y, -2, 30) - press.kTop;
+            const double r = std::sqrt(double(x * x + y * y));
+            if (r > PressScene::kRadius + 0.5 && r < PressScene::kRadius + 4.0) rimRise = std::max(rimRise, change);
+            if (r > 3.0 * PressScene::kRadius && std::abs(x) < 15 && std::abs(y) < 15)
+                farChange = std::max(farChange, std::abs(change));
+        }
+    std::cout << "[ figures  ] dry press with reach: centre " << centre << " (top " << press.kTop << "), rim rise "
+              << rimRise << ", largest change beyond 3 radii " << farChange << "\n";
+    EXPECT_GT(rimRise, 1.0);
+    EXPECT_LT(farChange, 0.2);
+    // Without the reach the same press sinks the far surface too (the paper's rule).
+    PressScene global(1.0);
+    global.pressTo(depth);
+    const double farGlobal = press.kTop - surfaceHeight(global.clay, 14, 0, -2, 30);
+    std::cout << "[ figures  ] dry press, paper's rule: the surface 14 voxels away sank " << farGlobal << "\n";
+    EXPECT_GT(farGlobal, 3.0 * farChange);
+}
+
+TEST(Scene, NoMatterStaysInsideAToolsCore)
+{
+    PressScene press;
+    press.pressTo(3.0);
+    const auto& pose = press.scene.pose(press.finger);
+    // Cells at least a voxel inside the sphere's surface are full of tool: no clay there.
+    double inside = 0.0;
+    const auto d = press.clay.toDense(Coord(-6, -6, 6), Coord(6, 6, 24));
+    for (int x = -6; x <= 6; ++x)
+        for (int y = -6; y <= 6; ++y)
+            for (int z = 6; z <= 24; ++z) {
+                const Vec3d p(x, y, z);
+                if ((p - pose.translation).length() < PressScene::kRadius - 1.0)
+                    inside += d[((std::size_t(x + 6) * 13) + (y + 6)) * 19 + (z - 6)];
+            }
+    EXPECT_LT(inside, 0.05);
+}
+
+TEST(Scene, BendMovesTheFreeEndAndKeepsTheHeldEndAndTheLength)
+{
+    // A bar along x, its first 8 voxels held; a finger pushes the free end sideways (+y).
+    Clay clay;
+    clay.addBox(Vec3d(-0.5, -3.5, -3.5), Vec3d(47.5, 2.5, 2.5));
+    Scene scene(clay);
+    scene.fixBox(Vec3d(-1.0, -4.0, -4.0), Vec3d(7.5, 3.0, 3.0));
+    const ToolId finger = scene.addTool(Tool::sphere(3.0, 1.0), at(44.0, -7.0, -0.5));
+    const Vec3d heldBefore = centroid(clay, Coord(-2, -20, -8), Coord(7, 20, 8));
+    const Vec3d freeBefore = centroid(clay, Coord(40, -20, -8), Coord(50, 20, 8));
+    expectMassKeptOver(clay, 48, 1e-6, [&](int i) { scene.moveTool(finger, at(44.0, -7.0 + 0.25 * (i + 1), -0.5)); });
+    const Vec3d heldAfter = centroid(clay, Coord(-2, -20, -8), Coord(7, 20, 8));
+    const Vec3d freeAfter = centroid(clay, Coord(36, -20, -8), Coord(56, 30, 8));
+    std::cout << "[ figures  ] bend: free end y " << freeBefore.y() << " -> " << freeAfter.y() << ", held end y "
+              << heldBefore.y() << " -> " << heldAfter.y() << "\n";
+    EXPECT_GT(freeAfter.y() - freeBefore.y(), 4.0);   // the free end followed the finger
+    EXPECT_LT(std::abs(heldAfter.y() - heldBefore.y()), 0.25); // the held end stayed
+    EXPECT_EQ(countComponents(clay.grid(), clay.iso()), 1u); // one piece
+    // Centreline: the mean y and z of each x slab, joined; its length against the bar's 48.
+    double length = 0.0;
+    Vec3d previous = centroid(clay, Coord(0, -20, -8), Coord(0, 30, 8));
+    for (int x = 4; x <= 44; x += 4) {
+        const Vec3d c = centroid(clay, Coord(x, -20, -8), Coord(x, 30, 8));
+        length += (c - previous).length();
+        previous = c;
+    }
+    EXPECT_NEAR(length, 44.0, 4.4);
+}
+
+TEST(Scene, HoleThroughAThinPlateChangesItsTopology)
+{
+    // A plate with its four corners fixed; a rod with a round tip pushed through it, in clay
+    // of fluidity 0.1 (drier clay stretches the plate into a cone that tears in many places).
+    Clay clay;
+    clay.addBox(Vec3d(-16.5, -16.5, -1.5), Vec3d(16.5, 16.5, 1.5));
+    Scene scene(clay);
+    {
+        auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(scene.layer(0));
+        LargeScaleParams p = large.params();
+        p.fluidity = 0.1;
+        large.setParams(p);
+    }
+    for (double sx : {-1.0, 1.0})
+        for (double sy : {-1.0, 1.0})
+            scene.fixBox(Vec3d(sx > 0 ? 12.0 : -17.0, sy > 0 ? 12.0 : -17.0, -2.0),
+                         Vec3d(sx > 0 ? 17.0 : -12.0, sy > 0 ? 17.0 : -12.0, 2.0));
+    EXPECT_EQ(eulerCharacteristic(largestPiece(clay.mesh())), 2);
+    const ToolId rod = scene.addTool(Tool::capsule(Vec3d(0, 0, 3.5), Vec3d(0, 0, 20), 3.5, 1.0), at(0, 0, 2.0));
+    expectMassKeptOver(clay, 60, 1e-6, [&](int i) { scene.moveTool(rod, at(0, 0, 2.0 - 0.25 * (i + 1))); });
+    const TriangleMesh mesh = clay.mesh();
+    const TriangleMesh plate = largestPiece(mesh);
+    std::cout << "[ figures  ] hole: plate Euler characteristic " << eulerCharacteristic(plate) << ", pieces "
+              << countComponents(clay.grid(), clay.iso()) << "\n";
+    EXPECT_TRUE(isClosed(mesh));
+    EXPECT_EQ(eulerCharacteristic(plate), 0); // a torus: the plate has a hole
+    // Nothing inside the rod's core (the rod's tip is now at z = -11.5).
+    const auto core = clay.sample({Vec3d(0, 0, 0), Vec3d(1.5, 0, 0), Vec3d(0, -1.5, 1), Vec3d(0, 0, -6)});
+    for (float v : core) EXPECT_LT(v, 0.05f);
+}
+
+namespace {
+
+struct StretchFigures {
+    std::size_t pieces = 0, splits = 0;
+    double leftBefore = 0, rightBefore = 0, leftCentre = 0, rightCentre = 0;
+    int cut = 0; ///< slabs of constant x between the blocks that hold no matter at all
+};
+
+/// Two blocks joined by a thin neck. Each is pulled by a hand of two fingers hooked behind it,
+/// on either side of the neck, pushing its inner face outwards; the left hand moves by
+/// leftSpeed voxels a step, the right by rightSpeed. handIsOneTool: each hand is one tool (its
+/// two fingers made into one field); otherwise each finger is a tool of its own (four tools).
+StretchFigures stretchDumbbell(bool handIsOneTool, int steps, double leftSpeed = 0.125, double rightSpeed = 0.375)
+{
+    Clay clay;
+    clay.addBox(Vec3d(-20.5, -3.5, -3.5), Vec3d(-6.5, 3.5, 3.5));
+    clay.addBox(Vec3d(6.5, -3.5, -3.5), Vec3d(20.5, 3.5, 3.5));
+    clay.addBox(Vec3d(-7.0, -1.5, -1.5), Vec3d(7.0, 1.5, 1.5));
+    Scene scene(clay);
+    const Tool finger = Tool::box(Vec3d(-1, -1.5, -4), Vec3d(1, 1.5, 4), 1.0);
+    Clay fingers;
+    fingers.addBox(Vec3d(-1, -5, -4), Vec3d(1, -2, 4));
+    fingers.addBox(Vec3d(-1, 2, -4), Vec3d(1, 5, 4));
+    const Tool hand = Tool::fromDensity(fingers.grid());
+    const double start = 5.2; // a finger spans x in [4.2, 6.2], beside the neck, at the block's face
+    // The tools and the y at which each is placed.
+    std::vector<std::pair<ToolId, double>> tools;
+    for (double side : {-1.0, 1.0}) {
+        if (handIsOneTool) tools.push_back({scene.addTool(hand, at(side * start, 0, 0)), 0.0});
+        else
+            for (double y : {-3.5, 3.5}) tools.push_back({scene.addTool(finger, at(side * start, y, 0)), y});
+    }
+    EXPECT_EQ(countComponents(clay.grid(), clay.iso()), 1u);
+    StretchFigures f;
+    f.leftBefore = centroid(clay, Coord(-60, -10, -10), Coord(-4, 10, 10)).x();
+    f.rightBefore = centroid(clay, Coord(4, -10, -10), Coord(70, 10, 10)).x();
+    expectMassKeptOver(clay, steps, 1e-6, [&](int i) {
+        std::vector<std::pair<ToolId, Pose>> moves;
+        for (std::size_t t = 0; t < tools.size(); ++t) {
+            const bool isLeft = t < tools.size() / 2;
+            const double x = isLeft ? -start - leftSpeed * (i + 1) : start + rightSpeed * (i + 1);
+            moves.push_back({tools[t].first, at(x, tools[t].second, 0)});
+        }
+        f.splits += scene.moveTools(moves).splits;
+    });
+    f.pieces = countComponents(clay.grid(), clay.iso());
+    f.leftCentre = centroid(clay, Coord(-60, -10, -10), Coord(-4, 10, 10)).x();
+    f.rightCentre = centroid(clay, Coord(4, -10, -10), Coord(70, 10, 10)).x();
+    for (int x = int(f.leftCentre); x <= int(f.rightCentre); ++x)
+        f.cut += vdbclay::testing::densitySumWhere(clay.grid(), [&](const Coord& c) { return c.x() == x; }) == 0.0;
+    std::cout << "[ figures  ] stretch (" << tools.size() << " tools, " << steps << " steps): pieces " << f.pieces
+              << ", splits " << f.splits << ", centroids " << f.leftCentre << " / " << f.rightCentre << " (from "
+              << f.leftBefore << " / " << f.rightBefore << "), empty slabs between them " << f.cut << "\n";
+    return f;
+}
+
+/// Two pieces, each block moved by at least `leftMoved` and `rightMoved` with its hand, and the
+/// neck cut clean.
+void expectTornIntoTwoPieces(const StretchFigures& f, double leftMoved = 2.0, double rightMoved = 12.0)
+{
+    EXPECT_EQ(f.pieces, 2u);
+    EXPECT_GE(f.splits, 1u);
+    EXPECT_LT(f.leftCentre, f.leftBefore - leftMoved);
+    EXPECT_GT(f.rightCentre, f.rightBefore + rightMoved);
+    EXPECT_GE(f.cut, 3);
+}
+
+} // namespace
+
+TEST(Scene, StretchingABarApartWithTwoToolsTearsItAtItsWeakNeckIntoTwoPieces)
+{
+    // Between the hands the k-rule strains only the neck (a block lies behind its own hand: it
+    // moves with it), so the neck thins and tears, and the blocks end as two compact pieces.
+    expectTornIntoTwoPieces(stretchDumbbell(true, 60));
+}
+
+TEST(Scene, AMirrorSymmetricPullTearsTheNeckOnceWithNoBeadBetweenThePieces)
+{
+    // The flow stands still at the neck's centre. The point splat kept that cell full while its
+    // neighbours thinned, and it stayed as a bead between two tears; the cell splat stretches it.
+    const StretchFigures f = stretchDumbbell(true, 60, 0.25, 0.25);
+    expectTornIntoTwoPieces(f, 8.0, 8.0);
+    EXPECT_NEAR(f.leftCentre, -f.rightCentre, 0.01); // mirror images
+}
+
+TEST(Scene, HandsOfTwoFingerToolsEachTearTheNeckToo)
+{
+    // Four tools: the many-tool weights share each cell's motion among the fingers (a cell at
+    // one hand moves by 5/6 of it), the neck stretches a little more evenly and thins to below
+    // the surface-tension threshold a few steps later than with two tools.
+    expectTornIntoTwoPieces(stretchDumbbell(false, 72));
+}
+
+TEST(Scene, SqueezeBetweenClosingToolsTerminatesAndKeepsTheMass)
+{
+    Clay clay;
+    clay.addBox(Vec3d(-6.5), Vec3d(6.5));
+    Scene scene(clay);
+    const ToolId below = scene.addTool(Tool::box(Vec3d(-12, -12, -3), Vec3d(12, 12, 0), 1.0), at(0, 0, -7.0));
+    const ToolId above = scene.addTool(Tool::box(Vec3d(-12, -12, 0), Vec3d(12, 12, 3), 1.0), at(0, 0, 7.0));
+    expectMassKeptOver(clay, 28, 1e-6, [&](int i) {
+        const double s = 0.25 * (i + 1);
+        scene.moveTools({{below, at(0, 0, -7.0 + s)}, {above, at(0, 0, 7.0 - s)}});
+    });
+    // The clay was squeezed out sideways: it spread beyond its initial half-width of 6.5.
+    const auto b = clay.worldBounds();
+    ASSERT_TRUE(b.has_value());
+    EXPECT_GT(b->max().x(), 8.0);
+}
+
+TEST(Scene, AFastToolIsSubSteppedAndDoesNotPassThroughTheClay)
+{
+    Clay clay;
+    clay.addBox(Vec3d(-10.5, -10.5, -1.5), Vec3d(10.5, 10.5, 1.5));
+    Scene scene(clay);
+    scene.addTool(Tool::box(Vec3d(-12, -12, -2), Vec3d(12, 12, 0), 1.0), at(0, 0, -12.0), true);
+    const ToolId finger = scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 5.0));
+    const StepStats stats = scene.moveTool(finger, at(0, 0, -5.0)); // 10 voxels in one call
+    EXPECT_GE(stats.substeps, 20u);
+    EXPECT_TRUE(stats.contact);
+    // The clay under the finger was pushed down with it, not left above it.
+    const double above = centroid(clay, Coord(-2, -2, -4), Coord(2, 2, 4)).z();
+    EXPECT_LT(clay.sample({Vec3d(0, 0, 0)})[0], 0.05f);
+    EXPECT_LT(above, 0.0);
+    expectRelativelyNear(clay.mass(), 21.0 * 21.0 * 3.0, 1e-6);
+}
+
+TEST(Scene, TheSameSceneGivesBitIdenticalGridsWithOneOrTwoThreads)
+{
+    auto run = [] {
+        PressScene press;
+        press.pressTo(2.0);
+        return press.clay.copy();
+    };
+    const Clay twice = run();
+    const Clay again = run();
+    expectSameDensity(twice.grid(), again.grid());
+    tbb::global_control serial(tbb::global_control::max_allowed_parallelism, 1);
+    const Clay single = run();
+    expectSameDensity(twice.grid(), single.grid());
+}
+
+TEST(Scene, WithoutSupportThePieceMovesRigidlyWithTheTool)
+{
+    Clay clay;
+    clay.addSphere(Vec3d(0.0), 5.0);
+    Scene scene(clay);
+    const ToolId hook = scene.addTool(Tool::sphere(2.0, 1.0), at(0, 0, 0)); // inside the piece
+    const Vec3d before = centroid(clay, Coord(-10), Coord(10));
+    for (int i = 1; i <= 8; ++i) scene.moveTool(hook, at(0.25 * i, 0, 0));
+    const Vec3d after = centroid(clay, Coord(-10), Coord(12));
+    EXPECT_NEAR(after.x() - before.x(), 2.0, 0.2);
+    EXPECT_NEAR(after.y() - before.y(), 0.0, 0.05);
+}
+
+TEST(Scene, FluidClayTransmitsLessOfTheToolsMotion)
+{
+    auto push = [](double fluidity) {
+        Clay clay;
+        clay.addBox(Vec3d(-8.5, -8.5, -0.5), Vec3d(8.5, 8.5, 8.5));
+        Scene scene(clay);
+        auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(scene.layer(scene.layerIndex("large_scale_displacement")));
+        LargeScaleParams p = large.params();
+        p.fluidity = fluidity;
+        large.setParams(p);
+        scene.fixBox(Vec3d(-9, -9, -1), Vec3d(9, 9, 0.5));
+        const ToolId finger = scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 12.0));
+        const double top = surfaceHeight(clay, 7, 0, -2, 20);
+        for (int i = 1; i <= 16; ++i) scene.moveTool(finger, at(0, 0, 12.0 - 0.25 * i));
+        // Dry clay carries the finger's motion into the block (the k-rule sinks its whole top
+        // towards the fixed bottom); fluid clay only makes way, so the top 7 voxels from the
+        // finger does not sink.
+        return surfaceHeight(clay, 7, 0, -2, 20) - top;
+    };
+    const double dry = push(1.0), fluid = push(0.0);
+    std::cout << "[ figures  ] the top 7 voxels from the finger moved: dry " << dry << ", fluid " << fluid << "\n";
+    EXPECT_LT(dry, -0.5);
+    EXPECT_GT(fluid, -0.1);
+}
+
+TEST(Scene, BadInputIsRefusedAndLeavesTheSceneUnchanged)
+{
+    PressScene press;
+    press.pressTo(1.0);
+    const auto before = press.clay.grid().deepCopy();
+    const Pose pose = press.scene.pose(press.finger);
+    Pose nan = at(std::numeric_limits<double>::quiet_NaN(), 0, 0);
+    Pose skew = pose;
+    skew.rotation(0, 1) = 0.5;
+    EXPECT_THROW(press.scene.moveTool(press.finger, nan), InvalidArgument);
+    EXPECT_THROW(press.scene.moveTool(press.finger, skew), InvalidArgument);
+    EXPECT_THROW(press.scene.moveTool(42, at(0, 0, 0)), InvalidArgument);
+    EXPECT_THROW(press.scene.moveTool(0, at(0, 0, 0)), InvalidArgument); // the support is static
+    EXPECT_THROW(press.scene.fixBox(Vec3d(1.0), Vec3d(0.0)), InvalidArgument);
+    EXPECT_THROW(press.scene.addTool(Tool::sphere(2.0, 0.5)), InvalidArgument); // another voxel size
+    EXPECT_THROW(press.scene.layerIndex("no such layer"), InvalidArgument);
+    auto& mass = dynamic_cast<MassConservationLayer&>(press.scene.layer(press.scene.layerIndex("mass_conservation")));
+    MassConservationParams bad = mass.params();
+    bad.excessThreshold = -1.0;
+    EXPECT_THROW(mass.setParams(bad), InvalidArgument);
+    EXPECT_EQ(mass.params().excessThreshold, MassConservationParams{}.excessThreshold);
+    auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(press.scene.layer(0));
+    LargeScaleParams wet = large.params();
+    wet.fluidity = 1.5;
+    EXPECT_THROW(large.setParams(wet), InvalidArgument);
+    EXPECT_EQ(large.params().fluidity, 1.0);
+    expectSameDensity(press.clay.grid(), *before);
+    EXPECT_EQ(press.scene.pose(press.finger).translation, pose.translation);
+}
+
+namespace {
+
+/// A layer that counts its calls and fails on demand: the plug-in interface at work.
+class CountingLayer final : public Layer {
+public:
+    int calls = 0;
+    bool fail = false;
+    std::string name() const override { return "counting"; }
+    void apply(LayerContext& context) override
+    {
+        ++calls;
+        // Damage the clay first, so that a rollback is needed.
+        context.density.tree().setValueOn(Coord(100, 100, 100), 1.0f);
+        if (fail) throw Error("this layer was asked to fail");
+        context.density.tree().setValueOff(Coord(100, 100, 100), 0.0f);
+    }
+};
+
+/// A layer that changes a cell it does not report, as a user's layer may.
+class SilentLayer final : public Layer {
+public:
+    std::string name() const override { return "silent"; }
+    void apply(LayerContext& context) override { context.density.tree().setValueOn(Coord(40, 40, 40), 0.5f); }
+};
+
+/// A layer that compares, at every step, the tools' room the scene gives the layers with
+/// overlayTools() made afresh from the tools' placements.
+class RoomCheckLayer final : public Layer {
+public:
+    std::function<std::vector<PlacedTool>()> placements;
+    std::size_t steps = 0, differing = 0, cells = 0, overlapping = 0;
+    std::string name() const override { return "room_check"; }
+    void apply(LayerContext& context) override
+    {
+        const std::vector<PlacedTool> placed = placements();
+        std::vector<const PlacedTool*> tools;
+        for (const PlacedTool& p : placed) tools.push_back(&p);
+        const PlacedTool expected = overlayTools(tools);
+        ++steps;
+        auto density = context.toolDensity->getConstAccessor();
+        auto directions = context.toolDirections->getConstAccessor();
+        auto expectedDirections = expected.directions->getConstAccessor();
+        auto first = placed.front().density->getConstAccessor();
+        for (auto it = expected.density->cbeginValueOn(); it; ++it) {
+            ++cells;
+            const Coord c = it.getCoord();
+            if (!density.isValueOn(c) || !sameBits(density.getValue(c), *it)
+                || directions.getValue(c) != expectedDirections.getValue(c))
+                ++differing;
+        }
+        for (auto it = placed.back().density->cbeginValueOn(); it; ++it) overlapping += first.getValue(it.getCoord()) > 0.0f;
+        differing += context.toolDensity->activeVoxelCount() != expected.density->activeVoxelCount();
+    }
+};
+
+} // namespace
+
+TEST(Scene, TheToolsRoomIsTheOverlayOfTheSupportsAndTheMovingToolsAtEveryStep)
+{
+    // A finger pressed through a thin slab down into its table and drawn back a little: the room
+    // is written over the table each step and taken off after; at every step it must equal the
+    // overlay made afresh (what the finger left must be the table's again).
+    Clay clay;
+    clay.addBox(Vec3d(-11.5, -11.5, 0.5), Vec3d(11.5, 11.5, 4.5));
+    Scene scene(clay);
+    scene.setCountComponents(false);
+    const Tool table = Tool::box(Vec3d(-16, -16, -4), Vec3d(16, 16, 0.5), 1.0);
+    const Tool finger = Tool::sphere(4.0, 1.0);
+    scene.addTool(table, Pose{}, true);
+    Pose pose;
+    pose.translation = Vec3d(0.3, -0.2, 9.0);
+    const ToolId id = scene.addTool(finger, pose);
+    auto layer = std::make_unique<RoomCheckLayer>();
+    RoomCheckLayer* check = layer.get();
+    check->placements = [&] { return std::vector<PlacedTool>{table.place(Pose{}), finger.place(pose)}; };
+    scene.addLayer(std::move(layer), 0);
+    for (int i = 0; i < 26; ++i) { // down into the table, then back up a little
+        pose.translation[2] += i < 18 ? -0.45 : 0.3;
+        scene.moveTool(id, pose);
+    }
+    EXPECT_EQ(check->steps, 26u);
+    EXPECT_GT(check->cells, 26u * 1000u);
+    EXPECT_GT(check->overlapping, 100u); // the finger reached into the table: their directions meet
+    EXPECT_EQ(check->differing, 0u);
+}
+
+TEST(Scene, AStepWithALayerThatDoesNotReportItsChangesStillUndoesExactly)
+{
+    PressScene press(0.5);
+    press.pressTo(0.5);
+    const Clay before = press.clay.copy();
+    press.scene.addLayer(std::make_unique<SilentLayer>());
+    press.scene.moveTool(press.finger, at(0, 0, press.scene.pose(press.finger).translation.z() - 0.25));
+    ASSERT_EQ(press.clay.grid().tree().getValue(Coord(40, 40, 40)), 0.5f);
+    ASSERT_TRUE(press.scene.undo());
+    expectSameDensity(press.clay.grid(), before.grid());
+}
+
+TEST(Scene, LayersCanBeAddedReorderedDisabledAndAFailedStepRollsBack)
+{
+    PressScene press;
+    auto layer = std::make_unique<CountingLayer>();
+    CountingLayer* counting = layer.get();
+    press.scene.addLayer(std::move(layer), 0);
+    EXPECT_EQ(press.scene.layerNames(),
+              (std::vector<std::string>{"counting", "large_scale_displacement", "mass_conservation", "surface_tension"}));
+    press.scene.step();
+    EXPECT_EQ(counting->calls, 1);
+    press.scene.moveLayer(0, 3);
+    EXPECT_EQ(press.scene.layerNames().back(), "counting");
+    press.scene.setLayerEnabled(3, false);
+    press.scene.step();
+    EXPECT_EQ(counting->calls, 1);
+    press.scene.setLayerEnabled(3, true);
+    const auto before = press.clay.grid().deepCopy();
+    const Pose pose = press.scene.pose(press.finger);
+    counting->fail = true;
+    EXPECT_THROW(press.scene.moveTool(press.finger, at(0, 0, pose.translation.z() - 0.25)), Error);
+    expectSameDensity(press.clay.grid(), *before);
+    EXPECT_EQ(press.scene.pose(press.finger).translation, pose.translation);
+}
+
+TEST(Scene, ACrumbSculptedBetweenStepsFarFromTheToolIsStillRemoved)
+{
+    // Steps look for crumbs only near the cells they changed, unless the clay was edited since
+    // the last step: then the whole clay is searched once.
+    PressScene press(0.0);
+    press.pressTo(1.0);
+    const double mass = press.clay.mass();
+    press.clay.addSphere(Vec3d(12, 12, 25), 0.7); // a lone speck far above a corner
+    const double withSpeck = press.clay.mass();
+    ASSERT_GT(withSpeck, mass);
+    const StepStats stats = press.scene.step();
+    EXPECT_GE(stats.crumbs, 1u);
+    EXPECT_EQ(press.clay.grid().tree().getValue(Coord(12, 12, 25)), 0.0f);
+    expectRelativelyNear(press.clay.mass(), withSpeck, 1e-6); // its matter went back to the clay
+    // The next step, with no edit in between, searches only near what it changed: the speck is gone.
+    EXPECT_EQ(press.scene.step().crumbs, 0u);
+}
+
+TEST(Scene, UndoingStepsPutsBackTheClayAndTheToolBitForBitAndRedoingReplaysThem)
+{
+    PressScene press(0.5);
+    press.pressTo(1.0);
+    const Clay halfway = press.clay.copy();
+    const Pose halfwayPose = press.scene.pose(press.finger);
+    const double mass = press.clay.mass();
+    // Three more steps, then the same three again after undoing them.
+    std::vector<Pose> poses;
+    for (int i = 1; i <= 3; ++i) poses.push_back(at(0, 0, halfwayPose.translation.z() - 0.25 * i));
+    for (const Pose& p : poses) press.scene.moveTool(press.finger, p);
+    const Clay pressed = press.clay.copy();
+    ASSERT_GE(press.clay.history().undoDepth(), 3u);
+
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(press.scene.undo());
+    expectSameDensity(press.clay.grid(), halfway.grid());
+    EXPECT_EQ(press.scene.pose(press.finger).translation, halfwayPose.translation);
+    expectRelativelyNear(press.clay.mass(), mass, 1e-6);
+
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(press.scene.redo());
+    expectSameDensity(press.clay.grid(), pressed.grid());
+    EXPECT_EQ(press.scene.pose(press.finger).translation, poses.back().translation);
+
+    // Undone, then stepped again along the same poses: the same press. (Not bit for bit: after
+    // an undo, as after any edit, the next step's layers look at the whole clay, whose excess
+    // they queue in another order than the cells the previous step changed.)
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(press.scene.undo());
+    for (const Pose& p : poses) press.scene.moveTool(press.finger, p);
+    EXPECT_EQ(press.clay.history().redoDepth(), 0u); // a new step clears the redo stack
+    expectRelativelyNear(press.clay.mass(), mass, 1e-6);
+    const auto replayed = press.clay.toDense(Coord(-16, -16, -1), Coord(16, 16, 20));
+    const auto original = pressed.toDense(Coord(-16, -16, -1), Coord(16, 16, 20));
+    double largest = 0.0;
+    for (std::size_t i = 0; i < replayed.size(); ++i)
+        largest = std::max(largest, double(std::abs(replayed[i] - original[i])));
+    const double height = surfaceHeight(press.clay, 0, 0, -2, 30), first = surfaceHeight(pressed, 0, 0, -2, 30);
+    std::cout << "[ figures  ] replayed after undo: largest density difference " << largest << ", centre height "
+              << height << " against " << first << "\n";
+    EXPECT_NEAR(height, first, 0.05);
+}
+
+TEST(Scene, StepsAndSculptingEditsUndoInTheOrderTheyHappened)
+{
+    PressScene press(0.0);
+    press.pressTo(0.5);
+    const Clay beforeEdit = press.clay.copy();
+    press.clay.addSphere(Vec3d(0, 0, 20), 2.0); // a ball above the finger's path
+    const Clay afterEdit = press.clay.copy();
+    const Pose edited = press.scene.pose(press.finger);
+    press.scene.moveTool(press.finger, at(0, 0, edited.translation.z() - 0.25));
+    ASSERT_TRUE(press.clay.undo()); // the step
+    expectSameDensity(press.clay.grid(), afterEdit.grid());
+    EXPECT_EQ(press.scene.pose(press.finger).translation, edited.translation);
+    ASSERT_TRUE(press.clay.undo()); // the edit
+    expectSameDensity(press.clay.grid(), beforeEdit.grid());
+    EXPECT_EQ(press.scene.pose(press.finger).translation, edited.translation); // edits move no tool
+}
+
+TEST(Scene, StepsOutsideTheHistoryClearItAndAStepBeyondTheBudgetIsNotKept)
+{
+    PressScene press(0.0);
+    press.clay.addSphere(Vec3d(0, 0, 25), 1.5);
+    ASSERT_EQ(press.clay.history().undoDepth(), 2u); // the block and the ball
+    press.scene.setUndoable(false);
+    press.scene.step();
+    EXPECT_EQ(press.clay.history().undoDepth(), 0u);
+    EXPECT_FALSE(press.scene.undo());
+
+    press.scene.setUndoable(true);
+    press.clay.setUndoBudgetBytes(4096); // less than one changed leaf block and its copy
+    press.pressTo(0.5);
+    EXPECT_EQ(press.clay.history().undoDepth(), 0u);
+    const Clay pressed = press.clay.copy();
+    EXPECT_FALSE(press.scene.undo());
+    expectSameDensity(press.clay.grid(), pressed.grid());
+}
+
+TEST(Scene, TheClayUndoesAStepAfterItsSceneIsGone)
+{
+    Clay clay;
+    clay.addBox(Vec3d(-6.5, -6.5, -0.5), Vec3d(6.5, 6.5, 6.5));
+    const Clay before = clay.copy();
+    {
+        Scene scene(clay);
+        const ToolId finger = scene.addTool(Tool::sphere(2.0, 1.0), at(0, 0, 9.0));
+        for (int i = 1; i <= 8; ++i) scene.moveTool(finger, at(0, 0, 9.0 - 0.25 * i));
+    }
+    ASSERT_EQ(clay.history().undoDepth(), 9u); // the block and the 8 steps
+    for (int i = 0; i < 8; ++i) ASSERT_TRUE(clay.undo());
+    expectSameDensity(clay.grid(), before.grid());
+    ASSERT_TRUE(clay.redo());
+}
