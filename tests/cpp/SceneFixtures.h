@@ -13,6 +13,12 @@
 
 namespace vdbclay::testing {
 
+/// Sets a parameter of the scene's layer called `layer`, by name (Layer::setParam).
+inline void setLayerParam(Scene& scene, const std::string& layer, const std::string& name, ParamValue value)
+{
+    scene.layer(scene.layerIndex(layer)).setParam(name, value);
+}
+
 inline Pose at(double x, double y, double z)
 {
     Pose p;

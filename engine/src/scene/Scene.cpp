@@ -1,7 +1,6 @@
 #include "vdbclay/scene/Scene.h"
 
 #include "vdbclay/core/Errors.h"
-#include "vdbclay/scene/Layers.h"
 #include "vdbclay/core/Topology.h"
 
 #include "tools/ClayUnderTool.h"
@@ -86,9 +85,23 @@ double milliseconds(std::chrono::steady_clock::time_point since)
 
 Scene::Scene(Clay& clay) : mClay(clay), mFixed(openvdb::BoolGrid::create(false)), mSelf(std::make_shared<Scene*>(this))
 {
-    mLayers.emplace_back(std::make_unique<LargeScaleDisplacementLayer>(), true);
-    mLayers.emplace_back(std::make_unique<MassConservationLayer>(), true);
-    mLayers.emplace_back(std::make_unique<SurfaceTensionLayer>(), true);
+    for (const std::string& name : builtinLayerNames()) mLayers.emplace_back(createBuiltinLayer(name), true);
+}
+
+double StepStats::counter(const std::string& name) const
+{
+    double total = 0.0;
+    for (const LayerStepStats& l : layers)
+        for (const LayerReport::Counter& c : l.report.counters())
+            if (c.name == name) total = c.summed ? total + c.value : c.value;
+    return total;
+}
+
+const LayerStepStats* StepStats::layer(const std::string& name) const
+{
+    for (const LayerStepStats& l : layers)
+        if (l.name == name) return &l;
+    return nullptr;
 }
 
 Scene::~Scene() = default;
@@ -191,10 +204,22 @@ void Scene::moveLayer(std::size_t from, std::size_t to)
 void Scene::addLayer(std::unique_ptr<Layer> layer, std::size_t index)
 {
     if (!layer) throw InvalidArgument("the layer is null");
+    const std::string name = layer->name();
+    if (name.empty()) throw InvalidArgument("a layer needs a name (Layer::name() gave an empty one)");
+    for (const auto& l : mLayers)
+        if (l.first->name() == name)
+            throw InvalidArgument("the pipeline has a layer named \"" + name + "\" already: give the new one another name");
     if (index == std::size_t(-1) || index > mLayers.size()) index = mLayers.size();
     forgetChanges(); // a new layer may reuse a removed one's address
     mLayers.insert(mLayers.begin() + index, {std::move(layer), true});
 }
+
+void Scene::addLayer(const std::string& builtinName, std::size_t index)
+{
+    addLayer(createBuiltinLayer(builtinName), index);
+}
+
+void Scene::loadLayer(const std::string& path, std::size_t index) { addLayer(loadLayerPlugin(path), index); }
 
 void Scene::removeLayer(std::size_t index)
 {
@@ -231,12 +256,9 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
     // Layers that work near the cells changed this step must see the whole clay when it changed
     // elsewhere since the last step, or when a layer of unknown behaviour is in the pipeline.
     const bool editedElsewhere = !mSeenEditRevision || *mSeenEditRevision != mClay.mEditRevision;
-    bool customLayer = false;
+    bool unreportedChanges = false; // a layer that does not report every cell it changes
     for (const auto& [layer, enabled] : mLayers)
-        if (enabled && !dynamic_cast<const LargeScaleDisplacementLayer*>(layer.get())
-            && !dynamic_cast<const MassConservationLayer*>(layer.get())
-            && !dynamic_cast<const SurfaceTensionLayer*>(layer.get()))
-            customLayer = true;
+        if (enabled && !layer->traits().reportsEveryChange) unreportedChanges = true;
     const std::size_t componentsBefore = mCountComponents ? countComponents(grid, mClay.iso()) : 0;
     mStepBlocks.clear();
     try {
@@ -272,7 +294,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
                 placed.push_back(&*ts->placed);
                 isStatic.push_back(ts->isStatic);
             }
-            runLayers(moving, placed, isStatic, customLayer || (editedElsewhere && s == 1), stats);
+            runLayers(moving, placed, isStatic, unreportedChanges || (editedElsewhere && s == 1), stats);
             ++stats.substeps;
         }
     } catch (...) {
@@ -297,15 +319,15 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
     // 512 x 512 x 256). A layer of unknown behaviour may change cells it does not report: then,
     // and for the change watchers, the whole trees are compared.
     std::vector<openvdb::CoordBBox> changed, reported;
-    if (mClay.watched() || (mUndoable && customLayer)) changed = differingRegions(snapshot->tree(), mClay.mGrid->tree());
-    if (mUndoable && !customLayer) {
+    if (mClay.watched() || (mUndoable && unreportedChanges)) changed = differingRegions(snapshot->tree(), mClay.mGrid->tree());
+    if (mUndoable && !unreportedChanges) {
         std::sort(mStepBlocks.begin(), mStepBlocks.end());
         mStepBlocks.erase(std::unique(mStepBlocks.begin(), mStepBlocks.end()), mStepBlocks.end());
         for (const Coord& origin : mStepBlocks)
             reported.push_back(openvdb::CoordBBox::createCube(origin, openvdb::FloatTree::LeafNodeType::DIM));
     }
     mStepBlocks = {};
-    if (mUndoable) recordStep(*snapshot, customLayer ? changed : reported, std::move(from), std::move(to));
+    if (mUndoable) recordStep(*snapshot, unreportedChanges ? changed : reported, std::move(from), std::move(to));
     else mClay.mHistory.clear(); // the step changed the clay outside the history
     mSeenEditRevision = mClay.mEditRevision;
     if (mClay.watched()) mClay.noteChanged(changed);
@@ -327,53 +349,66 @@ void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vec
     if (!mRoom) mRoom = std::make_unique<detail::ToolRoom>();
     mRoom->setSupports(supports);
     const detail::ToolRoom::Overlay overlay(*mRoom, movable);
-    const bool anyFixed = mFixed->activeVoxelCount() > 0;
-    // Each layer is told the cells the other layers changed since it last ran (this step's
-    // before it, and the previous step's after it), so that a layer working near the changes
-    // also sees what, say, surface tension over-filled at the end of the previous step. A layer
-    // without that record (new, re-enabled, or the record dropped as too long) sees the whole clay.
+    for (auto& [layer, enabled] : mLayers)
+        if (enabled) runLayer(*layer, moving, wholeClay, stats);
+    keepUnseenChanges();
+}
+
+void Scene::runLayer(Layer& layer, const std::vector<MovingToolField>& moving, bool wholeClay, StepStats& stats)
+{
+    // A layer that looks near the changes is told the cells the other layers changed since it
+    // last ran (this step's before it, and the previous step's after it), so that it also sees
+    // what, say, surface tension over-filled at the end of the previous step. Without that
+    // record (new, re-enabled, or the record dropped as too long) it sees the whole clay.
+    const bool looks = layer.traits().looksNearChanges;
+    const auto seen = mLayerSeen.find(&layer);
+    const bool known = seen != mLayerSeen.end();
+    std::vector<Coord> changed;
+    if (looks && known) changed.assign(mChanges.begin() + std::ptrdiff_t(seen->second), mChanges.end());
+    const std::size_t given = changed.size();
+    LayerReport report;
+    LayerContext context{*mClay.mGrid,
+                         mClay.voxelSize(),
+                         mClay.iso(),
+                         moving,
+                         mRoom->density(),
+                         mRoom->directions(),
+                         mRoom->supportDensity(),
+                         mFixed->activeVoxelCount() > 0 ? mFixed.get() : nullptr,
+                         changed,
+                         given,
+                         report,
+                         wholeClay || (looks && !known)};
+    const auto start = std::chrono::steady_clock::now();
+    layer.apply(context);
+    const double ms = milliseconds(start);
+    const std::string name = layer.name();
+    auto entry = std::find_if(stats.layers.begin(), stats.layers.end(), [&](const auto& l) { return l.name == name; });
+    if (entry == stats.layers.end()) entry = stats.layers.insert(stats.layers.end(), LayerStepStats{name, 0.0, {}});
+    entry->milliseconds += ms;
+    for (const LayerReport::Counter& counter : report.counters()) entry->report.merge(counter);
+    noteChanged(changed.begin() + std::ptrdiff_t(given), changed.end());
+    if (looks) mLayerSeen[&layer] = mChanges.size();
     const std::size_t logLimit = 16 * std::size_t(mClay.mGrid->tree().leafCount()) + 4096;
-    for (auto& [layer, enabled] : mLayers) {
-        if (!enabled) continue;
-        const auto seen = mLayerSeen.find(layer.get());
-        const bool known = seen != mLayerSeen.end();
-        std::vector<Coord> touched(mChanges.begin() + std::ptrdiff_t(known ? seen->second : mChanges.size()),
-                                   mChanges.end());
-        const std::size_t given = touched.size();
-        LayerReport report;
-        LayerContext context{*mClay.mGrid,
-                             mClay.voxelSize(),
-                             mClay.iso(),
-                             moving,
-                             mRoom->density(),
-                             mRoom->directions(),
-                             mRoom->supportDensity(),
-                             anyFixed ? mFixed.get() : nullptr,
-                             touched,
-                             report,
-                             wholeClay || !known};
-        const auto start = std::chrono::steady_clock::now();
-        layer->apply(context);
-        const double ms = milliseconds(start);
-        auto entry = std::find_if(stats.layerMilliseconds.begin(), stats.layerMilliseconds.end(),
-                                  [&](const auto& e) { return e.first == layer->name(); });
-        if (entry == stats.layerMilliseconds.end()) stats.layerMilliseconds.emplace_back(layer->name(), ms);
-        else entry->second += ms;
-        stats.cellsTouched += report.cellsTouched;
-        stats.relaxIterations += report.relaxIterations;
-        if (report.excessLeft) stats.excessLeft = *report.excessLeft;
-        stats.crumbs += report.crumbsRemoved;
-        mChanges.insert(mChanges.end(), touched.begin() + std::ptrdiff_t(given), touched.end());
-        if (mUndoable)
-            for (auto c = touched.begin() + std::ptrdiff_t(given); c != touched.end(); ++c) {
-                constexpr int kMask = ~int(openvdb::FloatTree::LeafNodeType::DIM - 1);
-                const Coord origin(c->x() & kMask, c->y() & kMask, c->z() & kMask);
-                if (mStepBlocks.empty() || mStepBlocks.back() != origin) mStepBlocks.push_back(origin);
-            }
-        mLayerSeen[layer.get()] = mChanges.size();
-        if (mChanges.size() > logLimit) forgetChanges();
+    if (mChanges.size() > logLimit) forgetChanges();
+}
+
+void Scene::noteChanged(std::vector<Coord>::const_iterator begin, std::vector<Coord>::const_iterator end)
+{
+    if (std::any_of(mLayers.begin(), mLayers.end(),
+                    [](const auto& l) { return l.second && l.first->traits().looksNearChanges; }))
+        mChanges.insert(mChanges.end(), begin, end);
+    if (!mUndoable) return;
+    for (auto c = begin; c != end; ++c) {
+        constexpr int kMask = ~int(openvdb::FloatTree::LeafNodeType::DIM - 1);
+        const Coord origin(c->x() & kMask, c->y() & kMask, c->z() & kMask);
+        if (mStepBlocks.empty() || mStepBlocks.back() != origin) mStepBlocks.push_back(origin);
     }
-    // Keep only what some enabled layer has not seen yet.
+}
+
+void Scene::keepUnseenChanges()
+{
+    // Keep only what some enabled layer that looks near the changes has not seen yet.
     std::map<const Layer*, std::size_t> kept;
     std::size_t oldest = mChanges.size();
     for (auto& [layer, enabled] : mLayers) {

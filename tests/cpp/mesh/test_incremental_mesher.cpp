@@ -5,7 +5,6 @@
 
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/mesh/IncrementalMesher.h"
-#include "vdbclay/scene/Layers.h"
 
 #include <tbb/global_control.h>
 
@@ -189,10 +188,7 @@ TEST(IncrementalMesher, DeformationStepsEqualAFullRemesh)
     Clay clay;
     clay.addBox(Vec3d(-15.5, -15.5, -0.5), Vec3d(15.5, 15.5, 15.5));
     Scene scene(clay);
-    auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(scene.layer(0));
-    LargeScaleParams p = large.params();
-    p.fluidity = 0.0;
-    large.setParams(p);
+    setLayerParam(scene, "large_scale_displacement", "fluidity", 0.0);
     scene.addTool(Tool::box(Vec3d(-20, -20, -4), Vec3d(20, 20, -0.5), 1.0), Pose{}, true);
     const ToolId finger = scene.addTool(Tool::sphere(4.0, 1.0), at(3, -2, 20.0));
     IncrementalMesher mesher(clay, std::nullopt, 16);

@@ -4,7 +4,8 @@
 // tool's core once the relaxation has converged, termination -- and its own figure.
 #include "SceneFixtures.h"
 
-#include "vdbclay/scene/Layers.h"
+#include "vdbclay/layers/mass_conservation/MassConservation.h"
+
 
 #include <tbb/global_control.h>
 
@@ -27,18 +28,9 @@ constexpr double kMassTolerance = 1e-6; // relative, with crumbs returned
 // densities a rounding below 1 leave a capacity of about 1e-7.
 constexpr float kCoreBound = 1e-6f;
 
-template<typename L>
-L& layerOf(Scene& scene, const char* name)
-{
-    return dynamic_cast<L&>(scene.layer(scene.layerIndex(name)));
-}
-
 void setFluidity(Scene& scene, double fluidity)
 {
-    auto& large = layerOf<LargeScaleDisplacementLayer>(scene, "large_scale_displacement");
-    LargeScaleParams p = large.params();
-    p.fluidity = fluidity;
-    large.setParams(p);
+    setLayerParam(scene, "large_scale_displacement", "fluidity", fluidity);
 }
 
 /// Active values finite and >= 0, inactive values 0; returns the number of offending values.
@@ -55,9 +47,9 @@ std::size_t badValues(const openvdb::FloatGrid& grid)
 /// The step returned with its relaxation within the cap (per sub-step) and a finite leftover.
 void expectTerminated(const StepStats& s, std::size_t cap = MassConservationParams{}.maxIterations)
 {
-    EXPECT_LE(s.relaxIterations, cap * std::max<std::size_t>(1, s.substeps));
-    EXPECT_TRUE(std::isfinite(s.excessLeft)) << s.excessLeft;
-    EXPECT_GE(s.excessLeft, 0.0);
+    EXPECT_LE(s.counter("relax_iterations"), cap * std::max<std::size_t>(1, s.substeps));
+    EXPECT_TRUE(std::isfinite(s.counter("excess_left"))) << s.counter("excess_left");
+    EXPECT_GE(s.counter("excess_left"), 0.0);
 }
 
 struct Core {
@@ -194,7 +186,7 @@ TEST(HardCase, ToolMovingTwentyVoxelsInOneCallIsSubSteppedLikeHalfVoxelCalls)
     expectTerminated(one);
     expectRelativelyNear(fast.mass(), mass, kMassTolerance);
     EXPECT_EQ(badValues(fast.grid()), 0u);
-    EXPECT_EQ(one.excessLeft, 0.0);
+    EXPECT_EQ(one.counter("excess_left"), 0.0);
     expectEmptyCore(fast, Tool::sphere(3.0, 1.0), pose, "20-voxel call");
     // The finger met the ball after 3 voxels and carried it the other 17.
     EXPECT_NEAR(c.x(), 17.0, 1.5);
@@ -237,13 +229,13 @@ TEST(HardCase, ClaySqueezedToZeroGapKeepsTheMassAndReportsWhatIsLeftInTheTools)
     const ZeroGap gap(2);
     const Core core = gap.core();
     std::cout << "[ figures  ] zero gap: worst mass drift " << gap.worstDrift << ", relax iterations "
-              << gap.last.relaxIterations << ", excess left " << gap.last.excessLeft << ", matter in the core "
+              << gap.last.counter("relax_iterations") << ", excess left " << gap.last.counter("excess_left") << ", matter in the core "
               << core.density << " of " << gap.mass << " (" << core.cells << " cells)\n";
     EXPECT_LT(gap.worstDrift, kMassTolerance);
     EXPECT_EQ(badValues(gap.clay.grid()), 0u);
     ASSERT_GT(core.cells, 0u);
     // What the relaxation has not pushed out of the tools yet is carried over, not lost.
-    if (core.maxDensity > kCoreBound) EXPECT_GE(gap.last.excessLeft, 0.99 * core.density);
+    if (core.maxDensity > kCoreBound) EXPECT_GE(gap.last.counter("excess_left"), 0.99 * core.density);
 }
 
 TEST(HardCase, ClaySqueezedToZeroGapLeavesTheGap)
@@ -252,11 +244,11 @@ TEST(HardCase, ClaySqueezedToZeroGapLeavesTheGap)
     // flows along the contact to its rim and out of both.
     const ZeroGap gap(8);
     const Core core = gap.core();
-    std::cout << "[ figures  ] zero gap, settled: relax iterations " << gap.last.relaxIterations << ", excess left "
-              << gap.last.excessLeft << ", matter in the core " << core.density << " (max " << core.maxDensity
+    std::cout << "[ figures  ] zero gap, settled: relax iterations " << gap.last.counter("relax_iterations") << ", excess left "
+              << gap.last.counter("excess_left") << ", matter in the core " << core.density << " (max " << core.maxDensity
               << ") of " << gap.mass << ", worst mass drift " << gap.worstDrift << "\n";
     EXPECT_LT(gap.worstDrift, kMassTolerance);
-    EXPECT_EQ(gap.last.excessLeft, 0.0);
+    EXPECT_EQ(gap.last.counter("excess_left"), 0.0);
     EXPECT_LE(core.maxDensity, kCoreBound);
     EXPECT_LT(core.density, 1e-3);
 }
@@ -285,11 +277,11 @@ TEST(HardCase, ClayPressedToZeroGapOntoASplitSupportLeavesTheGap)
     }
     const Core core = coreOf(clay, {{&left, Pose{}}, {&right, Pose{}}, {&plate, at(0, 0, 0)}});
     std::cout << "[ figures  ] zero gap on a split support: worst mass drift " << worst << ", relax iterations "
-              << st.relaxIterations << ", excess left " << st.excessLeft << ", matter in the core " << core.density
+              << st.counter("relax_iterations") << ", excess left " << st.counter("excess_left") << ", matter in the core " << core.density
               << " (max " << core.maxDensity << ", " << core.cells << " cells) of " << mass << "\n";
     EXPECT_LT(worst, kMassTolerance);
     EXPECT_EQ(badValues(clay.grid()), 0u);
-    EXPECT_EQ(st.excessLeft, 0.0);
+    EXPECT_EQ(st.counter("excess_left"), 0.0);
     EXPECT_GT(core.cells, 0u);
     EXPECT_LE(core.maxDensity, kCoreBound);
     EXPECT_LT(core.density, 1e-3);
@@ -324,10 +316,10 @@ TEST(HardCase, SheetOneVoxelThickStaysAsItIsAndDentsUnderAFinger)
     }
     const double centreZ = centroid(clay, Coord(-2, -2, -8), Coord(2, 2, 8)).z();
     std::cout << "[ figures  ] sheet: worst mass drift " << worst << ", centre patch z " << centreZ << ", excess "
-              << st.excessLeft << ", pieces " << st.components << "\n";
+              << st.counter("excess_left") << ", pieces " << st.components << "\n";
     EXPECT_LT(worst, kMassTolerance);
     EXPECT_EQ(badValues(clay.grid()), 0u);
-    EXPECT_EQ(st.excessLeft, 0.0);
+    EXPECT_EQ(st.counter("excess_left"), 0.0);
     expectEmptyCore(clay, finger, scene.pose(id), "sheet");
     EXPECT_LT(centreZ, -1.0); // the sheet followed the finger down
     // The held border did not move.
@@ -384,7 +376,7 @@ TEST(HardCase, FluidityZeroAndOneKeepTheInvariantsOfAPress)
                   << ", centroid z of the bottom slab " << bottomZ << "\n";
         EXPECT_LT(worst, kMassTolerance);
         EXPECT_EQ(badValues(clay.grid()), 0u);
-        EXPECT_EQ(st.excessLeft, 0.0);
+        EXPECT_EQ(st.counter("excess_left"), 0.0);
         expectEmptyCore(clay, finger, scene.pose(id), fluidity > 0 ? "press, fluidity 1" : "press, fluidity 0");
     }
 }
@@ -418,9 +410,9 @@ TEST(HardCase, TenThousandStepSoakKeepsTheMass)
     for (int i = 1; i <= 10000; ++i) {
         st = scene.moveTool(id, pose(i));
         worst = std::max(worst, std::abs(st.massAfter - mass) / mass);
-        worstExcess = std::max(worstExcess, st.excessLeft);
-        if (st.relaxIterations > cap * st.substeps) ++overCap;
-        if (!std::isfinite(st.excessLeft)) ++notFinite;
+        worstExcess = std::max(worstExcess, st.counter("excess_left"));
+        if (st.counter("relax_iterations") > cap * st.substeps) ++overCap;
+        if (!std::isfinite(st.counter("excess_left"))) ++notFinite;
         contacts += st.contact;
         if (i % 1000 == 0) bad += badValues(clay.grid());
     }
@@ -433,12 +425,12 @@ TEST(HardCase, TenThousandStepSoakKeepsTheMass)
     EXPECT_EQ(overCap, 0u);
     EXPECT_EQ(notFinite, 0u);
     EXPECT_EQ(contacts, 10000u); // the finger never left the clay
-    EXPECT_EQ(st.excessLeft, 0.0);
+    EXPECT_EQ(st.counter("excess_left"), 0.0);
     // A last move of under half a voxel to the nearest cell centre, where the small finger has a core.
     const Vec3d p = scene.pose(id).translation;
     const Pose centred = at(std::round(p.x()), std::round(p.y()), std::round(p.z()));
     st = scene.moveTool(id, centred);
-    EXPECT_EQ(st.excessLeft, 0.0);
+    EXPECT_EQ(st.counter("excess_left"), 0.0);
     expectEmptyCore(clay, finger, centred, "soak");
     // The clay stayed a compact piece (it lags the finger and drifts, but does not smear out).
     const auto bounds = clay.worldBounds();
@@ -463,7 +455,7 @@ TEST(HardCase, ClayAMillionVoxelsFromTheOriginGivesTheTranslatedResult)
     for (const StepStats& s : far.steps) expectTerminated(s);
     EXPECT_TRUE(far.steps.back().contact);
     EXPECT_EQ(badValues(far.clay.grid()), 0u);
-    EXPECT_EQ(far.steps.back().excessLeft, 0.0);
+    EXPECT_EQ(far.steps.back().counter("excess_left"), 0.0);
     expectEmptyCore(far.clay, far.finger, far.scene.pose(far.fingerId), "2^20 voxels away");
 }
 
@@ -487,7 +479,7 @@ double pressAtVoxelSize(double h)
         EXPECT_TRUE(scaled.steps[i].contact);
     }
     EXPECT_EQ(badValues(scaled.clay.grid()), 0u);
-    EXPECT_EQ(scaled.steps.back().excessLeft, 0.0);
+    EXPECT_EQ(scaled.steps.back().counter("excess_left"), 0.0);
     expectEmptyCore(scaled.clay, scaled.finger, scaled.scene.pose(scaled.fingerId), "scaled voxel size");
     return difference;
 }
@@ -528,12 +520,12 @@ TEST(HardCase, ToolEnvelopingAllTheClayPushesItOutOrReportsTheExcess)
         expectRelativelyNear(st.massAfter, mass, kMassTolerance);
         // Until the relaxation converges, the step reports what is stuck or still queued.
         const Core core = coreOf(clay, box, scene.pose(id));
-        if (core.maxDensity > kCoreBound) EXPECT_GT(st.excessLeft, 0.0) << "matter in the core, none reported";
-    } while (st.excessLeft > 0.0 && steps < 10);
+        if (core.maxDensity > kCoreBound) EXPECT_GT(st.counter("excess_left"), 0.0) << "matter in the core, none reported";
+    } while (st.counter("excess_left") > 0.0 && steps < 10);
     const Core core = coreOf(clay, box, scene.pose(id));
-    std::cout << "[ figures  ] enveloping tool: " << steps << " steps, excess left " << st.excessLeft
+    std::cout << "[ figures  ] enveloping tool: " << steps << " steps, excess left " << st.counter("excess_left")
               << ", core density " << core.density << " (max " << core.maxDensity << ") of " << mass << "\n";
-    EXPECT_EQ(st.excessLeft, 0.0);
+    EXPECT_EQ(st.counter("excess_left"), 0.0);
     EXPECT_EQ(badValues(clay.grid()), 0u);
     expectEmptyCore(clay, box, scene.pose(id), "enveloping tool");
     // And then a motion of the enveloping tool keeps it so.
@@ -541,7 +533,7 @@ TEST(HardCase, ToolEnvelopingAllTheClayPushesItOutOrReportsTheExcess)
     expectTerminated(st);
     expectRelativelyNear(st.massAfter, mass, kMassTolerance);
     EXPECT_EQ(badValues(clay.grid()), 0u);
-    if (st.excessLeft == 0.0) expectEmptyCore(clay, box, scene.pose(id), "enveloping tool, moved");
+    if (st.counter("excess_left") == 0.0) expectEmptyCore(clay, box, scene.pose(id), "enveloping tool, moved");
 }
 
 TEST(HardCase, EmptyClayStepsDoNothingAndReturnZeros)
@@ -553,11 +545,11 @@ TEST(HardCase, EmptyClayStepsDoNothingAndReturnZeros)
     for (const StepStats& st : {scene.step(), scene.moveTool(id, at(0, 0, -3.0)), scene.moveTool(id, at(20, 0, 0))}) {
         EXPECT_EQ(st.massBefore, 0.0);
         EXPECT_EQ(st.massAfter, 0.0);
-        EXPECT_EQ(st.relaxIterations, 0u);
-        EXPECT_EQ(st.excessLeft, 0.0);
-        EXPECT_EQ(st.cellsTouched, 0u);
+        EXPECT_EQ(st.counter("relax_iterations"), 0u);
+        EXPECT_EQ(st.counter("excess_left"), 0.0);
+        EXPECT_EQ(st.counter("cells_touched"), 0u);
         EXPECT_EQ(st.components, 0u);
-        EXPECT_EQ(st.splits + st.fusions + st.crumbs, 0u);
+        EXPECT_EQ(st.splits + st.fusions + st.counter("crumbs"), 0u);
         EXPECT_FALSE(st.contact);
         EXPECT_GE(st.substeps, 1u);
     }
@@ -580,12 +572,12 @@ TEST(HardCase, ToolFarFromAnyClayLeavesItBitIdentical)
     Scene scene(clay);
     const ToolId id = scene.addTool(Tool::sphere(3.0, 1.0), at(1000, 0, 0));
     const StepStats st = scene.moveTool(id, at(1005, 3, -2));
-    std::cout << "[ figures  ] far tool: cells touched " << st.cellsTouched << ", relax iterations "
-              << st.relaxIterations << ", max change " << maxDifference(clay.grid(), reference.grid()) << "\n";
+    std::cout << "[ figures  ] far tool: cells touched " << st.counter("cells_touched") << ", relax iterations "
+              << st.counter("relax_iterations") << ", max change " << maxDifference(clay.grid(), reference.grid()) << "\n";
     EXPECT_FALSE(st.contact);
     expectTerminated(st);
-    EXPECT_EQ(st.excessLeft, 0.0);
-    EXPECT_EQ(st.relaxIterations, 0u);
+    EXPECT_EQ(st.counter("excess_left"), 0.0);
+    EXPECT_EQ(st.counter("relax_iterations"), 0u);
     expectSameDensity(clay.grid(), reference.grid());
     expectRelativelyNear(st.massAfter, st.massBefore, kMassTolerance);
     EXPECT_EQ(badValues(clay.grid()), 0u);
@@ -609,24 +601,21 @@ TEST(HardCase, DensityExactlyAtTheExcessThresholdIsNotRelaxed)
         Clay clay = Clay::fromDense(values.data(), Coord(6));
         const auto before = clay.grid().deepCopy();
         Scene scene(clay);
-        auto& layer = layerOf<MassConservationLayer>(scene, "mass_conservation");
-        MassConservationParams p = layer.params();
-        p.excessThreshold = k.threshold;
-        layer.setParams(p);
+        setLayerParam(scene, "mass_conservation", "excess_threshold", double(k.threshold));
         const StepStats st = scene.step();
         expectTerminated(st);
         expectRelativelyNear(st.massAfter, st.massBefore, kMassTolerance);
         EXPECT_EQ(badValues(clay.grid()), 0u);
         if (k.relaxed) {
-            EXPECT_GT(st.relaxIterations, 0u);
-            EXPECT_EQ(st.excessLeft, 0.0);
+            EXPECT_GT(st.counter("relax_iterations"), 0u);
+            EXPECT_EQ(st.counter("excess_left"), 0.0);
             // Converged: no cell is above the threshold any more.
             float highest = 0.0f;
             for (auto it = clay.grid().cbeginValueOn(); it; ++it) highest = std::max(highest, *it);
             EXPECT_LE(double(highest), k.threshold);
             EXPECT_GT(clay.activeVoxelCount(), 216u); // the block spread into its border
         } else {
-            EXPECT_EQ(st.relaxIterations, 0u);
+            EXPECT_EQ(st.counter("relax_iterations"), 0u);
             expectSameDensity(clay.grid(), *before);
         }
     }
@@ -652,17 +641,14 @@ TEST(HardCase, DensityExactlyAtTheTensionThresholdDoesNotGiveItsMatter)
         Clay clay = Clay::fromDense(values.data(), Coord(12, 6, 6));
         const auto before = clay.grid().deepCopy();
         Scene scene(clay);
-        auto& layer = layerOf<SurfaceTensionLayer>(scene, "surface_tension");
-        SurfaceTensionParams p = layer.params();
-        p.lowDensity = k.lowDensity;
-        layer.setParams(p);
+        setLayerParam(scene, "surface_tension", "tension_threshold", double(k.lowDensity));
         const StepStats st = scene.step();
         expectTerminated(st);
         expectRelativelyNear(st.massAfter, st.massBefore, kMassTolerance);
         EXPECT_EQ(badValues(clay.grid()), 0u);
         const float centre = clay.sample({Vec3d(9, 2, 2)})[0]; // inside the plateau
         if (k.gives) {
-            EXPECT_GT(st.cellsTouched, 0u);
+            EXPECT_GT(st.counter("cells_touched"), 0u);
             EXPECT_NE(centre, k.value);
         } else {
             EXPECT_EQ(centre, k.value);
@@ -699,12 +685,12 @@ TEST(HardCase, DensityExactlyAtTheIsoIsClayAndMakesACrumb)
         expectRelativelyNear(clay.mass(), mass, kMassTolerance);
         const float lone = clay.grid().tree().getValue(Coord(9, 2, 2));
         if (k.crumb) {
-            EXPECT_EQ(st.crumbs, 1u);
+            EXPECT_EQ(st.counter("crumbs"), 1u);
             EXPECT_EQ(lone, 0.0f);
             EXPECT_FALSE(clay.grid().tree().isValueOn(Coord(9, 2, 2)));
             EXPECT_EQ(st.components, 1u);
         } else {
-            EXPECT_EQ(st.crumbs, 0u);
+            EXPECT_EQ(st.counter("crumbs"), 0u);
             EXPECT_EQ(lone, k.value);
             expectSameDensity(clay.grid(), *before);
         }
@@ -745,14 +731,14 @@ TEST(HardCase, RotatingBoxToolTurnsAFreePieceWithIt)
         worst = std::max(worst, std::abs(st.massAfter - mass) / mass);
         if (i % 10 == 0) {
             EXPECT_EQ(badValues(clay.grid()), 0u);
-            if (st.excessLeft == 0.0) expectEmptyCore(clay, rod, pose, "rotating rod");
+            if (st.counter("excess_left") == 0.0) expectEmptyCore(clay, rod, pose, "rotating rod");
         }
     }
     const double angleAfter = axisAngle();
     std::cout << "[ figures  ] rotating rod: principal axis " << angleBefore << " -> " << angleAfter
               << " degrees, worst mass drift " << worst << ", pieces " << st.components << "\n";
     EXPECT_LT(worst, kMassTolerance);
-    EXPECT_EQ(st.excessLeft, 0.0);
+    EXPECT_EQ(st.counter("excess_left"), 0.0);
     EXPECT_NEAR(angleBefore, 0.0, 1e-6);
     EXPECT_NEAR(std::abs(angleAfter), 90.0, 5.0);
     EXPECT_EQ(st.components, 1u);
@@ -778,11 +764,11 @@ TEST(HardCase, RotatingBoxToolStirsSupportedClayAndKeepsItsCoreEmpty)
         worst = std::max(worst, std::abs(st.massAfter - mass) / mass);
     }
     const double corner = centroid(clay, Coord(-8, -8, 0), Coord(8, 8, 10)).length();
-    std::cout << "[ figures  ] stirring rod: worst mass drift " << worst << ", excess left " << st.excessLeft
+    std::cout << "[ figures  ] stirring rod: worst mass drift " << worst << ", excess left " << st.counter("excess_left")
               << ", centroid offset " << corner << "\n";
     EXPECT_LT(worst, kMassTolerance);
     EXPECT_EQ(badValues(clay.grid()), 0u);
-    EXPECT_EQ(st.excessLeft, 0.0);
+    EXPECT_EQ(st.counter("excess_left"), 0.0);
     expectEmptyCore(clay, rod, pose, "stirring rod");
     // The block stays on its support, around the rod.
     const auto bounds = clay.worldBounds();

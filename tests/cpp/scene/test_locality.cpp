@@ -4,7 +4,6 @@
 // for bit, step after step.
 #include "SceneFixtures.h"
 
-#include "vdbclay/scene/Layers.h"
 
 using namespace vdbclay;
 using namespace vdbclay::testing;
@@ -39,10 +38,10 @@ struct Twins {
         std::size_t relaxed = 0, touched = 0;
         for (int i = 0; i < steps; ++i) {
             const StepStats a = move(local, i), b = move(whole, i);
-            ASSERT_EQ(a.relaxIterations, b.relaxIterations) << "step " << i;
-            ASSERT_EQ(a.crumbs, b.crumbs) << "step " << i;
-            relaxed += a.relaxIterations;
-            touched += a.cellsTouched;
+            ASSERT_EQ(a.counter("relax_iterations"), b.counter("relax_iterations")) << "step " << i;
+            ASSERT_EQ(a.counter("crumbs"), b.counter("crumbs")) << "step " << i;
+            relaxed += a.counter("relax_iterations");
+            touched += a.counter("cells_touched");
             expectSameDensity(localClay.grid(), wholeClay.grid());
             if (::testing::Test::HasFailure()) {
                 ADD_FAILURE() << "the grids part at step " << i;
@@ -62,11 +61,8 @@ void addFarSlab(Clay& clay) { clay.addBox(Vec3d(-48.5, -48.5, -60.5), Vec3d(48.5
 
 void setLargeScale(Scene& scene, double fluidity, double reach)
 {
-    auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(scene.layer(0));
-    LargeScaleParams p = large.params();
-    p.fluidity = fluidity;
-    p.reach = reach;
-    large.setParams(p);
+    setLayerParam(scene, "large_scale_displacement", "fluidity", fluidity);
+    setLayerParam(scene, "large_scale_displacement", "reach", reach);
 }
 
 } // namespace

@@ -1,8 +1,9 @@
 // The deformation model through the scene (paper §3 and §5): the paper's results as figures.
 #include "SceneFixtures.h"
 
+#include "vdbclay/layers/mass_conservation/MassConservation.h"
+
 #include "vdbclay/core/Errors.h"
-#include "vdbclay/scene/Layers.h"
 
 #include <tbb/global_control.h>
 
@@ -22,11 +23,8 @@ struct PressScene {
 
     explicit PressScene(double fluidity = 1.0, double reach = std::numeric_limits<double>::infinity())
     {
-        auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(scene.layer(0));
-        LargeScaleParams p = large.params();
-        p.fluidity = fluidity;
-        p.reach = reach;
-        large.setParams(p);
+        setLayerParam(scene, "large_scale_displacement", "fluidity", fluidity);
+        setLayerParam(scene, "large_scale_displacement", "reach", reach);
         clay.addBox(Vec3d(-15.5, -15.5, -0.5), Vec3d(15.5, 15.5, kTop));
         scene.addTool(Tool::box(Vec3d(-20, -20, -4), Vec3d(20, 20, -0.5), 1.0), Pose{}, true);
         finger = scene.addTool(Tool::sphere(kRadius, 1.0), at(0, 0, kTop + kRadius + 0.5));
@@ -167,10 +165,7 @@ TEST(Scene, HoleThroughAThinPlateChangesItsTopology)
     clay.addBox(Vec3d(-16.5, -16.5, -1.5), Vec3d(16.5, 16.5, 1.5));
     Scene scene(clay);
     {
-        auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(scene.layer(0));
-        LargeScaleParams p = large.params();
-        p.fluidity = 0.1;
-        large.setParams(p);
+        setLayerParam(scene, "large_scale_displacement", "fluidity", 0.1);
     }
     for (double sx : {-1.0, 1.0})
         for (double sy : {-1.0, 1.0})
@@ -351,10 +346,7 @@ TEST(Scene, FluidClayTransmitsLessOfTheToolsMotion)
         Clay clay;
         clay.addBox(Vec3d(-8.5, -8.5, -0.5), Vec3d(8.5, 8.5, 8.5));
         Scene scene(clay);
-        auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(scene.layer(scene.layerIndex("large_scale_displacement")));
-        LargeScaleParams p = large.params();
-        p.fluidity = fluidity;
-        large.setParams(p);
+        setLayerParam(scene, "large_scale_displacement", "fluidity", fluidity);
         scene.fixBox(Vec3d(-9, -9, -1), Vec3d(9, 9, 0.5));
         const ToolId finger = scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 12.0));
         const double top = surfaceHeight(clay, 7, 0, -2, 20);
@@ -386,16 +378,12 @@ TEST(Scene, BadInputIsRefusedAndLeavesTheSceneUnchanged)
     EXPECT_THROW(press.scene.fixBox(Vec3d(1.0), Vec3d(0.0)), InvalidArgument);
     EXPECT_THROW(press.scene.addTool(Tool::sphere(2.0, 0.5)), InvalidArgument); // another voxel size
     EXPECT_THROW(press.scene.layerIndex("no such layer"), InvalidArgument);
-    auto& mass = dynamic_cast<MassConservationLayer&>(press.scene.layer(press.scene.layerIndex("mass_conservation")));
-    MassConservationParams bad = mass.params();
-    bad.excessThreshold = -1.0;
-    EXPECT_THROW(mass.setParams(bad), InvalidArgument);
-    EXPECT_EQ(mass.params().excessThreshold, MassConservationParams{}.excessThreshold);
-    auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(press.scene.layer(0));
-    LargeScaleParams wet = large.params();
-    wet.fluidity = 1.5;
-    EXPECT_THROW(large.setParams(wet), InvalidArgument);
-    EXPECT_EQ(large.params().fluidity, 1.0);
+    Layer& mass = press.scene.layer(press.scene.layerIndex("mass_conservation"));
+    EXPECT_THROW(mass.setParam("excess_threshold", -1.0), InvalidArgument);
+    EXPECT_EQ(std::get<double>(mass.param("excess_threshold")), MassConservationParams{}.excessThreshold);
+    Layer& large = press.scene.layer(press.scene.layerIndex("large_scale_displacement"));
+    EXPECT_THROW(large.setParam("fluidity", 1.5), InvalidArgument);
+    EXPECT_EQ(std::get<double>(large.param("fluidity")), 1.0);
     expectSameDensity(press.clay.grid(), *before);
     EXPECT_EQ(press.scene.pose(press.finger).translation, pose.translation);
 }
@@ -533,11 +521,11 @@ TEST(Scene, ACrumbSculptedBetweenStepsFarFromTheToolIsStillRemoved)
     const double withSpeck = press.clay.mass();
     ASSERT_GT(withSpeck, mass);
     const StepStats stats = press.scene.step();
-    EXPECT_GE(stats.crumbs, 1u);
+    EXPECT_GE(stats.counter("crumbs"), 1u);
     EXPECT_EQ(press.clay.grid().tree().getValue(Coord(12, 12, 25)), 0.0f);
     expectRelativelyNear(press.clay.mass(), withSpeck, 1e-6); // its matter went back to the clay
     // The next step, with no edit in between, searches only near what it changed: the speck is gone.
-    EXPECT_EQ(press.scene.step().crumbs, 0u);
+    EXPECT_EQ(press.scene.step().counter("crumbs"), 0u);
 }
 
 TEST(Scene, UndoingStepsPutsBackTheClayAndTheToolBitForBitAndRedoingReplaysThem)

@@ -5,7 +5,6 @@
 
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/view/HeightfieldView.h"
-#include "vdbclay/scene/Layers.h"
 #include "vdbclay/view/RenderPolicy.h"
 
 #include <cmath>
@@ -246,10 +245,7 @@ TEST(Heightfield, DeformationStepsKeepTheCacheExact)
     // (matter moves away from the camera under the finger and rises around it) and from a side.
     Clay clay;
     Scene scene(clay);
-    auto& large = dynamic_cast<LargeScaleDisplacementLayer&>(scene.layer(0));
-    LargeScaleParams p = large.params();
-    p.fluidity = 0.1;
-    large.setParams(p);
+    setLayerParam(scene, "large_scale_displacement", "fluidity", 0.1);
     clay.addBox(Vec3d(-11.5, -11.5, -0.5), Vec3d(11.5, 11.5, 11.5));
     scene.addTool(Tool::box(Vec3d(-16, -16, -4), Vec3d(16, 16, -0.5), 1.0), Pose{}, true);
     const ToolId finger = scene.addTool(Tool::sphere(4.0, 1.0), at(1.3, -0.7, 16.25));

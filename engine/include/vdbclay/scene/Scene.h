@@ -6,6 +6,7 @@
 
 #include "vdbclay/core/Clay.h"
 #include "vdbclay/scene/Layer.h"
+#include "vdbclay/scene/LayerRegistry.h"
 #include "vdbclay/tools/Tool.h"
 
 #include <cstdint>
@@ -24,17 +25,27 @@ namespace detail {
 class ToolRoom;
 }
 
+/// What one layer did in one step (its sub-steps summed).
+struct LayerStepStats {
+    std::string name;
+    double milliseconds = 0.0;
+    LayerReport report; ///< the layer's named counters ("relax_iterations", "crumbs", ...)
+};
+
 /// What one step did. Masses in world units (double); times in milliseconds.
 struct StepStats {
     double massBefore = 0.0, massAfter = 0.0;
-    std::size_t substeps = 0;        ///< a motion beyond half a voxel is cut into several
-    std::size_t relaxIterations = 0; ///< mass-conservation queue pops
-    double excessLeft = 0.0;         ///< excess carried to the next step (density units)
-    std::size_t cellsTouched = 0;
-    std::vector<std::pair<std::string, double>> layerMilliseconds;
-    std::size_t splits = 0, fusions = 0, crumbs = 0; ///< topology events of the >= iso cells
+    std::size_t substeps = 0;         ///< a motion beyond half a voxel is cut into several
+    std::vector<LayerStepStats> layers; ///< per layer that ran, in pipeline order
+    std::size_t splits = 0, fusions = 0; ///< topology events of the >= iso cells
     std::size_t components = 0;                      ///< pieces of clay after the step
     bool contact = false;                            ///< a moving tool touched the clay
+
+    /// The named counter summed over the layers that report it (a level: the last layer's);
+    /// 0 when none does. "cells_touched" is reported by every built-in layer.
+    double counter(const std::string& name) const;
+    /// The statistics of the layer called `name`; nullptr when it did not run.
+    const LayerStepStats* layer(const std::string& name) const;
 };
 
 class Scene {
@@ -82,8 +93,12 @@ public:
     void setLayerEnabled(std::size_t index, bool enabled);
     /// Moves the layer at `from` to position `to`.
     void moveLayer(std::size_t from, std::size_t to);
-    /// Inserts a layer at `index` (the end by default).
+    /// Inserts a layer at `index` (the end by default). Its name must not be one of the pipeline's.
     void addLayer(std::unique_ptr<Layer> layer, std::size_t index = std::size_t(-1));
+    /// Inserts a built-in layer (builtinLayerNames()) with its default parameters.
+    void addLayer(const std::string& builtinName, std::size_t index = std::size_t(-1));
+    /// Inserts a layer from a shared library (loadLayerPlugin); a failure leaves the pipeline as it was.
+    void loadLayer(const std::string& path, std::size_t index = std::size_t(-1));
     void removeLayer(std::size_t index);
 
     /// Whether steps enter the clay's undo history (the default). A step's entry holds the
@@ -107,6 +122,10 @@ private:
     struct ToolSlot;
     void runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
                    const std::vector<bool>& isStatic, bool wholeClay, StepStats& stats);
+    void runLayer(Layer& layer, const std::vector<MovingToolField>& moving, bool wholeClay, StepStats& stats);
+    /// Adds the cells a layer changed to the log the others read and to the step's blocks.
+    void noteChanged(std::vector<openvdb::Coord>::const_iterator begin, std::vector<openvdb::Coord>::const_iterator end);
+    void keepUnseenChanges();
     void forgetChanges();
     using Placements = std::vector<std::pair<ToolId, Pose>>; // tools and their world poses
     /// Enters the step into the clay's history: the regions `changed` as `before` held them,

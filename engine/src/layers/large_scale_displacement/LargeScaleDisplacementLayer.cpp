@@ -1,0 +1,60 @@
+// Layer 1 as a pipeline stage: its parameters described for the scene and the bindings, and
+// the scene's context handed to displaceLargeScale (§3.1).
+#include "vdbclay/layers/large_scale_displacement/LargeScaleDisplacement.h"
+#include "vdbclay/scene/LayerParams.h"
+
+#include <limits>
+#include <memory>
+
+namespace vdbclay {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+class LargeScaleDisplacementLayer final : public ParameterisedLayer<LargeScaleParams> {
+public:
+    std::string name() const override { return "large_scale_displacement"; }
+    // It reports every cell it moves; it starts from the moving tools, not from others' changes.
+    LayerTraits traits() const override { return {true, false}; }
+    void apply(LayerContext& c) override
+    {
+        const LargeScaleStats s =
+            displaceLargeScale(c.density, c.movingTools, c.staticDensity, c.fixedCells, params(), &c.changed);
+        c.report.count("cells_touched", double(s.cellsMoved));
+        c.report.count("cells_reached", double(s.cellsReached));
+    }
+
+protected:
+    const ParamTable<LargeScaleParams>& table() const override
+    {
+        static const ParamTable<LargeScaleParams> t =
+            ParamTable<LargeScaleParams>()
+                .real("fluidity", &LargeScaleParams::fluidity, 0, 1,
+                      "fraction of the tools' displacement the clay carries: 1 dry clay, 0 fluid (§3.1.3)")
+                .real("distance_offset", &LargeScaleParams::distanceOffset, 0, kInf,
+                      "constant added to every pseudo-distance, the paper's other fluidity mode (§3.1.3)", false, true)
+                .real("border_density", &LargeScaleParams::borderDensity, 0, 1,
+                      "cells below this density are outside the clay for the propagation", false, true)
+                .real("reach", &LargeScaleParams::reach, 0, kInf,
+                      "pseudo-distance (voxels) at which a moving tool's influence fades out; inf: the paper's rule",
+                      true, false)
+                .choice("splat", &LargeScaleParams::splat, {{"cell", Splat::Cell}, {"point", Splat::Point}},
+                        "how moved matter lands: cell (its box, stretched) or point (the paper's trilinear splat)");
+        return t;
+    }
+    void check(const LargeScaleParams& p) const override
+    {
+        // displaceLargeScale checks its parameters before it touches a grid: an empty one will do.
+        auto empty = openvdb::FloatGrid::create(0.0f);
+        displaceLargeScale(*empty, {}, nullptr, nullptr, p);
+    }
+};
+
+} // namespace
+
+namespace layers {
+std::unique_ptr<Layer> make_large_scale_displacement() { return std::make_unique<LargeScaleDisplacementLayer>(); }
+} // namespace layers
+
+} // namespace vdbclay
