@@ -243,101 +243,140 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
         if (slot(id).isStatic) throw InvalidArgument("tool " + std::to_string(id) + " is static: it cannot move");
         targetPoses.push_back(toIndexPose(pose, mClay.voxelSize()));
     }
-    openvdb::FloatGrid& grid = *mClay.mGrid;
-    const openvdb::FloatGrid::Ptr snapshot = grid.deepCopy();
-    std::vector<Pose> startPoses, startWorldPoses;
-    for (const auto& [id, pose] : targets) {
-        startPoses.push_back(slot(id).index);
-        startWorldPoses.push_back(slot(id).pose);
-    }
-
+    const Motion motion = startMotion(targets, std::move(targetPoses));
     StepStats stats;
     stats.massBefore = mClay.mass();
-    // Layers that work near the cells changed this step must see the whole clay when it changed
-    // elsewhere since the last step, or when a layer of unknown behaviour is in the pipeline.
-    const bool editedElsewhere = !mSeenEditRevision || *mSeenEditRevision != mClay.mEditRevision;
-    bool unreportedChanges = false; // a layer that does not report every cell it changes
-    for (const auto& [layer, enabled] : mLayers)
-        if (enabled && !layer->traits().reportsEveryChange) unreportedChanges = true;
-    const std::size_t componentsBefore = mCountComponents ? countComponents(grid, mClay.iso()) : 0;
+    const std::size_t componentsBefore = mCountComponents ? countComponents(*mClay.mGrid, mClay.iso()) : 0;
+    const bool unreported = unreportedChanges();
     mStepBlocks.clear();
     try {
-        double travel = 0.0;
-        for (std::size_t t = 0; t < targets.size(); ++t)
-            travel = std::max(travel, travelVoxels(slot(targets[t].first).tool, startPoses[t], targetPoses[t]));
-        const std::size_t substeps = std::max<std::size_t>(1, std::size_t(std::ceil(travel / kMaxStepVoxels)));
+        // Layers that work near the cells changed this step must see the whole clay when it
+        // changed elsewhere since the last step, or when a layer does not report its changes.
+        const bool editedElsewhere = !mSeenEditRevision || *mSeenEditRevision != mClay.mEditRevision;
+        const std::size_t substeps = substepCount(motion);
         for (std::size_t s = 1; s <= substeps; ++s) {
-            std::vector<MovingToolField> moving;
-            for (std::size_t t = 0; t < targets.size(); ++t) {
-                ToolSlot& ts = slot(targets[t].first);
-                const Pose from = ts.index;
-                const Pose to =
-                    s == substeps ? targetPoses[t] : interpolate(startPoses[t], targetPoses[t], double(s) / double(substeps));
-                PlacedTool now = ts.tool.placeInIndexSpace(to);
-                std::optional<Pose> contact;
-                if (ts.placed && touchesClay(*ts.placed, grid)) contact = from;
-                else if (touchesClay(now, grid)) contact = contactPose(ts.tool, from, to, grid);
-                ts.index = to;
-                ts.placed = std::move(now);
-                if (!contact) continue;
-                stats.contact = true;
-                const Pose c = *contact;
-                moving.push_back({ts.placed->density.get(), [c, to](const Vec3d& index) {
-                                      return apply(to, applyInverse(c, index)) - index;
-                                  }});
-            }
+            const std::vector<MovingToolField> moving = advanceTools(motion, s, substeps, stats);
             std::vector<const PlacedTool*> placed;
             std::vector<bool> isStatic;
-            for (auto& ts : mTools) {
-                if (!ts) continue;
-                if (!ts->placed) ts->placed = ts->tool.placeInIndexSpace(ts->index);
-                placed.push_back(&*ts->placed);
-                isStatic.push_back(ts->isStatic);
-            }
-            runLayers(moving, placed, isStatic, unreportedChanges || (editedElsewhere && s == 1), stats);
+            placeAllTools(placed, isStatic);
+            runLayers(moving, placed, isStatic, unreported || (editedElsewhere && s == 1), stats);
             ++stats.substeps;
         }
     } catch (...) {
-        mStepBlocks = {};
-        mClay.mGrid = snapshot;
-        forgetChanges();
-        for (std::size_t t = 0; t < targets.size(); ++t) {
-            slot(targets[t].first).pose = startWorldPoses[t];
-            slot(targets[t].first).index = startPoses[t];
-            slot(targets[t].first).placed.reset();
-        }
+        rollBack(motion);
         throw;
     }
-    Placements from, to;
-    for (std::size_t t = 0; t < targets.size(); ++t) {
-        from.emplace_back(targets[t].first, startWorldPoses[t]);
-        to.push_back(targets[t]);
-        slot(targets[t].first).pose = targets[t].second;
-    }
-    // The built-in layers report every cell they change, so an undoable step saves the blocks
-    // holding those, at a cost that follows the step (the locality scene's large block is
-    // 512 x 512 x 256). A layer of unknown behaviour may change cells it does not report: then,
-    // and for the change watchers, the whole trees are compared.
-    std::vector<openvdb::CoordBBox> changed, reported;
-    if (mClay.watched() || (mUndoable && unreportedChanges)) changed = differingRegions(snapshot->tree(), mClay.mGrid->tree());
-    if (mUndoable && !unreportedChanges) {
-        std::sort(mStepBlocks.begin(), mStepBlocks.end());
-        mStepBlocks.erase(std::unique(mStepBlocks.begin(), mStepBlocks.end()), mStepBlocks.end());
-        for (const Coord& origin : mStepBlocks)
-            reported.push_back(openvdb::CoordBBox::createCube(origin, openvdb::FloatTree::LeafNodeType::DIM));
-    }
-    mStepBlocks = {};
-    if (mUndoable) recordStep(*snapshot, unreportedChanges ? changed : reported, std::move(from), std::move(to));
-    else mClay.mHistory.clear(); // the step changed the clay outside the history
-    mSeenEditRevision = mClay.mEditRevision;
-    if (mClay.watched()) mClay.noteChanged(changed);
+    finishStep(motion, unreported);
     stats.massAfter = mClay.mass();
     if (mCountComponents) {
-        stats.components = countComponents(grid, mClay.iso());
+        stats.components = countComponents(*mClay.mGrid, mClay.iso());
         if (stats.components > componentsBefore) stats.splits = stats.components - componentsBefore;
         else stats.fusions = componentsBefore - stats.components;
     }
     return stats;
+}
+
+Scene::Motion Scene::startMotion(const Placements& targets, std::vector<Pose> targetPoses)
+{
+    Motion m;
+    m.targets = targets;
+    m.targetPoses = std::move(targetPoses);
+    m.snapshot = mClay.mGrid->deepCopy();
+    for (const auto& [id, pose] : targets) {
+        m.startPoses.push_back(slot(id).index);
+        m.startWorldPoses.push_back(slot(id).pose);
+    }
+    return m;
+}
+
+bool Scene::unreportedChanges() const
+{
+    return std::any_of(mLayers.begin(), mLayers.end(),
+                       [](const auto& l) { return l.second && !l.first->traits().reportsEveryChange; });
+}
+
+std::size_t Scene::substepCount(const Motion& m)
+{
+    double travel = 0.0;
+    for (std::size_t t = 0; t < m.targets.size(); ++t)
+        travel = std::max(travel, travelVoxels(slot(m.targets[t].first).tool, m.startPoses[t], m.targetPoses[t]));
+    return std::max<std::size_t>(1, std::size_t(std::ceil(travel / kMaxStepVoxels)));
+}
+
+std::vector<MovingToolField> Scene::advanceTools(const Motion& m, std::size_t s, std::size_t substeps, StepStats& stats)
+{
+    const openvdb::FloatGrid& grid = *mClay.mGrid;
+    std::vector<MovingToolField> moving;
+    for (std::size_t t = 0; t < m.targets.size(); ++t) {
+        ToolSlot& ts = slot(m.targets[t].first);
+        const Pose from = ts.index;
+        const Pose to =
+            s == substeps ? m.targetPoses[t] : interpolate(m.startPoses[t], m.targetPoses[t], double(s) / double(substeps));
+        PlacedTool now = ts.tool.placeInIndexSpace(to);
+        std::optional<Pose> contact;
+        if (ts.placed && touchesClay(*ts.placed, grid)) contact = from;
+        else if (touchesClay(now, grid)) contact = contactPose(ts.tool, from, to, grid);
+        ts.index = to;
+        ts.placed = std::move(now);
+        if (!contact) continue;
+        stats.contact = true;
+        const Pose c = *contact;
+        moving.push_back({ts.placed->density.get(), [c, to](const Vec3d& index) {
+                              return apply(to, applyInverse(c, index)) - index;
+                          }});
+    }
+    return moving;
+}
+
+void Scene::placeAllTools(std::vector<const PlacedTool*>& placed, std::vector<bool>& isStatic)
+{
+    for (auto& ts : mTools) {
+        if (!ts) continue;
+        if (!ts->placed) ts->placed = ts->tool.placeInIndexSpace(ts->index);
+        placed.push_back(&*ts->placed);
+        isStatic.push_back(ts->isStatic);
+    }
+}
+
+void Scene::rollBack(const Motion& m)
+{
+    mStepBlocks = {};
+    mClay.mGrid = m.snapshot;
+    forgetChanges();
+    for (std::size_t t = 0; t < m.targets.size(); ++t) {
+        ToolSlot& ts = slot(m.targets[t].first);
+        ts.pose = m.startWorldPoses[t];
+        ts.index = m.startPoses[t];
+        ts.placed.reset();
+    }
+}
+
+void Scene::finishStep(const Motion& m, bool unreported)
+{
+    Placements from, to;
+    for (std::size_t t = 0; t < m.targets.size(); ++t) {
+        from.emplace_back(m.targets[t].first, m.startWorldPoses[t]);
+        to.push_back(m.targets[t]);
+        slot(m.targets[t].first).pose = m.targets[t].second;
+    }
+    // When every layer reports the cells it changes (the built-in ones do), the step's undo
+    // entry and the change watchers (meshers, views) get the leaf blocks holding those cells, at
+    // a cost that follows the step (the locality scene's large block is 512 x 512 x 256). A layer
+    // that does not report may change any cell: then the whole trees are compared.
+    std::vector<openvdb::CoordBBox> changed;
+    if (unreported) {
+        if (mClay.watched() || mUndoable) changed = differingRegions(m.snapshot->tree(), mClay.mGrid->tree());
+    } else {
+        std::sort(mStepBlocks.begin(), mStepBlocks.end());
+        mStepBlocks.erase(std::unique(mStepBlocks.begin(), mStepBlocks.end()), mStepBlocks.end());
+        for (const Coord& origin : mStepBlocks)
+            changed.push_back(openvdb::CoordBBox::createCube(origin, openvdb::FloatTree::LeafNodeType::DIM));
+    }
+    mStepBlocks = {};
+    if (mUndoable) recordStep(*m.snapshot, changed, std::move(from), std::move(to));
+    else mClay.mHistory.clear(); // the step changed the clay outside the history
+    mSeenEditRevision = mClay.mEditRevision;
+    if (mClay.watched()) mClay.noteChanged(changed);
 }
 
 void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
@@ -398,7 +437,7 @@ void Scene::noteChanged(std::vector<Coord>::const_iterator begin, std::vector<Co
     if (std::any_of(mLayers.begin(), mLayers.end(),
                     [](const auto& l) { return l.second && l.first->traits().looksNearChanges; }))
         mChanges.insert(mChanges.end(), begin, end);
-    if (!mUndoable) return;
+    if (!mUndoable && !mClay.watched()) return;
     for (auto c = begin; c != end; ++c) {
         constexpr int kMask = ~int(openvdb::FloatTree::LeafNodeType::DIM - 1);
         const Coord origin(c->x() & kMask, c->y() & kMask, c->z() & kMask);

@@ -120,6 +120,23 @@ public:
 
 private:
     struct ToolSlot;
+    using Placements = std::vector<std::pair<ToolId, Pose>>; // tools and their world poses
+    /// One call's motion: where the tools go (index space), and what to put back on failure.
+    struct Motion {
+        Placements targets;
+        std::vector<Pose> targetPoses, startPoses, startWorldPoses;
+        openvdb::FloatGrid::Ptr snapshot;
+    };
+    Motion startMotion(const Placements& targets, std::vector<Pose> targetPoses);
+    bool unreportedChanges() const;
+    std::size_t substepCount(const Motion& motion);
+    /// Moves the tools to sub-step s of `substeps`; the fields of those that touch the clay.
+    std::vector<MovingToolField> advanceTools(const Motion& motion, std::size_t s, std::size_t substeps,
+                                              StepStats& stats);
+    void placeAllTools(std::vector<const PlacedTool*>& placed, std::vector<bool>& isStatic);
+    void rollBack(const Motion& motion);
+    /// Enters the step into the history and tells the watchers what changed.
+    void finishStep(const Motion& motion, bool unreported);
     void runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
                    const std::vector<bool>& isStatic, bool wholeClay, StepStats& stats);
     void runLayer(Layer& layer, const std::vector<MovingToolField>& moving, bool wholeClay, StepStats& stats);
@@ -127,7 +144,6 @@ private:
     void noteChanged(std::vector<openvdb::Coord>::const_iterator begin, std::vector<openvdb::Coord>::const_iterator end);
     void keepUnseenChanges();
     void forgetChanges();
-    using Placements = std::vector<std::pair<ToolId, Pose>>; // tools and their world poses
     /// Enters the step into the clay's history: the regions `changed` as `before` held them,
     /// and the tools' poses on either side.
     void recordStep(const openvdb::FloatGrid& before, const std::vector<openvdb::CoordBBox>& changed,
