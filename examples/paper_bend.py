@@ -7,7 +7,7 @@ beyond the support, and the bar bends like real clay.
 import argparse
 
 import vdbclay
-from vdbclay.experiment import Experiment
+from benchmarks.experiment import Experiment
 
 
 def main():

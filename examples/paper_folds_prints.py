@@ -9,7 +9,7 @@ import argparse
 import numpy as np
 
 import vdbclay
-from vdbclay.experiment import Experiment
+from benchmarks.experiment import Experiment
 
 
 def folds(out):

@@ -8,7 +8,7 @@ where the tool exits.
 import argparse
 
 import vdbclay
-from vdbclay.experiment import Experiment
+from benchmarks.experiment import Experiment
 
 
 def thin_plate(out):

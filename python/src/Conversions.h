@@ -10,6 +10,7 @@
 #include <pybind11/pybind11.h>
 
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -50,6 +51,36 @@ inline std::string shapeText(const std::vector<py::ssize_t>& shape, const std::v
 template <typename T>
 using CArray = py::array_t<T, py::array::c_style | py::array::forcecast>;
 
+/// Refuses integers that T cannot hold. Checked on Python integers, which are exact for every
+/// NumPy integer type, so that no value wraps around when it is cast to T.
+template <typename T>
+void checkIntegerRange(const py::array& array, const char* name)
+{
+    if (array.size() == 0)
+        return;
+    const auto lowest = py::int_(std::numeric_limits<T>::lowest());
+    const auto highest = py::int_(std::numeric_limits<T>::max());
+    const py::object min = array.attr("min")(), max = array.attr("max")();
+    if (min < lowest || max > highest) {
+        const auto text = [](const py::object& value) { return py::str(value).cast<std::string>(); };
+        throw py::value_error(std::string(name) + " must hold integers in [" + text(lowest) + ", " + text(highest)
+                              + "], got values from " + text(min) + " to " + text(max));
+    }
+}
+
+/// Refuses an array whose elements are not the kind asked for.
+inline void checkElements(const py::array& array, const char* name, Elements elements)
+{
+    const char kind = array.dtype().kind();
+    const bool isInteger = kind == 'i' || kind == 'u';
+    if (elements == Elements::Integer && !isInteger)
+        throw py::value_error(std::string(name) + " must hold integers, got dtype "
+                              + py::str(array.dtype()).cast<std::string>());
+    if (elements == Elements::Real && !isInteger && kind != 'f')
+        throw py::value_error(std::string(name) + " must hold real numbers, got dtype "
+                              + py::str(array.dtype()).cast<std::string>());
+}
+
 /// `object` as a C-contiguous array of T. expected: the shape, kAnyExtent where any extent
 /// goes; extentNames: how the error message names those extents (e.g. "N").
 template <typename T>
@@ -68,29 +99,9 @@ CArray<T> checkedArray(py::handle object, const char* name, const std::vector<py
     if (!shapeMatches)
         throw py::value_error(std::string(name) + " must have shape " + expectedText + ", got " + shapeText(shape));
 
-    const char kind = array.dtype().kind();
-    const bool isInteger = kind == 'i' || kind == 'u';
-    if (elements == Elements::Integer && !isInteger)
-        throw py::value_error(std::string(name) + " must hold integers, got dtype "
-                              + py::str(array.dtype()).cast<std::string>());
-    if (elements == Elements::Real && !isInteger && kind != 'f')
-        throw py::value_error(std::string(name) + " must hold real numbers, got dtype "
-                              + py::str(array.dtype()).cast<std::string>());
-
-    if constexpr (std::is_integral_v<T>) {
-        // Checked on Python integers, which are exact for every NumPy integer type, so that no
-        // value wraps around when it is cast to T.
-        if (array.size() > 0) {
-            const auto lowest = py::int_(std::numeric_limits<T>::lowest());
-            const auto highest = py::int_(std::numeric_limits<T>::max());
-            const py::object min = array.attr("min")(), max = array.attr("max")();
-            if (min < lowest || max > highest) {
-                const auto text = [](const py::object& value) { return py::str(value).cast<std::string>(); };
-                throw py::value_error(std::string(name) + " must hold integers in [" + text(lowest) + ", "
-                                      + text(highest) + "], got values from " + text(min) + " to " + text(max));
-            }
-        }
-    }
+    checkElements(array, name, elements);
+    if constexpr (std::is_integral_v<T>)
+        checkIntegerRange<T>(array, name);
     return CArray<T>(array); // a copy only when the dtype or the layout differ
 }
 
@@ -151,6 +162,15 @@ inline py::array_t<float> toNumpy(std::vector<float>&& values, const std::vector
     return py::array_t<float>(shape, owned->data(), owner);
 }
 
+/// A NumPy array of `shape` holding a copy of `values`.
+template <typename T>
+py::array_t<T> copyToArray(const std::vector<T>& values, std::vector<py::ssize_t> shape)
+{
+    py::array_t<T> array(shape);
+    if (!values.empty()) std::memcpy(array.mutable_data(), values.data(), values.size() * sizeof(T));
+    return array;
+}
+
 static_assert(sizeof(openvdb::Vec3s) == 3 * sizeof(float) && sizeof(openvdb::Vec3I) == 3 * sizeof(std::int32_t),
               "mesh vertices and triangles are viewed as packed triples");
 
@@ -203,15 +223,5 @@ inline auto lockedSetter(Set set)
 inline std::unique_ptr<PyClay> wrap(vdbclay::Clay&& clay) { return std::make_unique<PyClay>(std::move(clay)); }
 
 inline py::tuple toTuple(const openvdb::Vec3d& v) { return py::make_tuple(v[0], v[1], v[2]); }
-
-/// Binds Tool, Scene and the layers (scene.cpp).
-void bindScene(py::module_& m);
-/// Binds the private benchmark helpers vdbclay._core._bench (reference.cpp, surface_distance.cpp).
-void bindBench(py::module_& m);
-void bindSurfaceDistance(py::module_& m);
-/// Binds IncrementalMesher (mesher.cpp).
-void bindMesher(py::module_& m);
-/// Binds HeightfieldView, Camera, the renderer and RenderPolicy (view.cpp).
-void bindView(py::module_& m);
 
 } // namespace vdbclay_python

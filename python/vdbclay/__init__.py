@@ -1,7 +1,9 @@
 """vdbclay: virtual clay on a sparse OpenVDB grid (Dewaele & Cani 2003).
 
 Clay holds a density in [0, 1]; Mesh is the iso-surface it extracts; Scene deforms a clay with
-rigid Tools through the paper's three layers; IncrementalMesher keeps a clay's Mesh up to date,
+rigid Tools through a pipeline of layers (by default the paper's three; scene.layers[name].params
+reads and sets a layer's parameters by name, and layers may be written in Python or loaded from
+shared libraries); IncrementalMesher keeps a clay's Mesh up to date,
 re-meshing only what changed. HeightfieldView is the fast view of section 4.2 kept up to date
 incrementally (4.3); render and turntable make shaded PNG and GIF pictures without a GPU;
 RenderPolicy chooses between marching cubes and the heightfield. Engine errors arrive as
@@ -10,9 +12,11 @@ ValueError (bad argument), OSError (unreadable or unwritable file) and MemoryErr
 
 from importlib.metadata import version as _installed_version
 
-from ._core import Camera, Clay, HeightfieldView, IncrementalMesher, LayerList, Mesh, RenderPolicy, Scene, Tool
+from ._core import (Camera, Clay, HeightfieldView, IncrementalMesher, Layer, LayerList, LayerParams, LayerTraits,
+                    Mesh, RenderPolicy, Scene, Tool, builtin_layer_names)
 from .render import render, turntable
 
-__all__ = ["Camera", "Clay", "HeightfieldView", "IncrementalMesher", "LayerList", "Mesh", "RenderPolicy", "Scene",
-           "Tool", "render", "turntable", "__version__"]
+__all__ = ["Camera", "Clay", "HeightfieldView", "IncrementalMesher", "Layer", "LayerList", "LayerParams",
+           "LayerTraits", "Mesh", "RenderPolicy", "Scene", "Tool", "builtin_layer_names", "render", "turntable",
+           "__version__"]
 __version__ = _installed_version("vdbclay")

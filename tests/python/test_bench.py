@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from vdbclay.bench import report, scenarios, suite
+from benchmarks import report, scenarios, suite
 
 
 @pytest.mark.parametrize("build", [scenarios.press, scenarios.bend, scenarios.hole])

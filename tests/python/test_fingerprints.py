@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 
-from vdbclay.bench import scenarios
+from benchmarks import scenarios
 
 FILE = pathlib.Path(__file__).with_name("fingerprints.json")
 CASES = [(name, n) for name in ("P", "B", "H") for n in (32, 64)]

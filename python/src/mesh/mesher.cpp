@@ -1,5 +1,6 @@
 // Python bindings of incremental meshing (paper §4.1): IncrementalMesher(clay).update() gives
 // the surface, re-meshing only what changed since the last update.
+#include "Bindings.h"
 #include "Conversions.h"
 
 #include "vdbclay/mesh/IncrementalMesher.h"

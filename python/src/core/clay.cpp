@@ -1,6 +1,5 @@
-// The Python module vdbclay._core: the C++ API mirrored mechanically (classes keep their names,
-// methods become snake_case). Arrays cross the boundary through the conversions of
-// Conversions.h; engine exceptions become ValueError, OSError, MemoryError or RuntimeError.
+// Python bindings of the clay (core/Clay.h): sculpting, measures, dense exchange, files, copies
+// and pickling, settings and the edit history. Every call takes the clay's lock (Conversions.h).
 #include "vdbclay/core/Clay.h"
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/Mesh.h"
@@ -21,11 +20,10 @@
 #include <utility>
 #include <vector>
 
+#include "Bindings.h"
 #include "Conversions.h"
 
-namespace py = pybind11;
-using namespace py::literals;
-using namespace vdbclay_python;
+namespace vdbclay_python {
 
 namespace {
 
@@ -55,67 +53,6 @@ std::unique_ptr<PyClay> fromPickleState(const py::tuple& state)
     clay.setUndoBudgetBytes(undoBudget);
     clay.setDenseBudgetBytes(denseBudget);
     return wrap(std::move(clay));
-}
-
-void translateEngineErrors()
-{
-    py::register_exception_translator([](std::exception_ptr raised) {
-        try {
-            if (raised)
-                std::rethrow_exception(raised);
-        } catch (const vdbclay::InvalidArgument& e) {
-            PyErr_SetString(PyExc_ValueError, e.what());
-        } catch (const vdbclay::IoError& e) {
-            PyErr_SetString(PyExc_OSError, e.what());
-        } catch (const vdbclay::BudgetExceeded& e) {
-            PyErr_SetString(PyExc_MemoryError, e.what());
-        } catch (const vdbclay::Error& e) {
-            PyErr_SetString(PyExc_RuntimeError, e.what());
-        }
-    });
-}
-
-void bindMesh(py::module_& m)
-{
-    using vdbclay::TriangleMesh;
-    py::class_<TriangleMesh>(m, "Mesh", "A triangle mesh in world units, faces counter-clockwise seen from outside.")
-        .def(py::init([](py::handle vertices, py::handle faces) {
-                 auto mesh = toTriangleMesh(vertices, faces);
-                 vdbclay::validateMesh(mesh);
-                 return mesh;
-             }),
-             "vertices"_a, "faces"_a,
-             "vertices: (#V,3) float world positions; faces: (#F,3) int indices into vertices.")
-        .def_property_readonly(
-            "vertices",
-            [](py::object self) {
-                const auto& mesh = self.cast<const TriangleMesh&>();
-                return readOnlyRows<float>(mesh.vertices.data(), mesh.vertices.size(), self);
-            },
-            "(#V,3) float32 world positions (a read-only view).")
-        .def_property_readonly(
-            "faces",
-            [](py::object self) {
-                // Viewed as int32: an index above 2^31 would need more than 2^31 vertices
-                // (24 GiB of positions), and the constructor refuses such indices.
-                const auto& mesh = self.cast<const TriangleMesh&>();
-                return readOnlyRows<std::int32_t>(mesh.triangles.data(), mesh.triangles.size(), self);
-            },
-            "(#F,3) int32 vertex indices, counter-clockwise seen from outside (a read-only view).")
-        .def("volume", &vdbclay::enclosedVolume, py::call_guard<py::gil_scoped_release>(),
-             "Enclosed volume (world units^3), > 0 when oriented outward; ValueError if not closed.")
-        .def("area", &vdbclay::surfaceArea, py::call_guard<py::gil_scoped_release>(), "Surface area (world units^2).")
-        .def("is_closed", &vdbclay::isClosed, py::call_guard<py::gil_scoped_release>(),
-             "True when every edge is shared by exactly two faces, once in each direction.")
-        .def(
-            "save",
-            [](const TriangleMesh& mesh, const std::filesystem::path& path) { vdbclay::saveMesh(mesh, path.string()); },
-            "path"_a, py::call_guard<py::gil_scoped_release>(),
-            "Writes .obj, .ply (binary), .stl (binary) or .glb (binary glTF) by extension, atomically.")
-        .def("__repr__", [](const TriangleMesh& mesh) {
-            return "<vdbclay.Mesh " + std::to_string(mesh.vertices.size()) + " vertices, "
-                   + std::to_string(mesh.triangles.size()) + " faces>";
-        });
 }
 
 /// add_X / remove_X pairs of the primitive tools share their argument conversion.
@@ -155,17 +92,11 @@ auto meshEdit(Method method)
     };
 }
 
-void bindClay(py::module_& m)
+/// Sculpting: strength in (0, 1]; lengths and positions in world units.
+void bindClaySculpting(py::class_<PyClay>& cls)
 {
     using vdbclay::Clay;
-    py::class_<PyClay>(m, "Clay",
-                       "Virtual clay: a density in [0, 1] on a sparse grid; index (i,j,k) is the cell centred at "
-                       "voxel_size * (i,j,k), its surface the iso-surface at iso.")
-        .def(py::init([](double voxelSize, double iso) { return wrap(Clay(voxelSize, iso)); }), "voxel_size"_a = 1.0,
-             "iso"_a = 0.6, "An empty clay. voxel_size: finite > 0 (world units); iso: in (0, 1).")
-
-        // Sculpting: strength in (0, 1]; lengths and positions in world units.
-        .def("add_sphere", sphereEdit(&Clay::addSphere), "center"_a, "radius"_a, "strength"_a = 1.0,
+    cls.def("add_sphere", sphereEdit(&Clay::addSphere), "center"_a, "radius"_a, "strength"_a = 1.0,
              "center: (3,) float; radius > 0; strength in (0, 1].")
         .def("remove_sphere", sphereEdit(&Clay::removeSphere), "center"_a, "radius"_a, "strength"_a = 1.0,
              "center: (3,) float; radius > 0; strength in (0, 1].")
@@ -192,10 +123,14 @@ void bindClay(py::module_& m)
         .def("undo", lockedCall([](Clay& clay) { return clay.undo(); }),
              "Reverts the newest edit bit for bit; False when there is nothing to undo.")
         .def("redo", lockedCall([](Clay& clay) { return clay.redo(); }),
-             "Reapplies the newest undone edit bit for bit; False when there is nothing to redo.")
+             "Reapplies the newest undone edit bit for bit; False when there is nothing to redo.");
+}
 
-        // Measures.
-        .def("mass", lockedCall([](Clay& clay) { return clay.mass(); }),
+/// Measures: mass, counts, memory, bounds, samples.
+void bindClayMeasures(py::class_<PyClay>& cls)
+{
+    using vdbclay::Clay;
+    cls.def("mass", lockedCall([](Clay& clay) { return clay.mass(); }),
              "Sum of density * voxel_size^3 (world units^3).")
         .def("active_voxel_count", lockedCall([](Clay& clay) { return clay.activeVoxelCount(); }),
              "Voxels holding matter, tiles counted voxel by voxel.")
@@ -225,10 +160,14 @@ void bindClay(py::module_& m)
                 auto values = withClay(self, [&](Clay& clay) { return clay.sample(world); });
                 return toNumpy(std::move(values), {static_cast<py::ssize_t>(world.size())});
             },
-            "points"_a, "points: (N,3) float world positions. Returns (N,) float32 trilinear densities.")
+            "points"_a, "points: (N,3) float world positions. Returns (N,) float32 trilinear densities.");
+}
 
-        // Dense exchange.
-        .def(
+/// Dense exchange: to and from NumPy arrays.
+void bindClayDense(py::class_<PyClay>& cls)
+{
+    using vdbclay::Clay;
+    cls.def(
             "to_dense",
             [](PyClay& self, py::handle minIndex, py::handle maxIndex) {
                 const auto lo = toCoord(minIndex, "min_index"), hi = toCoord(maxIndex, "max_index");
@@ -262,10 +201,14 @@ void bindClay(py::module_& m)
         .def_property(
             "dense_budget_bytes", lockedCall([](Clay& clay) { return clay.denseBudgetBytes(); }),
             lockedSetter([](Clay& clay, std::size_t bytes) { clay.setDenseBudgetBytes(bytes); }),
-            "Largest array to_dense may return, in bytes.")
+            "Largest array to_dense may return, in bytes.");
+}
 
-        // Surface and files.
-        .def(
+/// The surface, files, bytes, copies and pickling.
+void bindClayFiles(py::class_<PyClay>& cls)
+{
+    using vdbclay::Clay;
+    cls.def(
             "mesh",
             [](PyClay& self, std::optional<double> iso, double adaptivity) {
                 return withClay(self, [&](Clay& clay) { return clay.mesh(iso, adaptivity); });
@@ -300,10 +243,14 @@ void bindClay(py::module_& m)
         .def("copy", &copyOf, "A deep copy of the density and settings, with an empty edit history.")
         .def("__copy__", &copyOf)
         .def("__deepcopy__", [](PyClay& self, const py::dict&) { return copyOf(self); }, "memo"_a)
-        .def(py::pickle(&pickleState, &fromPickleState))
+        .def(py::pickle(&pickleState, &fromPickleState));
+}
 
-        // Settings and the edit history.
-        // Fixed at construction, so read without the lock.
+/// Settings and the edit history.
+void bindClayHistory(py::class_<PyClay>& cls)
+{
+    using vdbclay::Clay;
+    c// Fixed at construction, so read without the lock.
         .def_property_readonly("voxel_size", [](PyClay& self) { return self.clay.voxelSize(); },
                                "World size of a cell.")
         .def_property_readonly("iso", [](PyClay& self) { return self.clay.iso(); }, "Density of the surface.")
@@ -327,14 +274,19 @@ void bindClay(py::module_& m)
 
 } // namespace
 
-PYBIND11_MODULE(_core, m)
+void bindClay(py::module_& m)
 {
-    m.doc() = "vdbclay's C++ engine: virtual clay on a sparse OpenVDB grid.";
-    translateEngineErrors();
-    bindMesh(m);
-    bindClay(m);
-    bindScene(m);
-    bindBench(m);
-    bindMesher(m);
-    bindView(m);
+    using vdbclay::Clay;
+    py::class_<PyClay> cls(m, "Clay",
+                       "Virtual clay: a density in [0, 1] on a sparse grid; index (i,j,k) is the cell centred at "
+                       "voxel_size * (i,j,k), its surface the iso-surface at iso.");
+    cls.def(py::init([](double voxelSize, double iso) { return wrap(Clay(voxelSize, iso)); }), "voxel_size"_a = 1.0,
+             "iso"_a = 0.6, "An empty clay. voxel_size: finite > 0 (world units); iso: in (0, 1).");
+    bindClaySculpting(cls);
+    bindClayMeasures(cls);
+    bindClayDense(cls);
+    bindClayFiles(cls);
+    bindClayHistory(cls);
 }
+
+} // namespace vdbclay_python

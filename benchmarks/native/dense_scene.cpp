@@ -1,7 +1,8 @@
-// The private submodule vdbclay._core._bench: what the benchmark suite needs beyond the public
-// API. A dense-array scene stepping the three reference layers (the dense baseline), a
-// tile-aware density summary, a streaming pass (the memory-bandwidth limit) and bare
-// volumeToMesh timing (the meshing baseline). Not part of the public API: no stability promise.
+// benchmarks._native, the measures: a dense-array scene stepping the three reference layers (the
+// dense baseline), a tile-aware density summary, a streaming pass (the memory-bandwidth limit)
+// and bare volumeToMesh timing (the meshing baseline). No stability promise.
+#include "NativeBindings.h"
+
 #include "Conversions.h"
 
 #include "vdbclay/layers/mass_conservation/MassConservation.h"
@@ -200,10 +201,8 @@ vdbclay::Tool makeTool(const std::string& kind, const std::vector<double>& p, do
 
 } // namespace
 
-void bindBench(py::module_& parent)
+void bindDenseScene(py::module_& m)
 {
-    auto m = parent.def_submodule("_bench", "Benchmark helpers (private): the dense baseline and measures.");
-
     py::class_<DenseScene>(m, "DenseScene",
                            "The three dense reference layers on a dense copy of a clay's index box [lo, hi].")
         .def(py::init([](PyClay& clay, py::handle lo, py::handle hi, double fluidity, double excessThreshold,
@@ -235,7 +234,10 @@ void bindBench(py::module_& parent)
         .def("memory_bytes", &DenseScene::memoryBytes)
         .def("cells", &DenseScene::cells)
         .def("to_clay", [](const DenseScene& s) { return wrap(s.toClay()); });
+}
 
+void bindMeasures(py::module_& m)
+{
     m.def(
         "density_summary",
         [](PyClay& clay, double threshold) {
@@ -299,8 +301,7 @@ void bindBench(py::module_& parent)
             });
         },
         "clay"_a, "repeat"_a = 3);
-
-    bindSurfaceDistance(m);
 }
+
 
 } // namespace vdbclay_python

@@ -1,8 +1,8 @@
 """The heightfield's incremental update (paper section 4.3) against a full scan of every row, during
 a press on a large block, and the time of each picture.
 
-    python -m vdbclay.bench_view            # prints the figures
-    python -m vdbclay.bench_view --quick    # a smaller block, for a smoke run
+    python -m benchmarks.view                 # prints the figures
+    python -m benchmarks.view      --quick    # a smaller block, for a smoke run
 
 run() (the press) and run_local_edits() (a carving stroke) return the figures as dicts, for the
 benchmark suite. In the press every column's surface moves a little each step (fluid clay moves
@@ -17,8 +17,8 @@ import time
 
 import numpy as np
 
-from ._core import Clay, HeightfieldView, Scene, Tool
-from .render import render
+from vdbclay import Clay, HeightfieldView, Scene, Tool
+from vdbclay import render
 
 
 def _ms(run):

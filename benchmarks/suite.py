@@ -16,9 +16,10 @@ import time
 
 import numpy as np
 
-from .. import Clay
-from .._core import _bench
-from . import report, scenarios
+from vdbclay import Clay
+
+from . import meshing, report, scenarios, view
+from .dependencies import native
 from .scenarios import DEFAULT_CAP, DEFAULT_THRESHOLD, UNLIMITED
 
 THRESHOLDS = (1.1, 1.05, 1.01, 1.001)
@@ -27,6 +28,8 @@ CAPS = (10_000, 30_000, 100_000, 300_000, UNLIMITED)
 # move), as fractions of n: "model only what a scene needs". The default, no reach, is the
 # paper's rule.
 REACHES = (1 / 8, 1 / 4, 1 / 2)
+# The folder holding the benchmarks package: a job's interpreter imports it from there.
+_SOURCE_TREE = pathlib.Path(__file__).resolve().parents[1]
 
 
 @dataclasses.dataclass
@@ -78,8 +81,8 @@ FULL = Plan(label="full", sizes=(64, 128, 256, 512), partial={}, sweep_n=128, re
 def run_job(job: dict, log) -> dict:
     """Runs one job in a fresh interpreter; a failure is reported, not fatal to the suite."""
     start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "vdbclay.bench.worker"], input=json.dumps(job),
-                          capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.worker"], input=json.dumps(job), capture_output=True,
+                          text=True, cwd=_SOURCE_TREE)
     seconds = time.perf_counter() - start
     what = job["kind"] + " " + " ".join(f"{k}={job[k]}" for k in ("n", "threshold", "cap") if k in job)
     if "spec" in job:
@@ -103,8 +106,8 @@ def surface_distance(path: str, reference_path: str, samples: int = 100_000) -> 
     a, b = _mesh(path), _mesh(reference_path)
     vertices = np.asarray(b.vertices)
     diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
-    mean_ab, max_ab = _bench.one_sided_distance(a, b, samples)
-    mean_ba, max_ba = _bench.one_sided_distance(b, a, samples)
+    mean_ab, max_ab = native().one_sided_distance(a, b, samples)
+    mean_ba, max_ba = native().one_sided_distance(b, a, samples)
     return dict(mean_pct=100.0 * 0.5 * (mean_ab + mean_ba) / diagonal,
                 hausdorff_pct=100.0 * max(max_ab, max_ba) / diagonal)
 
@@ -132,116 +135,134 @@ def _log(text: str) -> None:
     print(text, flush=True)  # progress of a long run, also when stdout is a file
 
 
-def run(plan: Plan, log=_log) -> dict:
-    results = dict(plan=dataclasses.asdict(plan), runs=[], sweeps=[], reaches=[], dense=[], memory=[], locality=[],
-                   references={}, static=[], mass=None, diagnostics=[])
-    started = time.perf_counter()
-    with tempfile.TemporaryDirectory() as tmp:
-        def saved(name, n, tag):
-            return os.path.join(tmp, f"{name}{n}_{tag}.vdb")
+class _Run:
+    """One run of the suite: its plan, the figures so far, the folder of the saved shapes."""
 
-        log("== reference runs (relaxation uncapped, threshold 1.001)")
-        for name in plan.scenarios:
-            results["references"][name] = []
-            for n in sorted({plan.reference_n, plan.fine_references.get(name, plan.reference_n)}):
-                path = saved(name, n, "ref")
-                r = run_job(dict(kind="sparse", spec=scenarios.BUILDERS[name](n), threshold=1.001,
-                                 cap=UNLIMITED, save=path, remesh=False), log)
-                r["path"] = path
-                results["references"][name].append(r)
+    def __init__(self, plan: Plan, tmp: str, log):
+        self.plan, self.tmp, self.log = plan, tmp, log
+        self.results = dict(plan=dataclasses.asdict(plan), runs=[], sweeps=[], reaches=[], dense=[], memory=[],
+                            locality=[], references={}, static=[], mass=None, diagnostics=[])
 
-        log("== scenarios against n, default settings")
-        for name in plan.scenarios:
-            for n in plan.sizes:
-                path = saved(name, n, "default")
-                r = run_job(dict(kind="sparse", spec=scenarios.BUILDERS[name](n), threshold=DEFAULT_THRESHOLD,
-                                 cap=DEFAULT_CAP, save=path), log)
-                r["path"] = path
-                results["runs"].append(r)
-            if name in ("P", "B"):
-                for n, steps in plan.partial.items():
-                    r = run_job(dict(kind="sparse", spec=scenarios.BUILDERS[name](n), threshold=DEFAULT_THRESHOLD,
-                                     cap=DEFAULT_CAP, max_contact_steps=steps), log)
-                    results["runs"].append(r)
+    def saved(self, name, n, tag):
+        return os.path.join(self.tmp, f"{name}{n}_{tag}.vdb")
 
-        log(f"== layer 1's reach at n = {plan.reach_n}, and on the partial sizes")
-        for name in plan.scenarios:
-            for fraction in REACHES:
-                spec = scenarios.with_reach(scenarios.BUILDERS[name](plan.reach_n), fraction)
-                path = saved(name, plan.reach_n, f"reach{fraction}")
-                r = run_job(dict(kind="sparse", spec=spec, threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP, save=path,
-                                 remesh=False), log)
-                r["path"] = path
-                results["reaches"].append(r)
-            if name in plan.partial_reach:
-                # A local step is cheap: more contact steps than the paper's rule can afford, so
-                # that the median is not the first contact's (its bisection places the tool 8 times).
-                for n, steps in plan.partial.items():
-                    spec = scenarios.with_reach(scenarios.BUILDERS[name](n), plan.partial_reach[name])
-                    results["reaches"].append(run_job(dict(kind="sparse", spec=spec, threshold=DEFAULT_THRESHOLD,
-                                                           cap=DEFAULT_CAP, max_contact_steps=max(steps, 6)), log))
+    def sparse(self, spec, threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP, save=None, **job):
+        """A sparse run; its final shape saved under `save` (a tag) when given, for the distances."""
+        path = self.saved(spec["name"], spec["n"], save) if save else None
+        r = run_job(dict(kind="sparse", spec=spec, threshold=threshold, cap=cap, save=path, **job), self.log)
+        if path:
+            r["path"] = path
+        return r
 
-        log(f"== sweeps at n = {plan.sweep_n}")
-        settings = [(t, DEFAULT_CAP) for t in THRESHOLDS] + [(DEFAULT_THRESHOLD, c) for c in CAPS if c != DEFAULT_CAP]
-        for name in plan.scenarios:
-            for threshold, cap in settings:
-                same = _find_run(results["runs"], name, plan.sweep_n) if (threshold, cap) == (DEFAULT_THRESHOLD, DEFAULT_CAP) else None
-                if same:  # the default setting at this n ran already
-                    results["sweeps"].append(same)
-                    continue
-                path = saved(name, plan.sweep_n, f"{threshold}_{cap}")
-                r = run_job(dict(kind="sparse", spec=scenarios.BUILDERS[name](plan.sweep_n), threshold=threshold,
-                                 cap=cap, save=path, remesh=False), log)
-                r["path"] = path
-                results["sweeps"].append(r)
 
-        log("== surface distances to the references")
-        for r in results["runs"] + results["reaches"] + [r for r in results["sweeps"] if r not in results["runs"]]:
-            if "path" not in r or "error" in r:
-                continue
-            ref = finest_reference(results["references"].get(r["scenario"], []), r["n"])
+def _references(run: _Run) -> None:
+    plan = run.plan
+    run.log("== reference runs (relaxation uncapped, threshold 1.001)")
+    for name in plan.scenarios:
+        sizes = sorted({plan.reference_n, plan.fine_references.get(name, plan.reference_n)})
+        run.results["references"][name] = [run.sparse(scenarios.BUILDERS[name](n), 1.001, UNLIMITED, save="ref",
+                                                      remesh=False) for n in sizes]
+
+
+def _default_runs(run: _Run) -> None:
+    plan = run.plan
+    run.log("== scenarios against n, default settings")
+    for name in plan.scenarios:
+        for n in plan.sizes:
+            run.results["runs"].append(run.sparse(scenarios.BUILDERS[name](n), save="default"))
+        if name in ("P", "B"):
+            for n, steps in plan.partial.items():
+                run.results["runs"].append(run.sparse(scenarios.BUILDERS[name](n), max_contact_steps=steps))
+
+
+def _reach_runs(run: _Run) -> None:
+    plan = run.plan
+    run.log(f"== layer 1's reach at n = {plan.reach_n}, and on the partial sizes")
+    for name in plan.scenarios:
+        for fraction in REACHES:
+            spec = scenarios.with_reach(scenarios.BUILDERS[name](plan.reach_n), fraction)
+            run.results["reaches"].append(run.sparse(spec, save=f"reach{fraction}", remesh=False))
+        if name in plan.partial_reach:
+            # A local step is cheap: more contact steps than the paper's rule can afford, so
+            # that the median is not the first contact's (its bisection places the tool 8 times).
+            for n, steps in plan.partial.items():
+                spec = scenarios.with_reach(scenarios.BUILDERS[name](n), plan.partial_reach[name])
+                run.results["reaches"].append(run.sparse(spec, max_contact_steps=max(steps, 6)))
+
+
+def _sweeps(run: _Run) -> None:
+    plan, results = run.plan, run.results
+    run.log(f"== sweeps at n = {plan.sweep_n}")
+    settings = [(t, DEFAULT_CAP) for t in THRESHOLDS] + [(DEFAULT_THRESHOLD, c) for c in CAPS if c != DEFAULT_CAP]
+    for name in plan.scenarios:
+        for threshold, cap in settings:
+            default = (threshold, cap) == (DEFAULT_THRESHOLD, DEFAULT_CAP)
+            same = _find_run(results["runs"], name, plan.sweep_n) if default else None
+            # The default setting at this n ran already.
+            results["sweeps"].append(same or run.sparse(scenarios.BUILDERS[name](plan.sweep_n), threshold, cap,
+                                                        save=f"{threshold}_{cap}", remesh=False))
+
+
+def _distances(run: _Run) -> None:
+    plan, results = run.plan, run.results
+    run.log("== surface distances to the references")
+    for r in results["runs"] + results["reaches"] + [r for r in results["sweeps"] if r not in results["runs"]]:
+        if "path" not in r or "error" in r:
+            continue
+        ref = finest_reference(results["references"].get(r["scenario"], []), r["n"])
+        if ref:
+            r.update(surface_distance(r["path"], ref["path"]), reference_n=ref["n"])
+    for name in plan.scenarios:
+        for n in sorted(set(plan.sizes) | {plan.sweep_n}):
+            ref = finest_reference(results["references"].get(name, []), n)
             if ref:
-                r.update(surface_distance(r["path"], ref["path"]), reference_n=ref["n"])
-        for name in plan.scenarios:
-            for n in sorted(set(plan.sizes) | {plan.sweep_n}):
-                ref = finest_reference(results["references"].get(name, []), n)
-                if ref:
-                    results["static"].append(dict(scenario=name, n=n, reference_n=ref["n"],
-                                                  **static_distance(name, n, ref["n"])))
+                results["static"].append(dict(scenario=name, n=n, reference_n=ref["n"],
+                                              **static_distance(name, n, ref["n"])))
 
-    log("== diagnostics: the densest cell with a layer switched off")
+
+def _diagnostics(run: _Run) -> None:
+    run.log("== diagnostics: the densest cell with a layer switched off")
     # Surface tension gives faint cells' matter to denser cells after mass conservation has run;
     # the same scene without it shows how much of the over-full cells it accounts for.
     for name in ("B", "H"):
-        results["diagnostics"].append(run_job(dict(kind="sparse", spec=scenarios.BUILDERS[name](plan.sweep_n),
-                                                   threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP, remesh=False,
-                                                   disable=["surface_tension"]), log))
+        run.results["diagnostics"].append(run.sparse(scenarios.BUILDERS[name](run.plan.sweep_n), remesh=False,
+                                                     disable=["surface_tension"]))
 
+
+def _baselines(run: _Run) -> None:
+    """The dense baseline, locality, memory against n and the mass drift over many steps."""
+    plan, results, log = run.plan, run.results, run.log
     log("== dense baseline")
     for name in plan.scenarios:
         for n in plan.dense_sizes:
             results["dense"].append(run_job(dict(kind="dense", spec=scenarios.BUILDERS[name](n),
                                                  threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP,
                                                  max_contact_steps=plan.dense_steps.get(n)), log))
-
     log("== locality")
     for size in ((64, 64, 64), plan.locality_large):
-        results["locality"].append(run_job(dict(kind="sparse", spec=scenarios.locality(size),
-                                                threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP, remesh=False,
-                                                max_contact_steps=plan.locality_steps), log))
-
+        results["locality"].append(run.sparse(scenarios.locality(size), remesh=False,
+                                              max_contact_steps=plan.locality_steps))
     log("== memory against n")
     for name in plan.scenarios:
         for n in plan.memory_sizes:
             # A few steps show what deformation does to the tiles; beyond n = 128 they cost minutes.
             results["memory"].append(run_job(dict(kind="memory", spec=scenarios.BUILDERS[name](n),
                                                   steps=4 if n <= 128 else 0), log))
-
     log(f"== mass drift over {plan.mass_steps} steps")
     results["mass"] = run_job(dict(kind="mass", n=plan.mass_n, steps=plan.mass_steps), log)
 
-    results["meshing"] = _plugin("bench_meshing", "incremental_vs_full", log)
-    results["view"] = _plugin("bench_view", "measure", log)
+
+def run(plan: Plan, log=_log) -> dict:
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        suite = _Run(plan, tmp, log)
+        for phase in (_references, _default_runs, _reach_runs, _sweeps, _distances):
+            phase(suite)  # the saved shapes live until the distances are measured
+    for phase in (_diagnostics, _baselines):
+        phase(suite)
+    results = suite.results
+    results["meshing"] = _companion("meshing.incremental_vs_full", meshing.incremental_vs_full, log)
+    results["view"] = _companion("view.measure", view.measure, log)
     results["wall_s"] = time.perf_counter() - started
     return results
 
@@ -253,24 +274,18 @@ def _find_run(runs, scenario, n):
     return None
 
 
-def _plugin(module: str, function: str, log):
-    """Figures from a companion benchmark module, when it is installed: vdbclay.<module>.<function>()
-    returns a dict of name -> figure (bench_meshing: incremental_ms, full_ms and speedup during
-    P(n), with the n it used). None when it is not there yet."""
+def _companion(name: str, measure, log):
+    """Figures from a companion benchmark (meshing: incremental_ms, full_ms and speedup during
+    P(n), with the n it used; view: the heightfield's update per step): a dict of name -> figure."""
+    log(f"== {name}")
     try:
-        mod = __import__(f"vdbclay.{module}", fromlist=[function])
-        fn = getattr(mod, function)
-    except (ImportError, AttributeError):
-        return None
-    log(f"== {module}.{function}")
-    try:
-        return dict(fn())
-    except Exception as error:  # a companion's failure must not lose the suite's figures
+        return dict(measure())
+    except (RuntimeError, ValueError, MemoryError, OSError) as error:  # its failure must not lose the suite's figures
         return {"error": repr(error)}
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m vdbclay.bench", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     parser.add_argument("--out", default="docs/benchmarks.md", help="the report (plots go beside it)")
     parser.add_argument("--full", action="store_true",
                         help="the issue's full specification: n up to 512, reference at n = 512 (hours today)")
@@ -281,7 +296,7 @@ def main(argv=None) -> None:
         results = json.loads(pathlib.Path(args.from_json).read_text())
     else:
         results = run(FULL if args.full else DEFAULT)
-        results["command"] = "python -m vdbclay.bench" + (" --full" if args.full else "")
+        results["command"] = "python -m benchmarks" + (" --full" if args.full else "")
         results["machine"] = report.machine()
         if args.json:
             pathlib.Path(args.json).write_text(json.dumps(results, indent=1))

@@ -9,8 +9,7 @@ import time
 
 import numpy as np
 
-from ._core import HeightfieldView, RenderPolicy
-from .render import Camera, render
+from vdbclay import Camera, HeightfieldView, RenderPolicy, render
 
 # The side each view looks from, tilted a little so that relief reads in the picture.
 _VIEW_DIRECTIONS = {

@@ -1,6 +1,8 @@
-// Surface distance between two meshes for the benchmark suite (vdbclay._core._bench): points
+// Surface distance between two meshes for the benchmark suite (benchmarks._native): points
 // sampled on one mesh, their distances to the nearest point of the other through CGAL's AABB
 // tree. CGAL is heavy to compile, so it has this translation unit to itself.
+#include "NativeBindings.h"
+
 #include "Conversions.h"
 
 #include "vdbclay/core/Mesh.h"

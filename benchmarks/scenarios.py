@@ -18,10 +18,13 @@ import time
 
 import numpy as np
 
-from .. import Clay, Scene, Tool
-from .._core import _bench
+from vdbclay import Clay, Scene, Tool
 
-UNLIMITED = 2**62  # "relaxation uncapped": more pops than any run can make
+from .dependencies import native
+
+_native = native()
+
+UNLIMITED = 9 * 10**15  # "relaxation uncapped": the largest cap the layer takes, more pops than any run makes
 DEFAULT_THRESHOLD = 1.01
 DEFAULT_CAP = 300_000
 
@@ -147,6 +150,70 @@ def _median(values):
     return statistics.median(values) if values else float("nan")
 
 
+class _Steps:
+    """The figures of a run's steps: the worst mass drift and densest cells over every step, and
+    the times and counters of the steps in contact."""
+
+    def __init__(self, mass0: float, threshold: float):
+        self.mass0, self.threshold = mass0, threshold
+        self.times, self.layers, self.touched, self.relax, self.excess = [], {}, [], [], []
+        self.worst_drift = self.worst_max = self.worst_above = 0.0
+        self.steps = self.contact_steps = 0
+
+    def add(self, clay, stats: dict, elapsed: float) -> None:
+        self.steps += 1
+        summary = _native.density_summary(clay, self.threshold)
+        self.worst_drift = max(self.worst_drift, abs(stats["mass_after"] - self.mass0) / self.mass0)
+        self.worst_max = max(self.worst_max, summary["max"])
+        self.worst_above = max(self.worst_above, summary["above"] / max(1, summary["active"]))
+        if not stats["contact"]:
+            return
+        self.contact_steps += 1
+        self.times.append(elapsed)
+        for k, v in stats["layer_ms"].items():
+            self.layers.setdefault(k, []).append(v)
+        self.touched.append(stats["cells_touched"])
+        self.relax.append(stats["relax_iterations"])
+        self.excess.append(stats["excess_left"])
+
+    def figures(self) -> dict:
+        times = self.times
+        return dict(steps=self.steps, contact_steps=self.contact_steps,
+                    steps_per_s=1.0 / _median(times) if times else float("nan"), step_ms=1e3 * _median(times),
+                    layer_ms={k: _median(v) for k, v in self.layers.items()},
+                    contact_step_ms=[1e3 * t for t in times], cells_touched=_median(self.touched),
+                    relax_iterations=_median(self.relax), relax_max=max(self.relax or [0]),
+                    excess_left_end=self.excess[-1] if self.excess else float("nan"),
+                    mass_drift_worst=self.worst_drift, max_density_worst=self.worst_max,
+                    above_fraction_worst=self.worst_above)
+
+
+def _end_figures(clay, spec: dict, threshold: float, mass0: float, volume0: float) -> dict:
+    """The clay after the run: memory, mass drift, densest cells, volume change."""
+    grid = clay.statistics()
+    summary = _native.density_summary(clay, threshold)
+    mesh = clay.mesh()
+    # The static marching-cubes error: the initial mesh against the world box the clay was made of.
+    box_volume = float(np.prod(np.subtract(spec["clay"][0][1], spec["clay"][0][0])))
+    return dict(active_voxels=grid["active_voxels"], memory_bytes=grid["memory_bytes"],
+                leaf_count=grid["leaf_count"], tile_count=grid["tile_count"],
+                mass_drift_end=abs(clay.mass() - mass0) / mass0, max_density_end=summary["max"],
+                above_fraction_end=summary["above"] / max(1, summary["active"]),
+                volume_change_pct=100.0 * (mesh.volume() / volume0 - 1.0),
+                static_mc_error_pct=100.0 * (volume0 / box_volume - 1.0), triangles=len(mesh.faces))
+
+
+def _remesh_figures(clay) -> dict:
+    """A full remesh of the final clay, and OpenVDB's volumeToMesh alone (its floor)."""
+    full = []
+    for _ in range(3):
+        t = time.perf_counter()
+        clay.mesh()
+        full.append(time.perf_counter() - t)
+    vtm, polygons = _native.volume_to_mesh_seconds(clay, 3)
+    return dict(full_remesh_ms=1e3 * _median(full), volume_to_mesh_ms=1e3 * vtm, polygons=polygons)
+
+
 def run_sparse(spec: dict, threshold: float = DEFAULT_THRESHOLD, cap: int = DEFAULT_CAP,
                max_contact_steps: int | None = None, save: str | None = None, remesh: bool = True,
                disable: tuple = ()) -> dict:
@@ -156,63 +223,23 @@ def run_sparse(spec: dict, threshold: float = DEFAULT_THRESHOLD, cap: int = DEFA
     clay, scene, tool = build_scene(spec, threshold, cap)
     for name in disable:
         scene.layers.disable(name)
-    mass0 = clay.mass()
-    volume0 = clay.mesh().volume()
-    # The static marching-cubes error: the initial mesh against the world box the clay was made of.
-    box_volume = float(np.prod(np.subtract(spec["clay"][0][1], spec["clay"][0][0])))
-    times, layers, touched, relax, excess = [], {}, [], [], []
-    worst_drift = worst_max = worst_above = 0.0
-    contact_steps = steps = 0
+    mass0, volume0 = clay.mass(), clay.mesh().volume()
+    steps = _Steps(mass0, threshold)
     for position in positions(spec):
         start = time.perf_counter()
         stats = scene.move_tool(tool, position=position)
-        elapsed = time.perf_counter() - start
-        steps += 1
-        summary = _bench.density_summary(clay, threshold)
-        worst_drift = max(worst_drift, abs(stats["mass_after"] - mass0) / mass0)
-        worst_max = max(worst_max, summary["max"])
-        worst_above = max(worst_above, summary["above"] / max(1, summary["active"]))
-        if stats["contact"]:
-            contact_steps += 1
-            times.append(elapsed)
-            for k, v in stats["layer_ms"].items():
-                layers.setdefault(k, []).append(v)
-            touched.append(stats["cells_touched"])
-            relax.append(stats["relax_iterations"])
-            excess.append(stats["excess_left"])
-            if max_contact_steps and contact_steps >= max_contact_steps:
-                break
-    stats_grid = clay.statistics()
-    result = dict(
-        scenario=spec["name"], n=spec["n"], size=spec.get("size"), threshold=threshold, cap=cap, steps=steps,
-        disabled=list(disable), reach=spec.get("reach"), reach_fraction=spec.get("reach_fraction"),
-        contact_steps=contact_steps, partial=bool(max_contact_steps and contact_steps >= max_contact_steps
-                                                  and steps < spec["steps"]),
-        steps_per_s=1.0 / _median(times) if times else float("nan"),
-        step_ms=1e3 * _median(times), layer_ms={k: _median(v) for k, v in layers.items()},
-        contact_step_ms=[1e3 * t for t in times], cells_touched=_median(touched), relax_iterations=_median(relax), relax_max=max(relax or [0]),
-        excess_left_end=excess[-1] if excess else float("nan"),
-        active_voxels=stats_grid["active_voxels"], memory_bytes=stats_grid["memory_bytes"],
-        leaf_count=stats_grid["leaf_count"], tile_count=stats_grid["tile_count"],
-        mass_drift_end=abs(clay.mass() - mass0) / mass0, mass_drift_worst=worst_drift,
-        max_density_worst=worst_max, above_fraction_worst=worst_above,
-    )
-    summary = _bench.density_summary(clay, threshold)
-    result.update(max_density_end=summary["max"], above_fraction_end=summary["above"] / max(1, summary["active"]))
-    mesh = clay.mesh()
-    result.update(volume_change_pct=100.0 * (mesh.volume() / volume0 - 1.0),
-                  static_mc_error_pct=100.0 * (volume0 / box_volume - 1.0),
-                  triangles=len(mesh.faces))
+        steps.add(clay, stats, time.perf_counter() - start)
+        if max_contact_steps and steps.contact_steps >= max_contact_steps:
+            break
+    result = dict(scenario=spec["name"], n=spec["n"], size=spec.get("size"), threshold=threshold, cap=cap,
+                  disabled=list(disable), reach=spec.get("reach"), reach_fraction=spec.get("reach_fraction"),
+                  partial=bool(max_contact_steps and steps.contact_steps >= max_contact_steps
+                               and steps.steps < spec["steps"]),
+                  **steps.figures(), **_end_figures(clay, spec, threshold, mass0, volume0))
     if remesh:
-        full = []
-        for _ in range(3):
-            t = time.perf_counter()
-            clay.mesh()
-            full.append(time.perf_counter() - t)
-        vtm, polygons = _bench.volume_to_mesh_seconds(clay, 3)
-        result.update(full_remesh_ms=1e3 * _median(full), volume_to_mesh_ms=1e3 * vtm, polygons=polygons)
+        result.update(_remesh_figures(clay))
     # The memory-bandwidth floor: one read-modify-write pass over as many floats as active voxels.
-    result["stream_pass_ms"] = 1e3 * _bench.stream_pass_seconds(int(result["active_voxels"]), 5)
+    result["stream_pass_ms"] = 1e3 * _native.stream_pass_seconds(int(result["active_voxels"]), 5)
     if save:
         clay.save(save)
     result["peak_rss_bytes"] = peak_rss_bytes()
@@ -237,7 +264,7 @@ def run_dense(spec: dict, threshold: float = DEFAULT_THRESHOLD, cap: int = DEFAU
     clay = build_clay(spec)
     h = spec["voxel_size"]
     lo, hi = dense_box(spec, clay)
-    dense = _bench.DenseScene(clay, lo, hi, fluidity=spec["fluidity"], excess_threshold=threshold,
+    dense = _native.DenseScene(clay, lo, hi, fluidity=spec["fluidity"], excess_threshold=threshold,
                               max_relax_iterations=int(cap))
     if spec["support"]:
         slo, shi = spec["support"]

@@ -1,6 +1,6 @@
 """Incremental against full remeshing during a local press (paper §4.1).
 
-    python -m vdbclay.bench_meshing [--sizes 256 512] [--steps 6] [--chunk-size 32]
+    python -m benchmarks.meshing [--sizes 256 512] [--steps 6] [--chunk-size 32]
 
 A block n x n x n/2 (pruned: full interior as tiles) is pressed a few voxels into its top by a
 sphere tool through a Scene (fluid clay, components not counted), one step at a time. After each
