@@ -1,5 +1,5 @@
 """docs/benchmarks.md from the suite's figures: the targets met or missed, the tables, the plots
-(when matplotlib is installed; the tables are written either way)."""
+(matplotlib)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,8 @@ import os
 import pathlib
 import platform
 import statistics
+
+from .dependencies import pyplot
 
 LAYERS = (("large_scale_displacement", "LS"), ("mass_conservation", "MC"), ("surface_tension", "ST"))
 
@@ -40,7 +42,7 @@ def _f(value, digits=1, pct=False):
 
 
 def _cap(cap):
-    return "unlimited" if cap >= 2**60 else f"{cap:.0e}".replace("+0", "").replace("e", "e")
+    return "unlimited" if cap >= 9 * 10**15 else f"{cap:.0e}".replace("+0", "").replace("e", "e")
 
 
 def _ok(runs):
@@ -127,74 +129,88 @@ def _reach_speed_rows(results, add):
                   f"{r['cells_touched']:.0f} cells touched per step{error}")
 
 
-def targets(results) -> list:
-    """(target, figure, status, notes) rows; status met / missed / not measured."""
-    rows = []
+class _Targets:
+    """The rows of the targets table: (target, figure, status, notes)."""
 
-    def add(name, value, goal, higher=True, fmt="{:.2f}", notes=""):
+    def __init__(self):
+        self.rows = []
+
+    def add(self, name, value, goal, higher=True, fmt="{:.2f}", notes=""):
         if value is None or (isinstance(value, float) and math.isnan(value)):
-            rows.append((name, "-", "not measured", notes))
+            self.rows.append((name, "-", "not measured", notes))
             return
         met = value >= goal if higher else value <= goal
-        rows.append((name, fmt.format(value), "met" if met else "missed", notes))
+        self.rows.append((name, fmt.format(value), "met" if met else "missed", notes))
 
+
+def _speed_targets(results, t: _Targets) -> None:
     for scenario, n, goal in (("P", 256, 40), ("P", 512, 10), ("B", 256, 25), ("B", 512, 4)):
         value, note = _speed(results, scenario, n)
-        add(f"{scenario}({n}) >= {goal} steps/s", value, goal, notes=note)
-    _reach_speed_rows(results, add)
+        t.add(f"{scenario}({n}) >= {goal} steps/s", value, goal, notes=note)
+    _reach_speed_rows(results, t.add)
     runs = [r for r in _ok(results["runs"]) if r["scenario"] == "P" and r.get("cells_touched")]
     if runs:
         r = max(runs, key=lambda r: r["n"])
-        add(">= 50 M clay cells/s through the layers", _throughput(r) / 1e6, 50, fmt="{:.2f} M/s",
-            notes=f"P({r['n']}): {r['cells_touched']:.0f} cells touched per step; ms per layer {_layer_text(r)}"
-                  f"{_bound(r)}")
+        t.add(">= 50 M clay cells/s through the layers", _throughput(r) / 1e6, 50, fmt="{:.2f} M/s",
+              notes=f"P({r['n']}): {r['cells_touched']:.0f} cells touched per step; ms per layer {_layer_text(r)}"
+                    f"{_bound(r)}")
+
+
+def _locality_target(results, t: _Targets) -> None:
     loc = sorted(_ok(results["locality"]), key=lambda r: r["active_voxels"])
-    if len(loc) == 2:
-        small, large = loc
-        ratio = large["step_ms"] / small["step_ms"]
-        big = "x".join(map(str, results["plan"]["locality_large"]))
-        add("L: large block's step <= 2x the small block's", ratio, 2.0, higher=False, fmt="{:.1f}x",
-            notes=f"{small['step_ms']:.1f} ms on 64^3 ({_layer_text(small)}), {large['step_ms']:.1f} ms on "
-                  f"{big}" + ("" if big == "512x512x256" else " (the issue's 512x512x256: --full)")
-                  + f" ({_layer_text(large)}); medians over {large['contact_steps']} contact steps")
-    else:
-        add("L: large block's step <= 2x the small block's", None, 2.0)
+    name = "L: large block's step <= 2x the small block's"
+    if len(loc) != 2:
+        t.add(name, None, 2.0)
+        return
+    small, large = loc
+    big = "x".join(map(str, results["plan"]["locality_large"]))
+    t.add(name, large["step_ms"] / small["step_ms"], 2.0, higher=False, fmt="{:.1f}x",
+          notes=f"{small['step_ms']:.1f} ms on 64^3 ({_layer_text(small)}), {large['step_ms']:.1f} ms on "
+                f"{big}" + ("" if big == "512x512x256" else " (the issue's 512x512x256: --full)")
+                + f" ({_layer_text(large)}); medians over {large['contact_steps']} contact steps")
+
+
+def _memory_targets(results, t: _Targets) -> None:
     mem = [m for m in _ok(results["memory"]) if "after_memory_bytes" in m and m["scenario"] == "P"]
     if mem:
         m = max(mem, key=lambda m: m["n"])
-        add("persistent memory <= 6 bytes per active voxel (with tiles)",
-            m["after_memory_bytes"] / m["after_active_voxels"], 6.0, higher=False,
-            notes=f"{m['scenario']}({m['n']}) after {m['after_steps']} steps; initial shape "
-                  f"{m['memory_bytes'] / m['active_voxels']:.2f} B/voxel")
+        t.add("persistent memory <= 6 bytes per active voxel (with tiles)",
+              m["after_memory_bytes"] / m["after_active_voxels"], 6.0, higher=False,
+              notes=f"{m['scenario']}({m['n']}) after {m['after_steps']} steps; initial shape "
+                    f"{m['memory_bytes'] / m['active_voxels']:.2f} B/voxel")
     s, d = _find(results["runs"], "P", 128, partial=False), _find(results["dense"], "P", 128)
-    add("sparse >= dense speed at P(128)", _rate_over(s, d) / d["steps_per_s"] if s and d else None, 1.0,
-        fmt="{:.2f}x", notes=(f"over the first {d['contact_steps']} contact steps: sparse {_rate_over(s, d):.2f} "
-                              f"steps/s, dense {d['steps_per_s']:.2f}; dense ms per layer {_layer_text(d)}")
-        if s and d else "")
+    t.add("sparse >= dense speed at P(128)", _rate_over(s, d) / d["steps_per_s"] if s and d else None, 1.0,
+          fmt="{:.2f}x", notes=(f"over the first {d['contact_steps']} contact steps: sparse {_rate_over(s, d):.2f} "
+                                f"steps/s, dense {d['steps_per_s']:.2f}; dense ms per layer {_layer_text(d)}")
+          if s and d else "")
     m512 = [m for m in _ok(results["memory"]) if m["n"] == 512 and m["scenario"] == "P"]
     if m512:
         m = m512[0]
-        add("sparse >= 10x less memory than dense at n = 512", m["dense_bytes"] / m["memory_bytes"], 10.0,
-            fmt="{:.0f}x", notes=f"P(512) initial block: sparse {m['memory_bytes'] / 1e6:.1f} MB against a dense float "
-                                 f"array over its bounds, {m['dense_bytes'] / 1e6:.0f} MB (4 B x cells, computed)")
+        t.add("sparse >= 10x less memory than dense at n = 512", m["dense_bytes"] / m["memory_bytes"], 10.0,
+              fmt="{:.0f}x", notes=f"P(512) initial block: sparse {m['memory_bytes'] / 1e6:.1f} MB against a dense "
+                                   f"float array over its bounds, {m['dense_bytes'] / 1e6:.0f} MB (4 B x cells, computed)")
+
+
+def _meshing_and_mass_targets(results, t: _Targets) -> None:
     meshing = results.get("meshing")
+    name = "incremental meshing >= 50x faster than a full remesh during P(512)"
     if meshing and "speedup" in meshing:
-        add("incremental meshing >= 50x faster than a full remesh during P(512)", meshing["speedup"], 50.0,
-            fmt="{:.0f}x", notes=f"during P({meshing.get('n', '?')})")
+        t.add(name, meshing["speedup"], 50.0, fmt="{:.0f}x", notes=f"during P({meshing.get('n', '?')})")
     else:
         p = [r for r in _ok(results["runs"]) if r["scenario"] == "P" and "full_remesh_ms" in r]
-        note = ""
-        if p:
-            r = max(p, key=lambda r: r["n"])
-            note = f"incremental mesher pending; full remesh of P({r['n']}) {r['full_remesh_ms']:.0f} ms"
-        rows.append(("incremental meshing >= 50x faster than a full remesh during P(512)", "-", "pending", note))
+        r = max(p, key=lambda r: r["n"]) if p else None
+        note = f"incremental mesher pending; full remesh of P({r['n']}) {r['full_remesh_ms']:.0f} ms" if r else ""
+        t.rows.append((name, "-", "pending", note))
     mass = results.get("mass")
     if mass and "error" not in mass:
-        add(f"mass drift <= 1e-6 over {mass['steps']} steps", mass["mass_drift_worst"], 1e-6, higher=False,
-            fmt="{:.1e}", notes=f"P({mass['n']}) pressed in and out; at the end {mass['mass_drift_end']:.1e}")
+        t.add(f"mass drift <= 1e-6 over {mass['steps']} steps", mass["mass_drift_worst"], 1e-6, higher=False,
+              fmt="{:.1e}", notes=f"P({mass['n']}) pressed in and out; at the end {mass['mass_drift_end']:.1e}")
     r = _find(results["runs"], "P", 128)
-    add("mesh volume error <= 0.5% after P(128)", abs(r["volume_change_pct"]) if r else None, 0.5, higher=False,
-        fmt="{:.2f}%", notes=f"final mesh against the initial mesh ({r['volume_change_pct']:+.2f}%)" if r else "")
+    t.add("mesh volume error <= 0.5% after P(128)", abs(r["volume_change_pct"]) if r else None, 0.5, higher=False,
+          fmt="{:.2f}%", notes=f"final mesh against the initial mesh ({r['volume_change_pct']:+.2f}%)" if r else "")
+
+
+def _distance_targets(results, t: _Targets) -> None:
     for scenario in results["plan"]["scenarios"]:
         r = _find(results["runs"], scenario, 128)
         r = r if r and "mean_pct" in r else None
@@ -202,11 +218,18 @@ def targets(results) -> list:
         label = (f"reference at n = {r['reference_n']}" if r else
                  f"needs a reference finer than 128; this plan's finest for {scenario} is at n = {finest}") + (
                  "" if finest == 512 else " (the issue's reference at 512: `--full`)")
-        add(f"{scenario}(128): mean distance to the reference <= 0.5% of the diagonal",
-            r.get("mean_pct") if r else None, 0.5, higher=False, fmt="{:.3f}%", notes=label)
-        add(f"{scenario}(128): Hausdorff distance to the reference <= 2% of the diagonal",
-            r.get("hausdorff_pct") if r else None, 2.0, higher=False, fmt="{:.3f}%", notes=label)
-    return rows
+        t.add(f"{scenario}(128): mean distance to the reference <= 0.5% of the diagonal",
+              r.get("mean_pct") if r else None, 0.5, higher=False, fmt="{:.3f}%", notes=label)
+        t.add(f"{scenario}(128): Hausdorff distance to the reference <= 2% of the diagonal",
+              r.get("hausdorff_pct") if r else None, 2.0, higher=False, fmt="{:.3f}%", notes=label)
+
+
+def targets(results) -> list:
+    """(target, figure, status, notes) rows; status met / missed / not measured / pending."""
+    t = _Targets()
+    for rows in (_speed_targets, _locality_target, _memory_targets, _meshing_and_mass_targets, _distance_targets):
+        rows(results, t)
+    return t.rows
 
 
 def _table(header, rows):
@@ -224,109 +247,107 @@ def _pareto(points):
     return keep
 
 
-def plots(results, out_dir: pathlib.Path) -> list:
-    """Small PNGs beside the report; [] when matplotlib is missing."""
-    try:
-        import matplotlib
+def _front(ax, runs, label, colour, marker=lambda r: "o"):
+    """The runs as points of error against speed, their Pareto front joined by a line."""
+    pts = [(r["mean_pct"], r["steps_per_s"]) for r in runs]
+    if pts:
+        front = sorted((pts[i] for i in _pareto(pts)))
+        ax.plot([p[0] for p in front], [p[1] for p in front], "-", color="tab:blue", lw=1)
+    for r, (e, v) in zip(runs, pts):
+        ax.plot(e, v, marker(r), color=colour(r), ms=4)
+        ax.annotate(label(r), (e, v), fontsize=6, xytext=(2, 2), textcoords="offset points")
+    ax.set_xlabel("mean distance to reference, % diag", fontsize=8)
+    ax.tick_params(labelsize=7)
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return []
-    written = []
+
+def _sweep_fronts(results, axes) -> None:
+    default_cap = 300_000
+    for ax, name in zip(axes, results["plan"]["scenarios"]):
+        runs = [r for r in _ok(results["sweeps"]) if r["scenario"] == name and "mean_pct" in r]
+        _front(ax, runs, label=lambda r: f"t{r['threshold']}" if r["cap"] == default_cap else f"c{_cap(r['cap'])}",
+               colour=lambda r: "tab:orange" if r["cap"] == default_cap else "tab:green",
+               marker=lambda r: "o" if r["cap"] == default_cap else "s")
+        ax.set_title(f"{name}({results['plan']['sweep_n']})", fontsize=9)
+    axes[0].set_ylabel("steps/s", fontsize=8)
+
+
+def _reach_fronts(results, axes) -> None:
+    reach_n = results["plan"].get("reach_n")
+    for ax, name in zip(axes, results["plan"]["scenarios"]):
+        paper = _find(results["runs"], name, reach_n, partial=False)
+        runs = ([paper] if paper else []) + _reach_runs(results, name, reach_n, partial=False)
+        _front(ax, [r for r in runs if "mean_pct" in r], label=lambda r: f"reach {_reach_label(r.get('reach_fraction'))}",
+               colour=lambda r: "tab:red" if r.get("reach_fraction") else "tab:gray")
+        ax.set_title(f"{name}({reach_n}), layer 1's reach", fontsize=9)
+    axes[0].set_ylabel("steps/s", fontsize=8)
+
+
+def _saved(plt, fig, out_dir: pathlib.Path, name: str) -> str:
+    fig.tight_layout()
+    fig.savefig(out_dir / name, dpi=80)
+    plt.close(fig)
+    return name
+
+
+def _pareto_plot(plt, results, out_dir: pathlib.Path) -> str:
     names = results["plan"]["scenarios"]
     with_reach = bool(results.get("reaches"))
     fig, grid = plt.subplots(2 if with_reach else 1, len(names), figsize=(10, 6.6 if with_reach else 3.4),
                              squeeze=False)
-    axes = grid[0]
-    for ax, name in zip(axes, names):
-        runs = [r for r in _ok(results["sweeps"]) if r["scenario"] == name and "mean_pct" in r]
-        pts = [(r["mean_pct"], r["steps_per_s"]) for r in runs]
-        if pts:
-            front = sorted((pts[i] for i in _pareto(pts)))
-            ax.plot([p[0] for p in front], [p[1] for p in front], "-", color="tab:blue", lw=1)
-            for r, (e, s) in zip(runs, pts):
-                marker = "o" if r["cap"] == 300_000 else "s"
-                ax.plot(e, s, marker, color="tab:orange" if r["cap"] == 300_000 else "tab:green", ms=4)
-                label = f"t{r['threshold']}" if r["cap"] == 300_000 else f"c{_cap(r['cap'])}"
-                ax.annotate(label, (e, s), fontsize=6, xytext=(2, 2), textcoords="offset points")
-        ax.set_title(f"{name}({results['plan']['sweep_n']})", fontsize=9)
-        ax.set_xlabel("mean distance to reference, % diag", fontsize=8)
-        ax.tick_params(labelsize=7)
-    axes[0].set_ylabel("steps/s", fontsize=8)
+    _sweep_fronts(results, grid[0])
     if with_reach:
-        reach_n = results["plan"].get("reach_n")
-        for ax, name in zip(grid[1], names):
-            paper = _find(results["runs"], name, reach_n, partial=False)
-            runs = ([paper] if paper else []) + _reach_runs(results, name, reach_n, partial=False)
-            runs = [r for r in runs if "mean_pct" in r]
-            pts = [(r["mean_pct"], r["steps_per_s"]) for r in runs]
-            if pts:
-                front = sorted((pts[i] for i in _pareto(pts)))
-                ax.plot([p[0] for p in front], [p[1] for p in front], "-", color="tab:blue", lw=1)
-                for r, (e, v) in zip(runs, pts):
-                    ax.plot(e, v, "o", color="tab:red" if r.get("reach_fraction") else "tab:gray", ms=4)
-                    ax.annotate(f"reach {_reach_label(r.get('reach_fraction'))}", (e, v), fontsize=6, xytext=(2, 2),
-                                textcoords="offset points")
-            ax.set_title(f"{name}({reach_n}), layer 1's reach", fontsize=9)
-            ax.set_xlabel("mean distance to reference, % diag", fontsize=8)
-            ax.tick_params(labelsize=7)
-        grid[1][0].set_ylabel("steps/s", fontsize=8)
-    fig.tight_layout()
-    path = out_dir / "bench_pareto.png"
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    written.append(path.name)
+        _reach_fronts(results, grid[1])
+    return _saved(plt, fig, out_dir, "bench_pareto.png")
 
-    fig, ax = plt.subplots(figsize=(5, 3.4))
-    for name, colour in zip(names, ("tab:blue", "tab:orange", "tab:green")):
-        runs = sorted((r for r in _ok(results["runs"]) if r["scenario"] == name), key=lambda r: r["n"])
-        if runs:
-            ax.plot([r["n"] for r in runs], [r["steps_per_s"] for r in runs], "o-", color=colour, label=f"{name} sparse")
-        dense = sorted((r for r in _ok(results["dense"]) if r["scenario"] == name), key=lambda r: r["n"])
-        if dense:
-            ax.plot([r["n"] for r in dense], [r["steps_per_s"] for r in dense], "x--", color=colour,
-                    label=f"{name} dense")
-    ax.plot([256, 512], [40, 10], "v", color="tab:blue", label="P targets")
-    ax.plot([256, 512], [25, 4], "v", color="tab:orange", label="B targets")
+
+def _log_log(ax, ylabel: str) -> None:
     ax.set_xscale("log", base=2)
     ax.set_yscale("log")
     ax.set_xlabel("n", fontsize=8)
-    ax.set_ylabel("steps/s", fontsize=8)
+    ax.set_ylabel(ylabel, fontsize=8)
     ax.tick_params(labelsize=7)
     ax.legend(fontsize=6)
-    fig.tight_layout()
-    path = out_dir / "bench_speed.png"
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    written.append(path.name)
 
+
+def _speed_plot(plt, results, out_dir: pathlib.Path) -> str:
     fig, ax = plt.subplots(figsize=(5, 3.4))
-    for name, colour in zip(names, ("tab:blue", "tab:orange", "tab:green")):
+    for name, colour in zip(results["plan"]["scenarios"], ("tab:blue", "tab:orange", "tab:green")):
+        for group, style, kind in (("runs", "o-", "sparse"), ("dense", "x--", "dense")):
+            runs = sorted((r for r in _ok(results[group]) if r["scenario"] == name), key=lambda r: r["n"])
+            if runs:
+                ax.plot([r["n"] for r in runs], [r["steps_per_s"] for r in runs], style, color=colour,
+                        label=f"{name} {kind}")
+    ax.plot([256, 512], [40, 10], "v", color="tab:blue", label="P targets")
+    ax.plot([256, 512], [25, 4], "v", color="tab:orange", label="B targets")
+    _log_log(ax, "steps/s")
+    return _saved(plt, fig, out_dir, "bench_speed.png")
+
+
+def _memory_plot(plt, results, out_dir: pathlib.Path) -> str:
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    for name, colour in zip(results["plan"]["scenarios"], ("tab:blue", "tab:orange", "tab:green")):
         mem = sorted((m for m in _ok(results["memory"]) if m["scenario"] == name), key=lambda m: m["n"])
         if mem:
             ax.plot([m["n"] for m in mem], [m["memory_bytes"] / 1e6 for m in mem], "o-", color=colour,
                     label=f"{name} sparse grid")
             ax.plot([m["n"] for m in mem], [m["dense_bytes"] / 1e6 for m in mem], "x--", color=colour,
                     label=f"{name} dense array")
-    ax.set_xscale("log", base=2)
-    ax.set_yscale("log")
-    ax.set_xlabel("n", fontsize=8)
-    ax.set_ylabel("MB", fontsize=8)
-    ax.tick_params(labelsize=7)
-    ax.legend(fontsize=6)
-    fig.tight_layout()
-    path = out_dir / "bench_memory.png"
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    written.append(path.name)
-    return written
+    _log_log(ax, "MB")
+    return _saved(plt, fig, out_dir, "bench_memory.png")
 
 
-def write(results, out: pathlib.Path) -> str:
+def plots(results, out_dir: pathlib.Path) -> list:
+    """Small PNGs beside the report: speed against error, speed and memory against n."""
+    plt = pyplot()
+    return [plot(plt, results, out_dir) for plot in (_pareto_plot, _speed_plot, _memory_plot)]
+
+
+def _intro(results) -> list:
+    """How the figures were made: the command, the machine, the plan."""
     plan = results["plan"]
-    lines = ["# Benchmarks", "",
-             "Generated by `" + results.get("command", "python -m vdbclay.bench") + "` (the whole suite; `--full` runs the "
+    lines = []
+    lines += ["# Benchmarks", "",
+             "Generated by `" + results.get("command", "python -m benchmarks") + "` (the whole suite; `--full` runs the "
              "issue's full specification, far longer today). Benchmarks are not tests: nothing asserts a time.", "",
              f"Machine: {results.get('machine', '?')}. The run took {results.get('wall_s', 0) / 60:.1f} minutes. "
              "Each job runs in a process of its own (its peak resident memory is its own). Steps per second are "
@@ -350,16 +371,24 @@ def write(results, out: pathlib.Path) -> str:
              "what the step spends outside the layers (placing tools, the rollback snapshot, change tracking, "
              "the Python call). Each part is a median over the steps, so the parts need not add up to the "
              "median step.", ""]
+    return lines
 
+
+def _targets_and_plots(results, out: pathlib.Path) -> list:
+    """The targets met or missed, and the plots written beside the report."""
+    lines = []
     lines += ["## Targets", ""]
     lines += _table(("target", "figure", "status", "notes"), targets(results))
 
     images = plots(results, out.parent)
-    if images:
-        lines += ["", "## Plots", ""] + [f"![{name}]({name})" for name in images]
-    else:
-        lines += ["", "(matplotlib is not installed: no plots.)"]
+    lines += ["", "## Plots", ""] + [f"![{name}]({name})" for name in images]
+    return lines
 
+
+def _scenarios(results) -> list:
+    """Every scenario at every n with the default settings."""
+    plan = results["plan"]
+    lines = []
     lines += ["", "## Scenarios against n (default settings: threshold 1.01, cap 3e5)", "",
               "Cells touched: median per contact step. Throughput: cells touched over the layers' time. Memory: the "
               "sparse grid at the end. Mass drift: worst over the steps. Max density and the fraction above the "
@@ -387,7 +416,13 @@ def write(results, out: pathlib.Path) -> str:
                   + "; ".join(f"{s['scenario']}({s['n']}) against {s.get('reference_n', plan['reference_n'])}: mean "
                               f"{s['mean_pct']:.3f}% / Hausdorff {s['hausdorff_pct']:.3f}%"
                               for s in results["static"]) + "."]
+    return lines
 
+
+def _sweeps(results) -> list:
+    """The threshold and cap sweeps."""
+    plan = results["plan"]
+    lines = []
     lines += ["", f"## Speed against error: threshold and cap sweeps at n = {plan['sweep_n']}", "",
               "Threshold sweep at cap 3e5; cap sweep at threshold 1.01. Error: distance of the final surface to the "
               "finest reference run of the scenario (its n in the last column). A cap above the pops a step needs gives the same result "
@@ -402,6 +437,13 @@ def write(results, out: pathlib.Path) -> str:
     lines += _table(("scene", "threshold", "cap", "steps/s", "ms per layer", "relax pops (median)", "relax pops (max)",
                      "mass drift", "max density", "% above thr.", "volume change %", "mean dist %", "Hausdorff %",
                      "reference n"), rows)
+    return lines
+
+
+def _reaches(results) -> list:
+    """Layer 1's reach against the paper's rule."""
+    plan = results["plan"]
+    lines = []
     if results.get("reaches"):
         reach_n = plan.get("reach_n")
         lines += ["", f"## Speed against error: layer 1's reach at n = {reach_n}", "",
@@ -426,12 +468,22 @@ def write(results, out: pathlib.Path) -> str:
                              _f(r.get("mean_pct"), 3), _f(r.get("hausdorff_pct"), 3), r.get("reference_n", "-")))
         lines += _table(("scene", "reach", "reach voxels", "steps/s", "ms/step", "ms per layer", "cells touched",
                          "mass drift", "volume change %", "mean dist %", "Hausdorff %", "reference n"), rows)
+    return lines
 
+
+def _references(results) -> list:
+    """The reference runs, in one line."""
+    lines = []
     refs = [(k, r) for k, runs in results["references"].items() for r in _ok(runs)]
     lines += ["", "Reference runs: " + "; ".join(
         f"{k}({r['n']}) {r['steps_per_s']:.2f} steps/s, {r['relax_iterations']:.0f} relax pops per step (max "
         f"{r['relax_max']:.0f}), max density {r['max_density_worst']:.4f}, {r.get('wall_s', 0):.0f} s" for k, r in refs) + "."]
+    return lines
 
+
+def _dense(results) -> list:
+    """The dense baseline against the sparse runs."""
+    lines = []
     lines += ["", "## Dense baseline (the reference layers of the tests, on dense arrays)", "",
               "The same scenes through the dense implementations the tests check the sparse layers against "
               "(`engine/reference`), on a dense box around the clay padded by the tool's travel. Their Dijkstra "
@@ -450,7 +502,12 @@ def write(results, out: pathlib.Path) -> str:
                      f"{d['mass_drift_end']:.1e}"))
     lines += _table(("scene", "contact steps", "sparse steps/s", "dense steps/s", "speed sparse/dense", "dense ms per layer",
                      "sparse MB", "dense MB", "memory dense/sparse", "peak RSS MB sparse / dense", "dense mass drift"), rows)
+    return lines
 
+
+def _meshing(results) -> list:
+    """Meshing, the companions' figures and the memory-bandwidth floor."""
+    lines = []
     lines += ["", "## Meshing and the memory-bandwidth limit", "",
               "Full remesh: `Clay.mesh()` of the final shape (median of 3); volumeToMesh: OpenVDB's alone. Stream pass: "
               "one read-modify-write pass over as many floats as the clay has active voxels, the floor of any layer "
@@ -467,11 +524,16 @@ def write(results, out: pathlib.Path) -> str:
     meshing = results.get("meshing")
     lines += ["", "Incremental meshing: " + (
         ", ".join(f"{k} {v}" for k, v in meshing.items()) if meshing else
-        "pending (the suite calls `vdbclay.bench_meshing.incremental_vs_full()` once that module exists).")]
+        "not measured (the suite calls `benchmarks.meshing.incremental_vs_full()`).")]
     view = results.get("view")
     if view:
         lines += ["", "Heightfield view: " + ", ".join(f"{k} {v}" for k, v in view.items())]
+    return lines
 
+
+def _locality(results) -> list:
+    """The same small press on a small and a large block."""
+    lines = []
     lines += ["", "## Locality: the same small press on a small and a large block", ""]
     rows = []
     for r in _ok(results["locality"]):
@@ -479,7 +541,12 @@ def write(results, out: pathlib.Path) -> str:
                      _f(r["cells_touched"], 0), _f(r["memory_bytes"] / 1e6, 1), _f(r["peak_rss_bytes"] / 1e6, 0)))
     lines += _table(("block", "active voxels", "steps/s", "ms/step", "ms per layer", "cells touched", "MB",
                      "peak RSS MB"), rows)
+    return lines
 
+
+def _memory(results) -> list:
+    """Memory of the shapes against n."""
+    lines = []
     lines += ["", "## Memory against n", "",
               "The sparse grid of each initial shape (with tiles), and after 4 steps of its scene (n <= 256), against a "
               "dense float array over the shape's bounds (4 bytes a cell, computed).", ""]
@@ -493,6 +560,12 @@ def write(results, out: pathlib.Path) -> str:
                      _f(m["peak_rss_bytes"] / 1e6, 0)))
     lines += _table(("shape", "active voxels", "leaves", "tiles", "MB / B per voxel", "after 4 steps MB / B per voxel",
                      "dense MB", "dense / sparse", "peak RSS MB"), rows)
+    return lines
+
+
+def _diagnostics(results) -> list:
+    """Over-full cells with and without surface tension."""
+    lines = []
     diagnostics = _ok(results.get("diagnostics", []))
     if diagnostics:
         lines += ["", "## Diagnostics: over-full cells with and without surface tension", "",
@@ -508,7 +581,12 @@ def write(results, out: pathlib.Path) -> str:
         lines += _table(("scene (threshold 1.01)", "max density, all layers", "% above thr., all layers",
                          "max density, no surface tension", "% above thr., no surface tension",
                          "volume change %, no surface tension"), rows)
+    return lines
 
+
+def _mass_and_failures(results) -> list:
+    """The mass drift over many steps, and the jobs that failed."""
+    lines = []
     mass = results.get("mass")
     if mass and "error" not in mass:
         lines += ["", f"## Mass drift over {mass['steps']} steps", "",
@@ -518,6 +596,17 @@ def write(results, out: pathlib.Path) -> str:
                 if r and "error" in r]
     if failures:
         lines += ["", "## Failed jobs", ""] + [f"- {r['error']}" for r in failures]
+    return lines
+
+
+SECTIONS = (_intro, _scenarios, _sweeps, _reaches, _references, _dense, _meshing, _locality, _memory, _diagnostics,
+            _mass_and_failures)
+
+
+def write(results, out: pathlib.Path) -> str:
+    """Writes the report to `out` (atomically), its plots beside it; returns its text."""
+    sections = [_intro(results), _targets_and_plots(results, out)] + [section(results) for section in SECTIONS[1:]]
+    lines = [line for section in sections for line in section]
     text = "\n".join(lines) + "\n"
     tmp = out.with_name("." + out.name + ".tmp")
     tmp.write_text(text)

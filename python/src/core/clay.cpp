@@ -250,8 +250,8 @@ void bindClayFiles(py::class_<PyClay>& cls)
 void bindClayHistory(py::class_<PyClay>& cls)
 {
     using vdbclay::Clay;
-    c// Fixed at construction, so read without the lock.
-        .def_property_readonly("voxel_size", [](PyClay& self) { return self.clay.voxelSize(); },
+    // Fixed at construction, so read without the lock.
+    cls.def_property_readonly("voxel_size", [](PyClay& self) { return self.clay.voxelSize(); },
                                "World size of a cell.")
         .def_property_readonly("iso", [](PyClay& self) { return self.clay.iso(); }, "Density of the surface.")
         .def_property_readonly("undo_depth", lockedCall([](Clay& clay) { return clay.history().undoDepth(); }),
