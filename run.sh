@@ -15,7 +15,7 @@ APT_PACKAGES=(build-essential cmake ninja-build ccache git pkg-config
   libopenvdb-dev libtbb-dev libboost-iostreams-dev libblosc-dev libimath-dev python3-imath
   libcgal-dev libgmp-dev libmpfr-dev libeigen3-dev zlib1g-dev googletest libgtest-dev)
 PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "pytest>=7" "hypothesis>=6"
-  "matplotlib>=3.5")  # matplotlib: the benchmark plots (python -m vdbclay.bench)
+  "matplotlib>=3.5")  # matplotlib: the benchmark plots (python -m benchmarks)
 
 install_system_packages() {
   local missing=()
@@ -47,10 +47,12 @@ install_python_env() {
 }
 
 build_and_install() {
-  echo "== building the engine, its tests and the Python module"
+  echo "== building the engine, its tests, the Python module and the benchmarks' native module"
   # One persistent build directory serves ctest and the wheel, so a no-op rebuild is quick.
-  VDBCLAY_BUILD_TESTS=ON CMAKE_BUILD_PARALLEL_LEVEL="$(nproc)" \
+  VDBCLAY_BUILD_TESTS=ON VDBCLAY_BUILD_BENCHMARKS=ON CMAKE_BUILD_PARALLEL_LEVEL="$(nproc)" \
     .venv/bin/python -m pip install -q --no-build-isolation --no-deps -Cbuild-dir=build/release .
+  # benchmarks._native is no part of the wheel: it goes beside the benchmarks package.
+  cmake --install build/release --component benchmarks --prefix "$here" > /dev/null
 }
 
 install_all() {
@@ -67,7 +69,8 @@ case "$1" in
     mkdir -p out
     for example in examples/*.py; do
       echo "== $example"
-      .venv/bin/python "$example" --out out
+      # The paper's examples use the helpers of the benchmarks package, imported from here.
+      PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}" .venv/bin/python "$example" --out out
     done
     echo "== wrote: $(ls out | tr '\n' ' ')" ;;
   test)

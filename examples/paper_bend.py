@@ -1,7 +1,7 @@
 """Paper §5.1, bending: a bar of clay against a support tool; a second tool pushes the bar
 beyond the support, and the bar bends like real clay.
 
-    python examples/paper_bend.py --out out
+    PYTHONPATH=. python examples/paper_bend.py --out out   (from the repository root)
 """
 
 import argparse

@@ -1,7 +1,7 @@
 """Paper §5.3, folds and prints: a tool moved against a sphere of clay fixed at its centre
 pushes up folds; a tool of complex shape (a mesh) pressed into fluid clay leaves its print.
 
-    python examples/paper_folds_prints.py --out out
+    PYTHONPATH=. python examples/paper_folds_prints.py --out out   (from the repository root)
 """
 
 import argparse

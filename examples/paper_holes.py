@@ -2,7 +2,7 @@
 then the tool goes through); and through a thick block of fluid clay, which leaves a bump
 where the tool exits.
 
-    python examples/paper_holes.py --out out
+    PYTHONPATH=. python examples/paper_holes.py --out out   (from the repository root)
 """
 
 import argparse

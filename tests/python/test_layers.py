@@ -1,0 +1,198 @@
+"""The layers from Python: parameters read and set by name from the layers' descriptions, keywords
+of Scene() and configure() applied all or nothing, step statistics per layer, built-in layers
+added by name, plug-in loading's errors, and Python layers that declare their traits."""
+
+import math
+
+import numpy as np
+import pytest
+
+import vdbclay
+from conftest import assert_same_density, snapshot
+
+BUILTIN = ["large_scale_displacement", "mass_conservation", "surface_tension"]
+
+
+def block_on_support(**kwargs):
+    clay = vdbclay.Clay()
+    clay.add_box((-8.5, -8.5, -0.5), (8.5, 8.5, 7.5))
+    scene = vdbclay.Scene(clay, **kwargs)
+    scene.add_tool(vdbclay.Tool.box((-12, -12, -4), (12, 12, -0.5)), static=True)
+    finger = scene.add_tool(vdbclay.Tool.sphere(3.0), position=(0, 0, 11.0))
+    return clay, scene, finger
+
+
+def all_params(scene):
+    return {name: dict(scene.layers[name].params) for name in scene.layers}
+
+
+def test_the_builtin_layers_describe_their_parameters():
+    scene = block_on_support()[1]
+    assert vdbclay.builtin_layer_names() == BUILTIN
+    described = {name: scene.layers[name].params.describe() for name in BUILTIN}
+    assert [d["name"] for d in described["mass_conservation"]] == [
+        "excess_threshold", "max_relax_iterations", "over_move", "route_radius", "window_cells"]
+    assert set(dict(scene.layers["large_scale_displacement"].params)) == {
+        "fluidity", "distance_offset", "border_density", "reach", "splat"}
+    for rows in described.values():
+        for row in rows:
+            assert set(row) >= {"name", "type", "default", "allowed", "doc"} and row["doc"], row
+            assert row["value"] == row["default"]  # a new scene has the defaults
+    fluidity = next(d for d in described["large_scale_displacement"] if d["name"] == "fluidity")
+    assert fluidity["type"] == "real" and fluidity["allowed"] == "[0, 1]" and fluidity["default"] == 1.0
+    splat = next(d for d in described["large_scale_displacement"] if d["name"] == "splat")
+    assert splat["type"] == "choice" and "cell" in splat["allowed"] and "point" in splat["allowed"]
+    assert scene.layers["large_scale_displacement"].params["reach"] == math.inf
+
+
+def test_a_parameter_set_by_name_reads_back_and_a_bad_one_names_the_range_and_changes_nothing():
+    scene = block_on_support()[1]
+    layer = scene.layers["mass_conservation"]
+    assert layer.name == "mass_conservation" and layer.enabled
+    params = layer.params
+    params["excess_threshold"] = 1.02
+    params["max_relax_iterations"] = 1000
+    params["over_move"] = False
+    assert params["excess_threshold"] == 1.02 and params["max_relax_iterations"] == 1000
+    assert params["over_move"] is False and isinstance(params["max_relax_iterations"], int)
+    before = dict(params)
+    with pytest.raises(ValueError, match=r"excess_threshold.*\[1, inf"):
+        params["excess_threshold"] = 0.5
+    with pytest.raises(ValueError, match="route_radius"):
+        params["route_radius"] = 65
+    with pytest.raises(ValueError, match="whole number"):
+        params["route_radius"] = 2.5
+    with pytest.raises(ValueError):
+        params["over_move"] = "yes"
+    with pytest.raises(KeyError, match="excess_threshold"):  # the message lists the layer's parameters
+        params["no_such_parameter"] = 1
+    with pytest.raises(KeyError):
+        params["no_such_parameter"]
+    assert dict(params) == before
+    splat = scene.layers["large_scale_displacement"].params
+    splat["splat"] = "point"
+    with pytest.raises(ValueError, match="cell"):
+        splat["splat"] = "trilinear"
+    assert splat["splat"] == "point"
+    params["excess_threshold"] = np.float64(1.05)  # NumPy scalars too
+    params["route_radius"] = np.int32(4)
+    assert params["excess_threshold"] == 1.05 and params["route_radius"] == 4
+
+
+def test_keywords_go_to_the_layer_that_declares_them_all_or_nothing():
+    clay, scene, _ = block_on_support(fluidity=0.5, excess_threshold=1.02, crumb_max_cells=4, splat="point")
+    assert scene.layers["large_scale_displacement"].params["fluidity"] == 0.5
+    assert scene.layers["mass_conservation"].params["excess_threshold"] == 1.02
+    assert scene.layers["surface_tension"].params["crumb_max_cells"] == 4
+    scene.configure(reach=None, fluidity=None)  # None keeps the value (reach None: still the paper's rule)
+    assert scene.layers["large_scale_displacement"].params["reach"] == math.inf
+    assert scene.layers["large_scale_displacement"].params["fluidity"] == 0.5
+    before = all_params(scene)
+    with pytest.raises(ValueError, match="tension_threshold"):
+        scene.configure(fluidity=0.25, excess_threshold=1.5, tension_threshold=2.0)
+    assert all_params(scene) == before  # the two good ones were put back
+    with pytest.raises(TypeError, match="fluidity"):  # the message lists the known keywords
+        scene.configure(fluidity=0.25, fluidty=0.3)
+    assert all_params(scene) == before
+    with pytest.raises(TypeError):
+        vdbclay.Scene(clay, no_such_setting=1)
+
+
+def test_step_statistics_are_kept_per_layer_and_summed():
+    clay, scene, finger = block_on_support()
+    for i in range(1, 6):
+        stats = scene.move_tool(finger, position=(0, 0, 11.0 - 0.25 * i))
+    assert stats["contact"] and list(stats["layers"]) == BUILTIN
+    for name, figures in stats["layers"].items():
+        assert figures["ms"] == stats["layer_ms"][name] and figures["ms"] >= 0
+    per_layer = sum(figures.get("cells_touched", 0) for figures in stats["layers"].values())
+    assert stats["cells_touched"] == per_layer > 0
+    assert stats["relax_iterations"] == stats["layers"]["mass_conservation"]["relax_iterations"] > 0
+    assert stats["crumbs"] == stats["layers"]["surface_tension"]["crumbs"]
+    assert "cells_reached" in stats["layers"]["large_scale_displacement"]
+    scene.layers.disable("mass_conservation")
+    stats = scene.move_tool(finger, position=(0, 0, 9.5))
+    assert "mass_conservation" not in stats["layers"] and stats["relax_iterations"] == 0  # still there
+
+
+def test_a_builtin_layer_is_removed_and_added_back_by_name():
+    scene = block_on_support()[1]
+    scene.layers.remove("surface_tension")
+    assert list(scene.layers) == BUILTIN[:2]
+    layer = scene.layers.add("surface_tension", index=0)
+    assert layer.name == "surface_tension" and list(scene.layers) == [BUILTIN[2]] + BUILTIN[:2]
+    assert dict(layer.params)["tension_threshold"] == 0.3  # its defaults
+    with pytest.raises(ValueError, match="already"):
+        scene.layers.add("surface_tension")
+    with pytest.raises(ValueError, match="mass_conservation"):  # the message names the built-in layers
+        scene.layers.add("no_such_layer")
+    assert list(scene.layers) == [BUILTIN[2]] + BUILTIN[:2]
+
+
+def test_loading_a_plugin_that_is_not_there_or_not_a_layer_is_refused_and_changes_nothing(tmp_path):
+    clay, scene, finger = block_on_support()
+    before, layers = snapshot(clay), list(scene.layers)
+    with pytest.raises(OSError):
+        scene.layers.load(tmp_path / "libmissing.so")
+    not_a_library = tmp_path / "libnotalayer.so"
+    not_a_library.write_bytes(b"this is no shared library")
+    with pytest.raises(OSError):
+        scene.layers.load(not_a_library)
+    assert list(scene.layers) == layers
+    assert_same_density(before, snapshot(clay))
+    scene.move_tool(finger, position=(0, 0, 10.5))  # and the scene still steps
+
+
+def test_a_shared_library_without_the_entry_point_is_a_value_error():
+    # The Python extension itself is a shared library, and no layer plug-in.
+    import vdbclay._core as core
+    scene = block_on_support()[1]
+    with pytest.raises(ValueError, match="vdbclay_"):
+        scene.layers.load(core.__file__)
+    assert list(scene.layers) == BUILTIN
+
+
+def test_a_python_layer_declares_its_traits_and_reports_its_changes():
+    clay, scene, finger = block_on_support()
+
+    class Recorder:
+        reports_every_change = True
+        name = "recorder"
+
+        def __init__(self):
+            self.calls = 0
+
+        def __call__(self, clay_in_step, info):
+            self.calls += 1
+            assert info["voxel_size"] == 1.0 and isinstance(info["whole_clay"], bool)
+            return np.array([[0, 0, 0], [1, 0, 0]])
+
+    recorder = Recorder()
+    scene.add_layer(recorder)
+    layer = scene.layers["recorder"]
+    assert layer.traits.reports_every_change and not layer.traits.looks_near_changes
+    assert dict(layer.params) == {}
+    stats = scene.move_tool(finger, position=(0, 0, 10.75))
+    assert recorder.calls == 1 and stats["layers"]["recorder"]["cells_touched"] == 2
+
+    def plain(clay_in_step, info):
+        return None
+
+    scene.add_layer(plain)
+    assert not scene.layers["plain"].traits.reports_every_change
+
+
+def test_a_python_layer_that_returns_bad_cells_rolls_the_step_back():
+    clay, scene, finger = block_on_support()
+    scene.move_tool(finger, position=(0, 0, 10.5))
+    before = snapshot(clay)
+
+    def bad(clay_in_step, info):
+        return np.array([[0.5, 0, 0]])
+
+    bad.reports_every_change = True
+    scene.add_layer(bad)
+    with pytest.raises(ValueError, match="integers"):
+        scene.move_tool(finger, position=(0, 0, 10.25))
+    assert_same_density(before, snapshot(clay))
+    assert scene.pose(finger)[0] == (0.0, 0.0, 10.5)
