@@ -94,9 +94,7 @@ py::array imageArray(const Image& image, bool alpha)
     return array;
 }
 
-} // namespace
-
-void bindRender(py::module_& m)
+void bindCamera(py::module_& m)
 {
     py::class_<Camera>(m, "Camera", "A pinhole or orthographic camera in world units.")
         .def(py::init([](py::handle position, py::handle target, py::handle up, double fov, bool orthographic,
@@ -140,7 +138,13 @@ void bindRender(py::module_& m)
                                      : " fov=" + std::to_string(c.fovDegrees))
                    + ">";
         });
+}
 
+} // namespace
+
+void bindRender(py::module_& m)
+{
+    bindCamera(m);
     m.def(
         "_render",
         [](py::handle subject, std::optional<std::filesystem::path> path, py::object camera, int width, int height,
