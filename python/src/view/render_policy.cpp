@@ -5,6 +5,8 @@
 
 #include "vdbclay/view/RenderPolicy.h"
 
+#include <pybind11/stl.h>
+
 #include <cstdint>
 
 namespace vdbclay_python {
