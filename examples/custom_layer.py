@@ -1,5 +1,5 @@
 """A layer written in Python, in the pipeline beside the built-in ones: after the three layers of
-each step it measures the clay (its mass, its highest point) and reports that it changed nothing,
+each step it measures the clay (its mass, the surface's height under the tool) and reports that it changed nothing,
 so the scene keeps tracking only the cells the built-in layers moved. The built-in layers'
 parameters are read and set by name from their descriptions.
 
@@ -15,7 +15,7 @@ import vdbclay
 
 
 class MassRecorder:
-    """Records the mass and the top of the clay after each step's layers have run."""
+    """Records the mass and the surface's height under the finger after each step's layers have run."""
 
     # It changes no cell and says so: returning an empty list of cells keeps the scene incremental
     # (a layer that does not declare it makes the scene compare the whole clay after each step).
@@ -27,7 +27,8 @@ class MassRecorder:
 
     def __call__(self, clay, info):
         self.masses.append(clay.mass())
-        self.tops.append(clay.bounds()[1][2])
+        column = clay.to_dense((0, 0, 0), (0, 0, 12))[0, 0]  # under the finger
+        self.tops.append(int(np.flatnonzero(column >= clay.iso).max()))
         return np.empty((0, 3), dtype=np.int32)
 
 
@@ -57,12 +58,13 @@ def main():
         stats = scene.move_tool(finger, position=(0, 0, 11.0 - 0.25 * i))
     drift = max(abs(m - recorder.masses[0]) for m in recorder.masses) / recorder.masses[0]
     print(f"{len(recorder.masses)} steps recorded: mass {recorder.masses[-1]:.3f} (worst drift {drift:.1e}), "
-          f"top of the clay from {recorder.tops[0]:.2f} to {recorder.tops[-1]:.2f}")
+          f"surface under the finger from z = {recorder.tops[0]} to {recorder.tops[-1]}")
     print("last step, per layer:", {name: round(figures["ms"], 2) for name, figures in stats["layers"].items()})
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "custom_layer_mass.csv").write_text(
-        "step,mass,top\n" + "".join(f"{i + 1},{m:.6f},{t:.4f}\n" for i, (m, t) in enumerate(zip(recorder.masses, recorder.tops))))
+        "step,mass,surface_z\n"
+        + "".join(f"{i + 1},{m:.6f},{t}\n" for i, (m, t) in enumerate(zip(recorder.masses, recorder.tops))))
     print(f"wrote {out / 'custom_layer_mass.csv'}")
 
 
