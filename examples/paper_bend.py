@@ -1,13 +1,13 @@
 """Paper §5.1, bending: a bar of clay against a support tool; a second tool pushes the bar
 beyond the support, and the bar bends like real clay.
 
-    python examples/paper_bend.py --out out
+    PYTHONPATH=. python examples/paper_bend.py --out out   (from the repository root)
 """
 
 import argparse
 
 import vdbclay
-from vdbclay.experiment import Experiment
+from benchmarks.experiment import Experiment
 
 
 def main():

@@ -2,13 +2,13 @@
 then the tool goes through); and through a thick block of fluid clay, which leaves a bump
 where the tool exits.
 
-    python examples/paper_holes.py --out out
+    PYTHONPATH=. python examples/paper_holes.py --out out   (from the repository root)
 """
 
 import argparse
 
 import vdbclay
-from vdbclay.experiment import Experiment
+from benchmarks.experiment import Experiment
 
 
 def thin_plate(out):
