@@ -6,7 +6,7 @@
 
 #include <vdbclay/scene/LayerParams.h>
 
-#include <cstdint>
+#include <cstddef>
 #include <vector>
 
 struct DropDustParams {
@@ -22,19 +22,24 @@ public:
     void apply(vdbclay::LayerContext& context) override
     {
         double removed = 0.0;
-        std::vector<openvdb::Coord> dust;
-        // Leaf by leaf, over the raw buffers: dust is never a tile (a tile is uniform clay).
-        for (auto leaf = context.density.tree().beginLeaf(); leaf; ++leaf)
-            for (auto v = leaf->beginValueOn(); v; ++v)
-                if (*v < params().floor) {
-                    removed += *v;
-                    dust.push_back(v.getCoord());
-                }
-        auto accessor = context.density.getAccessor();
-        for (const openvdb::Coord& c : dust) accessor.setValueOff(c, 0.0f);
-        context.changed.insert(context.changed.end(), dust.begin(), dust.end());
-        context.report.count("dust_cells", double(dust.size()));
-        context.report.count("dust_mass", removed * context.voxelSize * context.voxelSize * context.voxelSize);
+        std::vector<openvdb::CoordBBox> dust; // a cell, or a tile's box
+        for (auto v = context.density.tree().cbeginValueOn(); v; ++v)
+            if (*v < params().floor) {
+                removed += double(*v) * double(v.getVoxelCount());
+                dust.push_back(v.getBoundingBox());
+            }
+        std::size_t cells = 0;
+        for (const openvdb::CoordBBox& box : dust) {
+            context.density.tree().fill(box, 0.0f, false);
+            cells += box.volume();
+            // One cell per 8^3 block is enough to tell the scene which blocks changed.
+            for (int x = box.min().x(); x <= box.max().x(); x += 8)
+                for (int y = box.min().y(); y <= box.max().y(); y += 8)
+                    for (int z = box.min().z(); z <= box.max().z(); z += 8) context.changed.emplace_back(x, y, z);
+        }
+        const double cellVolume = context.voxelSize * context.voxelSize * context.voxelSize;
+        context.report.count("dust_cells", double(cells));
+        context.report.count("dust_mass", removed * cellVolume);
     }
 
 protected:

@@ -3,6 +3,8 @@ of Scene() and configure() applied all or nothing, step statistics per layer, bu
 added by name, plug-in loading's errors, and Python layers that declare their traits."""
 
 import math
+import os
+import pathlib
 
 import numpy as np
 import pytest
@@ -10,7 +12,11 @@ import pytest
 import vdbclay
 from conftest import assert_same_density, snapshot
 
-BUILTIN = ["large_scale_displacement", "mass_conservation", "surface_tension"]
+# The paper's three layers come first, in its order; a layer added to the build comes after them
+# (engine/src/layers/CMakeLists.txt lists them), and these tests need no change for it.
+PAPER = ["large_scale_displacement", "mass_conservation", "surface_tension"]
+BUILTIN = vdbclay.builtin_layer_names()
+WITHOUT_TENSION = [name for name in BUILTIN if name != "surface_tension"]
 
 
 def block_on_support(**kwargs):
@@ -28,8 +34,8 @@ def all_params(scene):
 
 def test_the_builtin_layers_describe_their_parameters():
     scene = block_on_support()[1]
-    assert vdbclay.builtin_layer_names() == BUILTIN
-    described = {name: scene.layers[name].params.describe() for name in BUILTIN}
+    assert BUILTIN[:3] == PAPER and list(scene.layers) == BUILTIN
+    described = {name: scene.layers[name].params.describe() for name in PAPER}
     assert [d["name"] for d in described["mass_conservation"]] == [
         "excess_threshold", "max_relax_iterations", "over_move", "route_radius", "window_cells"]
     assert set(dict(scene.layers["large_scale_displacement"].params)) == {
@@ -118,15 +124,15 @@ def test_step_statistics_are_kept_per_layer_and_summed():
 def test_a_builtin_layer_is_removed_and_added_back_by_name():
     scene = block_on_support()[1]
     scene.layers.remove("surface_tension")
-    assert list(scene.layers) == BUILTIN[:2]
+    assert list(scene.layers) == WITHOUT_TENSION
     layer = scene.layers.add("surface_tension", index=0)
-    assert layer.name == "surface_tension" and list(scene.layers) == [BUILTIN[2]] + BUILTIN[:2]
+    assert layer.name == "surface_tension" and list(scene.layers) == ["surface_tension"] + WITHOUT_TENSION
     assert dict(layer.params)["tension_threshold"] == 0.3  # its defaults
     with pytest.raises(ValueError, match="already"):
         scene.layers.add("surface_tension")
     with pytest.raises(ValueError, match="mass_conservation"):  # the message names the built-in layers
         scene.layers.add("no_such_layer")
-    assert list(scene.layers) == [BUILTIN[2]] + BUILTIN[:2]
+    assert list(scene.layers) == ["surface_tension"] + WITHOUT_TENSION
 
 
 def test_loading_a_plugin_that_is_not_there_or_not_a_layer_is_refused_and_changes_nothing(tmp_path):
@@ -150,6 +156,29 @@ def test_a_shared_library_without_the_entry_point_is_a_value_error():
     with pytest.raises(ValueError, match="vdbclay_"):
         scene.layers.load(core.__file__)
     assert list(scene.layers) == BUILTIN
+
+
+# The C++ tests' plug-in (tests/cpp/scene/plugins/sample_plugin.cpp): multiplies the clay by its
+# parameter "factor". The test command builds it before the Python tests run.
+SAMPLE_PLUGIN = pathlib.Path(os.environ.get("VDBCLAY_TEST_PLUGIN", "build/release/tests/cpp/libvdbclay_test_plugin_0.so"))
+
+
+@pytest.mark.skipif(not SAMPLE_PLUGIN.exists(), reason="build the C++ tests first (./run.sh test does)")
+def test_a_plugin_loaded_from_python_runs_with_its_parameters_and_its_step_undoes():
+    clay, scene, finger = block_on_support()
+    before, mass = snapshot(clay), clay.mass()
+    layer = scene.layers.load(SAMPLE_PLUGIN, index=0)
+    assert list(scene.layers)[0] == "scale_from_plugin"
+    layer.params["factor"] = 0.5
+    with pytest.raises(ValueError, match=r"\[0, 2\]"):
+        layer.params["factor"] = 3.0
+    for name in BUILTIN:
+        scene.layers.disable(name)
+    stats = scene.step()
+    assert stats["layers"]["scale_from_plugin"]["scaled"] == 1
+    assert clay.mass() == pytest.approx(0.5 * mass, rel=1e-6)
+    assert scene.undo()
+    assert_same_density(before, snapshot(clay))
 
 
 def test_a_python_layer_declares_its_traits_and_reports_its_changes():

@@ -29,7 +29,7 @@ def test_press_keeps_the_mass_and_reports_each_step():
         assert abs(stats["mass_after"] - mass) <= 1e-6 * mass
         assert abs(stats["mass_before"] - stats["mass_after"]) <= 1e-6 * mass
     assert stats["contact"]
-    assert set(stats["layer_ms"]) == {"large_scale_displacement", "mass_conservation", "surface_tension"}
+    assert set(stats["layer_ms"]) == set(vdbclay.builtin_layer_names())
     assert stats["relax_iterations"] > 0 and stats["cells_touched"] > 0
     assert stats["components"] == 1
     assert abs(clay.mass() - mass) <= 1e-6 * mass
@@ -94,7 +94,8 @@ def test_rotation_as_matrix_or_quaternion_is_the_same():
 
 def test_layers_can_be_listed_disabled_reordered_and_written_in_python():
     clay, scene, finger = block_on_support()
-    assert list(scene.layers) == ["large_scale_displacement", "mass_conservation", "surface_tension"]
+    assert list(scene.layers) == vdbclay.builtin_layer_names()
+    assert list(scene.layers)[:3] == ["large_scale_displacement", "mass_conservation", "surface_tension"]
     calls = []
 
     def count_calls(clay_in_step, info):

@@ -14,11 +14,15 @@ namespace {
 using openvdb::Coord;
 using openvdb::Vec3d;
 
-const std::vector<std::string> kBuiltins{"large_scale_displacement", "mass_conservation", "surface_tension"};
+// The paper's three layers come first, in its order; a layer added to the build's list comes
+// after them, and these tests need no change for it.
+const std::vector<std::string> kPaper{"large_scale_displacement", "mass_conservation", "surface_tension"};
+const std::vector<std::string> kBuiltins = builtinLayerNames();
 
-TEST(LayerRegistry, TheBuildListsThePapersThreeLayersInPipelineOrder)
+TEST(LayerRegistry, TheBuildListsThePapersThreeLayersFirstAndTheSceneRunsTheList)
 {
-    EXPECT_EQ(builtinLayerNames(), kBuiltins);
+    ASSERT_GE(kBuiltins.size(), 3u);
+    EXPECT_EQ(std::vector<std::string>(kBuiltins.begin(), kBuiltins.begin() + 3), kPaper);
     Clay clay;
     Scene scene(clay);
     EXPECT_EQ(scene.layerNames(), kBuiltins);
@@ -38,7 +42,7 @@ TEST(LayerRegistry, AnUnknownNameIsRefusedNamingTheKnownOnes)
 TEST(LayerParams, EveryBuiltinParameterReadsItsDefaultAndAcceptsIt)
 {
     std::size_t count = 0;
-    for (const std::string& name : kBuiltins) {
+    for (const std::string& name : kPaper) {
         auto layer = createBuiltinLayer(name);
         for (const ParamSpec& spec : layer->parameters()) {
             EXPECT_EQ(layer->param(spec.name), spec.defaultValue) << name << "." << spec.name;
@@ -104,8 +108,8 @@ TEST(StepStatistics, CountersAreKeyedByLayerName)
     const ToolId finger = scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 11.6));
     StepStats s;
     for (int i = 1; i <= 8; ++i) s = scene.moveTool(finger, at(0, 0, 11.6 - 0.5 * i));
-    ASSERT_EQ(s.layers.size(), 3u);
-    for (std::size_t i = 0; i < 3; ++i) EXPECT_EQ(s.layers[i].name, kBuiltins[i]);
+    ASSERT_EQ(s.layers.size(), kBuiltins.size());
+    for (std::size_t i = 0; i < s.layers.size(); ++i) EXPECT_EQ(s.layers[i].name, kBuiltins[i]);
     const LayerStepStats* mass = s.layer("mass_conservation");
     ASSERT_NE(mass, nullptr);
     EXPECT_GT(mass->report.value("relax_iterations"), 0.0);
@@ -193,7 +197,7 @@ TEST(LayerPlugin, ALoadedLayerRunsAndItsParametersAreSetByName)
     EXPECT_EQ(s.counter("scaled"), 1.0);
     EXPECT_NEAR(clay.mass(), 0.5 * mass, 1e-6 * mass);
     scene.removeLayer(0); // unloads the library once the layer is gone
-    EXPECT_EQ(scene.layerCount(), 3u);
+    EXPECT_EQ(scene.layerNames(), kBuiltins);
 }
 
 TEST(LayerPlugin, AMissingFileAWrongVersionAndNoEntryPointAreRefusedLeavingTheScene)

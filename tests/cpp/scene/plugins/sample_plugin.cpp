@@ -9,14 +9,13 @@ struct ScaleParams {
     double factor = 1.0;
 };
 
-/// Multiplies every leaf value by `factor` (a layer that changes the clay, reporting nothing).
+/// Multiplies every value, tiles included, by `factor` (a layer that changes the clay, reporting nothing).
 class ScaleLayer final : public vdbclay::ParameterisedLayer<ScaleParams> {
 public:
     std::string name() const override { return "scale_from_plugin"; }
     void apply(vdbclay::LayerContext& context) override
     {
-        for (auto leaf = context.density.tree().beginLeaf(); leaf; ++leaf)
-            for (auto v = leaf->beginValueOn(); v; ++v) v.setValue(*v * float(params().factor));
+        for (auto v = context.density.tree().beginValueOn(); v; ++v) v.setValue(*v * float(params().factor));
         context.report.count("scaled", 1.0);
     }
 
