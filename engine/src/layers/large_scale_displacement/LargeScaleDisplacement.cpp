@@ -300,27 +300,39 @@ private:
     std::priority_queue<Far, std::vector<Far>, std::greater<Far>> mFar;
 };
 
-/// One propagation with a bucket width; empty when a step into some cell was shorter than the
-/// width (a density above 1 / width), so the caller retries with a finer width.
-std::optional<Propagation> propagateWithWidth(int source, int sourceCount, int immobile,
-                                              const std::vector<Coord>& seeds, Owners& ownerOf,
-                                              ClayBlocks& blocks, float border, const PropagationLimits& limits,
-                                              float width)
-{
-    Propagation p;
-    p.toSource.assign(sourceCount, double(kFar));
-    const auto inside = [&](CellId c) {
-        if (!limits.within) return true;
-        for (std::size_t f = 0; f < limits.withinCount; ++f)
-            if ((*limits.within)[f].distance.value(c) < kFar) return true;
-        return false;
-    };
-    BucketQueue queue(width);
-    for (const Coord& s : seeds) {
-        const CellId c = blocks.idOf(s);
-        p.distance[c] = 0.0f;
-        queue.push(0.0f, c);
+/// One propagation with a bucket width (§3.1): from a source's cells, through the clay in
+/// Dijkstra's order, each step into a cell adding 1 / density, stopping at the clay's border, at
+/// the cells of the other sources (recording the distance met) and at the limits. A class so
+/// that the hot loop's state (the queue, the two block views) is shared by its small steps
+/// without a call through a pointer.
+class Propagator {
+public:
+    Propagator(int source, int sourceCount, int immobile, Owners& ownerOf, ClayBlocks& blocks, float border,
+               const PropagationLimits& limits, float width)
+        : mSource(source), mImmobile(immobile), mOwnerOf(ownerOf), mBlocks(blocks), mBorder(border),
+          mLimits(limits), mWidth(width), mQueue(width)
+    {
+        mField.toSource.assign(sourceCount, double(kFar));
     }
+
+    /// The field from `seeds`; empty when a step into some cell was shorter than the width (a
+    /// density above 1 / width), so the caller retries with a finer width.
+    std::optional<Propagation> run(const std::vector<Coord>& seeds)
+    {
+        for (const Coord& s : seeds) {
+            const CellId c = mBlocks.idOf(s);
+            mField.distance[c] = 0.0f;
+            mQueue.push(0.0f, c);
+        }
+        std::vector<CellId> bucket;
+        std::uint64_t current;
+        while (mQueue.next(bucket, current))
+            for (const CellId c : bucket)
+                if (!settle(c, current)) return std::nullopt;
+        return std::move(mField);
+    }
+
+private:
     // Most neighbours lie in the cell's own block: its arrays are looked up once per cell, and
     // those of the last other block met are kept too.
     struct BlockView {
@@ -329,57 +341,90 @@ std::optional<Propagation> propagateWithWidth(int source, int sourceCount, int i
         const std::int32_t* attached = nullptr;
         float* distance = nullptr; // nullptr: no distance in this block yet
     };
-    BlockView centre, other;
-    const auto look = [&](std::uint32_t b, BlockView& view) {
+
+    void look(std::uint32_t b, BlockView& view)
+    {
         if (view.block == b) return;
         view.block = b;
-        view.density = blocks.block(b).density;
-        view.attached = ownerOf.attachedOf(b);
-        view.distance = p.distance.find(b);
-    };
-    std::vector<CellId> bucket;
-    std::uint64_t current;
-    while (queue.next(bucket, current)) {
-        for (const CellId c : bucket) {
-            const std::uint32_t cb = blockOf(c);
-            look(cb, centre);
-            const float d = centre.distance[offsetOf(c)]; // queued, so it has a distance
-            // An entry left behind when the cell came nearer, into a bucket already done. (A
-            // cell lowered within its bucket settles twice, the second time changing nothing.)
-            if (queue.bucketOf(d) != current) continue;
-            for (int dir = 0; dir < 6; ++dir) {
-                const CellId n = blocks.neighbour(c, dir);
-                const std::uint32_t nb = blockOf(n);
-                BlockView& view = nb == cb ? centre : other;
-                look(nb, view);
-                const int at = offsetOf(n);
-                const float density = view.density[at];
-                if (!(density > border)) continue; // the clay's border
-                const float step = 1.0f / density;
-                if (step < width) return std::nullopt;
-                const float nd = d + step;
-                int owner = view.attached ? view.attached[at] : Attachments::kNone;
-                if (owner == Attachments::kNone) owner = ownerOf.probed(n);
-                if (owner == source) continue;
-                if (owner != Attachments::kNone) { // another tool, or the immobile set: stop there
-                    p.toSource[owner] = std::min(p.toSource[owner], double(nd));
-                    if (limits.recordImmobile && owner == immobile) p.metImmobile.push_back(blocks.coord(n));
-                    continue;
-                }
-                if (nd > limits.maxDistance || !inside(n)) continue;
-                if (!(nd < (view.distance ? view.distance[at] : kFar))) continue;
-                if (!view.distance) {
-                    view.distance = p.distance.touch(nb);
-                    for (BlockView* v : {&centre, &other})
-                        if (v->block == nb) v->distance = view.distance;
-                }
-                view.distance[at] = nd;
-                queue.push(nd, n);
-            }
-        }
+        view.density = mBlocks.block(b).density;
+        view.attached = mOwnerOf.attachedOf(b);
+        view.distance = mField.distance.find(b);
     }
-    return p;
-}
+
+    /// Steps from a cell of the bucket `current` into its six neighbours; false: a step was
+    /// shorter than the width.
+    bool settle(CellId c, std::uint64_t current)
+    {
+        const std::uint32_t cb = blockOf(c);
+        look(cb, mCentre);
+        const float d = mCentre.distance[offsetOf(c)]; // queued, so it has a distance
+        // An entry left behind when the cell came nearer, into a bucket already done. (A
+        // cell lowered within its bucket settles twice, the second time changing nothing.)
+        if (mQueue.bucketOf(d) != current) return true;
+        for (int dir = 0; dir < 6; ++dir)
+            if (!stepInto(mBlocks.neighbour(c, dir), cb, d)) return false;
+        return true;
+    }
+
+    /// The step from a cell of block `cb` at distance `d` into its neighbour `n`; false: the
+    /// step was shorter than the width.
+    bool stepInto(CellId n, std::uint32_t cb, float d)
+    {
+        const std::uint32_t nb = blockOf(n);
+        BlockView& view = nb == cb ? mCentre : mOther;
+        look(nb, view);
+        const int at = offsetOf(n);
+        const float density = view.density[at];
+        if (!(density > mBorder)) return true; // the clay's border
+        const float step = 1.0f / density;
+        if (step < mWidth) return false;
+        const float nd = d + step;
+        if (heldBySource(view, n, at, nd)) return true;
+        if (nd > mLimits.maxDistance || !withinLimits(n)) return true;
+        if (!(nd < (view.distance ? view.distance[at] : kFar))) return true;
+        if (!view.distance) {
+            view.distance = mField.distance.touch(nb);
+            for (BlockView* v : {&mCentre, &mOther})
+                if (v->block == nb) v->distance = view.distance;
+        }
+        view.distance[at] = nd;
+        mQueue.push(nd, n);
+        return true;
+    }
+
+    /// Whether a source holds the cell `n`, met at distance `nd`: the propagation stops there.
+    /// Another source's cell records the distance at which it was met.
+    bool heldBySource(const BlockView& view, CellId n, int at, float nd)
+    {
+        int owner = view.attached ? view.attached[at] : Attachments::kNone;
+        if (owner == Attachments::kNone) owner = mOwnerOf.probed(n);
+        if (owner == mSource) return true;
+        if (owner == Attachments::kNone) return false;
+        // Another tool, or the immobile set.
+        mField.toSource[owner] = std::min(mField.toSource[owner], double(nd));
+        if (mLimits.recordImmobile && owner == mImmobile) mField.metImmobile.push_back(mBlocks.coord(n));
+        return true;
+    }
+
+    /// Whether the cell lies where the limits let the propagation enter.
+    bool withinLimits(CellId c) const
+    {
+        if (!mLimits.within) return true;
+        for (std::size_t f = 0; f < mLimits.withinCount; ++f)
+            if ((*mLimits.within)[f].distance.value(c) < kFar) return true;
+        return false;
+    }
+
+    const int mSource, mImmobile;
+    Owners& mOwnerOf;
+    ClayBlocks& mBlocks;
+    const float mBorder;
+    const PropagationLimits& mLimits;
+    const float mWidth;
+    BucketQueue mQueue;
+    Propagation mField;
+    BlockView mCentre, mOther;
+};
 
 Propagation propagate(int source, int sourceCount, int immobile, const std::vector<Coord>& seeds, Owners& ownerOf,
                       ClayBlocks& blocks, float border, const PropagationLimits& limits)
@@ -387,7 +432,7 @@ Propagation propagate(int source, int sourceCount, int immobile, const std::vect
     // Widths are powers of two, so a distance's bucket is computed exactly; 1/4 suits any
     // density up to 4, and over-full clay beyond that only costs a retry.
     for (float width = 0.25f;; width *= 0.5f) {
-        if (auto p = propagateWithWidth(source, sourceCount, immobile, seeds, ownerOf, blocks, border, limits, width))
+        if (auto p = Propagator(source, sourceCount, immobile, ownerOf, blocks, border, limits, width).run(seeds))
             return std::move(*p);
         if (width < 1e-30f) throw std::logic_error("large-scale displacement: a density beyond float range");
     }
@@ -468,240 +513,385 @@ struct BlockMoves {
     std::size_t reached = 0, movedCount = 0;
 };
 
-} // namespace
-
-LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
-                                   const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
-                                   const LargeScaleParams& params, std::vector<Coord>* touched)
+void requireTools(const std::vector<MovingToolField>& tools)
 {
-    requireParams(params);
     for (std::size_t i = 0; i < tools.size(); ++i)
         if (!tools[i].density || !tools[i].displacement)
             throw InvalidArgument("moving tool " + std::to_string(i) + " has no density or displacement");
-    LargeScaleStats stats;
-    if (tools.empty() || params.fluidity == 0.0) return stats;
+}
 
-    const float border = float(params.borderDensity);
-    const int moving = int(tools.size());
-    const int immobile = moving; // the index of the set of supports and fixed cells
-    const bool local = std::isfinite(params.reach);
-    const bool cellSplat = params.splat == Splat::Cell;
+/// What the stages of one call share: the sources and the rules.
+struct StepRules {
+    StepRules(const std::vector<MovingToolField>& tools, const LargeScaleParams& params)
+        : tools(tools), params(params), border(float(params.borderDensity)), moving(int(tools.size())),
+          immobile(moving), local(std::isfinite(params.reach)), cellSplat(params.splat == Splat::Cell)
+    {}
+
+    const std::vector<MovingToolField>& tools;
+    const LargeScaleParams& params;
+    const float border;
+    const int moving;   // the moving tools are the sources 0 .. moving - 1
+    const int immobile; // the index of the set of supports and fixed cells
+    const bool local;   // a finite reach: the propagations stop there
+    const bool cellSplat;
+};
+
+/// The cells each source holds. Under a finite reach the immobile set is not attached: the
+/// propagations probe it cell by cell, so that a support wider than the reach is never walked
+/// as a whole (and the clay's box, a pass over its tree, is not needed).
+void attachSources(Attachments& attached, const openvdb::FloatGrid& density, const openvdb::FloatGrid* staticDensity,
+                   const openvdb::BoolGrid* fixedCells, const StepRules& rules)
+{
     auto clay = density.getConstAccessor();
-    Attachments attached;
-    // (Under a finite reach the supports are probed cell by cell, and the clay's box, a pass
-    // over its tree, is not needed.)
     const std::optional<openvdb::CoordBBox> clayBounds =
-        local ? std::nullopt : std::optional<openvdb::CoordBBox>(density.evalActiveVoxelBoundingBox());
-    for (int i = 0; i < moving; ++i) attached.attachTool(i, *tools[i].density, clay, border, clayBounds);
-    if (!local) {
-        if (fixedCells) attached.attachCells(immobile, *fixedCells, clay, border, clayBounds);
-        if (staticDensity) attached.attachTool(immobile, *staticDensity, clay, border, clayBounds);
-    }
-    ClayBlocks blocks(density);
-    const ImmobileProbe probe(staticDensity, fixedCells);
-    Owners ownerOf(blocks, attached, local ? &probe : nullptr, immobile);
+        rules.local ? std::nullopt : std::optional<openvdb::CoordBBox>(density.evalActiveVoxelBoundingBox());
+    for (int i = 0; i < rules.moving; ++i) attached.attachTool(i, *rules.tools[i].density, clay, rules.border, clayBounds);
+    if (rules.local) return;
+    if (fixedCells) attached.attachCells(rules.immobile, *fixedCells, clay, rules.border, clayBounds);
+    if (staticDensity) attached.attachTool(rules.immobile, *staticDensity, clay, rules.border, clayBounds);
+}
 
-    std::vector<Propagation> fields;
-    bool hasImmobile = false;
-    if (local) {
-        // Local mode: the moving tools first, each stopping at its reach; then the immobile set
-        // from the supporting cells they met, only where they reached.
-        PropagationLimits limits;
-        limits.maxDistance = float(params.reach);
-        limits.recordImmobile = true;
-        std::vector<Coord> met;
-        for (int i = 0; i < moving; ++i) {
-            fields.push_back(propagate(i, moving + 1, immobile, attached.cellsOf(i), ownerOf, blocks, border, limits));
-            met.insert(met.end(), fields.back().metImmobile.begin(), fields.back().metImmobile.end());
-        }
-        std::sort(met.begin(), met.end());
-        met.erase(std::unique(met.begin(), met.end()), met.end());
-        hasImmobile = !met.empty();
-        if (hasImmobile) {
-            PropagationLimits within;
-            within.within = &fields;
-            within.withinCount = fields.size();
-            fields.push_back(propagate(immobile, moving + 1, immobile, met, ownerOf, blocks, border, within));
-        } else {
-            for (Propagation& f : fields) f.toSource.resize(moving);
-        }
-    } else {
-        const std::vector<Coord> immobileCells = attached.cellsOf(immobile);
-        hasImmobile = !immobileCells.empty();
-        const int sources = moving + (hasImmobile ? 1 : 0);
-        // The paper's rule: the sources' fields are independent. With the blocks of the clay
-        // discovered beforehand they are computed side by side, each with its own owner cache;
-        // each field is the same as computed alone.
-        fields.resize(sources);
-        const auto field = [&](int s, Owners& owners) {
-            fields[s] = propagate(s, sources, immobile, s == immobile ? immobileCells : attached.cellsOf(s), owners,
-                                  blocks, border, PropagationLimits{});
-        };
-        if (sources > 1 && blocks.discoverAll(density, kMostBlocksToDiscover)) {
-            tbb::parallel_for(0, sources, [&](int s) {
-                Owners owners(blocks, attached, nullptr, immobile);
-                field(s, owners);
-            });
-            blocks.unseal(); // the splat may land in blocks beyond the clay's face neighbours
-        } else {
-            for (int s = 0; s < sources; ++s) field(s, ownerOf);
-        }
-    }
-    const int sources = int(fields.size());
-    // d_ij: the lowest pseudo-distance between the cells of two sources, from either side.
-    auto between = [&](int i, int j) {
-        return std::min(fields[i].toSource[j], fields[j].toSource[i]) + 2.0 * params.distanceOffset;
-    };
+/// The pseudo-distance field of every source, by source index.
+struct Fields {
+    std::vector<Propagation> of;
+    bool hasImmobile = false; // the immobile set is a source (the last)
 
-    // The blocks some moving tool reached, in coordinate order.
-    std::vector<std::uint32_t> reachedBlocks;
+    /// d_ij: the lowest pseudo-distance between the cells of two sources, from either side.
+    double between(int i, int j, double offset) const
     {
-        std::vector<char> seen(blocks.size(), 0);
-        for (int i = 0; i < moving; ++i)
-            for (std::uint32_t b : fields[i].distance.blocks())
-                if (!seen[b]) {
-                    seen[b] = 1;
-                    reachedBlocks.push_back(b);
-                }
+        return std::min(of[i].toSource[j], of[j].toSource[i]) + 2.0 * offset;
     }
-    std::sort(reachedBlocks.begin(), reachedBlocks.end(),
-              [&](std::uint32_t a, std::uint32_t b) { return blocks.block(a).origin < blocks.block(b).origin; });
+};
 
-    // Each reached cell's displacement (§3.1.1), block by block in parallel: all reads.
-    std::vector<BlockMoves> moves(reachedBlocks.size());
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, reachedBlocks.size()), [&](const auto& range) {
-        std::vector<int> reaching;
-        std::vector<double> d, raw; // pseudo-distances with and without the constant offset
-        std::vector<const float*> dist(sources);
+/// Under a finite reach: the moving tools first, each stopping at its reach; then the immobile
+/// set from the supporting cells they met, only where they reached.
+Fields propagateLocally(const Attachments& attached, Owners& ownerOf, ClayBlocks& blocks, const StepRules& rules)
+{
+    Fields fields;
+    PropagationLimits limits;
+    limits.maxDistance = float(rules.params.reach);
+    limits.recordImmobile = true;
+    std::vector<Coord> met;
+    for (int i = 0; i < rules.moving; ++i) {
+        fields.of.push_back(propagate(i, rules.moving + 1, rules.immobile, attached.cellsOf(i), ownerOf, blocks,
+                                      rules.border, limits));
+        met.insert(met.end(), fields.of.back().metImmobile.begin(), fields.of.back().metImmobile.end());
+    }
+    std::sort(met.begin(), met.end());
+    met.erase(std::unique(met.begin(), met.end()), met.end());
+    fields.hasImmobile = !met.empty();
+    if (!fields.hasImmobile) {
+        for (Propagation& f : fields.of) f.toSource.resize(rules.moving);
+        return fields;
+    }
+    PropagationLimits within;
+    within.within = &fields.of;
+    within.withinCount = fields.of.size();
+    fields.of.push_back(
+        propagate(rules.immobile, rules.moving + 1, rules.immobile, met, ownerOf, blocks, rules.border, within));
+    return fields;
+}
+
+/// The paper's rule: the sources' fields are independent. With the blocks of the clay
+/// discovered beforehand they are computed side by side, each with its own owner cache; each
+/// field is the same as computed alone.
+Fields propagateEverywhere(const openvdb::FloatGrid& density, const Attachments& attached, Owners& ownerOf,
+                           ClayBlocks& blocks, const StepRules& rules)
+{
+    Fields fields;
+    const std::vector<Coord> immobileCells = attached.cellsOf(rules.immobile);
+    fields.hasImmobile = !immobileCells.empty();
+    const int sources = rules.moving + (fields.hasImmobile ? 1 : 0);
+    fields.of.resize(sources);
+    const auto field = [&](int s, Owners& owners) {
+        fields.of[s] = propagate(s, sources, rules.immobile, s == rules.immobile ? immobileCells : attached.cellsOf(s),
+                                 owners, blocks, rules.border, PropagationLimits{});
+    };
+    if (sources > 1 && blocks.discoverAll(density, kMostBlocksToDiscover)) {
+        tbb::parallel_for(0, sources, [&](int s) {
+            Owners owners(blocks, attached, nullptr, rules.immobile);
+            field(s, owners);
+        });
+        blocks.unseal(); // the splat may land in blocks beyond the clay's face neighbours
+    } else {
+        for (int s = 0; s < sources; ++s) field(s, ownerOf);
+    }
+    return fields;
+}
+
+/// The blocks some moving tool reached, in coordinate order: the order the splat adds matter
+/// in, whatever the order the propagations met them.
+std::vector<std::uint32_t> reachedBlocks(const Fields& fields, const ClayBlocks& blocks, const StepRules& rules)
+{
+    std::vector<std::uint32_t> reached;
+    std::vector<char> seen(blocks.size(), 0);
+    for (int i = 0; i < rules.moving; ++i)
+        for (std::uint32_t b : fields.of[i].distance.blocks())
+            if (!seen[b]) {
+                seen[b] = 1;
+                reached.push_back(b);
+            }
+    std::sort(reached.begin(), reached.end(),
+              [&](std::uint32_t a, std::uint32_t b) { return blocks.block(a).origin < blocks.block(b).origin; });
+    return reached;
+}
+
+/// Each reached cell's displacement (§3.1.1) for the blocks one thread is given: the k-rule's
+/// weights over the sources that reach the cell. Its scratch vectors are kept from cell to cell.
+class BlockDisplacer {
+public:
+    BlockDisplacer(const Fields& fields, const StepRules& rules)
+        : mFields(fields), mRules(rules), mSources(int(fields.of.size())), mDistance(mSources)
+    {}
+
+    void displace(BlockMoves& out, std::uint32_t b, const ClayBlocks::Block& block)
+    {
+        out.block = b;
+        for (int s = 0; s < mSources; ++s) mDistance[s] = mFields.of[s].distance.find(b);
+        for (int offset = 0; offset < kBlockCells; ++offset) {
+            if (!reachedByTool(offset)) continue;
+            ++out.reached;
+            gatherReaching(offset);
+            openvdb::Vec3d delta = weightedDisplacement((block.origin + offsetCoord(offset)).asVec3d());
+            delta *= mRules.params.fluidity;
+            keep(out, offset, delta, block.density[offset]);
+        }
+    }
+
+private:
+    bool reachedByTool(int offset) const
+    {
+        bool reached = false;
+        for (int s = 0; s < mRules.moving; ++s) reached = reached || (mDistance[s] && mDistance[s][offset] < kFar);
+        return reached;
+    }
+
+    /// The sources that reach the cell, with their pseudo-distances with and without the
+    /// constant offset (§3.1.3).
+    void gatherReaching(int offset)
+    {
+        mReaching.clear();
+        mD.clear();
+        mRaw.clear();
+        for (int s = 0; s < mSources; ++s) {
+            const float ds = mDistance[s] ? mDistance[s][offset] : kFar;
+            if (ds < kFar) {
+                mReaching.push_back(s);
+                mRaw.push_back(ds);
+                mD.push_back(ds + (ds > 0.0f ? mRules.params.distanceOffset : 0.0));
+            }
+        }
+    }
+
+    /// sum_i w_i delta_i over the reaching moving tools, each faded by its reach.
+    openvdb::Vec3d weightedDisplacement(const openvdb::Vec3d& p) const
+    {
+        openvdb::Vec3d delta(0.0);
+        for (std::size_t a = 0; a < mReaching.size(); ++a) {
+            if (mReaching[a] == mRules.immobile && mFields.hasImmobile) continue; // the immobile set moves by 0
+            const double w = weight(a);
+            delta += w * fade(mRaw[a], mRules.params.reach) * mRules.tools[mReaching[a]].displacement(p);
+        }
+        return delta;
+    }
+
+    /// w_a = 2 / (|R| (|R| - 1)) * sum_{b != a} (1 - k_ab) / 2; 1 for a cell one source reaches.
+    double weight(std::size_t a) const
+    {
+        const std::size_t r = mReaching.size();
+        if (r <= 1) return 1.0;
+        double w = 0.0;
+        for (std::size_t b = 0; b < r; ++b) {
+            if (b == a) continue;
+            const double dab = mFields.between(mReaching[a], mReaching[b], mRules.params.distanceOffset);
+            const double k = dab > 0.0 && dab < double(kFar) ? std::clamp((mD[a] - mD[b]) / dab, -1.0, 1.0)
+                                                             : (mD[a] < mD[b] ? -1.0 : 1.0);
+            w += 0.5 * (1.0 - k);
+        }
+        w *= 2.0 / double(r * (r - 1));
+        return w;
+    }
+
+    /// A cell that does not move may still be stretched (where a pulled bar's flow stands
+    /// still): under the cell splat its displacement is kept for its box.
+    void keep(BlockMoves& out, int offset, const openvdb::Vec3d& delta, float density) const
+    {
+        const bool shifts = delta.lengthSqr() > 1e-14;
+        if (!(density > 0.0f && (shifts || mRules.cellSplat))) return;
+        if (!out.displacement) out.displacement = std::make_unique<openvdb::Vec3d[]>(kBlockCells);
+        out.displacement[offset] = delta;
+        out.displaced[offset] = true;
+        out.moved[offset] = shifts;
+        out.movedCount += shifts;
+    }
+
+    const Fields& mFields;
+    const StepRules& mRules;
+    const int mSources;
+    std::vector<const float*> mDistance; // each source's distances in the block (nullptr: none)
+    std::vector<int> mReaching;
+    std::vector<double> mD, mRaw; // pseudo-distances with and without the constant offset
+};
+
+/// Each reached cell's displacement, block by block in parallel: all reads.
+std::vector<BlockMoves> computeDisplacements(const std::vector<std::uint32_t>& reached, const ClayBlocks& blocks,
+                                             const Fields& fields, const StepRules& rules)
+{
+    std::vector<BlockMoves> moves(reached.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, reached.size()), [&](const auto& range) {
+        BlockDisplacer displacer(fields, rules);
+        for (std::size_t i = range.begin(); i != range.end(); ++i)
+            displacer.displace(moves[i], reached[i], blocks.block(reached[i]));
+    });
+    return moves;
+}
+
+/// The displacement of any clay cell, for the boxes' derivatives: 0 where no tool reached.
+class ClayDisplacements {
+public:
+    ClayDisplacements(const std::vector<BlockMoves>& moves, const ClayBlocks& blocks, float border)
+        : mMoves(moves), mBlocks(blocks), mBorder(border), mMovesOf(blocks.size(), -1)
+    {
+        for (std::size_t i = 0; i < moves.size(); ++i) mMovesOf[moves[i].block] = std::int32_t(i);
+    }
+    /// False where the cell is not clay (outside the grid's blocks, or at or below the border).
+    bool operator()(CellId cell, openvdb::Vec3d& u) const
+    {
+        if (cell == kNoCell) return false;
+        const std::uint32_t b = blockOf(cell);
+        const int offset = offsetOf(cell);
+        const auto& block = mBlocks.block(b);
+        if (!(block.density[offset] > mBorder)) return false;
+        const BlockMoves* m = mMovesOf[b] >= 0 ? &mMoves[mMovesOf[b]] : nullptr;
+        u = m && m->displaced[offset] ? m->displacement[offset] : openvdb::Vec3d(0.0);
+        return true;
+    }
+
+private:
+    const std::vector<BlockMoves>& mMoves;
+    const ClayBlocks& mBlocks;
+    const float mBorder;
+    std::vector<std::int32_t> mMovesOf; // by block: its index in mMoves, -1 if none
+};
+
+/// A cell's box length along `axis`, 1 + the derivative of the displacement's component there.
+/// Neighbours outside the clay have no displacement of their own: the difference is taken on
+/// the other side.
+float boxLength(const ClayDisplacements& displacementOf, const ClayBlocks& blocks, CellId cell,
+                const openvdb::Vec3d& own, int axis)
+{
+    openvdb::Vec3d up, down;
+    const bool hasUp = displacementOf(blocks.linkedNeighbour(cell, 2 * axis), up);
+    const bool hasDown = displacementOf(blocks.linkedNeighbour(cell, 2 * axis + 1), down);
+    const double gradient = hasUp && hasDown ? 0.5 * (up[axis] - down[axis])
+                            : hasUp          ? up[axis] - own[axis]
+                            : hasDown        ? own[axis] - down[axis]
+                                             : 0.0;
+    return float(std::clamp(1.0 + gradient, kShortestBox, kLongestBox));
+}
+
+/// Splat::Cell: each displaced cell's box, and a cell moves if its box is not the unit box,
+/// even where its displacement is 0. Each block writes only its own lengths and moves, and
+/// reads its neighbours' displacements, so the blocks are done in parallel.
+void stretchBoxes(std::vector<BlockMoves>& moves, const ClayBlocks& blocks, float border)
+{
+    const ClayDisplacements displacementOf(moves, blocks, border);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, moves.size()), [&](const auto& range) {
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
-            BlockMoves& out = moves[i];
-            out.block = reachedBlocks[i];
-            const auto& block = blocks.block(out.block);
-            for (int s = 0; s < sources; ++s) dist[s] = fields[s].distance.find(out.block);
+            BlockMoves& m = moves[i];
+            if (!m.displacement) continue;
+            m.length = std::make_unique<openvdb::Vec3f[]>(kBlockCells);
             for (int offset = 0; offset < kBlockCells; ++offset) {
-                bool reachedByTool = false;
-                for (int s = 0; s < moving; ++s) reachedByTool = reachedByTool || (dist[s] && dist[s][offset] < kFar);
-                if (!reachedByTool) continue;
-                ++out.reached;
-                reaching.clear();
-                d.clear();
-                raw.clear();
-                for (int s = 0; s < sources; ++s) {
-                    const float ds = dist[s] ? dist[s][offset] : kFar;
-                    if (ds < kFar) {
-                        reaching.push_back(s);
-                        raw.push_back(ds);
-                        d.push_back(ds + (ds > 0.0f ? params.distanceOffset : 0.0));
-                    }
-                }
-                const openvdb::Vec3d p = (block.origin + offsetCoord(offset)).asVec3d();
-                openvdb::Vec3d delta(0.0);
-                const std::size_t r = reaching.size();
-                for (std::size_t a = 0; a < r; ++a) {
-                    if (reaching[a] == immobile && hasImmobile) continue; // the immobile set moves by 0
-                    double w = 1.0;
-                    if (r > 1) {
-                        w = 0.0;
-                        for (std::size_t b = 0; b < r; ++b) {
-                            if (b == a) continue;
-                            const double dab = between(reaching[a], reaching[b]);
-                            const double k = dab > 0.0 && dab < double(kFar)
-                                                 ? std::clamp((d[a] - d[b]) / dab, -1.0, 1.0)
-                                                 : (d[a] < d[b] ? -1.0 : 1.0);
-                            w += 0.5 * (1.0 - k);
-                        }
-                        w *= 2.0 / double(r * (r - 1));
-                    }
-                    delta += w * fade(raw[a], params.reach) * tools[reaching[a]].displacement(p);
-                }
-                delta *= params.fluidity;
-                // A cell that does not move may still be stretched (where a pulled bar's flow
-                // stands still): under the cell splat its displacement is kept for its box.
-                const bool shifts = delta.lengthSqr() > 1e-14;
-                if (block.density[offset] > 0.0f && (shifts || cellSplat)) {
-                    if (!out.displacement) out.displacement = std::make_unique<openvdb::Vec3d[]>(kBlockCells);
-                    out.displacement[offset] = delta;
-                    out.displaced[offset] = true;
-                    out.moved[offset] = shifts;
-                    out.movedCount += shifts;
+                if (!m.displaced[offset]) continue;
+                const CellId cell = cellId(m.block, offset);
+                for (int axis = 0; axis < 3; ++axis)
+                    m.length[offset][axis] = boxLength(displacementOf, blocks, cell, m.displacement[offset], axis);
+                if (!m.moved[offset] && m.length[offset] != openvdb::Vec3f(1.0f)) {
+                    m.moved[offset] = true;
+                    ++m.movedCount;
                 }
             }
         }
     });
+}
 
-    // Splat::Cell: each displaced cell's box length along each axis, 1 + the derivative of the
-    // displacement's component there; a cell moves if its box is not the unit box, even where
-    // its displacement is 0. Neighbours outside the clay (at or below the border) have no
-    // displacement of their own: the difference is taken on the other side. Each block writes
-    // only its own lengths and moves, and reads its neighbours' displacements.
-    if (cellSplat) {
-        std::vector<std::int32_t> movesOf(blocks.size(), -1);
-        for (std::size_t i = 0; i < moves.size(); ++i) movesOf[moves[i].block] = std::int32_t(i);
-        const auto displacementOf = [&](CellId cell, openvdb::Vec3d& u) { // false: not clay
-            if (cell == kNoCell) return false;
-            const std::uint32_t b = blockOf(cell);
-            const int offset = offsetOf(cell);
-            const auto& block = blocks.block(b);
-            if (!(block.density[offset] > border)) return false;
-            const BlockMoves* m = movesOf[b] >= 0 ? &moves[movesOf[b]] : nullptr;
-            u = m && m->displaced[offset] ? m->displacement[offset] : openvdb::Vec3d(0.0);
-            return true;
-        };
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, moves.size()), [&](const auto& range) {
-            for (std::size_t i = range.begin(); i != range.end(); ++i) {
-                BlockMoves& m = moves[i];
-                if (!m.displacement) continue;
-                m.length = std::make_unique<openvdb::Vec3f[]>(kBlockCells);
-                for (int offset = 0; offset < kBlockCells; ++offset) {
-                    if (!m.displaced[offset]) continue;
-                    const CellId cell = cellId(m.block, offset);
-                    const openvdb::Vec3d& own = m.displacement[offset];
-                    for (int axis = 0; axis < 3; ++axis) {
-                        openvdb::Vec3d up, down;
-                        const bool hasUp = displacementOf(blocks.linkedNeighbour(cell, 2 * axis), up);
-                        const bool hasDown = displacementOf(blocks.linkedNeighbour(cell, 2 * axis + 1), down);
-                        const double gradient = hasUp && hasDown ? 0.5 * (up[axis] - down[axis])
-                                                : hasUp          ? up[axis] - own[axis]
-                                                : hasDown        ? own[axis] - down[axis]
-                                                                 : 0.0;
-                        m.length[offset][axis] = float(std::clamp(1.0 + gradient, kShortestBox, kLongestBox));
-                    }
-                    if (!m.moved[offset] && m.length[offset] != openvdb::Vec3f(1.0f)) {
-                        m.moved[offset] = true;
-                        ++m.movedCount;
-                    }
-                }
-            }
-        });
-    }
-
-    // §3.1.2: every moved cell gives all its matter; the cells around its destination receive it
-    // (trilinear weights of the 8 closest, or the shares of its box). The new densities build up
-    // in a copy of each block written to.
-    BlockArray<float> result(0.0f);
-    BlockArray<std::uint8_t> written(0); // 1: gave its matter, 2: received
-    const auto resultBlock = [&](std::uint32_t b) {
-        const bool fresh = !result.find(b);
-        float* values = result.touch(b);
-        if (fresh) std::copy(blocks.block(b).density, blocks.block(b).density + kBlockCells, values);
-        written.touch(b);
-        return values;
-    };
+LargeScaleStats countCells(const std::vector<BlockMoves>& moves)
+{
+    LargeScaleStats stats;
     for (const BlockMoves& m : moves) {
         stats.cellsReached += m.reached;
         stats.cellsMoved += m.movedCount;
-        if (!m.movedCount) continue;
-        float* values = resultBlock(m.block);
-        std::uint8_t* flags = written.find(m.block);
-        for (int offset = 0; offset < kBlockCells; ++offset)
-            if (m.moved[offset]) {
-                values[offset] = 0.0f;
-                flags[offset] = 1;
-            }
     }
-    // Where each block's matter may land (the cells both splats may give to),
-    // and the farthest any lands along x from its cell, in parallel; then every block that may
-    // receive is found and given its copy here, so that the splat below creates nothing.
+    return stats;
+}
+
+/// The new densities, built up in a copy of each block written to, and what was written.
+class NewDensities {
+public:
+    static constexpr std::uint8_t kGave = 1, kReceived = 2;
+
+    explicit NewDensities(const ClayBlocks& blocks) : mBlocks(blocks) {}
+
+    /// The copy of a block's densities, made on first use.
+    float* copyOf(std::uint32_t b)
+    {
+        const bool fresh = !mValues.find(b);
+        float* values = mValues.touch(b);
+        if (fresh) std::copy(mBlocks.block(b).density, mBlocks.block(b).density + kBlockCells, values);
+        mWritten.touch(b);
+        return values;
+    }
+    /// Every moved cell gives all its matter.
+    void emptyMovedCells(const std::vector<BlockMoves>& moves)
+    {
+        for (const BlockMoves& m : moves) {
+            if (!m.movedCount) continue;
+            float* values = copyOf(m.block);
+            std::uint8_t* flags = mWritten.find(m.block);
+            for (int offset = 0; offset < kBlockCells; ++offset)
+                if (m.moved[offset]) {
+                    values[offset] = 0.0f;
+                    flags[offset] = kGave;
+                }
+        }
+    }
+    /// Adds to a cell whose block has its copy (threads may add to different cells together).
+    void add(std::uint32_t b, int at, float amount)
+    {
+        float* values = mValues.find(b);
+        values[at] = values[at] + amount;
+        mWritten.find(b)[at] |= kReceived;
+    }
+
+    /// The blocks copied, in the order they were first written.
+    const std::vector<std::uint32_t>& blocks() const { return mValues.blocks(); }
+    const float* values(std::uint32_t b) const { return mValues.find(b); }
+    const std::uint8_t* written(std::uint32_t b) const { return mWritten.find(b); }
+
+private:
+    const ClayBlocks& mBlocks;
+    BlockArray<float> mValues{0.0f};
+    BlockArray<std::uint8_t> mWritten{0}; // kGave, kReceived
+};
+
+/// A moved cell's landing box: the cells either splat may give its matter to.
+openvdb::CoordBBox landingBox(const BlockMoves& m, int offset, const Coord& cell)
+{
+    const openvdb::Vec3d q = cell.asVec3d() + m.displacement[offset];
+    Coord lo, hi;
+    for (int axis = 0; axis < 3; ++axis) {
+        const double half = 0.5 * (m.length ? double(m.length[offset][axis]) : 1.0);
+        lo[axis] = int(std::floor(q[axis] - half));
+        hi[axis] = int(std::floor(q[axis] + half)) + 1;
+    }
+    return openvdb::CoordBBox(lo, hi);
+}
+
+/// Where each block's matter may land, and the farthest any lands along x from its cell, in
+/// parallel; then every block that may receive is found and given its copy here, so that the
+/// splat creates nothing. Returns that farthest reach along x.
+int prepareLandings(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities)
+{
     std::vector<openvdb::CoordBBox> landing(moves.size());
     std::vector<int> reachX(moves.size(), 0);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, moves.size()), [&](const auto& range) {
@@ -712,15 +902,9 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
             for (int offset = 0; offset < kBlockCells; ++offset) {
                 if (!m.moved[offset]) continue;
                 const Coord cell = origin + offsetCoord(offset);
-                const openvdb::Vec3d q = cell.asVec3d() + m.displacement[offset];
-                Coord lo, hi;
-                for (int axis = 0; axis < 3; ++axis) {
-                    const double half = 0.5 * (m.length ? double(m.length[offset][axis]) : 1.0);
-                    lo[axis] = int(std::floor(q[axis] - half));
-                    hi[axis] = int(std::floor(q[axis] + half)) + 1;
-                }
-                landing[i].expand(openvdb::CoordBBox(lo, hi));
-                reachX[i] = std::max({reachX[i], cell.x() - lo.x(), hi.x() - cell.x()});
+                const openvdb::CoordBBox box = landingBox(m, offset, cell);
+                landing[i].expand(box);
+                reachX[i] = std::max({reachX[i], cell.x() - box.min().x(), box.max().x() - cell.x()});
             }
         }
     });
@@ -730,144 +914,219 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
         for (int x = blockOrigin(box.min()).x(); x <= box.max().x(); x += kBlockDim)
             for (int y = blockOrigin(box.min()).y(); y <= box.max().y(); y += kBlockDim)
                 for (int z = blockOrigin(box.min()).z(); z <= box.max().z(); z += kBlockDim)
-                    resultBlock(blocks.at(Coord(x, y, z)));
+                    densities.copyOf(blocks.at(Coord(x, y, z)));
     }
-    const int zone = moves.empty() ? 0 : *std::max_element(reachX.begin(), reachX.end());
+    return moves.empty() ? 0 : *std::max_element(reachX.begin(), reachX.end());
+}
 
-    // The matter is added cell by cell in coordinate order (x, then y, then z): each
-    // destination then sums its shares in the same order as a plain scan of the box would.
-    // Blocks sorted by origin: a slab of equal x holds rows of equal y, each sorted by z.
-    // Slabs are cut into groups splatted side by side. A group's matter lands within `zone`
-    // cells along x of where it was, so only the cells within `zone` of a group's first slab
-    // can also receive from the groups before it: those shares are kept aside, in order, and
-    // added after all groups, group by group. Every cell thus sums its shares in the serial
-    // order, with any number of threads.
-    std::vector<std::size_t> slabStarts;
-    for (std::size_t i = 0; i < moves.size(); ++i)
-        if (i == 0 || blocks.block(moves[i].block).origin.x() != blocks.block(moves[i - 1].block).origin.x())
-            slabStarts.push_back(i);
-    slabStarts.push_back(moves.size());
-    // Groups of whole slabs, each about an equal share of the moved cells.
-    const std::size_t slabCount = slabStarts.size() - 1;
-    // A few groups per thread balance the load; more would set more shares aside.
-    const std::size_t groupCount =
-        std::min<std::size_t>(slabCount, 2 * std::size_t(std::max(1, tbb::this_task_arena::max_concurrency())));
-    std::vector<std::size_t> groupStarts{0}; // indices into slabStarts
+/// The moves (sorted by block origin) cut into slabs of equal x and the slabs into groups,
+/// each about an equal share of the moved cells: the groups are splatted side by side.
+struct SplatGroups {
+    std::vector<std::size_t> slabStarts;  // indices into the moves, and their end
+    std::vector<std::size_t> groupStarts; // indices into slabStarts, and the slab count
+
+    SplatGroups(const std::vector<BlockMoves>& moves, const ClayBlocks& blocks)
     {
+        for (std::size_t i = 0; i < moves.size(); ++i)
+            if (i == 0 || blocks.block(moves[i].block).origin.x() != blocks.block(moves[i - 1].block).origin.x())
+                slabStarts.push_back(i);
+        slabStarts.push_back(moves.size());
+        const std::size_t slabCount = slabStarts.size() - 1;
+        // A few groups per thread balance the load; more would set more shares aside.
+        const std::size_t groupCount =
+            std::min<std::size_t>(slabCount, 2 * std::size_t(std::max(1, tbb::this_task_arena::max_concurrency())));
+        groupStarts.push_back(0);
         std::size_t total = 0, sum = 0;
         for (const BlockMoves& m : moves) total += m.movedCount;
         for (std::size_t s = 0; s < slabCount; ++s) {
-            if (groupStarts.size() < groupCount && sum * groupCount >= total * groupStarts.size() && s > groupStarts.back())
+            if (groupStarts.size() < groupCount && sum * groupCount >= total * groupStarts.size()
+                && s > groupStarts.back())
                 groupStarts.push_back(s);
             for (std::size_t i = slabStarts[s]; i < slabStarts[s + 1]; ++i) sum += moves[i].movedCount;
         }
         groupStarts.push_back(slabCount);
     }
-    struct Share {
-        std::uint32_t block;
-        int at;
-        float amount;
-    };
-    std::vector<std::vector<Share>> aside(groupStarts.size() - 1);
+    std::size_t count() const { return groupStarts.size() - 1; }
+    std::size_t begin(std::size_t g) const { return slabStarts[groupStarts[g]]; }
+    std::size_t end(std::size_t g) const { return slabStarts[groupStarts[g + 1]]; }
+};
+
+/// A share of matter set aside, to be added after all groups.
+struct Share {
+    std::uint32_t block;
+    int at;
+    float amount;
+};
+
+/// One group's splat (§3.1.2): every moved cell of its blocks gives its matter to the cells
+/// around its destination (trilinear weights of the 8 closest, or the shares of its box), cell
+/// by cell in coordinate order (x, then y, then z), so that each destination sums its shares in
+/// the order a plain scan would. Blocks are sorted by origin: a slab of equal x holds rows of
+/// equal y, each sorted by z. The matter lands within `zone` cells along x of where it was, so
+/// only cells below the group's first slab + `zone` can also receive from the groups before it:
+/// those shares are kept aside, in order.
+class GroupSplat {
+public:
+    GroupSplat(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities,
+               std::vector<Share>& aside, long long asideBelow)
+        : mMoves(moves), mBlocks(blocks), mDensities(densities), mAside(aside), mAsideBelow(asideBelow), mNear(blocks)
+    {}
+
+    void run(std::size_t begin, std::size_t end)
+    {
+        for (std::size_t slabBegin = begin; slabBegin < end;) {
+            const std::size_t slabEnd = runEnd(slabBegin, end, 0);
+            for (int x = 0; x < kBlockDim; ++x)
+                for (std::size_t rowBegin = slabBegin; rowBegin < slabEnd;) {
+                    const std::size_t rowEnd = runEnd(rowBegin, slabEnd, 1);
+                    for (int y = 0; y < kBlockDim; ++y)
+                        for (std::size_t i = rowBegin; i < rowEnd; ++i) splatLine(mMoves[i], x, y);
+                    rowBegin = rowEnd;
+                }
+            slabBegin = slabEnd;
+        }
+    }
+
+private:
+    /// The end of the run of moves from `begin` whose blocks share their origin's `axis`.
+    std::size_t runEnd(std::size_t begin, std::size_t end, int axis) const
+    {
+        const int at = mBlocks.block(mMoves[begin].block).origin[axis];
+        std::size_t i = begin;
+        while (i < end && mBlocks.block(mMoves[i].block).origin[axis] == at) ++i;
+        return i;
+    }
+
+    /// The moved cells of one block at (x, y), along z.
+    void splatLine(const BlockMoves& m, int x, int y)
+    {
+        if (!m.movedCount) return;
+        const float* source = mBlocks.block(m.block).density;
+        const Coord origin = mBlocks.block(m.block).origin;
+        mNear.centre(m.block);
+        for (int z = 0; z < kBlockDim; ++z) {
+            const int offset = (x << 6) | (y << 3) | z;
+            if (!m.moved[offset]) continue;
+            const float matter = source[offset];
+            const openvdb::Vec3d q = (origin + Coord(x, y, z)).asVec3d() + m.displacement[offset];
+            if (m.length) splatBox(matter, q, m.length[offset]);
+            else splatPoint(matter, q);
+        }
+    }
+
+    /// Splat::Cell: the shares of the cell's box.
+    void splatBox(float matter, const openvdb::Vec3d& q, const openvdb::Vec3f& length)
+    {
+        std::array<std::array<double, 4>, 3> share;
+        int first[3], count[3];
+        for (int axis = 0; axis < 3; ++axis) count[axis] = boxShares(q[axis], double(length[axis]), first[axis], share[axis]);
+        for (int a = 0; a < count[0]; ++a)
+            for (int b = 0; b < count[1]; ++b)
+                for (int c = 0; c < count[2]; ++c) {
+                    const double w = share[0][a] * share[1][b] * share[2][c];
+                    if (w > 0.0) give(matter, Coord(first[0] + a, first[1] + b, first[2] + c), w);
+                }
+    }
+
+    /// Splat::Point: the trilinear weights of the 8 closest cells.
+    void splatPoint(float matter, const openvdb::Vec3d& q)
+    {
+        const Coord base(int(std::floor(q[0])), int(std::floor(q[1])), int(std::floor(q[2])));
+        const openvdb::Vec3d f = q - base.asVec3d();
+        for (int corner = 0; corner < 8; ++corner) {
+            const double w = (corner & 1 ? f[0] : 1.0 - f[0]) * ((corner >> 1) & 1 ? f[1] : 1.0 - f[1])
+                             * ((corner >> 2) & 1 ? f[2] : 1.0 - f[2]);
+            if (w > 0.0) give(matter, base + Coord(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1), w);
+        }
+    }
+
+    void give(float matter, const Coord& n, double w)
+    {
+        const std::uint32_t target = mNear.blockAt(n);
+        const int at = offsetOf(n);
+        const float amount = float(matter * w);
+        if (n.x() < mAsideBelow) mAside.push_back({target, at, amount});
+        else mDensities.add(target, at, amount);
+    }
+
+    const std::vector<BlockMoves>& mMoves;
+    ClayBlocks& mBlocks;
+    NewDensities& mDensities;
+    std::vector<Share>& mAside;
+    const long long mAsideBelow;
+    NearBlocks mNear;
+};
+
+/// §3.1.2: every moved cell gives all its matter and the cells around its destination receive
+/// it. The groups of slabs are splatted side by side; the shares each set aside are added after
+/// all groups, group by group. Every cell thus sums its shares in the serial order, with any
+/// number of threads.
+void splatMatter(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities)
+{
+    densities.emptyMovedCells(moves);
+    const int zone = prepareLandings(moves, blocks, densities);
+    const SplatGroups groups(moves, blocks);
+    std::vector<std::vector<Share>> aside(groups.count());
     blocks.seal(); // every block the splat may reach is known: a lookup outside them throws
-    tbb::parallel_for(std::size_t(0), groupStarts.size() - 1, [&](std::size_t g) {
-        const std::size_t begin = slabStarts[groupStarts[g]], end = slabStarts[groupStarts[g + 1]];
+    tbb::parallel_for(std::size_t(0), groups.count(), [&](std::size_t g) {
+        const std::size_t begin = groups.begin(g), end = groups.end(g);
         if (begin == end) return; // no block moved at all
         const int firstX = blocks.block(moves[begin].block).origin.x();
         const long long asideBelow = g == 0 ? std::numeric_limits<long long>::min() : (long long)firstX + zone;
-        NearBlocks near(blocks);
-        std::size_t slabBegin = begin;
-        while (slabBegin < end) {
-            const int slabX = blocks.block(moves[slabBegin].block).origin.x();
-            std::size_t slabEnd = slabBegin;
-            while (slabEnd < end && blocks.block(moves[slabEnd].block).origin.x() == slabX) ++slabEnd;
-            for (int x = 0; x < kBlockDim; ++x) {
-                std::size_t rowBegin = slabBegin;
-                while (rowBegin < slabEnd) {
-                    const int rowY = blocks.block(moves[rowBegin].block).origin.y();
-                    std::size_t rowEnd = rowBegin;
-                    while (rowEnd < slabEnd && blocks.block(moves[rowEnd].block).origin.y() == rowY) ++rowEnd;
-                    for (int y = 0; y < kBlockDim; ++y)
-                        for (std::size_t i = rowBegin; i < rowEnd; ++i) {
-                            const BlockMoves& m = moves[i];
-                            if (!m.movedCount) continue;
-                            const float* source = blocks.block(m.block).density;
-                            const Coord origin = blocks.block(m.block).origin;
-                            near.centre(m.block);
-                            for (int z = 0; z < kBlockDim; ++z) {
-                                const int offset = (x << 6) | (y << 3) | z;
-                                if (!m.moved[offset]) continue;
-                                const float matter = source[offset];
-                                const openvdb::Vec3d q =
-                                    (origin + Coord(x, y, z)).asVec3d() + m.displacement[offset];
-                                const auto give = [&](const Coord& n, double w) {
-                                    const std::uint32_t target = near.blockAt(n);
-                                    const int at = offsetOf(n);
-                                    const float amount = float(matter * w);
-                                    if (n.x() < asideBelow) {
-                                        aside[g].push_back({target, at, amount});
-                                        return;
-                                    }
-                                    float* values = result.find(target);
-                                    values[at] = values[at] + amount;
-                                    written.find(target)[at] |= 2;
-                                };
-                                if (m.length) {
-                                    std::array<std::array<double, 4>, 3> share;
-                                    int first[3], count[3];
-                                    for (int axis = 0; axis < 3; ++axis)
-                                        count[axis] = boxShares(q[axis], double(m.length[offset][axis]), first[axis],
-                                                                share[axis]);
-                                    for (int a = 0; a < count[0]; ++a)
-                                        for (int b = 0; b < count[1]; ++b)
-                                            for (int c = 0; c < count[2]; ++c) {
-                                                const double w = share[0][a] * share[1][b] * share[2][c];
-                                                if (w > 0.0) give(Coord(first[0] + a, first[1] + b, first[2] + c), w);
-                                            }
-                                    continue;
-                                }
-                                const Coord base(int(std::floor(q[0])), int(std::floor(q[1])), int(std::floor(q[2])));
-                                const openvdb::Vec3d f = q - base.asVec3d();
-                                for (int corner = 0; corner < 8; ++corner) {
-                                    const double w = (corner & 1 ? f[0] : 1.0 - f[0])
-                                                     * ((corner >> 1) & 1 ? f[1] : 1.0 - f[1])
-                                                     * ((corner >> 2) & 1 ? f[2] : 1.0 - f[2]);
-                                    if (w > 0.0)
-                                        give(base + Coord(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1), w);
-                                }
-                            }
-                        }
-                    rowBegin = rowEnd;
-                }
-            }
-            slabBegin = slabEnd;
-        }
+        GroupSplat(moves, blocks, densities, aside[g], asideBelow).run(begin, end);
     });
     blocks.unseal();
     for (const std::vector<Share>& shares : aside)
-        for (const Share& s : shares) {
-            float* values = result.find(s.block);
-            values[s.at] = values[s.at] + s.amount;
-            written.find(s.block)[s.at] |= 2;
-        }
+        for (const Share& s : shares) densities.add(s.block, s.at, s.amount);
+}
 
-    // Into the grid: moved cells that received nothing become empty (inactive, 0), receivers
-    // active. Leaves are created serially (tiles and empty space get a leaf where written).
+/// Into the grid: moved cells that received nothing become empty (inactive, 0), receivers
+/// active. Leaves are created serially (tiles and empty space get a leaf where written). Every
+/// cell written is reported to `touched`, when given.
+void writeDensities(openvdb::FloatGrid& density, const ClayBlocks& blocks, const NewDensities& densities,
+                    std::vector<Coord>* touched)
+{
     auto acc = density.getAccessor();
-    for (const std::uint32_t b : result.blocks()) {
-        const std::uint8_t* flags = written.find(b);
+    for (const std::uint32_t b : densities.blocks()) {
+        const std::uint8_t* flags = densities.written(b);
         if (std::none_of(flags, flags + kBlockCells, [](std::uint8_t f) { return f != 0; })) continue;
         const Coord origin = blocks.block(b).origin;
         auto* leaf = acc.touchLeaf(origin);
-        const float* values = result.find(b);
+        const float* values = densities.values(b);
         for (int offset = 0; offset < kBlockCells; ++offset) {
             if (!flags[offset]) continue;
-            if (flags[offset] & 2) leaf->setValueOn(offset, values[offset]);
+            if (flags[offset] & NewDensities::kReceived) leaf->setValueOn(offset, values[offset]);
             else leaf->setValueOff(offset, 0.0f);
             if (touched) touched->push_back(origin + offsetCoord(offset));
         }
     }
-    return stats;
+}
+
+} // namespace
+
+LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
+                                   const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
+                                   const LargeScaleParams& params, std::vector<Coord>* touched)
+{
+    requireParams(params);
+    requireTools(tools);
+    if (tools.empty() || params.fluidity == 0.0) return LargeScaleStats{};
+    const StepRules rules(tools, params);
+
+    Attachments attached;
+    attachSources(attached, density, staticDensity, fixedCells, rules);
+    ClayBlocks blocks(density);
+    const ImmobileProbe probe(staticDensity, fixedCells);
+    Owners ownerOf(blocks, attached, rules.local ? &probe : nullptr, rules.immobile);
+    const Fields fields = rules.local ? propagateLocally(attached, ownerOf, blocks, rules)
+                                      : propagateEverywhere(density, attached, ownerOf, blocks, rules);
+
+    std::vector<BlockMoves> moves = computeDisplacements(reachedBlocks(fields, blocks, rules), blocks, fields, rules);
+    if (rules.cellSplat) stretchBoxes(moves, blocks, rules.border);
+    NewDensities densities(blocks);
+    splatMatter(moves, blocks, densities);
+    writeDensities(density, blocks, densities, touched);
+    return countCells(moves);
 }
 
 } // namespace vdbclay
