@@ -1,4 +1,7 @@
 # Layer 1, large-scale displacement (§3.1).
-#   LargeScaleDisplacement.cpp  pseudo-distances, the k-rule, fluidity and the splat
+#   LargeScaleDisplacement.cpp  the pipeline of its stages: attach, propagate, displace (the k-rule), splat
+#   Attachments.h               which source (a moving tool, the immobile set) holds each clay cell
+#   Propagation.h               a source's pseudo-distance field (bucketed Dijkstra over the clay's blocks)
+#   Splat.h                     the moved matter to the cells around its destination, in a fixed order
 #   DenseLargeScale.h           the dense reference the tests check it against
 target_sources(vdbclay PRIVATE LargeScaleDisplacement.cpp)

@@ -1,0 +1,355 @@
+// Layer 1 (§3.1.2), the splat: every moved cell gives all its matter, and the cells around its
+// destination receive it, each summing its shares in one fixed order with any number of
+// threads; then the new densities go into the grid.
+#pragma once
+
+#include "core/ClayBlocks.h"
+
+#include <openvdb/openvdb.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <vector>
+
+namespace vdbclay::detail::large_scale {
+
+using openvdb::Coord;
+
+/// The 27 blocks around one block, looked up once each: a splat lands within a cell of its
+/// source, so nearly every destination is found without a hash lookup.
+class NearBlocks {
+public:
+    explicit NearBlocks(ClayBlocks& blocks) : mBlocks(blocks) {}
+    void centre(std::uint32_t block)
+    {
+        if (block == mCentre) return;
+        mCentre = block;
+        mOrigin = mBlocks.block(block).origin;
+        mNear.fill(kNoBlock);
+    }
+    std::uint32_t blockAt(const Coord& cell)
+    {
+        const Coord o = blockOrigin(cell) - mOrigin;
+        const int i = o.x() / kBlockDim + 1, j = o.y() / kBlockDim + 1, k = o.z() / kBlockDim + 1;
+        if (i < 0 || j < 0 || k < 0 || i > 2 || j > 2 || k > 2) return mBlocks.blockAt(cell);
+        std::uint32_t& n = mNear[(i * 3 + j) * 3 + k];
+        if (n == kNoBlock) n = mBlocks.blockAt(cell);
+        return n;
+    }
+
+private:
+    ClayBlocks& mBlocks;
+    std::uint32_t mCentre = kNoBlock;
+    Coord mOrigin;
+    std::array<std::uint32_t, 27> mNear{};
+};
+
+/// Splat::Cell along one axis: the fraction of the box [centre - length / 2, centre + length / 2]
+/// that falls in each cell (cell i spans [i - 1/2, i + 1/2]). Returns how many cells, from
+/// `first` on; a box of length at most 3 meets at most 4 cells.
+inline int boxShares(double centre, double length, int& first, std::array<double, 4>& share)
+{
+    const double lo = centre - 0.5 * length, hi = centre + 0.5 * length;
+    first = int(std::floor(lo + 0.5));
+    const int last = int(std::floor(hi + 0.5));
+    int count = 0;
+    for (int i = first; i <= last && count < 4; ++i)
+        share[count++] = (std::min(hi, i + 0.5) - std::max(lo, i - 0.5)) / length;
+    return count;
+}
+
+/// Where the matter of each moved cell of one block goes (§3.1.2).
+struct BlockMoves {
+    std::uint32_t block = 0;
+    std::unique_ptr<openvdb::Vec3d[]> displacement; // valid where `displaced`
+    std::unique_ptr<openvdb::Vec3f[]> length;       // Splat::Cell: the box's length per axis
+    std::array<bool, kBlockCells> displaced{};      // a cell of matter some tool reached
+    std::array<bool, kBlockCells> moved{};          // its matter is splatted
+    std::size_t reached = 0, movedCount = 0;
+};
+
+/// The new densities, built up in a copy of each block written to, and what was written.
+class NewDensities {
+public:
+    static constexpr std::uint8_t kGave = 1, kReceived = 2;
+
+    explicit NewDensities(const ClayBlocks& blocks) : mBlocks(blocks) {}
+
+    /// The copy of a block's densities, made on first use.
+    float* copyOf(std::uint32_t b)
+    {
+        const bool fresh = !mValues.find(b);
+        float* values = mValues.touch(b);
+        if (fresh) std::copy(mBlocks.block(b).density, mBlocks.block(b).density + kBlockCells, values);
+        mWritten.touch(b);
+        return values;
+    }
+    /// Every moved cell gives all its matter.
+    void emptyMovedCells(const std::vector<BlockMoves>& moves)
+    {
+        for (const BlockMoves& m : moves) {
+            if (!m.movedCount) continue;
+            float* values = copyOf(m.block);
+            std::uint8_t* flags = mWritten.find(m.block);
+            for (int offset = 0; offset < kBlockCells; ++offset)
+                if (m.moved[offset]) {
+                    values[offset] = 0.0f;
+                    flags[offset] = kGave;
+                }
+        }
+    }
+    /// Adds to a cell whose block has its copy (threads may add to different cells together).
+    void add(std::uint32_t b, int at, float amount)
+    {
+        float* values = mValues.find(b);
+        values[at] = values[at] + amount;
+        mWritten.find(b)[at] |= kReceived;
+    }
+
+    /// The blocks copied, in the order they were first written.
+    const std::vector<std::uint32_t>& blocks() const { return mValues.blocks(); }
+    const float* values(std::uint32_t b) const { return mValues.find(b); }
+    const std::uint8_t* written(std::uint32_t b) const { return mWritten.find(b); }
+
+private:
+    const ClayBlocks& mBlocks;
+    BlockArray<float> mValues{0.0f};
+    BlockArray<std::uint8_t> mWritten{0}; // kGave, kReceived
+};
+
+/// A moved cell's landing box: the cells either splat may give its matter to.
+inline openvdb::CoordBBox landingBox(const BlockMoves& m, int offset, const Coord& cell)
+{
+    const openvdb::Vec3d q = cell.asVec3d() + m.displacement[offset];
+    Coord lo, hi;
+    for (int axis = 0; axis < 3; ++axis) {
+        const double half = 0.5 * (m.length ? double(m.length[offset][axis]) : 1.0);
+        lo[axis] = int(std::floor(q[axis] - half));
+        hi[axis] = int(std::floor(q[axis] + half)) + 1;
+    }
+    return openvdb::CoordBBox(lo, hi);
+}
+
+/// Where each block's matter may land, and the farthest any lands along x from its cell, in
+/// parallel; then every block that may receive is found and given its copy here, so that the
+/// splat creates nothing. Returns that farthest reach along x.
+inline int prepareLandings(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities)
+{
+    std::vector<openvdb::CoordBBox> landing(moves.size());
+    std::vector<int> reachX(moves.size(), 0);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, moves.size()), [&](const auto& range) {
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            const BlockMoves& m = moves[i];
+            if (!m.movedCount) continue;
+            const Coord origin = blocks.block(m.block).origin;
+            for (int offset = 0; offset < kBlockCells; ++offset) {
+                if (!m.moved[offset]) continue;
+                const Coord cell = origin + offsetCoord(offset);
+                const openvdb::CoordBBox box = landingBox(m, offset, cell);
+                landing[i].expand(box);
+                reachX[i] = std::max({reachX[i], cell.x() - box.min().x(), box.max().x() - cell.x()});
+            }
+        }
+    });
+    for (std::size_t i = 0; i < moves.size(); ++i) {
+        if (!moves[i].movedCount) continue;
+        const openvdb::CoordBBox& box = landing[i];
+        for (int x = blockOrigin(box.min()).x(); x <= box.max().x(); x += kBlockDim)
+            for (int y = blockOrigin(box.min()).y(); y <= box.max().y(); y += kBlockDim)
+                for (int z = blockOrigin(box.min()).z(); z <= box.max().z(); z += kBlockDim)
+                    densities.copyOf(blocks.at(Coord(x, y, z)));
+    }
+    return moves.empty() ? 0 : *std::max_element(reachX.begin(), reachX.end());
+}
+
+/// The moves (sorted by block origin) cut into slabs of equal x and the slabs into groups,
+/// each about an equal share of the moved cells: the groups are splatted side by side.
+struct SplatGroups {
+    std::vector<std::size_t> slabStarts;  // indices into the moves, and their end
+    std::vector<std::size_t> groupStarts; // indices into slabStarts, and the slab count
+
+    SplatGroups(const std::vector<BlockMoves>& moves, const ClayBlocks& blocks)
+    {
+        for (std::size_t i = 0; i < moves.size(); ++i)
+            if (i == 0 || blocks.block(moves[i].block).origin.x() != blocks.block(moves[i - 1].block).origin.x())
+                slabStarts.push_back(i);
+        slabStarts.push_back(moves.size());
+        const std::size_t slabCount = slabStarts.size() - 1;
+        // A few groups per thread balance the load; more would set more shares aside.
+        const std::size_t groupCount =
+            std::min<std::size_t>(slabCount, 2 * std::size_t(std::max(1, tbb::this_task_arena::max_concurrency())));
+        groupStarts.push_back(0);
+        std::size_t total = 0, sum = 0;
+        for (const BlockMoves& m : moves) total += m.movedCount;
+        for (std::size_t s = 0; s < slabCount; ++s) {
+            if (groupStarts.size() < groupCount && sum * groupCount >= total * groupStarts.size()
+                && s > groupStarts.back())
+                groupStarts.push_back(s);
+            for (std::size_t i = slabStarts[s]; i < slabStarts[s + 1]; ++i) sum += moves[i].movedCount;
+        }
+        groupStarts.push_back(slabCount);
+    }
+    std::size_t count() const { return groupStarts.size() - 1; }
+    std::size_t begin(std::size_t g) const { return slabStarts[groupStarts[g]]; }
+    std::size_t end(std::size_t g) const { return slabStarts[groupStarts[g + 1]]; }
+};
+
+/// A share of matter set aside, to be added after all groups.
+struct Share {
+    std::uint32_t block;
+    int at;
+    float amount;
+};
+
+/// One group's splat (§3.1.2): every moved cell of its blocks gives its matter to the cells
+/// around its destination (trilinear weights of the 8 closest, or the shares of its box), cell
+/// by cell in coordinate order (x, then y, then z), so that each destination sums its shares in
+/// the order a plain scan would. Blocks are sorted by origin: a slab of equal x holds rows of
+/// equal y, each sorted by z. The matter lands within `zone` cells along x of where it was, so
+/// only cells below the group's first slab + `zone` can also receive from the groups before it:
+/// those shares are kept aside, in order.
+class GroupSplat {
+public:
+    GroupSplat(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities,
+               std::vector<Share>& aside, long long asideBelow)
+        : mMoves(moves), mBlocks(blocks), mDensities(densities), mAside(aside), mAsideBelow(asideBelow), mNear(blocks)
+    {}
+
+    void run(std::size_t begin, std::size_t end)
+    {
+        for (std::size_t slabBegin = begin; slabBegin < end;) {
+            const std::size_t slabEnd = runEnd(slabBegin, end, 0);
+            for (int x = 0; x < kBlockDim; ++x)
+                for (std::size_t rowBegin = slabBegin; rowBegin < slabEnd;) {
+                    const std::size_t rowEnd = runEnd(rowBegin, slabEnd, 1);
+                    for (int y = 0; y < kBlockDim; ++y)
+                        for (std::size_t i = rowBegin; i < rowEnd; ++i) splatLine(mMoves[i], x, y);
+                    rowBegin = rowEnd;
+                }
+            slabBegin = slabEnd;
+        }
+    }
+
+private:
+    /// The end of the run of moves from `begin` whose blocks share their origin's `axis`.
+    std::size_t runEnd(std::size_t begin, std::size_t end, int axis) const
+    {
+        const int at = mBlocks.block(mMoves[begin].block).origin[axis];
+        std::size_t i = begin;
+        while (i < end && mBlocks.block(mMoves[i].block).origin[axis] == at) ++i;
+        return i;
+    }
+
+    /// The moved cells of one block at (x, y), along z.
+    void splatLine(const BlockMoves& m, int x, int y)
+    {
+        if (!m.movedCount) return;
+        const float* source = mBlocks.block(m.block).density;
+        const Coord origin = mBlocks.block(m.block).origin;
+        mNear.centre(m.block);
+        for (int z = 0; z < kBlockDim; ++z) {
+            const int offset = (x << 6) | (y << 3) | z;
+            if (!m.moved[offset]) continue;
+            const float matter = source[offset];
+            const openvdb::Vec3d q = (origin + Coord(x, y, z)).asVec3d() + m.displacement[offset];
+            if (m.length) splatBox(matter, q, m.length[offset]);
+            else splatPoint(matter, q);
+        }
+    }
+
+    /// Splat::Cell: the shares of the cell's box.
+    void splatBox(float matter, const openvdb::Vec3d& q, const openvdb::Vec3f& length)
+    {
+        std::array<std::array<double, 4>, 3> share;
+        int first[3], count[3];
+        for (int axis = 0; axis < 3; ++axis)
+            count[axis] = boxShares(q[axis], double(length[axis]), first[axis], share[axis]);
+        for (int a = 0; a < count[0]; ++a)
+            for (int b = 0; b < count[1]; ++b)
+                for (int c = 0; c < count[2]; ++c) {
+                    const double w = share[0][a] * share[1][b] * share[2][c];
+                    if (w > 0.0) give(matter, Coord(first[0] + a, first[1] + b, first[2] + c), w);
+                }
+    }
+
+    /// Splat::Point: the trilinear weights of the 8 closest cells.
+    void splatPoint(float matter, const openvdb::Vec3d& q)
+    {
+        const Coord base(int(std::floor(q[0])), int(std::floor(q[1])), int(std::floor(q[2])));
+        const openvdb::Vec3d f = q - base.asVec3d();
+        for (int corner = 0; corner < 8; ++corner) {
+            const double w = (corner & 1 ? f[0] : 1.0 - f[0]) * ((corner >> 1) & 1 ? f[1] : 1.0 - f[1])
+                             * ((corner >> 2) & 1 ? f[2] : 1.0 - f[2]);
+            if (w > 0.0) give(matter, base + Coord(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1), w);
+        }
+    }
+
+    void give(float matter, const Coord& n, double w)
+    {
+        const std::uint32_t target = mNear.blockAt(n);
+        const int at = offsetOf(n);
+        const float amount = float(matter * w);
+        if (n.x() < mAsideBelow) mAside.push_back({target, at, amount});
+        else mDensities.add(target, at, amount);
+    }
+
+    const std::vector<BlockMoves>& mMoves;
+    ClayBlocks& mBlocks;
+    NewDensities& mDensities;
+    std::vector<Share>& mAside;
+    const long long mAsideBelow;
+    NearBlocks mNear;
+};
+
+/// §3.1.2: every moved cell gives all its matter and the cells around its destination receive
+/// it. The groups of slabs are splatted side by side; the shares each set aside are added after
+/// all groups, group by group. Every cell thus sums its shares in the serial order, with any
+/// number of threads.
+inline void splatMatter(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities)
+{
+    densities.emptyMovedCells(moves);
+    const int zone = prepareLandings(moves, blocks, densities);
+    const SplatGroups groups(moves, blocks);
+    std::vector<std::vector<Share>> aside(groups.count());
+    blocks.seal(); // every block the splat may reach is known: a lookup outside them throws
+    tbb::parallel_for(std::size_t(0), groups.count(), [&](std::size_t g) {
+        const std::size_t begin = groups.begin(g), end = groups.end(g);
+        if (begin == end) return; // no block moved at all
+        const int firstX = blocks.block(moves[begin].block).origin.x();
+        const long long asideBelow = g == 0 ? std::numeric_limits<long long>::min() : (long long)firstX + zone;
+        GroupSplat(moves, blocks, densities, aside[g], asideBelow).run(begin, end);
+    });
+    blocks.unseal();
+    for (const std::vector<Share>& shares : aside)
+        for (const Share& s : shares) densities.add(s.block, s.at, s.amount);
+}
+
+/// Into the grid: moved cells that received nothing become empty (inactive, 0), receivers
+/// active. Leaves are created serially (tiles and empty space get a leaf where written). Every
+/// cell written is reported to `touched`, when given.
+inline void writeDensities(openvdb::FloatGrid& density, const ClayBlocks& blocks, const NewDensities& densities,
+                    std::vector<Coord>* touched)
+{
+    auto acc = density.getAccessor();
+    for (const std::uint32_t b : densities.blocks()) {
+        const std::uint8_t* flags = densities.written(b);
+        if (std::none_of(flags, flags + kBlockCells, [](std::uint8_t f) { return f != 0; })) continue;
+        const Coord origin = blocks.block(b).origin;
+        auto* leaf = acc.touchLeaf(origin);
+        const float* values = densities.values(b);
+        for (int offset = 0; offset < kBlockCells; ++offset) {
+            if (!flags[offset]) continue;
+            if (flags[offset] & NewDensities::kReceived) leaf->setValueOn(offset, values[offset]);
+            else leaf->setValueOff(offset, 0.0f);
+            if (touched) touched->push_back(origin + offsetCoord(offset));
+        }
+    }
+}
+
+} // namespace vdbclay::detail::large_scale
