@@ -1,6 +1,8 @@
 // The deformation model through the scene (paper §3 and §5): the paper's results as figures.
 #include "SceneFixtures.h"
 
+#include "vdbclay/scene/LayerRegistry.h"
+
 #include "vdbclay/layers/mass_conservation/MassConservation.h"
 
 #include "vdbclay/core/Errors.h"
@@ -492,16 +494,18 @@ TEST(Scene, LayersCanBeAddedReorderedDisabledAndAFailedStepRollsBack)
     auto layer = std::make_unique<CountingLayer>();
     CountingLayer* counting = layer.get();
     press.scene.addLayer(std::move(layer), 0);
-    EXPECT_EQ(press.scene.layerNames(),
-              (std::vector<std::string>{"counting", "large_scale_displacement", "mass_conservation", "surface_tension"}));
+    std::vector<std::string> names = builtinLayerNames();
+    names.insert(names.begin(), "counting");
+    EXPECT_EQ(press.scene.layerNames(), names);
     press.scene.step();
     EXPECT_EQ(counting->calls, 1);
-    press.scene.moveLayer(0, 3);
+    const std::size_t last = press.scene.layerCount() - 1;
+    press.scene.moveLayer(0, last);
     EXPECT_EQ(press.scene.layerNames().back(), "counting");
-    press.scene.setLayerEnabled(3, false);
+    press.scene.setLayerEnabled(last, false);
     press.scene.step();
     EXPECT_EQ(counting->calls, 1);
-    press.scene.setLayerEnabled(3, true);
+    press.scene.setLayerEnabled(last, true);
     const auto before = press.clay.grid().deepCopy();
     const Pose pose = press.scene.pose(press.finger);
     counting->fail = true;
