@@ -11,7 +11,6 @@ endfunction()
 vdbclay_add_layer(large_scale_displacement)
 vdbclay_add_layer(mass_conservation)
 vdbclay_add_layer(surface_tension)
-vdbclay_add_layer(active_cells)
 
 get_property(VDBCLAY_LAYERS GLOBAL PROPERTY VDBCLAY_BUILTIN_LAYERS)
 set(VDBCLAY_LAYER_DECLARATIONS "")
