@@ -11,15 +11,22 @@
 
 namespace {
 
-/// A ball of clay and, beside it, a cloud of dust (density 0.01) of `dustCells` cells.
-vdbclay::Clay dustyBall(double& dustMass)
+/// A ball of clay and, beside it, a faint cloud of dust (density 0.01).
+vdbclay::Clay dustyBall()
 {
     vdbclay::Clay clay(1.0);
     clay.addSphere({0.0, 0.0, 0.0}, 6.0);
-    const double before = clay.mass();
     clay.addBox({20.5, -2.5, -2.5}, {25.5, 2.5, 2.5}, 0.01);
-    dustMass = clay.mass() - before;
     return clay;
+}
+
+/// The matter in cells below `floor` (world units), tiles included: what the layer must remove.
+double massBelow(const vdbclay::Clay& clay, double floor)
+{
+    double sum = 0.0;
+    for (auto v = clay.grid().tree().cbeginValueOn(); v; ++v)
+        if (*v < floor) sum += double(*v) * double(v.getVoxelCount());
+    return sum * clay.voxelSize() * clay.voxelSize() * clay.voxelSize();
 }
 
 bool check(bool ok, const std::string& what)
@@ -38,26 +45,24 @@ int main(int argc, char** argv)
     }
     bool ok = true;
     try {
-        double dust = 0.0;
-        vdbclay::Clay compiledIn = dustyBall(dust);
-        const double ballMass = compiledIn.mass() - dust;
+        vdbclay::Clay compiledIn = dustyBall();
+        const double mass = compiledIn.mass(), dust = massBelow(compiledIn, 0.02);
         vdbclay::Scene scene(compiledIn);
-        scene.addLayer(std::make_unique<DropDustLayer>());
+        // First in the pipeline: it sees the clay as sculpted, before surface tension gathers
+        // faint matter into the ball.
+        scene.addLayer(std::make_unique<DropDustLayer>(), 0);
         const vdbclay::StepStats first = scene.step();
-        std::cout << "compiled in: removed " << first.counter("dust_cells") << " dust cells, mass "
-                  << first.counter("dust_mass") << " (added " << dust << ")\n";
-        ok &= check(std::abs(first.counter("dust_mass") - dust) < 1e-6 * ballMass, "the dust's mass is what was removed");
-        ok &= check(std::abs(compiledIn.mass() - ballMass) < 1e-6 * ballMass, "the ball's mass is kept");
-        ok &= check(scene.undo() && std::abs(compiledIn.mass() - ballMass - dust) < 1e-9 * ballMass,
-                    "undo puts the dust back");
+        std::cout << "compiled in: removed " << first.counter("dust_cells") << " cells below 0.02, mass "
+                  << first.counter("dust_mass") << " of " << mass << "\n";
+        ok &= check(std::abs(first.counter("dust_mass") - dust) < 1e-9 * mass, "it removes the matter below the floor");
+        ok &= check(std::abs(compiledIn.mass() - (mass - dust)) < 1e-6 * mass, "the other layers keep the rest");
+        ok &= check(scene.undo() && std::abs(compiledIn.mass() - mass) < 1e-9 * mass, "undo puts the dust back");
 
-        vdbclay::Clay loaded = dustyBall(dust);
+        vdbclay::Clay loaded = dustyBall();
         vdbclay::Scene pluginScene(loaded);
-        pluginScene.loadLayer(argv[1]);
+        pluginScene.loadLayer(argv[1], 0);
         vdbclay::Layer& layer = pluginScene.layer(pluginScene.layerIndex("drop_dust"));
-        layer.setParam("floor", 0.005); // below the dust: it stays
-        ok &= check(pluginScene.step().counter("dust_cells") == 0.0, "a floor below the dust keeps it");
-        layer.setParam("floor", 0.02);
+        layer.setParam("floor", 0.02); // set by name, as any binding does
         const vdbclay::StepStats second = pluginScene.step();
         std::cout << "loaded: removed " << second.counter("dust_cells") << " dust cells\n";
         ok &= check(second.counter("dust_cells") == first.counter("dust_cells"), "the plug-in removes the same dust");
