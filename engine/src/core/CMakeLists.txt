@@ -9,4 +9,6 @@
 #   TileWalk.h      visits tiles node by node (private)
 #   ClayBlocks.h    the leaf blocks of the clay as flat tables (private)
 #   DenseBox.h      the dense box of the layers' references (private)
+# Header only: vdbclay/core/Blocks.h, the leaf blocks' size and layout and the six face
+# directions (offsets, mask bits, opposites), defined once for every component.
 target_sources(vdbclay PRIVATE Clay.cpp Shapes.cpp MeshShape.cpp EditHistory.cpp ChangeLog.cpp Topology.cpp)

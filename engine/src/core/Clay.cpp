@@ -257,14 +257,14 @@ void Clay::applyShape(const Shape& shape, EditMode mode, double strength)
     const float s = float(strength);
     const double h = mVoxelSize;
     noteChanged(runEdit(mGrid->tree(), mHistory, plan, [&](std::size_t i, float* values) {
-        float tool[kBlockSize];
-        if (plan.blockCoverage[i] == Coverage::Full) std::fill(tool, tool + kBlockSize, 1.0f);
+        float tool[kBlockCells];
+        if (plan.blockCoverage[i] == Coverage::Full) std::fill(tool, tool + kBlockCells, 1.0f);
         else shape.fillBlock(h, plan.blocks[i], tool);
         if (mode == EditMode::Add) {
-            for (int j = 0; j < kBlockSize; ++j)
+            for (int j = 0; j < kBlockCells; ++j)
                 if (values[j] < 1.0f) values[j] = std::min(1.0f, values[j] + s * tool[j]);
         } else {
-            for (int j = 0; j < kBlockSize; ++j) values[j] = std::max(0.0f, values[j] - s * tool[j]);
+            for (int j = 0; j < kBlockCells; ++j) values[j] = std::max(0.0f, values[j] - s * tool[j]);
         }
     }));
 }

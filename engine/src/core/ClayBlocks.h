@@ -10,6 +10,7 @@
 #pragma once
 
 #include "core/TileWalk.h"
+#include "vdbclay/core/Blocks.h"
 
 #include <openvdb/openvdb.h>
 
@@ -24,9 +25,7 @@
 
 namespace vdbclay::detail {
 
-constexpr int kBlockDim = 8;
-constexpr int kBlockCells = kBlockDim * kBlockDim * kBlockDim;
-constexpr int kBlockMask = kBlockDim - 1;
+// The block size, the leaf layout and the face directions are vdbclay/core/Blocks.h's.
 constexpr std::uint32_t kNoBlock = 0xffffffffu;
 
 using CellId = std::uint64_t;
@@ -35,16 +34,9 @@ constexpr CellId kNoCell = ~CellId(0);
 inline CellId cellId(std::uint32_t block, int offset) { return (CellId(block) << 9) | CellId(offset); }
 inline std::uint32_t blockOf(CellId cell) { return std::uint32_t(cell >> 9); }
 inline int offsetOf(CellId cell) { return int(cell & (kBlockCells - 1)); }
-/// OpenVDB's leaf layout: x-major, then y, then z.
-inline int offsetOf(const openvdb::Coord& c)
-{
-    return ((c.x() & kBlockMask) << 6) | ((c.y() & kBlockMask) << 3) | (c.z() & kBlockMask);
-}
-inline openvdb::Coord blockOrigin(const openvdb::Coord& c)
-{
-    return openvdb::Coord(c.x() & ~kBlockMask, c.y() & ~kBlockMask, c.z() & ~kBlockMask);
-}
-inline openvdb::Coord offsetCoord(int offset) { return openvdb::Coord(offset >> 6, (offset >> 3) & 7, offset & 7); }
+/// The offset of a cell in its block (Blocks.h's blockOffset, by the name the walks use).
+inline int offsetOf(const openvdb::Coord& c) { return blockOffset(c); }
+inline openvdb::Coord offsetCoord(int offset) { return blockOffsetCoord(offset); }
 
 struct CoordHash {
     std::size_t operator()(const openvdb::Coord& c) const
@@ -52,15 +44,6 @@ struct CoordHash {
         return std::size_t(c.x()) * 73856093u ^ std::size_t(c.y()) * 19349663u ^ std::size_t(c.z()) * 83492791u;
     }
 };
-
-/// The six face directions, in the order +x, -x, +y, -y, +z, -z.
-inline const std::array<openvdb::Coord, 6>& faceSteps()
-{
-    static const std::array<openvdb::Coord, 6> steps = {openvdb::Coord(1, 0, 0), openvdb::Coord(-1, 0, 0),
-                                                        openvdb::Coord(0, 1, 0), openvdb::Coord(0, -1, 0),
-                                                        openvdb::Coord(0, 0, 1), openvdb::Coord(0, 0, -1)};
-    return steps;
-}
 
 /// The blocks of a FloatGrid met so far. Block indices are stable; the grid must not change
 /// while the map reads it.
@@ -70,7 +53,7 @@ public:
         openvdb::Coord origin;
         const float* density = nullptr; ///< 512 values in leaf order
         bool isLeaf = false;            ///< density is a leaf's own buffer
-        std::array<std::uint32_t, 6> next; ///< face neighbours (kNoBlock: not looked up yet)
+        std::array<std::uint32_t, kFaceDirections> next; ///< face neighbours (kNoBlock: not looked up yet)
     };
 
     explicit ClayBlocks(const openvdb::FloatGrid& grid) : mAcc(grid.getConstAccessor()) {}
@@ -119,7 +102,7 @@ public:
                     for (int z = box.min().z(); z <= box.max().z(); z += kBlockDim) at(openvdb::Coord(x, y, z));
         const std::size_t clay = mBlocks.size();
         for (std::uint32_t b = 0; b < clay; ++b)
-            for (int direction = 0; direction < 6; ++direction) link(b, direction);
+            for (int direction = 0; direction < kFaceDirections; ++direction) link(b, direction);
         mSealed = true;
         return true;
     }
@@ -145,9 +128,9 @@ public:
     CellId linkedNeighbour(CellId cell, int direction) const
     {
         const int offset = offsetOf(cell);
-        const int axis = direction >> 1, shift = 6 - 3 * axis;
+        const int axis = directionAxis(direction), shift = 6 - 3 * axis;
         const int along = (offset >> shift) & kBlockMask;
-        const bool up = (direction & 1) == 0;
+        const bool up = isPositiveDirection(direction);
         if (up ? along < kBlockMask : along > 0) return cell + (up ? CellId(1) << shift : -(CellId(1) << shift));
         const std::uint32_t n = mBlocks[blockOf(cell)].next[direction];
         if (n == kNoBlock) return kNoCell;

@@ -74,9 +74,9 @@ void MeshShape::fillBlock(double voxelSize, const openvdb::Coord& origin, float*
     const auto& tree = mDistance->tree();
     if (const auto* leaf = tree.probeConstLeaf(origin)) {
         const float* distance = leaf->buffer().data();
-        for (int i = 0; i < kBlockSize; ++i) out[i] = rampDensity(distance[i], voxelSize);
+        for (int i = 0; i < kBlockCells; ++i) out[i] = rampDensity(distance[i], voxelSize);
     } else {
-        std::fill(out, out + kBlockSize, rampDensity(tree.getValue(origin), voxelSize));
+        std::fill(out, out + kBlockCells, rampDensity(tree.getValue(origin), voxelSize));
     }
 }
 

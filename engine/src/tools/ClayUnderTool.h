@@ -8,6 +8,7 @@
 #pragma once
 
 #include "core/TileWalk.h"
+#include "vdbclay/core/Blocks.h"
 
 #include <openvdb/openvdb.h>
 
@@ -20,7 +21,6 @@ template<typename Visit>
 bool findClayCellUnderTool(const openvdb::FloatTree& tool, const openvdb::FloatTree& clay, Visit&& visit)
 {
     using Leaf = openvdb::FloatTree::LeafNodeType;
-    constexpr int kDim = int(Leaf::DIM);
     openvdb::tree::ValueAccessor<const openvdb::FloatTree> clayAcc(clay);
     bool found = false;
     // toolAt(offset): the tool's value at a cell of the block, <= 0 where it is not there.
@@ -43,9 +43,9 @@ bool findClayCellUnderTool(const openvdb::FloatTree& tool, const openvdb::FloatT
     if (!found)
         forEachActiveTile(tool, [&](float value, const openvdb::Coord& origin, int dim) {
             if (found || !(value > 0.0f)) return;
-            for (int x = 0; x < dim && !found; x += kDim)
-                for (int y = 0; y < dim && !found; y += kDim)
-                    for (int z = 0; z < dim && !found; z += kDim)
+            for (int x = 0; x < dim && !found; x += kBlockDim)
+                for (int y = 0; y < dim && !found; y += kBlockDim)
+                    for (int z = 0; z < dim && !found; z += kBlockDim)
                         block(origin.offsetBy(x, y, z), [value](openvdb::Index) { return value; });
         });
     return found;

@@ -78,7 +78,7 @@ std::vector<Coord> blockOrigins(const CoordBBox& box)
 {
     std::vector<Coord> origins;
     if (box.empty()) return origins;
-    const Coord lo = box.min() & ~(kBlockDim - 1);
+    const Coord lo = blockOrigin(box.min());
     for (int x = lo.x(); x <= box.max().x(); x += kBlockDim)
         for (int y = lo.y(); y <= box.max().y(); y += kBlockDim)
             for (int z = lo.z(); z <= box.max().z(); z += kBlockDim) origins.emplace_back(x, y, z);
@@ -88,9 +88,9 @@ std::vector<Coord> blockOrigins(const CoordBBox& box)
 /// A leaf of `values` (leaf buffer order), active where > 0; null when none is.
 std::unique_ptr<FloatLeaf> makeDensityLeaf(const Coord& origin, const float* values)
 {
-    if (std::none_of(values, values + kBlockSize, [](float v) { return v > 0.0f; })) return nullptr;
+    if (std::none_of(values, values + kBlockCells, [](float v) { return v > 0.0f; })) return nullptr;
     auto leaf = std::make_unique<FloatLeaf>(origin, 0.0f);
-    for (int i = 0; i < kBlockSize; ++i)
+    for (int i = 0; i < kBlockCells; ++i)
         if (values[i] > 0.0f) leaf->setValueOn(i, values[i]);
     return leaf;
 }
@@ -100,7 +100,7 @@ std::unique_ptr<FloatLeaf> makeDensityLeaf(const Coord& origin, const float* val
 openvdb::FloatGrid::Ptr rasterise(const Shape& shape, double voxelSize)
 {
     auto grid = makeDensityGrid(voxelSize);
-    float values[kBlockSize];
+    float values[kBlockCells];
     for (const Coord& origin : blockOrigins(shape.indexBounds(voxelSize))) {
         if (shape.classify(voxelSize, origin, kBlockDim) == Coverage::Empty) continue;
         shape.fillBlock(voxelSize, origin, values);
@@ -345,11 +345,11 @@ Tool Tool::fromDensity(const openvdb::FloatGrid& density)
     // a whole block), since a sculpted interior is mostly tiles.
     auto grid = makeDensityGrid(voxelSize);
     auto acc = density.getConstAccessor();
-    float values[kBlockSize];
+    float values[kBlockCells];
     for (const Coord& origin : blockOrigins(density.evalActiveVoxelBoundingBox())) {
         const FloatLeaf* source = acc.probeConstLeaf(origin);
         if (!source && !acc.isValueOn(origin)) continue;
-        for (int i = 0; i < kBlockSize; ++i) {
+        for (int i = 0; i < kBlockCells; ++i) {
             const bool on = source ? source->isValueOn(i) : true;
             const float v = source ? source->getValue(i) : acc.getValue(origin);
             if (on && !(std::isfinite(v) && v >= 0.0f))
@@ -418,7 +418,7 @@ PlacedTool Tool::placeInIndexSpace(const Pose& indexPose) const
     using Range = tbb::blocked_range<std::size_t>;
     tbb::parallel_for(Range(0, origins.size()), [&](const Range& range) {
         constexpr int kPadded = kBlockDim + 2; // one more cell each side for central differences
-        float values[kBlockSize];
+        float values[kBlockCells];
         float distance[kPadded][kPadded][kPadded];
         for (std::size_t b = range.begin(); b != range.end(); ++b) {
             const Vec3d origin = origins[b].asVec3d();

@@ -23,13 +23,16 @@ constexpr int kFreeState = kAllToolDirections;
 /// The neighbour along direction bit i (+x, -x, +y, -y, +z, -z).
 Coord neighbourAlong(const Coord& c, int i)
 {
-    Coord n = c;
-    n[i / 2] += i & 1 ? -1 : 1;
-    return n;
+    return c + faceStep(i);
 }
 
 /// The directions opposite to those of `mask` (+x <-> -x, ...).
-int mirrored(int mask) { return ((mask & 0x15) << 1) | ((mask >> 1) & 0x15); }
+int mirrored(int mask)
+{
+    constexpr int kPositive = directionBit(kPlusX) | directionBit(kPlusY) | directionBit(kPlusZ);
+    static_assert(oppositeDirection(kPlusX) == kPlusX + 1, "each - direction is the bit above its +");
+    return ((mask & kPositive) << 1) | ((mask >> 1) & kPositive);
+}
 
 /// What a tool forbids at a cell where it allows `mask`: the directions into it (within 60
 /// degrees of its inward direction). Where it allows all six it knows no outward direction and
@@ -77,7 +80,7 @@ void resolveBlocked(const std::vector<Coord>& blocked, openvdb::Int32Grid::Acces
     std::deque<Coord> queue;
     for (const Coord& c : blocked) {
         const int free = candidates(c);
-        for (int i = 0; i < 6; ++i)
+        for (int i = 0; i < kFaceDirections; ++i)
             if (((free >> i) & 1) && !isBlocked(neighbourAlong(c, i))) {
                 stepAcc.setValue(c, 1);
                 queue.push_back(c);
@@ -88,10 +91,10 @@ void resolveBlocked(const std::vector<Coord>& blocked, openvdb::Int32Grid::Acces
         const Coord c = queue.front();
         queue.pop_front();
         const int through = stepAcc.getValue(c) + 1;
-        for (int i = 0; i < 6; ++i) {
+        for (int i = 0; i < kFaceDirections; ++i) {
             const Coord n = neighbourAlong(c, i);
             // n may step to c along the opposite direction.
-            if (isBlocked(n) && !stepAcc.isValueOn(n) && ((candidates(n) >> (i ^ 1)) & 1)) {
+            if (isBlocked(n) && !stepAcc.isValueOn(n) && ((candidates(n) >> oppositeDirection(i)) & 1)) {
                 stepAcc.setValue(n, through);
                 queue.push_back(n);
             }
@@ -102,10 +105,10 @@ void resolveBlocked(const std::vector<Coord>& blocked, openvdb::Int32Grid::Acces
         int mask = 0;
         if (stepAcc.isValueOn(c)) {
             const int here = stepAcc.getValue(c);
-            for (int i = 0; i < 6; ++i) {
+            for (int i = 0; i < kFaceDirections; ++i) {
                 if (!((free >> i) & 1)) continue;
                 const Coord n = neighbourAlong(c, i);
-                if (!isBlocked(n) || (stepAcc.isValueOn(n) && stepAcc.getValue(n) < here)) mask |= 1 << i;
+                if (!isBlocked(n) || (stepAcc.isValueOn(n) && stepAcc.getValue(n) < here)) mask |= directionBit(i);
             }
         } else {
             mask = free ? free : kAllToolDirections;
@@ -188,7 +191,7 @@ void restoreBlock(typename GridT::Accessor& acc, const Coord& origin, const Save
 
 void ToolRoom::Overlay::save(const Coord& cell)
 {
-    const Coord origin = cell & ~(openvdb::FloatTree::LeafNodeType::DIM - 1);
+    const Coord origin = blockOrigin(cell);
     if (origin == mLastSaved) return;
     mLastSaved = origin;
     if (!mSavedAt.emplace(origin, mSaved.size()).second) return;
@@ -211,18 +214,18 @@ ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>&
     auto st = room.mState->getAccessor();
     auto m = room.mDirections->getAccessor();
     const auto saveCell = [&](const Coord& c) { save(c); };
-    std::vector<std::pair<Coord, std::bitset<512>>> touchedBlocks; // in the order first written
+    std::vector<std::pair<Coord, std::bitset<kBlockCells>>> touchedBlocks; // in the order first written
     std::unordered_map<Coord, std::size_t> touchedAt;
-    const auto touchedIn = [&](const Coord& origin) -> std::bitset<512>& {
+    const auto touchedIn = [&](const Coord& origin) -> std::bitset<kBlockCells>& {
         const auto [at, fresh] = touchedAt.emplace(origin, touchedBlocks.size());
-        if (fresh) touchedBlocks.emplace_back(origin, std::bitset<512>());
+        if (fresh) touchedBlocks.emplace_back(origin, std::bitset<kBlockCells>());
         return touchedBlocks[at->second].second;
     };
     for (const PlacedTool* tool : moving) {
         if (tool->density->tree().activeTileCount() > 0) { // placed tools have leaves only; others cell by cell
             addTool(*tool, d, st, [&](const Coord& c) {
                 save(c);
-                touchedIn(c & ~7)[openvdb::FloatTree::LeafNodeType::coordToOffset(c)] = true;
+                touchedIn(blockOrigin(c))[openvdb::FloatTree::LeafNodeType::coordToOffset(c)] = true;
             });
             continue;
         }
@@ -232,7 +235,7 @@ ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>&
             const auto* directionLeaf = toolDirections.probeConstLeaf(origin);
             auto* densityLeaf = static_cast<openvdb::FloatTree::LeafNodeType*>(nullptr);
             auto* stateLeaf = static_cast<openvdb::Int32Tree::LeafNodeType*>(nullptr);
-            std::bitset<512>* touched = nullptr;
+            std::bitset<kBlockCells>* touched = nullptr;
             for (auto v = leaf->cbeginValueOn(); v; ++v) {
                 const float value = *v;
                 if (!(value > 0.0f)) continue;
@@ -261,7 +264,7 @@ ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>&
     for (const auto& [origin, cells] : touchedBlocks) {
         const auto* stateLeaf = st.probeConstLeaf(origin);
         auto* directionLeaf = m.touchLeaf(origin);
-        for (openvdb::Index i = 0; i < 512; ++i) {
+        for (openvdb::Index i = 0; i < openvdb::Index(kBlockCells); ++i) {
             if (!cells[i]) continue;
             const int allowed = stateLeaf->getValue(i) & kAllToolDirections;
             if (allowed) directionLeaf->setValueOn(i, allowed);

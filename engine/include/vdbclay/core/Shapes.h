@@ -3,6 +3,8 @@
 // the density integrates to the shape's volume.
 #pragma once
 
+#include "vdbclay/core/Blocks.h"
+
 #include <openvdb/openvdb.h>
 
 #include <memory>
@@ -14,9 +16,8 @@ namespace vdbclay {
 /// the region is in fact empty or full), never wrong the other way.
 enum class Coverage { Empty, Partial, Full };
 
-/// Number of voxels of one leaf block (8^3), the unit of every edit.
-constexpr int kBlockDim = openvdb::FloatTree::LeafNodeType::DIM;
-constexpr int kBlockSize = openvdb::FloatTree::LeafNodeType::SIZE;
+// Shapes are classified and filled by leaf blocks (kBlockDim^3 = kBlockCells voxels, Blocks.h),
+// the unit of every edit.
 
 /// A solid with a tool density defined at voxel centres of a grid of voxel size h, index
 /// (i, j, k) lying at world position h * (i, j, k).

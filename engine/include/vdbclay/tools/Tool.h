@@ -17,6 +17,7 @@
 // that frame into the clay's world, where index (i, j, k) is the point h * (i, j, k).
 #pragma once
 
+#include "vdbclay/core/Blocks.h"
 #include "vdbclay/core/Mesh.h"
 
 #include <openvdb/openvdb.h>
@@ -54,15 +55,15 @@ constexpr double kIndexTranslationQuantum = 1.0 / double(1 << 24);
 Pose toIndexPose(const Pose& world, double voxelSize);
 
 /// Direction bits of PlacedTool::directions: bit i allows matter to leave a tool cell towards
-/// its neighbour along +x, -x, +y, -y, +z, -z for i = 0..5.
-constexpr int kToolPlusX = 1 << 0;
-constexpr int kToolMinusX = 1 << 1;
-constexpr int kToolPlusY = 1 << 2;
-constexpr int kToolMinusY = 1 << 3;
-constexpr int kToolPlusZ = 1 << 4;
-constexpr int kToolMinusZ = 1 << 5;
+/// its neighbour along +x, -x, +y, -y, +z, -z for i = 0..5 (Blocks.h's face directions).
+constexpr int kToolPlusX = directionBit(kPlusX);
+constexpr int kToolMinusX = directionBit(kMinusX);
+constexpr int kToolPlusY = directionBit(kPlusY);
+constexpr int kToolMinusY = directionBit(kMinusY);
+constexpr int kToolPlusZ = directionBit(kPlusZ);
+constexpr int kToolMinusZ = directionBit(kMinusZ);
 /// Every direction allowed: the value of cells outside the tool.
-constexpr int kAllToolDirections = 0x3F;
+constexpr int kAllToolDirections = kAllDirections;
 
 /// A tool rasterised into a clay's index space at one pose.
 struct PlacedTool {

@@ -173,9 +173,9 @@ private:
             leaf->setValueOff(offset, 0.0f);
         }
         mFlagAcc.touchLeaf(c)->setActiveState(offset, true);
-        for (int i = 0; i < 6; ++i) {
+        for (int i = 0; i < kFaceDirections; ++i) {
             if (!((mask >> i) & 1)) continue;
-            const auto& o = kNeighbourOffsets[i];
+            const auto& o = kFaceOffsets[i];
             const openvdb::Coord n = c.offsetBy(o[0], o[1], o[2]);
             FloatLeaf* nLeaf = mDensity.touchLeaf(n);
             const openvdb::Index nOffset = FloatLeaf::coordToOffset(n);

@@ -2,6 +2,8 @@
 // on a dense window: both must give bit-identical results, so they call the same code.
 #pragma once
 
+#include "vdbclay/core/Blocks.h"
+
 #include <algorithm>
 
 namespace vdbclay::detail {
@@ -23,7 +25,7 @@ inline double excessOf(double density, double capacity, double threshold)
 inline int allowedCount(int mask)
 {
     int count = 0;
-    for (int i = 0; i < 6; ++i) count += (mask >> i) & 1;
+    for (int i = 0; i < kFaceDirections; ++i) count += (mask >> i) & 1;
     return count;
 }
 
@@ -36,7 +38,7 @@ struct Release {
 
 /// Marks a routed cell in a route mask (RoomRoutes.h); the low six bits are its directions.
 constexpr int kRouted = 0x40;
-constexpr int kDirectionBits = 0x3F;
+constexpr int kDirectionBits = kAllDirections;
 
 /// How much room a cell needs to end a route (RoomRoutes.h): a tenth of a cell, or the smallest
 /// excess the relaxation moves (threshold - 1) if that is more. A deformed block's interior

@@ -155,7 +155,7 @@ public:
                     ++written;
                     const Coord c(x, y, z);
                     if (changed) changed->push_back(c);
-                    if (!leaf || (c.z() & ~int(LeafT::DIM - 1)) != leaf->origin().z()) leaf = acc.touchLeaf(c);
+                    if (!leaf || blockOrigin(c).z() != leaf->origin().z()) leaf = acc.touchLeaf(c);
                     const openvdb::Index offset = LeafT::coordToOffset(c);
                     if (mDensity[i] > 0.0f) leaf->setValueOn(offset, mDensity[i]);
                     else leaf->setValueOff(offset, 0.0f);
@@ -210,7 +210,7 @@ private:
         const auto [share, rest] = releaseOf(d, e, count, overMove);
         mDensity[c] = rest > 0.0f ? rest : 0.0f;
         mFlags[c] |= kWritten;
-        for (int i = 0; i < 6; ++i) {
+        for (int i = 0; i < kFaceDirections; ++i) {
             if (!((mask >> i) & 1)) continue;
             const std::ptrdiff_t step = (i & 1 ? -1 : 1) * mStride[i / 2];
             const std::size_t n = std::size_t(std::ptrdiff_t(c) + step);

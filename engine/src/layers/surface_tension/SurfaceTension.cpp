@@ -7,6 +7,7 @@
 #include "vdbclay/layers/surface_tension/SurfaceTension.h"
 
 #include "core/TileWalk.h"
+#include "vdbclay/core/Blocks.h"
 
 #include "vdbclay/core/Errors.h"
 
@@ -37,8 +38,8 @@ using CoordSet = std::unordered_set<Coord>;
 // Bounds the giver's search cube, (2r + 1)^3 marks per thread.
 constexpr std::size_t kMaxSearchRadius = 16;
 
-const Coord kFaces[6] = {Coord(1, 0, 0), Coord(-1, 0, 0), Coord(0, 1, 0),
-                         Coord(0, -1, 0), Coord(0, 0, 1), Coord(0, 0, -1)};
+// The six face steps, Blocks.h's, held here once so that the neighbour loops read a plain array.
+const std::array<Coord, kFaceDirections> kFaces = faceSteps();
 
 void validate(const SurfaceTensionParams& p)
 {
@@ -79,11 +80,10 @@ void splitFaintTiles(FloatTree& tree, double lowDensity)
         if (double(value) < lowDensity) boxes.push_back(openvdb::CoordBBox::createCube(origin, dim));
     });
     openvdb::FloatGrid::Accessor acc(tree);
-    const int dim = int(FloatLeaf::DIM);
     for (const openvdb::CoordBBox& box : boxes)
-        for (int x = box.min().x(); x <= box.max().x(); x += dim)
-            for (int y = box.min().y(); y <= box.max().y(); y += dim)
-                for (int z = box.min().z(); z <= box.max().z(); z += dim) acc.touchLeaf(Coord(x, y, z));
+        for (int x = box.min().x(); x <= box.max().x(); x += kBlockDim)
+            for (int y = box.min().y(); y <= box.max().y(); y += kBlockDim)
+                for (int z = box.min().z(); z <= box.max().z(); z += kBlockDim) acc.touchLeaf(Coord(x, y, z));
 }
 
 /// Matter added to (> 0) or taken from (< 0) a cell.
@@ -278,7 +278,6 @@ bool isFull(const FloatLeaf& leaf, double iso)
 /// such cells within the leaf alone, found by a flood fill over its buffer.
 std::bitset<FloatLeaf::SIZE> largeWithinLeaf(const FloatLeaf& leaf, double iso, std::size_t most)
 {
-    constexpr int kDim = int(FloatLeaf::DIM);
     const float* values = leaf.buffer().data();
     std::bitset<FloatLeaf::SIZE> dense, seen, large;
     for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) dense[i] = double(values[i]) >= iso && leaf.isValueOn(i);
@@ -289,9 +288,10 @@ std::bitset<FloatLeaf::SIZE> largeWithinLeaf(const FloatLeaf& leaf, double iso, 
         component[size++] = first;
         seen[first] = true;
         for (std::size_t k = 0; k < size; ++k) {
-            const int i = component[k], x = i >> 6, y = (i >> 3) & 7, z = i & 7;
-            const int next[6] = {x + 1 < kDim ? i + 64 : -1, x > 0 ? i - 64 : -1, y + 1 < kDim ? i + 8 : -1,
-                                 y > 0 ? i - 8 : -1,         z + 1 < kDim ? i + 1 : -1, z > 0 ? i - 1 : -1};
+            const int i = component[k], x = i >> 6, y = (i >> 3) & kBlockMask, z = i & kBlockMask;
+            const int next[kFaceDirections] = {x + 1 < kBlockDim ? i + 64 : -1, x > 0 ? i - 64 : -1,
+                                               y + 1 < kBlockDim ? i + 8 : -1,  y > 0 ? i - 8 : -1,
+                                               z + 1 < kBlockDim ? i + 1 : -1,  z > 0 ? i - 1 : -1};
             for (const int n : next)
                 if (n >= 0 && dense[n] && !seen[n]) {
                     seen[n] = true;

@@ -14,6 +14,8 @@
 // The function works on grids alone, so the layer is testable without a scene.
 #pragma once
 
+#include "vdbclay/core/Blocks.h"
+
 #include <openvdb/openvdb.h>
 
 #include <array>
@@ -22,12 +24,11 @@
 
 namespace vdbclay {
 
-/// The six neighbours of a cell, in the order of the bits of a direction mask.
-constexpr std::array<std::array<int, 3>, 6> kNeighbourOffsets{
-    {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}}};
-
-/// Bit i of a direction mask allows moving matter along kNeighbourOffsets[i]: +x, -x, +y, -y, +z, -z.
-constexpr int kAllDirections = 0x3F;
+/// The six neighbours of a cell, in the order of the bits of a direction mask: Blocks.h's face
+/// directions, under the name this layer's interface has always given them. Bit i of a direction
+/// mask allows moving matter along kNeighbourOffsets[i] (+x, -x, +y, -y, +z, -z); kAllDirections
+/// (Blocks.h) allows all six.
+inline constexpr const auto& kNeighbourOffsets = kFaceOffsets;
 
 struct MassConservationParams {
     /// A cell holds excess when density > excessThreshold * capacity (§3.2.3: "a threshold a bit
