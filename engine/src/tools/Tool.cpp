@@ -378,114 +378,169 @@ Pose toIndexPose(const Pose& world, double voxelSize)
 
 PlacedTool Tool::place(const Pose& pose) const { return placeInIndexSpace(toIndexPose(pose, mVoxelSize)); }
 
-PlacedTool Tool::placeInIndexSpace(const Pose& indexPose) const
-{
-    requireValidPose(indexPose);
-    const openvdb::Mat3d& r = indexPose.rotation;
-    const detail::ToolFields& fields = *mFields;
-    const Vec3d shift = indexPose.translation; // in voxels
+namespace {
 
-    // A clay index c maps to local index R^T (c - shift), stored relative to the fields' box.
-    // Steps along the clay's axes are the rows of R, so a translation adds whole numbers only.
-    const Vec3d boxMin = fields.box.min().asVec3d();
-    bool axisAligned = true;
-    for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j) axisAligned = axisAligned && r(i, j) == (i == j ? 1.0 : 0.0);
-    const Vec3d step[3] = {Vec3d(r(0, 0), r(0, 1), r(0, 2)), Vec3d(r(1, 0), r(1, 1), r(1, 2)),
-                           Vec3d(r(2, 0), r(2, 1), r(2, 2))};
-    const auto toLocal = [&](const Vec3d& c) {
+/// A pose in index space as the maps between the clay's index space and the tool fields' local
+/// index (relative to the fields' box). A clay index c maps to local index R^T (c - shift);
+/// steps along the clay's axes are the rows of R, so a translation adds whole numbers only.
+struct IndexPoseMap {
+    IndexPoseMap(const Pose& indexPose, const detail::ToolFields& fields)
+        : r(indexPose.rotation), shift(indexPose.translation), boxMin(fields.box.min().asVec3d()),
+          step{Vec3d(r(0, 0), r(0, 1), r(0, 2)), Vec3d(r(1, 0), r(1, 1), r(1, 2)), Vec3d(r(2, 0), r(2, 1), r(2, 2))},
+          extent(double(fields.nx - 1), double(fields.ny - 1), double(fields.nz - 1))
+    {
+        for (int i = 0; i < 3; ++i)
+            for (int j = 0; j < 3; ++j) axisAligned = axisAligned && r(i, j) == (i == j ? 1.0 : 0.0);
+    }
+
+    Vec3d toLocal(const Vec3d& c) const
+    {
         const Vec3d d = c - shift;
         return d[0] * step[0] + d[1] * step[1] + d[2] * step[2] - boxMin;
-    };
-    const auto toClay = [&](const Vec3d& local) { return r * local + shift; };
+    }
+    Vec3d toClay(const Vec3d& local) const { return r * local + shift; }
+    /// The local point of the clay cell base + (x, y, z), base a local point.
+    Vec3d offsetFrom(const Vec3d& base, int x, int y, int z) const
+    {
+        return base + double(x) * step[0] + double(y) * step[1] + double(z) * step[2];
+    }
 
-    // The fields are 0 on and beyond the faces of their padded box.
-    const Vec3d extent(double(fields.nx - 1), double(fields.ny - 1), double(fields.nz - 1));
-    const auto boxOf = [](const Vec3d& lo, const Vec3d& hi, const auto& map) {
-        openvdb::BBoxd out;
-        for (int i = 0; i < 8; ++i)
-            out.expand(map(Vec3d(i & 1 ? hi[0] : lo[0], i & 2 ? hi[1] : lo[1], i & 4 ? hi[2] : lo[2])));
+    const openvdb::Mat3d& r;
+    Vec3d shift; // in voxels
+    Vec3d boxMin;
+    Vec3d step[3];
+    /// The fields are 0 on and beyond the faces of their padded box [0, extent].
+    Vec3d extent;
+    bool axisAligned = true;
+};
+
+/// The box holding the images of the corners of [lo, hi] under `map`.
+template<typename Map>
+openvdb::BBoxd mappedBox(const Vec3d& lo, const Vec3d& hi, const Map& map)
+{
+    openvdb::BBoxd out;
+    for (int i = 0; i < 8; ++i)
+        out.expand(map(Vec3d(i & 1 ? hi[0] : lo[0], i & 2 ? hi[1] : lo[1], i & 4 ? hi[2] : lo[2])));
+    return out;
+}
+
+/// The origins of the clay's blocks the posed fields may reach.
+std::vector<Coord> blocksUnderPose(const IndexPoseMap& map)
+{
+    const openvdb::BBoxd posed =
+        mappedBox(map.boxMin, map.boxMin + map.extent, [&](const Vec3d& p) { return map.toClay(p); });
+    return blockOrigins(CoordBBox(Coord::floor(posed.min()), Coord::ceil(posed.max())));
+}
+
+/// The field at the clay cell base + (x, y, z): through the lattice when the pose is
+/// unrotated (a point's coordinates are then base + (x, y, z) exactly, as the general sum
+/// gives them), else sampled at the mapped point.
+float fieldAt(const detail::ToolFields& fields, const std::vector<float>& field, const IndexPoseMap& map,
+              const std::optional<detail::AxisAlignedLattice>& lattice, const Vec3d& base, int x, int y, int z)
+{
+    return lattice ? lattice->at(field, x, y, z) : fields.sample(field, map.offsetFrom(base, x, y, z));
+}
+
+constexpr int kPadded = kBlockDim + 2; // a block and one more cell each side, for central differences
+using PaddedBlock = float[kPadded][kPadded][kPadded];
+
+/// The allowed outward directions of a tool cell from the inward distance around it (index
+/// (x, y, z) of `distance`, padded): the 60 degree rule of §3.2.2.
+int outwardDirections(const PaddedBlock& distance, int x, int y, int z)
+{
+    // Outward: down the inward distance.
+    const Vec3d outward(0.5 * (distance[x - 1][y][z] - distance[x + 1][y][z]),
+                        0.5 * (distance[x][y - 1][z] - distance[x][y + 1][z]),
+                        0.5 * (distance[x][y][z - 1] - distance[x][y][z + 1]));
+    const double length = outward.length();
+    // The field rises by about one per voxel; a slope below 1e-3 is float rounding of the
+    // samples on a flat ridge or centre, not a direction.
+    if (!(length > 1e-3)) return kAllToolDirections;
+    const Vec3d n = outward / length;
+    int bits = 0;
+    for (int a = 0; a < 3; ++a) {
+        if (n[a] > 0.5) bits |= directionBit(directionAlong(a, true));
+        if (n[a] < -0.5) bits |= directionBit(directionAlong(a, false));
+    }
+    return bits;
+}
+
+/// One block of a placed tool: its density leaf (null when the tool leaves it empty) and the
+/// allowed directions of its tool cells.
+struct PlacedBlock {
+    std::unique_ptr<FloatLeaf> density;
+    std::unique_ptr<Int32Leaf> directions;
+};
+
+/// The placed tool's block at `origin`, computed from the read-only fields alone.
+PlacedBlock placeBlock(const detail::ToolFields& fields, const IndexPoseMap& map, const Coord& origin)
+{
+    PlacedBlock out;
+    const Vec3d corner = origin.asVec3d();
+    const openvdb::BBoxd local =
+        mappedBox(corner, corner + Vec3d(kBlockDim - 1), [&](const Vec3d& p) { return map.toLocal(p); });
+    const Vec3d& extent = map.extent;
+    if (local.max()[0] <= 0.0 || local.max()[1] <= 0.0 || local.max()[2] <= 0.0 || local.min()[0] >= extent[0]
+        || local.min()[1] >= extent[1] || local.min()[2] >= extent[2])
         return out;
-    };
-    const openvdb::BBoxd posed = boxOf(boxMin, boxMin + extent, toClay);
-    const std::vector<Coord> origins =
-        blockOrigins(CoordBBox(Coord::floor(posed.min()), Coord::ceil(posed.max())));
+    const Vec3d base = map.toLocal(corner);
+    std::optional<detail::AxisAlignedLattice> lattice;
+    if (map.axisAligned) lattice.emplace(fields, base);
+    float values[kBlockCells];
+    for (int x = 0; x < kBlockDim; ++x)
+        for (int y = 0; y < kBlockDim; ++y)
+            for (int z = 0; z < kBlockDim; ++z)
+                values[blockOffset(x, y, z)] = fieldAt(fields, fields.density, map, lattice, base, x, y, z);
+    out.density = makeDensityLeaf(origin, values);
+    if (!out.density) return out;
 
-    std::vector<std::unique_ptr<FloatLeaf>> densityLeaves(origins.size());
-    std::vector<std::unique_ptr<Int32Leaf>> directionLeaves(origins.size());
-    // Each block is computed on its own from the read-only fields, so the result does not
-    // depend on how blocks are spread over threads; leaves enter the trees serially below.
-    using Range = tbb::blocked_range<std::size_t>;
-    tbb::parallel_for(Range(0, origins.size()), [&](const Range& range) {
-        constexpr int kPadded = kBlockDim + 2; // one more cell each side for central differences
-        float values[kBlockCells];
-        float distance[kPadded][kPadded][kPadded];
-        for (std::size_t b = range.begin(); b != range.end(); ++b) {
-            const Vec3d origin = origins[b].asVec3d();
-            const openvdb::BBoxd local = boxOf(origin, origin + Vec3d(kBlockDim - 1), toLocal);
-            if (local.max()[0] <= 0.0 || local.max()[1] <= 0.0 || local.max()[2] <= 0.0
-                || local.min()[0] >= extent[0] || local.min()[1] >= extent[1] || local.min()[2] >= extent[2])
-                continue;
-            const Vec3d base = toLocal(origin);
-            // Unrotated, a point's coordinates are base + (x, y, z) exactly, as the general sum gives them.
-            std::optional<detail::AxisAlignedLattice> lattice;
-            if (axisAligned) lattice.emplace(fields, base);
-            for (int x = 0; x < kBlockDim; ++x)
-                for (int y = 0; y < kBlockDim; ++y)
-                    for (int z = 0; z < kBlockDim; ++z)
-                        values[(x << 6) | (y << 3) | z] =
-                            lattice ? lattice->at(fields.density, x, y, z)
-                                    : fields.sample(fields.density, base + double(x) * step[0] + double(y) * step[1]
-                                                                        + double(z) * step[2]);
-            std::unique_ptr<FloatLeaf> densityLeaf = makeDensityLeaf(origins[b], values);
-            if (!densityLeaf) continue;
+    PaddedBlock distance;
+    for (int x = 0; x < kPadded; ++x)
+        for (int y = 0; y < kPadded; ++y)
+            for (int z = 0; z < kPadded; ++z)
+                distance[x][y][z] = fieldAt(fields, fields.distance, map, lattice, base, x - 1, y - 1, z - 1);
+    out.directions = std::make_unique<Int32Leaf>(origin, kAllToolDirections);
+    for (auto v = out.density->cbeginValueOn(); v; ++v) {
+        const int i = int(v.pos());
+        const Coord c = blockOffsetCoord(i).offsetBy(1); // in the padded block
+        out.directions->setValueOn(i, outwardDirections(distance, c.x(), c.y(), c.z()));
+    }
+    return out;
+}
 
-            for (int x = 0; x < kPadded; ++x)
-                for (int y = 0; y < kPadded; ++y)
-                    for (int z = 0; z < kPadded; ++z)
-                        distance[x][y][z] =
-                            lattice ? lattice->at(fields.distance, x - 1, y - 1, z - 1)
-                                    : fields.sample(fields.distance, base + double(x - 1) * step[0]
-                                                                         + double(y - 1) * step[1]
-                                                                         + double(z - 1) * step[2]);
-            auto directionLeaf = std::make_unique<Int32Leaf>(origins[b], kAllToolDirections);
-            for (auto v = densityLeaf->cbeginValueOn(); v; ++v) {
-                const int i = int(v.pos()), x = (i >> 6) + 1, y = ((i >> 3) & 7) + 1, z = (i & 7) + 1;
-                // Outward: down the inward distance.
-                const Vec3d outward(0.5 * (distance[x - 1][y][z] - distance[x + 1][y][z]),
-                                    0.5 * (distance[x][y - 1][z] - distance[x][y + 1][z]),
-                                    0.5 * (distance[x][y][z - 1] - distance[x][y][z + 1]));
-                const double length = outward.length();
-                // The field rises by about one per voxel; a slope below 1e-3 is float rounding of
-                // the samples on a flat ridge or centre, not a direction.
-                int bits = kAllToolDirections;
-                if (length > 1e-3) {
-                    const Vec3d n = outward / length;
-                    bits = 0;
-                    for (int a = 0; a < 3; ++a) {
-                        if (n[a] > 0.5) bits |= 1 << (2 * a);
-                        if (n[a] < -0.5) bits |= 1 << (2 * a + 1);
-                    }
-                }
-                directionLeaf->setValueOn(i, bits);
-            }
-            densityLeaves[b] = std::move(densityLeaf);
-            directionLeaves[b] = std::move(directionLeaf);
-        }
-    });
-
+/// The placed tool from its blocks, which enter the trees in the order of `blocks`.
+PlacedTool assemblePlacedTool(double voxelSize, std::vector<PlacedBlock>& blocks)
+{
     PlacedTool placed;
-    placed.density = makeDensityGrid(mVoxelSize);
+    placed.density = makeDensityGrid(voxelSize);
     placed.directions = openvdb::Int32Grid::create(kAllToolDirections);
     placed.directions->setTransform(placed.density->transform().copy());
     placed.directions->setName("tool_directions");
-    for (std::size_t b = 0; b < origins.size(); ++b) {
-        if (!densityLeaves[b]) continue;
-        densityLeaves[b]->evalActiveBoundingBox(placed.bounds, true);
-        placed.density->tree().addLeaf(densityLeaves[b].release());
-        placed.directions->tree().addLeaf(directionLeaves[b].release());
+    for (PlacedBlock& block : blocks) {
+        if (!block.density) continue;
+        block.density->evalActiveBoundingBox(placed.bounds, true);
+        placed.density->tree().addLeaf(block.density.release());
+        placed.directions->tree().addLeaf(block.directions.release());
     }
     return placed;
+}
+
+} // namespace
+
+PlacedTool Tool::placeInIndexSpace(const Pose& indexPose) const
+{
+    requireValidPose(indexPose);
+    const detail::ToolFields& fields = *mFields;
+    const IndexPoseMap map(indexPose, fields);
+    const std::vector<Coord> origins = blocksUnderPose(map);
+    std::vector<PlacedBlock> blocks(origins.size());
+    // Each block is computed on its own from the read-only fields, so the result does not
+    // depend on how blocks are spread over threads; leaves enter the trees serially after.
+    using Range = tbb::blocked_range<std::size_t>;
+    tbb::parallel_for(Range(0, origins.size()), [&](const Range& range) {
+        for (std::size_t b = range.begin(); b != range.end(); ++b) blocks[b] = placeBlock(fields, map, origins[b]);
+    });
+    return assemblePlacedTool(mVoxelSize, blocks);
 }
 
 } // namespace vdbclay
