@@ -45,6 +45,137 @@ struct DenseMassResult {
     bool converged = false;
 };
 
+namespace dense_mass {
+
+/// The cells of a dense problem and the rules that read them, as conserveMass states them.
+struct Cells {
+    const DenseRegion& box;
+    std::vector<float>& density;
+    const std::vector<float>& tool;
+    const std::vector<int>& directions;
+    const MassConservationParams& params;
+
+    double capacity(std::size_t i) const { return std::max(0.0, 1.0 - double(tool[i])); }
+    double excess(std::size_t i) const
+    {
+        const double d = density[i];
+        return d > params.excessThreshold * capacity(i) ? d - capacity(i) : 0.0;
+    }
+    /// Room: density < capacity - max(0.1, threshold - 1), a tenth of the cell free, or the
+    /// smallest excess moved.
+    bool hasRoom(std::size_t i) const
+    {
+        const double margin = std::max(0.1, params.excessThreshold - 1.0);
+        return double(density[i]) < capacity(i) - margin;
+    }
+    bool allows(std::size_t i, int b) const { return (directions[i] & directionBit(b)) != 0; }
+    /// The index of the neighbour of cell i along direction b, or none outside the box.
+    bool neighbour(std::size_t i, int b, std::size_t& j) const
+    {
+        const openvdb::Coord n = box.coord(i) + faceStep(b);
+        if (!box.contains(n)) return false;
+        j = box.index(n);
+        return true;
+    }
+};
+
+/// The route region: walks of up to routeRadius steps from the cells holding excess, in
+/// allowed directions through full cells, never into a cell under a tool; a cell with room
+/// ends a walk. region: 1 full, 2 room. Returns the room cells.
+inline std::vector<std::size_t> routeRegion(const Cells& cells, std::vector<int>& region)
+{
+    std::vector<std::size_t> level, room;
+    for (std::size_t i = 0; i < cells.box.size(); ++i)
+        if (cells.excess(i) > 0.0) {
+            region[i] = 1;
+            level.push_back(i);
+        }
+    for (int step = 0; step < cells.params.routeRadius; ++step) {
+        std::vector<std::size_t> next;
+        for (std::size_t i : level)
+            for (int b = 0; b < kFaceDirections; ++b) {
+                std::size_t j;
+                if (!cells.allows(i, b) || !cells.neighbour(i, b, j)) continue;
+                if (region[j] || cells.tool[j] > 0.0f) continue;
+                region[j] = cells.hasRoom(j) ? 2 : 1;
+                (region[j] == 2 ? room : next).push_back(j);
+            }
+        level = next;
+    }
+    return room;
+}
+
+/// The distance of each full cell of the region to the closest room cell, backwards from the
+/// room cells along the directions the cells allow (-1: room not reached).
+inline std::vector<int> roomDistances(const Cells& cells, const std::vector<int>& region,
+                                      const std::vector<std::size_t>& room)
+{
+    std::vector<int> distance(cells.box.size(), -1);
+    for (std::size_t r : room) distance[r] = 0;
+    std::vector<std::size_t> level = room;
+    for (int d = 1; !level.empty(); ++d) {
+        std::vector<std::size_t> next;
+        for (std::size_t j : level)
+            for (int b = 0; b < kFaceDirections; ++b) {
+                // Cell i, one step back along b, gives to j along b.
+                std::size_t i;
+                if (!cells.neighbour(j, oppositeDirection(b), i)) continue;
+                if (region[i] != 1 || distance[i] >= 0 || !cells.allows(i, b)) continue;
+                distance[i] = d;
+                next.push_back(i);
+            }
+        level = next;
+    }
+    return distance;
+}
+
+/// Routes (params.routeRadius > 0): each full cell's allowed directions one step closer to
+/// room; 0: not routed.
+inline std::vector<int> routes(const Cells& cells)
+{
+    std::vector<int> route(cells.box.size(), 0);
+    if (cells.params.routeRadius <= 0) return route;
+    std::vector<int> region(cells.box.size(), 0);
+    const std::vector<int> distance = roomDistances(cells, region, routeRegion(cells, region));
+    for (std::size_t i = 0; i < cells.box.size(); ++i) {
+        if (distance[i] <= 0) continue;
+        for (int b = 0; b < kFaceDirections; ++b) {
+            std::size_t j;
+            if (cells.allows(i, b) && cells.neighbour(i, b, j) && distance[j] == distance[i] - 1)
+                route[i] |= directionBit(b);
+        }
+    }
+    return route;
+}
+
+/// One pop of cell i: its excess (or min(density, 1.2 excess) with overMove) goes in equal
+/// shares to the neighbours of `mask`; each receiver now holding excess is queued.
+inline void give(Cells& cells, std::size_t i, double e, int mask, bool overMove, std::deque<std::size_t>& queue,
+                 std::vector<bool>& queued)
+{
+    int count = 0;
+    for (int b = 0; b < kFaceDirections; ++b)
+        if (mask & directionBit(b)) ++count;
+    if (count == 0) return;
+    std::vector<float>& density = cells.density;
+    const double d = density[i];
+    const double moved = overMove ? std::min(d, 1.2 * e) : e;
+    const double share = moved / count;
+    density[i] = std::max(0.0f, float(d - moved));
+    for (int b = 0; b < kFaceDirections; ++b) {
+        if (!(mask & directionBit(b))) continue;
+        std::size_t j;
+        if (!cells.neighbour(i, b, j)) throw std::out_of_range("matter reached the border of the dense box");
+        density[j] = float(double(density[j]) + share);
+        if (!queued[j] && cells.excess(j) > 0.0) {
+            queue.push_back(j);
+            queued[j] = true;
+        }
+    }
+}
+
+} // namespace dense_mass
+
 /// density, tool and directions hold one value per cell of box (tool: 0 where there is none;
 /// directions: kAllDirections where unrestricted). Throws std::out_of_range when matter would
 /// leave the box: the caller must give a box with room around the clay.
@@ -52,119 +183,30 @@ inline DenseMassResult denseConserveMass(const DenseRegion& box, std::vector<flo
                                          const std::vector<float>& tool, const std::vector<int>& directions,
                                          const MassConservationParams& params)
 {
-    auto capacity = [&](std::size_t i) { return std::max(0.0, 1.0 - double(tool[i])); };
-    auto excess = [&](std::size_t i) {
-        const double d = density[i];
-        return d > params.excessThreshold * capacity(i) ? d - capacity(i) : 0.0;
-    };
-
-    // Routes (params.routeRadius > 0): from the cells holding excess, walks of up to routeRadius
-    // steps in allowed directions through full cells, never into a cell under a tool; a cell
-    // with room (density < capacity - max(0.1, threshold - 1): a tenth of the cell free, or the
-    // smallest excess moved) ends a walk. Then the distance to the closest such room cell,
-    // backwards, and each full cell's allowed directions one step closer.
-    const double margin = std::max(0.1, params.excessThreshold - 1.0);
-    auto hasRoom = [&](std::size_t i) { return double(density[i]) < capacity(i) - margin; };
-    std::vector<int> route(box.size(), 0); // 0: not routed; else the directions to take
-    if (params.routeRadius > 0) {
-        std::vector<int> region(box.size(), 0); // 1 full, 2 room
-        std::vector<std::size_t> level, room;
-        for (std::size_t i = 0; i < box.size(); ++i)
-            if (excess(i) > 0.0) {
-                region[i] = 1;
-                level.push_back(i);
-            }
-        for (int step = 0; step < params.routeRadius; ++step) {
-            std::vector<std::size_t> next;
-            for (std::size_t i : level)
-                for (int b = 0; b < 6; ++b) {
-                    if (!(directions[i] & (1 << b))) continue;
-                    const openvdb::Coord n = box.coord(i).offsetBy(kNeighbourOffsets[b][0], kNeighbourOffsets[b][1],
-                                                                   kNeighbourOffsets[b][2]);
-                    if (!box.contains(n)) continue;
-                    const std::size_t j = box.index(n);
-                    if (region[j] || tool[j] > 0.0f) continue;
-                    region[j] = hasRoom(j) ? 2 : 1;
-                    (region[j] == 2 ? room : next).push_back(j);
-                }
-            level = next;
-        }
-        std::vector<int> distance(box.size(), -1);
-        for (std::size_t r : room) distance[r] = 0;
-        level = room;
-        for (int d = 1; !level.empty(); ++d) {
-            std::vector<std::size_t> next;
-            for (std::size_t j : level)
-                for (int b = 0; b < 6; ++b) {
-                    const openvdb::Coord c = box.coord(j).offsetBy(-kNeighbourOffsets[b][0], -kNeighbourOffsets[b][1],
-                                                                   -kNeighbourOffsets[b][2]);
-                    if (!box.contains(c)) continue;
-                    const std::size_t i = box.index(c);
-                    if (region[i] != 1 || distance[i] >= 0 || !(directions[i] & (1 << b))) continue;
-                    distance[i] = d;
-                    next.push_back(i);
-                }
-            level = next;
-        }
-        for (std::size_t i = 0; i < box.size(); ++i) {
-            if (distance[i] <= 0) continue;
-            for (int b = 0; b < 6; ++b) {
-                if (!(directions[i] & (1 << b))) continue;
-                const openvdb::Coord n =
-                    box.coord(i).offsetBy(kNeighbourOffsets[b][0], kNeighbourOffsets[b][1], kNeighbourOffsets[b][2]);
-                if (box.contains(n) && distance[box.index(n)] == distance[i] - 1) route[i] |= 1 << b;
-            }
-        }
-    }
-
+    dense_mass::Cells cells{box, density, tool, directions, params};
+    const std::vector<int> route = dense_mass::routes(cells);
     std::vector<int> routeUses(box.size(), 0);
     std::deque<std::size_t> queue;
     std::vector<bool> queued(box.size(), false);
     for (std::size_t i = 0; i < box.size(); ++i) {
-        if (excess(i) > 0.0) {
+        if (cells.excess(i) > 0.0) {
             queue.push_back(i);
             queued[i] = true;
         }
     }
-
     DenseMassResult result;
     while (!queue.empty() && result.iterations < params.maxIterations) {
         const std::size_t i = queue.front();
         queue.pop_front();
         queued[i] = false;
         ++result.iterations;
-
-        const double e = excess(i);
+        const double e = cells.excess(i);
         if (e <= 0.0) continue;
         // A routed cell gives only towards the closest room, and exactly its excess, for its
         // first 16 pops; after that, and elsewhere, the paper's rule.
         const bool routed = route[i] && routeUses[i] < 16;
         if (routed) ++routeUses[i];
-        const int mask = routed ? route[i] : directions[i];
-        const bool overMove = params.overMove && !routed;
-        int count = 0;
-        for (int b = 0; b < 6; ++b)
-            if (mask & (1 << b)) ++count;
-        if (count == 0) continue;
-
-        const double d = density[i];
-        const double moved = overMove ? std::min(d, 1.2 * e) : e;
-        const double share = moved / count;
-        density[i] = std::max(0.0f, float(d - moved));
-
-        const openvdb::Coord c = box.coord(i);
-        for (int b = 0; b < 6; ++b) {
-            if (!(mask & (1 << b))) continue;
-            const openvdb::Coord n =
-                c.offsetBy(kNeighbourOffsets[b][0], kNeighbourOffsets[b][1], kNeighbourOffsets[b][2]);
-            if (!box.contains(n)) throw std::out_of_range("matter reached the border of the dense box");
-            const std::size_t j = box.index(n);
-            density[j] = float(double(density[j]) + share);
-            if (!queued[j] && excess(j) > 0.0) {
-                queue.push_back(j);
-                queued[j] = true;
-            }
-        }
+        dense_mass::give(cells, i, e, routed ? route[i] : directions[i], params.overMove && !routed, queue, queued);
     }
     result.converged = queue.empty();
     return result;
