@@ -8,77 +8,124 @@
 #pragma once
 
 #include "core/DenseBox.h"
+#include "vdbclay/core/Blocks.h"
 
 #include <cmath>
 #include <vector>
 
 namespace vdbclay::reference {
 
+namespace dense_tension {
+
+/// The densities before a pass (every decision reads these) and the tool, over a dense box.
+struct Snapshot {
+    const DenseBox& box;
+    const std::vector<float> before;
+    const std::vector<float>& tool;
+
+    /// The density at (x, y, z), 0 outside the box.
+    double value(int x, int y, int z) const { return box.inside(x, y, z) ? double(before[box.at(x, y, z)]) : 0.0; }
+    /// The face neighbours of cell c inside the box, in the order of the face directions.
+    std::vector<std::size_t> neighbours(std::size_t c) const
+    {
+        std::vector<std::size_t> out;
+        const openvdb::Coord at = box.coords(c);
+        for (const auto& s : kFaceOffsets)
+            if (box.inside(at.x() + s[0], at.y() + s[1], at.z() + s[2]))
+                out.push_back(box.at(at.x() + s[0], at.y() + s[1], at.z() + s[2]));
+        return out;
+    }
+};
+
+/// Whether cell (x, y, z) gives: 0 < d < lowDensity, under no tool, and the magnitude of its
+/// central-difference gradient below targetGradient.
+inline bool givesAway(const Snapshot& snap, int x, int y, int z, double lowDensity, double targetGradient)
+{
+    const std::size_t c = snap.box.at(x, y, z);
+    const double d = snap.before[c];
+    if (!(d > 0.0 && d < lowDensity) || snap.tool[c] > 0.0f) return false;
+    const double gx = 0.5 * (snap.value(x + 1, y, z) - snap.value(x - 1, y, z));
+    const double gy = 0.5 * (snap.value(x, y + 1, z) - snap.value(x, y - 1, z));
+    const double gz = 0.5 * (snap.value(x, y, z + 1) - snap.value(x, y, z - 1));
+    return std::sqrt(gx * gx + gy * gy + gz * gz) < targetGradient;
+}
+
+/// The cells a faint cell c of density d gives to, and their weights: level by level through
+/// cells under no tool, until a level holds cells of the clay (>= iso), weighted by density
+/// times 1 + k^4 (k: their 6-neighbours in the clay); with none within the radius, the first
+/// level holding denser cells, weighted by density.
+/// One visited mask for all searches, reset through the list of cells each search marked:
+/// the searches stay independent and the pass costs what it visits, not a box per faint cell.
+struct SearchMarks {
+    std::vector<char> seen;
+    std::vector<std::size_t> marked;
+
+    void reset()
+    {
+        for (std::size_t m : marked) seen[m] = 0;
+        marked.clear();
+    }
+    void mark(std::size_t c)
+    {
+        seen[c] = 1;
+        marked.push_back(c);
+    }
+};
+
+inline void faintTakers(const Snapshot& snap, std::size_t c, double d, int searchRadius, double iso,
+                        SearchMarks& marks, std::vector<std::size_t>& takers, std::vector<double>& weight)
+{
+    marks.reset();
+    std::vector<std::size_t> level{c}, denser;
+    marks.mark(c);
+    for (int l = 1; l <= searchRadius && !level.empty() && takers.empty(); ++l) {
+        std::vector<std::size_t> next;
+        for (std::size_t cell : level)
+            for (std::size_t n : snap.neighbours(cell)) {
+                if (marks.seen[n] || snap.tool[n] > 0.0f) continue;
+                marks.mark(n);
+                next.push_back(n);
+            }
+        const bool hadDenser = !denser.empty();
+        for (std::size_t n : next) {
+            if (snap.before[n] >= iso) takers.push_back(n);
+            else if (snap.before[n] > d && !hadDenser) denser.push_back(n);
+        }
+        level = std::move(next);
+    }
+    for (std::size_t n : takers) {
+        const openvdb::Coord at = snap.box.coords(n);
+        int k = 0;
+        for (const auto& s : kFaceOffsets)
+            if (snap.value(at.x() + s[0], at.y() + s[1], at.z() + s[2]) >= iso) ++k;
+        weight.push_back(double(snap.before[n]) * double(1 + k * k * k * k));
+    }
+    if (takers.empty()) {
+        takers = denser;
+        for (std::size_t n : takers) weight.push_back(snap.before[n]);
+    }
+}
+
+} // namespace dense_tension
+
 /// One pass over `clay` in place; returns the number of cells that gave their matter away.
 inline std::size_t denseFaintCellPass(const DenseBox& box, std::vector<float>& clay, const std::vector<float>& tool,
                                       double lowDensity, double targetGradient, int searchRadius, double iso)
 {
-    const std::vector<float> before = clay;
-    const int steps[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
-    auto value = [&](int x, int y, int z) { return box.inside(x, y, z) ? double(before[box.at(x, y, z)]) : 0.0; };
+    const dense_tension::Snapshot snap{box, clay, tool};
     std::vector<double> received(box.size(), 0.0);
     std::vector<char> gave(box.size(), 0);
     std::size_t givers = 0;
-    // One visited mask for all searches, reset through the list of cells each search marked:
-    // the searches stay independent and the pass costs what it visits, not a box per faint cell.
-    std::vector<char> seen(box.size(), 0);
-    std::vector<std::size_t> marked;
+    dense_tension::SearchMarks marks{std::vector<char>(box.size(), 0), {}};
     for (int x = 0; x < box.nx; ++x)
         for (int y = 0; y < box.ny; ++y)
             for (int z = 0; z < box.nz; ++z) {
+                if (!dense_tension::givesAway(snap, x, y, z, lowDensity, targetGradient)) continue;
                 const std::size_t c = box.at(x, y, z);
-                const double d = before[c];
-                if (!(d > 0.0 && d < lowDensity) || tool[c] > 0.0f) continue;
-                const double gx = 0.5 * (value(x + 1, y, z) - value(x - 1, y, z));
-                const double gy = 0.5 * (value(x, y + 1, z) - value(x, y - 1, z));
-                const double gz = 0.5 * (value(x, y, z + 1) - value(x, y, z - 1));
-                if (!(std::sqrt(gx * gx + gy * gy + gz * gz) < targetGradient)) continue;
-                // Level by level through cells under no tool, until a level holds cells of the
-                // clay (>= iso); with none within the radius, the first level holding denser cells.
-                for (std::size_t m : marked) seen[m] = 0;
-                marked.clear();
-                std::vector<std::size_t> level{c}, takers, denser;
-                seen[c] = 1;
-                marked.push_back(c);
-                for (int l = 1; l <= searchRadius && !level.empty() && takers.empty(); ++l) {
-                    std::vector<std::size_t> next;
-                    for (std::size_t cell : level) {
-                        const openvdb::Coord at = box.coords(cell);
-                        const int cx = at.x(), cy = at.y(), cz = at.z();
-                        for (const auto& s : steps) {
-                            const int a = cx + s[0], b = cy + s[1], e = cz + s[2];
-                            if (!box.inside(a, b, e)) continue;
-                            const std::size_t n = box.at(a, b, e);
-                            if (seen[n] || tool[n] > 0.0f) continue;
-                            seen[n] = 1;
-                            marked.push_back(n);
-                            next.push_back(n);
-                        }
-                    }
-                    const bool hadDenser = !denser.empty();
-                    for (std::size_t n : next) {
-                        if (before[n] >= iso) takers.push_back(n);
-                        else if (before[n] > d && !hadDenser) denser.push_back(n);
-                    }
-                    level = std::move(next);
-                }
+                const double d = snap.before[c];
+                std::vector<std::size_t> takers;
                 std::vector<double> weight;
-                for (std::size_t n : takers) {
-                    const openvdb::Coord at = box.coords(n);
-                    int k = 0;
-                    for (const auto& s : steps)
-                        if (value(at.x() + s[0], at.y() + s[1], at.z() + s[2]) >= iso) ++k;
-                    weight.push_back(double(before[n]) * double(1 + k * k * k * k));
-                }
-                if (takers.empty()) {
-                    takers = denser;
-                    for (std::size_t n : takers) weight.push_back(before[n]);
-                }
+                dense_tension::faintTakers(snap, c, d, searchRadius, iso, marks, takers, weight);
                 double total = 0.0;
                 for (double w : weight) total += w;
                 if (total > 0.0) {
@@ -88,7 +135,7 @@ inline std::size_t denseFaintCellPass(const DenseBox& box, std::vector<float>& c
                 }
             }
     for (std::size_t c = 0; c < box.size(); ++c)
-        clay[c] = float((gave[c] ? 0.0 : double(before[c])) + received[c]);
+        clay[c] = float((gave[c] ? 0.0 : double(snap.before[c])) + received[c]);
     return givers;
 }
 
@@ -101,6 +148,116 @@ struct DenseCrumbStats {
     std::size_t interacting = 0;
 };
 
+namespace dense_tension {
+
+/// The 6-connected components of the cells >= iso, labelled once.
+struct Components {
+    std::vector<int> label; ///< per cell: its component, -1 below iso
+    std::vector<std::vector<std::size_t>> cells;
+};
+
+inline bool isDense(const Snapshot& snap, std::size_t c, double iso) { return double(snap.before[c]) >= iso; }
+
+inline Components labelComponents(const Snapshot& snap, double iso)
+{
+    Components out;
+    out.label.assign(snap.box.size(), -1);
+    for (std::size_t c = 0; c < snap.box.size(); ++c) {
+        if (!isDense(snap, c, iso) || out.label[c] >= 0) continue;
+        const int id = int(out.cells.size());
+        out.cells.emplace_back(1, c);
+        out.label[c] = id;
+        for (std::size_t i = 0; i < out.cells[id].size(); ++i)
+            for (std::size_t n : snap.neighbours(out.cells[id][i]))
+                if (isDense(snap, n, iso) && out.label[n] < 0) {
+                    out.label[n] = id;
+                    out.cells[id].push_back(n);
+                }
+    }
+    return out;
+}
+
+/// A crumb's eaters: the first level of the search from its cells (through cells under no
+/// tool, at most returnRadius levels) holding cells of larger pieces.
+inline std::vector<std::size_t> crumbEaters(const Snapshot& snap, const Components& pieces,
+                                            const std::vector<std::size_t>& crumb, double iso, std::size_t maxCells,
+                                            std::size_t returnRadius)
+{
+    auto large = [&](std::size_t c) { return isDense(snap, c, iso) && pieces.cells[pieces.label[c]].size() > maxCells; };
+    std::vector<char> seen(snap.box.size(), 0);
+    for (std::size_t c : crumb) seen[c] = 1;
+    std::vector<std::size_t> level = crumb, eaters;
+    for (std::size_t l = 1; l <= returnRadius && eaters.empty() && !level.empty(); ++l) {
+        std::vector<std::size_t> next;
+        for (std::size_t p : level)
+            for (std::size_t n : snap.neighbours(p)) {
+                if (seen[n] || snap.tool[n] > 0.0f) continue;
+                seen[n] = 1;
+                if (large(n)) eaters.push_back(n);
+                else next.push_back(n);
+            }
+        level = std::move(next);
+    }
+    return eaters;
+}
+
+/// A crumb's matter: its cells and its halo (the cells 0 < d < iso under no tool next to it
+/// none of whose own 6-neighbours outside the crumb is >= iso).
+inline std::vector<std::size_t> crumbMatter(const Snapshot& snap, const Components& pieces,
+                                            const std::vector<std::size_t>& crumb, int id, double iso)
+{
+    std::vector<std::size_t> matter = crumb;
+    std::vector<char> inMatter(snap.box.size(), 0);
+    for (std::size_t c : crumb) inMatter[c] = 1;
+    for (std::size_t c : crumb)
+        for (std::size_t n : snap.neighbours(c)) {
+            if (inMatter[n] || !(snap.before[n] > 0.0f) || isDense(snap, n, iso) || snap.tool[n] > 0.0f) continue;
+            bool heldElsewhere = false;
+            for (std::size_t m : snap.neighbours(n))
+                heldElsewhere = heldElsewhere || (pieces.label[m] != id && isDense(snap, m, iso));
+            if (heldElsewhere) continue;
+            inMatter[n] = 1;
+            matter.push_back(n);
+        }
+    return matter;
+}
+
+/// For the interaction count: which removed crumb each eater and each faint neighbour belongs
+/// to (-1: none yet, -2: several), and the cells each removed crumb touched.
+struct Interactions {
+    std::vector<int> eaterOf, besideOf;
+    std::vector<std::vector<std::size_t>> touchedBy;
+
+    static void note(std::vector<int>& owner, std::size_t c, int id) { owner[c] = owner[c] == -1 || owner[c] == id ? id : -2; }
+
+    void noteCrumb(const Snapshot& snap, const Components& pieces, const std::vector<std::size_t>& crumb, int id,
+                   const std::vector<std::size_t>& eaters, double iso)
+    {
+        std::vector<std::size_t> touched = eaters;
+        for (std::size_t e : eaters) note(eaterOf, e, id);
+        for (std::size_t c : crumb)
+            for (std::size_t n : snap.neighbours(c))
+                if (pieces.label[n] != id && snap.before[n] > 0.0f && !isDense(snap, n, iso)) {
+                    note(besideOf, n, id);
+                    touched.push_back(n);
+                }
+        touchedBy.push_back(std::move(touched));
+    }
+
+    std::size_t interacting() const
+    {
+        std::size_t count = 0;
+        for (const std::vector<std::size_t>& touched : touchedBy) {
+            bool shared = false;
+            for (std::size_t c : touched) shared = shared || eaterOf[c] == -2 || besideOf[c] == -2;
+            count += shared;
+        }
+        return count;
+    }
+};
+
+} // namespace dense_tension
+
 /// The crumb pass over `clay` in place. A crumb is a 6-connected component of at most maxCells
 /// cells >= iso, none under a tool. Its eaters are the cells >= iso of larger components at the
 /// first level of a breadth-first search from all its cells (through cells under no tool, at
@@ -112,89 +269,23 @@ struct DenseCrumbStats {
 inline DenseCrumbStats denseCrumbPass(const DenseBox& box, std::vector<float>& clay, const std::vector<float>& tool,
                                       double iso, std::size_t maxCells, std::size_t returnRadius, bool returnCrumbs)
 {
-    const std::vector<float> before = clay;
-    const int steps[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
-    auto dense = [&](std::size_t c) { return double(before[c]) >= iso; };
-    auto neighbours = [&](std::size_t c) {
-        std::vector<std::size_t> out;
-        const openvdb::Coord at = box.coords(c);
-        for (const auto& s : steps)
-            if (box.inside(at.x() + s[0], at.y() + s[1], at.z() + s[2]))
-                out.push_back(box.at(at.x() + s[0], at.y() + s[1], at.z() + s[2]));
-        return out;
-    };
-
-    // Label the components of the cells >= iso.
-    std::vector<int> label(box.size(), -1);
-    std::vector<std::vector<std::size_t>> components;
-    for (std::size_t c = 0; c < box.size(); ++c) {
-        if (!dense(c) || label[c] >= 0) continue;
-        const int id = int(components.size());
-        components.emplace_back(1, c);
-        label[c] = id;
-        for (std::size_t i = 0; i < components[id].size(); ++i)
-            for (std::size_t n : neighbours(components[id][i]))
-                if (dense(n) && label[n] < 0) {
-                    label[n] = id;
-                    components[id].push_back(n);
-                }
-    }
-    auto large = [&](std::size_t c) { return dense(c) && components[label[c]].size() > maxCells; };
-
+    const dense_tension::Snapshot snap{box, clay, tool};
+    const std::vector<float>& before = snap.before;
+    const dense_tension::Components pieces = dense_tension::labelComponents(snap, iso);
     DenseCrumbStats stats;
-    // For the interaction count: which removed crumb each eater and each faint neighbour belongs
-    // to (-1: none yet, -2: several).
-    std::vector<int> eaterOf(box.size(), -1), besideOf(box.size(), -1);
-    std::vector<std::vector<std::size_t>> touchedBy;
-    auto note = [](std::vector<int>& owner, std::size_t c, int id) {
-        owner[c] = owner[c] == -1 || owner[c] == id ? id : -2;
-    };
+    dense_tension::Interactions interactions{std::vector<int>(box.size(), -1), std::vector<int>(box.size(), -1), {}};
     std::vector<char> cleared(box.size(), 0);
     std::vector<double> received(box.size(), 0.0);
-    for (const std::vector<std::size_t>& crumb : components) {
+    for (const std::vector<std::size_t>& crumb : pieces.cells) {
         if (crumb.size() > maxCells) continue;
         bool held = false;
         for (std::size_t c : crumb) held = held || tool[c] > 0.0f;
         if (held) continue;
-        const int id = label[crumb.front()];
-        // Eaters: the first level of the search from the crumb holding cells of larger pieces.
-        std::vector<char> seen(box.size(), 0);
-        for (std::size_t c : crumb) seen[c] = 1;
-        std::vector<std::size_t> level = crumb, eaters;
-        for (std::size_t l = 1; l <= returnRadius && eaters.empty() && !level.empty(); ++l) {
-            std::vector<std::size_t> next;
-            for (std::size_t p : level)
-                for (std::size_t n : neighbours(p)) {
-                    if (seen[n] || tool[n] > 0.0f) continue;
-                    seen[n] = 1;
-                    if (large(n)) eaters.push_back(n);
-                    else next.push_back(n);
-                }
-            level = std::move(next);
-        }
+        const int id = pieces.label[crumb.front()];
+        const std::vector<std::size_t> eaters = dense_tension::crumbEaters(snap, pieces, crumb, iso, maxCells, returnRadius);
         if (eaters.empty()) continue;
-        // Its matter: its cells and its halo.
-        std::vector<std::size_t> matter = crumb;
-        std::vector<char> inMatter(box.size(), 0);
-        for (std::size_t c : crumb) inMatter[c] = 1;
-        for (std::size_t c : crumb)
-            for (std::size_t n : neighbours(c)) {
-                if (inMatter[n] || !(before[n] > 0.0f) || dense(n) || tool[n] > 0.0f) continue;
-                bool heldElsewhere = false;
-                for (std::size_t m : neighbours(n)) heldElsewhere = heldElsewhere || (label[m] != id && dense(m));
-                if (heldElsewhere) continue;
-                inMatter[n] = 1;
-                matter.push_back(n);
-            }
-        std::vector<std::size_t> touched = eaters;
-        for (std::size_t e : eaters) note(eaterOf, e, id);
-        for (std::size_t c : crumb)
-            for (std::size_t n : neighbours(c))
-                if (label[n] != id && before[n] > 0.0f && !dense(n)) {
-                    note(besideOf, n, id);
-                    touched.push_back(n);
-                }
-        touchedBy.push_back(std::move(touched));
+        const std::vector<std::size_t> matter = dense_tension::crumbMatter(snap, pieces, crumb, id, iso);
+        interactions.noteCrumb(snap, pieces, crumb, id, eaters, iso);
         double mass = 0.0, total = 0.0;
         for (std::size_t c : matter) {
             mass += before[c];
@@ -209,11 +300,7 @@ inline DenseCrumbStats denseCrumbPass(const DenseBox& box, std::vector<float>& c
         for (std::size_t e : eaters) received[e] += mass * before[e] / total;
         stats.massReturned += mass;
     }
-    for (const std::vector<std::size_t>& touched : touchedBy) {
-        bool shared = false;
-        for (std::size_t c : touched) shared = shared || eaterOf[c] == -2 || besideOf[c] == -2;
-        stats.interacting += shared;
-    }
+    stats.interacting = interactions.interacting();
     for (std::size_t c = 0; c < box.size(); ++c)
         clay[c] = float((cleared[c] ? 0.0 : double(before[c])) + received[c]);
     return stats;
