@@ -52,6 +52,7 @@
 #include "vdbclay/mesh/IncrementalMesher.h"
 
 #include "core/Validate.h"
+#include "vdbclay/core/Blocks.h"
 
 #include <openvdb/tools/VolumeToMesh.h>
 #include <tbb/blocked_range.h>
@@ -80,8 +81,6 @@ using FloatLeaf = FloatTree::LeafNodeType;
 /// How far (in voxels, on either side) a changed voxel reaches into the quads of a full
 /// remesh: see the top of this file.
 constexpr int kReach = 2;
-/// Leaf blocks of margin copied around a chunk: one block covers the reach.
-constexpr int kLeafDim = int(FloatLeaf::DIM);
 constexpr Index32 kUnset = std::numeric_limits<Index32>::max();
 /// A change box spanning more chunks than this is first clipped to where the clay or its
 /// surface is (edits log whole 128^3 or 4096^3 regions when they write tiles).
@@ -179,7 +178,7 @@ std::vector<Coord> IncrementalMesher::dirtyChunks(bool everything) const
         // Surface lies only where values differ between neighbours: in or beside a leaf, or on
         // the border of an active tile (a tile's inside is uniform).
         for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
-            CoordBBox box = CoordBBox::createCube(leaf->origin(), kLeafDim);
+            CoordBBox box = CoordBBox::createCube(leaf->origin(), kBlockDim);
             box.expand(kReach);
             appendChunks(box, size, chunks);
         }
@@ -307,13 +306,13 @@ RegionFill copyRegion(const FloatTree& tree, const Coord& lo, float iso, ChunkSc
     fill.inactiveMatter = !(tree.background() < iso);
     openvdb::tree::ValueAccessor<const FloatTree> acc(tree);
     const Coord hi = lo.offsetBy(dim - 1);
-    const int blockMask = ~(kLeafDim - 1);
-    for (int bx = lo.x() & blockMask; bx <= hi.x(); bx += kLeafDim) {
-        const int x0 = std::max(bx, lo.x()), x1 = std::min(bx + kLeafDim - 1, hi.x());
-        for (int by = lo.y() & blockMask; by <= hi.y(); by += kLeafDim) {
-            const int y0 = std::max(by, lo.y()), y1 = std::min(by + kLeafDim - 1, hi.y());
-            for (int bz = lo.z() & blockMask; bz <= hi.z(); bz += kLeafDim) {
-                const int z0 = std::max(bz, lo.z()), z1 = std::min(bz + kLeafDim - 1, hi.z());
+    const Coord firstBlock = blockOrigin(lo);
+    for (int bx = firstBlock.x(); bx <= hi.x(); bx += kBlockDim) {
+        const int x0 = std::max(bx, lo.x()), x1 = std::min(bx + kBlockDim - 1, hi.x());
+        for (int by = firstBlock.y(); by <= hi.y(); by += kBlockDim) {
+            const int y0 = std::max(by, lo.y()), y1 = std::min(by + kBlockDim - 1, hi.y());
+            for (int bz = firstBlock.z(); bz <= hi.z(); bz += kBlockDim) {
+                const int z0 = std::max(bz, lo.z()), z1 = std::min(bz + kBlockDim - 1, hi.z());
                 const int n = z1 - z0 + 1, pos = z0 - lo.z();
                 const Coord block(bx, by, bz);
                 if (const FloatLeaf* leaf = acc.probeConstLeaf(block)) {
@@ -354,6 +353,253 @@ RegionFill copyRegion(const FloatTree& tree, const Coord& lo, float iso, ChunkSc
     return fill;
 }
 
+/// A chunk's cells over the scratch copy of its voxels (local (x, y, z) = lo + (x, y, z)): their
+/// vertices, computed the first time a quad uses a cell, and the chunk's quads over its edges.
+/// A plain class with inline members so the edge loop calls no function through a pointer.
+class ChunkCells {
+public:
+    ChunkCells(ChunkScratch& scratch, const Coord& lo, int size, double iso, const openvdb::math::Transform& xform)
+        : mScratch(scratch), mValues(scratch.values.data()), mFirstPoint(scratch.firstPoint.data()),
+          mX(std::size_t(scratch.dim) * scratch.dim), mY(std::size_t(scratch.dim)), mLo(lo), mSize(size), mIso(iso),
+          mXform(xform)
+    {
+        scratch.touched.clear();
+        scratch.cells.clear();
+        scratch.points.clear();
+        scratch.shared.clear();
+        scratch.triangles.clear();
+    }
+
+    /// The chunk's edges, those starting at its voxels, found a row of 64 at a time from the
+    /// sign bits: an edge is crossed where its two ends differ.
+    void meshEdges()
+    {
+        for (int x = kMargin; x < kMargin + mSize; ++x)
+            for (int y = kMargin; y < kMargin + mSize; ++y)
+                for (int w = 0; w < mScratch.words; ++w) meshWord(x, y, w);
+        for (const Index32 c : mScratch.touched) mFirstPoint[c] = kUnset;
+    }
+
+private:
+    /// The edges starting at the voxels of word w of row (x, y) that lie in the chunk.
+    void meshWord(int x, int y, int w)
+    {
+        const int words = mScratch.words;
+        const std::uint64_t* r = mScratch.row(x, y);
+        const std::uint64_t* rx = mScratch.row(x + 1, y);
+        const std::uint64_t* ry = mScratch.row(x, y + 1);
+        const int first = std::max(kMargin - 64 * w, 0), last = std::min(kMargin + mSize - 64 * w, 64);
+        if (first >= last) return;
+        const std::uint64_t range =
+            (last == 64 ? ~std::uint64_t(0) : (std::uint64_t(1) << last) - 1) & ~((std::uint64_t(1) << first) - 1);
+        const std::uint64_t above = (r[w] >> 1) | (w + 1 < words ? r[w + 1] << 63 : 0);
+        const std::uint64_t crossX = (r[w] ^ rx[w]) & range, crossY = (r[w] ^ ry[w]) & range,
+                            crossZ = (r[w] ^ above) & range;
+        // A fog volume's orientation is inverted (the grid is never a level set here), so
+        // "inside" is the void side.
+        for (std::uint64_t any = crossX | crossY | crossZ; any; any &= any - 1) {
+            const int b = __builtin_ctzll(any), z = 64 * w + b;
+            const std::uint64_t m = std::uint64_t(1) << b;
+            const bool isInside = !((r[w] >> b) & 1u);
+            if (crossX & m) // cells e, e - y, e - y - z, e - z
+                addQuad(vertexOf(x, y, z, 1), vertexOf(x, y - 1, z, 5), vertexOf(x, y - 1, z - 1, 7),
+                        vertexOf(x, y, z - 1, 3), isInside);
+            if (crossY & m) // cells e, e - z, e - x - z, e - x
+                addQuad(vertexOf(x, y, z, 9), vertexOf(x, y, z - 1, 12), vertexOf(x - 1, y, z - 1, 11),
+                        vertexOf(x - 1, y, z, 10), isInside);
+            if (crossZ & m) // cells e, e - y, e - x - y, e - x
+                addQuad(vertexOf(x, y, z, 4), vertexOf(x, y - 1, z, 8), vertexOf(x - 1, y - 1, z, 6),
+                        vertexOf(x - 1, y, z, 2), !isInside);
+        }
+    }
+
+    /// A quad q0..q3 as ComputePolygons builds it (reversed when `reverse`), split into two
+    /// triangles as extractIsoSurface splits it.
+    void addQuad(Index32 q0, Index32 q1, Index32 q2, Index32 q3, bool reverse)
+    {
+        if (!reverse) {
+            mScratch.triangles.emplace_back(q3, q2, q1);
+            mScratch.triangles.emplace_back(q3, q1, q0);
+        } else {
+            mScratch.triangles.emplace_back(q0, q1, q2);
+            mScratch.triangles.emplace_back(q0, q2, q3);
+        }
+    }
+
+    /// The chunk's number of the vertex of cell (x, y, z) on `edge`. Each vertex joins the
+    /// chunk's vertices when a quad uses it, numbered in order of first use. (A cell on the
+    /// chunk's border may have a vertex only a neighbour uses.)
+    Index32 vertexOf(int x, int y, int z, int edge)
+    {
+        const std::size_t c = std::size_t(x) * mX + std::size_t(y) * mY + std::size_t(z);
+        if (mFirstPoint[c] == kUnset) addCell(c, x, y, z);
+        CellVertices& cell = mScratch.cells[mFirstPoint[c]];
+        const std::uint8_t s = cell.signs;
+        const int group = groupOf(s, edge);
+        if (cell.local[group] == kUnset) {
+            cell.local[group] = Index32(mScratch.points.size());
+            mScratch.points.push_back(cell.points[group]);
+            mScratch.shared.push_back(isShared(x, y, z, s, group));
+        }
+        return cell.local[group];
+    }
+
+    static int groupOf(std::uint8_t signs, int edge)
+    {
+        return vtm::sEdgeGroupTable[signs][0] > 1 ? vtm::sEdgeGroupTable[signs][edge] - 1 : 0;
+    }
+
+    /// The cell's corner signs after correctCellSigns: an ambiguous face is decided with the
+    /// cell across it.
+    std::uint8_t correctedSigns(int x, int y, int z) const
+    {
+        const std::uint8_t s = mScratch.signs(x, y, z);
+        bool flip = false;
+        switch (int(vtm::sAmbiguousFace[s])) {
+        case 1: flip = vtm::sAmbiguousFace[mScratch.signs(x, y, z - 1)] == 3; break;
+        case 2: flip = vtm::sAmbiguousFace[mScratch.signs(x + 1, y, z)] == 4; break;
+        case 3: flip = vtm::sAmbiguousFace[mScratch.signs(x, y, z + 1)] == 1; break;
+        case 4: flip = vtm::sAmbiguousFace[mScratch.signs(x - 1, y, z)] == 2; break;
+        case 5: flip = vtm::sAmbiguousFace[mScratch.signs(x, y - 1, z)] == 6; break;
+        case 6: flip = vtm::sAmbiguousFace[mScratch.signs(x, y + 1, z)] == 5; break;
+        default: break;
+        }
+        return flip ? std::uint8_t(~s) : s;
+    }
+
+    /// Computes the vertices of cell c = (x, y, z) as ComputePoints does (the same corner
+    /// values in double, the same corrected signs, the same functions).
+    void addCell(std::size_t c, int x, int y, int z)
+    {
+        const std::size_t X = mX, Y = mY, Z = 1;
+        const float* values = mValues;
+        std::array<double, 8> corners;
+        corners[0] = values[c];
+        corners[1] = values[c + X];
+        corners[2] = values[c + X + Z];
+        corners[3] = values[c + Z];
+        corners[4] = values[c + Y];
+        corners[5] = values[c + X + Y];
+        corners[6] = values[c + X + Y + Z];
+        corners[7] = values[c + Y + Z];
+        CellVertices cell;
+        cell.signs = correctedSigns(x, y, z);
+        std::array<openvdb::Vec3d, 4> cellPoints;
+        const std::size_t n = vtm::computeCellPoints(cellPoints, corners, cell.signs, mIso);
+        const openvdb::Vec3d ijk(mLo.x() + x, mLo.y() + y, mLo.z() + z);
+        for (std::size_t i = 0; i < n; ++i) {
+            const openvdb::Vec3d p = mXform.indexToWorld(cellPoints[i] + ijk);
+            cell.points[i] = Vec3s(float(p[0]), float(p[1]), float(p[2]));
+        }
+        mFirstPoint[c] = Index32(mScratch.cells.size());
+        mScratch.cells.push_back(cell);
+        mScratch.touched.push_back(Index32(c));
+    }
+
+    /// The vertex is used by the quads of its group's crossed edges, which belong to the chunks
+    /// holding their start voxels: it is shared when one of them lies outside. Every chunk
+    /// using it computes the same signs from the same values, so they all call it shared. Only
+    /// a cell on the chunk's first or last layer can be.
+    bool isShared(int x, int y, int z, std::uint8_t s, int group) const
+    {
+        const int at[3] = {x, y, z};
+        bool onBorder = false;
+        for (int a = 0; a < 3; ++a) onBorder = onBorder || at[a] == kMargin - 1 || at[a] == kMargin + mSize - 1;
+        if (!onBorder) return false;
+        for (int k = 1; k <= 12; ++k) {
+            if (vtm::sEdgeGroupTable[s][k] == 0 || groupOf(s, k) != group) continue;
+            for (int a = 0; a < 3; ++a) {
+                const int start = at[a] + kEdgeStart[k][a];
+                if (start < kMargin || start >= kMargin + mSize) return true;
+            }
+        }
+        return false;
+    }
+
+    ChunkScratch& mScratch;
+    const float* mValues;
+    Index32* mFirstPoint;
+    const std::size_t mX, mY; // index strides of x and y in the scratch (z: 1)
+    const Coord mLo;
+    const int mSize;
+    const double mIso;
+    const openvdb::math::Transform& mXform;
+};
+
+/// Copies the grid's blocks over the chunk at `origin` and one block around it into `tree`, as
+/// they are: leaves copied whole, a block inside a larger tile as a leaf-sized tile of the same
+/// value and state. Returns whether any of them is active.
+bool copyBlocksAround(const openvdb::FloatGrid& grid, const Coord& origin, int size, FloatTree& tree)
+{
+    auto acc = grid.getConstAccessor();
+    bool anyActive = false;
+    // One block of margin covers the reach of the chunk's quads.
+    for (int x = origin.x() - kBlockDim; x < origin.x() + size + kBlockDim; x += kBlockDim)
+        for (int y = origin.y() - kBlockDim; y < origin.y() + size + kBlockDim; y += kBlockDim)
+            for (int z = origin.z() - kBlockDim; z < origin.z() + size + kBlockDim; z += kBlockDim) {
+                const Coord c(x, y, z);
+                if (const FloatLeaf* leaf = acc.probeConstLeaf(c)) {
+                    tree.addLeaf(new FloatLeaf(*leaf));
+                    anyActive = anyActive || !leaf->isEmpty();
+                } else {
+                    float value;
+                    const bool on = acc.probeValue(c, value);
+                    if (on || value != grid.background()) tree.addTile(1, c, value, on);
+                    anyActive = anyActive || on;
+                }
+            }
+    return anyActive;
+}
+
+/// The mesher's polygons as triangles into the vertices they use (masked cells may hold
+/// vertices that only the neighbour's quads use), numbered in order of first use; reversed and
+/// split as extractIsoSurface does, so the triangles are the same too.
+void collectTriangles(openvdb::tools::VolumeToMesh& mesher, std::vector<Vec3s>& points,
+                      std::vector<Vec3I>& triangles)
+{
+    const Vec3s* all = mesher.pointList().get();
+    std::vector<Index32> local(mesher.pointListSize(), kUnset);
+    auto use = [&](Index32 p) {
+        if (local[p] == kUnset) {
+            local[p] = Index32(points.size());
+            points.push_back(all[p]);
+        }
+        return local[p];
+    };
+    const auto& pools = mesher.polygonPoolList();
+    for (std::size_t n = 0; n < mesher.polygonPoolListSize(); ++n) {
+        const openvdb::tools::PolygonPool& pool = pools[n];
+        for (std::size_t i = 0; i < pool.numTriangles(); ++i) {
+            const Vec3I& t = pool.triangle(i);
+            triangles.emplace_back(use(t[2]), use(t[1]), use(t[0]));
+        }
+        for (std::size_t i = 0; i < pool.numQuads(); ++i) {
+            const openvdb::Vec4I& q = pool.quad(i);
+            const Index32 a = use(q[3]), b = use(q[2]), c = use(q[1]), d = use(q[0]);
+            triangles.emplace_back(a, b, c);
+            triangles.emplace_back(a, c, d);
+        }
+    }
+}
+
+/// Border vertices: those of the cells of the chunk's last layer (cube [K1, K1 + 1]) and of
+/// the layer just below it (cube [K0 - 1, K0]) along some axis.
+std::vector<bool> borderVertices(const std::vector<Vec3s>& points, const openvdb::math::Transform& xform,
+                                 const Coord& origin, int size)
+{
+    std::vector<bool> shared(points.size());
+    for (std::size_t v = 0; v < points.size(); ++v) {
+        const openvdb::Vec3d q = xform.worldToIndex(openvdb::Vec3d(points[v]));
+        bool border = false;
+        for (int a = 0; a < 3 && !border; ++a) {
+            const double tol = 0.01 + 1e-6 * std::abs(q[a]);
+            border = q[a] <= origin[a] + tol || q[a] >= origin[a] + size - 1 - tol;
+        }
+        shared[v] = border;
+    }
+    return shared;
+}
+
 } // namespace
 
 IncrementalMesher::Meshed IncrementalMesher::meshChunk(const Coord& origin) const
@@ -373,136 +619,11 @@ IncrementalMesher::Meshed IncrementalMesher::meshChunk(const Coord& origin) cons
     if (!fill.anyActive) return Meshed{}; // no matter near: no surface
     // OpenVDB finds the crossed edges among those with an active end (and at active tiles'
     // borders); the clay keeps its matter active and its void at 0, so that is every crossed
-    // edge, which is what the loop below meshes. A grid given with inactive matter (a loaded
+    // edge, which is what the cell loop meshes. A grid given with inactive matter (a loaded
     // file) is meshed by OpenVDB's own code, whatever it makes of such values.
     if (fill.inactiveMatter) return meshChunkWithVolumeToMesh(origin);
 
-    const std::size_t X = std::size_t(dim) * dim, Y = std::size_t(dim), Z = 1;
-    const int words = scratch.words;
-    const float* values = scratch.values.data();
-    Index32* firstPoint = scratch.firstPoint.data();
-    scratch.touched.clear();
-    scratch.cells.clear();
-    scratch.points.clear();
-    scratch.shared.clear();
-    scratch.triangles.clear();
-    const openvdb::math::Transform& xform = grid.transform();
-    const double iso = mIso;
-    std::array<openvdb::Vec3d, 4> cellPoints;
-    std::array<double, 8> corners;
-
-    // The cell at local (x, y, z): its vertices are computed the first time a quad uses it, as
-    // ComputePoints does (the same corner values in double, the same corrected signs, the same
-    // functions); each joins the chunk's vertices when a quad uses it, numbered in order of
-    // first use. (A cell on the chunk's border may have a vertex only a neighbour uses.)
-    auto vertexOf = [&](int x, int y, int z, int edge) -> Index32 {
-        const std::size_t c = std::size_t(x) * X + std::size_t(y) * Y + std::size_t(z);
-        if (firstPoint[c] == kUnset) {
-            std::uint8_t s = scratch.signs(x, y, z);
-            // correctCellSigns: an ambiguous face is decided with the cell across it.
-            switch (int(vtm::sAmbiguousFace[s])) {
-            case 1: if (vtm::sAmbiguousFace[scratch.signs(x, y, z - 1)] == 3) s = std::uint8_t(~s); break;
-            case 2: if (vtm::sAmbiguousFace[scratch.signs(x + 1, y, z)] == 4) s = std::uint8_t(~s); break;
-            case 3: if (vtm::sAmbiguousFace[scratch.signs(x, y, z + 1)] == 1) s = std::uint8_t(~s); break;
-            case 4: if (vtm::sAmbiguousFace[scratch.signs(x - 1, y, z)] == 2) s = std::uint8_t(~s); break;
-            case 5: if (vtm::sAmbiguousFace[scratch.signs(x, y - 1, z)] == 6) s = std::uint8_t(~s); break;
-            case 6: if (vtm::sAmbiguousFace[scratch.signs(x, y + 1, z)] == 5) s = std::uint8_t(~s); break;
-            default: break;
-            }
-            corners[0] = values[c];
-            corners[1] = values[c + X];
-            corners[2] = values[c + X + Z];
-            corners[3] = values[c + Z];
-            corners[4] = values[c + Y];
-            corners[5] = values[c + X + Y];
-            corners[6] = values[c + X + Y + Z];
-            corners[7] = values[c + Y + Z];
-            CellVertices cell;
-            cell.signs = s;
-            const std::size_t n = vtm::computeCellPoints(cellPoints, corners, s, iso);
-            const openvdb::Vec3d ijk(lo.x() + x, lo.y() + y, lo.z() + z);
-            for (std::size_t i = 0; i < n; ++i) {
-                const openvdb::Vec3d p = xform.indexToWorld(cellPoints[i] + ijk);
-                cell.points[i] = Vec3s(float(p[0]), float(p[1]), float(p[2]));
-            }
-            firstPoint[c] = Index32(scratch.cells.size());
-            scratch.cells.push_back(cell);
-            scratch.touched.push_back(Index32(c));
-        }
-        CellVertices& cell = scratch.cells[firstPoint[c]];
-        const std::uint8_t s = cell.signs;
-        const int group = vtm::sEdgeGroupTable[s][0] > 1 ? vtm::sEdgeGroupTable[s][edge] - 1 : 0;
-        if (cell.local[group] == kUnset) {
-            cell.local[group] = Index32(scratch.points.size());
-            scratch.points.push_back(cell.points[group]);
-            // The vertex is used by the quads of its group's crossed edges, which belong to the
-            // chunks holding their start voxels: it is shared when one of them lies outside.
-            // Every chunk using it computes the same signs from the same values, so they all
-            // call it shared. Only a cell on the chunk's first or last layer can be.
-            const int at[3] = {x, y, z};
-            bool shared = false;
-            for (int a = 0; a < 3; ++a) shared = shared || at[a] == kMargin - 1 || at[a] == kMargin + size - 1;
-            if (shared) {
-                shared = false;
-                for (int k = 1; k <= 12 && !shared; ++k) {
-                    if (vtm::sEdgeGroupTable[s][k] == 0) continue;
-                    if ((vtm::sEdgeGroupTable[s][0] > 1 ? vtm::sEdgeGroupTable[s][k] - 1 : 0) != group) continue;
-                    for (int a = 0; a < 3; ++a) {
-                        const int start = at[a] + kEdgeStart[k][a];
-                        shared = shared || start < kMargin || start >= kMargin + size;
-                    }
-                }
-            }
-            scratch.shared.push_back(shared);
-        }
-        return cell.local[group];
-    };
-    // A quad q0..q3 as ComputePolygons builds it (reversed when `reverse`), split into two
-    // triangles as extractIsoSurface splits it.
-    auto addQuad = [&](Index32 q0, Index32 q1, Index32 q2, Index32 q3, bool reverse) {
-        if (!reverse) {
-            scratch.triangles.emplace_back(q3, q2, q1);
-            scratch.triangles.emplace_back(q3, q1, q0);
-        } else {
-            scratch.triangles.emplace_back(q0, q1, q2);
-            scratch.triangles.emplace_back(q0, q2, q3);
-        }
-    };
-
-    // The chunk's edges, those starting at its voxels, found a row of 64 at a time from the
-    // sign bits: an edge is crossed where its two ends differ. A fog volume's orientation is
-    // inverted (the grid is never a level set here), so "inside" is the void side.
-    for (int x = kMargin; x < kMargin + size; ++x)
-        for (int y = kMargin; y < kMargin + size; ++y) {
-            const std::uint64_t* r = scratch.row(x, y);
-            const std::uint64_t* rx = scratch.row(x + 1, y);
-            const std::uint64_t* ry = scratch.row(x, y + 1);
-            for (int w = 0; w < words; ++w) {
-                const int first = std::max(kMargin - 64 * w, 0), last = std::min(kMargin + size - 64 * w, 64);
-                if (first >= last) continue;
-                const std::uint64_t range =
-                    (last == 64 ? ~std::uint64_t(0) : (std::uint64_t(1) << last) - 1) & ~((std::uint64_t(1) << first) - 1);
-                const std::uint64_t above = (r[w] >> 1) | (w + 1 < words ? r[w + 1] << 63 : 0);
-                const std::uint64_t crossX = (r[w] ^ rx[w]) & range, crossY = (r[w] ^ ry[w]) & range,
-                                    crossZ = (r[w] ^ above) & range;
-                for (std::uint64_t any = crossX | crossY | crossZ; any; any &= any - 1) {
-                    const int b = __builtin_ctzll(any), z = 64 * w + b;
-                    const std::uint64_t m = std::uint64_t(1) << b;
-                    const bool isInside = !((r[w] >> b) & 1u);
-                    if (crossX & m) // cells e, e - y, e - y - z, e - z
-                        addQuad(vertexOf(x, y, z, 1), vertexOf(x, y - 1, z, 5), vertexOf(x, y - 1, z - 1, 7),
-                                vertexOf(x, y, z - 1, 3), isInside);
-                    if (crossY & m) // cells e, e - z, e - x - z, e - x
-                        addQuad(vertexOf(x, y, z, 9), vertexOf(x, y, z - 1, 12), vertexOf(x - 1, y, z - 1, 11),
-                                vertexOf(x - 1, y, z, 10), isInside);
-                    if (crossZ & m) // cells e, e - y, e - x - y, e - x
-                        addQuad(vertexOf(x, y, z, 4), vertexOf(x, y - 1, z, 8), vertexOf(x - 1, y - 1, z, 6),
-                                vertexOf(x - 1, y, z, 2), !isInside);
-                }
-            }
-        }
-    for (const Index32 c : scratch.touched) firstPoint[c] = kUnset;
-
+    ChunkCells(scratch, lo, size, mIso, grid.transform()).meshEdges();
     Meshed out;
     out.points.assign(scratch.points.begin(), scratch.points.end());
     out.shared.assign(scratch.shared.begin(), scratch.shared.end());
@@ -517,29 +638,10 @@ IncrementalMesher::Meshed IncrementalMesher::meshChunkWithVolumeToMesh(const Coo
     Meshed out;
     out.byVolumeToMesh = true;
 
-    // The grid's blocks over the chunk and one block around it, as they are: leaves copied
-    // whole, a block inside a larger tile as a leaf-sized tile of the same value and state.
     auto copy = openvdb::FloatGrid::create(grid.background());
     copy->setTransform(grid.transform().copy());
     copy->setGridClass(openvdb::GRID_FOG_VOLUME);
-    FloatTree& tree = copy->tree();
-    auto acc = grid.getConstAccessor();
-    bool anyActive = false;
-    for (int x = origin.x() - kLeafDim; x < origin.x() + size + kLeafDim; x += kLeafDim)
-        for (int y = origin.y() - kLeafDim; y < origin.y() + size + kLeafDim; y += kLeafDim)
-            for (int z = origin.z() - kLeafDim; z < origin.z() + size + kLeafDim; z += kLeafDim) {
-                const Coord c(x, y, z);
-                if (const FloatLeaf* leaf = acc.probeConstLeaf(c)) {
-                    tree.addLeaf(new FloatLeaf(*leaf));
-                    anyActive = anyActive || !leaf->isEmpty();
-                } else {
-                    float value;
-                    const bool on = acc.probeValue(c, value);
-                    if (on || value != grid.background()) tree.addTile(1, c, value, on);
-                    anyActive = anyActive || on;
-                }
-            }
-    if (!anyActive) return out; // no matter near: no surface
+    if (!copyBlocksAround(grid, origin, size, copy->tree())) return out; // no matter near: no surface
 
     auto mask = openvdb::BoolGrid::create(false);
     mask->setTransform(grid.transform().copy());
@@ -548,47 +650,8 @@ IncrementalMesher::Meshed IncrementalMesher::meshChunkWithVolumeToMesh(const Coo
     openvdb::tools::VolumeToMesh mesher(mIso, 0.0);
     mesher.setSurfaceMask(mask, false);
     mesher(*copy);
-
-    // Keep the vertices the chunk's polygons use (masked cells may hold vertices that only
-    // the neighbour's quads use), numbered in order of first use.
-    const Vec3s* points = mesher.pointList().get();
-    std::vector<Index32> local(mesher.pointListSize(), kUnset);
-    auto use = [&](Index32 p) {
-        if (local[p] == kUnset) {
-            local[p] = Index32(out.points.size());
-            out.points.push_back(points[p]);
-        }
-        return local[p];
-    };
-    const auto& pools = mesher.polygonPoolList();
-    for (std::size_t n = 0; n < mesher.polygonPoolListSize(); ++n) {
-        const openvdb::tools::PolygonPool& pool = pools[n];
-        // Reversed and split as extractIsoSurface does, so the triangles are the same too.
-        for (std::size_t i = 0; i < pool.numTriangles(); ++i) {
-            const Vec3I& t = pool.triangle(i);
-            out.triangles.emplace_back(use(t[2]), use(t[1]), use(t[0]));
-        }
-        for (std::size_t i = 0; i < pool.numQuads(); ++i) {
-            const openvdb::Vec4I& q = pool.quad(i);
-            const Index32 a = use(q[3]), b = use(q[2]), c = use(q[1]), d = use(q[0]);
-            out.triangles.emplace_back(a, b, c);
-            out.triangles.emplace_back(a, c, d);
-        }
-    }
-
-    // Border vertices: those of the cells of the chunk's last layer (cube [K1, K1 + 1]) and of
-    // the layer just below it (cube [K0 - 1, K0]) along some axis.
-    const openvdb::math::Transform& xform = grid.transform();
-    out.shared.resize(out.points.size());
-    for (std::size_t v = 0; v < out.points.size(); ++v) {
-        const openvdb::Vec3d q = xform.worldToIndex(openvdb::Vec3d(out.points[v]));
-        bool border = false;
-        for (int a = 0; a < 3 && !border; ++a) {
-            const double tol = 0.01 + 1e-6 * std::abs(q[a]);
-            border = q[a] <= origin[a] + tol || q[a] >= origin[a] + size - 1 - tol;
-        }
-        out.shared[v] = border;
-    }
+    collectTriangles(mesher, out.points, out.triangles);
+    out.shared = borderVertices(out.points, grid.transform(), origin, size);
     return out;
 }
 
