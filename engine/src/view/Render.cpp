@@ -89,22 +89,26 @@ std::vector<ScreenVertex> clipNear(const std::array<ScreenVertex, 3>& in, double
     return out;
 }
 
-Samples rasterise(const TriangleMesh& mesh, const Camera& camera, int width, int height, bool threaded)
+/// The camera's focal length in (supersampled) pixels for a picture `height` pixels high.
+double focalLength(const Camera& camera, int height)
 {
-    Samples s{width, height, std::vector<float>(std::size_t(width) * height, std::numeric_limits<float>::infinity()),
-              std::vector<Vec3d>(std::size_t(width) * height, Vec3d(0.0))};
-    if (mesh.triangles.empty()) return s;
-    const Frame f = frameOf(camera);
+    return camera.orthographic ? height / camera.orthoHeight
+                               : 0.5 * height / std::tan(0.5 * camera.fovDegrees * kPi / 180.0);
+}
 
-    // Vertex normals, area-weighted (the cross products' lengths are twice the areas), in the
-    // camera frame. Serial: the sums are then the same on any number of threads.
+/// The mesh's vertices in the camera frame, with area-weighted vertex normals (the cross
+/// products' lengths are twice the areas). Projection comes afterwards, so that clipping
+/// happens in 3D.
+std::vector<ScreenVertex> cameraVertices(const TriangleMesh& mesh, const Camera& camera, bool threaded)
+{
+    const Frame f = frameOf(camera);
+    // Serial: the sums are then the same on any number of threads.
     std::vector<Vec3d> normals(mesh.vertices.size(), Vec3d(0.0));
     for (const auto& t : mesh.triangles) {
         const Vec3d a(mesh.vertices[t[0]]), b(mesh.vertices[t[1]]), c(mesh.vertices[t[2]]);
         const Vec3d n = (b - a).cross(c - a);
         for (int k = 0; k < 3; ++k) normals[t[k]] += n;
     }
-    // Camera-frame positions; projection afterwards (so that clipping happens in 3D).
     std::vector<ScreenVertex> cam(mesh.vertices.size());
     forRows(int(mesh.vertices.size()), threaded, [&](int begin, int end) {
         for (int i = begin; i < end; ++i) {
@@ -113,22 +117,28 @@ Samples rasterise(const TriangleMesh& mesh, const Camera& camera, int width, int
             cam[i] = {d.dot(f.right), d.dot(f.up), d.dot(f.forward), Vec3d(n.dot(f.right), n.dot(f.up), n.dot(f.forward))};
         }
     });
+    return cam;
+}
+
+using ScreenTriangle = std::array<ScreenVertex, 3>;
+
+/// The screen triangles: the mesh's, those crossing the near plane replaced by their front part.
+std::vector<ScreenTriangle> screenTriangles(const TriangleMesh& mesh, const std::vector<ScreenVertex>& cam,
+                                           const Camera& camera, int width, int height)
+{
     const double distance = (camera.target - camera.position).length();
     const double near = camera.orthographic ? -std::numeric_limits<double>::infinity() : 1e-3 * distance;
-    const double focal = camera.orthographic ? height / camera.orthoHeight
-                                             : 0.5 * height / std::tan(0.5 * camera.fovDegrees * kPi / 180.0);
+    const double focal = focalLength(camera, height);
     auto project = [&](ScreenVertex v) {
         const double scale = camera.orthographic ? focal : focal / v.z;
         v.x = 0.5 * width + scale * v.x;
         v.y = 0.5 * height - scale * v.y;
         return v;
     };
-
-    // Screen triangles: the mesh's, those crossing the near plane replaced by their front part.
-    std::vector<std::array<ScreenVertex, 3>> tris;
+    std::vector<ScreenTriangle> tris;
     tris.reserve(mesh.triangles.size());
     for (const auto& t : mesh.triangles) {
-        const std::array<ScreenVertex, 3> v{cam[t[0]], cam[t[1]], cam[t[2]]};
+        const ScreenTriangle v{cam[t[0]], cam[t[1]], cam[t[2]]};
         if (v[0].z >= near && v[1].z >= near && v[2].z >= near) {
             tris.push_back({project(v[0]), project(v[1]), project(v[2])});
             continue;
@@ -137,10 +147,15 @@ Samples rasterise(const TriangleMesh& mesh, const Camera& camera, int width, int
         for (std::size_t k = 1; k + 1 < poly.size(); ++k)
             tris.push_back({project(poly[0]), project(poly[k]), project(poly[k + 1])});
     }
+    return tris;
+}
 
-    // Bands of rows, each drawing the triangles that overlap it in mesh order: every sample
-    // belongs to one band and sees the same triangles in the same order on any thread count.
-    constexpr int kBand = 16;
+/// Rows per band of the rasteriser.
+constexpr int kBand = 16;
+
+/// For each band of kBand rows, the triangles that overlap it, in mesh order.
+std::vector<std::vector<std::uint32_t>> binByBand(const std::vector<ScreenTriangle>& tris, int height)
+{
     const int bands = (height + kBand - 1) / kBand;
     std::vector<std::vector<std::uint32_t>> binned{std::size_t(bands)};
     for (std::size_t i = 0; i < tris.size(); ++i) {
@@ -152,49 +167,70 @@ Samples rasterise(const TriangleMesh& mesh, const Camera& camera, int width, int
         const int b0 = std::max(0, int(std::floor(y0)) / kBand), b1 = std::min(bands - 1, int(std::floor(y1)) / kBand);
         for (int b = b0; b <= b1; ++b) binned[std::size_t(b)].push_back(std::uint32_t(i));
     }
-    forRows(bands, threaded, [&](int bandBegin, int bandEnd) {
+    return binned;
+}
+
+/// Depth-tests one pixel centre (px, py) of a triangle of signed doubled area `area` and
+/// keeps the nearer surface in sample i.
+inline void drawSample(const ScreenTriangle& v, double area, double px, double py, bool orthographic, std::size_t i,
+                       Samples& s)
+{
+    // Barycentric weights from the edge functions, either winding.
+    double w0 = ((v[1].x - px) * (v[2].y - py) - (v[2].x - px) * (v[1].y - py)) / area;
+    double w1 = ((v[2].x - px) * (v[0].y - py) - (v[0].x - px) * (v[2].y - py)) / area;
+    double w2 = 1.0 - w0 - w1;
+    if (w0 < 0.0 || w1 < 0.0 || w2 < 0.0) return;
+    // Perspective-correct: 1/z and attribute/z are linear on the screen.
+    double z;
+    if (orthographic) {
+        z = w0 * v[0].z + w1 * v[1].z + w2 * v[2].z;
+    } else {
+        w0 /= v[0].z;
+        w1 /= v[1].z;
+        w2 /= v[2].z;
+        const double inv = w0 + w1 + w2;
+        z = 1.0 / inv;
+        w0 *= z;
+        w1 *= z;
+        w2 *= z;
+    }
+    if (!(z < s.depth[i])) return;
+    s.depth[i] = float(z);
+    s.normal[i] = w0 * v[0].normal + w1 * v[1].normal + w2 * v[2].normal;
+}
+
+/// Draws the rows [rowLo, rowHi] of one triangle into the samples.
+void drawTriangle(const ScreenTriangle& v, int rowLo, int rowHi, bool orthographic, Samples& s)
+{
+    const int width = s.width, height = s.height;
+    const double area = (v[1].x - v[0].x) * (v[2].y - v[0].y) - (v[2].x - v[0].x) * (v[1].y - v[0].y);
+    if (!(std::abs(area) > 1e-12)) return;
+    const double xl = std::clamp(std::min({v[0].x, v[1].x, v[2].x}), -1.0, double(width));
+    const double xh = std::clamp(std::max({v[0].x, v[1].x, v[2].x}), -1.0, double(width));
+    const double yl = std::clamp(std::min({v[0].y, v[1].y, v[2].y}), -1.0, double(height));
+    const double yh = std::clamp(std::max({v[0].y, v[1].y, v[2].y}), -1.0, double(height));
+    const int x0 = std::max(0, int(std::floor(xl))), x1 = std::min(width - 1, int(std::ceil(xh)));
+    const int y0 = std::max(rowLo, int(std::floor(yl))), y1 = std::min(rowHi, int(std::ceil(yh)));
+    for (int y = y0; y <= y1; ++y) {
+        const double py = y + 0.5;
+        for (int x = x0; x <= x1; ++x) drawSample(v, area, x + 0.5, py, orthographic, std::size_t(y) * width + x, s);
+    }
+}
+
+Samples rasterise(const TriangleMesh& mesh, const Camera& camera, int width, int height, bool threaded)
+{
+    Samples s{width, height, std::vector<float>(std::size_t(width) * height, std::numeric_limits<float>::infinity()),
+              std::vector<Vec3d>(std::size_t(width) * height, Vec3d(0.0))};
+    if (mesh.triangles.empty()) return s;
+    const std::vector<ScreenTriangle> tris =
+        screenTriangles(mesh, cameraVertices(mesh, camera, threaded), camera, width, height);
+    // Bands of rows, each drawing the triangles that overlap it in mesh order: every sample
+    // belongs to one band and sees the same triangles in the same order on any thread count.
+    const std::vector<std::vector<std::uint32_t>> binned = binByBand(tris, height);
+    forRows(int(binned.size()), threaded, [&](int bandBegin, int bandEnd) {
         for (int band = bandBegin; band < bandEnd; ++band) {
             const int rowLo = band * kBand, rowHi = std::min(height, rowLo + kBand) - 1;
-            for (std::uint32_t ti : binned[std::size_t(band)]) {
-                const auto& v = tris[ti];
-                const double area = (v[1].x - v[0].x) * (v[2].y - v[0].y) - (v[2].x - v[0].x) * (v[1].y - v[0].y);
-                if (!(std::abs(area) > 1e-12)) continue;
-                const double xl = std::clamp(std::min({v[0].x, v[1].x, v[2].x}), -1.0, double(width));
-                const double xh = std::clamp(std::max({v[0].x, v[1].x, v[2].x}), -1.0, double(width));
-                const double yl = std::clamp(std::min({v[0].y, v[1].y, v[2].y}), -1.0, double(height));
-                const double yh = std::clamp(std::max({v[0].y, v[1].y, v[2].y}), -1.0, double(height));
-                const int x0 = std::max(0, int(std::floor(xl))), x1 = std::min(width - 1, int(std::ceil(xh)));
-                const int y0 = std::max(rowLo, int(std::floor(yl))), y1 = std::min(rowHi, int(std::ceil(yh)));
-                for (int y = y0; y <= y1; ++y) {
-                    const double py = y + 0.5;
-                    for (int x = x0; x <= x1; ++x) {
-                        const double px = x + 0.5;
-                        // Barycentric weights from the edge functions, either winding.
-                        double w0 = ((v[1].x - px) * (v[2].y - py) - (v[2].x - px) * (v[1].y - py)) / area;
-                        double w1 = ((v[2].x - px) * (v[0].y - py) - (v[0].x - px) * (v[2].y - py)) / area;
-                        double w2 = 1.0 - w0 - w1;
-                        if (w0 < 0.0 || w1 < 0.0 || w2 < 0.0) continue;
-                        // Perspective-correct: 1/z and attribute/z are linear on the screen.
-                        double z;
-                        if (camera.orthographic) {
-                            z = w0 * v[0].z + w1 * v[1].z + w2 * v[2].z;
-                        } else {
-                            w0 /= v[0].z;
-                            w1 /= v[1].z;
-                            w2 /= v[2].z;
-                            const double inv = w0 + w1 + w2;
-                            z = 1.0 / inv;
-                            w0 *= z;
-                            w1 *= z;
-                            w2 *= z;
-                        }
-                        const std::size_t i = std::size_t(y) * width + x;
-                        if (!(z < s.depth[i])) continue;
-                        s.depth[i] = float(z);
-                        s.normal[i] = w0 * v[0].normal + w1 * v[1].normal + w2 * v[2].normal;
-                    }
-                }
-            }
+            for (std::uint32_t ti : binned[std::size_t(band)]) drawTriangle(tris[ti], rowLo, rowHi, camera.orthographic, s);
         }
     });
     return s;
@@ -202,65 +238,81 @@ Samples rasterise(const TriangleMesh& mesh, const Camera& camera, int width, int
 
 std::uint8_t toByte(double v) { return std::uint8_t(std::lround(std::clamp(v, 0.0, 1.0) * 255.0)); }
 
-/// Shades the samples and averages each ss x ss block into a pixel.
-Image shade(const Samples& s, const Camera& camera, const RenderSettings& settings)
-{
-    const int ss = settings.supersample, W = s.width, H = s.height;
-    const double focal = camera.orthographic ? H / camera.orthoHeight
-                                             : 0.5 * H / std::tan(0.5 * camera.fovDegrees * kPi / 180.0);
-    // A sample's camera-frame position, for the crease term.
-    auto position = [&](int x, int y, double z) {
-        const double sx = (x + 0.5 - 0.5 * W), sy = (0.5 * H - (y + 0.5));
-        return camera.orthographic ? Vec3d(sx / focal, sy / focal, z) : Vec3d(sx * z / focal, sy * z / focal, z);
-    };
+/// The shading of the samples of one picture: lights, crease term and the camera-frame
+/// positions the crease term compares.
+class Shader {
+public:
+    Shader(const Samples& s, const Camera& camera, const RenderSettings& settings)
+        : mS(s), mCamera(camera), mSettings(settings), mFocal(focalLength(camera, s.height))
+    {
+    }
+
+    /// The colour of sample (x, y), which holds a surface.
+    Vec3d colour(int x, int y) const
+    {
+        const std::size_t i = std::size_t(y) * mS.width + x;
+        Vec3d n = mS.normal[i].unitSafe();
+        if (n[2] > 0.0) n = -n; // drawn from both sides: the normal faces the camera
+        const double occlusion = mSettings.crease > 0.0 ? creaseOcclusion(x, y, n) : 0.0;
+        const double lambert = std::max(0.0, -n.dot(mKey)) * 0.75 + std::max(0.0, -n.dot(mFill)) * 0.25;
+        // A little specular from the key light (Blinn), so round and flat parts differ.
+        const Vec3d half = (-mKey + Vec3d(0.0, 0.0, -1.0)).unitSafe();
+        const double c1 = std::max(0.0, n.dot(half)), c3 = c1 * c1 * c1, c6 = c3 * c3, c12 = c6 * c6;
+        const double specular = 0.12 * c12 * c12; // exponent 24, without pow in the hot loop
+        const double light = (mSettings.ambient + (1.0 - mSettings.ambient) * lambert)
+                             * (1.0 - mSettings.crease * occlusion);
+        return mSettings.colour * light + Vec3d(specular);
+    }
+
+private:
+    /// A sample's camera-frame position, for the crease term.
+    Vec3d position(int x, int y, double z) const
+    {
+        const double sx = (x + 0.5 - 0.5 * mS.width), sy = (0.5 * mS.height - (y + 0.5));
+        return mCamera.orthographic ? Vec3d(sx / mFocal, sy / mFocal, z) : Vec3d(sx * z / mFocal, sy * z / mFocal, z);
+    }
+
+    /// Crease term: neighbours at a few pixels that rise above the sample's tangent plane
+    /// occlude it (a fold, a print); on a convex surface they fall below and nothing darkens.
+    double creaseOcclusion(int x, int y, const Vec3d& n) const
+    {
+        static const int kOffsets[8][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}, {1, 1}, {-1, -1}, {1, -1}, {-1, 1}};
+        const int W = mS.width, H = mS.height, radius = 3 * mSettings.supersample;
+        const Vec3d p = position(x, y, mS.depth[std::size_t(y) * W + x]);
+        double occlusion = 0.0;
+        for (const auto& o : kOffsets) {
+            const int nx = x + o[0] * radius, ny = y + o[1] * radius;
+            if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
+            const float nz = mS.depth[std::size_t(ny) * W + nx];
+            if (!std::isfinite(nz)) continue;
+            const Vec3d d = position(nx, ny, nz) - p;
+            const double len = d.length();
+            if (len <= 0.0) continue;
+            // Rising above the tangent plane, fading with distance beyond the radius.
+            const double rise = std::max(0.0, n.dot(d) / len - 0.15);
+            const double reach = (p[2] / mFocal) * radius * 4.0; // world size of 4 radii
+            occlusion += rise * (mCamera.orthographic ? 1.0 : std::min(1.0, reach / len));
+        }
+        return std::min(1.0, occlusion / 8.0 * 2.0);
+    }
+
     // Lights fixed to the camera (right, up, forward): a key from the upper left, a dim fill
     // from the right, so that the form reads from any side the camera turns to.
     // Directions the light travels (into the picture): n . -key is the Lambert term.
-    const Vec3d key = Vec3d(0.5, -0.6, 0.62).unitSafe(), fill = Vec3d(-0.7, 0.1, 0.7).unitSafe();
-    std::vector<Vec3d> colour(std::size_t(W) * H, settings.background);
-    forRows(H, settings.threaded, [&](int begin, int end) {
-        // Crease term: neighbours at a few pixels that rise above the sample's tangent plane
-        // occlude it (a fold, a print); on a convex surface they fall below and nothing darkens.
-        static const int kOffsets[8][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}, {1, 1}, {-1, -1}, {1, -1}, {-1, 1}};
-        const int radius = 3 * ss;
-        for (int y = begin; y < end; ++y) {
-            for (int x = 0; x < W; ++x) {
-                const std::size_t i = std::size_t(y) * W + x;
-                if (!std::isfinite(s.depth[i])) continue;
-                Vec3d n = s.normal[i].unitSafe();
-                if (n[2] > 0.0) n = -n; // drawn from both sides: the normal faces the camera
-                const Vec3d p = position(x, y, s.depth[i]);
-                double occlusion = 0.0;
-                if (settings.crease > 0.0) {
-                    for (const auto& o : kOffsets) {
-                        const int nx = x + o[0] * radius, ny = y + o[1] * radius;
-                        if (nx < 0 || ny < 0 || nx >= W || ny >= H) continue;
-                        const float nz = s.depth[std::size_t(ny) * W + nx];
-                        if (!std::isfinite(nz)) continue;
-                        const Vec3d d = position(nx, ny, nz) - p;
-                        const double len = d.length();
-                        if (len <= 0.0) continue;
-                        // Rising above the tangent plane, fading with distance beyond the radius.
-                        const double rise = std::max(0.0, n.dot(d) / len - 0.15);
-                        const double reach = (p[2] / focal) * radius * 4.0; // world size of 4 radii
-                        occlusion += rise * (camera.orthographic ? 1.0 : std::min(1.0, reach / len));
-                    }
-                    occlusion = std::min(1.0, occlusion / 8.0 * 2.0);
-                }
-                const double lambert = std::max(0.0, -n.dot(key)) * 0.75 + std::max(0.0, -n.dot(fill)) * 0.25;
-                // A little specular from the key light (Blinn), so round and flat parts differ.
-                const Vec3d half = (-key + Vec3d(0.0, 0.0, -1.0)).unitSafe();
-                const double c1 = std::max(0.0, n.dot(half)), c3 = c1 * c1 * c1, c6 = c3 * c3, c12 = c6 * c6;
-                const double specular = 0.12 * c12 * c12; // exponent 24, without pow in the hot loop
-                const double light = (settings.ambient + (1.0 - settings.ambient) * lambert)
-                                     * (1.0 - settings.crease * occlusion);
-                colour[i] = settings.colour * light + Vec3d(specular);
-            }
-        }
-    });
+    const Vec3d mKey = Vec3d(0.5, -0.6, 0.62).unitSafe(), mFill = Vec3d(-0.7, 0.1, 0.7).unitSafe();
+    const Samples& mS;
+    const Camera& mCamera;
+    const RenderSettings& mSettings;
+    double mFocal;
+};
+
+/// Averages each ss x ss block of sample colours into a pixel, with its coverage and depth.
+Image downsample(const Samples& s, const std::vector<Vec3d>& colour, const RenderSettings& settings)
+{
+    const int ss = settings.supersample, W = s.width;
     Image image;
     image.width = W / ss;
-    image.height = H / ss;
+    image.height = s.height / ss;
     const std::size_t pixels = std::size_t(image.width) * image.height;
     image.rgb.resize(pixels * 3);
     image.alpha.resize(pixels);
@@ -290,6 +342,22 @@ Image shade(const Samples& s, const Camera& camera, const RenderSettings& settin
         }
     });
     return image;
+}
+
+/// Shades the samples and averages each ss x ss block into a pixel.
+Image shade(const Samples& s, const Camera& camera, const RenderSettings& settings)
+{
+    const int W = s.width, H = s.height;
+    const Shader shader(s, camera, settings);
+    std::vector<Vec3d> colour(std::size_t(W) * H, settings.background);
+    forRows(H, settings.threaded, [&](int begin, int end) {
+        for (int y = begin; y < end; ++y)
+            for (int x = 0; x < W; ++x) {
+                const std::size_t i = std::size_t(y) * W + x;
+                if (std::isfinite(s.depth[i])) colour[i] = shader.colour(x, y);
+            }
+    });
+    return downsample(s, colour, settings);
 }
 
 // --- Byte helpers -----------------------------------------------------------------------------
@@ -549,7 +617,10 @@ void savePng(const Image& image, const std::string& path, bool withAlpha)
 
 // --- GIF --------------------------------------------------------------------------------------
 
-std::string encodeGif(const std::vector<Image>& frames, int delayCentiseconds)
+namespace {
+
+/// Throws InvalidArgument unless the frames and delay make a GIF.
+void requireGifFrames(const std::vector<Image>& frames, int delayCentiseconds)
 {
     if (frames.empty()) throw InvalidArgument("a GIF needs at least one frame");
     if (delayCentiseconds < 0 || delayCentiseconds > 65535)
@@ -562,78 +633,116 @@ std::string encodeGif(const std::vector<Image>& frames, int delayCentiseconds)
                                   + std::to_string(f.height));
         if (f.width > 65535 || f.height > 65535) throw InvalidArgument("GIF frames are at most 65535 pixels a side");
     }
-    // The palette: the 256 most used colours at 5 bits a channel (each the mean of the colours
-    // it stands for). Shaded clay is one hue in many brightnesses: a few hundred such colours.
-    auto key = [](const std::uint8_t* p) { return (p[0] >> 3) << 10 | (p[1] >> 3) << 5 | (p[2] >> 3); };
-    std::vector<std::uint64_t> count(32768, 0);
-    std::vector<std::array<std::uint64_t, 3>> sum(32768, {0, 0, 0});
-    for (const Image& f : frames) {
-        for (std::size_t i = 0; i < f.rgb.size(); i += 3) {
-            const int k = key(&f.rgb[i]);
-            ++count[std::size_t(k)];
-            for (int c = 0; c < 3; ++c) sum[std::size_t(k)][c] += f.rgb[i + c];
-        }
-    }
-    std::vector<int> used;
-    for (int k = 0; k < 32768; ++k)
-        if (count[std::size_t(k)] > 0) used.push_back(k);
-    // Most used first; ties by key, so the palette does not depend on the sort's algorithm.
-    std::sort(used.begin(), used.end(), [&](int a, int b) {
-        return count[std::size_t(a)] != count[std::size_t(b)] ? count[std::size_t(a)] > count[std::size_t(b)] : a < b;
-    });
-    if (used.size() > 256) used.resize(256);
-    std::vector<std::array<int, 3>> palette;
-    for (int k : used) {
-        std::array<int, 3> rgb;
-        for (int c = 0; c < 3; ++c) rgb[c] = int(sum[std::size_t(k)][c] / count[std::size_t(k)]);
-        palette.push_back(rgb);
-    }
-    std::vector<std::int16_t> nearest(32768, -1); // per 5-bit colour, filled on first use
-    auto indexOf = [&](const std::uint8_t* p) {
-        const int k = key(p);
-        if (nearest[std::size_t(k)] < 0) {
-            int best = 0;
-            long bestDistance = std::numeric_limits<long>::max();
-            for (std::size_t e = 0; e < palette.size(); ++e) {
-                long d = 0;
-                for (int c = 0; c < 3; ++c) {
-                    const long diff = long(p[c]) - palette[e][c];
-                    d += diff * diff;
-                }
-                if (d < bestDistance) {
-                    bestDistance = d;
-                    best = int(e);
-                }
-            }
-            nearest[std::size_t(k)] = std::int16_t(best);
-        }
-        return std::uint8_t(nearest[std::size_t(k)]);
-    };
+}
 
-    std::string gif = "GIF89a";
-    putLittleEndian16(gif, frames[0].width);
-    putLittleEndian16(gif, frames[0].height);
+/// One 256-colour palette for all frames and the palette entry of each colour. The palette:
+/// the 256 most used colours at 5 bits a channel (each the mean of the colours it stands for).
+/// Shaded clay is one hue in many brightnesses: a few hundred such colours.
+class GifPalette {
+public:
+    explicit GifPalette(const std::vector<Image>& frames)
+    {
+        std::vector<std::uint64_t> count(kColours, 0);
+        std::vector<std::array<std::uint64_t, 3>> sum(kColours, {0, 0, 0});
+        for (const Image& f : frames) {
+            for (std::size_t i = 0; i < f.rgb.size(); i += 3) {
+                const int k = key(&f.rgb[i]);
+                ++count[std::size_t(k)];
+                for (int c = 0; c < 3; ++c) sum[std::size_t(k)][c] += f.rgb[i + c];
+            }
+        }
+        std::vector<int> used;
+        for (int k = 0; k < kColours; ++k)
+            if (count[std::size_t(k)] > 0) used.push_back(k);
+        // Most used first; ties by key, so the palette does not depend on the sort's algorithm.
+        std::sort(used.begin(), used.end(), [&](int a, int b) {
+            return count[std::size_t(a)] != count[std::size_t(b)] ? count[std::size_t(a)] > count[std::size_t(b)] : a < b;
+        });
+        if (used.size() > 256) used.resize(256);
+        for (int k : used) {
+            std::array<int, 3> rgb;
+            for (int c = 0; c < 3; ++c) rgb[c] = int(sum[std::size_t(k)][c] / count[std::size_t(k)]);
+            mEntries.push_back(rgb);
+        }
+    }
+
+    const std::vector<std::array<int, 3>>& entries() const { return mEntries; }
+
+    /// The entry nearest the colour at p, found once per 5-bit colour.
+    std::uint8_t indexOf(const std::uint8_t* p)
+    {
+        const int k = key(p);
+        if (mNearest[std::size_t(k)] < 0) mNearest[std::size_t(k)] = std::int16_t(nearestEntry(p));
+        return std::uint8_t(mNearest[std::size_t(k)]);
+    }
+
+private:
+    static constexpr int kColours = 32768; // 5 bits a channel
+    static int key(const std::uint8_t* p) { return (p[0] >> 3) << 10 | (p[1] >> 3) << 5 | (p[2] >> 3); }
+
+    int nearestEntry(const std::uint8_t* p) const
+    {
+        int best = 0;
+        long bestDistance = std::numeric_limits<long>::max();
+        for (std::size_t e = 0; e < mEntries.size(); ++e) {
+            long d = 0;
+            for (int c = 0; c < 3; ++c) {
+                const long diff = long(p[c]) - mEntries[e][c];
+                d += diff * diff;
+            }
+            if (d < bestDistance) {
+                bestDistance = d;
+                best = int(e);
+            }
+        }
+        return best;
+    }
+
+    std::vector<std::array<int, 3>> mEntries;
+    std::vector<std::int16_t> mNearest = std::vector<std::int16_t>(kColours, -1); // -1: not looked up yet
+};
+
+/// The GIF89a header: the screen, the global colour table, endless looping.
+void putGifHeader(std::string& gif, int width, int height, const GifPalette& palette)
+{
+    putLittleEndian16(gif, width);
+    putLittleEndian16(gif, height);
     gif += char(0xF7); // a global colour table of 256 entries, 8 bits of colour resolution
     gif += char(0);    // background colour index
     gif += char(0);    // square pixels
+    const auto& entries = palette.entries();
     for (int e = 0; e < 256; ++e)
-        for (int c = 0; c < 3; ++c) gif += char(e < int(palette.size()) ? palette[std::size_t(e)][c] : 0);
+        for (int c = 0; c < 3; ++c) gif += char(e < int(entries.size()) ? entries[std::size_t(e)][c] : 0);
     // NETSCAPE2.0: loop for ever.
     gif += std::string("\x21\xFF\x0BNETSCAPE2.0\x03\x01\x00\x00\x00", 19);
-    for (const Image& f : frames) {
-        gif += std::string("\x21\xF9\x04\x04", 4); // graphic control: keep the frame, no transparency
-        putLittleEndian16(gif, delayCentiseconds);
-        gif += std::string("\x00\x00", 2);
-        gif += char(0x2C); // image descriptor: the whole screen, no local table
-        putLittleEndian16(gif, 0);
-        putLittleEndian16(gif, 0);
-        putLittleEndian16(gif, f.width);
-        putLittleEndian16(gif, f.height);
-        gif += char(0);
-        std::vector<std::uint8_t> indices(std::size_t(f.width) * f.height);
-        for (std::size_t i = 0; i < indices.size(); ++i) indices[i] = indexOf(&f.rgb[i * 3]);
-        LzwWriter(gif).encode(indices);
-    }
+}
+
+/// One frame: its delay, the whole screen, its pixels as palette indices.
+void putGifFrame(std::string& gif, const Image& f, int delayCentiseconds, GifPalette& palette)
+{
+    gif += std::string("\x21\xF9\x04\x04", 4); // graphic control: keep the frame, no transparency
+    putLittleEndian16(gif, delayCentiseconds);
+    gif += std::string("\x00\x00", 2);
+    gif += char(0x2C); // image descriptor: the whole screen, no local table
+    putLittleEndian16(gif, 0);
+    putLittleEndian16(gif, 0);
+    putLittleEndian16(gif, f.width);
+    putLittleEndian16(gif, f.height);
+    gif += char(0);
+    std::vector<std::uint8_t> indices(std::size_t(f.width) * f.height);
+    for (std::size_t i = 0; i < indices.size(); ++i) indices[i] = palette.indexOf(&f.rgb[i * 3]);
+    LzwWriter(gif).encode(indices);
+}
+
+} // namespace
+
+std::string encodeGif(const std::vector<Image>& frames, int delayCentiseconds)
+{
+    requireGifFrames(frames, delayCentiseconds);
+    GifPalette palette(frames);
+    std::string gif = "GIF89a";
+    putGifHeader(gif, frames[0].width, frames[0].height, palette);
+    for (const Image& f : frames) putGifFrame(gif, f, delayCentiseconds, palette);
     gif += char(0x3B);
     return gif;
 }
