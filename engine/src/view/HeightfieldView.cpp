@@ -23,11 +23,12 @@ using Accessor = openvdb::FloatGrid::ConstAccessor;
 using Leaf = openvdb::FloatTree::LeafNodeType;
 
 // Edge lengths (voxels) of the tree's levels: a value found at depth d of the tree (as
-// ValueAccessor::getValueDepth counts it) is uniform over a block of kBlockDim[d + 1] cells.
+// ValueAccessor::getValueDepth counts it) is uniform over a node of kNodeDim[d + 1] cells.
+// (Not Blocks.h's kBlockDim, the leaf level alone.)
 using RootChild = openvdb::FloatTree::RootNodeType::ChildNodeType; // 4096^3
 using InternalChild = RootChild::ChildNodeType;                    // 128^3
-constexpr int kBlockDim[5] = {int(RootChild::DIM), int(RootChild::DIM), int(InternalChild::DIM), int(Leaf::DIM),
-                              1};
+constexpr int kNodeDim[5] = {int(RootChild::DIM), int(RootChild::DIM), int(InternalChild::DIM), int(Leaf::DIM),
+                             1};
 
 double elapsedMs(std::chrono::steady_clock::time_point since)
 {
@@ -82,7 +83,7 @@ struct Row {
             } else {
                 ++reads;
                 if (acc.getValue(c) >= iso) return t;
-                t += remainingInBlock(a, kBlockDim[acc.getValueDepth(c) + 1]);
+                t += remainingInBlock(a, kNodeDim[acc.getValueDepth(c) + 1]);
             }
         }
         return -1;
@@ -279,16 +280,15 @@ HeightfieldStats HeightfieldView::rebuild()
     return stats;
 }
 
-HeightfieldStats HeightfieldView::update()
-{
-    const auto started = std::chrono::steady_clock::now();
-    if (!mScanned || mLog->everything()) {
-        // A replaced clay may lie anywhere: the domain starts again from its bounds.
-        mDomain = CoordBBox();
-        return rebuild();
-    }
+/// For each row some box crosses, the hull along the row of the boxes crossing it. A hull may
+/// cover unchanged cells, which only costs reads.
+struct HeightfieldView::RowChanges {
+    std::vector<std::int32_t> lo, hi; // per row; hi < 0: untouched
+    std::vector<std::size_t> touched; // the touched rows, in increasing order
+};
 
-    const std::vector<CoordBBox>& boxes = mLog->boxes();
+CoordBBox HeightfieldView::domainAfter(const std::vector<CoordBBox>& boxes) const
+{
     // Matter can only have reached the domain's rim inside a box that reaches it; then the
     // clay's bounds decide whether the domain must grow (and every row be scanned again).
     CoordBBox inner = mDomain;
@@ -296,38 +296,22 @@ HeightfieldStats HeightfieldView::update()
     const bool reachesRim = std::any_of(boxes.begin(), boxes.end(), [&](const CoordBBox& b) {
         return inner.empty() || !inner.isInside(b);
     });
-    if (reachesRim) {
-        const CoordBBox domain = domainHolding(activeBounds(mClay.grid().tree()));
-        if (domain != mDomain) {
-            HeightfieldStats stats = fullScan(domain);
-            stats.boxes = boxes.size();
-            stats.milliseconds = elapsedMs(started);
-            return stats;
-        }
-    }
+    return reachesRim ? domainHolding(activeBounds(mClay.grid().tree())) : mDomain;
+}
 
-    HeightfieldStats stats;
-    stats.rows = mFirst.size();
-    stats.boxes = boxes.size();
-    if (mFirst.empty()) {
-        mLog->clear();
-        stats.milliseconds = elapsedMs(started);
-        return stats;
-    }
-
-    // The changed stretch of each row: the hull along the row of the boxes crossing it. A hull
-    // may cover unchanged cells, which only costs reads.
+HeightfieldView::RowChanges HeightfieldView::rowChanges(const std::vector<CoordBBox>& boxes) const
+{
     const std::size_t rows = mFirst.size();
-    std::vector<std::int32_t> changedLo(rows, std::numeric_limits<std::int32_t>::max());
-    std::vector<std::int32_t> changedHi(rows, -1);
-    std::vector<std::size_t> touched;
+    RowChanges changes;
+    changes.lo.assign(rows, std::numeric_limits<std::int32_t>::max());
+    changes.hi.assign(rows, -1);
     const Coord& lo = mDomain.min();
     const Coord& hi = mDomain.max();
+    const int r = mRightIndex, u = mUpIndex, a = mAxisIndex;
     for (const CoordBBox& box : boxes) {
         CoordBBox b = box;
         b.intersect(mDomain);
         if (b.empty()) continue;
-        const int r = mRightIndex, u = mUpIndex, a = mAxisIndex;
         const int px0 = mRightSign > 0 ? b.min()[r] - lo[r] : hi[r] - b.max()[r];
         const int px1 = mRightSign > 0 ? b.max()[r] - lo[r] : hi[r] - b.min()[r];
         const int py0 = hi[u] - b.max()[u], py1 = hi[u] - b.min()[u];
@@ -336,21 +320,62 @@ HeightfieldStats HeightfieldView::update()
         for (int py = py0; py <= py1; ++py) {
             for (int px = px0; px <= px1; ++px) {
                 const std::size_t i = std::size_t(py) * mWidth + px;
-                if (changedHi[i] < 0) touched.push_back(i);
-                changedLo[i] = std::min(changedLo[i], t0);
-                changedHi[i] = std::max(changedHi[i], t1);
+                if (changes.hi[i] < 0) changes.touched.push_back(i);
+                changes.lo[i] = std::min(changes.lo[i], t0);
+                changes.hi[i] = std::max(changes.hi[i], t1);
             }
         }
     }
-    std::sort(touched.begin(), touched.end());
-    stats.rowsTouched = touched.size();
+    std::sort(changes.touched.begin(), changes.touched.end());
+    return changes;
+}
 
+namespace {
+
+/// §4.3 on one row of n cells whose cached first node is `first` and whose cells [c0, c1]
+/// changed, c0 <= first: the row's new first node (n: none). `searched` tells whether the
+/// search between znear and zfar ran.
+int firstNodeAfterEvents(const Row& row, int first, int c0, int c1, int n, bool& searched)
+{
+    // The cache between updates: znear = zfar = the first node; every cell before znear is
+    // below iso and the one at zfar is at or above it (when zfar < n).
+    int znear = first, zfar = first;
+    bool zfarAbove = first < n;
+    // Event 1: a changed cell closer than znear reached iso -- the first such one is the new
+    // closest cell (cells before it are unchanged, hence below, or checked below).
+    int risen = c0 < znear ? row.firstAtOrAbove(c0, std::min(c1, znear - 1)) : -1;
+    if (risen >= 0) {
+        znear = zfar = risen;
+        zfarAbove = true;
+    } else if (first < n && c0 <= first && first <= c1 && row.value(first) < row.iso) {
+        // Event 3: the cell at zfar fell below iso. Cells up to it are now below; a changed
+        // cell further on that reached iso is the new zfar (event 2), otherwise zfar goes to
+        // the row's last cell.
+        znear = first + 1;
+        const int rose = row.firstAtOrAbove(first + 1, std::min(c1, n - 1));
+        zfar = rose >= 0 ? rose : n - 1;
+        zfarAbove = rose >= 0;
+    }
+    // The search between znear and zfar; then both reset to the node found.
+    searched = false;
+    if (znear == first && zfar == first) return first;
+    if (zfarAbove && znear == zfar) return zfar;
+    searched = true;
+    const int found = znear <= zfar ? row.firstAtOrAbove(znear, zfar) : -1;
+    return found >= 0 ? found : n;
+}
+
+} // namespace
+
+void HeightfieldView::updateRows(const RowChanges& changes, HeightfieldStats& stats)
+{
     const float iso = float(mClay.iso());
     const double h = mClay.voxelSize();
     const auto& grid = mClay.grid();
     const int n = mLength;
     std::atomic<std::uint64_t> reads{0};
     std::atomic<std::size_t> searched{0}, moved{0};
+    const std::vector<std::size_t>& touched = changes.touched;
     forRange(touched.size(), mSettings.threaded, [&](std::size_t begin, std::size_t end) {
         Accessor acc = grid.getConstAccessor();
         std::uint64_t localReads = 0;
@@ -360,40 +385,12 @@ HeightfieldStats HeightfieldView::update()
             const Row row{acc, iso, rowStart(int(i % mWidth), int(i / mWidth)), mAxisIndex, mFromPositive ? -1 : 1,
                           localReads};
             const int first = mFirst[i]; // n: the row holds no node (every cell below iso)
-            const int c0 = changedLo[i], c1 = changedHi[i];
             // Changes only beyond the node leave the row as it was, its crossing included (§4.3:
             // nothing changed between znear and the camera).
-            if (c0 > first) continue;
-            // The cache between updates: znear = zfar = the first node; every cell before znear
-            // is below iso and the one at zfar is at or above it (when zfar < n).
-            int znear = first, zfar = first;
-            bool zfarAbove = first < n;
-            // Event 1: a changed cell closer than znear reached iso -- the first such one is the
-            // new closest cell (cells before it are unchanged, hence below, or checked below).
-            int risen = c0 < znear ? row.firstAtOrAbove(c0, std::min(c1, znear - 1)) : -1;
-            if (risen >= 0) {
-                znear = zfar = risen;
-                zfarAbove = true;
-            } else if (first < n && c0 <= first && first <= c1 && row.value(first) < iso) {
-                // Event 3: the cell at zfar fell below iso. Cells up to it are now below; a
-                // changed cell further on that reached iso is the new zfar (event 2), otherwise
-                // zfar goes to the row's last cell.
-                znear = first + 1;
-                const int rose = row.firstAtOrAbove(first + 1, std::min(c1, n - 1));
-                zfar = rose >= 0 ? rose : n - 1;
-                zfarAbove = rose >= 0;
-            }
-            // The search between znear and zfar; then both reset to the node found.
-            int node = first;
-            if (znear != first || zfar != first) {
-                if (zfarAbove && znear == zfar) {
-                    node = zfar;
-                } else {
-                    ++localSearched;
-                    const int found = znear <= zfar ? row.firstAtOrAbove(znear, zfar) : -1;
-                    node = found >= 0 ? found : n;
-                }
-            }
+            if (changes.lo[i] > first) continue;
+            bool rowSearched = false;
+            const int node = firstNodeAfterEvents(row, first, changes.lo[i], changes.hi[i], n, rowSearched);
+            if (rowSearched) ++localSearched;
             if (node != first) ++localMoved;
             mFirst[i] = node;
             // The crossing reads the node and the cell before it, either of which may have changed.
@@ -406,6 +403,32 @@ HeightfieldStats HeightfieldView::update()
     stats.cellsRead = reads;
     stats.rowsSearched = searched;
     stats.rowsChanged = moved;
+}
+
+HeightfieldStats HeightfieldView::update()
+{
+    const auto started = std::chrono::steady_clock::now();
+    if (!mScanned || mLog->everything()) {
+        // A replaced clay may lie anywhere: the domain starts again from its bounds.
+        mDomain = CoordBBox();
+        return rebuild();
+    }
+    const std::vector<CoordBBox>& boxes = mLog->boxes();
+    const CoordBBox domain = domainAfter(boxes);
+    if (domain != mDomain) {
+        HeightfieldStats stats = fullScan(domain);
+        stats.boxes = boxes.size();
+        stats.milliseconds = elapsedMs(started);
+        return stats;
+    }
+    HeightfieldStats stats;
+    stats.rows = mFirst.size();
+    stats.boxes = boxes.size();
+    if (!mFirst.empty()) {
+        const RowChanges changes = rowChanges(boxes);
+        stats.rowsTouched = changes.touched.size();
+        updateRows(changes, stats);
+    }
     mLog->clear();
     stats.milliseconds = elapsedMs(started);
     return stats;
@@ -413,149 +436,203 @@ HeightfieldStats HeightfieldView::update()
 
 // --- The mesh: triangles between nearby points, extra rays where the depth jumps -------------
 
-TriangleMesh HeightfieldView::mesh() const
-{
-    TriangleMesh mesh;
-    if (mFirst.empty()) return mesh;
-    const double h = mClay.voxelSize();
-    const float iso = float(mClay.iso());
-    const double jump = mSettings.maxJump * h; // world units
-    const int n = mLength, s = mSettings.refine;
-    const int dir = mFromPositive ? -1 : 1;
-    Accessor acc = mClay.grid().getConstAccessor();
-    std::uint64_t reads = 0;
+/// mesh()'s state: the mesh so far, the vertices made for the rows' own points, and the
+/// scratch of the extra rays. Picture coordinates are fractional for the extra rays.
+class HeightfieldView::MeshBuilder {
+public:
+    explicit MeshBuilder(const HeightfieldView& view)
+        : v(view), h(view.mClay.voxelSize()), iso(float(view.mClay.iso())), jump(view.mSettings.maxJump * h),
+          n(view.mLength), s(view.mSettings.refine), dir(view.mFromPositive ? -1 : 1),
+          acc(view.mClay.grid().getConstAccessor()), c0(view.rowStart(0, 0)), baseVertex(view.mFirst.size(), -1),
+          sub(std::size_t(s + 1) * (s + 1))
+    {
+    }
 
-    // A point of the heightfield: picture coordinates (fractional for the extra rays) and depth.
-    const Coord c0 = rowStart(0, 0);
-    auto position = [&](double px, double py, double depth) {
-        openvdb::Vec3s p;
-        p[mRightIndex] = float((c0[mRightIndex] + mRightSign * px) * h);
-        p[mUpIndex] = float((c0[mUpIndex] - py) * h);
-        p[mAxisIndex] = float(depth);
-        return p;
-    };
-    std::vector<std::int64_t> baseVertex(mFirst.size(), -1);
-    auto base = [&](int px, int py) -> openvdb::Index32 {
-        const std::size_t i = std::size_t(py) * mWidth + px;
-        if (baseVertex[i] < 0) {
-            baseVertex[i] = std::int64_t(mesh.vertices.size());
-            mesh.vertices.push_back(position(px, py, mDepth[i]));
-        }
-        return openvdb::Index32(baseVertex[i]);
-    };
-    // Emits triangle (a, b, c) when its three points hit and lie within the jump of each other.
-    // Points are given as (hit, depth, vertex maker); counter-clockwise seen from the camera is
-    // (p00, p01, p10) in picture coordinates, whose rows run downwards.
+    TriangleMesh build()
+    {
+        for (int py = 0; py + 1 < v.mHeight; ++py)
+            for (int px = 0; px + 1 < v.mWidth; ++px) quad(px, py);
+        return std::move(mesh);
+    }
+
+private:
+    // A point of the heightfield: whether its ray hit, its depth, its vertex once made.
     struct Point {
         bool hit;
         double depth;
         std::int64_t vertex; // -1 until made
         double px, py;
     };
-    auto vertexOf = [&](Point& p, bool isBase) -> openvdb::Index32 {
+
+    openvdb::Vec3s position(double px, double py, double depth) const
+    {
+        openvdb::Vec3s p;
+        p[v.mRightIndex] = float((c0[v.mRightIndex] + v.mRightSign * px) * h);
+        p[v.mUpIndex] = float((c0[v.mUpIndex] - py) * h);
+        p[v.mAxisIndex] = float(depth);
+        return p;
+    }
+    /// The vertex of row (px, py)'s own point, shared by the quads around it.
+    openvdb::Index32 base(int px, int py)
+    {
+        const std::size_t i = std::size_t(py) * v.mWidth + px;
+        if (baseVertex[i] < 0) {
+            baseVertex[i] = std::int64_t(mesh.vertices.size());
+            mesh.vertices.push_back(position(px, py, v.mDepth[i]));
+        }
+        return openvdb::Index32(baseVertex[i]);
+    }
+    openvdb::Index32 vertexOf(Point& p, bool isBase)
+    {
         if (isBase) return base(int(p.px), int(p.py));
         if (p.vertex < 0) {
             p.vertex = std::int64_t(mesh.vertices.size());
             mesh.vertices.push_back(position(p.px, p.py, p.depth));
         }
         return openvdb::Index32(p.vertex);
-    };
-    auto near3 = [&](const Point& a, const Point& b, const Point& c) {
+    }
+    /// A point at whole picture coordinates is a row's own.
+    openvdb::Index32 subVertexOf(Point& p)
+    {
+        const bool isBase = (p.px == std::floor(p.px)) && (p.py == std::floor(p.py));
+        return vertexOf(p, isBase);
+    }
+    /// Whether the triangle joins three points that hit and lie within the jump of each other.
+    bool near3(const Point& a, const Point& b, const Point& c) const
+    {
         if (!a.hit || !b.hit || !c.hit) return false;
         const double lo = std::min({a.depth, b.depth, c.depth}), hi = std::max({a.depth, b.depth, c.depth});
         return hi - lo <= jump;
-    };
+    }
 
-    std::vector<Point> sub(std::size_t(s + 1) * (s + 1));
-    std::vector<float> column[4];
-    for (int py = 0; py + 1 < mHeight; ++py) {
-        for (int px = 0; px + 1 < mWidth; ++px) {
-            const std::size_t i00 = std::size_t(py) * mWidth + px, i10 = i00 + 1, i01 = i00 + mWidth,
-                              i11 = i01 + 1;
-            const std::size_t corner[4] = {i00, i10, i01, i11};
-            int hits = 0, tMin = n, tMax = -1;
-            double dMin = std::numeric_limits<double>::infinity(), dMax = -dMin;
-            for (std::size_t c : corner) {
-                if (mFirst[c] >= n) continue;
-                ++hits;
-                tMin = std::min(tMin, int(mFirst[c]));
-                tMax = std::max(tMax, int(mFirst[c]));
-                dMin = std::min(dMin, double(mDepth[c]));
-                dMax = std::max(dMax, double(mDepth[c]));
-            }
-            if (hits == 0) continue;
-            Point p00{mFirst[i00] < n, mDepth[i00], -1, double(px), double(py)};
-            Point p10{mFirst[i10] < n, mDepth[i10], -1, double(px + 1), double(py)};
-            Point p01{mFirst[i01] < n, mDepth[i01], -1, double(px), double(py + 1)};
-            Point p11{mFirst[i11] < n, mDepth[i11], -1, double(px + 1), double(py + 1)};
-            const bool smooth = hits == 4 && dMax - dMin <= jump;
-            if (smooth || s == 1) {
-                if (near3(p00, p01, p10))
-                    mesh.triangles.emplace_back(vertexOf(p00, true), vertexOf(p01, true), vertexOf(p10, true));
-                if (near3(p10, p01, p11))
-                    mesh.triangles.emplace_back(vertexOf(p10, true), vertexOf(p01, true), vertexOf(p11, true));
-                continue;
-            }
-            // Extra rays (§4.2): s x s sub-quads whose inner points are rays through the bilinear
-            // blend of the four rows' densities, searched over the stretch where the four rows
-            // meet the surface (one cell more on each side). A ray that does not cross iso there
-            // is taken as a miss: it lies where no row met the surface either.
-            const int t0 = std::max(0, tMin - 1), t1 = std::min(n - 1, tMax + 1);
-            for (int c = 0; c < 4; ++c) {
-                const Row row{acc, iso, rowStart(px + (c & 1), py + (c >> 1)), mAxisIndex, dir, reads};
-                column[c].resize(std::size_t(t1 - t0 + 1));
-                for (int t = t0; t <= t1; ++t) column[c][std::size_t(t - t0)] = row.value(t);
-            }
-            const double startA = rowStart(px, py)[mAxisIndex];
-            for (int j = 0; j <= s; ++j) {
-                for (int k = 0; k <= s; ++k) {
-                    Point& p = sub[std::size_t(j) * (s + 1) + k];
-                    p.vertex = -1;
-                    p.px = px + double(k) / s;
-                    p.py = py + double(j) / s;
-                    const bool isCorner = (k == 0 || k == s) && (j == 0 || j == s);
-                    if (isCorner) {
-                        const Point& c = k == 0 ? (j == 0 ? p00 : p01) : (j == 0 ? p10 : p11);
-                        p.hit = c.hit;
-                        p.depth = c.depth;
-                        continue;
-                    }
-                    const double fx = double(k) / s, fy = double(j) / s;
-                    const double w[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
-                    p.hit = false;
-                    double previous = 0.0;
-                    for (int t = t0; t <= t1; ++t) {
-                        const std::size_t q = std::size_t(t - t0);
-                        const double v =
-                            w[0] * column[0][q] + w[1] * column[1][q] + w[2] * column[2][q] + w[3] * column[3][q];
-                        if (v >= iso) {
-                            const double at = t > t0 ? (t - 1) + (iso - previous) / (v - previous) : t;
-                            p.hit = true;
-                            p.depth = (startA + dir * at) * h;
-                            break;
-                        }
-                        previous = v;
-                    }
+    /// The quad between rows (px, py) and (px + 1, py + 1): two triangles where it is smooth,
+    /// the extra rays' sub-quads where its depth jumps. Counter-clockwise seen from the camera
+    /// is (p00, p01, p10) in picture coordinates, whose rows run downwards.
+    void quad(int px, int py)
+    {
+        const std::size_t i00 = std::size_t(py) * v.mWidth + px, i10 = i00 + 1, i01 = i00 + v.mWidth, i11 = i01 + 1;
+        const std::size_t corner[4] = {i00, i10, i01, i11};
+        int hits = 0, tMin = n, tMax = -1;
+        double dMin = std::numeric_limits<double>::infinity(), dMax = -dMin;
+        for (std::size_t c : corner) {
+            if (v.mFirst[c] >= n) continue;
+            ++hits;
+            tMin = std::min(tMin, int(v.mFirst[c]));
+            tMax = std::max(tMax, int(v.mFirst[c]));
+            dMin = std::min(dMin, double(v.mDepth[c]));
+            dMax = std::max(dMax, double(v.mDepth[c]));
+        }
+        if (hits == 0) return;
+        Point p00{v.mFirst[i00] < n, v.mDepth[i00], -1, double(px), double(py)};
+        Point p10{v.mFirst[i10] < n, v.mDepth[i10], -1, double(px + 1), double(py)};
+        Point p01{v.mFirst[i01] < n, v.mDepth[i01], -1, double(px), double(py + 1)};
+        Point p11{v.mFirst[i11] < n, v.mDepth[i11], -1, double(px + 1), double(py + 1)};
+        const bool smooth = hits == 4 && dMax - dMin <= jump;
+        if (smooth || s == 1) {
+            if (near3(p00, p01, p10))
+                mesh.triangles.emplace_back(vertexOf(p00, true), vertexOf(p01, true), vertexOf(p10, true));
+            if (near3(p10, p01, p11))
+                mesh.triangles.emplace_back(vertexOf(p10, true), vertexOf(p01, true), vertexOf(p11, true));
+            return;
+        }
+        // Extra rays (§4.2), searched over the stretch where the four rows meet the surface
+        // (one cell more on each side).
+        const int t0 = std::max(0, tMin - 1), t1 = std::min(n - 1, tMax + 1);
+        readColumns(px, py, t0, t1);
+        const Point* corners[4] = {&p00, &p10, &p01, &p11};
+        castSubRays(px, py, t0, t1, corners);
+        emitSubQuads();
+    }
+
+    /// The densities of the quad's four rows over [t0, t1], row c at (px + (c & 1), py + (c >> 1)).
+    void readColumns(int px, int py, int t0, int t1)
+    {
+        for (int c = 0; c < 4; ++c) {
+            const Row row{acc, iso, v.rowStart(px + (c & 1), py + (c >> 1)), v.mAxisIndex, dir, reads};
+            column[c].resize(std::size_t(t1 - t0 + 1));
+            for (int t = t0; t <= t1; ++t) column[c][std::size_t(t - t0)] = row.value(t);
+        }
+    }
+
+    /// The s x s sub-quads' points: the corners are the rows' own (p00, p10, p01, p11); the
+    /// inner points are rays through the bilinear blend of the four rows' densities. A ray that
+    /// does not cross iso within [t0, t1] is taken as a miss: it lies where no row met the
+    /// surface either.
+    void castSubRays(int px, int py, int t0, int t1, const Point* const corners[4])
+    {
+        const double startA = v.rowStart(px, py)[v.mAxisIndex];
+        for (int j = 0; j <= s; ++j) {
+            for (int k = 0; k <= s; ++k) {
+                Point& p = sub[std::size_t(j) * (s + 1) + k];
+                p.vertex = -1;
+                p.px = px + double(k) / s;
+                p.py = py + double(j) / s;
+                const bool isCorner = (k == 0 || k == s) && (j == 0 || j == s);
+                if (isCorner) {
+                    const Point& c = *corners[(k == 0 ? 0 : 1) + (j == 0 ? 0 : 2)];
+                    p.hit = c.hit;
+                    p.depth = c.depth;
+                    continue;
                 }
-            }
-            for (int j = 0; j < s; ++j) {
-                for (int k = 0; k < s; ++k) {
-                    const std::size_t a = std::size_t(j) * (s + 1) + k;
-                    Point& q00 = sub[a];
-                    Point& q10 = sub[a + 1];
-                    Point& q01 = sub[a + s + 1];
-                    Point& q11 = sub[a + s + 2];
-                    auto make = [&](Point& p) {
-                        const bool isBase = (p.px == std::floor(p.px)) && (p.py == std::floor(p.py));
-                        return vertexOf(p, isBase);
-                    };
-                    if (near3(q00, q01, q10)) mesh.triangles.emplace_back(make(q00), make(q01), make(q10));
-                    if (near3(q10, q01, q11)) mesh.triangles.emplace_back(make(q10), make(q01), make(q11));
-                }
+                castSubRay(p, double(k) / s, double(j) / s, t0, t1, startA);
             }
         }
     }
-    return mesh;
+
+    /// The ray at fractions (fx, fy) across the quad.
+    void castSubRay(Point& p, double fx, double fy, int t0, int t1, double startA) const
+    {
+        const double w[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
+        p.hit = false;
+        double previous = 0.0;
+        for (int t = t0; t <= t1; ++t) {
+            const std::size_t q = std::size_t(t - t0);
+            const double value = w[0] * column[0][q] + w[1] * column[1][q] + w[2] * column[2][q] + w[3] * column[3][q];
+            if (value >= iso) {
+                const double at = t > t0 ? (t - 1) + (iso - previous) / (value - previous) : t;
+                p.hit = true;
+                p.depth = (startA + dir * at) * h;
+                return;
+            }
+            previous = value;
+        }
+    }
+
+    void emitSubQuads()
+    {
+        for (int j = 0; j < s; ++j) {
+            for (int k = 0; k < s; ++k) {
+                const std::size_t a = std::size_t(j) * (s + 1) + k;
+                Point& q00 = sub[a];
+                Point& q10 = sub[a + 1];
+                Point& q01 = sub[a + s + 1];
+                Point& q11 = sub[a + s + 2];
+                if (near3(q00, q01, q10))
+                    mesh.triangles.emplace_back(subVertexOf(q00), subVertexOf(q01), subVertexOf(q10));
+                if (near3(q10, q01, q11))
+                    mesh.triangles.emplace_back(subVertexOf(q10), subVertexOf(q01), subVertexOf(q11));
+            }
+        }
+    }
+
+    const HeightfieldView& v;
+    const double h;
+    const float iso;
+    const double jump; // world units
+    const int n, s, dir;
+    Accessor acc;
+    std::uint64_t reads = 0;
+    const Coord c0; // the row at picture (0, 0)
+    TriangleMesh mesh;
+    std::vector<std::int64_t> baseVertex; // per row: its point's vertex, -1 until made
+    std::vector<Point> sub;
+    std::vector<float> column[4];
+};
+
+TriangleMesh HeightfieldView::mesh() const
+{
+    if (mFirst.empty()) return TriangleMesh();
+    return MeshBuilder(*this).build();
 }
 
 // --- The shaded image -------------------------------------------------------------------------

@@ -107,9 +107,18 @@ public:
     std::vector<std::uint8_t> image() const;
 
 private:
+    struct RowChanges;  // the changed stretch of each row an update must look at
+    class MeshBuilder;  // mesh()'s state while it walks the picture's quads
+
     HeightfieldStats fullScan(openvdb::CoordBBox domain);
     void setDomain(const openvdb::CoordBBox& domain);
     openvdb::CoordBBox domainHolding(const openvdb::CoordBBox& bounds) const;
+    /// update()'s growth check: the domain the changed boxes need, the current one if they
+    /// reach no further than its rim.
+    openvdb::CoordBBox domainAfter(const std::vector<openvdb::CoordBBox>& boxes) const;
+    RowChanges rowChanges(const std::vector<openvdb::CoordBBox>& boxes) const;
+    /// Applies §4.3's events to the touched rows and searches them; fills the stats' counts.
+    void updateRows(const RowChanges& changes, HeightfieldStats& stats);
 
     const Clay& mClay;
     std::shared_ptr<ChangeLog> mLog;
