@@ -15,7 +15,8 @@ APT_PACKAGES=(build-essential cmake ninja-build ccache git pkg-config
   libopenvdb-dev libtbb-dev libboost-iostreams-dev libblosc-dev libimath-dev python3-imath
   libcgal-dev libgmp-dev libmpfr-dev libeigen3-dev zlib1g-dev googletest libgtest-dev)
 PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "pytest>=7" "hypothesis>=6"
-  "matplotlib>=3.5")  # matplotlib: the benchmark plots (python -m benchmarks)
+  "matplotlib>=3.5"   # the benchmark plots (python -m benchmarks)
+  "lizard==1.26.1")   # the function-length check of the test command, pinned: its counts are the rule
 
 install_system_packages() {
   local missing=()
@@ -75,11 +76,13 @@ case "$1" in
     echo "== wrote: $(ls out | tr '\n' ' ')" ;;
   test)
     install_all
+    echo "== function length (no function over 80 lines; engine: cyclomatic complexity at most 25)"
+    scripts/check_function_length.sh
     echo "== C++ tests"
     ctest --test-dir build/release --output-on-failure -j "$(nproc)"
     echo "== Python tests"
     .venv/bin/python -m pytest -q tests/python
-    echo "== a C++ program embedding the installed engine (find_package)"
+    echo "== C++ programs embedding the installed engine (find_package): examples/embed, examples/custom_layer"
     scripts/check_embedding.sh
     echo "== C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer"
     scripts/sanitize.sh ;;

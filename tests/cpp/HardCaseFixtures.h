@@ -76,7 +76,7 @@ inline Core coreOf(const Clay& clay, const std::vector<std::pair<const Tool*, Po
     for (auto it = sum->cbeginValueOn(); it; ++it) {
         const Coord c = it.getCoord();
         bool inner = full(c);
-        for (const auto& o : kNeighbourOffsets) inner = inner && full(c.offsetBy(o[0], o[1], o[2]));
+        for (const auto& o : kFaceOffsets) inner = inner && full(c.offsetBy(o[0], o[1], o[2]));
         if (!inner) continue;
         ++core.cells;
         const float d = clayAcc.getValue(c);

@@ -34,9 +34,6 @@ constexpr CellId kNoCell = ~CellId(0);
 inline CellId cellId(std::uint32_t block, int offset) { return (CellId(block) << 9) | CellId(offset); }
 inline std::uint32_t blockOf(CellId cell) { return std::uint32_t(cell >> 9); }
 inline int offsetOf(CellId cell) { return int(cell & (kBlockCells - 1)); }
-/// The offset of a cell in its block (Blocks.h's blockOffset, by the name the walks use).
-inline int offsetOf(const openvdb::Coord& c) { return blockOffset(c); }
-inline openvdb::Coord offsetCoord(int offset) { return blockOffsetCoord(offset); }
 
 struct CoordHash {
     std::size_t operator()(const openvdb::Coord& c) const
@@ -79,7 +76,7 @@ public:
         return index;
     }
     std::uint32_t blockAt(const openvdb::Coord& cell) { return at(blockOrigin(cell)); }
-    CellId idOf(const openvdb::Coord& cell) { return cellId(blockAt(cell), offsetOf(cell)); }
+    CellId idOf(const openvdb::Coord& cell) { return cellId(blockAt(cell), blockOffset(cell)); }
 
     /// Discovers every block of the grid (its leaves, and the blocks inside its active tiles)
     /// and the blocks next to them, links them, and seals the map: from then on a walk through
@@ -139,7 +136,7 @@ public:
     }
 
     float density(CellId cell) const { return mBlocks[blockOf(cell)].density[offsetOf(cell)]; }
-    openvdb::Coord coord(CellId cell) const { return mBlocks[blockOf(cell)].origin + offsetCoord(offsetOf(cell)); }
+    openvdb::Coord coord(CellId cell) const { return mBlocks[blockOf(cell)].origin + blockOffsetCoord(offsetOf(cell)); }
     const Block& block(std::uint32_t b) const { return mBlocks[b]; }
     std::size_t size() const { return mBlocks.size(); }
 

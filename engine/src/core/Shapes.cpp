@@ -54,7 +54,7 @@ void DistanceShape::fillBlock(double voxelSize, const openvdb::Coord& origin, fl
             for (int dz = 0; dz < kBlockDim; ++dz) {
                 const openvdb::Vec3d p((origin.x() + dx) * voxelSize, (origin.y() + dy) * voxelSize,
                                        (origin.z() + dz) * voxelSize);
-                out[(dx << 6) | (dy << 3) | dz] = rampDensity(signedDistance(p), voxelSize);
+                out[blockOffset(dx, dy, dz)] = rampDensity(signedDistance(p), voxelSize);
             }
 }
 
@@ -124,7 +124,7 @@ void BoxShape::fillBlock(double voxelSize, const openvdb::Coord& origin, float* 
     for (int dx = 0; dx < kBlockDim; ++dx)
         for (int dy = 0; dy < kBlockDim; ++dy)
             for (int dz = 0; dz < kBlockDim; ++dz)
-                out[(dx << 6) | (dy << 3) | dz] = float(ramp[0][dx] * ramp[1][dy] * ramp[2][dz]);
+                out[blockOffset(dx, dy, dz)] = float(ramp[0][dx] * ramp[1][dy] * ramp[2][dz]);
 }
 
 CapsuleShape::CapsuleShape(const openvdb::Vec3d& a, const openvdb::Vec3d& b, double radius)

@@ -321,8 +321,9 @@ RegionFill copyRegion(const FloatTree& tree, const Coord& lo, float iso, ChunkSc
                     fill.anyActive = fill.anyActive || !mask.isOff();
                     for (int x = x0; x <= x1; ++x)
                         for (int y = y0; y <= y1; ++y) {
-                            const int leafRow = ((x - bx) << 3) | (y - by);
-                            const float* src = data + (leafRow << 3) + (z0 - bz);
+                            // The leaf's row (x, y): its z run is one byte of the value mask.
+                            const int rowStart = blockOffset(x - bx, y - by, 0), leafRow = rowStart / kBlockDim;
+                            const float* src = data + rowStart + (z0 - bz);
                             float* dst = out + (std::size_t(x - lo.x()) * dim + (y - lo.y())) * dim + pos;
                             std::memcpy(dst, src, sizeof(float) * n);
                             std::uint64_t m = 0;

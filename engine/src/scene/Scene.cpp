@@ -1,5 +1,6 @@
 #include "vdbclay/scene/Scene.h"
 
+#include "vdbclay/core/Blocks.h"
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/Topology.h"
 
@@ -370,7 +371,7 @@ void Scene::finishStep(const Motion& m, bool unreported)
         std::sort(mStepBlocks.begin(), mStepBlocks.end());
         mStepBlocks.erase(std::unique(mStepBlocks.begin(), mStepBlocks.end()), mStepBlocks.end());
         for (const Coord& origin : mStepBlocks)
-            changed.push_back(openvdb::CoordBBox::createCube(origin, openvdb::FloatTree::LeafNodeType::DIM));
+            changed.push_back(openvdb::CoordBBox::createCube(origin, kBlockDim));
     }
     mStepBlocks = {};
     if (mUndoable) recordStep(*m.snapshot, changed, std::move(from), std::move(to));
@@ -439,8 +440,7 @@ void Scene::noteChanged(std::vector<Coord>::const_iterator begin, std::vector<Co
         mChanges.insert(mChanges.end(), begin, end);
     if (!mUndoable && !mClay.watched()) return;
     for (auto c = begin; c != end; ++c) {
-        constexpr int kMask = ~int(openvdb::FloatTree::LeafNodeType::DIM - 1);
-        const Coord origin(c->x() & kMask, c->y() & kMask, c->z() & kMask);
+        const Coord origin = blockOrigin(*c);
         if (mStepBlocks.empty() || mStepBlocks.back() != origin) mStepBlocks.push_back(origin);
     }
 }

@@ -455,7 +455,7 @@ int outwardDirections(const PaddedBlock& distance, int x, int y, int z)
     const double length = outward.length();
     // The field rises by about one per voxel; a slope below 1e-3 is float rounding of the
     // samples on a flat ridge or centre, not a direction.
-    if (!(length > 1e-3)) return kAllToolDirections;
+    if (!(length > 1e-3)) return kAllDirections;
     const Vec3d n = outward / length;
     int bits = 0;
     for (int a = 0; a < 3; ++a) {
@@ -499,7 +499,7 @@ PlacedBlock placeBlock(const detail::ToolFields& fields, const IndexPoseMap& map
         for (int y = 0; y < kPadded; ++y)
             for (int z = 0; z < kPadded; ++z)
                 distance[x][y][z] = fieldAt(fields, fields.distance, map, lattice, base, x - 1, y - 1, z - 1);
-    out.directions = std::make_unique<Int32Leaf>(origin, kAllToolDirections);
+    out.directions = std::make_unique<Int32Leaf>(origin, kAllDirections);
     for (auto v = out.density->cbeginValueOn(); v; ++v) {
         const int i = int(v.pos());
         const Coord c = blockOffsetCoord(i).offsetBy(1); // in the padded block
@@ -513,7 +513,7 @@ PlacedTool assemblePlacedTool(double voxelSize, std::vector<PlacedBlock>& blocks
 {
     PlacedTool placed;
     placed.density = makeDensityGrid(voxelSize);
-    placed.directions = openvdb::Int32Grid::create(kAllToolDirections);
+    placed.directions = openvdb::Int32Grid::create(kAllDirections);
     placed.directions->setTransform(placed.density->transform().copy());
     placed.directions->setName("tool_directions");
     for (PlacedBlock& block : blocks) {

@@ -18,7 +18,7 @@ using openvdb::Coord;
 
 constexpr int kForbiddenShift = 6; // the state's forbidden directions, above its allowed ones
 /// The state of a cell no tool covers: every direction allowed, none forbidden.
-constexpr int kFreeState = kAllToolDirections;
+constexpr int kFreeState = kAllDirections;
 
 /// The neighbour along direction bit i (+x, -x, +y, -y, +z, -z).
 Coord neighbourAlong(const Coord& c, int i)
@@ -37,7 +37,7 @@ int mirrored(int mask)
 /// What a tool forbids at a cell where it allows `mask`: the directions into it (within 60
 /// degrees of its inward direction). Where it allows all six it knows no outward direction and
 /// forbids nothing.
-int forbiddenBy(int mask) { return mask == kAllToolDirections ? 0 : mirrored(mask); }
+int forbiddenBy(int mask) { return mask == kAllDirections ? 0 : mirrored(mask); }
 
 /// Adds one tool to the room: density summed and clamped; in the state, the directions allowed
 /// by all covering tools so far and those forbidden by any.
@@ -52,9 +52,9 @@ void addTool(const PlacedTool& tool, openvdb::FloatGrid::Accessor& density, open
         const Coord c = it.getCoord();
         beforeWrite(c);
         density.setValueOn(c, std::min(1.0f, density.getValue(c) + v));
-        const int mask = toolDirections.getValue(c) & kAllToolDirections;
+        const int mask = toolDirections.getValue(c) & kAllDirections;
         const int s = state.getValue(c);
-        const int allowed = s & kAllToolDirections & mask;
+        const int allowed = s & kAllDirections & mask;
         const int forbidden = (s >> kForbiddenShift) | forbiddenBy(mask);
         state.setValueOn(c, allowed | (forbidden << kForbiddenShift));
     }
@@ -72,9 +72,9 @@ void resolveBlocked(const std::vector<Coord>& blocked, openvdb::Int32Grid::Acces
     if (blocked.empty()) return;
     const auto isBlocked = [&](const Coord& c) {
         int s;
-        return state.probeValue(c, s) && !(s & kAllToolDirections);
+        return state.probeValue(c, s) && !(s & kAllDirections);
     };
-    const auto candidates = [&](const Coord& c) { return ~(state.getValue(c) >> kForbiddenShift) & kAllToolDirections; };
+    const auto candidates = [&](const Coord& c) { return ~(state.getValue(c) >> kForbiddenShift) & kAllDirections; };
     openvdb::Int32Tree steps(0);
     openvdb::tree::ValueAccessor<openvdb::Int32Tree> stepAcc(steps);
     std::deque<Coord> queue;
@@ -111,7 +111,7 @@ void resolveBlocked(const std::vector<Coord>& blocked, openvdb::Int32Grid::Acces
                 if (!isBlocked(n) || (stepAcc.isValueOn(n) && stepAcc.getValue(n) < here)) mask |= directionBit(i);
             }
         } else {
-            mask = free ? free : kAllToolDirections;
+            mask = free ? free : kAllDirections;
         }
         beforeWrite(c);
         directions.setValueOn(c, mask);
@@ -132,7 +132,7 @@ void ToolRoom::setSupports(const std::vector<const PlacedTool*>& supports)
     mDensity = openvdb::FloatGrid::create(0.0f);
     mState = openvdb::Int32Grid::create(kFreeState);
     mSupport = openvdb::FloatGrid::create(0.0f);
-    mDirections = openvdb::Int32Grid::create(kAllToolDirections);
+    mDirections = openvdb::Int32Grid::create(kAllDirections);
     auto d = mDensity->getAccessor();
     auto st = mState->getAccessor();
     auto m = mDirections->getAccessor();
@@ -144,7 +144,7 @@ void ToolRoom::setSupports(const std::vector<const PlacedTool*>& supports)
     }
     mSupportBlocked.clear();
     for (auto it = mState->cbeginValueOn(); it; ++it) {
-        const int allowed = *it & kAllToolDirections;
+        const int allowed = *it & kAllDirections;
         if (allowed) m.setValueOn(it.getCoord(), allowed);
         else mSupportBlocked.push_back(it.getCoord());
     }
@@ -248,9 +248,9 @@ ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>&
                 const openvdb::Index i = v.pos();
                 densityLeaf->setValueOn(i, std::min(1.0f, densityLeaf->getValue(i) + value));
                 const int mask = (directionLeaf ? directionLeaf->getValue(i) : toolDirections.getValue(v.getCoord()))
-                                 & kAllToolDirections;
+                                 & kAllDirections;
                 const int s = stateLeaf->getValue(i);
-                const int allowed = s & kAllToolDirections & mask;
+                const int allowed = s & kAllDirections & mask;
                 const int forbidden = (s >> kForbiddenShift) | forbiddenBy(mask);
                 stateLeaf->setValueOn(i, allowed | (forbidden << kForbiddenShift));
                 (*touched)[i] = true;
@@ -266,7 +266,7 @@ ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>&
         auto* directionLeaf = m.touchLeaf(origin);
         for (openvdb::Index i = 0; i < openvdb::Index(kBlockCells); ++i) {
             if (!cells[i]) continue;
-            const int allowed = stateLeaf->getValue(i) & kAllToolDirections;
+            const int allowed = stateLeaf->getValue(i) & kAllDirections;
             if (allowed) directionLeaf->setValueOn(i, allowed);
             else blocked.push_back(directionLeaf->offsetToGlobalCoord(i));
         }

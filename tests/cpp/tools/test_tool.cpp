@@ -188,14 +188,14 @@ TEST(Tool, SphereDirectionsPointOutward)
     const Tool tool = Tool::sphere(8.0, 1.0);
     const PlacedTool placed = tool.place(Pose());
     auto dirs = placed.directions->getConstAccessor();
-    EXPECT_EQ(dirs.getValue(Coord(5, 0, 0)), kToolPlusX);
-    EXPECT_EQ(dirs.getValue(Coord(-6, 0, 0)), kToolMinusX);
-    EXPECT_EQ(dirs.getValue(Coord(0, 0, 7)), kToolPlusZ);
-    EXPECT_EQ(dirs.getValue(Coord(4, 4, 0)), kToolPlusX | kToolPlusY);
-    EXPECT_EQ(dirs.getValue(Coord(0, 0, 0)), kAllToolDirections);
+    EXPECT_EQ(dirs.getValue(Coord(5, 0, 0)), directionBit(kPlusX));
+    EXPECT_EQ(dirs.getValue(Coord(-6, 0, 0)), directionBit(kMinusX));
+    EXPECT_EQ(dirs.getValue(Coord(0, 0, 7)), directionBit(kPlusZ));
+    EXPECT_EQ(dirs.getValue(Coord(4, 4, 0)), directionBit(kPlusX) | directionBit(kPlusY));
+    EXPECT_EQ(dirs.getValue(Coord(0, 0, 0)), kAllDirections);
     EXPECT_EQ(placed.directions->activeVoxelCount(), placed.density->activeVoxelCount());
     EXPECT_FALSE(dirs.isValueOn(Coord(10, 0, 0)));
-    EXPECT_EQ(dirs.getValue(Coord(10, 0, 0)), kAllToolDirections);
+    EXPECT_EQ(dirs.getValue(Coord(10, 0, 0)), kAllDirections);
 
     // No cell but the centre allows a move towards the centre.
     std::size_t inward = 0, cells = 0;
@@ -260,9 +260,9 @@ TEST(Tool, BoxInwardDistanceIsTheDistanceToTheNearestFace)
     // The box's directions: straight out of the nearest face.
     const PlacedTool placed = tool.place(Pose());
     auto dirs = placed.directions->getConstAccessor();
-    EXPECT_EQ(dirs.getValue(Coord(3, 0, 1)), kToolPlusX);
-    EXPECT_EQ(dirs.getValue(Coord(0, -2, 0)), kToolMinusY);
-    EXPECT_EQ(dirs.getValue(Coord(1, 0, -3)), kToolMinusZ);
+    EXPECT_EQ(dirs.getValue(Coord(3, 0, 1)), directionBit(kPlusX));
+    EXPECT_EQ(dirs.getValue(Coord(0, -2, 0)), directionBit(kMinusY));
+    EXPECT_EQ(dirs.getValue(Coord(1, 0, -3)), directionBit(kMinusZ));
 }
 
 TEST(Tool, SculptedClayAsToolMatchesTheSphereTool)
@@ -362,20 +362,20 @@ TEST(Tool, OverlaidPlatesThatMeetLetTheMatterBetweenThemOutSideways)
     const PlacedTool room = overlayTools({&below, &above});
     auto dirs = room.directions->getConstAccessor();
     auto density = room.density->getConstAccessor();
-    EXPECT_EQ(below.directions->tree().getValue(Coord(0, 0, 0)), kToolPlusZ);
-    EXPECT_EQ(above.directions->tree().getValue(Coord(0, 0, 0)), kToolMinusZ);
+    EXPECT_EQ(below.directions->tree().getValue(Coord(0, 0, 0)), directionBit(kPlusZ));
+    EXPECT_EQ(above.directions->tree().getValue(Coord(0, 0, 0)), directionBit(kMinusZ));
     EXPECT_EQ(density.getValue(Coord(0, 0, 0)), 1.0f);
     EXPECT_EQ(room.directions->activeVoxelCount(), room.density->activeVoxelCount());
     // Covered by one plate: its own directions.
-    EXPECT_EQ(dirs.getValue(Coord(0, 0, 1)), kToolMinusZ);
-    EXPECT_EQ(dirs.getValue(Coord(2, -1, -1)), kToolPlusZ);
+    EXPECT_EQ(dirs.getValue(Coord(0, 0, 1)), directionBit(kMinusZ));
+    EXPECT_EQ(dirs.getValue(Coord(2, -1, -1)), directionBit(kPlusZ));
     // On the rim both plates allow +x: that is kept.
-    EXPECT_EQ(dirs.getValue(Coord(6, 0, 0)), kToolPlusX);
-    EXPECT_EQ(dirs.getValue(Coord(-6, -6, 0)), kToolMinusX | kToolMinusY);
+    EXPECT_EQ(dirs.getValue(Coord(6, 0, 0)), directionBit(kPlusX));
+    EXPECT_EQ(dirs.getValue(Coord(-6, -6, 0)), directionBit(kMinusX) | directionBit(kMinusY));
     // Inside the contact, towards the nearest rim, never into a plate.
-    EXPECT_EQ(dirs.getValue(Coord(0, 0, 0)), kToolPlusX | kToolMinusX | kToolPlusY | kToolMinusY);
-    EXPECT_EQ(dirs.getValue(Coord(3, 1, 0)), kToolPlusX);
-    EXPECT_EQ(dirs.getValue(Coord(-4, 4, 0)), kToolMinusX | kToolPlusY);
+    EXPECT_EQ(dirs.getValue(Coord(0, 0, 0)), directionBit(kPlusX) | directionBit(kMinusX) | directionBit(kPlusY) | directionBit(kMinusY));
+    EXPECT_EQ(dirs.getValue(Coord(3, 1, 0)), directionBit(kPlusX));
+    EXPECT_EQ(dirs.getValue(Coord(-4, 4, 0)), directionBit(kMinusX) | directionBit(kPlusY));
     // From every cell of the contact, following the first allowed direction leaves both plates
     // within 6 steps, through the contact only.
     std::size_t longest = 0, intoAPlate = 0;
@@ -385,7 +385,7 @@ TEST(Tool, OverlaidPlatesThatMeetLetTheMatterBetweenThemOutSideways)
             std::size_t steps = 0;
             while (density.isValueOn(c) && steps < 50) {
                 const int mask = dirs.getValue(c);
-                if (mask & (kToolPlusZ | kToolMinusZ)) ++intoAPlate;
+                if (mask & (directionBit(kPlusZ) | directionBit(kMinusZ))) ++intoAPlate;
                 int bit = 0;
                 while (!((mask >> bit) & 1)) ++bit;
                 c = c + Coord(int(kAxes[bit].x()), int(kAxes[bit].y()), int(kAxes[bit].z()));
@@ -428,8 +428,8 @@ TEST(Tool, OverlaidToolsAllowOnlyTheDirectionsLeadingOutOfAll)
     EXPECT_EQ(badDensity, 0u);
     // A cell in the lens between the centres: each ball pushes it towards the other's side.
     EXPECT_EQ(left.directions->tree().getValue(Coord(3, 0, 3)) & right.directions->tree().getValue(Coord(3, 0, 3)),
-              kToolPlusZ);
-    EXPECT_EQ(room.directions->tree().getValue(Coord(3, 0, 3)), kToolPlusZ);
+              directionBit(kPlusZ));
+    EXPECT_EQ(room.directions->tree().getValue(Coord(3, 0, 3)), directionBit(kPlusZ));
 }
 
 TEST(Tool, IndexPoseDoesNotDependOnTheVoxelSize)

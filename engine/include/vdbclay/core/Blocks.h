@@ -25,7 +25,7 @@ static_assert((kBlockDim & kBlockMask) == 0, "leaf blocks have a power-of-two ed
 inline openvdb::Coord blockOrigin(const openvdb::Coord& c) { return c & ~kBlockMask; }
 
 /// The offset of cell c in its block's buffer: OpenVDB's leaf layout, x slowest, then y, then z.
-inline int blockOffset(int x, int y, int z)
+constexpr int blockOffset(int x, int y, int z)
 {
     return ((x & kBlockMask) << 6) | ((y & kBlockMask) << 3) | (z & kBlockMask);
 }

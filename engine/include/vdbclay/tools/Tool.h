@@ -54,16 +54,8 @@ constexpr double kIndexTranslationQuantum = 1.0 / double(1 << 24);
 /// (0.3 world units at h = 0.1 is exactly 3 voxels). Throws InvalidArgument for a bad pose.
 Pose toIndexPose(const Pose& world, double voxelSize);
 
-/// Direction bits of PlacedTool::directions: bit i allows matter to leave a tool cell towards
-/// its neighbour along +x, -x, +y, -y, +z, -z for i = 0..5 (Blocks.h's face directions).
-constexpr int kToolPlusX = directionBit(kPlusX);
-constexpr int kToolMinusX = directionBit(kMinusX);
-constexpr int kToolPlusY = directionBit(kPlusY);
-constexpr int kToolMinusY = directionBit(kMinusY);
-constexpr int kToolPlusZ = directionBit(kPlusZ);
-constexpr int kToolMinusZ = directionBit(kMinusZ);
-/// Every direction allowed: the value of cells outside the tool.
-constexpr int kAllToolDirections = kAllDirections;
+// PlacedTool::directions holds direction masks (Blocks.h): bit d allows matter to leave a tool
+// cell towards its neighbour along face direction d; cells outside the tool allow all six.
 
 /// A tool rasterised into a clay's index space at one pose.
 struct PlacedTool {
@@ -71,7 +63,7 @@ struct PlacedTool {
     /// background 0, transform the clay's (a scale by the voxel size). Leaves only, no tiles.
     openvdb::FloatGrid::Ptr density;
     /// For each active cell of `density`, the bits of its allowed outward directions; no entry
-    /// (background kAllToolDirections) elsewhere.
+    /// (background kAllDirections) elsewhere.
     openvdb::Int32Grid::Ptr directions;
     /// The tight inclusive index box of the active cells of `density` (empty if there are none).
     openvdb::CoordBBox bounds;

@@ -32,7 +32,7 @@ inline const FacePlanes& facePlanes()
     static const FacePlanes planes = [] {
         FacePlanes p;
         for (int i = 0; i < kBlockCells; ++i) {
-            const Coord c = offsetCoord(i);
+            const Coord c = blockOffsetCoord(i);
             p.lowX[i] = c.x() == 0, p.highX[i] = c.x() == kBlockMask;
             p.lowY[i] = c.y() == 0, p.highY[i] = c.y() == kBlockMask;
             p.lowZ[i] = c.z() == 0, p.highZ[i] = c.z() == kBlockMask;
@@ -42,7 +42,7 @@ inline const FacePlanes& facePlanes()
     return planes;
 }
 
-/// The cells of `masks` and their six face neighbours. Offsets are x-major (x << 6 | y << 3 | z):
+/// The cells of `masks` and their six face neighbours. Offsets are x-major (blockOffset):
 /// a step along z shifts a bit by 1, along y by 8, along x by 64; cells on a face step into the
 /// neighbouring block.
 inline BlockMasks withFaceNeighbours(const BlockMasks& masks)
@@ -52,15 +52,18 @@ inline BlockMasks withFaceNeighbours(const BlockMasks& masks)
     const auto spill = [&](const Coord& origin, const BlockMask& bits) {
         if (bits.any()) out[origin] |= bits;
     };
+    // A step along an axis moves a bit by that axis's stride; crossing the block's face, from
+    // one face plane to the opposite one, moves it by the stride times kBlockMask.
+    constexpr int kX = blockOffset(1, 0, 0), kY = blockOffset(0, 1, 0), kZ = blockOffset(0, 0, 1);
     for (const auto& [origin, m] : masks) {
-        out[origin] |= m | ((m & ~f.highZ) << 1) | ((m & ~f.lowZ) >> 1) | ((m & ~f.highY) << 8)
-                       | ((m & ~f.lowY) >> 8) | (m << 64) | (m >> 64);
-        spill(origin.offsetBy(kBlockDim, 0, 0), (m & f.highX) >> 448);
-        spill(origin.offsetBy(-kBlockDim, 0, 0), (m & f.lowX) << 448);
-        spill(origin.offsetBy(0, kBlockDim, 0), (m & f.highY) >> 56);
-        spill(origin.offsetBy(0, -kBlockDim, 0), (m & f.lowY) << 56);
-        spill(origin.offsetBy(0, 0, kBlockDim), (m & f.highZ) >> 7);
-        spill(origin.offsetBy(0, 0, -kBlockDim), (m & f.lowZ) << 7);
+        out[origin] |= m | ((m & ~f.highZ) << kZ) | ((m & ~f.lowZ) >> kZ) | ((m & ~f.highY) << kY)
+                       | ((m & ~f.lowY) >> kY) | (m << kX) | (m >> kX);
+        spill(origin.offsetBy(kBlockDim, 0, 0), (m & f.highX) >> (kX * kBlockMask));
+        spill(origin.offsetBy(-kBlockDim, 0, 0), (m & f.lowX) << (kX * kBlockMask));
+        spill(origin.offsetBy(0, kBlockDim, 0), (m & f.highY) >> (kY * kBlockMask));
+        spill(origin.offsetBy(0, -kBlockDim, 0), (m & f.lowY) << (kY * kBlockMask));
+        spill(origin.offsetBy(0, 0, kBlockDim), (m & f.highZ) >> (kZ * kBlockMask));
+        spill(origin.offsetBy(0, 0, -kBlockDim), (m & f.lowZ) << (kZ * kBlockMask));
     }
     return out;
 }

@@ -7,6 +7,7 @@
 #pragma once
 
 #include "core/DenseBox.h"
+#include "vdbclay/core/Blocks.h"
 #include "vdbclay/layers/large_scale_displacement/LargeScaleDisplacement.h"
 
 #include <openvdb/openvdb.h>
@@ -30,7 +31,6 @@ namespace dense {
 
 inline constexpr float kFar = std::numeric_limits<float>::infinity();
 inline constexpr int kNoSource = -1;
-inline constexpr int kSteps[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
 
 /// Whether the cell is in the box and in the clay (denser than the border).
 inline bool isClay(const DenseBox& box, const std::vector<float>& clay, float border, int x, int y, int z)
@@ -56,7 +56,7 @@ inline std::vector<int> claimCells(const DenseBox& box, const std::vector<float>
                 for (int z = 0; z < box.nz; ++z) {
                     if (!(tool[box.at(x, y, z)] > 0.0f)) continue;
                     claim(source, x, y, z);
-                    for (const auto& s : kSteps) claim(source, x + s[0], y + s[1], z + s[2]);
+                    for (const auto& s : kFaceOffsets) claim(source, x + s[0], y + s[1], z + s[2]);
                 }
     };
     for (int i = 0; i < immobile; ++i) claimAround(i, tools[i].density);
@@ -94,7 +94,7 @@ inline Field propagate(int source, int sources, const DenseBox& box, const std::
         if (settled[best] || d != f.dist[best]) continue; // a stale entry: the cell got closer
         settled[best] = 1;
         const openvdb::Coord at = box.coords(best);
-        for (const auto& st : kSteps) {
+        for (const auto& st : kFaceOffsets) {
             const int a = at.x() + st[0], b = at.y() + st[1], c = at.z() + st[2];
             if (!isClay(box, clay, border, a, b, c)) continue;
             const std::size_t n = box.at(a, b, c);

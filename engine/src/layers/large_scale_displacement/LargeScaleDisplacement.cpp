@@ -189,7 +189,7 @@ public:
             if (!reachedByTool(offset)) continue;
             ++out.reached;
             gatherReaching(offset);
-            openvdb::Vec3d delta = weightedDisplacement((block.origin + offsetCoord(offset)).asVec3d());
+            openvdb::Vec3d delta = weightedDisplacement((block.origin + blockOffsetCoord(offset)).asVec3d());
             delta *= mRules.params.fluidity;
             keep(out, offset, delta, block.density[offset]);
         }

@@ -149,7 +149,7 @@ private:
         // An entry left behind when the cell came nearer, into a bucket already done. (A
         // cell lowered within its bucket settles twice, the second time changing nothing.)
         if (mQueue.bucketOf(d) != current) return true;
-        for (int dir = 0; dir < 6; ++dir)
+        for (int dir = 0; dir < kFaceDirections; ++dir)
             if (!stepInto(mBlocks.neighbour(c, dir), cb, d)) return false;
         return true;
     }

@@ -150,7 +150,7 @@ inline int prepareLandings(const std::vector<BlockMoves>& moves, ClayBlocks& blo
             const Coord origin = blocks.block(m.block).origin;
             for (int offset = 0; offset < kBlockCells; ++offset) {
                 if (!m.moved[offset]) continue;
-                const Coord cell = origin + offsetCoord(offset);
+                const Coord cell = origin + blockOffsetCoord(offset);
                 const openvdb::CoordBBox box = landingBox(m, offset, cell);
                 landing[i].expand(box);
                 reachX[i] = std::max({reachX[i], cell.x() - box.min().x(), box.max().x() - cell.x()});
@@ -254,7 +254,7 @@ private:
         const Coord origin = mBlocks.block(m.block).origin;
         mNear.centre(m.block);
         for (int z = 0; z < kBlockDim; ++z) {
-            const int offset = (x << 6) | (y << 3) | z;
+            const int offset = blockOffset(x, y, z);
             if (!m.moved[offset]) continue;
             const float matter = source[offset];
             const openvdb::Vec3d q = (origin + Coord(x, y, z)).asVec3d() + m.displacement[offset];
@@ -293,7 +293,7 @@ private:
     void give(float matter, const Coord& n, double w)
     {
         const std::uint32_t target = mNear.blockAt(n);
-        const int at = offsetOf(n);
+        const int at = blockOffset(n);
         const float amount = float(matter * w);
         if (n.x() < mAsideBelow) mAside.push_back({target, at, amount});
         else mDensities.add(target, at, amount);
@@ -347,7 +347,7 @@ inline void writeDensities(openvdb::FloatGrid& density, const ClayBlocks& blocks
             if (!flags[offset]) continue;
             if (flags[offset] & NewDensities::kReceived) leaf->setValueOn(offset, values[offset]);
             else leaf->setValueOff(offset, 0.0f);
-            if (touched) touched->push_back(origin + offsetCoord(offset));
+            if (touched) touched->push_back(origin + blockOffsetCoord(offset));
         }
     }
 }

@@ -24,12 +24,6 @@
 
 namespace vdbclay {
 
-/// The six neighbours of a cell, in the order of the bits of a direction mask: Blocks.h's face
-/// directions, under the name this layer's interface has always given them. Bit i of a direction
-/// mask allows moving matter along kNeighbourOffsets[i] (+x, -x, +y, -y, +z, -z); kAllDirections
-/// (Blocks.h) allows all six.
-inline constexpr const auto& kNeighbourOffsets = kFaceOffsets;
-
 struct MassConservationParams {
     /// A cell holds excess when density > excessThreshold * capacity (§3.2.3: "a threshold a bit
     /// higher than 1"). Finite and >= 1; larger converges faster but lets the clay swell a little.
