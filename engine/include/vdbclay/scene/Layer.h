@@ -118,6 +118,13 @@ struct LayerContext {
     /// sculpting edit, undo, or a layer that does not report its changes): a layer that looks
     /// only near the changes must look at the whole clay then.
     bool wholeClay = true;
+
+    /// Whether a layer may work near the others' changes only, and whether that is cheaper than
+    /// one pass over the clay: beyond 16 cells a leaf, sorting and visiting them costs more.
+    bool worthLookingNearChanges() const
+    {
+        return !wholeClay && changedGiven < 16 * std::size_t(density.tree().leafCount());
+    }
 };
 
 // --- The interface ----------------------------------------------------------------------------

@@ -16,13 +16,6 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-/// Whether the cells changed are few enough to work near them: beyond 16 a leaf, one pass over
-/// the clay's leaves costs less than sorting and visiting them.
-bool fewChanges(const LayerContext& c)
-{
-    return !c.wholeClay && c.changedGiven < 16 * std::size_t(c.density.tree().leafCount());
-}
-
 class MassConservationLayer final : public ParameterisedLayer<MassConservationParams> {
 public:
     std::string name() const override { return "mass_conservation"; }
@@ -34,7 +27,7 @@ public:
         // are those cells, in the order a scan of the whole clay would queue them, and the result
         // is the scan's. When the changes are many, the scan costs less than sorting them.
         std::optional<std::vector<openvdb::Coord>> seeds;
-        if (!mExcessCarried && fewChanges(c)) {
+        if (!mExcessCarried && c.worthLookingNearChanges()) {
             seeds.emplace(c.changed.begin(), c.changed.begin() + std::ptrdiff_t(c.changedGiven));
             for (const MovingToolField& tool : c.movingTools)
                 detail::forEachClayCellUnderTool(tool.density->tree(), c.density.tree(),

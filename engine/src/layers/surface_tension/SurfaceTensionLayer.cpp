@@ -23,7 +23,7 @@ public:
         // Crumbs can only appear where matter moved this step, unless the clay changed elsewhere:
         // the search starts near the cells changed. When they are many (the search looks at 27
         // cells around each), one scan of the whole clay costs less.
-        const bool local = !c.wholeClay && c.changedGiven < 16 * std::size_t(c.density.tree().leafCount());
+        const bool local = c.worthLookingNearChanges();
         // c.changed holds the others' cells only until this layer appends its own.
         std::vector<openvdb::Coord> changed;
         const SurfaceTensionStats s =
