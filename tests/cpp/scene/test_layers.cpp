@@ -119,6 +119,16 @@ TEST(StepStatistics, CountersAreKeyedByLayerName)
     EXPECT_EQ(s.counter("cells_touched"), touched);
     EXPECT_GT(touched, 0.0);
     EXPECT_EQ(s.layer("no_such_layer"), nullptr);
+    // Layer 1's profile: its stages' times are parts of the layer's time.
+    const LayerStepStats* large = s.layer("large_scale_displacement");
+    ASSERT_NE(large, nullptr);
+    double stages = 0.0;
+    for (const char* stage : {"ms_attach", "ms_propagate", "ms_displace", "ms_splat", "ms_write"}) {
+        EXPECT_GE(large->report.value(stage), 0.0) << stage;
+        stages += large->report.value(stage);
+    }
+    EXPECT_GT(stages, 0.0);
+    EXPECT_LE(stages, large->milliseconds * 1.0001);
 }
 
 /// Fills a box of 2^3 empty cells; declares whether it reports those cells.

@@ -11,6 +11,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -372,21 +373,34 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     requireTools(tools);
     if (tools.empty() || params.fluidity == 0.0) return LargeScaleStats{};
     const StepRules rules(tools, params);
+    LargeScaleStats::Stages ms;
+    auto lap = std::chrono::steady_clock::now();
+    const auto time = [&lap](double& stage) {
+        const auto now = std::chrono::steady_clock::now();
+        stage += std::chrono::duration<double, std::milli>(now - lap).count();
+        lap = now;
+    };
 
     Attachments attached;
     attachSources(attached, density, staticDensity, fixedCells, rules);
     ClayBlocks blocks(density);
     const ImmobileProbe probe(staticDensity, fixedCells);
     Owners ownerOf(blocks, attached, rules.local ? &probe : nullptr, rules.immobile);
+    time(ms.attach);
     const Fields fields = rules.local ? propagateLocally(attached, ownerOf, blocks, rules)
                                       : propagateEverywhere(density, attached, ownerOf, blocks, rules);
-
+    time(ms.propagate);
     std::vector<BlockMoves> moves = computeDisplacements(reachedBlocks(fields, blocks, rules), blocks, fields, rules);
     if (rules.cellSplat) stretchBoxes(moves, blocks, rules.border);
+    time(ms.displace);
     NewDensities densities(blocks);
     splatMatter(moves, blocks, densities);
+    time(ms.splat);
     writeDensities(density, blocks, densities, touched);
-    return countCells(moves);
+    time(ms.write);
+    LargeScaleStats stats = countCells(moves);
+    stats.milliseconds = ms;
+    return stats;
 }
 
 } // namespace vdbclay

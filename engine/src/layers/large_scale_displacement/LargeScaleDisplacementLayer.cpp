@@ -23,6 +23,12 @@ public:
             displaceLargeScale(c.density, c.movingTools, c.staticDensity, c.fixedCells, params(), &c.changed);
         c.report.count("cells_touched", double(s.cellsMoved));
         c.report.count("cells_reached", double(s.cellsReached));
+        // Where the layer's time goes, stage by stage.
+        c.report.count("ms_attach", s.milliseconds.attach);
+        c.report.count("ms_propagate", s.milliseconds.propagate);
+        c.report.count("ms_displace", s.milliseconds.displace);
+        c.report.count("ms_splat", s.milliseconds.splat);
+        c.report.count("ms_write", s.milliseconds.write);
     }
 
 protected:

@@ -68,6 +68,11 @@ struct LargeScaleParams {
 struct LargeScaleStats {
     std::size_t cellsReached = 0; ///< cells some moving tool's propagation reached
     std::size_t cellsMoved = 0;   ///< cells whose matter was moved
+    /// Wall time of each stage, in milliseconds: where a step's cost goes (the profile the
+    /// benchmarks report).
+    struct Stages {
+        double attach = 0, propagate = 0, displace = 0, splat = 0, write = 0;
+    } milliseconds;
 };
 
 /// Moves the clay's matter by the displacement field the tools induce (§3.1), in place; the
