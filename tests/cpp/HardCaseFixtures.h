@@ -6,7 +6,6 @@
 
 #include "SceneFixtures.h"
 
-#include "vdbclay/layers/mass_conservation/MassConservation.h"
 
 #include <algorithm>
 #include <cmath>
@@ -42,7 +41,7 @@ inline std::size_t badValues(const openvdb::FloatGrid& grid)
 }
 
 /// The step returned with its relaxation within the cap (per sub-step) and a finite leftover.
-inline void expectTerminated(const StepStats& s, std::size_t cap = MassConservationParams{}.maxIterations)
+inline void expectTerminated(const StepStats& s, std::size_t cap = std::size_t(defaultParam<std::int64_t>("mass_conservation", "max_relax_iterations")))
 {
     EXPECT_LE(s.counter("relax_iterations"), cap * std::max<std::size_t>(1, s.substeps));
     EXPECT_TRUE(std::isfinite(s.counter("excess_left"))) << s.counter("excess_left");

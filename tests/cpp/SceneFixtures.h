@@ -3,6 +3,7 @@
 
 #include "Fixtures.h"
 
+#include "vdbclay/scene/LayerRegistry.h"
 #include "vdbclay/scene/Scene.h"
 #include "vdbclay/core/Topology.h"
 
@@ -10,8 +11,20 @@
 #include <limits>
 #include <numeric>
 #include <set>
+#include <stdexcept>
+#include <string>
 
 namespace vdbclay::testing {
+
+/// The default of a built-in layer's parameter, as the layer describes it (of type T: double,
+/// std::int64_t, bool or std::string).
+template<typename T>
+T defaultParam(const std::string& layer, const std::string& name)
+{
+    for (const ParamSpec& spec : createBuiltinLayer(layer)->parameters())
+        if (spec.name == name) return std::get<T>(spec.defaultValue);
+    throw std::invalid_argument("no parameter " + name + " in layer " + layer);
+}
 
 /// Sets a parameter of the scene's layer called `layer`, by name (Layer::setParam).
 inline void setLayerParam(Scene& scene, const std::string& layer, const std::string& name, ParamValue value)

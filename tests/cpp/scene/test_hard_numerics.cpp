@@ -31,7 +31,7 @@ TEST(HardCase, TenThousandStepSoakKeepsTheMass)
     const double mass = clay.mass();
     double worst = 0.0, worstExcess = 0.0;
     std::size_t bad = 0, overCap = 0, notFinite = 0, contacts = 0;
-    const std::size_t cap = MassConservationParams{}.maxIterations;
+    const std::size_t cap = std::size_t(defaultParam<std::int64_t>("mass_conservation", "max_relax_iterations"));
     StepStats st;
     for (int i = 1; i <= 10000; ++i) {
         st = scene.moveTool(id, pose(i));

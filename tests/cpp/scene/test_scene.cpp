@@ -3,7 +3,6 @@
 
 #include "vdbclay/scene/LayerRegistry.h"
 
-#include "vdbclay/layers/mass_conservation/MassConservation.h"
 
 #include "vdbclay/core/Errors.h"
 
@@ -382,7 +381,7 @@ TEST(Scene, BadInputIsRefusedAndLeavesTheSceneUnchanged)
     EXPECT_THROW(press.scene.layerIndex("no such layer"), InvalidArgument);
     Layer& mass = press.scene.layer(press.scene.layerIndex("mass_conservation"));
     EXPECT_THROW(mass.setParam("excess_threshold", -1.0), InvalidArgument);
-    EXPECT_EQ(std::get<double>(mass.param("excess_threshold")), MassConservationParams{}.excessThreshold);
+    EXPECT_EQ(std::get<double>(mass.param("excess_threshold")), defaultParam<double>("mass_conservation", "excess_threshold"));
     Layer& large = press.scene.layer(press.scene.layerIndex("large_scale_displacement"));
     EXPECT_THROW(large.setParam("fluidity", 1.5), InvalidArgument);
     EXPECT_EQ(std::get<double>(large.param("fluidity")), 1.0);
