@@ -236,3 +236,19 @@ def test_the_cell_splat_dilutes_a_pulled_bar_evenly_where_the_point_splat_keeps_
     # The bar grows by about 1%: each inner cell should hold about 0.99.
     assert point.max() > 0.995 and point.max() - point.min() > 0.005, point
     assert cell.max() - cell.min() < 1e-3 and abs(cell.mean() - 1 / 1.01) < 3e-3, cell
+
+
+def test_a_tool_named_twice_in_one_move_is_refused_and_the_scene_kept():
+    clay = vdbclay.Clay()
+    clay.add_box((-4.5, -4.5, -0.5), (4.5, 4.5, 4.5))
+    scene = vdbclay.Scene(clay)
+    finger = scene.add_tool(vdbclay.Tool.sphere(2.0), position=(0, 0, 6.0))
+    scene.move_tool(finger, position=(0, 0, 5.5))
+    before = snapshot(clay)
+    with pytest.raises(ValueError, match="named twice"):
+        scene.move_tools([(finger, (0, 0, 5.0), None), (finger, (0, 0, 4.5), None)])
+    after = snapshot(clay)
+    assert_same_density(before, after)
+    assert after["mass"] == before["mass"]
+    assert scene.pose(finger)[0] == pytest.approx((0, 0, 5.5))
+    scene.move_tool(finger, position=(0, 0, 5.0))  # and it still steps

@@ -240,8 +240,13 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
     // Everything is checked before the clay changes. The caller's poses enter index space here,
     // once; from here on all pose and displacement arithmetic is in voxels.
     std::vector<Pose> targetPoses;
+    std::vector<ToolId> ids;
     for (const auto& [id, pose] : targets) {
         if (slot(id).isStatic) throw InvalidArgument("tool " + std::to_string(id) + " is static: it cannot move");
+        // A tool has one pose a step; its placement would also be replaced under the first move.
+        if (std::find(ids.begin(), ids.end(), id) != ids.end())
+            throw InvalidArgument("tool " + std::to_string(id) + " is named twice in one call: give each tool once");
+        ids.push_back(id);
         targetPoses.push_back(toIndexPose(pose, mClay.voxelSize()));
     }
     const Motion motion = startMotion(targets, std::move(targetPoses));

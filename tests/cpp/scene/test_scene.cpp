@@ -376,6 +376,7 @@ TEST(Scene, BadInputIsRefusedAndLeavesTheSceneUnchanged)
     EXPECT_THROW(press.scene.moveTool(press.finger, skew), InvalidArgument);
     EXPECT_THROW(press.scene.moveTool(42, at(0, 0, 0)), InvalidArgument);
     EXPECT_THROW(press.scene.moveTool(0, at(0, 0, 0)), InvalidArgument); // the support is static
+    EXPECT_THROW(press.scene.moveTools({{press.finger, pose}, {press.finger, at(0, 0, 5)}}), InvalidArgument);
     EXPECT_THROW(press.scene.fixBox(Vec3d(1.0), Vec3d(0.0)), InvalidArgument);
     EXPECT_THROW(press.scene.addTool(Tool::sphere(2.0, 0.5)), InvalidArgument); // another voxel size
     EXPECT_THROW(press.scene.layerIndex("no such layer"), InvalidArgument);
