@@ -486,7 +486,7 @@ def _dense(results) -> list:
     lines = []
     lines += ["", "## Dense baseline (the reference layers of the tests, on dense arrays)", "",
               "The same scenes through the dense implementations the tests check the sparse layers against "
-              "(`engine/reference`), on a dense box around the clay padded by the tool's travel. Their Dijkstra "
+              "(`engine/src/layers/<name>/Dense*.h`), on a dense box around the clay padded by the tool's travel. Their Dijkstra "
               "uses a binary heap and their faint-cell search resets only what it visited, so they run whole "
               "scenes; they are otherwise the obvious code. Dense memory: the arrays the dense scene keeps "
               "(density, supports, tools, directions, fixed mask); sparse memory: the grid. Speeds are medians over "

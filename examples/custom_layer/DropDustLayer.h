@@ -21,24 +21,39 @@ public:
 
     void apply(vdbclay::LayerContext& context) override
     {
-        double removed = 0.0;
-        std::vector<openvdb::CoordBBox> dust; // a cell, or a tile's box
-        for (auto v = context.density.tree().cbeginValueOn(); v; ++v)
-            if (*v < params().floor) {
-                removed += double(*v) * double(v.getVoxelCount());
-                dust.push_back(v.getBoundingBox());
+        openvdb::FloatTree& tree = context.density.tree();
+        const float floor = float(params().floor);
+        double removed = 0.0, cells = 0.0;
+        // Leaf cells, through each leaf's buffer and value mask.
+        for (auto leaf = tree.beginLeaf(); leaf; ++leaf) {
+            float* values = leaf->buffer().data();
+            for (auto on = leaf->getValueMask().beginOn(); on; ++on)
+                if (values[on.pos()] < floor) {
+                    removed += values[on.pos()];
+                    cells += 1.0;
+                    context.changed.push_back(leaf->offsetToGlobalCoord(on.pos()));
+                    leaf->setValueOff(on.pos(), 0.0f); // the mask's iterator looks past this bit next
+                }
+        }
+        // Tiles: the value iterator stopped above the leaves.
+        std::vector<openvdb::CoordBBox> faintTiles;
+        auto tile = tree.cbeginValueOn();
+        tile.setMaxDepth(tile.getLeafDepth() - 1);
+        for (; tile; ++tile)
+            if (*tile < floor) {
+                removed += double(*tile) * double(tile.getVoxelCount());
+                cells += double(tile.getVoxelCount());
+                faintTiles.push_back(tile.getBoundingBox());
             }
-        std::size_t cells = 0;
-        for (const openvdb::CoordBBox& box : dust) {
-            context.density.tree().fill(box, 0.0f, false);
-            cells += box.volume();
-            // One cell per 8^3 block is enough to tell the scene which blocks changed.
+        for (const openvdb::CoordBBox& box : faintTiles) {
+            tree.fill(box, 0.0f, false);
+            // One cell per 8^3 block tells the scene which blocks changed.
             for (int x = box.min().x(); x <= box.max().x(); x += 8)
                 for (int y = box.min().y(); y <= box.max().y(); y += 8)
                     for (int z = box.min().z(); z <= box.max().z(); z += 8) context.changed.emplace_back(x, y, z);
         }
         const double cellVolume = context.voxelSize * context.voxelSize * context.voxelSize;
-        context.report.count("dust_cells", double(cells));
+        context.report.count("dust_cells", cells);
         context.report.count("dust_mass", removed * cellVolume);
     }
 

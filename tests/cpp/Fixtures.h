@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <openvdb/openvdb.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -81,6 +82,27 @@ inline void expectDensitiesWithin(const openvdb::FloatGrid& grid, float lo, floa
 }
 
 /// Sum of the densities, in double, tiles counted voxel by voxel.
+/// The largest |a(c) - b(c + offset)| over both grids' active cells, tiles included.
+inline double maxDifference(const openvdb::FloatGrid& a, const openvdb::FloatGrid& b, const openvdb::Coord& offset = openvdb::Coord(0))
+{
+    double worst = 0.0;
+    auto aAcc = a.getConstAccessor();
+    auto bAcc = b.getConstAccessor();
+    for (auto it = a.cbeginValueOn(); it; ++it) {
+        openvdb::CoordBBox box;
+        it.getBoundingBox(box);
+        for (auto c = box.begin(); c; ++c)
+            worst = std::max(worst, std::abs(double(*it) - double(bAcc.getValue(*c + offset))));
+    }
+    for (auto it = b.cbeginValueOn(); it; ++it) {
+        openvdb::CoordBBox box;
+        it.getBoundingBox(box);
+        for (auto c = box.begin(); c; ++c)
+            worst = std::max(worst, std::abs(double(*it) - double(aAcc.getValue(*c - offset))));
+    }
+    return worst;
+}
+
 inline double densitySum(const openvdb::FloatGrid& grid)
 {
     double sum = 0.0;

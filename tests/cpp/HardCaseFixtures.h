@@ -100,27 +100,6 @@ inline void expectEmptyCore(const Clay& clay, const Tool& tool, const Pose& pose
     expectEmptyCore(coreOf(clay, tool, pose), what);
 }
 
-/// The largest |a(c) - b(c + offset)| over both grids' active cells, tiles included.
-inline double maxDifference(const openvdb::FloatGrid& a, const openvdb::FloatGrid& b, const Coord& offset = Coord(0))
-{
-    double worst = 0.0;
-    auto aAcc = a.getConstAccessor();
-    auto bAcc = b.getConstAccessor();
-    for (auto it = a.cbeginValueOn(); it; ++it) {
-        openvdb::CoordBBox box;
-        it.getBoundingBox(box);
-        for (auto c = box.begin(); c; ++c)
-            worst = std::max(worst, std::abs(double(*it) - double(bAcc.getValue(*c + offset))));
-    }
-    for (auto it = b.cbeginValueOn(); it; ++it) {
-        openvdb::CoordBBox box;
-        it.getBoundingBox(box);
-        for (auto c = box.begin(); c; ++c)
-            worst = std::max(worst, std::abs(double(*it) - double(aAcc.getValue(*c - offset))));
-    }
-    return worst;
-}
-
 inline openvdb::Mat3d rotationAboutZ(double angle)
 {
     return openvdb::math::rotation<openvdb::Mat3d>(Vec3d(0, 0, 1), angle);

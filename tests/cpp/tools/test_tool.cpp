@@ -29,25 +29,6 @@ double densitySum(const openvdb::FloatGrid& grid)
     return sum;
 }
 
-/// The largest |a - b| over the union of both grids' active voxels.
-double maxDifference(const openvdb::FloatGrid& a, const openvdb::FloatGrid& b)
-{
-    double worst = 0.0;
-    auto accA = a.getConstAccessor();
-    auto accB = b.getConstAccessor();
-    for (auto it = a.cbeginValueOn(); it; ++it) {
-        openvdb::CoordBBox box;
-        it.getBoundingBox(box);
-        for (auto c = box.begin(); c; ++c) worst = std::max(worst, std::abs(double(*it) - accB.getValue(*c)));
-    }
-    for (auto it = b.cbeginValueOn(); it; ++it) {
-        openvdb::CoordBBox box;
-        it.getBoundingBox(box);
-        for (auto c = box.begin(); c; ++c) worst = std::max(worst, std::abs(double(*it) - accA.getValue(*c)));
-    }
-    return worst;
-}
-
 /// The unit step of each direction bit: +x, -x, +y, -y, +z, -z.
 const Vec3d kAxes[6] = {Vec3d(1, 0, 0),  Vec3d(-1, 0, 0), Vec3d(0, 1, 0),
                         Vec3d(0, -1, 0), Vec3d(0, 0, 1),  Vec3d(0, 0, -1)};
