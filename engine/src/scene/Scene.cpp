@@ -327,7 +327,11 @@ std::vector<MovingToolField> Scene::advanceTools(const Motion& m, std::size_t s,
         if (!contact) continue;
         stats.contact = true;
         const Pose c = *contact;
-        moving.push_back({ts.placed->density.get(), [c, to](const Vec3d& index) {
+        // Layer 1 asks each clay cell's displacement. Without a rotation the two matrix
+        // products are skipped: multiplying by the identity changes no bit of the result.
+        const bool turns = !(c.rotation == openvdb::Mat3d::identity() && to.rotation == openvdb::Mat3d::identity());
+        moving.push_back({ts.placed->density.get(), [c, to, turns](const Vec3d& index) {
+                              if (!turns) return ((index - c.translation) + to.translation) - index;
                               return apply(to, applyInverse(c, index)) - index;
                           }});
     }

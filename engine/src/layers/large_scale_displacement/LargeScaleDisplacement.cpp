@@ -175,21 +175,33 @@ std::vector<std::uint32_t> reachedBlocks(const Fields& fields, const ClayBlocks&
 }
 
 /// Each reached cell's displacement (§3.1.1) for the blocks one thread is given: the k-rule's
-/// weights over the sources that reach the cell. Its scratch vectors are kept from cell to cell.
+/// weights over the sources that reach the cell. The pseudo-distances between sources are
+/// looked up once per step, and the scratch arrays are kept from cell to cell.
 class BlockDisplacer {
 public:
     BlockDisplacer(const Fields& fields, const StepRules& rules)
-        : mFields(fields), mRules(rules), mSources(int(fields.of.size())), mDistance(mSources)
-    {}
+        : mRules(rules), mSources(int(fields.of.size())), mImmobile(fields.hasImmobile ? rules.immobile : -1),
+          mDistance(mSources), mBetween(std::size_t(mSources) * std::size_t(mSources), 0.0), mReaching(mSources),
+          mD(mSources), mRaw(mSources)
+    {
+        for (int s = 0; s < mSources; ++s)
+            for (int t = 0; t < mSources; ++t)
+                if (s != t) mBetween[std::size_t(s * mSources + t)] = fields.between(s, t, rules.params.distanceOffset);
+        for (int s = 0; s < mSources; ++s) mField.push_back(&fields.of[s].distance);
+    }
 
     void displace(BlockMoves& out, std::uint32_t b, const ClayBlocks::Block& block)
     {
         out.block = b;
-        for (int s = 0; s < mSources; ++s) mDistance[s] = mFields.of[s].distance.find(b);
+        bool anyTool = false;
+        for (int s = 0; s < mSources; ++s) {
+            mDistance[s] = mField[s]->find(b);
+            anyTool = anyTool || (s < mRules.moving && mDistance[s]);
+        }
+        if (!anyTool) return;
         for (int offset = 0; offset < kBlockCells; ++offset) {
-            if (!reachedByTool(offset)) continue;
+            if (!gatherReaching(offset)) continue;
             ++out.reached;
-            gatherReaching(offset);
             openvdb::Vec3d delta = weightedDisplacement((block.origin + blockOffsetCoord(offset)).asVec3d());
             delta *= mRules.params.fluidity;
             keep(out, offset, delta, block.density[offset]);
@@ -197,36 +209,30 @@ public:
     }
 
 private:
-    bool reachedByTool(int offset) const
-    {
-        bool reached = false;
-        for (int s = 0; s < mRules.moving; ++s) reached = reached || (mDistance[s] && mDistance[s][offset] < kFar);
-        return reached;
-    }
-
     /// The sources that reach the cell, with their pseudo-distances with and without the
-    /// constant offset (§3.1.3).
-    void gatherReaching(int offset)
+    /// constant offset (§3.1.3); false when no moving tool reaches it.
+    bool gatherReaching(int offset)
     {
-        mReaching.clear();
-        mD.clear();
-        mRaw.clear();
+        mCount = 0;
+        bool byTool = false;
         for (int s = 0; s < mSources; ++s) {
             const float ds = mDistance[s] ? mDistance[s][offset] : kFar;
-            if (ds < kFar) {
-                mReaching.push_back(s);
-                mRaw.push_back(ds);
-                mD.push_back(ds + (ds > 0.0f ? mRules.params.distanceOffset : 0.0));
-            }
+            if (!(ds < kFar)) continue;
+            byTool = byTool || s < mRules.moving;
+            mReaching[mCount] = s;
+            mRaw[mCount] = ds;
+            mD[mCount] = ds + (ds > 0.0f ? mRules.params.distanceOffset : 0.0);
+            ++mCount;
         }
+        return byTool;
     }
 
     /// sum_i w_i delta_i over the reaching moving tools, each faded by its reach.
     openvdb::Vec3d weightedDisplacement(const openvdb::Vec3d& p) const
     {
         openvdb::Vec3d delta(0.0);
-        for (std::size_t a = 0; a < mReaching.size(); ++a) {
-            if (mReaching[a] == mRules.immobile && mFields.hasImmobile) continue; // the immobile set moves by 0
+        for (int a = 0; a < mCount; ++a) {
+            if (mReaching[a] == mImmobile) continue; // the immobile set moves by 0
             const double w = weight(a);
             delta += w * fade(mRaw[a], mRules.params.reach) * mRules.tools[mReaching[a]].displacement(p);
         }
@@ -234,19 +240,20 @@ private:
     }
 
     /// w_a = 2 / (|R| (|R| - 1)) * sum_{b != a} (1 - k_ab) / 2; 1 for a cell one source reaches.
-    double weight(std::size_t a) const
+    double weight(int a) const
     {
-        const std::size_t r = mReaching.size();
+        const int r = mCount;
         if (r <= 1) return 1.0;
+        const double* between = &mBetween[std::size_t(mReaching[a] * mSources)];
         double w = 0.0;
-        for (std::size_t b = 0; b < r; ++b) {
+        for (int b = 0; b < r; ++b) {
             if (b == a) continue;
-            const double dab = mFields.between(mReaching[a], mReaching[b], mRules.params.distanceOffset);
+            const double dab = between[mReaching[b]];
             const double k = dab > 0.0 && dab < double(kFar) ? std::clamp((mD[a] - mD[b]) / dab, -1.0, 1.0)
                                                              : (mD[a] < mD[b] ? -1.0 : 1.0);
             w += 0.5 * (1.0 - k);
         }
-        w *= 2.0 / double(r * (r - 1));
+        w *= 2.0 / double(std::size_t(r) * std::size_t(r - 1));
         return w;
     }
 
@@ -263,12 +270,15 @@ private:
         out.movedCount += shifts;
     }
 
-    const Fields& mFields;
     const StepRules& mRules;
     const int mSources;
+    const int mImmobile; // the immobile set's source index, -1 when it is no source
+    std::vector<const BlockArray<float>*> mField;
     std::vector<const float*> mDistance; // each source's distances in the block (nullptr: none)
-    std::vector<int> mReaching;
-    std::vector<double> mD, mRaw; // pseudo-distances with and without the constant offset
+    std::vector<double> mBetween;        // d_ij by source pair, i * sources + j
+    std::vector<int> mReaching;          // the sources reaching the cell, mCount of them
+    std::vector<double> mD, mRaw;        // their pseudo-distances with and without the constant offset
+    int mCount = 0;
 };
 
 /// Each reached cell's displacement, block by block in parallel: all reads.
@@ -284,66 +294,116 @@ std::vector<BlockMoves> computeDisplacements(const std::vector<std::uint32_t>& r
     return moves;
 }
 
-/// The displacement of any clay cell, for the boxes' derivatives: 0 where no tool reached.
-class ClayDisplacements {
-public:
-    ClayDisplacements(const std::vector<BlockMoves>& moves, const ClayBlocks& blocks, float border)
-        : mMoves(moves), mBlocks(blocks), mBorder(border), mMovesOf(blocks.size(), -1)
+/// The displacement of a clay cell, for the boxes' derivatives: 0 where no tool reached.
+/// False where the cell is not clay (at or below the border).
+inline bool clayDisplacement(const BlockMoves* m, const float* density, int offset, float border, openvdb::Vec3d& u)
+{
+    if (!(density[offset] > border)) return false;
+    u = m && m->displaced[offset] ? m->displacement[offset] : openvdb::Vec3d(0.0);
+    return true;
+}
+
+/// Which entry of the moves holds each block's displacements.
+struct MovesIndex {
+    MovesIndex(const std::vector<BlockMoves>& moves, const ClayBlocks& blocks, float border)
+        : moves(moves), blocks(blocks), border(border), of(blocks.size(), -1)
     {
-        for (std::size_t i = 0; i < moves.size(); ++i) mMovesOf[moves[i].block] = std::int32_t(i);
+        for (std::size_t i = 0; i < moves.size(); ++i) of[moves[i].block] = std::int32_t(i);
     }
-    /// False where the cell is not clay (outside the grid's blocks, or at or below the border).
-    bool operator()(CellId cell, openvdb::Vec3d& u) const
+    const BlockMoves* find(std::uint32_t b) const { return of[b] < 0 ? nullptr : &moves[std::size_t(of[b])]; }
+
+    const std::vector<BlockMoves>& moves;
+    const ClayBlocks& blocks;
+    const float border;
+    std::vector<std::int32_t> of; // by block: its index in moves, -1 if none
+};
+
+/// The displacements of one block's cells and of the cells just beyond its six faces, in a
+/// padded 10^3 array read once per block, so that each cell's derivatives are two lookups.
+class BlockNeighbourhood {
+public:
+    explicit BlockNeighbourhood(const MovesIndex& index) : mIndex(index) {}
+
+    /// Reads the block of `m` and the face planes next to it.
+    void load(const BlockMoves& m)
     {
-        if (cell == kNoCell) return false;
-        const std::uint32_t b = blockOf(cell);
-        const int offset = offsetOf(cell);
-        const auto& block = mBlocks.block(b);
-        if (!(block.density[offset] > mBorder)) return false;
-        const BlockMoves* m = mMovesOf[b] >= 0 ? &mMoves[mMovesOf[b]] : nullptr;
-        u = m && m->displaced[offset] ? m->displacement[offset] : openvdb::Vec3d(0.0);
-        return true;
+        mClay.fill(false);
+        const ClayBlocks::Block& block = mIndex.blocks.block(m.block);
+        for (int offset = 0; offset < kBlockCells; ++offset) {
+            const Coord c = blockOffsetCoord(offset);
+            read(&m, block.density, offset, padded(c.x(), c.y(), c.z()));
+        }
+        for (int dir = 0; dir < kFaceDirections; ++dir) {
+            const std::uint32_t nb = block.next[dir];
+            if (nb == kNoBlock) continue; // not clay
+            const int axis = directionAxis(dir);
+            const bool up = isPositiveDirection(dir);
+            const BlockMoves* nm = mIndex.find(nb);
+            const float* density = mIndex.blocks.block(nb).density;
+            for (int i = 0; i < kBlockDim; ++i)
+                for (int j = 0; j < kBlockDim; ++j) {
+                    // The neighbour's cell on its face plane against this block.
+                    Coord inside(i, j, 0), outside(i, j, 0);
+                    const int o = up ? 0 : kBlockMask, p = up ? kBlockDim : -1;
+                    if (axis == 0) inside = Coord(o, i, j), outside = Coord(p, i, j);
+                    if (axis == 1) inside = Coord(i, o, j), outside = Coord(i, p, j);
+                    if (axis == 2) inside = Coord(i, j, o), outside = Coord(i, j, p);
+                    read(nm, density, blockOffset(inside), padded(outside.x(), outside.y(), outside.z()));
+                }
+        }
+    }
+
+    /// A cell's box length along `axis`, 1 + the derivative of the displacement's component
+    /// there. Neighbours outside the clay have no displacement of their own: the difference is
+    /// taken on the other side.
+    float boxLength(int offset, const openvdb::Vec3d& own, int axis) const
+    {
+        const Coord c = blockOffsetCoord(offset);
+        const int at = padded(c.x(), c.y(), c.z()), stride = kStride[axis];
+        const bool hasUp = mClay[std::size_t(at + stride)], hasDown = mClay[std::size_t(at - stride)];
+        const double up = mU[axis][std::size_t(at + stride)], down = mU[axis][std::size_t(at - stride)];
+        const double gradient = hasUp && hasDown ? 0.5 * (up - down)
+                                : hasUp          ? up - own[axis]
+                                : hasDown        ? own[axis] - down
+                                                 : 0.0;
+        return float(std::clamp(1.0 + gradient, kShortestBox, kLongestBox));
     }
 
 private:
-    const std::vector<BlockMoves>& mMoves;
-    const ClayBlocks& mBlocks;
-    const float mBorder;
-    std::vector<std::int32_t> mMovesOf; // by block: its index in mMoves, -1 if none
-};
+    static constexpr int kSide = kBlockDim + 2;
+    static constexpr int kStride[3] = {kSide * kSide, kSide, 1};
+    static int padded(int x, int y, int z) { return ((x + 1) * kSide + (y + 1)) * kSide + (z + 1); }
 
-/// A cell's box length along `axis`, 1 + the derivative of the displacement's component there.
-/// Neighbours outside the clay have no displacement of their own: the difference is taken on
-/// the other side.
-float boxLength(const ClayDisplacements& displacementOf, const ClayBlocks& blocks, CellId cell,
-                const openvdb::Vec3d& own, int axis)
-{
-    openvdb::Vec3d up, down;
-    const bool hasUp = displacementOf(blocks.linkedNeighbour(cell, 2 * axis), up);
-    const bool hasDown = displacementOf(blocks.linkedNeighbour(cell, 2 * axis + 1), down);
-    const double gradient = hasUp && hasDown ? 0.5 * (up[axis] - down[axis])
-                            : hasUp          ? up[axis] - own[axis]
-                            : hasDown        ? own[axis] - down[axis]
-                                             : 0.0;
-    return float(std::clamp(1.0 + gradient, kShortestBox, kLongestBox));
-}
+    void read(const BlockMoves* m, const float* density, int offset, int at)
+    {
+        openvdb::Vec3d u;
+        if (!clayDisplacement(m, density, offset, mIndex.border, u)) return;
+        mClay[std::size_t(at)] = true;
+        for (int axis = 0; axis < 3; ++axis) mU[axis][std::size_t(at)] = u[axis];
+    }
+
+    const MovesIndex& mIndex;
+    std::array<bool, kSide * kSide * kSide> mClay;
+    std::array<std::array<double, kSide * kSide * kSide>, 3> mU; // by axis: the component along it
+};
 
 /// Splat::Cell: each displaced cell's box, and a cell moves if its box is not the unit box,
 /// even where its displacement is 0. Each block writes only its own lengths and moves, and
 /// reads its neighbours' displacements, so the blocks are done in parallel.
 void stretchBoxes(std::vector<BlockMoves>& moves, const ClayBlocks& blocks, float border)
 {
-    const ClayDisplacements displacementOf(moves, blocks, border);
+    const MovesIndex index(moves, blocks, border);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, moves.size()), [&](const auto& range) {
+        auto near = std::make_unique<BlockNeighbourhood>(index); // 28 kB: off the stack
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
             BlockMoves& m = moves[i];
             if (!m.displacement) continue;
+            near->load(m);
             m.length = std::make_unique<openvdb::Vec3f[]>(kBlockCells);
             for (int offset = 0; offset < kBlockCells; ++offset) {
                 if (!m.displaced[offset]) continue;
-                const CellId cell = cellId(m.block, offset);
                 for (int axis = 0; axis < 3; ++axis)
-                    m.length[offset][axis] = boxLength(displacementOf, blocks, cell, m.displacement[offset], axis);
+                    m.length[offset][axis] = near->boxLength(offset, m.displacement[offset], axis);
                 if (!m.moved[offset] && m.length[offset] != openvdb::Vec3f(1.0f)) {
                     m.moved[offset] = true;
                     ++m.movedCount;
