@@ -119,6 +119,14 @@ public:
         return linkedNeighbour(cell, direction);
     }
 
+    /// The block one face step away (direction as in faceSteps()), discovered and linked now
+    /// if it is not yet: with the map sealed, only blocks discoverAll linked may be asked.
+    std::uint32_t neighbourBlock(std::uint32_t b, int direction)
+    {
+        link(b, direction);
+        return mBlocks[b].next[direction];
+    }
+
     /// The cell one face step away, or kNoCell when it lies in a block not linked to this one
     /// yet. It never discovers a block, so threads may call it together while nothing else
     /// changes the map. A cell a propagation settled has all its neighbours linked.

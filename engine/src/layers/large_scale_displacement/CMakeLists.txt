@@ -1,7 +1,8 @@
 # Layer 1, large-scale displacement (§3.1).
 #   LargeScaleDisplacement.cpp       the pipeline of its stages: attach, propagate, displace (the k-rule), splat
 #   Attachments.h                    which source (a moving tool, the immobile set) holds each clay cell
-#   Propagation.h                    a source's pseudo-distance field (bucketed Dijkstra over the clay's blocks)
+#   BlockSweeps.h                    a source's pseudo-distance field under the paper's rule, block by block
+#   Propagation.h                    a source's field under a finite reach (bucketed Dijkstra, cell by cell)
 #   Splat.h                          the moved matter to the cells around its destination, in a fixed order
 #   LargeScaleDisplacementLayer.cpp  the layer as a pipeline stage: parameters, context, counters
 #   DenseLargeScale.h                the dense reference the tests check it against

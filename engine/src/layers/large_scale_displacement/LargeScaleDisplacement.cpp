@@ -4,6 +4,7 @@
 
 #include "core/ClayBlocks.h"
 #include "layers/large_scale_displacement/Attachments.h"
+#include "layers/large_scale_displacement/BlockSweeps.h"
 #include "layers/large_scale_displacement/Propagation.h"
 #include "layers/large_scale_displacement/Splat.h"
 #include "vdbclay/core/Errors.h"
@@ -130,20 +131,23 @@ Fields propagateLocally(const Attachments& attached, Owners& ownerOf, ClayBlocks
     return fields;
 }
 
-/// The paper's rule: the sources' fields are independent. With the blocks of the clay
-/// discovered beforehand they are computed side by side, each with its own owner cache; each
-/// field is the same as computed alone.
+/// The paper's rule: the sources' fields are independent, each relaxed block by block
+/// (BlockSweeps.h). With the blocks of the clay discovered beforehand they are computed side
+/// by side, each with its own owner cache; each field is the same as computed alone. Then the
+/// distances at which they meet the other sources.
 Fields propagateEverywhere(const openvdb::FloatGrid& density, const Attachments& attached, Owners& ownerOf,
                            ClayBlocks& blocks, const StepRules& rules)
 {
     Fields fields;
-    const std::vector<Coord> immobileCells = attached.cellsOf(rules.immobile);
-    fields.hasImmobile = !immobileCells.empty();
-    const int sources = rules.moving + (fields.hasImmobile ? 1 : 0);
-    fields.of.resize(sources);
+    std::vector<std::vector<Coord>> cellsOf;
+    for (int i = 0; i < rules.moving; ++i) cellsOf.push_back(attached.cellsOf(i));
+    cellsOf.push_back(attached.cellsOf(rules.immobile));
+    fields.hasImmobile = !cellsOf.back().empty();
+    if (!fields.hasImmobile) cellsOf.pop_back();
+    const int sources = int(cellsOf.size());
+    fields.of.resize(std::size_t(sources));
     const auto field = [&](int s, Owners& owners) {
-        fields.of[s] = propagate(s, sources, rules.immobile, s == rules.immobile ? immobileCells : attached.cellsOf(s),
-                                 owners, blocks, rules.border, PropagationLimits{});
+        fields.of[std::size_t(s)] = BlockSweeps(s, sources, owners, blocks, rules.border).run(cellsOf[std::size_t(s)]);
     };
     if (sources > 1 && blocks.discoverAll(density, kMostBlocksToDiscover)) {
         tbb::parallel_for(0, sources, [&](int s) {
@@ -154,6 +158,7 @@ Fields propagateEverywhere(const openvdb::FloatGrid& density, const Attachments&
     } else {
         for (int s = 0; s < sources; ++s) field(s, ownerOf);
     }
+    meetSources(fields.of, cellsOf, blocks);
     return fields;
 }
 

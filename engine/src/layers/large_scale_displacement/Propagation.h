@@ -1,6 +1,8 @@
 // Layer 1 (§3.1), the pseudo-distance field of one source: from the cells it holds through
 // the clay, each step into a cell adding 1 / density, up to the border, the cells of the other
-// sources and the limits of a finite reach.
+// sources and the limits of a finite reach. Cell by cell in Dijkstra's order: what a finite
+// reach needs (it stops at a distance, and the immobile set's field only enters where a tool
+// reached). Under the paper's rule BlockSweeps.h computes the same fields block by block.
 #pragma once
 
 #include "layers/large_scale_displacement/Attachments.h"
