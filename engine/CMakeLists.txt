@@ -13,7 +13,7 @@ foreach(component core io tools scene layers mesh view)
 endforeach()
 # zlib writes the PNG pictures; OpenVDB's find module requires it already.
 find_package(ZLIB REQUIRED)
-target_link_libraries(vdbclay PUBLIC OpenVDB::openvdb TBB::tbb PRIVATE CGAL::CGAL Eigen3::Eigen ZLIB::ZLIB)
+target_link_libraries(vdbclay PUBLIC OpenVDB::openvdb TBB::tbb TBB::tbbmalloc PRIVATE CGAL::CGAL Eigen3::Eigen ZLIB::ZLIB)
 target_compile_options(vdbclay PRIVATE -Wall -Wextra)
 
 # Dense-array implementations of the three layers, written to be obviously right: the reference

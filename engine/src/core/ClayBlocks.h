@@ -13,6 +13,7 @@
 #include "vdbclay/core/Blocks.h"
 
 #include <openvdb/openvdb.h>
+#include <tbb/scalable_allocator.h>
 
 #include <array>
 #include <cstdint>
@@ -21,6 +22,7 @@
 #include <memory>
 #include <stdexcept>
 #include <unordered_map>
+#include <type_traits>
 #include <vector>
 
 namespace vdbclay::detail {
@@ -177,6 +179,24 @@ private:
     bool mSealed = false;
 };
 
+/// The 512 values of one block, from TBB's scalable allocator: it keeps freed blocks for the
+/// next step instead of handing them back to the system, so a step that fills hundreds of
+/// megabytes of scratch (layer 1 at 256^3) does not fault in fresh zeroed pages every time.
+struct ScalableFree {
+    void operator()(void* p) const { scalable_free(p); }
+};
+template<typename T>
+using BlockBuffer = std::unique_ptr<T[], ScalableFree>;
+
+template<typename T>
+BlockBuffer<T> makeBlockBuffer()
+{
+    static_assert(std::is_trivially_destructible_v<T> && std::is_trivially_copyable_v<T>);
+    void* p = scalable_malloc(sizeof(T) * kBlockCells);
+    if (!p) throw std::bad_alloc();
+    return BlockBuffer<T>(static_cast<T*>(p));
+}
+
 /// A value per cell for the blocks that have been given one, `fill` elsewhere. Each block's 512
 /// values are allocated on first write and never move.
 template<typename T>
@@ -193,7 +213,7 @@ public:
     {
         if (block >= mSlots.size()) mSlots.resize(std::size_t(block) + 1);
         if (!mSlots[block]) {
-            mSlots[block] = std::make_unique<T[]>(kBlockCells);
+            mSlots[block] = makeBlockBuffer<T>();
             std::fill(mSlots[block].get(), mSlots[block].get() + kBlockCells, mFill);
             mTouched.push_back(block);
         }
@@ -211,7 +231,7 @@ public:
 
 private:
     T mFill;
-    std::vector<std::unique_ptr<T[]>> mSlots;
+    std::vector<BlockBuffer<T>> mSlots;
     std::vector<std::uint32_t> mTouched;
 };
 

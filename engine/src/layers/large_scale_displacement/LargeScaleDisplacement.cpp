@@ -204,6 +204,7 @@ public:
             anyTool = anyTool || (s < mRules.moving && mDistance[s]);
         }
         if (!anyTool) return;
+        if (mSources == 2 && mImmobile == 1) return displaceByToolAndSupports(out, block);
         for (int offset = 0; offset < kBlockCells; ++offset) {
             if (!gatherReaching(offset)) continue;
             ++out.reached;
@@ -214,6 +215,36 @@ public:
     }
 
 private:
+    /// The common case, one moving tool and the immobile set: the same sums as the general
+    /// rule, without its loops. A cell whose tool weight is 0 (k = 1: the supports hold it)
+    /// is not asked its displacement, which 0 times would leave 0.
+    void displaceByToolAndSupports(BlockMoves& out, const ClayBlocks::Block& block)
+    {
+        const double offset = mRules.params.distanceOffset, between = mBetween[1];
+        const float* toTool = mDistance[0];
+        const float* toSupports = mDistance[1];
+        for (int at = 0; at < kBlockCells; ++at) {
+            const float d0 = toTool[at], d1 = toSupports ? toSupports[at] : kFar;
+            if (!(d0 < kFar)) continue;
+            ++out.reached;
+            double w = 1.0;
+            if (d1 < kFar) {
+                const double a = d0 + (d0 > 0.0f ? offset : 0.0), b = d1 + (d1 > 0.0f ? offset : 0.0);
+                const double k = between > 0.0 && between < double(kFar) ? std::clamp((a - b) / between, -1.0, 1.0)
+                                                                          : (a < b ? -1.0 : 1.0);
+                w = 0.0 + 0.5 * (1.0 - k);
+                w *= 2.0 / 2.0;
+            }
+            openvdb::Vec3d delta(0.0);
+            if (w != 0.0) {
+                const openvdb::Vec3d p = (block.origin + blockOffsetCoord(at)).asVec3d();
+                delta += w * fade(d0, mRules.params.reach) * mRules.tools[0].displacement(p);
+            }
+            delta *= mRules.params.fluidity;
+            keep(out, at, delta, block.density[at]);
+        }
+    }
+
     /// The sources that reach the cell, with their pseudo-distances with and without the
     /// constant offset (§3.1.3); false when no moving tool reaches it.
     bool gatherReaching(int offset)
@@ -268,7 +299,7 @@ private:
     {
         const bool shifts = delta.lengthSqr() > 1e-14;
         if (!(density > 0.0f && (shifts || mRules.cellSplat))) return;
-        if (!out.displacement) out.displacement = std::make_unique<openvdb::Vec3d[]>(kBlockCells);
+        if (!out.displacement) out.displacement = makeBlockBuffer<openvdb::Vec3d>();
         out.displacement[offset] = delta;
         out.displaced[offset] = true;
         out.moved[offset] = shifts;
@@ -404,7 +435,7 @@ void stretchBoxes(std::vector<BlockMoves>& moves, const ClayBlocks& blocks, floa
             BlockMoves& m = moves[i];
             if (!m.displacement) continue;
             near->load(m);
-            m.length = std::make_unique<openvdb::Vec3f[]>(kBlockCells);
+            m.length = makeBlockBuffer<openvdb::Vec3f>();
             for (int offset = 0; offset < kBlockCells; ++offset) {
                 if (!m.displaced[offset]) continue;
                 for (int axis = 0; axis < 3; ++axis)

@@ -21,35 +21,6 @@ namespace vdbclay::detail::large_scale {
 
 using openvdb::Coord;
 
-/// The 27 blocks around one block, looked up once each: a splat lands within a cell of its
-/// source, so nearly every destination is found without a hash lookup.
-class NearBlocks {
-public:
-    explicit NearBlocks(ClayBlocks& blocks) : mBlocks(blocks) {}
-    void centre(std::uint32_t block)
-    {
-        if (block == mCentre) return;
-        mCentre = block;
-        mOrigin = mBlocks.block(block).origin;
-        mNear.fill(kNoBlock);
-    }
-    std::uint32_t blockAt(const Coord& cell)
-    {
-        const Coord o = blockOrigin(cell) - mOrigin;
-        const int i = o.x() / kBlockDim + 1, j = o.y() / kBlockDim + 1, k = o.z() / kBlockDim + 1;
-        if (i < 0 || j < 0 || k < 0 || i > 2 || j > 2 || k > 2) return mBlocks.blockAt(cell);
-        std::uint32_t& n = mNear[(i * 3 + j) * 3 + k];
-        if (n == kNoBlock) n = mBlocks.blockAt(cell);
-        return n;
-    }
-
-private:
-    ClayBlocks& mBlocks;
-    std::uint32_t mCentre = kNoBlock;
-    Coord mOrigin;
-    std::array<std::uint32_t, 27> mNear{};
-};
-
 /// Splat::Cell along one axis: the fraction of the box [centre - length / 2, centre + length / 2]
 /// that falls in each cell (cell i spans [i - 1/2, i + 1/2]). Returns how many cells, from
 /// `first` on; a box of length at most 3 meets at most 4 cells.
@@ -67,8 +38,8 @@ inline int boxShares(double centre, double length, int& first, std::array<double
 /// Where the matter of each moved cell of one block goes (§3.1.2).
 struct BlockMoves {
     std::uint32_t block = 0;
-    std::unique_ptr<openvdb::Vec3d[]> displacement; // valid where `displaced`
-    std::unique_ptr<openvdb::Vec3f[]> length;       // Splat::Cell: the box's length per axis
+    BlockBuffer<openvdb::Vec3d> displacement; // valid where `displaced`
+    BlockBuffer<openvdb::Vec3f> length;       // Splat::Cell: the box's length per axis
     std::array<bool, kBlockCells> displaced{};      // a cell of matter some tool reached
     std::array<bool, kBlockCells> moved{};          // its matter is splatted
     std::size_t reached = 0, movedCount = 0;
@@ -104,13 +75,9 @@ public:
                 }
         }
     }
-    /// Adds to a cell whose block has its copy (threads may add to different cells together).
-    void add(std::uint32_t b, int at, float amount)
-    {
-        float* values = mValues.find(b);
-        values[at] = values[at] + amount;
-        mWritten.find(b)[at] |= kReceived;
-    }
+    /// The copy of a block's densities and its flags, for adding to (nullptr: no copy).
+    float* valuesOf(std::uint32_t b) { return mValues.find(b); }
+    std::uint8_t* writtenOf(std::uint32_t b) { return mWritten.find(b); }
 
     /// The blocks copied, in the order they were first written.
     const std::vector<std::uint32_t>& blocks() const { return mValues.blocks(); }
@@ -123,49 +90,102 @@ private:
     BlockArray<std::uint8_t> mWritten{0}; // kGave, kReceived
 };
 
-/// A moved cell's landing box: the cells either splat may give its matter to.
-inline openvdb::CoordBBox landingBox(const BlockMoves& m, int offset, const Coord& cell)
-{
-    const openvdb::Vec3d q = cell.asVec3d() + m.displacement[offset];
-    Coord lo, hi;
-    for (int axis = 0; axis < 3; ++axis) {
-        const double half = 0.5 * (m.length ? double(m.length[offset][axis]) : 1.0);
-        lo[axis] = int(std::floor(q[axis] - half));
-        hi[axis] = int(std::floor(q[axis] + half)) + 1;
+/// The copies of the 27 blocks around one block, looked up once each: a splat lands within a
+/// cell or two of its source, so nearly every share is added without a block lookup.
+class NearCopies {
+public:
+    NearCopies(ClayBlocks& blocks, NewDensities& densities) : mBlocks(blocks), mDensities(densities) {}
+    void centre(std::uint32_t block)
+    {
+        if (block == mCentre) return;
+        mCentre = block;
+        mOrigin = mBlocks.block(block).origin;
+        mValues.fill(nullptr);
     }
-    return openvdb::CoordBBox(lo, hi);
-}
+    /// The copy holding `cell` and the cell's offset in it; `flags` receives its flags.
+    float* copyAt(const Coord& cell, std::uint8_t*& flags, int& offset)
+    {
+        offset = blockOffset(cell);
+        const int i = ((cell.x() - mOrigin.x()) >> 3) + 1, j = ((cell.y() - mOrigin.y()) >> 3) + 1,
+                  k = ((cell.z() - mOrigin.z()) >> 3) + 1;
+        if (i < 0 || j < 0 || k < 0 || i > 2 || j > 2 || k > 2) {
+            const std::uint32_t b = mBlocks.blockAt(cell);
+            flags = mDensities.writtenOf(b);
+            return mDensities.valuesOf(b);
+        }
+        const int n = (i * 3 + j) * 3 + k;
+        if (!mValues[std::size_t(n)]) {
+            const std::uint32_t b = mBlocks.blockAt(cell);
+            mValues[std::size_t(n)] = mDensities.valuesOf(b);
+            mFlags[std::size_t(n)] = mDensities.writtenOf(b);
+        }
+        flags = mFlags[std::size_t(n)];
+        return mValues[std::size_t(n)];
+    }
+
+private:
+    ClayBlocks& mBlocks;
+    NewDensities& mDensities;
+    std::uint32_t mCentre = kNoBlock;
+    Coord mOrigin;
+    std::array<float*, 27> mValues{};
+    std::array<std::uint8_t*, 27> mFlags{};
+};
+
+/// Where a block's matter may land: the block's box widened, along each axis, by the lowest
+/// and highest reach of its moved cells' boxes (displacement -/+ half the box's length), and a
+/// cell more for the rounding of c + d against d. It holds every cell either splat may give
+/// matter to: a cell at c gives to the cells from floor(c + d - half) to floor(c + d + half) + 1,
+/// and c is within the block.
+struct BlockLanding {
+    openvdb::Vec3d low{std::numeric_limits<double>::infinity()}, high{-std::numeric_limits<double>::infinity()};
+
+    void add(const openvdb::Vec3d& displacement, const openvdb::Vec3f* length)
+    {
+        for (int axis = 0; axis < 3; ++axis) {
+            const double half = 0.5 * (length ? double((*length)[axis]) : 1.0);
+            low[axis] = std::min(low[axis], displacement[axis] - half);
+            high[axis] = std::max(high[axis], displacement[axis] + half);
+        }
+    }
+    openvdb::CoordBBox box(const Coord& origin) const
+    {
+        Coord lo, hi;
+        for (int axis = 0; axis < 3; ++axis) {
+            lo[axis] = origin[axis] + int(std::floor(low[axis])) - 1;
+            hi[axis] = origin[axis] + kBlockMask + int(std::floor(high[axis])) + 2;
+        }
+        return openvdb::CoordBBox(lo, hi);
+    }
+    /// The farthest any cell's matter lands along x from the cell.
+    int reachX() const { return std::max(-int(std::floor(low[0])), int(std::floor(high[0])) + 1) + 1; }
+};
 
 /// Where each block's matter may land, and the farthest any lands along x from its cell, in
 /// parallel; then every block that may receive is found and given its copy here, so that the
 /// splat creates nothing. Returns that farthest reach along x.
 inline int prepareLandings(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities)
 {
-    std::vector<openvdb::CoordBBox> landing(moves.size());
-    std::vector<int> reachX(moves.size(), 0);
+    std::vector<BlockLanding> landing(moves.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, moves.size()), [&](const auto& range) {
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
             const BlockMoves& m = moves[i];
             if (!m.movedCount) continue;
-            const Coord origin = blocks.block(m.block).origin;
-            for (int offset = 0; offset < kBlockCells; ++offset) {
-                if (!m.moved[offset]) continue;
-                const Coord cell = origin + blockOffsetCoord(offset);
-                const openvdb::CoordBBox box = landingBox(m, offset, cell);
-                landing[i].expand(box);
-                reachX[i] = std::max({reachX[i], cell.x() - box.min().x(), box.max().x() - cell.x()});
-            }
+            for (int offset = 0; offset < kBlockCells; ++offset)
+                if (m.moved[offset]) landing[i].add(m.displacement[offset], m.length ? &m.length[offset] : nullptr);
         }
     });
+    int reach = 0;
     for (std::size_t i = 0; i < moves.size(); ++i) {
         if (!moves[i].movedCount) continue;
-        const openvdb::CoordBBox& box = landing[i];
+        reach = std::max(reach, landing[i].reachX());
+        const openvdb::CoordBBox box = landing[i].box(blocks.block(moves[i].block).origin);
         for (int x = blockOrigin(box.min()).x(); x <= box.max().x(); x += kBlockDim)
             for (int y = blockOrigin(box.min()).y(); y <= box.max().y(); y += kBlockDim)
                 for (int z = blockOrigin(box.min()).z(); z <= box.max().z(); z += kBlockDim)
                     densities.copyOf(blocks.at(Coord(x, y, z)));
     }
-    return moves.empty() ? 0 : *std::max_element(reachX.begin(), reachX.end());
+    return reach;
 }
 
 /// The moves (sorted by block origin) cut into slabs of equal x and the slabs into groups,
@@ -202,7 +222,8 @@ struct SplatGroups {
 
 /// A share of matter set aside, to be added after all groups.
 struct Share {
-    std::uint32_t block;
+    float* values;
+    std::uint8_t* flags;
     int at;
     float amount;
 };
@@ -218,7 +239,7 @@ class GroupSplat {
 public:
     GroupSplat(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities,
                std::vector<Share>& aside, long long asideBelow)
-        : mMoves(moves), mBlocks(blocks), mDensities(densities), mAside(aside), mAsideBelow(asideBelow), mNear(blocks)
+        : mMoves(moves), mBlocks(blocks), mAside(aside), mAsideBelow(asideBelow), mNear(blocks, densities)
     {}
 
     void run(std::size_t begin, std::size_t end)
@@ -292,19 +313,23 @@ private:
 
     void give(float matter, const Coord& n, double w)
     {
-        const std::uint32_t target = mNear.blockAt(n);
-        const int at = blockOffset(n);
+        std::uint8_t* flags;
+        int at;
+        float* values = mNear.copyAt(n, flags, at);
         const float amount = float(matter * w);
-        if (n.x() < mAsideBelow) mAside.push_back({target, at, amount});
-        else mDensities.add(target, at, amount);
+        if (n.x() < mAsideBelow) {
+            mAside.push_back({values, flags, at, amount});
+        } else {
+            values[at] = values[at] + amount;
+            flags[at] |= NewDensities::kReceived;
+        }
     }
 
     const std::vector<BlockMoves>& mMoves;
     ClayBlocks& mBlocks;
-    NewDensities& mDensities;
     std::vector<Share>& mAside;
     const long long mAsideBelow;
-    NearBlocks mNear;
+    NearCopies mNear;
 };
 
 /// §3.1.2: every moved cell gives all its matter and the cells around its destination receive
@@ -327,7 +352,10 @@ inline void splatMatter(const std::vector<BlockMoves>& moves, ClayBlocks& blocks
     });
     blocks.unseal();
     for (const std::vector<Share>& shares : aside)
-        for (const Share& s : shares) densities.add(s.block, s.at, s.amount);
+        for (const Share& s : shares) {
+            s.values[s.at] = s.values[s.at] + s.amount;
+            s.flags[s.at] |= NewDensities::kReceived;
+        }
 }
 
 /// Into the grid: moved cells that received nothing become empty (inactive, 0), receivers
