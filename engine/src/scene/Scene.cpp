@@ -436,17 +436,33 @@ void Scene::runLayer(Layer& layer, const std::vector<MovingToolField>& moving, b
     if (entry == stats.layers.end()) entry = stats.layers.insert(stats.layers.end(), LayerStepStats{name, 0.0, {}});
     entry->milliseconds += ms;
     for (const LayerReport::Counter& counter : report.counters()) entry->report.merge(counter);
+    // A record longer than the clay is worth is dropped (the layers that look near changes see
+    // the whole clay instead) before it is copied: under the paper's rule layer 1 reports
+    // millions of cells a step.
+    const std::size_t logLimit = 16 * std::size_t(mClay.mGrid->tree().leafCount()) + 4096;
+    if (logsChanges() && mChanges.size() + (changed.size() - given) > logLimit) {
+        forgetChanges();
+        noteStepBlocks(changed.begin() + std::ptrdiff_t(given), changed.end());
+        return;
+    }
     noteChanged(changed.begin() + std::ptrdiff_t(given), changed.end());
     if (looks) mLayerSeen[&layer] = mChanges.size();
-    const std::size_t logLimit = 16 * std::size_t(mClay.mGrid->tree().leafCount()) + 4096;
-    if (mChanges.size() > logLimit) forgetChanges();
 }
 
 void Scene::noteChanged(std::vector<Coord>::const_iterator begin, std::vector<Coord>::const_iterator end)
 {
-    if (std::any_of(mLayers.begin(), mLayers.end(),
-                    [](const auto& l) { return l.second && l.first->traits().looksNearChanges; }))
-        mChanges.insert(mChanges.end(), begin, end);
+    if (logsChanges()) mChanges.insert(mChanges.end(), begin, end);
+    noteStepBlocks(begin, end);
+}
+
+bool Scene::logsChanges() const
+{
+    return std::any_of(mLayers.begin(), mLayers.end(),
+                       [](const auto& l) { return l.second && l.first->traits().looksNearChanges; });
+}
+
+void Scene::noteStepBlocks(std::vector<Coord>::const_iterator begin, std::vector<Coord>::const_iterator end)
+{
     if (!mUndoable && !mClay.watched()) return;
     for (auto c = begin; c != end; ++c) {
         const Coord origin = blockOrigin(*c);

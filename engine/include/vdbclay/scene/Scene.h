@@ -142,6 +142,9 @@ private:
     void runLayer(Layer& layer, const std::vector<MovingToolField>& moving, bool wholeClay, StepStats& stats);
     /// Adds the cells a layer changed to the log the others read and to the step's blocks.
     void noteChanged(std::vector<openvdb::Coord>::const_iterator begin, std::vector<openvdb::Coord>::const_iterator end);
+    void noteStepBlocks(std::vector<openvdb::Coord>::const_iterator begin,
+                        std::vector<openvdb::Coord>::const_iterator end);
+    bool logsChanges() const; ///< some enabled layer looks near the changes
     void keepUnseenChanges();
     void forgetChanges();
     /// Enters the step into the clay's history: the regions `changed` as `before` held them,

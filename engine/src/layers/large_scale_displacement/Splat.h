@@ -20,6 +20,7 @@
 namespace vdbclay::detail::large_scale {
 
 using openvdb::Coord;
+using openvdb::Index;
 
 /// Splat::Cell along one axis: the fraction of the box [centre - length / 2, centre + length / 2]
 /// that falls in each cell (cell i spans [i - 1/2, i + 1/2]). Returns how many cells, from
@@ -359,24 +360,36 @@ inline void splatMatter(const std::vector<BlockMoves>& moves, ClayBlocks& blocks
 }
 
 /// Into the grid: moved cells that received nothing become empty (inactive, 0), receivers
-/// active. Leaves are created serially (tiles and empty space get a leaf where written). Every
-/// cell written is reported to `touched`, when given.
+/// active. Leaves are created serially (tiles and empty space get a leaf where written), then
+/// written through their buffers and masks. Every cell written is reported to `touched`, when
+/// given.
 inline void writeDensities(openvdb::FloatGrid& density, const ClayBlocks& blocks, const NewDensities& densities,
-                    std::vector<Coord>* touched)
+                           std::vector<Coord>* touched)
 {
+    const auto written = [](std::uint8_t f) { return f != 0; };
+    if (touched) {
+        std::size_t count = 0;
+        for (const std::uint32_t b : densities.blocks())
+            count += std::size_t(std::count_if(densities.written(b), densities.written(b) + kBlockCells, written));
+        touched->reserve(touched->size() + count);
+    }
     auto acc = density.getAccessor();
     for (const std::uint32_t b : densities.blocks()) {
         const std::uint8_t* flags = densities.written(b);
-        if (std::none_of(flags, flags + kBlockCells, [](std::uint8_t f) { return f != 0; })) continue;
+        if (std::none_of(flags, flags + kBlockCells, written)) continue;
         const Coord origin = blocks.block(b).origin;
         auto* leaf = acc.touchLeaf(origin);
+        float* data = leaf->buffer().data();
+        auto mask = leaf->getValueMask();
         const float* values = densities.values(b);
         for (int offset = 0; offset < kBlockCells; ++offset) {
             if (!flags[offset]) continue;
-            if (flags[offset] & NewDensities::kReceived) leaf->setValueOn(offset, values[offset]);
-            else leaf->setValueOff(offset, 0.0f);
+            const bool received = flags[offset] & NewDensities::kReceived;
+            data[offset] = received ? values[offset] : 0.0f;
+            mask.set(Index(offset), received);
             if (touched) touched->push_back(origin + blockOffsetCoord(offset));
         }
+        leaf->setValueMask(mask);
     }
 }
 
