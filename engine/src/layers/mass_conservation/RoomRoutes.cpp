@@ -4,43 +4,102 @@
 
 #include "layers/mass_conservation/RelaxationRules.h"
 
-#include <utility>
+#include <openvdb/tools/Dense.h>
+
 #include <optional>
+#include <utility>
 
 namespace vdbclay::detail {
 namespace {
 
 using openvdb::Coord;
 
-/// The grids routesToRoom reads, and what it asks of a cell. Its three phases (the region, the
-/// distances to room, the routes) are separate functions so that each reads as its own walk.
-class RouteFinder {
+/// Beyond this many cells in the box around the excess (about 17 bytes each), the routes are
+/// found on the trees; within it, on dense copies of the box, which is several times faster.
+constexpr std::size_t kMostWindowCells = std::size_t(8) << 20;
+
+/// What the route finder reads and marks, cell by cell, through the trees' accessors.
+class TreeCells {
 public:
-    RouteFinder(const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
-                const openvdb::Int32Grid* allowedDirections, double threshold)
-        : mClay(density.getConstAccessor()), mThreshold(threshold), mMargin(roomMargin(threshold))
+    TreeCells(const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
+              const openvdb::Int32Grid* allowedDirections)
+        : mClay(density.getConstAccessor()), mRegionAcc(mRegion.getAccessor()), mDistanceAcc(mDistance.getAccessor())
     {
         if (toolDensity) mTool.emplace(toolDensity->getConstAccessor());
         if (allowedDirections) mAllowed.emplace(allowedDirections->getConstAccessor());
     }
+    float clay(const Coord& c) const { return mClay.getValue(c); }
+    float tool(const Coord& c) const { return mTool ? mTool->getValue(c) : 0.0f; }
+    bool hasTool() const { return bool(mTool); }
+    int allowed(const Coord& c) const { return mAllowed ? mAllowed->getValue(c) : kAllDirections; }
+    int region(const Coord& c) { return mRegionAcc.getValue(c); }
+    void setRegion(const Coord& c, int v) { mRegionAcc.setValue(c, v); }
+    int distance(const Coord& c) { return mDistanceAcc.getValue(c); }
+    void setDistance(const Coord& c, int d) { mDistanceAcc.setValue(c, d); }
 
-    /// The region: walks of up to `radius` steps from the seeds, through full cells; the cells
-    /// with room met on the way end the walks. Values: 1 a full cell of the region, 2 a room
-    /// cell. Returns the room cells in the order met.
-    std::vector<Coord> walkRegion(const std::vector<Coord>& seeds, int radius, openvdb::Int32Grid& region)
+private:
+    openvdb::FloatGrid::ConstAccessor mClay;
+    std::optional<openvdb::FloatGrid::ConstAccessor> mTool;
+    std::optional<openvdb::Int32Grid::ConstAccessor> mAllowed;
+    openvdb::Int32Grid mRegion{0}, mDistance{-1};
+    openvdb::Int32Grid::Accessor mRegionAcc, mDistanceAcc;
+};
+
+/// The same on dense copies of a box that holds every cell the walks can reach.
+class WindowCells {
+public:
+    WindowCells(const openvdb::CoordBBox& box, const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
+                const openvdb::Int32Grid* allowedDirections)
+        : mBox(box), mClay(box, 0.0f), mRegion(box.volume(), 0), mDistance(box.volume(), -1)
     {
-        auto inRegion = region.getAccessor();
+        openvdb::tools::copyToDense(density, mClay);
+        if (toolDensity) {
+            mTool.emplace(box, 0.0f);
+            openvdb::tools::copyToDense(*toolDensity, *mTool);
+        }
+        if (allowedDirections) {
+            mAllowed.emplace(box, 0);
+            openvdb::tools::copyToDense(*allowedDirections, *mAllowed);
+        }
+    }
+    float clay(const Coord& c) const { return mClay.getValue(c); }
+    float tool(const Coord& c) const { return mTool ? mTool->getValue(c) : 0.0f; }
+    bool hasTool() const { return bool(mTool); }
+    int allowed(const Coord& c) const { return mAllowed ? mAllowed->getValue(c) : kAllDirections; }
+    int region(const Coord& c) const { return mRegion[mClay.coordToOffset(c)]; }
+    void setRegion(const Coord& c, int v) { mRegion[mClay.coordToOffset(c)] = v; }
+    int distance(const Coord& c) const { return mDistance[mClay.coordToOffset(c)]; }
+    void setDistance(const Coord& c, int d) { mDistance[mClay.coordToOffset(c)] = d; }
+
+private:
+    openvdb::CoordBBox mBox;
+    openvdb::tools::Dense<float, openvdb::tools::LayoutZYX> mClay;
+    std::optional<openvdb::tools::Dense<float, openvdb::tools::LayoutZYX>> mTool;
+    std::optional<openvdb::tools::Dense<std::int32_t, openvdb::tools::LayoutZYX>> mAllowed;
+    std::vector<std::int32_t> mRegion, mDistance;
+};
+
+/// What routesToRoom does, on either kind of cells. Its three phases (the region, the distances
+/// to room, the routes) are separate functions so that each reads as its own walk.
+template<typename Cells>
+class RouteFinder {
+public:
+    RouteFinder(Cells& cells, double threshold) : mCells(cells), mThreshold(threshold), mMargin(roomMargin(threshold)) {}
+
+    /// The region: walks of up to `radius` steps from the seeds that hold excess, through full
+    /// cells; the cells with room met on the way end the walks. Region values: 1 a full cell of
+    /// the region, 2 a room cell. Returns the room cells in the order met.
+    std::vector<Coord> walkRegion(const std::vector<Coord>& excess, int radius)
+    {
         std::vector<Coord> level, next, room;
-        for (const Coord& s : seeds) {
-            // Only the cells holding excess: the region is then the same whichever superset of
-            // them the caller seeds with.
-            if (inRegion.getValue(s) || excessOf(mClay.getValue(s), capacity(s), mThreshold) <= 0.0) continue;
-            inRegion.setValue(s, 1);
+        for (const Coord& s : excess) {
+            if (mCells.region(s)) continue;
+            mCells.setRegion(s, 1);
             level.push_back(s);
         }
         for (int step = 0; step < radius && !level.empty(); ++step) {
             next.clear();
-            for (const Coord& c : level) stepOutOf(c, inRegion, next, room);
+            for (const Coord& c : level) stepOutOf(c, next, room);
             std::swap(level, next);
         }
         return room;
@@ -48,11 +107,10 @@ public:
 
     /// Distances to room, backwards from the room cells over the region's full cells: a cell
     /// one step closer is a neighbour n of c that c may give to.
-    void measureDistances(const std::vector<Coord>& room, openvdb::Int32Grid& region, openvdb::Int32Grid& distance)
+    std::vector<Coord> measureDistances(const std::vector<Coord>& room)
     {
-        auto inRegion = region.getAccessor();
-        auto toRoom = distance.getAccessor();
-        for (const Coord& r : room) toRoom.setValue(r, 0);
+        std::vector<Coord> measured;
+        for (const Coord& r : room) mCells.setDistance(r, 0);
         std::vector<Coord> level = room, next;
         for (int d = 1; !level.empty(); ++d) {
             next.clear();
@@ -60,63 +118,68 @@ public:
                 for (int i = 0; i < kFaceDirections; ++i) {
                     // c = n - step i gives to n along direction i.
                     const Coord c = n - faceStep(i);
-                    if (inRegion.getValue(c) != 1 || toRoom.getValue(c) >= 0) continue;
+                    if (mCells.region(c) != 1 || mCells.distance(c) >= 0) continue;
                     if (!((directions(c) >> i) & 1)) continue;
-                    toRoom.setValue(c, d);
+                    mCells.setDistance(c, d);
                     next.push_back(c);
+                    measured.push_back(c);
                 }
             std::swap(level, next);
         }
+        return measured;
     }
 
     /// Each cell at distance d > 0 gets kRouted and its allowed directions to cells at d - 1.
-    void writeRoutes(const openvdb::Int32Grid& distance, openvdb::Int32Grid& routes)
+    void writeRoutes(const std::vector<Coord>& measured, openvdb::Int32Grid& routes)
     {
         auto out = routes.getAccessor();
-        auto toRoom = distance.getConstAccessor();
-        for (auto it = distance.cbeginValueOn(); it; ++it) {
-            const int d = *it;
-            if (d <= 0) continue;
-            const Coord c = it.getCoord();
+        for (const Coord& c : measured) {
+            const int d = mCells.distance(c);
             const int mask = directions(c);
             int down = 0;
             for (int i = 0; i < kFaceDirections; ++i)
-                if (((mask >> i) & 1) && toRoom.getValue(c + faceStep(i)) == d - 1) down |= directionBit(i);
+                if (((mask >> i) & 1) && mCells.distance(c + faceStep(i)) == d - 1) down |= directionBit(i);
             out.setValue(c, down | kRouted);
         }
     }
 
 private:
     /// One step of the region's walks out of c, in the directions c allows.
-    void stepOutOf(const Coord& c, openvdb::Int32Grid::Accessor& inRegion, std::vector<Coord>& next,
-                   std::vector<Coord>& room)
+    void stepOutOf(const Coord& c, std::vector<Coord>& next, std::vector<Coord>& room)
     {
         const int mask = directions(c);
         for (int i = 0; i < kFaceDirections; ++i) {
             if (!((mask >> i) & 1)) continue;
             const Coord n = c + faceStep(i);
             // The walks leave the tools and never enter one: excess is not sent into a tool.
-            if (inRegion.getValue(n) || underTool(n)) continue;
+            if (mCells.region(n) || underTool(n)) continue;
             if (hasRoom(n)) {
-                inRegion.setValue(n, 2);
+                mCells.setRegion(n, 2);
                 room.push_back(n);
             } else {
-                inRegion.setValue(n, 1);
+                mCells.setRegion(n, 1);
                 next.push_back(n);
             }
         }
     }
 
-    int directions(const Coord& c) const { return mAllowed ? mAllowed->getValue(c) & kAllDirections : kAllDirections; }
-    double capacity(const Coord& c) const { return mTool ? capacityUnder(mTool->getValue(c)) : 1.0; }
-    bool hasRoom(const Coord& c) const { return double(mClay.getValue(c)) < capacity(c) - mMargin; }
-    bool underTool(const Coord& c) const { return mTool && mTool->getValue(c) > 0.0f; }
+    int directions(const Coord& c) const { return mCells.allowed(c) & kAllDirections; }
+    double capacity(const Coord& c) const { return mCells.hasTool() ? capacityUnder(mCells.tool(c)) : 1.0; }
+    bool hasRoom(const Coord& c) const { return double(mCells.clay(c)) < capacity(c) - mMargin; }
+    bool underTool(const Coord& c) const { return mCells.hasTool() && mCells.tool(c) > 0.0f; }
 
-    openvdb::FloatGrid::ConstAccessor mClay;
-    std::optional<openvdb::FloatGrid::ConstAccessor> mTool;
-    std::optional<openvdb::Int32Grid::ConstAccessor> mAllowed;
+    Cells& mCells;
     double mThreshold, mMargin;
 };
+
+template<typename Cells>
+void findRoutes(Cells& cells, double threshold, int radius, const std::vector<Coord>& excess, openvdb::Int32Grid& routes)
+{
+    RouteFinder<Cells> finder(cells, threshold);
+    const std::vector<Coord> room = finder.walkRegion(excess, radius);
+    if (room.empty()) return;
+    finder.writeRoutes(finder.measureDistances(room), routes);
+}
 
 } // namespace
 
@@ -125,13 +188,32 @@ openvdb::Int32Grid::Ptr routesToRoom(const openvdb::FloatGrid& density, const op
                                      const std::vector<openvdb::Coord>& seeds)
 {
     auto routes = openvdb::Int32Grid::create(0);
-    RouteFinder finder(density, toolDensity, allowedDirections, threshold);
-    openvdb::Int32Grid region(0);
-    const std::vector<Coord> room = finder.walkRegion(seeds, radius, region);
-    if (room.empty()) return routes;
-    openvdb::Int32Grid distance(-1);
-    finder.measureDistances(room, region, distance);
-    finder.writeRoutes(distance, *routes);
+    // Only the seeds holding excess start walks: the region is then the same whichever
+    // superset of them the caller gives.
+    std::vector<Coord> excess;
+    openvdb::CoordBBox box;
+    {
+        const auto clay = density.getConstAccessor();
+        std::optional<openvdb::FloatGrid::ConstAccessor> tool;
+        if (toolDensity) tool.emplace(toolDensity->getConstAccessor());
+        for (const Coord& s : seeds) {
+            const double capacity = tool ? capacityUnder(tool->getValue(s)) : 1.0;
+            if (excessOf(clay.getValue(s), capacity, threshold) <= 0.0) continue;
+            excess.push_back(s);
+            box.expand(s);
+        }
+    }
+    if (excess.empty()) return routes;
+    // Every cell the walks may ask about lies within radius + 1 steps of an excess cell.
+    box.expand(radius + 1);
+    const openvdb::Coord dim = box.dim(); // in double: a box of spread seeds overflows 64 bits
+    if (double(dim.x()) * double(dim.y()) * double(dim.z()) <= double(kMostWindowCells)) {
+        WindowCells cells(box, density, toolDensity, allowedDirections);
+        findRoutes(cells, threshold, radius, excess, *routes);
+    } else {
+        TreeCells cells(density, toolDensity, allowedDirections);
+        findRoutes(cells, threshold, radius, excess, *routes);
+    }
     return routes;
 }
 
