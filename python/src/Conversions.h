@@ -6,9 +6,13 @@
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/Mesh.h"
 
+#include "Constructed.h"
+
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <cstring>
 #include <limits>
@@ -193,8 +197,27 @@ py::array readOnlyRows(const void* data, std::size_t count, py::handle owner)
 struct PyClay {
     explicit PyClay(vdbclay::Clay&& c) : clay(std::move(c)) {}
     vdbclay::Clay clay;
-    std::recursive_mutex mutex; // recursive: a Python layer inside a step calls back into its clay
+    /// Recursive: a Python layer inside a step calls back into its clay on the step's thread.
+    std::recursive_timed_mutex mutex;
+    /// Set while a Python layer of a step on this clay runs (it holds the mutex): another
+    /// thread's call then raises instead of waiting, since the layer may be waiting for it.
+    std::atomic<int> pythonLayersRunning{0};
 };
+
+/// Waits for the clay's lock; raises RuntimeError when the holder is a step whose Python layer
+/// runs, which may be waiting for this very thread (joining it): waiting would never end.
+inline std::unique_lock<std::recursive_timed_mutex> lockClay(PyClay& self)
+{
+    std::unique_lock<std::recursive_timed_mutex> lock(self.mutex, std::defer_lock);
+    while (!lock.try_lock_for(std::chrono::milliseconds(20))) {
+        if (self.pythonLayersRunning.load() > 0)
+            throw vdbclay::StateError(
+                "the clay is in a Scene step whose Python layer is running on another thread: a layer may use "
+                "its clay itself, but other threads cannot while it runs (the layer could be waiting for them); "
+                "use the clay from the layer's own thread, or after the step");
+    }
+    return lock;
+}
 
 /// Runs `call(clay)` with the GIL released and the clay locked. `call` must not touch Python
 /// objects: convert arguments before, and results after, which the return value allows.
@@ -202,8 +225,58 @@ template <typename Call>
 inline auto withClay(PyClay& self, Call&& call)
 {
     py::gil_scoped_release release;
-    std::lock_guard<std::recursive_mutex> lock(self.mutex);
+    const auto lock = lockClay(self);
     return call(self.clay);
+}
+
+/// A count of bytes from Python: a whole number >= 0 (name: the argument, for the message).
+inline std::size_t toByteCount(py::handle value, const char* name)
+{
+    if (PyBool_Check(value.ptr()) || !PyIndex_Check(value.ptr()))
+        throw py::type_error(std::string(name) + " must be a whole number of bytes >= 0, got "
+                             + py::repr(value).cast<std::string>());
+    const py::int_ number = py::reinterpret_steal<py::int_>(PyNumber_Index(value.ptr()));
+    if (number < py::int_(0) || number > py::int_(std::numeric_limits<std::size_t>::max()))
+        throw py::value_error(std::string(name) + " must be in [0, 2^64 - 1] bytes, got "
+                              + py::str(number).cast<std::string>());
+    return number.cast<std::size_t>();
+}
+
+/// An index (tool id, layer position) from Python: a whole number >= 0.
+inline std::size_t toIndex(py::handle value, const char* name)
+{
+    if (PyBool_Check(value.ptr()) || !PyIndex_Check(value.ptr()))
+        throw py::type_error(std::string(name) + " must be a whole number >= 0, got " + py::repr(value).cast<std::string>());
+    const py::int_ number = py::reinterpret_steal<py::int_>(PyNumber_Index(value.ptr()));
+    if (number < py::int_(0) || number > py::int_(std::numeric_limits<std::int64_t>::max()))
+        throw py::value_error(std::string(name) + " must be >= 0, got " + py::str(number).cast<std::string>());
+    return number.cast<std::size_t>();
+}
+
+/// A file path from a str, bytes or os.PathLike, without NUL characters (no file name holds one).
+inline std::string toPath(py::handle value, const char* name)
+{
+    py::object path;
+    try {
+        path = py::module_::import("os").attr("fspath")(value);
+    } catch (py::error_already_set&) {
+        throw py::type_error(std::string(name) + " must be a str, bytes or os.PathLike, got "
+                             + py::str(py::type::of(value).attr("__name__")).cast<std::string>());
+    }
+    std::string text = py::isinstance<py::bytes>(path) ? path.cast<std::string>()
+                                                       : py::module_::import("os").attr("fsencode")(path).cast<std::string>();
+    if (text.find('\0') != std::string::npos)
+        throw py::value_error(std::string(name) + " must not contain a NUL character, got " + py::repr(value).cast<std::string>());
+    return text;
+}
+
+/// The vdbclay.Clay an argument names; TypeError naming what was given otherwise.
+inline PyClay& clayArgument(py::handle object, const char* what)
+{
+    if (!py::isinstance<PyClay>(object))
+        throw py::type_error(std::string(what) + " needs a vdbclay.Clay, got "
+                             + py::str(py::type::of(object).attr("__name__")).cast<std::string>());
+    return object.cast<PyClay&>();
 }
 
 /// A method without arguments that runs `call(clay)` through withClay.
@@ -213,11 +286,14 @@ inline auto lockedCall(Call call)
     return [call](PyClay& self) { return withClay(self, call); };
 }
 
-/// A property setter that runs `set(clay, bytes)` through withClay.
+/// A property setter of a byte count called `name` that runs `set(clay, bytes)` through withClay.
 template <typename Set>
-inline auto lockedSetter(Set set)
+inline auto lockedSetter(const char* name, Set set)
 {
-    return [set](PyClay& self, std::size_t bytes) { withClay(self, [&](vdbclay::Clay& clay) { set(clay, bytes); }); };
+    return [name, set](PyClay& self, py::handle value) {
+        const std::size_t bytes = toByteCount(value, name);
+        withClay(self, [&](vdbclay::Clay& clay) { set(clay, bytes); });
+    };
 }
 
 inline std::unique_ptr<PyClay> wrap(vdbclay::Clay&& clay) { return std::make_unique<PyClay>(std::move(clay)); }
@@ -225,3 +301,6 @@ inline std::unique_ptr<PyClay> wrap(vdbclay::Clay&& clay) { return std::make_uni
 inline py::tuple toTuple(const openvdb::Vec3d& v) { return py::make_tuple(v[0], v[1], v[2]); }
 
 } // namespace vdbclay_python
+
+VDBCLAY_REQUIRE_CONSTRUCTED(vdbclay_python::PyClay)
+VDBCLAY_REQUIRE_CONSTRUCTED(vdbclay::TriangleMesh)

@@ -3,9 +3,13 @@
 // Conversions.h; engine exceptions become ValueError, OSError, MemoryError or RuntimeError.
 #include "Bindings.h"
 
+#include "Conversions.h"
+
 #include "vdbclay/core/Errors.h"
+#include "vdbclay/core/MemoryBudget.h"
 
 #include <exception>
+#include <new>
 
 namespace {
 
@@ -23,6 +27,13 @@ void translateEngineErrors()
             PyErr_SetString(PyExc_MemoryError, e.what());
         } catch (const vdbclay::Error& e) {
             PyErr_SetString(PyExc_RuntimeError, e.what());
+        } catch (const std::bad_alloc&) {
+            // The budget (set_memory_budget) is checked from an operation's bounds; this is the
+            // system refusing memory below it.
+            PyErr_SetString(PyExc_MemoryError,
+                             "out of memory: the system refused an allocation within the memory budget ("
+                             "vdbclay.memory_budget() bytes); lower the budget with vdbclay.set_memory_budget or "
+                             "make the operation smaller");
         }
     });
 }
@@ -44,4 +55,11 @@ PYBIND11_MODULE(_core, m)
     bindHeightfieldView(m);
     bindRender(m);
     bindRenderPolicy(m);
+    m.def("memory_budget", &vdbclay::memoryBudget,
+          "The memory budget in bytes (half the physical memory until set): an operation whose estimated "
+          "allocation, added to its clay's memory, would pass it raises MemoryError before allocating.");
+    m.def(
+        "set_memory_budget",
+        [](pybind11::handle bytes) { vdbclay::setMemoryBudget(vdbclay_python::toByteCount(bytes, "bytes")); },
+        pybind11::arg("bytes"), "Sets the memory budget for the whole process (bytes > 0).");
 }

@@ -7,16 +7,19 @@ shared libraries); IncrementalMesher keeps a clay's Mesh up to date,
 re-meshing only what changed. HeightfieldView is the fast view of section 4.2 kept up to date
 incrementally (4.3); render and turntable make shaded PNG and GIF pictures without a GPU;
 RenderPolicy chooses between marching cubes and the heightfield. Engine errors arrive as
-ValueError (bad argument), OSError (unreadable or unwritable file) and MemoryError (beyond a budget).
+ValueError (bad argument), OSError (unreadable or unwritable file), MemoryError (beyond a budget:
+set_memory_budget) and RuntimeError (a call the object's state does not allow, such as sculpting a
+clay from a layer of the step deforming it).
 """
 
 from importlib.metadata import version as _installed_version
 
 from ._core import (Camera, Clay, HeightfieldView, IncrementalMesher, Layer, LayerList, LayerParams, LayerTraits,
-                    Mesh, RenderPolicy, Scene, Tool, builtin_layer_names)
+                    Mesh, RenderPolicy, Scene, Tool, builtin_layer_names, memory_budget, set_memory_budget)
 from .render import render, turntable
 
 __all__ = ["Camera", "Clay", "HeightfieldView", "IncrementalMesher", "Layer", "LayerList", "LayerParams",
-           "LayerTraits", "Mesh", "RenderPolicy", "Scene", "Tool", "builtin_layer_names", "render", "turntable",
+           "LayerTraits", "Mesh", "RenderPolicy", "Scene", "Tool", "builtin_layer_names", "memory_budget",
+           "render", "set_memory_budget", "turntable",
            "__version__"]
 __version__ = _installed_version("vdbclay")

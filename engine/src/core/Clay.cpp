@@ -1,6 +1,7 @@
 #include "vdbclay/core/Clay.h"
 
 #include "vdbclay/core/Errors.h"
+#include "vdbclay/core/MemoryBudget.h"
 
 #include "core/TileWalk.h"
 #include "core/Validate.h"
@@ -69,13 +70,25 @@ bool regionIsUniform(const TreeT& tree, const Coord& origin, Index level)
     return tree.getValueDepth(origin) <= int(TreeT::DEPTH) - 1 - int(level);
 }
 
+// What an edit allocates, for the memory budget: a leaf block costs its leaf and the copy the
+// undo step keeps; a region whose node does not exist yet costs that node; a tile costs its
+// entry in the root (above the internal nodes) or its saved state in the undo step.
+using Internal1 = TreeT::RootNodeType::ChildNodeType::ChildNodeType;
+using Internal2 = TreeT::RootNodeType::ChildNodeType;
+constexpr double kBlockBytes = 2.0 * sizeof(LeafT) + sizeof(Coord) + sizeof(Coverage);
+constexpr double kNodeBytes[4] = {0.0, 0.0, double(sizeof(Internal1)), double(sizeof(Internal2))};
+constexpr double kTileBytes = 96.0 + sizeof(RegionState);
+
 /// Plans a shape edit top-down: a region the shape covers fully becomes one tile when the
-/// edit's result there is a constant (fillValue) and the region holds no leaves.
+/// edit's result there is a constant (fillValue) and the region holds no leaves. Above the
+/// tree's top level the index space is split as an octree, so that the plan visits what the
+/// shape's surface crosses, not its bounding box. What the plan will allocate is counted as it
+/// grows, and the plan stops with BudgetExceeded as soon as it would pass the memory budget.
 class ShapePlanner {
 public:
     ShapePlanner(const Shape& shape, double voxelSize, const TreeT& tree, std::optional<float> fillValue,
-                 EditPlan& plan)
-        : mShape(shape), mVoxelSize(voxelSize), mTree(tree), mFill(fillValue), mPlan(plan)
+                 EditPlan& plan, std::string what)
+        : mShape(shape), mVoxelSize(voxelSize), mTree(tree), mFill(fillValue), mPlan(plan), mWhat(std::move(what))
     {
         mPlan.tileValue = fillValue.value_or(0.0f);
     }
@@ -83,29 +96,61 @@ public:
     void run(const CoordBBox& bounds)
     {
         mBounds = bounds;
-        const CoordBBox everywhere(Coord(std::numeric_limits<int>::min()), Coord(std::numeric_limits<int>::max()));
-        forEachRegion(bounds, everywhere, kTopLevel, [&](const Coord& o) { visit(o, kTopLevel); });
+        if (bounds.empty()) return;
+        mHeld = mTree.memUsage();
+        constexpr int kOctant = 1 << 30; // bounds lie within +-2^30 (Validate.h)
+        for (int x : {-kOctant, 0})
+            for (int y : {-kOctant, 0})
+                for (int z : {-kOctant, 0}) descend(Coord(x, y, z), kOctant);
     }
 
 private:
+    /// A cube of `size` voxels above the top level (size a power of two > 4096).
+    void descend(const Coord& origin, int size)
+    {
+        if (!CoordBBox(origin, origin.offsetBy(size - 1)).hasOverlap(mBounds)) return;
+        if (size == kRegionDim[kTopLevel]) return visit(origin, kTopLevel);
+        const Coverage coverage = mShape.classify(mVoxelSize, origin, size);
+        if (coverage == Coverage::Empty) return;
+        if (coverage == Coverage::Full && mFill && *mFill > 0.0f) {
+            const double tiles = std::pow(double(size) / kRegionDim[kTopLevel], 3.0);
+            requireMemory(mHeld, mBytes + tiles * kTileBytes, mWhat); // before visiting them one by one
+        }
+        const int half = size / 2;
+        for (int c = 0; c < 8; ++c)
+            descend(origin.offsetBy(c & 1 ? half : 0, c & 2 ? half : 0, c & 4 ? half : 0), half);
+    }
+
+    void charge(double bytes)
+    {
+        mBytes += bytes;
+        requireMemory(mHeld, mBytes, mWhat);
+    }
+
     void visit(const Coord& origin, Index level)
     {
         const int dim = kRegionDim[level];
         const Coverage coverage = mShape.classify(mVoxelSize, origin, dim);
         if (coverage == Coverage::Empty) return;
-        if (coverage == Coverage::Full && mFill && regionIsUniform(mTree, origin, level)) {
+        const bool uniform = regionIsUniform(mTree, origin, level);
+        if (coverage == Coverage::Full && mFill && uniform) {
             const float current = mTree.getValue(origin);
             const bool unchanged = current == *mFill && mTree.isValueOn(origin) == (*mFill > 0.0f);
             // Adding never lowers a density (it may exceed 1 while a deformation settles).
             const bool wouldLower = *mFill > 0.0f && current > *mFill;
-            if (!unchanged && !wouldLower) mPlan.tiles.push_back(Region{origin, level});
+            if (!unchanged && !wouldLower) {
+                charge(kTileBytes);
+                mPlan.tiles.push_back(Region{origin, level});
+            }
             return;
         }
         if (level == 1) {
+            charge(kBlockBytes);
             mPlan.blocks.push_back(origin);
             mPlan.blockCoverage.push_back(coverage);
             return;
         }
+        if (uniform) charge(kNodeBytes[level]); // the node this region's blocks will need
         const CoordBBox region(origin, origin.offsetBy(dim - 1));
         forEachRegion(mBounds, region, level - 1, [&](const Coord& o) { visit(o, level - 1); });
     }
@@ -115,7 +160,10 @@ private:
     const TreeT& mTree;
     std::optional<float> mFill;
     EditPlan& mPlan;
+    std::string mWhat;
     CoordBBox mBounds;
+    std::size_t mHeld = 0;
+    double mBytes = 0.0;
 };
 
 /// Sets the active state of every voxel of a leaf from its value (matter <=> active) and
@@ -202,7 +250,7 @@ void requireWithinBudget(std::size_t bytes, std::size_t budget, const char* what
 
 Clay::Clay(double voxelSize, double iso) : mVoxelSize(voxelSize), mIso(iso)
 {
-    detail::requirePositive(voxelSize, "voxel_size");
+    detail::requireVoxelSize(voxelSize);
     detail::requireIso(iso);
     mGrid = makeDensityGrid(voxelSize);
 }
@@ -244,15 +292,30 @@ Clay Clay::copy() const
 
 // --- Sculpting -------------------------------------------------------------------------
 
+void Clay::requireIdle(const char* what) const
+{
+    if (mDeforming)
+        throw StateError(std::string("cannot ") + what + " while a scene step deforms the clay (a layer of the step "
+                         + "called it): a layer may read its clay but not edit it, undo or redo; do it between steps");
+}
+
 void Clay::applyShape(const Shape& shape, EditMode mode, double strength)
 {
+    requireIdle(mode == EditMode::Add ? "add to the clay" : "remove from the clay");
     detail::requireStrength(strength);
     const CoordBBox bounds = shape.indexBounds(mVoxelSize);
     // At full strength a fully covered region ends up constant: 1 for add, 0 for remove.
     std::optional<float> fill;
     if (strength == 1.0) fill = mode == EditMode::Add ? 1.0f : 0.0f;
+    CoordBBox reach = bounds;
+    if (mode == EditMode::Remove) { // removing from empty space changes nothing: only where matter is
+        CoordBBox matter;
+        if (mGrid->tree().evalActiveVoxelBoundingBox(matter)) reach.intersect(matter);
+        else reach = CoordBBox();
+    }
     EditPlan plan;
-    ShapePlanner(shape, mVoxelSize, mGrid->tree(), fill, plan).run(bounds);
+    ShapePlanner(shape, mVoxelSize, mGrid->tree(), fill, plan, mode == EditMode::Add ? "this addition" : "this removal")
+        .run(reach);
 
     const float s = float(strength);
     const double h = mVoxelSize;
@@ -297,6 +360,7 @@ void Clay::removeMesh(const TriangleMesh& m, double s)
 
 void Clay::smoothSphere(const openvdb::Vec3d& center, double radius, double strength)
 {
+    requireIdle("smooth the clay");
     const SphereShape sphere(center, radius);
     detail::requireStrength(strength);
     const CoordBBox box = sphere.indexBounds(mVoxelSize);
@@ -372,6 +436,7 @@ void Clay::smoothSphere(const openvdb::Vec3d& center, double radius, double stre
 
 bool Clay::undo()
 {
+    requireIdle("undo");
     std::vector<Region> changed;
     const bool done = mHistory.undo(mGrid->tree(), &changed);
     noteChanged(changed);
@@ -380,6 +445,7 @@ bool Clay::undo()
 
 bool Clay::redo()
 {
+    requireIdle("redo");
     std::vector<Region> changed;
     const bool done = mHistory.redo(mGrid->tree(), &changed);
     noteChanged(changed);
@@ -518,7 +584,7 @@ std::vector<float> Clay::toDense(const Coord& minIndex, const Coord& maxIndex) c
 Clay Clay::fromDense(const float* values, const Coord& dims, double voxelSize, const Coord& originIndex,
                      double iso)
 {
-    detail::requirePositive(voxelSize, "voxel_size");
+    detail::requireVoxelSize(voxelSize);
     detail::requireIso(iso);
     if (dims.x() <= 0 || dims.y() <= 0 || dims.z() <= 0)
         throw InvalidArgument("the dense array must have three positive dimensions");
@@ -529,9 +595,9 @@ Clay Clay::fromDense(const float* values, const Coord& dims, double voxelSize, c
     const Coord last = originIndex + dims - Coord(1);
     const std::size_t count = std::size_t(dims.x()) * dims.y() * dims.z();
     for (std::size_t i = 0; i < count; ++i)
-        if (!std::isfinite(values[i]) || values[i] < 0.0f)
-            throw InvalidArgument("dense densities must be finite and >= 0; value " + std::to_string(i)
-                                  + " (C order) is " + std::to_string(values[i]));
+        if (!std::isfinite(values[i]) || values[i] < 0.0f || values[i] > 16.0f)
+            throw InvalidArgument("dense densities must be finite and in [0, 16] (1 is a full cell); value "
+                                  + std::to_string(i) + " (C order) is " + std::to_string(values[i]));
     Clay clay(voxelSize, iso);
     const CoordBBox box(originIndex, last);
     // Dense's interface is not const, but copyFromDense only reads.

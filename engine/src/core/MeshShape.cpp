@@ -1,5 +1,6 @@
 // The mesh tool in a translation unit of its own: MeshToVolume.h is costly to compile.
 #include "vdbclay/core/Errors.h"
+#include "vdbclay/core/MemoryBudget.h"
 #include "vdbclay/core/Mesh.h"
 #include "vdbclay/core/Shapes.h"
 
@@ -21,6 +22,22 @@ inline float rampDensity(float signedDistance, double voxelSize)
     return float(std::clamp(0.5 - double(signedDistance) / voxelSize, 0.0, 1.0));
 }
 
+/// What meshToLevelSet allocates, estimated from the mesh's area before it runs: the narrow band
+/// (2 * kHalfBandVoxels + 1 cells across the surface, at least a leaf block per triangle) as a
+/// distance and a closest-triangle index per cell, in 8^3 leaves, with their working copies.
+double bandBytes(const std::vector<openvdb::Vec3s>& vertices, const std::vector<openvdb::Vec3I>& triangles,
+                 double voxelSize)
+{
+    double area = 0.0; // in voxels squared
+    for (const openvdb::Vec3I& t : triangles) {
+        const openvdb::Vec3d a = vertices[t[0]], b = vertices[t[1]], c = vertices[t[2]];
+        area += 0.5 * (b - a).cross(c - a).length() / (voxelSize * voxelSize);
+    }
+    const double cells = area * (2.0 * kHalfBandVoxels + 1.0) + double(triangles.size()) * kBlockCells;
+    constexpr double kBytesPerCell = 3.0 * (sizeof(float) + sizeof(openvdb::Int32));
+    return cells * kBytesPerCell;
+}
+
 } // namespace
 
 MeshShape::MeshShape(const std::vector<openvdb::Vec3s>& vertices,
@@ -36,6 +53,7 @@ MeshShape::MeshShape(const std::vector<openvdb::Vec3s>& vertices,
     if (!isClosed(mesh))
         throw InvalidArgument("the mesh is not closed (some edge is not shared by exactly two triangles): "
                               "a tool mesh must bound a solid");
+    requireMemory(0, bandBytes(vertices, triangles, voxelSize), "rasterising this mesh");
     const auto transform = openvdb::math::Transform::createLinearTransform(voxelSize);
     std::vector<openvdb::Vec4I> noQuads;
     mDistance = openvdb::tools::meshToLevelSet<openvdb::FloatGrid>(*transform, vertices, triangles, noQuads,

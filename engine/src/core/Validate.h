@@ -53,6 +53,19 @@ inline void requireOrdered(const openvdb::Vec3d& lo, const openvdb::Vec3d& hi, c
     }
 }
 
+/// The voxel sizes the engine supports: OpenVDB refuses scales much below 1e-4, and above 1e6
+/// a clay's mass (density * voxelSize^3 summed) leaves the range where it is exact enough.
+constexpr double kMinVoxelSize = 1e-4, kMaxVoxelSize = 1e6;
+
+inline void requireVoxelSize(double voxelSize, const char* name = "voxel_size")
+{
+    if (!(voxelSize >= kMinVoxelSize && voxelSize <= kMaxVoxelSize)) {
+        std::ostringstream s;
+        s << name << " must be in [1e-4, 1e6] (world units), got " << voxelSize;
+        throw InvalidArgument(s.str());
+    }
+}
+
 /// OpenVDB addresses voxels with 32-bit coordinates; the engine keeps every index within
 /// +-2^30 so that block, node and neighbour arithmetic can never overflow.
 constexpr double kIndexLimit = double(1 << 30);

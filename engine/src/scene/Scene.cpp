@@ -14,6 +14,8 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <optional>
+#include <utility>
 
 namespace vdbclay {
 
@@ -56,6 +58,35 @@ double travelVoxels(const Tool& tool, const Pose& a, const Pose& b)
         longest = std::max(longest, (apply(b, local) - apply(a, local)).length());
     }
     return longest;
+}
+
+/// The times in [0, 1] during which the tool, moving from a to b, may reach the clay's box: its
+/// frame origin, moving linearly, within the farthest corner of its box (plus two voxels) of
+/// the box, whatever its rotation. Empty when it stays away the whole motion.
+std::optional<std::pair<double, double>> timesNear(const Tool& tool, const Pose& a, const Pose& b,
+                                                   const openvdb::CoordBBox& clay)
+{
+    const openvdb::CoordBBox box = tool.localBounds();
+    double reach = 0.0;
+    for (int corner = 0; corner < 8; ++corner)
+        reach = std::max(reach, Vec3d(corner & 1 ? box.max().x() : box.min().x(), corner & 2 ? box.max().y() : box.min().y(),
+                                      corner & 4 ? box.max().z() : box.min().z())
+                                    .length());
+    reach += 2.0;
+    double t0 = 0.0, t1 = 1.0; // the segment clipped to the box grown by reach, axis by axis
+    for (int axis = 0; axis < 3; ++axis) {
+        const double lo = clay.min()[axis] - reach, hi = clay.max()[axis] + reach;
+        const double p = a.translation[axis], d = b.translation[axis] - p;
+        if (d == 0.0) {
+            if (p < lo || p > hi) return std::nullopt;
+            continue;
+        }
+        const double u = (lo - p) / d, v = (hi - p) / d;
+        t0 = std::max(t0, std::min(u, v));
+        t1 = std::min(t1, std::max(u, v));
+    }
+    if (t0 > t1) return std::nullopt;
+    return std::make_pair(t0, t1);
 }
 
 bool touchesClay(const PlacedTool& placed, const openvdb::FloatGrid& clay)
@@ -107,6 +138,31 @@ const LayerStepStats* StepStats::layer(const std::string& name) const
 
 Scene::~Scene() = default;
 
+void Scene::requireNotStepping(const char* what) const
+{
+    if (mStepping)
+        throw StateError(std::string("cannot ") + what + " during a step of this scene (a layer called it): a layer "
+                         + "may read the clay it is given; step, move tools, change the pipeline or the tools "
+                         + "between steps");
+}
+
+/// Marks the scene as stepping and its clay as deformed for the lifetime of one step.
+class Scene::StepGuard {
+public:
+    explicit StepGuard(Scene& scene) : mScene(scene)
+    {
+        mScene.requireNotStepping("step");
+        mScene.mClay.requireIdle("step a scene");
+        mScene.mStepping = mScene.mClay.mDeforming = true;
+    }
+    ~StepGuard() { mScene.mStepping = mScene.mClay.mDeforming = false; }
+    StepGuard(const StepGuard&) = delete;
+    StepGuard& operator=(const StepGuard&) = delete;
+
+private:
+    Scene& mScene;
+};
+
 Scene::ToolSlot& Scene::slot(ToolId id)
 {
     if (id >= mTools.size() || !mTools[id]) throw InvalidArgument("unknown tool id " + std::to_string(id));
@@ -116,6 +172,7 @@ const Scene::ToolSlot& Scene::slot(ToolId id) const { return const_cast<Scene*>(
 
 ToolId Scene::addTool(const Tool& tool, const Pose& pose, bool isStatic)
 {
+    requireNotStepping("add a tool");
     if (std::abs(tool.voxelSize() - mClay.voxelSize()) > 1e-12 * mClay.voxelSize())
         throw InvalidArgument("the tool was made at voxel size " + std::to_string(tool.voxelSize())
                               + " but the clay's is " + std::to_string(mClay.voxelSize())
@@ -129,6 +186,7 @@ ToolId Scene::addTool(const Tool& tool, const Pose& pose, bool isStatic)
 
 void Scene::removeTool(ToolId id)
 {
+    requireNotStepping("remove a tool");
     if (slot(id).isStatic) mRoom.reset(); // the supports changed
     mTools[id].reset();
 }
@@ -142,6 +200,7 @@ const Pose& Scene::pose(ToolId id) const { return slot(id).pose; }
 
 void Scene::fixBox(const Vec3d& minCorner, const Vec3d& maxCorner)
 {
+    requireNotStepping("fix cells");
     detail::requireFinite(minCorner, "min_corner");
     detail::requireFinite(maxCorner, "max_corner");
     detail::requireOrdered(minCorner, maxCorner, "min_corner", "max_corner");
@@ -155,7 +214,11 @@ void Scene::fixBox(const Vec3d& minCorner, const Vec3d& maxCorner)
     if (!box.empty()) mFixed->tree().fill(box, true, true);
 }
 
-void Scene::clearFixed() { mFixed = openvdb::BoolGrid::create(false); }
+void Scene::clearFixed()
+{
+    requireNotStepping("clear the fixed cells");
+    mFixed = openvdb::BoolGrid::create(false);
+}
 
 // --- The pipeline ---------------------------------------------------------------------
 
@@ -189,12 +252,14 @@ bool Scene::layerEnabled(std::size_t index) const
 
 void Scene::setLayerEnabled(std::size_t index, bool enabled)
 {
+    requireNotStepping("enable or disable a layer");
     layer(index);
     mLayers[index].second = enabled;
 }
 
 void Scene::moveLayer(std::size_t from, std::size_t to)
 {
+    requireNotStepping("move a layer");
     layer(from);
     layer(to);
     auto item = std::move(mLayers[from]);
@@ -204,6 +269,7 @@ void Scene::moveLayer(std::size_t from, std::size_t to)
 
 void Scene::addLayer(std::unique_ptr<Layer> layer, std::size_t index)
 {
+    requireNotStepping("add a layer");
     if (!layer) throw InvalidArgument("the layer is null");
     const std::string name = layer->name();
     if (name.empty()) throw InvalidArgument("a layer needs a name (Layer::name() gave an empty one)");
@@ -224,6 +290,7 @@ void Scene::loadLayer(const std::string& path, std::size_t index) { addLayer(loa
 
 void Scene::removeLayer(std::size_t index)
 {
+    requireNotStepping("remove a layer");
     layer(index);
     forgetChanges();
     mLayers.erase(mLayers.begin() + index);
@@ -237,6 +304,7 @@ StepStats Scene::moveTool(ToolId id, const Pose& pose) { return moveTools({{id, 
 
 StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
 {
+    const StepGuard stepping(*this); // a layer calling back into the scene or the clay gets a StateError
     // Everything is checked before the clay changes. The caller's poses enter index space here,
     // once; from here on all pose and displacement arithmetic is in voxels.
     std::vector<Pose> targetPoses;
@@ -259,13 +327,14 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
         // Layers that work near the cells changed this step must see the whole clay when it
         // changed elsewhere since the last step, or when a layer does not report its changes.
         const bool editedElsewhere = !mSeenEditRevision || *mSeenEditRevision != mClay.mEditRevision;
-        const std::size_t substeps = substepCount(motion);
-        for (std::size_t s = 1; s <= substeps; ++s) {
-            const std::vector<MovingToolField> moving = advanceTools(motion, s, substeps, stats);
+        const double count = substepCount(motion);
+        for (double step = 0.0; step < count;) {
+            step = nextSubstep(motion, step, count);
+            const std::vector<MovingToolField> moving = advanceTools(motion, step == count ? 1.0 : step / count, stats);
             std::vector<const PlacedTool*> placed;
             std::vector<bool> isStatic;
             placeAllTools(placed, isStatic);
-            runLayers(moving, placed, isStatic, unreported || (editedElsewhere && s == 1), stats);
+            runLayers(moving, placed, isStatic, unreported || (editedElsewhere && stats.substeps == 0), stats);
             ++stats.substeps;
         }
     } catch (...) {
@@ -301,23 +370,39 @@ bool Scene::unreportedChanges() const
                        [](const auto& l) { return l.second && !l.first->traits().reportsEveryChange; });
 }
 
-std::size_t Scene::substepCount(const Motion& m)
+double Scene::substepCount(const Motion& m)
 {
     double travel = 0.0;
     for (std::size_t t = 0; t < m.targets.size(); ++t)
         travel = std::max(travel, travelVoxels(slot(m.targets[t].first).tool, m.startPoses[t], m.targetPoses[t]));
-    return std::max<std::size_t>(1, std::size_t(std::ceil(travel / kMaxStepVoxels)));
+    return std::max(1.0, std::ceil(travel / kMaxStepVoxels));
 }
 
-std::vector<MovingToolField> Scene::advanceTools(const Motion& m, std::size_t s, std::size_t substeps, StepStats& stats)
+double Scene::nextSubstep(const Motion& m, double step, double count)
+{
+    // Short steps only while some tool is near the clay (as it is now: the clay a tool pushes
+    // moves with it); through empty space a tool jumps, since it cannot touch clay there.
+    openvdb::CoordBBox clay;
+    if (!mClay.mGrid->tree().evalActiveVoxelBoundingBox(clay)) return count;
+    double next = count;
+    for (std::size_t t = 0; t < m.targets.size(); ++t) {
+        const auto span = timesNear(slot(m.targets[t].first).tool, m.startPoses[t], m.targetPoses[t], clay);
+        if (!span) continue;
+        const double first = std::floor(span->first * count), last = std::ceil(span->second * count);
+        if (first <= step + 1.0 && last > step) return step + 1.0;
+        if (first > step) next = std::min(next, first);
+    }
+    return next;
+}
+
+std::vector<MovingToolField> Scene::advanceTools(const Motion& m, double time, StepStats& stats)
 {
     const openvdb::FloatGrid& grid = *mClay.mGrid;
     std::vector<MovingToolField> moving;
     for (std::size_t t = 0; t < m.targets.size(); ++t) {
         ToolSlot& ts = slot(m.targets[t].first);
         const Pose from = ts.index;
-        const Pose to =
-            s == substeps ? m.targetPoses[t] : interpolate(m.startPoses[t], m.targetPoses[t], double(s) / double(substeps));
+        const Pose to = time == 1.0 ? m.targetPoses[t] : interpolate(m.startPoses[t], m.targetPoses[t], time);
         PlacedTool now = ts.tool.placeInIndexSpace(to);
         std::optional<Pose> contact;
         if (ts.placed && touchesClay(*ts.placed, grid)) contact = from;

@@ -16,6 +16,7 @@
 #include <limits>
 #include <memory>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -373,6 +374,16 @@ Pose toIndexPose(const Pose& world, double voxelSize)
         index.translation[a] = std::round(voxels / kIndexTranslationQuantum) * kIndexTranslationQuantum;
     }
     detail::requireFinite(index.translation, "pose.translation / voxel_size");
+    // Room for the tool's own extent: a placed tool stays inside the grid's +-2^30 index range.
+    constexpr double kTranslationLimit = double(1 << 29);
+    for (int a = 0; a < 3; ++a)
+        if (!(std::abs(index.translation[a]) <= kTranslationLimit)) {
+            std::ostringstream s;
+            s << "pose.translation " << world.translation << " is " << index.translation[a] << " voxels from the origin on "
+              << "xyz"[a] << ": a tool's position must lie within +-2^29 voxels (+-" << kTranslationLimit * voxelSize
+              << " world units at voxel size " << voxelSize << ")";
+            throw InvalidArgument(s.str());
+        }
     return index;
 }
 

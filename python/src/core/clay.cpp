@@ -41,13 +41,20 @@ py::tuple pickleState(PyClay& self)
     return py::make_tuple(py::bytes(bytes), undoBudget, denseBudget);
 }
 
-std::unique_ptr<PyClay> fromPickleState(const py::tuple& state)
+/// The clay of a pickle state (vdb_bytes, undo_budget_bytes, dense_budget_bytes); TypeError or
+/// ValueError naming the part that is wrong.
+std::unique_ptr<PyClay> fromPickleState(const py::object& state)
 {
-    if (state.size() != 3)
-        throw py::value_error("Clay pickle state must be (vdb_bytes, undo_budget_bytes, dense_budget_bytes)");
-    const auto bytes = state[0].cast<std::string>();
-    const auto undoBudget = state[1].cast<std::size_t>();
-    const auto denseBudget = state[2].cast<std::size_t>();
+    if (!py::isinstance<py::tuple>(state) || py::len(state) != 3)
+        throw py::type_error("a Clay pickle state must be a tuple (vdb_bytes, undo_budget_bytes, "
+                             "dense_budget_bytes), got " + py::repr(state).cast<std::string>().substr(0, 80));
+    const py::tuple parts = state;
+    if (!py::isinstance<py::bytes>(parts[0]))
+        throw py::type_error("a Clay pickle state's first part must be the .vdb bytes, got "
+                             + py::str(py::type::of(parts[0]).attr("__name__")).cast<std::string>());
+    const auto bytes = parts[0].cast<std::string>();
+    const auto undoBudget = toByteCount(parts[1], "the pickle state's undo_budget_bytes");
+    const auto denseBudget = toByteCount(parts[2], "the pickle state's dense_budget_bytes");
     py::gil_scoped_release release;
     auto clay = vdbclay::Clay::fromBytes(bytes);
     clay.setUndoBudgetBytes(undoBudget);
@@ -200,7 +207,7 @@ void bindClayDense(py::class_<PyClay>& cls)
             "array: (nx,ny,nz) float densities >= 0, x slowest, whose [0,0,0] is the cell origin_index: (3,) int.")
         .def_property(
             "dense_budget_bytes", lockedCall([](Clay& clay) { return clay.denseBudgetBytes(); }),
-            lockedSetter([](Clay& clay, std::size_t bytes) { clay.setDenseBudgetBytes(bytes); }),
+            lockedSetter("dense_budget_bytes", [](Clay& clay, std::size_t bytes) { clay.setDenseBudgetBytes(bytes); }),
             "Largest array to_dense may return, in bytes.");
 }
 
@@ -218,13 +225,19 @@ void bindClayFiles(py::class_<PyClay>& cls)
             "merges flat regions.")
         .def(
             "save",
-            [](PyClay& self, const std::filesystem::path& path) {
-                withClay(self, [&](Clay& clay) { clay.save(path.string()); });
+            [](PyClay& self, py::handle path) {
+                const std::string file = toPath(path, "path");
+                withClay(self, [&](Clay& clay) { clay.save(file); });
             },
             "path"_a, "Writes a .vdb (fog-volume grid 'density', iso in its metadata), atomically.")
         .def_static(
-            "load", [](const std::filesystem::path& path) { return wrap(Clay::load(path.string())); }, "path"_a,
-            py::call_guard<py::gil_scoped_release>(), "Reads a .vdb written by save (or any valid density grid).")
+            "load",
+            [](py::handle path) {
+                const std::string file = toPath(path, "path");
+                py::gil_scoped_release release;
+                return wrap(Clay::load(file));
+            },
+            "path"_a, "Reads a .vdb written by save (or any valid density grid).")
         .def(
             "to_bytes",
             [](PyClay& self) {
@@ -243,7 +256,13 @@ void bindClayFiles(py::class_<PyClay>& cls)
         .def("copy", &copyOf, "A deep copy of the density and settings, with an empty edit history.")
         .def("__copy__", &copyOf)
         .def("__deepcopy__", [](PyClay& self, const py::dict&) { return copyOf(self); }, "memo"_a)
-        .def(py::pickle(&pickleState, &fromPickleState));
+        .def("__getstate__", &pickleState)
+        .def(
+            "__setstate__",
+            [](py::detail::value_and_holder& v_h, const py::object& state) {
+                py::detail::initimpl::construct<py::class_<PyClay>>(v_h, fromPickleState(state), false);
+            },
+            py::detail::is_new_style_constructor(), "state"_a);
 }
 
 /// Settings and the edit history.
@@ -262,7 +281,7 @@ void bindClayHistory(py::class_<PyClay>& cls)
                                "Memory the undo and redo stacks use.")
         .def_property(
             "undo_budget_bytes", lockedCall([](Clay& clay) { return clay.history().budgetBytes(); }),
-            lockedSetter([](Clay& clay, std::size_t bytes) { clay.setUndoBudgetBytes(bytes); }),
+            lockedSetter("undo_budget_bytes", [](Clay& clay, std::size_t bytes) { clay.setUndoBudgetBytes(bytes); }),
             "Memory the edit history may use; the oldest edits are forgotten beyond it.")
         .def("__repr__", [](PyClay& self) {
             const auto count = withClay(self, [](Clay& clay) { return clay.activeVoxelCount(); });
@@ -280,13 +299,20 @@ void bindClay(py::module_& m)
     py::class_<PyClay> cls(m, "Clay",
                        "Virtual clay: a density in [0, 1] on a sparse grid; index (i,j,k) is the cell centred at "
                        "voxel_size * (i,j,k), its surface the iso-surface at iso.");
-    cls.def(py::init([](double voxelSize, double iso) { return wrap(Clay(voxelSize, iso)); }), "voxel_size"_a = 1.0,
-             "iso"_a = 0.6, "An empty clay. voxel_size: finite > 0 (world units); iso: in (0, 1).");
+    cls.def(
+        "__init__",
+        [](py::detail::value_and_holder& v_h, double voxelSize, double iso) {
+            py::detail::initimpl::construct<py::class_<PyClay>>(v_h, wrap(Clay(voxelSize, iso)), false);
+        },
+        py::detail::is_new_style_constructor(), "voxel_size"_a = 1.0, "iso"_a = 0.6,
+        "An empty clay. voxel_size: in [1e-3, 1e6] (world units); iso: in (0, 1).");
     bindClaySculpting(cls);
     bindClayMeasures(cls);
     bindClayDense(cls);
     bindClayFiles(cls);
     bindClayHistory(cls);
+    refuseOnLiveObjects<PyClay>(cls, "__init__", "Clay");
+    refuseOnLiveObjects<PyClay>(cls, "__setstate__", "Clay");
 }
 
 } // namespace vdbclay_python

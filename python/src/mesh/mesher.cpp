@@ -26,6 +26,14 @@ struct PyMesher {
     }
 };
 
+} // namespace
+} // namespace vdbclay_python
+
+VDBCLAY_REQUIRE_CONSTRUCTED(vdbclay_python::PyMesher)
+
+namespace vdbclay_python {
+namespace {
+
 py::dict toDict(const vdbclay::IncrementalMeshStats& s)
 {
     return py::dict("full"_a = s.full, "dirty_boxes"_a = s.dirtyBoxes, "chunks_remeshed"_a = s.chunksRemeshed,
@@ -45,10 +53,7 @@ void bindMesher(py::module_& m)
                          "re-meshes only the chunks the changes since the last update reach, and gives the same "
                          "surface as clay.mesh().")
         .def(py::init([](py::object clayObject, std::optional<double> iso, int chunkSize) {
-                 if (!py::isinstance<PyClay>(clayObject))
-                     throw py::type_error("IncrementalMesher needs a vdbclay.Clay, got "
-                                          + py::str(py::type::of(clayObject).attr("__name__")).cast<std::string>());
-                 auto& clay = clayObject.cast<PyClay&>();
+                 auto& clay = clayArgument(clayObject, "IncrementalMesher");
                  auto mesher = withClay(clay, [&](vdbclay::Clay& c) {
                      return std::make_unique<vdbclay::IncrementalMesher>(c, iso, chunkSize);
                  });

@@ -44,3 +44,5 @@ py::object layerList(py::object scene);
 std::vector<std::string> parameterNames(vdbclay::Scene& scene);
 
 } // namespace vdbclay_python
+
+VDBCLAY_REQUIRE_CONSTRUCTED(vdbclay_python::PyScene)

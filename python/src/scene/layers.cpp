@@ -152,6 +152,16 @@ py::list describe(PyLayer& self)
 struct PyLayerParams {
     PyLayer layer;
 };
+} // namespace
+} // namespace vdbclay_python
+
+VDBCLAY_REQUIRE_CONSTRUCTED(vdbclay_python::PyLayer)
+VDBCLAY_REQUIRE_CONSTRUCTED(vdbclay_python::PyLayerParams)
+VDBCLAY_REQUIRE_CONSTRUCTED(vdbclay::LayerTraits)
+
+namespace vdbclay_python {
+namespace {
+
 
 void bindLayerParams(py::module_& m)
 {
@@ -244,6 +254,13 @@ public:
     void apply(vdbclay::LayerContext& context) override
     {
         py::gil_scoped_acquire gil;
+        // While the layer runs, other threads' calls on the clay raise instead of waiting (the
+        // layer holds the clay's lock and may be waiting for them): Conversions.h, lockClay.
+        struct Running {
+            std::atomic<int>& count;
+            explicit Running(std::atomic<int>& c) : count(c) { ++count; }
+            ~Running() { --count; }
+        } running(mClay.cast<PyClay&>().pythonLayersRunning);
         const py::object changed = mCallable(mClay, info(context)); // an exception rolls the step back
         if (mTraits.reportsEveryChange) report(changed, context);
     }
@@ -317,6 +334,14 @@ struct PyLayerList {
         return PyLayer{sceneObject, owner, name};
     }
 };
+
+} // namespace
+} // namespace vdbclay_python
+
+VDBCLAY_REQUIRE_CONSTRUCTED(vdbclay_python::PyLayerList)
+
+namespace vdbclay_python {
+namespace {
 
 std::size_t position(const std::optional<std::size_t>& index) { return index ? *index : std::size_t(-1); }
 

@@ -98,7 +98,10 @@ void bindSceneTools(py::class_<PyScene>& cls)
             "quaternion (w, x, y, z). A static tool is a support.")
         .def(
             "remove_tool",
-            [](PyScene& self, std::size_t id) { lockedVoid(self, [&](vdbclay::Scene& scene) { scene.removeTool(id); }); },
+            [](PyScene& self, py::handle tool) {
+                const std::size_t id = toIndex(tool, "tool");
+                lockedVoid(self, [&](vdbclay::Scene& scene) { scene.removeTool(id); });
+            },
             "tool"_a)
         .def(
             "fix_box",
@@ -109,7 +112,8 @@ void bindSceneTools(py::class_<PyScene>& cls)
             "min_corner"_a, "max_corner"_a, "Fixes the cells whose centres lie in the world box: their matter never moves.")
         .def(
             "pose",
-            [](PyScene& self, std::size_t id) {
+            [](PyScene& self, py::handle tool) {
+                const std::size_t id = toIndex(tool, "tool");
                 const Pose p = self.locked([&](vdbclay::Scene& scene) { return scene.pose(id); });
                 py::array_t<double> r({3, 3});
                 for (int i = 0; i < 3; ++i)
@@ -126,7 +130,8 @@ void bindSceneSteps(py::class_<PyScene>& cls)
 {
     cls.def(
             "move_tool",
-            [](PyScene& self, std::size_t id, py::handle position, py::handle rotation) {
+            [](PyScene& self, py::handle tool, py::handle position, py::handle rotation) {
+                const std::size_t id = toIndex(tool, "tool");
                 const Pose pose = toPose(position, rotation);
                 return toDict(self.locked([&](vdbclay::Scene& scene) { return scene.moveTool(id, pose); }));
             },
@@ -134,9 +139,17 @@ void bindSceneSteps(py::class_<PyScene>& cls)
             "Moves a tool to a pose (None keeps the identity) and runs one step; returns its statistics.")
         .def(
             "move_tools",
-            [](PyScene& self, const std::vector<std::tuple<std::size_t, py::object, py::object>>& moves) {
+            [](PyScene& self, py::iterable moves) {
                 std::vector<std::pair<vdbclay::ToolId, Pose>> targets;
-                for (const auto& [id, position, rotation] : moves) targets.emplace_back(id, toPose(position, rotation));
+                for (py::handle move : moves) {
+                    const py::tuple m = py::isinstance<py::tuple>(move) || py::isinstance<py::list>(move)
+                                            ? py::tuple(py::reinterpret_borrow<py::object>(move))
+                                            : py::tuple();
+                    if (m.size() != 3)
+                        throw py::type_error("each move must be a (tool, position, rotation) triple, got "
+                                             + py::repr(move).cast<std::string>());
+                    targets.emplace_back(toIndex(m[0], "a move's tool"), toPose(m[1], m[2]));
+                }
                 return toDict(self.locked([&](vdbclay::Scene& scene) { return scene.moveTools(targets); }));
             },
             "moves"_a, "moves: a list of (tool, position, rotation); moves them together and runs one step.")
@@ -186,18 +199,21 @@ void bindScene(py::module_& m)
     py::class_<PyScene> cls(m, "Scene",
                             "The clay, its tools and supports, fixed cells and the layers each step runs: by default "
                             "large-scale displacement, mass conservation, surface tension (Dewaele & Cani 2003).");
-    cls.def(py::init([](py::object clayObject, const py::kwargs& settings) {
-                auto& clay = clayObject.cast<PyClay&>();
-                PyScene scene{clayObject, &clay, std::make_unique<vdbclay::Scene>(clay.clay)};
-                configure(scene, settings);
-                return scene;
-            }),
-            "clay"_a, settingsDoc().c_str())
+    cls.def(
+           "__init__",
+           [](py::detail::value_and_holder& v_h, py::object clayObject, const py::kwargs& settings) {
+               auto& clay = clayArgument(clayObject, "Scene");
+               PyScene scene{clayObject, &clay, std::make_unique<vdbclay::Scene>(clay.clay)};
+               configure(scene, settings);
+               py::detail::initimpl::construct<py::class_<PyScene>>(v_h, std::move(scene), false);
+           },
+           py::detail::is_new_style_constructor(), "clay"_a, settingsDoc().c_str())
         .def_property_readonly("clay", [](PyScene& self) { return self.clayObject; });
     bindSceneTools(cls);
     bindSceneSteps(cls);
     bindScenePipeline(cls);
     bindSceneHistory(cls);
+    refuseOnLiveObjects<PyScene>(cls, "__init__", "Scene");
 }
 
 } // namespace vdbclay_python

@@ -33,3 +33,5 @@ struct PyTool {
 vdbclay::Pose toPose(py::handle position, py::handle rotation);
 
 } // namespace vdbclay_python
+
+VDBCLAY_REQUIRE_CONSTRUCTED(vdbclay_python::PyTool)

@@ -31,6 +31,14 @@ struct PyHeightfieldView {
     }
 };
 
+} // namespace
+} // namespace vdbclay_python
+
+VDBCLAY_REQUIRE_CONSTRUCTED(vdbclay_python::PyHeightfieldView)
+
+namespace vdbclay_python {
+namespace {
+
 py::dict toDict(const vdbclay::HeightfieldStats& s)
 {
     return py::dict("full_scan"_a = s.fullScan, "rows"_a = s.rows, "rows_touched"_a = s.rowsTouched,
@@ -85,10 +93,7 @@ void bindHeightfieldView(py::module_& m)
         "node at or above iso, the crossing by linear interpolation; update() brings only the rows the clay's "
         "changes cross up to date through each row's znear/zfar cache (section 4.3).");
     cls.def(py::init([](py::object clayObject, const std::string& axis, int margin, double maxJump, int refine) {
-                 if (!py::isinstance<PyClay>(clayObject))
-                     throw py::type_error("HeightfieldView views a vdbclay.Clay, got "
-                                          + py::str(py::type::of(clayObject)).cast<std::string>());
-                 auto& clay = clayObject.cast<PyClay&>();
+                 auto& clay = clayArgument(clayObject, "HeightfieldView");
                  vdbclay::HeightfieldSettings s;
                  s.margin = margin;
                  s.maxJump = maxJump;

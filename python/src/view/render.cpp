@@ -12,6 +12,8 @@
 #include <optional>
 #include <string>
 
+VDBCLAY_REQUIRE_CONSTRUCTED(vdbclay::Camera)
+
 namespace vdbclay_python {
 
 namespace {

@@ -9,6 +9,8 @@
 
 #include <cstdint>
 
+VDBCLAY_REQUIRE_CONSTRUCTED(vdbclay::RenderPolicy)
+
 namespace vdbclay_python {
 
 void bindRenderPolicy(py::module_& m)

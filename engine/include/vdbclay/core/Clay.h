@@ -129,6 +129,8 @@ private:
     void noteEverythingChanged();
     bool watched() const; ///< some consumer holds a change log
     void dropExpiredWatchers() const;
+    /// Throws StateError while a scene step deforms the clay: `what` names the refused call.
+    void requireIdle(const char* what) const;
 
     openvdb::FloatGrid::Ptr mGrid;
     double mVoxelSize;
@@ -139,6 +141,8 @@ private:
     /// Counts the changes made outside deformation steps (edits, undo, redo, replacement), so
     /// that a scene knows when its incremental layers must look at the whole clay again.
     std::uint64_t mEditRevision = 0;
+    /// Set by a scene while its step runs: the layers hold the grid, so edits, undo and redo wait.
+    bool mDeforming = false;
 };
 
 } // namespace vdbclay

@@ -31,4 +31,11 @@ public:
     using Error::Error;
 };
 
+/// A call that the object's present state does not allow, such as sculpting a clay while a
+/// scene step deforms it, or stepping a scene from inside its own step (Python: RuntimeError).
+class StateError : public Error {
+public:
+    using Error::Error;
+};
+
 } // namespace vdbclay

@@ -105,7 +105,11 @@ public:
     /// leaf blocks it changed (under the paper's rule a press changes every block of its clay),
     /// within the history's memory budget (Clay::setUndoBudgetBytes), oldest forgotten first.
     /// Off, a step clears the history instead: long batch runs then keep no copies.
-    void setUndoable(bool on) { mUndoable = on; }
+    void setUndoable(bool on)
+    {
+        requireNotStepping("change undoable");
+        mUndoable = on;
+    }
     bool undoable() const { return mUndoable; }
     /// The clay's undo and redo (Clay::undo): the last step or edit, whichever came last.
     bool undo() { return mClay.undo(); }
@@ -129,10 +133,13 @@ private:
     };
     Motion startMotion(const Placements& targets, std::vector<Pose> targetPoses);
     bool unreportedChanges() const;
-    std::size_t substepCount(const Motion& motion);
-    /// Moves the tools to sub-step s of `substeps`; the fields of those that touch the clay.
-    std::vector<MovingToolField> advanceTools(const Motion& motion, std::size_t s, std::size_t substeps,
-                                              StepStats& stats);
+    /// How many sub-steps of at most half a voxel the whole motion would take (a whole number).
+    double substepCount(const Motion& motion);
+    /// The sub-step after `step` of `count` (step / count is the motion's time): the next one
+    /// while a tool is near the clay, else the first that brings one near, else the last.
+    double nextSubstep(const Motion& motion, double step, double count);
+    /// Moves the tools to time t of the motion; the fields of those that touch the clay.
+    std::vector<MovingToolField> advanceTools(const Motion& motion, double t, StepStats& stats);
     void placeAllTools(std::vector<const PlacedTool*>& placed, std::vector<bool>& isStatic);
     void rollBack(const Motion& motion);
     /// Enters the step into the history and tells the watchers what changed.
@@ -152,6 +159,9 @@ private:
     void placeTools(const Placements& poses);
     ToolSlot& slot(ToolId id);
     const ToolSlot& slot(ToolId id) const;
+    /// Throws StateError while a step runs (a layer called back into its scene): `what` names the call.
+    void requireNotStepping(const char* what) const;
+    class StepGuard;
 
     Clay& mClay;
     std::vector<std::unique_ptr<ToolSlot>> mTools; // index = ToolId; removed tools leave null
@@ -163,6 +173,7 @@ private:
     std::map<const Layer*, std::size_t> mLayerSeen;    // per layer: how much of mChanges it has seen
     std::optional<std::uint64_t> mSeenEditRevision; // the clay's edit revision after the last step
     bool mUndoable = true;
+    bool mStepping = false; // a step's layers run: the pipeline, tools and fixed cells hold still
     // Origins of the leaf blocks holding the cells the layers reported changed in this call,
     // oldest first, repeats possible: what an undoable step saves, in the time of what changed.
     std::vector<openvdb::Coord> mStepBlocks;
