@@ -98,7 +98,7 @@ BAD_CLAY_CALLS = [
     ("mesh adaptivity negative", lambda c: c.mesh(adaptivity=-0.1), ValueError, "adaptivity"),
     ("mesh adaptivity above 1", lambda c: c.mesh(adaptivity=1.5), ValueError, "adaptivity"),
     ("save into a missing folder", lambda c: c.save("/nonexistent-vdbclay-dir/clay.vdb"), OSError, "nonexistent-vdbclay-dir"),
-    ("undo budget negative", lambda c: setattr(c, "undo_budget_bytes", -1), TypeError, None),
+    ("undo budget negative", lambda c: setattr(c, "undo_budget_bytes", -1), ValueError, re.escape("undo_budget_bytes must be in [0, 2^64 - 1] bytes, got -1")),
 ]
 
 
@@ -155,7 +155,7 @@ BAD_STATIC_CALLS = [
     ("from_dense 2-D", lambda tmp: vdbclay.Clay.from_dense(np.zeros((4, 4))), ValueError, re.escape("array must have shape (nx, ny, nz), got (4, 4)")),
     ("from_dense NaN", lambda tmp: vdbclay.Clay.from_dense(np.full((2, 2, 2), NAN)), ValueError, "finite"),
     ("from_dense inf", lambda tmp: vdbclay.Clay.from_dense(np.full((2, 2, 2), INF)), ValueError, "finite"),
-    ("from_dense negative", lambda tmp: vdbclay.Clay.from_dense(-np.ones((2, 2, 2))), ValueError, ">= 0"),
+    ("from_dense negative", lambda tmp: vdbclay.Clay.from_dense(-np.ones((2, 2, 2))), ValueError, re.escape("finite and in [0, 16]")),
     ("from_dense strings", lambda tmp: vdbclay.Clay.from_dense(np.full((2, 2, 2), "x")), ValueError, "array must hold real numbers"),
     ("from_dense complex", lambda tmp: vdbclay.Clay.from_dense(np.zeros((2, 2, 2), complex)), ValueError, "array must hold real numbers"),
     ("from_dense voxel_size 0", lambda tmp: vdbclay.Clay.from_dense(np.ones((2, 2, 2)), voxel_size=0.0), ValueError, "voxel"),

@@ -159,26 +159,18 @@ TEST_P(NoisyDensities, EveryUpdateEqualsAFullRemesh)
 
 INSTANTIATE_TEST_SUITE_P(IncrementalMesher, NoisyDensities, ::testing::Values(8, 16, 32));
 
-TEST(IncrementalMesher, InactiveMatterIsMeshedAsAFullRemeshDoes)
+TEST(IncrementalMesher, AGridWithInactiveMatterIsRefusedBeforeAnyMeshing)
 {
-    // A grid given from outside may hold inactive voxels and tiles at or above the iso, which
-    // the clay's own edits never write. Their chunks go to OpenVDB's VolumeToMesh, the others
-    // to the mesher's cell loop, and together they still give the full remesh.
+    // A grid given from outside may hold inactive voxels or tiles at or above the iso, which the
+    // clay's own edits never write; the measures would miss them while the mesher and the
+    // samplers see them, so such a grid is refused when adopted (it never reaches a mesher).
     Clay sphere = makeSphere(10.0);
     auto grid = sphere.grid().deepCopy();
-    auto acc = grid->getAccessor();
-    for (int z = -3; z <= 3; ++z) acc.setValueOff(Coord(9, 0, z), 0.9f); // on the surface, switched off
-    grid->tree().addTile(1, Coord(32, 0, 0), 1.0f, false); // an inactive full block apart
-    Clay clay = Clay::fromGrid(grid);
-    IncrementalMesher mesher(clay, std::nullopt, 8);
-    expectSameSurface(mesher.update(), fullOf(clay), "inactive matter");
-    const std::size_t fallback = mesher.stats().chunksByVolumeToMesh;
-    EXPECT_GT(fallback, 0u);
-    EXPECT_LT(fallback, mesher.stats().chunksRemeshed / 2);
-    clay.removeSphere(Vec3d(-11.5, 0, 0), 1.5); // a dent in the blocks at x = -16 .. -9, far from it
-    expectSameSurface(mesher.update(), fullOf(clay), "an edit elsewhere");
-    EXPECT_EQ(mesher.stats().chunksByVolumeToMesh, 0u);
-    std::cout << "[ figures  ] inactive matter: " << fallback << " chunks by VolumeToMesh at the first update\n";
+    grid->getAccessor().setValueOff(Coord(9, 0, 0), 0.9f); // on the surface, switched off
+    EXPECT_THROW(Clay::fromGrid(grid), InvalidArgument);
+    auto tiled = sphere.grid().deepCopy();
+    tiled->tree().addTile(1, Coord(32, 0, 0), 1.0f, false); // an inactive full block apart
+    EXPECT_THROW(Clay::fromGrid(tiled), InvalidArgument);
 }
 
 TEST(IncrementalMesher, DeformationStepsEqualAFullRemesh)

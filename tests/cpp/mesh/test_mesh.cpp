@@ -653,7 +653,8 @@ TEST_F(MeshFiles, AtomicWriteReplacesTheFileThroughATemporaryBesideIt)
 
     // While the writer ran, the old file was intact and the temporary sat beside it.
     ASSERT_EQ(duringWrite.size(), 2u);
-    EXPECT_EQ(duringWrite[0].rfind(".data.bin.tmp-", 0), 0u) << duringWrite[0];
+    EXPECT_EQ(duringWrite[0].rfind(".data.bin.", 0), 0u) << duringWrite[0];
+    EXPECT_EQ(duringWrite[0].substr(duringWrite[0].size() - 4), ".tmp") << duringWrite[0];
     EXPECT_EQ(duringWrite[1], "data.bin");
 }
 
