@@ -41,13 +41,17 @@ RUNNER = textwrap.dedent("""
         return [hashlib.sha256(dense).hexdigest(), clay.mass(), clay.active_voxel_count(), clay.undo_depth,
                 clay.redo_depth, scene.tool_count, scene.layers.names()]
 
+    setup, _, call = sys.argv[1].rpartition("|||")
+    exec(compile(setup, "setup", "exec"))
     before = state()
     try:
-        exec(compile(sys.argv[1], "case", "exec"))
+        exec(compile(call, "case", "exec"))
         outcome = "succeeded"
     except (ValueError, TypeError, OSError, MemoryError, RuntimeError) as error:
         message = str(error)
-        weak = [w for w in ("Unable to cast", "Invoked with", "incompatible function arguments") if w in message]
+        # pybind11's own words for a failed conversion; a wrong type (a str for a radius) still
+        # gets its signature list, which names the function and the types it takes.
+        weak = [w for w in ("Unable to cast",) if w in message]
         after = state()
         outcome = "weak: " + message[:200] if weak or not message else (
             "raised" if after == before else "changed the state: %r -> %r" % (before, after))
@@ -79,10 +83,11 @@ CASES = [
     "clay.undo_budget_bytes = -1",
     "scene.remove_tool(-1)",
     "clay.save('a\\0b')",
-    "scene.add_layer(lambda c, i: scene.layers.remove(scene.layers.names()[0])); scene.step()",
-    "scene.add_layer(lambda c, i: c.add_sphere((0, 0, 0), 3.0)); scene.step()",
-    "scene.add_layer(lambda c, i: scene.step()); scene.step()",
-    "scene.add_layer(lambda c, i: scene.add_layer(lambda c2, i2: None, name='x')); scene.step()",
+    # "setup|||call": the state is compared around the call only.
+    "scene.add_layer(lambda c, i: scene.layers.remove(scene.layers.names()[0]))|||scene.step()",
+    "scene.add_layer(lambda c, i: c.add_sphere((0, 0, 0), 3.0))|||scene.move_tool(tool, (0, 0, 8))",
+    "scene.add_layer(lambda c, i: scene.step())|||scene.step()",
+    "scene.add_layer(lambda c, i: scene.add_layer(lambda c2, i2: None, name='x'))|||scene.step()",
     "vdbclay.Clay.from_bytes(good[:8] + b'\\xff\\xff\\xff\\xff' + good[12:])",
     "vdbclay.Clay.from_bytes(good.replace(b'Tree_float_5_4_3', b'Tree_int32_5_4_3'))",
     "vdbclay.Clay.from_dense(np.full((2, 2, 2), 1e30, np.float32))",
