@@ -156,6 +156,23 @@ def _speed_targets(results, t: _Targets) -> None:
                     f"{_bound(r)}")
 
 
+def _layer1_throughput_target(results, t: _Targets) -> None:
+    """Layer 1 alone at P(256): the clay cells its tools reach over its time, beside the memory floor."""
+    name = ">= 200 M clay cells/s through layer 1 at P(256)"
+    r = next((r for r in _ok(results["runs"]) if r["scenario"] == "P" and r["n"] == 256), None)
+    ms = r and r.get("layer_ms", {}).get("large_scale_displacement")
+    if not r or not ms or not r.get("cells_reached"):
+        t.add(name, None, 200)
+        return
+    cells = r["cells_reached"]
+    stages = " / ".join(f"{k} {v:.0f}" for k, v in r.get("ls_stage_ms", {}).items())
+    floor = (f" against {1e6 * r['stream_pass_ms'] / r['active_voxels']:.2f} ns for one read-modify-write pass"
+             if "stream_pass_ms" in r else "")
+    t.add(name, cells / (ms * 1e3), 200, fmt="{:.1f} M/s",
+          notes=f"{cells / 1e6:.2f} M cells reached per step in {ms:.0f} ms, {1e6 * ms / cells:.0f} ns a cell{floor}; "
+                f"ms by stage {stages}")
+
+
 def _locality_target(results, t: _Targets) -> None:
     loc = sorted(_ok(results["locality"]), key=lambda r: r["active_voxels"])
     name = "L: large block's step <= 2x the small block's"
@@ -227,7 +244,7 @@ def _distance_targets(results, t: _Targets) -> None:
 def targets(results) -> list:
     """(target, figure, status, notes) rows; status met / missed / not measured / pending."""
     t = _Targets()
-    for rows in (_speed_targets, _locality_target, _memory_targets, _meshing_and_mass_targets, _distance_targets):
+    for rows in (_speed_targets, _layer1_throughput_target, _locality_target, _memory_targets, _meshing_and_mass_targets, _distance_targets):
         rows(results, t)
     return t.rows
 

@@ -157,6 +157,7 @@ class _Steps:
     def __init__(self, mass0: float, threshold: float):
         self.mass0, self.threshold = mass0, threshold
         self.times, self.layers, self.touched, self.relax, self.excess = [], {}, [], [], []
+        self.reached, self.stages = [], {}  # layer 1: cells its tools reached, ms of its stages
         self.worst_drift = self.worst_max = self.worst_above = 0.0
         self.steps = self.contact_steps = 0
 
@@ -173,6 +174,11 @@ class _Steps:
         for k, v in stats["layer_ms"].items():
             self.layers.setdefault(k, []).append(v)
         self.touched.append(stats["cells_touched"])
+        ls = stats["layers"].get("large_scale_displacement", {})
+        self.reached.append(ls.get("cells_reached", 0))
+        for k, v in ls.items():
+            if k.startswith("ms_"):
+                self.stages.setdefault(k[3:], []).append(v)
         self.relax.append(stats["relax_iterations"])
         self.excess.append(stats["excess_left"])
 
@@ -182,6 +188,7 @@ class _Steps:
                     steps_per_s=1.0 / _median(times) if times else float("nan"), step_ms=1e3 * _median(times),
                     layer_ms={k: _median(v) for k, v in self.layers.items()},
                     contact_step_ms=[1e3 * t for t in times], cells_touched=_median(self.touched),
+                    cells_reached=_median(self.reached), ls_stage_ms={k: _median(v) for k, v in self.stages.items()},
                     relax_iterations=_median(self.relax), relax_max=max(self.relax or [0]),
                     excess_left_end=self.excess[-1] if self.excess else float("nan"),
                     mass_drift_worst=self.worst_drift, max_density_worst=self.worst_max,
