@@ -16,11 +16,18 @@ APT_PACKAGES=(build-essential cmake ninja-build ccache git pkg-config
   libcgal-dev libgmp-dev libmpfr-dev libeigen3-dev zlib1g-dev googletest libgtest-dev)
 PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "pytest>=7" "hypothesis>=6"
   "matplotlib>=3.5"   # the benchmark plots (python -m benchmarks)
-  "lizard==1.26.1")   # the function-length check of the test command, pinned: its counts are the rule
+  "lizard==1.26.1"    # the function-length check of the test command, pinned: its counts are the rule
+  "trimesh>=4"        # Mesh.to_trimesh / from_trimesh (an optional extra of the package)
+  "usd-core"          # USD export (an optional extra of the package)
+  "pybind11-stubgen>=2.5")  # the type stubs vdbclay/_core.pyi, generated at build time
+# Only for the test command: a real Blender imports the exports (Debian 12's blender, 3.4.1:
+# about 35 s and 570 MB); VDBCLAY_NO_BLENDER=1 leaves it out, and its test then skips.
+TEST_APT_PACKAGES=(blender)
 
 install_system_packages() {
-  local missing=()
-  for p in "${APT_PACKAGES[@]}"; do
+  local missing=() wanted=("${APT_PACKAGES[@]}")
+  if [ "${1:-}" = test ] && [ "${VDBCLAY_NO_BLENDER:-0}" != 1 ]; then wanted+=("${TEST_APT_PACKAGES[@]}"); fi
+  for p in "${wanted[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
   done
   [ ${#missing[@]} -eq 0 ] && return
@@ -47,6 +54,14 @@ install_python_env() {
   fi
 }
 
+# The Khronos glTF validator (npm's gltf-validator) for the export tests, where npm is present.
+install_gltf_validator() {
+  command -v npm > /dev/null || return 0
+  [ -d .venv/node/node_modules/gltf-validator ] && return 0
+  echo "== installing the glTF validator into .venv/node"
+  npm install --silent --no-audit --no-fund --prefix .venv/node gltf-validator > /dev/null
+}
+
 build_and_install() {
   echo "== building the engine, its tests, the Python module and the benchmarks' native module"
   # One persistent build directory serves ctest and the wheel, so a no-op rebuild is quick.
@@ -57,7 +72,7 @@ build_and_install() {
 }
 
 install_all() {
-  install_system_packages
+  install_system_packages "${1:-}"
   install_python_env
   build_and_install
 }
@@ -75,7 +90,8 @@ case "$1" in
     done
     echo "== wrote: $(ls out | tr '\n' ' ')" ;;
   test)
-    install_all
+    install_all test
+    install_gltf_validator
     echo "== function length (no function over 80 lines; engine: cyclomatic complexity at most 25)"
     scripts/check_function_length.sh
     echo "== C++ tests"

@@ -172,19 +172,7 @@ py::array_t<T> copyToArray(const std::vector<T>& values, std::vector<py::ssize_t
 }
 
 static_assert(sizeof(openvdb::Vec3s) == 3 * sizeof(float) && sizeof(openvdb::Vec3I) == 3 * sizeof(std::int32_t),
-              "mesh vertices and triangles are viewed as packed triples");
-
-/// A read-only NumPy view of `count` rows of 3 values at `data`, kept alive by `owner`.
-template <typename T>
-py::array readOnlyRows(const void* data, std::size_t count, py::handle owner)
-{
-    const auto n = static_cast<py::ssize_t>(count);
-    const auto itemSize = static_cast<py::ssize_t>(sizeof(T));
-    py::array_t<T> view({n, py::ssize_t(3)}, {3 * itemSize, itemSize}, static_cast<const T*>(data), owner);
-    // The view must not change the mesh behind the engine's back (faces are validated once).
-    view.attr("setflags")("write"_a = false);
-    return view;
-}
+              "mesh vertices and triangles are copied as packed triples");
 
 // --- The clay as a Python object ----------------------------------------------------------------
 

@@ -4,6 +4,7 @@
 #include "Bindings.h"
 
 #include "vdbclay/core/Errors.h"
+#include "vdbclay/core/Version.h"
 
 #include <exception>
 
@@ -33,6 +34,7 @@ PYBIND11_MODULE(_core, m)
 {
     using namespace vdbclay_python;
     m.doc() = "vdbclay's C++ engine: virtual clay on a sparse OpenVDB grid.";
+    m.attr("__version__") = vdbclay::version();
     translateEngineErrors();
     // Types before the functions that take them, so that signatures name them.
     bindMesh(m);

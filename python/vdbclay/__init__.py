@@ -8,15 +8,17 @@ re-meshing only what changed. HeightfieldView is the fast view of section 4.2 ke
 incrementally (4.3); render and turntable make shaded PNG and GIF pictures without a GPU;
 RenderPolicy chooses between marching cubes and the heightfield. Engine errors arrive as
 ValueError (bad argument), OSError (unreadable or unwritable file) and MemoryError (beyond a budget).
+Mesh.save writes OBJ, PLY, STL and GLB (and USD through the optional usd-core, see vdbclay.usd),
+each upright in Blender; a world unit is whatever the clay was built in (see Mesh.save's scale).
 """
 
-from importlib.metadata import version as _installed_version
-
+from . import _core, usd
 from ._core import (Camera, Clay, HeightfieldView, IncrementalMesher, Layer, LayerList, LayerParams, LayerTraits,
                     Mesh, RenderPolicy, Scene, Tool, builtin_layer_names)
 from .render import render, turntable
 
 __all__ = ["Camera", "Clay", "HeightfieldView", "IncrementalMesher", "Layer", "LayerList", "LayerParams",
            "LayerTraits", "Mesh", "RenderPolicy", "Scene", "Tool", "builtin_layer_names", "render", "turntable",
-           "__version__"]
-__version__ = _installed_version("vdbclay")
+           "usd", "__version__"]
+# The engine's version (the project version in CMakeLists.txt, which is also the package's).
+__version__ = _core.__version__

@@ -22,18 +22,20 @@ def _path(path):
 
 
 def render(subject, path: str | os.PathLike | None = None, camera: Camera | None = None, *, width: int = 640,
-           height: int = 480, supersample: int = 2, crease: float = 0.5, colour=None, background=None,
-           alpha: bool = False, return_depth: bool = False):
+           height: int = 480, supersample: int = 2, crease: float = 0.5, color=None, background=None,
+           alpha: bool = False, return_depth: bool = False, colour=None):
     """A shaded picture of a Clay or a Mesh; written as PNG when `path` is given.
 
     camera: a vdbclay.Camera; None frames the subject from the front right, above (z up).
     supersample: samples per pixel side in [1, 4]; crease in [0, 1] darkens folds and prints;
-    colour, background: RGB in [0, 1]. Returns a uint8 (height, width, 3) array, (height, width, 4)
+    color (or its alias colour), background: RGB in [0, 1]. Returns a uint8 (height, width, 3) array, (height, width, 4)
     with the coverage as alpha when `alpha`; with return_depth, also a float32 (height, width)
     array of distances along the view axis (inf where no surface).
     """
-    image, depth = _core._render(subject, _path(path), camera, width, height, supersample, crease, colour,
-                                 background, alpha)
+    if color is not None and colour is not None:
+        raise TypeError("render takes color or its alias colour, not both")
+    image, depth = _core._render(subject, _path(path), camera, width, height, supersample, crease,
+                                 colour if color is None else color, background, alpha)
     return (image, depth) if return_depth else image
 
 

@@ -5,10 +5,12 @@
 #   EditHistory.cpp undo and redo: the leaf blocks an edit changed, within a memory budget
 #   ChangeLog.cpp   the regions that changed, for the watchers (meshing, views)
 #   Topology.cpp    pieces of clay (components of the cells >= iso)
+#   Version.cpp     the project's version (Version.h), defined for that file alone
 #   Validate.h      argument checks shared by every component (private)
 #   TileWalk.h      visits tiles node by node (private)
 #   ClayBlocks.h    the leaf blocks of the clay as flat tables (private)
 #   DenseBox.h      the dense box of the layers' references (private)
 # Header only: vdbclay/core/Blocks.h, the leaf blocks' size and layout and the six face
 # directions (offsets, mask bits, opposites), defined once for every component.
-target_sources(vdbclay PRIVATE Clay.cpp Shapes.cpp MeshShape.cpp EditHistory.cpp ChangeLog.cpp Topology.cpp)
+target_sources(vdbclay PRIVATE Clay.cpp Shapes.cpp MeshShape.cpp EditHistory.cpp ChangeLog.cpp Topology.cpp Version.cpp)
+set_property(SOURCE Version.cpp TARGET_DIRECTORY vdbclay APPEND PROPERTY COMPILE_DEFINITIONS VDBCLAY_VERSION="${PROJECT_VERSION}")

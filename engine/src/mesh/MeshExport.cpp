@@ -1,12 +1,15 @@
-// Mesh export to OBJ, binary PLY, binary STL and binary glTF (GLB). Binary formats are written
+// Mesh export to OBJ, binary PLY, binary STL and binary glTF (GLB), with vertex normals, turned
+// to each format's up axis and scaled to its units (MeshExportOptions in core/Mesh.h). Binary formats are written
 // little-endian byte by byte, whatever the host's byte order.
 #include "vdbclay/io/AtomicFile.h"
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/Mesh.h"
+#include "vdbclay/core/Version.h"
 
 #include <algorithm>
 #include <cctype>
 #include <charconv>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -101,44 +104,90 @@ private:
 };
 
 /// Twice the triangle's area times its unit normal, in double.
-openvdb::Vec3d areaVector(const TriangleMesh& mesh, const openvdb::Vec3I& t)
+openvdb::Vec3d areaVector(const std::vector<openvdb::Vec3s>& vertices, const openvdb::Vec3I& t)
 {
-    const openvdb::Vec3d a(mesh.vertices[t[0]]), b(mesh.vertices[t[1]]), c(mesh.vertices[t[2]]);
+    const openvdb::Vec3d a(vertices[t[0]]), b(vertices[t[1]]), c(vertices[t[2]]);
     return (b - a).cross(c - a);
 }
 
-void writeObj(const TriangleMesh& mesh, OutputBuffer& out)
+/// The mesh as the file holds it: positions scaled and turned to the file's up axis, normals
+/// turned with them (a rotation and a positive scale keep unit normals unit and outward).
+struct FileGeometry {
+    std::vector<openvdb::Vec3s> positions, normals;
+    const std::vector<openvdb::Vec3I>& triangles;
+};
+
+openvdb::Vec3s toFileAxes(const openvdb::Vec3s& v, UpAxis up)
 {
-    out.text("# vdbclay\n");
-    for (const openvdb::Vec3s& v : mesh.vertices) {
-        out.text("v ");
-        out.number(v[0]);
-        out.text(" ");
-        out.number(v[1]);
-        out.text(" ");
-        out.number(v[2]);
-        out.text("\n");
+    return up == UpAxis::Y ? openvdb::Vec3s(v[0], v[2], -v[1]) : v;
+}
+
+FileGeometry fileGeometry(const TriangleMesh& mesh, UpAxis up, double scale, bool withNormals)
+{
+    FileGeometry g{{}, {}, mesh.triangles};
+    g.positions.resize(mesh.vertices.size());
+    for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
+        g.positions[v] = toFileAxes(openvdb::Vec3s(openvdb::Vec3d(mesh.vertices[v]) * scale), up);
+    if (withNormals) {
+        g.normals = vertexNormals(mesh);
+        for (openvdb::Vec3s& n : g.normals) n = toFileAxes(n, up);
     }
-    for (const openvdb::Vec3I& t : mesh.triangles) {
-        out.text("f ");
-        out.number(std::uint64_t(t[0]) + 1);
-        out.text(" ");
-        out.number(std::uint64_t(t[1]) + 1);
-        out.text(" ");
-        out.number(std::uint64_t(t[2]) + 1);
+    return g;
+}
+
+/// The first lines of a text header: who wrote the file and how to read its axes and units.
+std::string provenance(const char* prefix, UpAxis up, double scale)
+{
+    char digits[32];
+    const std::string scaleText(digits, std::to_chars(digits, digits + sizeof(digits), scale).ptr);
+    return std::string(prefix) + "vdbclay " + version() + "\n" + prefix + "up axis " + (up == UpAxis::Y ? "y" : "z")
+           + ", " + scaleText + " file units per world unit\n";
+}
+
+void writeObj(const FileGeometry& g, const std::string& header, const std::string& name, OutputBuffer& out)
+{
+    out.text(header);
+    out.text("o ");
+    out.text(name);
+    out.text("\n");
+    const auto triple = [&out](const char* tag, const openvdb::Vec3s& v) {
+        out.text(tag);
+        for (int a = 0; a < 3; ++a) {
+            out.text(" ");
+            out.number(v[a]);
+        }
+        out.text("\n");
+    };
+    for (const openvdb::Vec3s& v : g.positions) triple("v", v);
+    for (const openvdb::Vec3s& n : g.normals) triple("vn", n);
+    // Vertex v has normal v: "f a//a b//b c//c", 1-based.
+    for (const openvdb::Vec3I& t : g.triangles) {
+        out.text("f");
+        for (int c = 0; c < 3; ++c) {
+            out.text(" ");
+            out.number(std::uint64_t(t[c]) + 1);
+            out.text("//");
+            out.number(std::uint64_t(t[c]) + 1);
+        }
         out.text("\n");
     }
 }
 
-void writePly(const TriangleMesh& mesh, OutputBuffer& out)
+void writePly(const FileGeometry& g, const std::string& header, OutputBuffer& out)
 {
-    out.text("ply\nformat binary_little_endian 1.0\ncomment vdbclay\nelement vertex ");
-    out.number(std::uint64_t(mesh.vertices.size()));
-    out.text("\nproperty float x\nproperty float y\nproperty float z\nelement face ");
-    out.number(std::uint64_t(mesh.triangles.size()));
+    out.text("ply\nformat binary_little_endian 1.0\n");
+    out.text(header);
+    out.text("element vertex ");
+    out.number(std::uint64_t(g.positions.size()));
+    out.text("\nproperty float x\nproperty float y\nproperty float z\n"
+             "property float nx\nproperty float ny\nproperty float nz\nelement face ");
+    out.number(std::uint64_t(g.triangles.size()));
     out.text("\nproperty list uchar int vertex_indices\nend_header\n");
-    for (const openvdb::Vec3s& v : mesh.vertices) out.f32(v);
-    for (const openvdb::Vec3I& t : mesh.triangles) {
+    for (std::size_t v = 0; v < g.positions.size(); ++v) {
+        out.f32(g.positions[v]);
+        out.f32(g.normals[v]);
+    }
+    for (const openvdb::Vec3I& t : g.triangles) {
         out.u8(3);
         out.u32(t[0]);
         out.u32(t[1]);
@@ -146,31 +195,42 @@ void writePly(const TriangleMesh& mesh, OutputBuffer& out)
     }
 }
 
-void writeStl(const TriangleMesh& mesh, OutputBuffer& out)
+void writeStl(const FileGeometry& g, OutputBuffer& out)
 {
     // A binary STL header must not start with "solid", which readers take for ASCII STL.
-    const std::string_view header = "vdbclay binary STL";
-    out.text(header);
-    out.fill('\0', 80 - header.size());
-    out.u32(static_cast<std::uint32_t>(mesh.triangles.size()));
-    for (const openvdb::Vec3I& t : mesh.triangles) {
-        openvdb::Vec3d normal = areaVector(mesh, t);
+    const std::string header = std::string("vdbclay ") + version() + " binary STL";
+    out.text(std::string_view(header).substr(0, 80));
+    out.fill('\0', 80 - std::min<std::size_t>(80, header.size()));
+    out.u32(static_cast<std::uint32_t>(g.triangles.size()));
+    for (const openvdb::Vec3I& t : g.triangles) {
+        openvdb::Vec3d normal = areaVector(g.positions, t);
         const double length = normal.length();
         // A zero normal tells readers to compute it from the vertices (degenerate triangle).
         normal = length > 0.0 ? normal / length : openvdb::Vec3d(0.0);
         out.f32(openvdb::Vec3s(normal));
-        out.f32(mesh.vertices[t[0]]);
-        out.f32(mesh.vertices[t[1]]);
-        out.f32(mesh.vertices[t[2]]);
+        out.f32(g.positions[t[0]]);
+        out.f32(g.positions[t[1]]);
+        out.f32(g.positions[t[2]]);
         out.u16(0);
     }
 }
 
 constexpr std::size_t paddingTo4(std::size_t size) { return (4 - size % 4) % 4; }
 
+/// A JSON string literal of a name that has no control characters (checked before).
+std::string jsonString(const std::string& text)
+{
+    std::string quoted = "\"";
+    for (const char c : text) {
+        if (c == '"' || c == '\\') quoted += '\\';
+        quoted += c;
+    }
+    return quoted + '"';
+}
+
 /// The GLB JSON chunk. A mesh without triangles becomes a scene without a mesh: glTF forbids
 /// accessors of zero elements, and vertices alone would draw nothing.
-std::string gltfJson(const TriangleMesh& mesh, std::uint64_t binSize)
+std::string gltfJson(const FileGeometry& g, const std::string& name, std::uint64_t binSize)
 {
     std::string json;
     json.reserve(1024);
@@ -179,16 +239,17 @@ std::string gltfJson(const TriangleMesh& mesh, std::uint64_t binSize)
         json.append(digits, std::to_chars(digits, digits + sizeof(digits), value).ptr);
     };
 
-    json += R"({"asset":{"version":"2.0","generator":"vdbclay"},"scene":0,)";
-    if (mesh.triangles.empty()) {
+    json += R"({"asset":{"version":"2.0","generator":"vdbclay )" + std::string(version()) + R"("},"scene":0,)";
+    if (g.triangles.empty()) {
         json += R"("scenes":[{}]})";
         return json;
     }
-    const std::uint64_t vertexCount = mesh.vertices.size(), indexCount = 3 * std::uint64_t(mesh.triangles.size());
+    const std::uint64_t vertexCount = g.positions.size(), indexCount = 3 * std::uint64_t(g.triangles.size());
     const std::uint64_t vertexBytes = 12 * vertexCount;
 
-    json += R"("scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],)";
-    json += R"("meshes":[{"primitives":[{"attributes":{"POSITION":0,"NORMAL":1},"indices":2,"mode":4}]}],)";
+    json += R"("scenes":[{"nodes":[0]}],"nodes":[{"name":)" + jsonString(name) + R"(,"mesh":0}],)";
+    json += R"("meshes":[{"name":)" + jsonString(name);
+    json += R"(,"primitives":[{"attributes":{"POSITION":0,"NORMAL":1},"indices":2,"mode":4}]}],)";
     json += R"("buffers":[{"byteLength":)";
     put(binSize);
     json += R"(}],"bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":)";
@@ -206,8 +267,8 @@ std::string gltfJson(const TriangleMesh& mesh, std::uint64_t binSize)
 
     // glTF requires min and max of POSITION. Each float is written as the shortest decimal of
     // its exact double value, so a reader parsing doubles or floats gets the stored value.
-    openvdb::Vec3s lo = mesh.vertices.front(), hi = lo;
-    for (const openvdb::Vec3s& v : mesh.vertices) {
+    openvdb::Vec3s lo = g.positions.front(), hi = lo;
+    for (const openvdb::Vec3s& v : g.positions) {
         lo = openvdb::math::minComponent(lo, v);
         hi = openvdb::math::maxComponent(hi, v);
     }
@@ -231,12 +292,88 @@ std::string gltfJson(const TriangleMesh& mesh, std::uint64_t binSize)
     return json;
 }
 
-/// Area-weighted vertex normals, unit length as glTF requires.
+constexpr std::uint32_t kGlbMagic = 0x46546C67;     // "glTF"
+constexpr std::uint32_t kGlbJsonChunk = 0x4E4F534A; // "JSON"
+constexpr std::uint32_t kGlbBinChunk = 0x004E4942;  // "BIN\0"
+
+/// Sizes of a GLB file: positions, normals and indices in one buffer, no BIN chunk without
+/// triangles.
+struct GlbLayout {
+    std::string json;
+    std::uint64_t binSize = 0;
+    std::uint64_t totalSize = 0;
+};
+
+GlbLayout glbLayout(const FileGeometry& g, const std::string& name)
+{
+    GlbLayout layout;
+    if (!g.triangles.empty())
+        layout.binSize = 24 * std::uint64_t(g.positions.size()) + 12 * std::uint64_t(g.triangles.size());
+    layout.json = gltfJson(g, name, layout.binSize);
+    layout.totalSize = 12 + 8 + layout.json.size() + paddingTo4(layout.json.size());
+    if (layout.binSize > 0) layout.totalSize += 8 + layout.binSize + paddingTo4(layout.binSize);
+    return layout;
+}
+
+void writeGlb(const FileGeometry& g, const GlbLayout& layout, OutputBuffer& out)
+{
+    out.u32(kGlbMagic);
+    out.u32(2);
+    out.u32(static_cast<std::uint32_t>(layout.totalSize));
+    out.u32(static_cast<std::uint32_t>(layout.json.size() + paddingTo4(layout.json.size())));
+    out.u32(kGlbJsonChunk);
+    out.text(layout.json);
+    out.fill(' ', paddingTo4(layout.json.size()));
+    if (layout.binSize == 0) return;
+
+    out.u32(static_cast<std::uint32_t>(layout.binSize + paddingTo4(layout.binSize)));
+    out.u32(kGlbBinChunk);
+    for (const openvdb::Vec3s& v : g.positions) out.f32(v);
+    for (const openvdb::Vec3s& n : g.normals) out.f32(n);
+    for (const openvdb::Vec3I& t : g.triangles) {
+        out.u32(t[0]);
+        out.u32(t[1]);
+        out.u32(t[2]);
+    }
+    out.fill('\0', paddingTo4(layout.binSize)); // none today: every element is 4-byte aligned
+}
+
+/// Throws InvalidArgument unless the options can be written.
+void checkOptions(const MeshExportOptions& options, const std::string& path)
+{
+    if (!std::isfinite(options.scale) || !(options.scale > 0.0))
+        throw InvalidArgument("cannot save a mesh to '" + path + "': scale must be finite and > 0, got "
+                              + std::to_string(options.scale));
+    if (options.name.empty())
+        throw InvalidArgument("cannot save a mesh to '" + path + "': the name must not be empty");
+    for (const char c : options.name) {
+        if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f)
+            throw InvalidArgument("cannot save a mesh to '" + path
+                                  + "': the name must not hold control characters (a line break, a tab)");
+    }
+}
+
+/// The size fields of each binary format, checked before anything is written.
+void checkFormatLimits(const TriangleMesh& mesh, Format format, const std::string& path)
+{
+    const auto tooLarge = [&](const std::string& what) {
+        throw InvalidArgument("cannot save the mesh to '" + path + "': " + what
+                              + "; save it as .obj, which has no size limit");
+    };
+    if (format == Format::Ply && mesh.vertices.size() > std::size_t(std::numeric_limits<std::int32_t>::max()))
+        tooLarge("PLY stores vertex indices as 32-bit signed integers, and the mesh has "
+                 + std::to_string(mesh.vertices.size()) + " vertices");
+    if (format == Format::Stl && mesh.triangles.size() > std::numeric_limits<std::uint32_t>::max())
+        tooLarge("binary STL counts triangles in 32 bits, and the mesh has " + std::to_string(mesh.triangles.size()));
+}
+
+} // namespace
+
 std::vector<openvdb::Vec3s> vertexNormals(const TriangleMesh& mesh)
 {
     std::vector<openvdb::Vec3d> sums(mesh.vertices.size(), openvdb::Vec3d(0.0));
     for (const openvdb::Vec3I& t : mesh.triangles) {
-        const openvdb::Vec3d n = areaVector(mesh, t);
+        const openvdb::Vec3d n = areaVector(mesh.vertices, t);
         sums[t[0]] += n;
         sums[t[1]] += n;
         sums[t[2]] += n;
@@ -250,86 +387,37 @@ std::vector<openvdb::Vec3s> vertexNormals(const TriangleMesh& mesh)
     return normals;
 }
 
-constexpr std::uint32_t kGlbMagic = 0x46546C67;     // "glTF"
-constexpr std::uint32_t kGlbJsonChunk = 0x4E4F534A; // "JSON"
-constexpr std::uint32_t kGlbBinChunk = 0x004E4942;  // "BIN\0"
-
-/// Sizes of a GLB file: positions, normals and indices in one buffer, no BIN chunk without
-/// triangles.
-struct GlbLayout {
-    std::string json;
-    std::uint64_t binSize = 0;
-    std::uint64_t totalSize = 0;
-};
-
-GlbLayout glbLayout(const TriangleMesh& mesh)
+UpAxis defaultUpAxis(const std::string& path)
 {
-    GlbLayout layout;
-    if (!mesh.triangles.empty())
-        layout.binSize = 24 * std::uint64_t(mesh.vertices.size()) + 12 * std::uint64_t(mesh.triangles.size());
-    layout.json = gltfJson(mesh, layout.binSize);
-    layout.totalSize = 12 + 8 + layout.json.size() + paddingTo4(layout.json.size());
-    if (layout.binSize > 0) layout.totalSize += 8 + layout.binSize + paddingTo4(layout.binSize);
-    return layout;
+    const Format format = formatOf(path);
+    return format == Format::Glb || format == Format::Obj ? UpAxis::Y : UpAxis::Z;
 }
 
-void writeGlb(const TriangleMesh& mesh, const GlbLayout& layout, OutputBuffer& out)
-{
-    out.u32(kGlbMagic);
-    out.u32(2);
-    out.u32(static_cast<std::uint32_t>(layout.totalSize));
-    out.u32(static_cast<std::uint32_t>(layout.json.size() + paddingTo4(layout.json.size())));
-    out.u32(kGlbJsonChunk);
-    out.text(layout.json);
-    out.fill(' ', paddingTo4(layout.json.size()));
-    if (layout.binSize == 0) return;
-
-    out.u32(static_cast<std::uint32_t>(layout.binSize + paddingTo4(layout.binSize)));
-    out.u32(kGlbBinChunk);
-    for (const openvdb::Vec3s& v : mesh.vertices) out.f32(v);
-    for (const openvdb::Vec3s& n : vertexNormals(mesh)) out.f32(n);
-    for (const openvdb::Vec3I& t : mesh.triangles) {
-        out.u32(t[0]);
-        out.u32(t[1]);
-        out.u32(t[2]);
-    }
-    out.fill('\0', paddingTo4(layout.binSize)); // none today: every element is 4-byte aligned
-}
-
-/// The size fields of each binary format, checked before anything is written.
-void checkFormatLimits(const TriangleMesh& mesh, Format format, const std::string& path, std::uint64_t glbSize)
-{
-    const auto tooLarge = [&](const std::string& what) {
-        throw InvalidArgument("cannot save the mesh to '" + path + "': " + what
-                              + "; save it as .obj, which has no size limit");
-    };
-    if (format == Format::Ply && mesh.vertices.size() > std::size_t(std::numeric_limits<std::int32_t>::max()))
-        tooLarge("PLY stores vertex indices as 32-bit signed integers, and the mesh has "
-                 + std::to_string(mesh.vertices.size()) + " vertices");
-    if (format == Format::Stl && mesh.triangles.size() > std::numeric_limits<std::uint32_t>::max())
-        tooLarge("binary STL counts triangles in 32 bits, and the mesh has " + std::to_string(mesh.triangles.size()));
-    if (format == Format::Glb && glbSize > std::numeric_limits<std::uint32_t>::max())
-        tooLarge("a GLB file is at most 4 GiB, and this one would take " + std::to_string(glbSize) + " bytes");
-}
-
-} // namespace
-
-void saveMesh(const TriangleMesh& mesh, const std::string& path)
+void saveMesh(const TriangleMesh& mesh, const std::string& path, const MeshExportOptions& options)
 {
     validateMesh(mesh);
     const Format format = formatOf(path);
+    checkOptions(options, path);
+    checkFormatLimits(mesh, format, path);
 
+    const UpAxis up = options.upAxis.value_or(defaultUpAxis(path));
+    const FileGeometry geometry = fileGeometry(mesh, up, options.scale, format != Format::Stl);
     GlbLayout glb;
-    if (format == Format::Glb) glb = glbLayout(mesh);
-    checkFormatLimits(mesh, format, path, glb.totalSize);
+    if (format == Format::Glb) {
+        glb = glbLayout(geometry, options.name);
+        if (glb.totalSize > std::numeric_limits<std::uint32_t>::max())
+            throw InvalidArgument("cannot save the mesh to '" + path + "': a GLB file is at most 4 GiB, and this one "
+                                  "would take " + std::to_string(glb.totalSize) + " bytes; save it as .obj, which "
+                                  "has no size limit");
+    }
 
     writeFileAtomically(path, [&](std::ostream& stream) {
         OutputBuffer out(stream);
         switch (format) {
-        case Format::Obj: writeObj(mesh, out); break;
-        case Format::Ply: writePly(mesh, out); break;
-        case Format::Stl: writeStl(mesh, out); break;
-        case Format::Glb: writeGlb(mesh, glb, out); break;
+        case Format::Obj: writeObj(geometry, provenance("# ", up, options.scale), options.name, out); break;
+        case Format::Ply: writePly(geometry, provenance("comment ", up, options.scale), out); break;
+        case Format::Stl: writeStl(geometry, out); break;
+        case Format::Glb: writeGlb(geometry, glb, out); break;
         }
         out.flush();
     });

@@ -140,11 +140,35 @@ void bindCamera(py::module_& m)
         });
 }
 
+/// A picture of a Clay or a Mesh as PNG bytes, framed from the default direction: what a
+/// notebook shows for the object (IPython calls _repr_png_).
+py::bytes reprPng(py::handle subject)
+{
+    RenderSettings s;
+    s.width = 480;
+    s.height = 360;
+    const Subject subj = subjectOf(subject);
+    const Camera c = cameraFor(py::none(), subj, s.width, s.height);
+    std::string png;
+    {
+        py::gil_scoped_release release;
+        png = vdbclay::encodePng(vdbclay::renderMesh(subj.mesh, c, s));
+    }
+    return py::bytes(png);
+}
+
 } // namespace
 
 void bindRender(py::module_& m)
 {
     bindCamera(m);
+    // Clay and Mesh are bound before this unit (module.cpp), so their pictures are added here.
+    for (const char* name : {"Clay", "Mesh"}) {
+        py::object type = m.attr(name);
+        py::setattr(type, "_repr_png_",
+                    py::cpp_function(&reprPng, py::name("_repr_png_"), py::is_method(type),
+                                     "A 480 x 360 PNG picture, framed from the front right, above (for notebooks)."));
+    }
     m.def(
         "_render",
         [](py::handle subject, std::optional<std::filesystem::path> path, py::object camera, int width, int height,

@@ -1,8 +1,9 @@
-// Mesh extraction, CGAL measures, the four export formats (read back with minimal parsers) and
-// atomic file writes.
+// Mesh extraction, CGAL measures, the four export formats (read back with minimal parsers; their
+// axes, scale, names and normals) and atomic file writes.
 #include "vdbclay/io/AtomicFile.h"
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/Mesh.h"
+#include "vdbclay/core/Version.h"
 
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Prune.h>
@@ -17,6 +18,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -401,35 +403,86 @@ namespace {
 const Vec3s kCubeOffset(0.1f, -2.3f, 10.25f);
 } // namespace
 
-TEST_F(MeshFiles, ObjRoundTrips)
-{
-    const TriangleMesh mesh = cube(kCubeOffset);
-    vdbclay::saveMesh(mesh, file("cube.obj"));
+namespace {
 
-    std::istringstream in(readFile(file("cube.obj")));
-    TriangleMesh read;
-    std::string line;
-    while (std::getline(in, line)) {
+/// Options that write the engine's Z-up axes, at scale 1: files that read back as the mesh.
+vdbclay::MeshExportOptions zUp()
+{
+    vdbclay::MeshExportOptions options;
+    options.upAxis = vdbclay::UpAxis::Z;
+    return options;
+}
+
+/// Each normal unit length and pointing away from the mesh's centre (the cube is convex).
+void expectUnitOutwardNormals(const TriangleMesh& mesh, const std::vector<Vec3s>& normals)
+{
+    ASSERT_EQ(normals.size(), mesh.vertices.size());
+    const Vec3d centre = centroid(mesh);
+    for (std::size_t v = 0; v < normals.size(); ++v) {
+        EXPECT_NEAR(Vec3d(normals[v]).length(), 1.0, 1e-6) << "vertex " << v;
+        EXPECT_GT(Vec3d(normals[v]).dot(Vec3d(mesh.vertices[v]) - centre), 0.5) << "vertex " << v;
+    }
+}
+
+/// The vertices, normals, object name and first comment of an OBJ file that saveMesh wrote.
+struct ObjFile {
+    TriangleMesh mesh;
+    std::vector<Vec3s> normals;
+    std::string name, comment;
+};
+
+ObjFile readObj(const std::string& text)
+{
+    ObjFile obj;
+    std::istringstream in(text);
+    for (std::string line; std::getline(in, line);) {
         std::istringstream fields(line);
         std::string tag;
         fields >> tag;
-        if (tag == "v") {
+        if (tag == "v" || tag == "vn") {
             Vec3s v;
             fields >> v[0] >> v[1] >> v[2];
-            ASSERT_FALSE(fields.fail()) << line;
-            read.vertices.push_back(v);
+            EXPECT_FALSE(fields.fail()) << line;
+            (tag == "v" ? obj.mesh.vertices : obj.normals).push_back(v);
         } else if (tag == "f") {
-            std::uint64_t a, b, c;
-            fields >> a >> b >> c;
-            ASSERT_FALSE(fields.fail()) << line;
-            ASSERT_GE(std::min({a, b, c}), 1u) << "OBJ indices are 1-based: " << line;
-            read.triangles.emplace_back(a - 1, b - 1, c - 1);
+            // "f a//a b//b c//c": vertex v has normal v, 1-based.
+            Vec3I t;
+            for (int c = 0; c < 3; ++c) {
+                std::string corner;
+                fields >> corner;
+                const std::size_t slashes = corner.find("//");
+                EXPECT_NE(slashes, std::string::npos) << line;
+                if (slashes == std::string::npos) return obj;
+                EXPECT_EQ(corner.substr(0, slashes), corner.substr(slashes + 2)) << line;
+                const unsigned long index = std::stoul(corner.substr(0, slashes));
+                EXPECT_GE(index, 1u) << "OBJ indices are 1-based: " << line;
+                t[c] = Vec3I::ValueType(index - 1);
+            }
+            obj.mesh.triangles.push_back(t);
+        } else if (tag == "o") {
+            obj.name = line.substr(2);
+        } else if (tag == "#") {
+            if (obj.comment.empty()) obj.comment = line;
         } else {
-            ASSERT_TRUE(tag.empty() || tag[0] == '#') << "unexpected line " << line;
+            EXPECT_TRUE(tag.empty()) << "unexpected line " << line;
         }
     }
-    EXPECT_EQ(read.vertices, mesh.vertices);
-    EXPECT_EQ(read.triangles, mesh.triangles);
+    return obj;
+}
+
+} // namespace
+
+TEST_F(MeshFiles, ObjRoundTrips)
+{
+    const TriangleMesh mesh = cube(kCubeOffset);
+    vdbclay::saveMesh(mesh, file("cube.obj"), zUp());
+
+    const ObjFile obj = readObj(readFile(file("cube.obj")));
+    EXPECT_EQ(obj.mesh.vertices, mesh.vertices);
+    EXPECT_EQ(obj.mesh.triangles, mesh.triangles);
+    expectUnitOutwardNormals(mesh, obj.normals);
+    EXPECT_EQ(obj.name, "clay");
+    EXPECT_EQ(obj.comment, std::string("# vdbclay ") + vdbclay::version());
 }
 
 TEST_F(MeshFiles, PlyRoundTrips)
@@ -452,16 +505,22 @@ TEST_F(MeshFiles, PlyRoundTrips)
                                                "property float x",
                                                "property float y",
                                                "property float z",
+                                               "property float nx",
+                                               "property float ny",
+                                               "property float nz",
                                                "element face 12",
                                                "property list uchar int vertex_indices"};
     EXPECT_EQ(lines, expected);
 
     std::size_t at = headerEnd + endHeader.size();
-    ASSERT_EQ(bytes.size(), at + 8 * 12 + 12 * 13);
+    ASSERT_EQ(bytes.size(), at + 8 * 24 + 12 * 13);
+    std::vector<Vec3s> normals;
     for (const Vec3s& v : mesh.vertices) {
         EXPECT_EQ(readVec3s(bytes, at), v);
-        at += 12;
+        normals.push_back(readVec3s(bytes, at + 12));
+        at += 24;
     }
+    expectUnitOutwardNormals(mesh, normals);
     for (const Vec3I& t : mesh.triangles) {
         EXPECT_EQ(static_cast<unsigned char>(bytes[at]), 3);
         EXPECT_EQ(Vec3I(readU32(bytes, at + 1), readU32(bytes, at + 5), readU32(bytes, at + 9)), t);
@@ -500,7 +559,7 @@ TEST_F(MeshFiles, StlRoundTrips)
 TEST_F(MeshFiles, GlbRoundTrips)
 {
     const TriangleMesh mesh = cube(kCubeOffset);
-    vdbclay::saveMesh(mesh, file("cube.glb"));
+    vdbclay::saveMesh(mesh, file("cube.glb"), zUp());
     const std::string bytes = readFile(file("cube.glb"));
 
     ASSERT_GE(bytes.size(), 20u);
@@ -515,7 +574,10 @@ TEST_F(MeshFiles, GlbRoundTrips)
     const std::string json = bytes.substr(20, jsonLength);
     ASSERT_EQ(json.find_last_not_of(' '), json.rfind('}')) << "JSON padding must be spaces: " << json;
     EXPECT_NE(json.find(R"("version":"2.0")"), std::string::npos) << json;
-    EXPECT_NE(json.find(R"("generator":"vdbclay")"), std::string::npos) << json;
+    EXPECT_NE(json.find(std::string(R"("generator":"vdbclay )") + vdbclay::version() + "\""), std::string::npos)
+        << json;
+    EXPECT_NE(json.find(R"("nodes":[{"name":"clay","mesh":0}])"), std::string::npos) << json;
+    EXPECT_EQ(jsonObjects(json, "meshes").at(0).find(R"({"name":"clay",)"), 0u) << json;
     EXPECT_NE(json.find(R"("mode":4)"), std::string::npos) << json;
 
     const std::size_t binStart = 20 + jsonLength;
@@ -578,7 +640,7 @@ TEST_F(MeshFiles, ExtensionIsCaseInsensitive)
     vdbclay::saveMesh(cube(), file("cube.GLB"));
     vdbclay::saveMesh(cube(), file("cube.Obj"));
     EXPECT_EQ(readFile(file("cube.GLB")).substr(0, 4), "glTF");
-    EXPECT_NE(readFile(file("cube.Obj")).find("\nf 1 3 2\n"), std::string::npos);
+    EXPECT_NE(readFile(file("cube.Obj")).find("\nf 1//1 3//3 2//2\n"), std::string::npos);
 }
 
 TEST_F(MeshFiles, EmptyMeshWritesValidEmptyFiles)
@@ -609,6 +671,104 @@ TEST_F(MeshFiles, EmptyMeshWritesValidEmptyFiles)
     const std::string json = glb.substr(20);
     EXPECT_NE(json.find(R"("version":"2.0")"), std::string::npos) << json;
     EXPECT_EQ(json.find("meshes"), std::string::npos) << json;
+}
+
+namespace {
+
+/// Positions of the vertices in the file of each format, read back.
+std::vector<Vec3s> filePositions(const std::string& bytes, const std::string& extension)
+{
+    std::vector<Vec3s> positions;
+    if (extension == ".obj") return readObj(bytes).mesh.vertices;
+    if (extension == ".ply") {
+        std::size_t at = bytes.find("end_header\n") + 11;
+        for (int v = 0; v < 8; ++v, at += 24) positions.push_back(readVec3s(bytes, at));
+    } else if (extension == ".stl") {
+        // The first triangle's corners: vertices 0, 2, 1 of the cube.
+        for (int c = 0; c < 3; ++c) positions.push_back(readVec3s(bytes, 84 + 12 + 12 * c));
+    } else {
+        const std::string json = bytes.substr(20, readU32(bytes, 12));
+        const std::string bin = bytes.substr(20 + json.size() + 8);
+        const std::string data = accessorBytes(json, bin, jsonInteger(json, "POSITION"));
+        for (std::size_t v = 0; v < data.size() / 12; ++v) positions.push_back(readVec3s(data, 12 * v));
+    }
+    return positions;
+}
+
+} // namespace
+
+TEST_F(MeshFiles, EachFormatGetsItsUpAxisAndTheScale)
+{
+    const TriangleMesh mesh = cube(kCubeOffset);
+    const auto turned = [](const Vec3s& v) { return Vec3s(v[0], v[2], -v[1]); }; // Z-up to Y-up
+    struct Case {
+        const char* extension;
+        std::optional<vdbclay::UpAxis> upAxis;
+        bool yUp;
+    };
+    using vdbclay::UpAxis;
+    const Case cases[] = {{".glb", std::nullopt, true},  {".obj", std::nullopt, true}, {".ply", std::nullopt, false},
+                          {".stl", std::nullopt, false}, {".glb", UpAxis::Z, false},   {".obj", UpAxis::Z, false},
+                          {".ply", UpAxis::Y, true},     {".stl", UpAxis::Y, true}};
+    for (const Case& c : cases) {
+        if (!c.upAxis) EXPECT_EQ(vdbclay::defaultUpAxis(std::string("cube") + c.extension) == UpAxis::Y, c.yUp);
+        vdbclay::MeshExportOptions options;
+        options.upAxis = c.upAxis;
+        options.scale = 0.25;
+        const std::string name = file(std::string("cube") + c.extension);
+        vdbclay::saveMesh(mesh, name, options);
+        const std::vector<Vec3s> positions = filePositions(readFile(name), c.extension);
+        const bool firstTriangleOnly = std::string(c.extension) == ".stl";
+        ASSERT_EQ(positions.size(), firstTriangleOnly ? 3u : 8u) << c.extension;
+        for (std::size_t i = 0; i < positions.size(); ++i) {
+            const Vec3s world = mesh.vertices[firstTriangleOnly ? mesh.triangles[0][i] : i];
+            const Vec3s scaled(Vec3d(world) * 0.25);
+            const Vec3s expected = c.yUp ? turned(scaled) : scaled;
+            EXPECT_EQ(positions[i], expected) << c.extension << " vertex " << i << " up axis given "
+                                              << c.upAxis.has_value();
+        }
+    }
+}
+
+TEST_F(MeshFiles, YUpNormalsTurnWithThePositions)
+{
+    const TriangleMesh mesh = cube(kCubeOffset);
+    vdbclay::saveMesh(mesh, file("cube.obj")); // Y-up by default
+    const ObjFile obj = readObj(readFile(file("cube.obj")));
+    TriangleMesh inFile = mesh;
+    inFile.vertices = obj.mesh.vertices;
+    expectUnitOutwardNormals(inFile, obj.normals);
+    EXPECT_NE(obj.normals, vdbclay::vertexNormals(mesh)); // turned, not the engine's
+}
+
+TEST_F(MeshFiles, NameGoesIntoGlbAndObjEscaped)
+{
+    vdbclay::MeshExportOptions options;
+    options.name = R"(figure "A" \ 1)";
+    vdbclay::saveMesh(cube(), file("cube.glb"), options);
+    vdbclay::saveMesh(cube(), file("cube.obj"), options);
+    const std::string glb = readFile(file("cube.glb"));
+    const std::string json = glb.substr(20, readU32(glb, 12));
+    EXPECT_NE(json.find(R"("nodes":[{"name":"figure \"A\" \\ 1","mesh":0}])"), std::string::npos) << json;
+    EXPECT_EQ(readObj(readFile(file("cube.obj"))).name, options.name);
+}
+
+TEST_F(MeshFiles, BadOptionsThrowAndWriteNothing)
+{
+    const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+    for (const double scale : {0.0, -1.0, nan, inf}) {
+        vdbclay::MeshExportOptions options;
+        options.scale = scale;
+        const std::string message =
+            messageOf<vdbclay::InvalidArgument>([&] { vdbclay::saveMesh(cube(), file("cube.glb"), options); });
+        EXPECT_NE(message.find("scale must be finite and > 0"), std::string::npos) << message;
+    }
+    for (const char* name : {"", "two\nlines", "tab\there"}) {
+        vdbclay::MeshExportOptions options;
+        options.name = name;
+        EXPECT_THROW(vdbclay::saveMesh(cube(), file("cube.obj"), options), vdbclay::InvalidArgument) << name;
+    }
+    EXPECT_TRUE(directoryEntries(mDir).empty());
 }
 
 TEST_F(MeshFiles, UnknownExtensionThrowsAndWritesNothing)

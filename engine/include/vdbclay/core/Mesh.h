@@ -4,6 +4,7 @@
 
 #include <openvdb/openvdb.h>
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -31,9 +32,36 @@ double enclosedVolume(const TriangleMesh& mesh);
 /// Total surface area (CGAL).
 double surfaceArea(const TriangleMesh& mesh);
 
+/// Area-weighted vertex normals, unit length: #V normals pointing outward for an outward mesh
+/// (a vertex of degenerate triangles only gets +z).
+std::vector<openvdb::Vec3s> vertexNormals(const TriangleMesh& mesh);
+
+/// The axis a mesh file calls up. The engine is Z-up; a Y-up file holds (x, z, -y) for the
+/// engine's (x, y, z), the rotation that Y-up readers undo on import.
+enum class UpAxis { Z, Y };
+
+/// How saveMesh writes a file. The defaults make every format come in upright, at the clay's
+/// size, in Blender and in the tools that follow the same conventions.
+struct MeshExportOptions {
+    /// Unset: each format's convention. .glb is Y-up (the glTF specification); .obj is Y-up
+    /// (what Blender's OBJ importer assumes by default: forward -Z, up Y, as do most tools);
+    /// .stl and .ply are written Z-up, which their importers take as written.
+    std::optional<UpAxis> upAxis;
+    /// File units per world unit, finite and > 0. A world unit is whatever the clay was built
+    /// in (the voxel size is given in it); glTF and USD mean metres, so a clay built in
+    /// centimetres is written to scale with 0.01.
+    double scale = 1.0;
+    /// The object's name: the GLB node and mesh, the OBJ object. Non-empty, no control characters.
+    std::string name = "clay";
+};
+
+/// The up axis a file of this path gets when MeshExportOptions::upAxis is unset.
+UpAxis defaultUpAxis(const std::string& path);
+
 /// Writes the mesh atomically; the format follows the extension: .obj, .ply (binary),
-/// .stl (binary) or .glb (binary glTF 2.0). Throws InvalidArgument for another extension
+/// .stl (binary) or .glb (binary glTF 2.0), each with vertex normals where the format has
+/// them (STL has facet normals). Throws InvalidArgument for another extension or bad options
 /// and IoError when the file cannot be written.
-void saveMesh(const TriangleMesh& mesh, const std::string& path);
+void saveMesh(const TriangleMesh& mesh, const std::string& path, const MeshExportOptions& options = {});
 
 } // namespace vdbclay
