@@ -13,7 +13,7 @@ target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(_core PRIVATE vdbclay)
 target_link_options(_core PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
 set_property(TARGET _core APPEND PROPERTY LINK_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
-install(TARGETS _core LIBRARY DESTINATION vdbclay)
+install(TARGETS _core LIBRARY DESTINATION vdbclay COMPONENT python)
 
 # The benchmarks' native helpers (benchmarks._native) are no part of the library or its wheel:
 # built only on request, installed only as the component "benchmarks".
