@@ -26,8 +26,9 @@ from conftest import (
 
 
 def test_version_is_the_one_of_the_source_tree():
-    pyproject = (pathlib.Path(__file__).parents[2] / "pyproject.toml").read_text()
-    assert f'version = "{vdbclay.__version__}"' in pyproject
+    # One version: the project's in CMakeLists.txt, which pyproject.toml reads (a regex provider).
+    cmake = (pathlib.Path(__file__).parents[2] / "CMakeLists.txt").read_text()
+    assert f"project(vdbclay VERSION {vdbclay.__version__} " in cmake
 
 
 # --- Sculpting and mass ---------------------------------------------------------------------------
