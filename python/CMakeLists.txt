@@ -15,6 +15,26 @@ target_link_options(_core PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_D
 set_property(TARGET _core APPEND PROPERTY LINK_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
 install(TARGETS _core LIBRARY DESTINATION vdbclay COMPONENT python)
 
+# Type stubs vdbclay/_core.pyi (shipped with py.typed), generated from the built module by
+# pybind11-stubgen, a build requirement: the package and the module are staged in the build
+# tree and imported from there.
+execute_process(COMMAND ${Python_EXECUTABLE} -c "import pybind11_stubgen"
+                RESULT_VARIABLE VDBCLAY_NO_STUBGEN OUTPUT_QUIET ERROR_QUIET)
+if(VDBCLAY_NO_STUBGEN EQUAL 0)
+  set(stage ${CMAKE_CURRENT_BINARY_DIR}/stubgen)
+  add_custom_command(TARGET _core POST_BUILD
+    COMMAND ${CMAKE_COMMAND} -E rm -rf ${stage}
+    COMMAND ${CMAKE_COMMAND} -E copy_directory ${CMAKE_CURRENT_SOURCE_DIR}/vdbclay ${stage}/package/vdbclay
+    COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:_core> ${stage}/package/vdbclay/
+    COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${stage}/package PYTHONDONTWRITEBYTECODE=1
+            ${Python_EXECUTABLE} -m pybind11_stubgen vdbclay._core --exit-code -o ${stage}/stubs
+    COMMENT "Generating the type stubs vdbclay/_core.pyi"
+    VERBATIM)
+  install(FILES ${stage}/stubs/vdbclay/_core.pyi DESTINATION vdbclay COMPONENT python)
+else()
+  message(WARNING "pybind11-stubgen is not installed: the package gets no type stubs (pip install pybind11-stubgen)")
+endif()
+
 # The benchmarks' native helpers (benchmarks._native) are no part of the library or its wheel:
 # built only on request, installed only as the component "benchmarks".
 option(VDBCLAY_BUILD_BENCHMARKS "Build the benchmark suite's native module benchmarks._native" OFF)

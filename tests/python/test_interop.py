@@ -1,6 +1,7 @@
 """vdbclay with the Python tools around it: trimesh, USD (pxr), notebooks (_repr_png_), the
 colour keyword of matplotlib and Open3D, and the shipped type stubs."""
 
+import ast
 import pathlib
 import zlib
 
@@ -154,3 +155,41 @@ def test_color_keyword_and_its_alias_colour(mesh):
     assert centre[0] > 0 and centre[1] == centre[2] and centre[0] > centre[1] + 50
     with pytest.raises(TypeError, match="not both"):
         vdbclay.render(mesh, color=(1, 0, 0), colour=(1, 0, 0))
+
+
+# --- Type stubs ----------------------------------------------------------------------------------
+
+def stub_tree():
+    stub = pathlib.Path(vdbclay._core.__file__).with_name("_core.pyi")
+    assert stub.is_file(), f"no type stubs beside the module: {stub}"
+    assert stub.with_name("py.typed").is_file()
+    return ast.parse(stub.read_text())
+
+
+def public_names(obj):
+    return {name for name in vars(obj) if not name.startswith("__")} - {"_pybind11_conduit_v1_"}
+
+
+def test_stubs_name_every_class_function_and_method_of_the_module():
+    tree = stub_tree()
+    classes = {node.name: node for node in tree.body if isinstance(node, ast.ClassDef)}
+    functions = {node.name for node in tree.body if isinstance(node, ast.FunctionDef)}
+    module = vdbclay._core
+    module_classes = {name for name, value in vars(module).items() if isinstance(value, type)}
+    module_functions = {name for name, value in vars(module).items()
+                        if callable(value) and not isinstance(value, type) and not name.startswith("__")}
+    assert set(classes) == module_classes
+    assert functions == module_functions
+    for name, node in classes.items():
+        # Methods and properties are functions in a stub, constants and enum values annotations.
+        stubbed = {item.name for item in node.body if isinstance(item, ast.FunctionDef)}
+        stubbed |= {item.target.id for item in node.body if isinstance(item, ast.AnnAssign)}
+        expected = {n for n in public_names(getattr(module, name)) if not n.startswith("_") or n == "_repr_png_"}
+        assert expected and expected <= stubbed, (name, expected - stubbed)
+
+
+def test_stubs_give_the_save_keywords():
+    tree = stub_tree()
+    mesh = next(node for node in tree.body if isinstance(node, ast.ClassDef) and node.name == "Mesh")
+    save = next(item for item in mesh.body if isinstance(item, ast.FunctionDef) and item.name == "save")
+    assert [a.arg for a in save.args.kwonlyargs] == ["up_axis", "scale", "name"]
