@@ -137,3 +137,27 @@ def test_bad_input_raises_and_changes_nothing(tmp_path, sculpted_clay):
         vdbclay.render(sculpted_clay, tmp_path / "missing" / "x.png", width=16, height=16)
     assert not (tmp_path / "missing").exists()
     assert_unchanged(before, snapshot(sculpted_clay))
+
+
+def _roughness(image, depth):
+    """The 99th percentile of the luminance's Laplacian inside the silhouette (3 pixels in)."""
+    luminance = image.astype(np.float64).mean(axis=2)
+    inside = np.isfinite(depth)
+    for _ in range(3):
+        inside &= np.roll(inside, 1, 0) & np.roll(inside, -1, 0) & np.roll(inside, 1, 1) & np.roll(inside, -1, 1)
+    laplacian = (np.roll(luminance, 1, 0) + np.roll(luminance, -1, 0) + np.roll(luminance, 1, 1)
+                 + np.roll(luminance, -1, 1) - 4 * luminance)
+    return np.percentile(np.abs(laplacian[inside]), 99)
+
+
+def test_clay_pictures_shade_smoothly_without_rings():
+    # A sphere off the grid: its mesh's own normals change with the marching-cubes pattern (rings);
+    # the clay is shaded with the normals of its density. Measured: 2.0 against 4.7.
+    centre = (0.3, -0.2, 0.1)
+    clay = vdbclay.Clay()
+    clay.add_sphere(centre, 20.0)
+    camera = vdbclay.Camera((60, -100, 50), target=centre, fov=30)
+    smooth = _roughness(*vdbclay.render(clay, camera=camera, width=320, height=240, crease=0.0, return_depth=True))
+    ringed = _roughness(*vdbclay.render(clay.mesh(), camera=camera, width=320, height=240, crease=0.0,
+                                        return_depth=True))
+    assert smooth <= 2.5 and smooth < 0.6 * ringed, (smooth, ringed)

@@ -99,7 +99,8 @@ double focalLength(const Camera& camera, int height)
 /// The mesh's vertices in the camera frame, with area-weighted vertex normals (the cross
 /// products' lengths are twice the areas). Projection comes afterwards, so that clipping
 /// happens in 3D.
-std::vector<ScreenVertex> cameraVertices(const TriangleMesh& mesh, const Camera& camera, bool threaded)
+std::vector<ScreenVertex> cameraVertices(const TriangleMesh& mesh, const std::vector<openvdb::Vec3s>& given,
+                                         const Camera& camera, bool threaded)
 {
     const Frame f = frameOf(camera);
     // Serial: the sums are then the same on any number of threads.
@@ -108,6 +109,10 @@ std::vector<ScreenVertex> cameraVertices(const TriangleMesh& mesh, const Camera&
         const Vec3d a(mesh.vertices[t[0]]), b(mesh.vertices[t[1]]), c(mesh.vertices[t[2]]);
         const Vec3d n = (b - a).cross(c - a);
         for (int k = 0; k < 3; ++k) normals[t[k]] += n;
+    }
+    // A given normal replaces the mesh's wherever it has a direction.
+    for (std::size_t i = 0; i < given.size(); ++i) {
+        if (given[i].lengthSqr() > 0.f) normals[i] = Vec3d(given[i]);
     }
     std::vector<ScreenVertex> cam(mesh.vertices.size());
     forRows(int(mesh.vertices.size()), threaded, [&](int begin, int end) {
@@ -217,13 +222,14 @@ void drawTriangle(const ScreenTriangle& v, int rowLo, int rowHi, bool orthograph
     }
 }
 
-Samples rasterise(const TriangleMesh& mesh, const Camera& camera, int width, int height, bool threaded)
+Samples rasterise(const TriangleMesh& mesh, const std::vector<openvdb::Vec3s>& normals, const Camera& camera,
+                  int width, int height, bool threaded)
 {
     Samples s{width, height, std::vector<float>(std::size_t(width) * height, std::numeric_limits<float>::infinity()),
               std::vector<Vec3d>(std::size_t(width) * height, Vec3d(0.0))};
     if (mesh.triangles.empty()) return s;
     const std::vector<ScreenTriangle> tris =
-        screenTriangles(mesh, cameraVertices(mesh, camera, threaded), camera, width, height);
+        screenTriangles(mesh, cameraVertices(mesh, normals, camera, threaded), camera, width, height);
     // Bands of rows, each drawing the triangles that overlap it in mesh order: every sample
     // belongs to one band and sees the same triangles in the same order on any thread count.
     const std::vector<std::vector<std::uint32_t>> binned = binByBand(tris, height);
@@ -520,13 +526,32 @@ void validateRenderSettings(const RenderSettings& s)
                               + std::to_string(s.crease));
 }
 
+namespace {
+
+void requireNormals(const TriangleMesh& mesh, const std::vector<openvdb::Vec3s>& normals)
+{
+    if (!normals.empty() && normals.size() != mesh.vertices.size())
+        throw InvalidArgument("a picture's normals must be one per vertex: got " + std::to_string(normals.size())
+                              + " normals for " + std::to_string(mesh.vertices.size()) + " vertices");
+}
+
+} // namespace
+
 Image renderMesh(const TriangleMesh& mesh, const Camera& camera, const RenderSettings& settings)
+{
+    return renderMesh(mesh, {}, camera, settings);
+}
+
+Image renderMesh(const TriangleMesh& mesh, const std::vector<openvdb::Vec3s>& normals, const Camera& camera,
+                 const RenderSettings& settings)
 {
     validateCamera(camera);
     validateRenderSettings(settings);
     validateMesh(mesh);
+    requireNormals(mesh, normals);
     const int ss = settings.supersample;
-    const Samples samples = rasterise(mesh, camera, settings.width * ss, settings.height * ss, settings.threaded);
+    const Samples samples =
+        rasterise(mesh, normals, camera, settings.width * ss, settings.height * ss, settings.threaded);
     return shade(samples, camera, settings);
 }
 
@@ -538,16 +563,24 @@ Image renderClay(const Clay& clay, const std::optional<Camera>& camera, const Re
     Camera c = camera ? *camera
                       : frameBounds(bounds ? *bounds : openvdb::BBoxd(Vec3d(-1.0), Vec3d(1.0)), settings.width,
                                     settings.height);
-    return renderMesh(bounds ? clay.mesh() : TriangleMesh{}, c, settings);
+    const TriangleMesh mesh = bounds ? clay.mesh() : TriangleMesh{};
+    return renderMesh(mesh, densityNormals(clay.grid(), mesh.vertices, settings.threaded), c, settings);
 }
 
 std::vector<Image> turntable(const TriangleMesh& mesh, const Camera& camera, int frames, const RenderSettings& settings)
+{
+    return turntable(mesh, {}, camera, frames, settings);
+}
+
+std::vector<Image> turntable(const TriangleMesh& mesh, const std::vector<openvdb::Vec3s>& normals,
+                             const Camera& camera, int frames, const RenderSettings& settings)
 {
     validateCamera(camera);
     validateRenderSettings(settings);
     if (frames < 1 || frames > 3600)
         throw InvalidArgument("frames must be in [1, 3600], got " + std::to_string(frames));
     validateMesh(mesh);
+    requireNormals(mesh, normals);
     std::vector<Image> images;
     images.reserve(std::size_t(frames));
     const Vec3d axis = camera.up.unitSafe();
@@ -559,8 +592,9 @@ std::vector<Image> turntable(const TriangleMesh& mesh, const Camera& camera, int
         Camera at = camera;
         at.position = camera.target + turned;
         const int ss = settings.supersample;
-        images.push_back(shade(rasterise(mesh, at, settings.width * ss, settings.height * ss, settings.threaded), at,
-                               settings));
+        images.push_back(shade(rasterise(mesh, normals, at, settings.width * ss, settings.height * ss,
+                                         settings.threaded),
+                               at, settings));
     }
     return images;
 }

@@ -34,10 +34,12 @@ RenderSettings renderSettings(int width, int height, int supersample, double cre
     return s;
 }
 
-/// The subject's mesh (a Clay is meshed at its iso), its bounds for framing, with the clay
-/// locked while it is read. The GIL is released inside.
+/// The subject's mesh (a Clay is meshed at its iso and shaded with the normals of its density,
+/// smooth where the mesh's would show rings), its bounds for framing, with the clay locked while
+/// it is read. The GIL is released inside.
 struct Subject {
     vdbclay::TriangleMesh mesh;
+    std::vector<openvdb::Vec3s> normals; // empty: the mesh's own
     std::optional<openvdb::BBoxd> bounds;
 };
 
@@ -48,7 +50,10 @@ Subject subjectOf(py::handle subject)
         return withClay(clay, [](vdbclay::Clay& c) {
             Subject s;
             s.bounds = c.worldBounds();
-            if (s.bounds) s.mesh = c.mesh();
+            if (s.bounds) {
+                s.mesh = c.mesh();
+                s.normals = vdbclay::densityNormals(c.grid(), s.mesh.vertices);
+            }
             return s;
         });
     }
@@ -152,7 +157,7 @@ py::bytes reprPng(py::handle subject)
     std::string png;
     {
         py::gil_scoped_release release;
-        png = vdbclay::encodePng(vdbclay::renderMesh(subj.mesh, c, s));
+        png = vdbclay::encodePng(vdbclay::renderMesh(subj.mesh, subj.normals, c, s));
     }
     return py::bytes(png);
 }
@@ -180,7 +185,7 @@ void bindRender(py::module_& m)
             Image image;
             {
                 py::gil_scoped_release release;
-                image = vdbclay::renderMesh(subj.mesh, c, s);
+                image = vdbclay::renderMesh(subj.mesh, subj.normals, c, s);
                 if (path) vdbclay::savePng(image, path->string(), alpha);
             }
             return py::make_tuple(imageArray(image, alpha), copyToArray(image.depth, {image.height, image.width}));
@@ -201,7 +206,7 @@ void bindRender(py::module_& m)
             std::vector<Image> images;
             {
                 py::gil_scoped_release release;
-                images = vdbclay::turntable(subj.mesh, c, frames, s);
+                images = vdbclay::turntable(subj.mesh, subj.normals, c, frames, s);
                 if (path) vdbclay::saveGif(images, path->string(), delay);
             }
             py::array_t<std::uint8_t> out({py::ssize_t(images.size()), py::ssize_t(s.height), py::ssize_t(s.width),

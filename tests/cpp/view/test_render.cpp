@@ -1,5 +1,6 @@
 // Headless pictures: the silhouette of a rendered sphere and box matches their analytic
-// projection, pictures are shaded (not blank), PNG and GIF files decode back to the pictures,
+// projection, pictures are shaded (not blank), the clay's normals from its density are truer
+// than its mesh's, PNG and GIF files decode back to the pictures,
 // threaded and serial renders agree, and bad cameras or sizes are refused.
 #include "Fixtures.h"
 
@@ -443,4 +444,58 @@ TEST(Render, SavesAtomicallyAndRefusesBadInput)
     other.width = 16;
     EXPECT_THROW(encodeGif({image, other}), InvalidArgument);
     EXPECT_THROW(frameBounds(*clay.worldBounds(), 0, 10), InvalidArgument);
+}
+
+namespace {
+
+/// The largest and the mean angle (degrees) between each normal and the sphere's radial direction.
+std::pair<double, double> radialAngles(const std::vector<openvdb::Vec3s>& normals, const TriangleMesh& mesh,
+                                       const Vec3d& centre)
+{
+    double largest = 0.0, sum = 0.0;
+    for (std::size_t v = 0; v < normals.size(); ++v) {
+        const Vec3d radial = (Vec3d(mesh.vertices[v]) - centre).unitSafe();
+        const double cosine = std::clamp(Vec3d(normals[v]).unitSafe().dot(radial), -1.0, 1.0);
+        const double angle = std::acos(cosine) * 180.0 / 3.14159265358979323846;
+        largest = std::max(largest, angle);
+        sum += angle;
+    }
+    return {largest, sum / double(normals.size())};
+}
+
+} // namespace
+
+TEST(Render, DensityNormalsAreUnitOutwardAndTruerThanTheMeshs)
+{
+    // Off the grid on purpose, so that the marching-cubes pattern changes all over the sphere.
+    const Vec3d centre(0.3, -0.2, 0.1);
+    const Clay clay = makeSphere(20.0, 1.0, centre);
+    const TriangleMesh mesh = clay.mesh();
+    const std::vector<openvdb::Vec3s> normals = densityNormals(clay.grid(), mesh.vertices);
+    ASSERT_EQ(normals.size(), mesh.vertices.size());
+    for (const openvdb::Vec3s& n : normals) ASSERT_NEAR(Vec3d(n).length(), 1.0, 1e-5);
+    EXPECT_EQ(normals, densityNormals(clay.grid(), mesh.vertices, false)); // threaded or not
+
+    const auto [densityLargest, densityMean] = radialAngles(normals, mesh, centre);
+    const auto [meshLargest, meshMean] = radialAngles(vertexNormals(mesh), mesh, centre);
+    // Measured: density 3.57 / 1.34 degrees, mesh 7.29 / 1.38: the mesh's normals stray twice as
+    // far where the triangle pattern changes, which the lighting shows as rings.
+    EXPECT_LT(densityLargest, 4.5);
+    EXPECT_LT(densityMean, 1.6);
+    EXPECT_LT(densityLargest, 0.6 * meshLargest) << "mesh: " << meshLargest << " degrees";
+    EXPECT_LE(densityMean, meshMean);
+}
+
+TEST(Render, NormalsMustBeOnePerVertex)
+{
+    const TriangleMesh cube = makeBoxMesh(openvdb::Vec3s(-1.0f), openvdb::Vec3s(1.0f));
+    Camera camera;
+    camera.position = Vec3d(3, -4, 2.5);
+    RenderSettings s;
+    s.width = s.height = 16;
+    EXPECT_THROW(renderMesh(cube, std::vector<openvdb::Vec3s>(3, openvdb::Vec3s(0, 0, 1)), camera, s), InvalidArgument);
+    EXPECT_THROW(turntable(cube, std::vector<openvdb::Vec3s>(1), camera, 2, s), InvalidArgument);
+    // Zero normals fall back to the mesh's: the same picture as without normals.
+    EXPECT_EQ(renderMesh(cube, std::vector<openvdb::Vec3s>(cube.vertices.size()), camera, s).rgb,
+              renderMesh(cube, camera, s).rgb);
 }

@@ -66,16 +66,29 @@ struct Image {
     std::vector<float> depth;        ///< width * height: nearest distance along the view axis, +inf where none
 };
 
-/// The mesh seen through `camera`. Triangles are drawn from both sides.
+/// Unit outward normals of the surface of a density grid (the clay's) at world points: minus
+/// the gradient of the trilinear density (a 3D Sobel operator, one voxel apart). Smooth across
+/// the marching-cubes triangles, so curved surfaces shade without rings. A zero vector where the
+/// density is flat (the renderer then uses the mesh's own normal there).
+std::vector<openvdb::Vec3s> densityNormals(const openvdb::FloatGrid& density, const std::vector<openvdb::Vec3s>& points,
+                                           bool threaded = true);
+
+/// The mesh seen through `camera`. Triangles are drawn from both sides, shaded with the
+/// area-weighted vertex normals of the mesh, or with `normals` (one per vertex, e.g.
+/// densityNormals; empty: the mesh's).
 Image renderMesh(const TriangleMesh& mesh, const Camera& camera, const RenderSettings& settings = {});
-/// The clay's iso-surface; without a camera, frameBounds of the clay from the default direction.
-/// An empty clay gives the background.
+Image renderMesh(const TriangleMesh& mesh, const std::vector<openvdb::Vec3s>& normals, const Camera& camera,
+                 const RenderSettings& settings);
+/// The clay's iso-surface shaded with densityNormals; without a camera, frameBounds of the clay
+/// from the default direction. An empty clay gives the background.
 Image renderClay(const Clay& clay, const std::optional<Camera>& camera, const RenderSettings& settings = {});
 
 /// `frames` pictures of the mesh with the camera turned around the axis through its target
-/// along its up vector, a full turn in equal steps starting at `camera`.
+/// along its up vector, a full turn in equal steps starting at `camera`; normals as renderMesh.
 std::vector<Image> turntable(const TriangleMesh& mesh, const Camera& camera, int frames,
                              const RenderSettings& settings = {});
+std::vector<Image> turntable(const TriangleMesh& mesh, const std::vector<openvdb::Vec3s>& normals,
+                             const Camera& camera, int frames, const RenderSettings& settings);
 
 /// PNG bytes: RGB, or RGBA with the coverage as alpha.
 std::string encodePng(const Image& image, bool withAlpha = false);
