@@ -7,6 +7,7 @@
 
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/MemoryBudget.h"
+#include "vdbclay/core/Version.h"
 
 #include <exception>
 #include <new>
@@ -44,6 +45,7 @@ PYBIND11_MODULE(_core, m)
 {
     using namespace vdbclay_python;
     m.doc() = "vdbclay's C++ engine: virtual clay on a sparse OpenVDB grid.";
+    m.attr("__version__") = vdbclay::version();
     translateEngineErrors();
     // Types before the functions that take them, so that signatures name them.
     bindMesh(m);

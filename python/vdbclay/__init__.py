@@ -10,16 +10,17 @@ RenderPolicy chooses between marching cubes and the heightfield. Engine errors a
 ValueError (bad argument), OSError (unreadable or unwritable file), MemoryError (beyond a budget:
 set_memory_budget) and RuntimeError (a call the object's state does not allow, such as sculpting a
 clay from a layer of the step deforming it).
+Mesh.save writes OBJ, PLY, STL and GLB (and USD through the optional usd-core, see vdbclay.usd),
+each upright in Blender; a world unit is whatever the clay was built in (see Mesh.save's scale).
 """
 
-from importlib.metadata import version as _installed_version
-
+from . import _core, usd
 from ._core import (Camera, Clay, HeightfieldView, IncrementalMesher, Layer, LayerList, LayerParams, LayerTraits,
                     Mesh, RenderPolicy, Scene, Tool, builtin_layer_names, memory_budget, set_memory_budget)
 from .render import render, turntable
 
 __all__ = ["Camera", "Clay", "HeightfieldView", "IncrementalMesher", "Layer", "LayerList", "LayerParams",
            "LayerTraits", "Mesh", "RenderPolicy", "Scene", "Tool", "builtin_layer_names", "memory_budget",
-           "render", "set_memory_budget", "turntable",
-           "__version__"]
-__version__ = _installed_version("vdbclay")
+           "render", "set_memory_budget", "turntable", "usd", "__version__"]
+# The engine's version (the project version in CMakeLists.txt, which is also the package's).
+__version__ = _core.__version__

@@ -6,6 +6,7 @@
 #   ChangeLog.cpp   the regions that changed, for the watchers (meshing, views)
 #   Topology.cpp    pieces of clay (components of the cells >= iso)
 #   MemoryBudget.cpp the process-wide memory budget operations check before allocating (MemoryBudget.h)
+#   Version.cpp     the project's version (Version.h), defined for that file alone
 #   Validate.h      argument checks shared by every component (private)
 #   TileWalk.h      visits tiles node by node (private)
 #   ClayBlocks.h    the leaf blocks of the clay as flat tables (private)
@@ -13,4 +14,5 @@
 # Header only: vdbclay/core/Blocks.h, the leaf blocks' size and layout and the six face
 # directions (offsets, mask bits, opposites), defined once for every component.
 target_sources(vdbclay PRIVATE Clay.cpp Shapes.cpp MeshShape.cpp EditHistory.cpp ChangeLog.cpp Topology.cpp
-  MemoryBudget.cpp)
+  MemoryBudget.cpp Version.cpp)
+set_property(SOURCE Version.cpp TARGET_DIRECTORY vdbclay APPEND PROPERTY COMPILE_DEFINITIONS VDBCLAY_VERSION="${PROJECT_VERSION}")

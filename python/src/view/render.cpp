@@ -36,10 +36,12 @@ RenderSettings renderSettings(int width, int height, int supersample, double cre
     return s;
 }
 
-/// The subject's mesh (a Clay is meshed at its iso), its bounds for framing, with the clay
-/// locked while it is read. The GIL is released inside.
+/// The subject's mesh (a Clay is meshed at its iso and shaded with the normals of its density,
+/// smooth where the mesh's would show rings), its bounds for framing, with the clay locked while
+/// it is read. The GIL is released inside.
 struct Subject {
     vdbclay::TriangleMesh mesh;
+    std::vector<openvdb::Vec3s> normals; // empty: the mesh's own
     std::optional<openvdb::BBoxd> bounds;
 };
 
@@ -50,7 +52,10 @@ Subject subjectOf(py::handle subject)
         return withClay(clay, [](vdbclay::Clay& c) {
             Subject s;
             s.bounds = c.worldBounds();
-            if (s.bounds) s.mesh = c.mesh();
+            if (s.bounds) {
+                s.mesh = c.mesh();
+                s.normals = vdbclay::densityNormals(c.grid(), s.mesh.vertices);
+            }
             return s;
         });
     }
@@ -142,11 +147,35 @@ void bindCamera(py::module_& m)
         });
 }
 
+/// A picture of a Clay or a Mesh as PNG bytes, framed from the default direction: what a
+/// notebook shows for the object (IPython calls _repr_png_).
+py::bytes reprPng(py::handle subject)
+{
+    RenderSettings s;
+    s.width = 480;
+    s.height = 360;
+    const Subject subj = subjectOf(subject);
+    const Camera c = cameraFor(py::none(), subj, s.width, s.height);
+    std::string png;
+    {
+        py::gil_scoped_release release;
+        png = vdbclay::encodePng(vdbclay::renderMesh(subj.mesh, subj.normals, c, s));
+    }
+    return py::bytes(png);
+}
+
 } // namespace
 
 void bindRender(py::module_& m)
 {
     bindCamera(m);
+    // Clay and Mesh are bound before this unit (module.cpp), so their pictures are added here.
+    for (const char* name : {"Clay", "Mesh"}) {
+        py::object type = m.attr(name);
+        py::setattr(type, "_repr_png_",
+                    py::cpp_function(&reprPng, py::name("_repr_png_"), py::is_method(type),
+                                     "A 480 x 360 PNG picture, framed from the front right, above (for notebooks)."));
+    }
     m.def(
         "_render",
         [](py::handle subject, std::optional<std::filesystem::path> path, py::object camera, int width, int height,
@@ -158,7 +187,7 @@ void bindRender(py::module_& m)
             Image image;
             {
                 py::gil_scoped_release release;
-                image = vdbclay::renderMesh(subj.mesh, c, s);
+                image = vdbclay::renderMesh(subj.mesh, subj.normals, c, s);
                 if (path) vdbclay::savePng(image, path->string(), alpha);
             }
             return py::make_tuple(imageArray(image, alpha), copyToArray(image.depth, {image.height, image.width}));
@@ -179,7 +208,7 @@ void bindRender(py::module_& m)
             std::vector<Image> images;
             {
                 py::gil_scoped_release release;
-                images = vdbclay::turntable(subj.mesh, c, frames, s);
+                images = vdbclay::turntable(subj.mesh, subj.normals, c, frames, s);
                 if (path) vdbclay::saveGif(images, path->string(), delay);
             }
             py::array_t<std::uint8_t> out({py::ssize_t(images.size()), py::ssize_t(s.height), py::ssize_t(s.width),
