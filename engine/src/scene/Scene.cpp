@@ -382,6 +382,7 @@ double Scene::nextSubstep(const Motion& m, double step, double count)
 {
     // Short steps only while some tool is near the clay (as it is now: the clay a tool pushes
     // moves with it); through empty space a tool jumps, since it cannot touch clay there.
+    if (count <= step + 1.0) return count; // the last sub-step: nothing to skip (and no pass over the tree)
     openvdb::CoordBBox clay;
     if (!mClay.mGrid->tree().evalActiveVoxelBoundingBox(clay)) return count;
     double next = count;
