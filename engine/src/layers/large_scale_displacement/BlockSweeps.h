@@ -17,7 +17,6 @@
 #include <array>
 #include <cstdint>
 #include <cstring>
-#include <functional>
 #include <queue>
 #include <utility>
 #include <vector>

@@ -179,6 +179,13 @@ std::vector<std::uint32_t> reachedBlocks(const Fields& fields, const ClayBlocks&
     return reached;
 }
 
+/// k_ab = (d_a - d_b) / d_ab clamped to [-1, 1] (§3.1.1); -1 or 1 by which is nearer when the
+/// sources touch or never meet.
+double kRule(double da, double db, double dab)
+{
+    return dab > 0.0 && dab < double(kFar) ? std::clamp((da - db) / dab, -1.0, 1.0) : (da < db ? -1.0 : 1.0);
+}
+
 /// Each reached cell's displacement (§3.1.1) for the blocks one thread is given: the k-rule's
 /// weights over the sources that reach the cell. The pseudo-distances between sources are
 /// looked up once per step, and the scratch arrays are kept from cell to cell.
@@ -227,14 +234,10 @@ private:
             const float d0 = toTool[at], d1 = toSupports ? toSupports[at] : kFar;
             if (!(d0 < kFar)) continue;
             ++out.reached;
-            double w = 1.0;
-            if (d1 < kFar) {
-                const double a = d0 + (d0 > 0.0f ? offset : 0.0), b = d1 + (d1 > 0.0f ? offset : 0.0);
-                const double k = between > 0.0 && between < double(kFar) ? std::clamp((a - b) / between, -1.0, 1.0)
-                                                                          : (a < b ? -1.0 : 1.0);
-                w = 0.0 + 0.5 * (1.0 - k);
-                w *= 2.0 / 2.0;
-            }
+            // With two sources the weight is (1 - k) / 2 (its factor 2 / (2 * 1) is 1).
+            const double w = d1 < kFar ? 0.5 * (1.0 - kRule(d0 + (d0 > 0.0f ? offset : 0.0),
+                                                            d1 + (d1 > 0.0f ? offset : 0.0), between))
+                                       : 1.0;
             openvdb::Vec3d delta(0.0);
             if (w != 0.0) {
                 const openvdb::Vec3d p = (block.origin + blockOffsetCoord(at)).asVec3d();
@@ -284,10 +287,7 @@ private:
         double w = 0.0;
         for (int b = 0; b < r; ++b) {
             if (b == a) continue;
-            const double dab = between[mReaching[b]];
-            const double k = dab > 0.0 && dab < double(kFar) ? std::clamp((mD[a] - mD[b]) / dab, -1.0, 1.0)
-                                                             : (mD[a] < mD[b] ? -1.0 : 1.0);
-            w += 0.5 * (1.0 - k);
+            w += 0.5 * (1.0 - kRule(mD[a], mD[b], between[mReaching[b]]));
         }
         w *= 2.0 / double(std::size_t(r) * std::size_t(r - 1));
         return w;

@@ -84,7 +84,7 @@ private:
 template<typename Cells>
 class RouteFinder {
 public:
-    RouteFinder(Cells& cells, double threshold) : mCells(cells), mThreshold(threshold), mMargin(roomMargin(threshold)) {}
+    RouteFinder(Cells& cells, double threshold) : mCells(cells), mMargin(roomMargin(threshold)) {}
 
     /// The region: walks of up to `radius` steps from the seeds that hold excess, through full
     /// cells; the cells with room met on the way end the walks. Region values: 1 a full cell of
@@ -169,7 +169,7 @@ private:
     bool underTool(const Coord& c) const { return mCells.hasTool() && mCells.tool(c) > 0.0f; }
 
     Cells& mCells;
-    double mThreshold, mMargin;
+    double mMargin;
 };
 
 template<typename Cells>

@@ -8,6 +8,7 @@
 #include "layers/large_scale_displacement/Propagation.h"
 #include "Fixtures.h"
 
+#include <functional>
 #include <random>
 
 using namespace vdbclay;
@@ -62,7 +63,6 @@ void roughen(openvdb::FloatGrid& grid, unsigned seed)
 
 struct Solved {
     std::vector<Propagation> dijkstra, sweeps;
-    std::size_t reached = 0; // cells with a finite distance, over all fields
 };
 
 /// Both solvers on the same attachments, as layer 1 makes them under the paper's rule.
