@@ -19,14 +19,24 @@ PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "py
   "lizard==1.26.1"    # the function-length check of the test command, pinned: its counts are the rule
   "trimesh>=4"        # Mesh.to_trimesh / from_trimesh (an optional extra of the package)
   "usd-core"          # USD export (an optional extra of the package)
-  "pybind11-stubgen>=2.5")  # the type stubs vdbclay/_core.pyi, generated at build time
+  "pybind11-stubgen>=2.5"  # the type stubs vdbclay/_core.pyi, generated at build time
+  "pydantic>=2,<3" "pyyaml>=6" "tqdm>=4.60"  # scene files and the command line (package dependencies)
+  "viser>=1.0"        # the live viewer (vdbclay view; an optional extra of the package)
+  "playwright>=1.40") # the viewer's browser test, on Debian's chromium (no browser download of its own)
 # Only for the test command: a real Blender imports the exports (Debian 12's blender, 3.4.1:
 # about 35 s and 570 MB); VDBCLAY_NO_BLENDER=1 leaves it out, and its test then skips.
-TEST_APT_PACKAGES=(blender)
+# chromium: the live viewer's test drives the page in it, headless.
+TEST_APT_PACKAGES=(blender
+  chromium)
 
 install_system_packages() {
   local missing=() wanted=("${APT_PACKAGES[@]}")
-  if [ "${1:-}" = test ] && [ "${VDBCLAY_NO_BLENDER:-0}" != 1 ]; then wanted+=("${TEST_APT_PACKAGES[@]}"); fi
+  if [ "${1:-}" = test ]; then
+    for p in "${TEST_APT_PACKAGES[@]}"; do
+      [ "$p" = blender ] && [ "${VDBCLAY_NO_BLENDER:-0}" = 1 ] && continue
+      wanted+=("$p")
+    done
+  fi
   for p in "${wanted[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
   done
