@@ -93,9 +93,15 @@ case "$1" in
   main)
     install_all
     mkdir -p out
+    # The paper's results as scene files, through the command line (examples/paper_*.py make the same
+    # scenes through the Python API, with the heightfield view's figures: PYTHONPATH=. python examples/paper_bend.py).
+    for scene in examples/scenes/*.yaml; do
+      echo "== vdbclay run $scene"
+      .venv/bin/vdbclay run "$scene" --out out
+    done
     for example in examples/*.py; do
+      case "$example" in examples/paper_*.py) continue ;; esac  # run above, as scene files
       echo "== $example"
-      # The paper's examples use the helpers of the benchmarks package, imported from here.
       PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}" .venv/bin/python "$example" --out out
     done
     echo "== wrote: $(ls out | tr '\n' ' ')" ;;
