@@ -18,9 +18,10 @@ from . import _core, usd
 from ._core import (Camera, Clay, HeightfieldView, IncrementalMesher, Layer, LayerList, LayerParams, LayerTraits,
                     Mesh, RenderPolicy, Scene, Tool, builtin_layer_names, memory_budget, set_memory_budget)
 from .render import render, turntable
+from .viewer import Viewer, view  # viser itself is imported when a viewer starts (the extra vdbclay[viewer])
 
 __all__ = ["Camera", "Clay", "HeightfieldView", "IncrementalMesher", "Layer", "LayerList", "LayerParams",
            "LayerTraits", "Mesh", "RenderPolicy", "Scene", "Tool", "builtin_layer_names", "memory_budget",
-           "render", "set_memory_budget", "turntable", "usd", "__version__"]
+           "render", "set_memory_budget", "turntable", "usd", "view", "Viewer", "__version__"]
 # The engine's version (the project version in CMakeLists.txt, which is also the package's).
 __version__ = _core.__version__

@@ -126,7 +126,7 @@ def validate_command(args) -> int:
          Arg("--port", type=int, default=8080, help="port (default 8080)"),
          Arg("--no-play", action="store_true", help="do not play the file's actions on start"))
 def view_command(args) -> int:
-    from .view import view
+    from .viewer import view
     viewer = view(_scene(args.scene), host=args.host, port=args.port, play=not args.no_play)
     log.info("viewer at http://%s:%d (Ctrl-C stops it)", args.host, viewer.port)
     viewer.serve_forever()
