@@ -28,9 +28,11 @@ inline double capsuleRampMass(double r, double l, double h = 1.0)
     return kPi * r * r * l + kPi * l * h * h / 12.0 + sphereRampMass(r, h);
 }
 
+/// A sphere sculpted with the centred edge, whose density integrates to sphereRampMass.
 inline Clay makeSphere(double radius, double voxelSize = 1.0, openvdb::Vec3d center = openvdb::Vec3d(0.0))
 {
     Clay clay(voxelSize);
+    clay.setSculptEdge(SculptEdge::Centred);
     clay.addSphere(center, radius);
     return clay;
 }

@@ -86,9 +86,9 @@ constexpr double kTileBytes = 96.0 + sizeof(RegionState);
 /// grows, and the plan stops with BudgetExceeded as soon as it would pass the memory budget.
 class ShapePlanner {
 public:
-    ShapePlanner(const Shape& shape, double voxelSize, const TreeT& tree, std::optional<float> fillValue,
-                 EditPlan& plan, std::string what)
-        : mShape(shape), mVoxelSize(voxelSize), mTree(tree), mFill(fillValue), mPlan(plan), mWhat(std::move(what))
+    ShapePlanner(const Shape& shape, const SoftEdge& edge, double voxelSize, const TreeT& tree,
+                 std::optional<float> fillValue, EditPlan& plan, std::string what)
+        : mShape(shape), mEdge(edge), mVoxelSize(voxelSize), mTree(tree), mFill(fillValue), mPlan(plan), mWhat(std::move(what))
     {
         mPlan.tileValue = fillValue.value_or(0.0f);
     }
@@ -110,7 +110,7 @@ private:
     {
         if (!CoordBBox(origin, origin.offsetBy(size - 1)).hasOverlap(mBounds)) return;
         if (size == kRegionDim[kTopLevel]) return visit(origin, kTopLevel);
-        const Coverage coverage = mShape.classify(mVoxelSize, origin, size);
+        const Coverage coverage = mShape.classify(mVoxelSize, origin, size, mEdge);
         if (coverage == Coverage::Empty) return;
         if (coverage == Coverage::Full && mFill && *mFill > 0.0f) {
             const double tiles = std::pow(double(size) / kRegionDim[kTopLevel], 3.0);
@@ -130,7 +130,7 @@ private:
     void visit(const Coord& origin, Index level)
     {
         const int dim = kRegionDim[level];
-        const Coverage coverage = mShape.classify(mVoxelSize, origin, dim);
+        const Coverage coverage = mShape.classify(mVoxelSize, origin, dim, mEdge);
         if (coverage == Coverage::Empty) return;
         const bool uniform = regionIsUniform(mTree, origin, level);
         if (coverage == Coverage::Full && mFill && uniform) {
@@ -156,6 +156,7 @@ private:
     }
 
     const Shape& mShape;
+    SoftEdge mEdge;
     double mVoxelSize;
     const TreeT& mTree;
     std::optional<float> mFill;
@@ -262,7 +263,7 @@ Clay::Clay(openvdb::FloatGrid::Ptr grid, double iso)
 
 Clay::Clay(Clay&& other) noexcept
     : mGrid(std::move(other.mGrid)), mVoxelSize(other.mVoxelSize), mIso(other.mIso),
-      mHistory(std::move(other.mHistory)), mDenseBudget(other.mDenseBudget)
+      mHistory(std::move(other.mHistory)), mDenseBudget(other.mDenseBudget), mSculptEdge(other.mSculptEdge)
 {
     other.mGrid = makeDensityGrid(mVoxelSize); // a moved-from clay is empty, not broken
     other.noteEverythingChanged();
@@ -276,6 +277,7 @@ Clay& Clay::operator=(Clay&& other) noexcept
     mIso = other.mIso;
     mHistory = std::move(other.mHistory);
     mDenseBudget = other.mDenseBudget;
+    mSculptEdge = other.mSculptEdge;
     other.mGrid = makeDensityGrid(mVoxelSize);
     other.noteEverythingChanged();
     noteEverythingChanged();
@@ -286,6 +288,7 @@ Clay Clay::copy() const
 {
     Clay c(mGrid->deepCopy(), mIso);
     c.mDenseBudget = mDenseBudget;
+    c.mSculptEdge = mSculptEdge;
     c.mHistory.setBudgetBytes(mHistory.budgetBytes());
     return c;
 }
@@ -303,7 +306,10 @@ void Clay::applyShape(const Shape& shape, EditMode mode, double strength)
 {
     requireIdle(mode == EditMode::Add ? "add to the clay" : "remove from the clay");
     detail::requireStrength(strength);
-    const CoordBBox bounds = shape.indexBounds(mVoxelSize);
+    const SoftEdge edge = mSculptEdge == SculptEdge::Centred ? SoftEdge::centred()
+                          : mode == EditMode::Add           ? SoftEdge::solidSurface(mIso)
+                                                            : SoftEdge::holeSurface(mIso);
+    const CoordBBox bounds = shape.indexBounds(mVoxelSize, edge);
     // At full strength a fully covered region ends up constant: 1 for add, 0 for remove.
     std::optional<float> fill;
     if (strength == 1.0) fill = mode == EditMode::Add ? 1.0f : 0.0f;
@@ -314,7 +320,8 @@ void Clay::applyShape(const Shape& shape, EditMode mode, double strength)
         else reach = CoordBBox();
     }
     EditPlan plan;
-    ShapePlanner(shape, mVoxelSize, mGrid->tree(), fill, plan, mode == EditMode::Add ? "this addition" : "this removal")
+    ShapePlanner(shape, edge, mVoxelSize, mGrid->tree(), fill, plan,
+                 mode == EditMode::Add ? "this addition" : "this removal")
         .run(reach);
 
     const float s = float(strength);
@@ -322,7 +329,7 @@ void Clay::applyShape(const Shape& shape, EditMode mode, double strength)
     noteChanged(runEdit(mGrid->tree(), mHistory, plan, [&](std::size_t i, float* values) {
         float tool[kBlockCells];
         if (plan.blockCoverage[i] == Coverage::Full) std::fill(tool, tool + kBlockCells, 1.0f);
-        else shape.fillBlock(h, plan.blocks[i], tool);
+        else shape.fillBlock(h, plan.blocks[i], edge, tool);
         if (mode == EditMode::Add) {
             for (int j = 0; j < kBlockCells; ++j)
                 if (values[j] < 1.0f) values[j] = std::min(1.0f, values[j] + s * tool[j]);
@@ -363,7 +370,7 @@ void Clay::smoothSphere(const openvdb::Vec3d& center, double radius, double stre
     requireIdle("smooth the clay");
     const SphereShape sphere(center, radius);
     detail::requireStrength(strength);
-    const CoordBBox box = sphere.indexBounds(mVoxelSize);
+    const CoordBBox box = sphere.indexBounds(mVoxelSize, SoftEdge::centred()); // the weights' own ramp
     if (box.empty()) { // a sphere smaller than a voxel between cell centres: nothing to smooth
         runEdit(mGrid->tree(), mHistory, EditPlan{}, {});
         return;

@@ -17,11 +17,6 @@ namespace {
 
 constexpr float kHalfBandVoxels = 3.0f;
 
-inline float rampDensity(float signedDistance, double voxelSize)
-{
-    return float(std::clamp(0.5 - double(signedDistance) / voxelSize, 0.0, 1.0));
-}
-
 /// What meshToLevelSet allocates, estimated from the mesh's area before it runs: the narrow band
 /// (2 * kHalfBandVoxels + 1 cells across the surface, at least a leaf block per triangle) as a
 /// distance and a closest-triangle index per cell, in 8^3 leaves, with their working copies.
@@ -68,13 +63,15 @@ void MeshShape::requireVoxelSize(double voxelSize) const
                               + ", not " + std::to_string(voxelSize) + ": build it for the clay it edits");
 }
 
-openvdb::CoordBBox MeshShape::indexBounds(double voxelSize) const
+openvdb::CoordBBox MeshShape::indexBounds(double voxelSize, const SoftEdge&) const
 {
     requireVoxelSize(voxelSize);
     return mBounds;
 }
 
-Coverage MeshShape::classify(double voxelSize, const openvdb::Coord& origin, int size) const
+// The narrow band (kHalfBandVoxels) is wider than any edge's reach, so beyond it every edge gives
+// 0 or 1 and the band's bounds hold every partial cell.
+Coverage MeshShape::classify(double voxelSize, const openvdb::Coord& origin, int size, const SoftEdge&) const
 {
     requireVoxelSize(voxelSize);
     const openvdb::CoordBBox cube(origin, origin.offsetBy(size - 1));
@@ -86,15 +83,15 @@ Coverage MeshShape::classify(double voxelSize, const openvdb::Coord& origin, int
     return tree.getValue(origin) < 0.0f ? Coverage::Full : Coverage::Empty;
 }
 
-void MeshShape::fillBlock(double voxelSize, const openvdb::Coord& origin, float* out) const
+void MeshShape::fillBlock(double voxelSize, const openvdb::Coord& origin, const SoftEdge& edge, float* out) const
 {
     requireVoxelSize(voxelSize);
     const auto& tree = mDistance->tree();
     if (const auto* leaf = tree.probeConstLeaf(origin)) {
         const float* distance = leaf->buffer().data();
-        for (int i = 0; i < kBlockCells; ++i) out[i] = rampDensity(distance[i], voxelSize);
+        for (int i = 0; i < kBlockCells; ++i) out[i] = edge.density(double(distance[i]) / voxelSize);
     } else {
-        std::fill(out, out + kBlockCells, rampDensity(tree.getValue(origin), voxelSize));
+        std::fill(out, out + kBlockCells, edge.density(double(tree.getValue(origin)) / voxelSize));
     }
 }
 

@@ -8,24 +8,23 @@
 
 namespace vdbclay {
 
-namespace {
-
-// The soft edge: density 0.5 on the surface, falling linearly to 0 half a voxel outside and
-// rising to 1 half a voxel inside, so the density integrates to the solid's volume.
-inline float rampDensity(double signedDistance, double voxelSize)
+SoftEdge::SoftEdge(Kind kind, double iso) : mKind(kind)
 {
-    return float(std::clamp(0.5 - signedDistance / voxelSize, 0.0, 1.0));
+    if (kind == Kind::Centred) return;
+    // The steepest slope that keeps the density linear between the two voxel centres on either
+    // side of the surface: iso - slope >= 0 one voxel outside, iso + slope <= 1 one voxel inside.
+    mSlope = std::min(iso, 1.0 - iso);
+    // Full clay less a hole's density leaves iso + slope * d: the complement's solid surface at -d.
+    mOffset = kind == Kind::SolidSurface ? iso : 1.0 - iso;
 }
 
-} // namespace
-
-openvdb::CoordBBox DistanceShape::indexBounds(double voxelSize) const
+openvdb::CoordBBox DistanceShape::indexBounds(double voxelSize, const SoftEdge& edge) const
 {
     const openvdb::BBoxd box = worldBounds();
     detail::requireIndexRange(box.min(), voxelSize, "the shape's lower corner");
     detail::requireIndexRange(box.max(), voxelSize, "the shape's upper corner");
-    // Half a voxel of soft edge beyond the surface, then the cells whose centres fall inside.
-    const double pad = 0.5 * voxelSize;
+    // The soft edge beyond the surface, then the cells whose centres fall inside.
+    const double pad = edge.reach() * voxelSize;
     openvdb::Coord lo, hi;
     for (int a = 0; a < 3; ++a) {
         lo[a] = int(std::ceil((box.min()[a] - pad) / voxelSize));
@@ -34,27 +33,29 @@ openvdb::CoordBBox DistanceShape::indexBounds(double voxelSize) const
     return openvdb::CoordBBox(lo, hi);
 }
 
-Coverage DistanceShape::classify(double voxelSize, const openvdb::Coord& origin, int size) const
+Coverage DistanceShape::classify(double voxelSize, const openvdb::Coord& origin, int size,
+                                 const SoftEdge& edge) const
 {
     // A 1-Lipschitz distance changes by at most the half diagonal between the cube's centre and
     // any of its voxel centres.
     const double half = 0.5 * (size - 1);
     const openvdb::Vec3d centre = (origin.asVec3d() + openvdb::Vec3d(half)) * voxelSize;
-    const double reach = std::sqrt(3.0) * half * voxelSize + 0.5 * voxelSize;
+    const double reach = (std::sqrt(3.0) * half + edge.reach()) * voxelSize;
     const double d = signedDistance(centre);
     if (d >= reach) return Coverage::Empty;
     if (d <= -reach) return Coverage::Full;
     return Coverage::Partial;
 }
 
-void DistanceShape::fillBlock(double voxelSize, const openvdb::Coord& origin, float* out) const
+void DistanceShape::fillBlock(double voxelSize, const openvdb::Coord& origin, const SoftEdge& edge,
+                              float* out) const
 {
     for (int dx = 0; dx < kBlockDim; ++dx)
         for (int dy = 0; dy < kBlockDim; ++dy)
             for (int dz = 0; dz < kBlockDim; ++dz) {
                 const openvdb::Vec3d p((origin.x() + dx) * voxelSize, (origin.y() + dy) * voxelSize,
                                        (origin.z() + dz) * voxelSize);
-                out[blockOffset(dx, dy, dz)] = rampDensity(signedDistance(p), voxelSize);
+                out[blockOffset(dx, dy, dz)] = edge.density(signedDistance(p) / voxelSize);
             }
 }
 
@@ -98,10 +99,10 @@ openvdb::BBoxd BoxShape::worldBounds() const
     return openvdb::BBoxd(mCenter - mHalf, mCenter + mHalf);
 }
 
-Coverage BoxShape::classify(double voxelSize, const openvdb::Coord& origin, int size) const
+Coverage BoxShape::classify(double voxelSize, const openvdb::Coord& origin, int size, const SoftEdge& edge) const
 {
-    // The separable density is 0 where some axis is half a voxel outside, 1 where every axis is
-    // half a voxel inside: the per-axis (Chebyshev) distance decides.
+    // Under either edge the density is 0 where some axis is the edge's reach outside, 1 where
+    // every axis is that far inside: the per-axis (Chebyshev) distance decides.
     const double half = 0.5 * (size - 1);
     double farthest = -std::numeric_limits<double>::infinity(), nearest = farthest;
     for (int a = 0; a < 3; ++a) {
@@ -110,21 +111,27 @@ Coverage BoxShape::classify(double voxelSize, const openvdb::Coord& origin, int 
         farthest = std::max(farthest, q + half * voxelSize); // the cube's worst voxel on this axis
         nearest = std::max(nearest, q - half * voxelSize);
     }
-    if (nearest >= 0.5 * voxelSize) return Coverage::Empty;
-    if (farthest <= -0.5 * voxelSize) return Coverage::Full;
+    const double reach = edge.reach() * voxelSize;
+    if (nearest >= reach) return Coverage::Empty;
+    if (farthest <= -reach) return Coverage::Full;
     return Coverage::Partial;
 }
 
-void BoxShape::fillBlock(double voxelSize, const openvdb::Coord& origin, float* out) const
+void BoxShape::fillBlock(double voxelSize, const openvdb::Coord& origin, const SoftEdge& edge, float* out) const
 {
-    double ramp[3][kBlockDim];
+    double q[3][kBlockDim]; // per-axis signed distance in voxels
     for (int a = 0; a < 3; ++a)
         for (int i = 0; i < kBlockDim; ++i)
-            ramp[a][i] = rampDensity(std::abs((origin[a] + i) * voxelSize - mCenter[a]) - mHalf[a], voxelSize);
+            q[a][i] = (std::abs((origin[a] + i) * voxelSize - mCenter[a]) - mHalf[a]) / voxelSize;
+    const bool centred = edge.kind() == SoftEdge::Kind::Centred;
     for (int dx = 0; dx < kBlockDim; ++dx)
         for (int dy = 0; dy < kBlockDim; ++dy)
-            for (int dz = 0; dz < kBlockDim; ++dz)
-                out[blockOffset(dx, dy, dz)] = float(ramp[0][dx] * ramp[1][dy] * ramp[2][dz]);
+            for (int dz = 0; dz < kBlockDim; ++dz) {
+                const double qx = q[0][dx], qy = q[1][dy], qz = q[2][dz];
+                out[blockOffset(dx, dy, dz)] =
+                    centred ? float(double(edge.density(qx)) * edge.density(qy) * edge.density(qz))
+                            : edge.density(std::max(qx, std::max(qy, qz)));
+            }
 }
 
 CapsuleShape::CapsuleShape(const openvdb::Vec3d& a, const openvdb::Vec3d& b, double radius)

@@ -486,7 +486,18 @@ void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vec
     const detail::ToolRoom::Overlay overlay(*mRoom, movable);
     for (auto& [layer, enabled] : mLayers)
         if (enabled) runLayer(*layer, moving, wholeClay, stats);
+    for (auto& [layer, enabled] : mLayers)
+        if (enabled && layer->traits().settlesLaterChanges && changedSinceItRan(*layer))
+            runLayer(*layer, moving, wholeClay, stats);
     keepUnseenChanges();
+}
+
+bool Scene::changedSinceItRan(const Layer& layer) const
+{
+    // Without a record of what it has seen (dropped as too long, or the layer does not look near
+    // changes) any later layer may have changed something.
+    const auto seen = mLayerSeen.find(&layer);
+    return seen == mLayerSeen.end() || seen->second < mChanges.size();
 }
 
 void Scene::runLayer(Layer& layer, const std::vector<MovingToolField>& moving, bool wholeClay, StepStats& stats)

@@ -97,14 +97,16 @@ std::unique_ptr<FloatLeaf> makeDensityLeaf(const Coord& origin, const float* val
 }
 
 /// The shape's density at the voxel centres of its index bounds, one block at a time
-/// (serially: leaves are created in one thread only).
+/// (serially: leaves are created in one thread only). A tool's density is its occupancy of
+/// each cell: the centred edge, which integrates to the solid's volume.
 openvdb::FloatGrid::Ptr rasterise(const Shape& shape, double voxelSize)
 {
     auto grid = makeDensityGrid(voxelSize);
+    const SoftEdge edge = SoftEdge::centred();
     float values[kBlockCells];
-    for (const Coord& origin : blockOrigins(shape.indexBounds(voxelSize))) {
-        if (shape.classify(voxelSize, origin, kBlockDim) == Coverage::Empty) continue;
-        shape.fillBlock(voxelSize, origin, values);
+    for (const Coord& origin : blockOrigins(shape.indexBounds(voxelSize, edge))) {
+        if (shape.classify(voxelSize, origin, kBlockDim, edge) == Coverage::Empty) continue;
+        shape.fillBlock(voxelSize, origin, edge, values);
         if (auto leaf = makeDensityLeaf(origin, values)) grid->tree().addLeaf(leaf.release());
     }
     return grid;

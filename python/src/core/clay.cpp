@@ -33,6 +33,22 @@ std::unique_ptr<PyClay> copyOf(PyClay& self)
 }
 
 /// Pickle state: the .vdb bytes and the two budgets, which are settings the .vdb does not hold.
+const char* sculptEdgeName(vdbclay::SculptEdge edge)
+{
+    return edge == vdbclay::SculptEdge::Surface ? "surface" : "centred";
+}
+
+vdbclay::SculptEdge toSculptEdge(py::handle value)
+{
+    if (py::isinstance<py::str>(value)) {
+        const auto name = value.cast<std::string>();
+        if (name == "surface") return vdbclay::SculptEdge::Surface;
+        if (name == "centred" || name == "centered") return vdbclay::SculptEdge::Centred;
+    }
+    throw py::value_error("sculpt_edge must be 'surface' or 'centred', got "
+                          + py::repr(value).cast<std::string>().substr(0, 80));
+}
+
 py::tuple pickleState(PyClay& self)
 {
     auto [bytes, undoBudget, denseBudget] = withClay(self, [](vdbclay::Clay& clay) {
@@ -283,6 +299,15 @@ void bindClayHistory(py::class_<PyClay>& cls)
             "undo_budget_bytes", lockedCall([](Clay& clay) { return clay.history().budgetBytes(); }),
             lockedSetter("undo_budget_bytes", [](Clay& clay, std::size_t bytes) { clay.setUndoBudgetBytes(bytes); }),
             "Memory the edit history may use; the oldest edits are forgotten beyond it.")
+        .def_property("sculpt_edge", lockedCall([](Clay& clay) { return sculptEdgeName(clay.sculptEdge()); }),
+                      [](PyClay& self, py::handle value) {
+                          const auto edge = toSculptEdge(value);
+                          withClay(self, [&](Clay& clay) { clay.setSculptEdge(edge); });
+                      },
+                      "Where sculpting puts a shape's surface: 'centred' (default: the density integrates to the "
+                      "solid's volume; the mesh lies inside it, a sphere of radius 10 voxels 4.6% small) or "
+                      "'surface' (the iso-surface: a sculpted solid meshes at its nominal size, its mass about 0.25 "
+                      "voxel times its area above its volume).")
         .def("__repr__", [](PyClay& self) {
             const auto count = withClay(self, [](Clay& clay) { return clay.activeVoxelCount(); });
             return "<vdbclay.Clay voxel_size=" + py::repr(py::float_(self.clay.voxelSize())).cast<std::string>()

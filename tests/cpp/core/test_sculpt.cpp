@@ -10,6 +10,15 @@ using openvdb::Vec3d;
 
 namespace {
 
+/// A clay sculpted with the centred edge, whose densities integrate to each solid's volume (the
+/// exact integrals below); the surface edge has tests of its own (test_sculpt_surface.cpp).
+Clay centredClay()
+{
+    Clay clay;
+    clay.setSculptEdge(SculptEdge::Centred);
+    return clay;
+}
+
 struct ShapeCase {
     const char* name;
     std::function<void(Clay&, double)> add, remove;
@@ -42,7 +51,7 @@ TEST(Sculpt, EachShapeAddsItsVolume)
 {
     for (const ShapeCase& shape : shapeCases()) {
         SCOPED_TRACE(shape.name);
-        Clay clay;
+        Clay clay = centredClay();
         shape.add(clay, 1.0);
         expectRelativelyNear(clay.mass(), shape.mass, shape.tolerance);
         expectDensitiesWithin(clay.grid(), 0.0f, 1.0f);
@@ -54,7 +63,7 @@ TEST(Sculpt, AddThenRemoveRestoresMassAndSparsity)
     for (const ShapeCase& shape : shapeCases()) {
         for (double strength : {1.0, 0.37}) {
             SCOPED_TRACE(std::string(shape.name) + " strength " + std::to_string(strength));
-            Clay clay;
+            Clay clay = centredClay();
             shape.add(clay, strength);
             EXPECT_GT(clay.mass(), 0.9 * strength * shape.mass);
             shape.remove(clay, strength);
@@ -67,7 +76,7 @@ TEST(Sculpt, AddThenRemoveRestoresMassAndSparsity)
 
 TEST(Sculpt, PartialStrengthScalesTheAddedMass)
 {
-    Clay clay;
+    Clay clay = centredClay();
     clay.addSphere(Vec3d(0.0), 8.0, 0.25);
     expectRelativelyNear(clay.mass(), 0.25 * sphereRampMass(8.0), 2e-4);
     // Four quarter strokes make one full stroke, to rounding.
@@ -83,7 +92,7 @@ TEST(Sculpt, PartialStrengthScalesTheAddedMass)
 
 TEST(Sculpt, RemovingCarvesACavityOfTheToolVolume)
 {
-    Clay clay;
+    Clay clay = centredClay();
     clay.addBox(Vec3d(-20.0), Vec3d(20.0));
     const double full = clay.mass();
     clay.removeSphere(Vec3d(3.0, 2.0, -1.0), 7.0);
@@ -105,7 +114,7 @@ TEST(Sculpt, SoftEdgeIsAboutOneVoxelWide)
 TEST(Sculpt, LargeBoxIsBuiltFromTiles)
 {
     // A box of 1024^3 voxels would take 4 GiB dense; most of it becomes internal-node tiles.
-    Clay clay;
+    Clay clay = centredClay();
     clay.addBox(Vec3d(0.0), Vec3d(1023.0));
     EXPECT_LT(clay.memoryBytes(), 400u << 20);
     expectRelativelyNear(clay.mass(), 1023.0 * 1023.0 * 1023.0, 1e-9);
@@ -135,7 +144,7 @@ double dirichletEnergy(const Clay& clay, const Coord& lo, const Coord& hi)
 
 TEST(Sculpt, SmoothingKeepsMassAndLowersRoughness)
 {
-    Clay clay;
+    Clay clay = centredClay();
     clay.addBox(Vec3d(-12.0, -12.0, -12.0), Vec3d(12.0, 12.0, 0.0));
     std::mt19937 rng(3);
     std::uniform_real_distribution<double> u(-10.0, 10.0);
@@ -156,7 +165,7 @@ TEST(Sculpt, SmoothingKeepsMassAndLowersRoughness)
 TEST(Sculpt, SmoothingStrengthSetsHowFarMatterSpreads)
 {
     auto spread = [](double strength) {
-        Clay clay;
+        Clay clay = centredClay();
         clay.addBox(Vec3d(-1.0), Vec3d(1.0));
         clay.smoothSphere(Vec3d(0.0), 8.0, strength);
         return clay.activeVoxelCount();
@@ -168,7 +177,7 @@ TEST(Sculpt, MeshOfEachShapeIsClosedOutwardAndEnclosesTheMass)
 {
     for (const ShapeCase& shape : shapeCases()) {
         SCOPED_TRACE(shape.name);
-        Clay clay;
+        Clay clay = centredClay();
         shape.add(clay, 1.0);
         const TriangleMesh mesh = clay.mesh();
         ASSERT_TRUE(isClosed(mesh));

@@ -24,6 +24,8 @@ struct PressScene {
 
     explicit PressScene(double fluidity = 1.0, double reach = std::numeric_limits<double>::infinity())
     {
+    // figures calibrated on the centred sculpting edge (the soft edge of the tools)
+    clay.setSculptEdge(SculptEdge::Centred);
         setLayerParam(scene, "large_scale_displacement", "fluidity", fluidity);
         setLayerParam(scene, "large_scale_displacement", "reach", reach);
         clay.addBox(Vec3d(-15.5, -15.5, -0.5), Vec3d(15.5, 15.5, kTop));
@@ -201,6 +203,8 @@ struct StretchFigures {
 StretchFigures stretchDumbbell(bool handIsOneTool, int steps, double leftSpeed = 0.125, double rightSpeed = 0.375)
 {
     Clay clay;
+    // figures calibrated on the centred sculpting edge (the soft edge of the tools)
+    clay.setSculptEdge(SculptEdge::Centred);
     clay.addBox(Vec3d(-20.5, -3.5, -3.5), Vec3d(-6.5, 3.5, 3.5));
     clay.addBox(Vec3d(6.5, -3.5, -3.5), Vec3d(20.5, 3.5, 3.5));
     clay.addBox(Vec3d(-7.0, -1.5, -1.5), Vec3d(7.0, 1.5, 1.5));
@@ -299,6 +303,8 @@ TEST(Scene, SqueezeBetweenClosingToolsTerminatesAndKeepsTheMass)
 TEST(Scene, AFastToolIsSubSteppedAndDoesNotPassThroughTheClay)
 {
     Clay clay;
+    // figures calibrated on the centred sculpting edge (the soft edge of the tools)
+    clay.setSculptEdge(SculptEdge::Centred);
     clay.addBox(Vec3d(-10.5, -10.5, -1.5), Vec3d(10.5, 10.5, 1.5));
     Scene scene(clay);
     scene.addTool(Tool::box(Vec3d(-12, -12, -2), Vec3d(12, 12, 0), 1.0), at(0, 0, -12.0), true);

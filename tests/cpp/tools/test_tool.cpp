@@ -253,6 +253,7 @@ TEST(Tool, SculptedClayAsToolMatchesTheSphereTool)
         SCOPED_TRACE(h);
         const double r = (h == 1.0 ? 7.0 : 20.0) * h;
         Clay clay(h);
+        clay.setSculptEdge(SculptEdge::Centred); // a tool's own edge, to compare bit for bit
         clay.addSphere(Vec3d(0.0), r);
         if (h == 0.5) {
             EXPECT_GT(clay.statistics().tileCount, 0u);

@@ -24,6 +24,18 @@
 
 namespace vdbclay {
 
+/// Where sculpting puts a shape's surface (SoftEdge in Shapes.h).
+enum class SculptEdge {
+    /// On the clay's iso-surface: the mesh of a sculpted solid has the solid's size, for any
+    /// sub-voxel placement; the mass is the volume plus about 0.25 voxel times the area. Not yet
+    /// the default: surface tension gathers the edge's faint outer cells at the first step, and a
+    /// dry bend then swells (docs/design.md, "Tool densities").
+    Surface,
+    /// Centred on the surface (the default): the density integrates to the solid's volume, and the
+    /// iso-surface lies inside the solid (a sphere of radius 10 voxels meshed 4.6% small).
+    Centred,
+};
+
 /// Sizes of the clay's sparse storage.
 struct ClayStatistics {
     std::uint64_t activeVoxels = 0; ///< voxels holding matter, tiles counted voxel by voxel
@@ -56,8 +68,12 @@ public:
     // --- Sculpting (every edit can be undone) -------------------------------------------
     // strength in (0, 1]: add raises a density d to min(1, d + strength * t), remove lowers
     // it to max(0, d - strength * t), t being the shape's density; densities stay in [0, 1].
+    // The soft edge is the clay's sculptEdge(): under Surface an addition leaves the iso-surface
+    // on the shape's surface, and a removal leaves it on the hole's.
     void add(const Shape& shape, double strength = 1.0);
     void remove(const Shape& shape, double strength = 1.0);
+    SculptEdge sculptEdge() const { return mSculptEdge; }
+    void setSculptEdge(SculptEdge edge) { mSculptEdge = edge; }
     void addSphere(const openvdb::Vec3d& center, double radius, double strength = 1.0);
     void removeSphere(const openvdb::Vec3d& center, double radius, double strength = 1.0);
     void addBox(const openvdb::Vec3d& minCorner, const openvdb::Vec3d& maxCorner, double strength = 1.0);
@@ -137,6 +153,7 @@ private:
     double mIso;
     EditHistory mHistory;
     std::size_t mDenseBudget = std::size_t(1) << 30;
+    SculptEdge mSculptEdge = SculptEdge::Centred;
     mutable std::vector<std::weak_ptr<ChangeLog>> mWatchers;
     /// Counts the changes made outside deformation steps (edits, undo, redo, replacement), so
     /// that a scene knows when its incremental layers must look at the whole clay again.

@@ -74,6 +74,11 @@ struct LayerTraits {
     /// wholeClay is false, so the scene keeps for it the cells the other layers changed since it
     /// last ran. A layer without it is given none.
     bool looksNearChanges = false;
+    /// The layer restores a bound that the layers after it may break (mass conservation: no
+    /// cell above its threshold, which surface tension's gifts of faint matter can pass). When a
+    /// later layer changed cells, the scene runs it once more at the end of the sub-step, near
+    /// those changes when it looks near changes. The paper runs each layer once a step.
+    bool settlesLaterChanges = false;
 };
 
 /// Named counters of one run of a layer. A count is summed over a step's sub-steps (cells moved,

@@ -146,6 +146,8 @@ private:
     void finishStep(const Motion& motion, bool unreported);
     void runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
                    const std::vector<bool>& isStatic, bool wholeClay, StepStats& stats);
+    /// Whether the layers after `layer` changed cells since it last ran in this sub-step.
+    bool changedSinceItRan(const Layer& layer) const;
     void runLayer(Layer& layer, const std::vector<MovingToolField>& moving, bool wholeClay, StepStats& stats);
     /// Adds the cells a layer changed to the log the others read and to the step's blocks.
     void noteChanged(std::vector<openvdb::Coord>::const_iterator begin, std::vector<openvdb::Coord>::const_iterator end);

@@ -19,7 +19,7 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 class MassConservationLayer final : public ParameterisedLayer<MassConservationParams> {
 public:
     std::string name() const override { return "mass_conservation"; }
-    LayerTraits traits() const override { return {true, true}; }
+    LayerTraits traits() const override { return {true, true, params().settleLaterChanges}; }
     void apply(LayerContext& c) override
     {
         // Excess can only be where matter changed since this layer last ran, or under a tool that
@@ -57,7 +57,10 @@ protected:
                 .integer("route_radius", &MassConservationParams::routeRadius, 0, 64,
                          "voxels within which excess is routed to the closest free surface; 0: the paper's rule")
                 .integer("window_cells", &MassConservationParams::windowCells, 0, 9.0e15,
-                         "cells of the dense window the pops run on (same result; 0: on the tree)");
+                         "cells of the dense window the pops run on (same result; 0: on the tree)")
+                .flag("settle_later_changes", &MassConservationParams::settleLaterChanges,
+                      "run again at the end of a sub-step near what the later layers changed, so that no "
+                      "cell ends a step above the threshold; false: once a step, as the paper");
         return t;
     }
     void check(const MassConservationParams& p) const override

@@ -9,6 +9,8 @@ TEST(HardCase, SheetOneVoxelThickStaysAsItIsAndDentsUnderAFinger)
 {
     // A sheet of one layer of full cells (z = 0), held along its border.
     Clay clay;
+    // one layer of full cells needs the centred edge (the surface edge's ramp is 2.5 voxels wide)
+    clay.setSculptEdge(SculptEdge::Centred);
     clay.addBox(Vec3d(-12.5, -12.5, -0.5), Vec3d(12.5, 12.5, 0.5));
     ASSERT_EQ(clay.activeVoxelCount(), 25u * 25u);
     Scene scene(clay);

@@ -131,6 +131,8 @@ TEST(LargeScale, TheSupportHoldsAndTheMiddleMovesPartway)
     // A column pressed from the top on a support: the top moves with the tool, the bottom stays,
     // and in between the displacement falls with the pseudo-distance (k-rule).
     Clay clay;
+    // figures calibrated on the centred sculpting edge (the soft edge of the tools)
+    clay.setSculptEdge(SculptEdge::Centred);
     clay.addBox(Vec3d(-1.5, -1.5, 0.5), Vec3d(1.5, 1.5, 20.5));
     auto grid = clay.grid().deepCopy();
     auto tool = openvdb::FloatGrid::create(0.0f), support = openvdb::FloatGrid::create(0.0f);
@@ -266,6 +268,7 @@ struct LocalPress {
 
     LocalPress(int half, int height, const LargeScaleParams& params)
     {
+        clay.setSculptEdge(SculptEdge::Centred); // figures calibrated on the centred sculpting edge (the soft edge of the tools)
         clay.addBox(Vec3d(-half + 0.5, -half + 0.5, 0.5), Vec3d(half - 0.5, half - 0.5, height + 0.5));
         grid = clay.grid().deepCopy();
         auto tool = openvdb::FloatGrid::create(0.0f), support = openvdb::FloatGrid::create(0.0f);

@@ -160,6 +160,8 @@ TEST(SurfaceTension, FaintBoxEdgesSettle)
     // A box's soft edge is the product of the faces' ramps: along its edges and corners cells of
     // density 0.01 and 0.001 sit between faint neighbours, flat; they go to the faces.
     vdbclay::Clay clay;
+    // the centred edge's product of ramps
+    clay.setSculptEdge(vdbclay::SculptEdge::Centred);
     clay.addBox(openvdb::Vec3d(-4.6), openvdb::Vec3d(4.6, 3.2, 2.7));
     FloatGrid::Ptr grid = clay.grid().deepCopy();
     const double massBefore = vdbclay::testing::densitySum(*grid);
@@ -427,6 +429,8 @@ TEST(SurfaceTension, SoftCrumbGoesWithItsRim)
     // A small sphere: 7 cells >= iso and a rim of 12 cells of density 0.29 around them.
     FloatGrid::Ptr grid = sphereGrid(8.0);
     vdbclay::Clay crumb;
+    // the centred edge's rim of 0.29
+    crumb.setSculptEdge(vdbclay::SculptEdge::Centred);
     crumb.addSphere(openvdb::Vec3d(16, 0, 0), 1.2);
     const double crumbMass = vdbclay::testing::densitySum(crumb.grid());
     ASSERT_EQ(crumb.grid().activeVoxelCount(), 19u);

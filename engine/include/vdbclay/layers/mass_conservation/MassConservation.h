@@ -43,6 +43,10 @@ struct MassConservationParams {
     /// the tree), which grows as the excess spreads, up to this many cells (10 bytes each);
     /// beyond, and with 0, they run on the tree. Both give bit-identical results.
     std::size_t windowCells = std::size_t(16) << 20;
+    /// As a pipeline stage: run once more at the end of a sub-step when the layers after it
+    /// changed cells, near those changes, so that what surface tension gives to full cells is
+    /// relaxed in the same step (LayerTraits::settlesLaterChanges). false: the paper's single run.
+    bool settleLaterChanges = true;
 };
 
 struct MassConservationStats {
