@@ -76,9 +76,10 @@ TEST(HardCase, ToolFarFromAnyClayLeavesItBitIdentical)
     clay.addBox(Vec3d(2.0, -2.0, -2.0), Vec3d(9.3, 2.0, 2.7)); // soft, partial cells too
     // Reference: a step with no tool at all.
     Clay reference = clay.copy();
+    StepStats aloneStats;
     {
         Scene alone(reference);
-        alone.step();
+        aloneStats = alone.step();
     }
     Scene scene(clay);
     const ToolId id = scene.addTool(Tool::sphere(3.0, 1.0), at(1000, 0, 0));
@@ -88,7 +89,9 @@ TEST(HardCase, ToolFarFromAnyClayLeavesItBitIdentical)
     EXPECT_FALSE(st.contact);
     expectTerminated(st);
     EXPECT_EQ(st.counter("excess_left"), 0.0);
-    EXPECT_EQ(st.counter("relax_iterations"), 0u);
+    // The only relaxation is mass conservation settling what surface tension gave on the fresh
+    // clay's soft edge: the same with the far tool as without any.
+    EXPECT_EQ(st.counter("relax_iterations"), aloneStats.counter("relax_iterations"));
     expectSameDensity(clay.grid(), reference.grid());
     expectRelativelyNear(st.massAfter, st.massBefore, kMassTolerance);
     EXPECT_EQ(badValues(clay.grid()), 0u);

@@ -51,7 +51,7 @@ TEST(LayerParams, EveryBuiltinParameterReadsItsDefaultAndAcceptsIt)
             ++count;
         }
     }
-    EXPECT_EQ(count, 16u); // 5 + 5 + 6
+    EXPECT_EQ(count, 17u); // 5 + 6 + 6
 }
 
 TEST(LayerParams, ASetValueReadsBackAndABadOneIsRefusedWithItsRangeLeavingTheValue)
