@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from vdbclay import Clay, Scene, Tool
+from vdbclay.sweep import density_hash
 
 from .dependencies import native
 
@@ -247,6 +248,8 @@ def run_sparse(spec: dict, threshold: float = DEFAULT_THRESHOLD, cap: int = DEFA
         result.update(_remesh_figures(clay))
     # The memory-bandwidth floor: one read-modify-write pass over as many floats as active voxels.
     result["stream_pass_ms"] = 1e3 * _native.stream_pass_seconds(int(result["active_voxels"]), 5)
+    # Equal hashes, bit-identical clays: the same run on another machine or worker gave the same.
+    result["density_sha256"] = density_hash(clay)
     if save:
         clay.save(save)
     result["peak_rss_bytes"] = peak_rss_bytes()

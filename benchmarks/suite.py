@@ -1,6 +1,8 @@
-"""The plan of the benchmark suite and its orchestration: every job runs in a child process
-(its peak resident memory is its own), the parent compares the saved final shapes with the
-reference run and hands everything to the report."""
+"""The plan of the benchmark suite as a graph of tasks (vdbclay.taskgraph): every job runs in a
+process of its own on a Dask worker (its peak resident memory is its own), the reference runs are
+tasks that the distance tasks depend on, the final shapes travel as .vdb bytes; the figures go to
+the report. The embedded default is a LocalCluster with one worker process per core;
+--scheduler gives the same plan to an existing cluster, --serial runs it one job after another."""
 
 from __future__ import annotations
 
@@ -9,14 +11,12 @@ import dataclasses
 import json
 import os
 import pathlib
-import subprocess
-import sys
 import tempfile
-import time
 
 import numpy as np
 
 from vdbclay import Clay
+from vdbclay.taskgraph import Task, run_graph
 
 from . import meshing, report, scenarios, view
 from .dependencies import native
@@ -57,6 +57,8 @@ class Plan:
     # and P and B at the partial sizes with the reach given here (a fraction of n) for their speed.
     reach_n: int = 128
     partial_reach: dict = dataclasses.field(default_factory=lambda: {"P": 1 / 8, "B": 1 / 2})
+    # The companion benchmarks (incremental meshing during P(512), the heightfield view).
+    companions: bool = True
 
 
 # About 10 minutes here. Under the paper's rule a press moves every cell of its block at every
@@ -78,36 +80,22 @@ FULL = Plan(label="full", sizes=(64, 128, 256, 512), partial={}, sweep_n=128, re
             dense_steps={}, locality_large=(512, 512, 256), locality_steps=None)
 
 
-def run_job(job: dict, log) -> dict:
-    """Runs one job in a fresh interpreter; a failure is reported, not fatal to the suite."""
-    start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "benchmarks.worker"], input=json.dumps(job), capture_output=True,
-                          text=True, cwd=_SOURCE_TREE)
-    seconds = time.perf_counter() - start
-    what = job["kind"] + " " + " ".join(f"{k}={job[k]}" for k in ("n", "threshold", "cap") if k in job)
-    if "spec" in job:
-        what += f" {job['spec']['name']}({job['spec']['n']})"
-    if proc.returncode != 0 or not proc.stdout.strip():
-        log(f"  FAILED {what} after {seconds:.0f} s: {proc.stderr.strip().splitlines()[-1:] }")
-        return {"error": (proc.stderr.strip().splitlines() or ["no output"])[-1], "wall_s": seconds}
-    result = json.loads(proc.stdout.strip().splitlines()[-1])
-    result["wall_s"] = seconds
-    log(f"  {what}: {seconds:.0f} s")
-    return result
+def _mesh_of(vdb: bytes):
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "clay.vdb")
+        pathlib.Path(path).write_bytes(vdb)
+        return Clay.load(path).mesh()
 
 
-def _mesh(path: str):
-    return Clay.load(path).mesh()
-
-
-def surface_distance(path: str, reference_path: str, samples: int = 100_000) -> dict:
-    """Symmetric distances between the final surfaces, in percent of the reference's bounding-box
-    diagonal: mean of the two one-sided means, and the Hausdorff distance (the larger max)."""
-    a, b = _mesh(path), _mesh(reference_path)
-    vertices = np.asarray(b.vertices)
+def surface_distance(a: bytes, b: bytes, samples: int = 100_000) -> dict:
+    """Symmetric distances between two final surfaces (.vdb bytes), in percent of the second's
+    bounding-box diagonal: mean of the two one-sided means, and the Hausdorff distance (the
+    larger max)."""
+    mesh_a, mesh_b = _mesh_of(a), _mesh_of(b)
+    vertices = np.asarray(mesh_b.vertices)
     diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
-    mean_ab, max_ab = native().one_sided_distance(a, b, samples)
-    mean_ba, max_ba = native().one_sided_distance(b, a, samples)
+    mean_ab, max_ab = native().one_sided_distance(mesh_a, mesh_b, samples)
+    mean_ba, max_ba = native().one_sided_distance(mesh_b, mesh_a, samples)
     return dict(mean_pct=100.0 * 0.5 * (mean_ab + mean_ba) / diagonal,
                 hausdorff_pct=100.0 * max(max_ab, max_ba) / diagonal)
 
@@ -115,173 +103,222 @@ def surface_distance(path: str, reference_path: str, samples: int = 100_000) -> 
 def finest_reference(references: list, n: int) -> dict | None:
     """The finest successful reference finer than n: only a finer solution measures an error
     (a coarser one is the less accurate of the two)."""
-    finer = [r for r in references if "error" not in r and r["n"] > n]
+    finer = [r for r in references if r and "error" not in r and r["n"] > n]
     return max(finer, key=lambda r: r["n"]) if finer else None
 
 
-def static_distance(name: str, n: int, reference_n: int) -> dict:
-    """The distance between the undeformed shapes at n and at the reference's n: the part of a
-    run's distance to the reference that resolution alone explains."""
+def distance_to_reference(run: dict, **references) -> dict | None:
+    """A task: the run's final surface against the finest of its references finer than itself
+    (those that failed come as None), or None when there is none."""
+    ref = finest_reference(list(references.values()), run["n"])
+    if ref is None:
+        return None
+    return dict(surface_distance(run["vdb"], ref["vdb"]), reference_n=ref["n"])
+
+
+def static_distance(name: str, n: int, **references) -> dict | None:
+    """A task: the distance between the undeformed shapes at n and at the finest reference's n,
+    the part of a run's distance to the reference that resolution alone explains."""
+    ref = finest_reference(list(references.values()), n)
+    if ref is None:
+        return None
     with tempfile.TemporaryDirectory() as tmp:
-        paths = []
-        for m in (n, reference_n):
+        shapes = []
+        for m in (n, ref["n"]):
             path = os.path.join(tmp, f"{m}.vdb")
             scenarios.build_clay(scenarios.BUILDERS[name](m)).save(path)
-            paths.append(path)
-        return surface_distance(paths[0], paths[1])
+            shapes.append(pathlib.Path(path).read_bytes())
+    return dict(scenario=name, n=n, reference_n=ref["n"], **surface_distance(*shapes))
+
+
+def companion(name: str) -> dict:
+    """A task: the figures of a companion benchmark (meshing: incremental_ms, full_ms and speedup
+    during P(n); view: the heightfield's update per step), a dict of name -> figure."""
+    return dict({"meshing.incremental_vs_full": meshing.incremental_vs_full, "view.measure": view.measure}[name]())
 
 
 def _log(text: str) -> None:
     print(text, flush=True)  # progress of a long run, also when stdout is a file
 
 
-class _Run:
-    """One run of the suite: its plan, the figures so far, the folder of the saved shapes."""
+class _Planner:
+    """The suite's plan as tasks: each job once (the same job asked twice is one task), and the
+    sections of the results each task's figures go to."""
 
-    def __init__(self, plan: Plan, tmp: str, log):
-        self.plan, self.tmp, self.log = plan, tmp, log
-        self.results = dict(plan=dataclasses.asdict(plan), runs=[], sweeps=[], reaches=[], dense=[], memory=[],
-                            locality=[], references={}, static=[], mass=None, diagnostics=[])
+    def __init__(self, plan: Plan):
+        self.plan = plan
+        self.tasks, self.sections, self._keys = [], {}, {}
 
-    def saved(self, name, n, tag):
-        return os.path.join(self.tmp, f"{name}{n}_{tag}.vdb")
+    def add(self, section: str | None, key: str, function: str, params: dict, depends=None, accepts_failed=False):
+        identity = json.dumps([function, params, depends or {}], sort_keys=True)
+        if identity not in self._keys:
+            self._keys[identity] = key
+            self.tasks.append(Task(key=key, function=function, params=params, depends=depends or {},
+                                   accepts_failed=accepts_failed))
+        key = self._keys[identity]
+        if section:
+            self.sections.setdefault(section, []).append(key)
+        return key
 
-    def sparse(self, spec, threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP, save=None, **job):
-        """A sparse run; its final shape saved under `save` (a tag) when given, for the distances."""
-        path = self.saved(spec["name"], spec["n"], save) if save else None
-        r = run_job(dict(kind="sparse", spec=spec, threshold=threshold, cap=cap, save=path, **job), self.log)
-        if path:
-            r["path"] = path
-        return r
+    def job(self, section, job: dict) -> str:
+        what = job["kind"] + "".join(f" {k}={job[k]}" for k in ("n", "threshold", "cap", "steps") if k in job)
+        if "spec" in job:
+            spec = job["spec"]
+            what += f" {spec['name']}({spec['n']})" + "".join(
+                f" {k}={job[k]}" for k in ("max_contact_steps", "disable") if job.get(k))
+            what += f" reach={spec['reach']:g}" if spec.get("reach") else ""
+        return self.add(section, what, "benchmarks.worker:run", dict(job=job))
+
+    def sparse(self, section, spec, threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP, **job) -> str:
+        return self.job(section, dict(kind="sparse", spec=spec, threshold=threshold, cap=cap, **job))
 
 
-def _references(run: _Run) -> None:
-    plan = run.plan
-    run.log("== reference runs (relaxation uncapped, threshold 1.001)")
+def _references(p: _Planner) -> dict:
+    """name -> the keys of its reference runs (relaxation uncapped, threshold 1.001)."""
+    plan, refs = p.plan, {}
     for name in plan.scenarios:
         sizes = sorted({plan.reference_n, plan.fine_references.get(name, plan.reference_n)})
-        run.results["references"][name] = [run.sparse(scenarios.BUILDERS[name](n), 1.001, UNLIMITED, save="ref",
-                                                      remesh=False) for n in sizes]
+        refs[name] = [p.sparse(f"references/{name}", scenarios.BUILDERS[name](n), 1.001, UNLIMITED, save=True,
+                               remesh=False) for n in sizes]
+    return refs
 
 
-def _default_runs(run: _Run) -> None:
-    plan = run.plan
-    run.log("== scenarios against n, default settings")
+def _default_runs(p: _Planner) -> None:
+    plan = p.plan
     for name in plan.scenarios:
         for n in plan.sizes:
-            run.results["runs"].append(run.sparse(scenarios.BUILDERS[name](n), save="default"))
+            p.sparse("runs", scenarios.BUILDERS[name](n), save=True)
         if name in ("P", "B"):
             for n, steps in plan.partial.items():
-                run.results["runs"].append(run.sparse(scenarios.BUILDERS[name](n), max_contact_steps=steps))
+                p.sparse("runs", scenarios.BUILDERS[name](n), max_contact_steps=steps)
 
 
-def _reach_runs(run: _Run) -> None:
-    plan = run.plan
-    run.log(f"== layer 1's reach at n = {plan.reach_n}, and on the partial sizes")
+def _reach_runs(p: _Planner) -> None:
+    plan = p.plan
     for name in plan.scenarios:
         for fraction in REACHES:
             spec = scenarios.with_reach(scenarios.BUILDERS[name](plan.reach_n), fraction)
-            run.results["reaches"].append(run.sparse(spec, save=f"reach{fraction}", remesh=False))
+            p.sparse("reaches", spec, save=True, remesh=False)
         if name in plan.partial_reach:
             # A local step is cheap: more contact steps than the paper's rule can afford, so
             # that the median is not the first contact's (its bisection places the tool 8 times).
             for n, steps in plan.partial.items():
                 spec = scenarios.with_reach(scenarios.BUILDERS[name](n), plan.partial_reach[name])
-                run.results["reaches"].append(run.sparse(spec, max_contact_steps=max(steps, 6)))
+                p.sparse("reaches", spec, max_contact_steps=max(steps, 6))
 
 
-def _sweeps(run: _Run) -> None:
-    plan, results = run.plan, run.results
-    run.log(f"== sweeps at n = {plan.sweep_n}")
+def _sweeps(p: _Planner) -> None:
+    plan = p.plan
     settings = [(t, DEFAULT_CAP) for t in THRESHOLDS] + [(DEFAULT_THRESHOLD, c) for c in CAPS if c != DEFAULT_CAP]
     for name in plan.scenarios:
         for threshold, cap in settings:
-            default = (threshold, cap) == (DEFAULT_THRESHOLD, DEFAULT_CAP)
-            same = _find_run(results["runs"], name, plan.sweep_n) if default else None
-            # The default setting at this n ran already.
-            results["sweeps"].append(same or run.sparse(scenarios.BUILDERS[name](plan.sweep_n), threshold, cap,
-                                                        save=f"{threshold}_{cap}", remesh=False))
+            if (threshold, cap) == (DEFAULT_THRESHOLD, DEFAULT_CAP) and plan.sweep_n in plan.sizes:
+                p.sparse("sweeps", scenarios.BUILDERS[name](plan.sweep_n), save=True)  # the default run's task
+            else:
+                p.sparse("sweeps", scenarios.BUILDERS[name](plan.sweep_n), threshold, cap, save=True, remesh=False)
 
 
-def _distances(run: _Run) -> None:
-    plan, results = run.plan, run.results
-    run.log("== surface distances to the references")
-    for r in results["runs"] + results["reaches"] + [r for r in results["sweeps"] if r not in results["runs"]]:
-        if "path" not in r or "error" in r:
+def _distances(p: _Planner, refs: dict) -> None:
+    """A distance task for each saved run, after its scenario's references; the static ones."""
+    plan = p.plan
+    reference_keys = {key for keys in refs.values() for key in keys}
+    for task in list(p.tasks):
+        job = task.params.get("job", {})
+        if job.get("kind") != "sparse" or not job.get("save") or task.key in reference_keys:
             continue
-        ref = finest_reference(results["references"].get(r["scenario"], []), r["n"])
-        if ref:
-            r.update(surface_distance(r["path"], ref["path"]), reference_n=ref["n"])
+        name = job["spec"]["name"]
+        depends = dict(run=task.key, **{f"reference_{i}": key for i, key in enumerate(refs[name])})
+        p.add(f"distance/{task.key}", f"distance {task.key}", "benchmarks.suite:distance_to_reference", {},
+              depends, accepts_failed=True)
     for name in plan.scenarios:
         for n in sorted(set(plan.sizes) | {plan.sweep_n}):
-            ref = finest_reference(results["references"].get(name, []), n)
-            if ref:
-                results["static"].append(dict(scenario=name, n=n, reference_n=ref["n"],
-                                              **static_distance(name, n, ref["n"])))
+            p.add("static", f"static distance {name}({n})", "benchmarks.suite:static_distance", dict(name=name, n=n),
+                  {f"reference_{i}": key for i, key in enumerate(refs[name])}, accepts_failed=True)
 
 
-def _diagnostics(run: _Run) -> None:
-    run.log("== diagnostics: the densest cell with a layer switched off")
+def _diagnostics_and_baselines(p: _Planner) -> None:
+    """The densest cell with surface tension off; the dense baseline, locality, memory against n,
+    the mass drift over many steps and the companion benchmarks."""
+    plan = p.plan
     # Surface tension gives faint cells' matter to denser cells after mass conservation has run;
     # the same scene without it shows how much of the over-full cells it accounts for.
     for name in ("B", "H"):
-        run.results["diagnostics"].append(run.sparse(scenarios.BUILDERS[name](run.plan.sweep_n), remesh=False,
-                                                     disable=["surface_tension"]))
-
-
-def _baselines(run: _Run) -> None:
-    """The dense baseline, locality, memory against n and the mass drift over many steps."""
-    plan, results, log = run.plan, run.results, run.log
-    log("== dense baseline")
+        p.sparse("diagnostics", scenarios.BUILDERS[name](plan.sweep_n), remesh=False, disable=["surface_tension"])
     for name in plan.scenarios:
         for n in plan.dense_sizes:
-            results["dense"].append(run_job(dict(kind="dense", spec=scenarios.BUILDERS[name](n),
-                                                 threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP,
-                                                 max_contact_steps=plan.dense_steps.get(n)), log))
-    log("== locality")
+            p.job("dense", dict(kind="dense", spec=scenarios.BUILDERS[name](n), threshold=DEFAULT_THRESHOLD,
+                                cap=DEFAULT_CAP, max_contact_steps=plan.dense_steps.get(n)))
     for size in ((64, 64, 64), plan.locality_large):
-        results["locality"].append(run.sparse(scenarios.locality(size), remesh=False,
-                                              max_contact_steps=plan.locality_steps))
-    log("== memory against n")
+        p.sparse("locality", scenarios.locality(size), remesh=False, max_contact_steps=plan.locality_steps)
     for name in plan.scenarios:
         for n in plan.memory_sizes:
             # A few steps show what deformation does to the tiles; beyond n = 128 they cost minutes.
-            results["memory"].append(run_job(dict(kind="memory", spec=scenarios.BUILDERS[name](n),
-                                                  steps=4 if n <= 128 else 0), log))
-    log(f"== mass drift over {plan.mass_steps} steps")
-    results["mass"] = run_job(dict(kind="mass", n=plan.mass_n, steps=plan.mass_steps), log)
+            p.job("memory", dict(kind="memory", spec=scenarios.BUILDERS[name](n), steps=4 if n <= 128 else 0))
+    p.job("mass", dict(kind="mass", n=plan.mass_n, steps=plan.mass_steps))
+    for name in ("meshing.incremental_vs_full", "view.measure") if plan.companions else ():
+        p.add(name.split(".")[0], name, "benchmarks.suite:companion", dict(name=name))
 
 
-def run(plan: Plan, log=_log) -> dict:
-    started = time.perf_counter()
-    with tempfile.TemporaryDirectory() as tmp:
-        suite = _Run(plan, tmp, log)
-        for phase in (_references, _default_runs, _reach_runs, _sweeps, _distances):
-            phase(suite)  # the saved shapes live until the distances are measured
-    for phase in (_diagnostics, _baselines):
-        phase(suite)
-    results = suite.results
-    results["meshing"] = _companion("meshing.incremental_vs_full", meshing.incremental_vs_full, log)
-    results["view"] = _companion("view.measure", view.measure, log)
-    results["wall_s"] = time.perf_counter() - started
+def plan_tasks(plan: Plan) -> _Planner:
+    """Every job of the plan as a task; references before the runs measured against them."""
+    p = _Planner(plan)
+    refs = _references(p)
+    for phase in (_default_runs, _reach_runs, _sweeps):
+        phase(p)
+    _distances(p, refs)
+    _diagnostics_and_baselines(p)
+    return p
+
+
+def _figures(outcome: dict | None) -> dict:
+    """A job's figures as the report reads them: its result with where and how it ran, or its
+    error (a job that failed is reported, not fatal to the suite)."""
+    if outcome is None:
+        return dict(error="did not finish (the suite was stopped)")
+    ran = {k: outcome.get(k) for k in ("wall_s", "host", "worker", "load_start", "load_end", "others_on_host")}
+    if outcome["error"]:
+        return dict(error=outcome["error"], **ran)
+    value = outcome["value"]
+    return dict(value, **ran) if isinstance(value, dict) else value
+
+
+def assemble(p: _Planner, graph) -> dict:
+    """The suite's results (as report.write reads them) from the outcomes of its tasks; a task
+    shared by two sections is one dict in both."""
+    figures = {t.key: _figures(graph.outcomes.get(t.key)) for t in p.tasks}
+    section = lambda name: [figures[k] for k in p.sections.get(name, [])]  # noqa: E731
+    for name, keys in p.sections.items():
+        if name.startswith("distance/") and isinstance(figures[keys[0]], dict) and "error" not in figures[keys[0]]:
+            figures[name.split("/", 1)[1]].update(figures[keys[0]])
+    results = dict(plan=dataclasses.asdict(p.plan), runs=section("runs"), sweeps=section("sweeps"),
+                   reaches=section("reaches"), dense=section("dense"), memory=section("memory"),
+                   locality=section("locality"), diagnostics=section("diagnostics"),
+                   references={name: section(f"references/{name}") for name in p.plan.scenarios},
+                   static=[s for s in section("static") if s and "error" not in s],
+                   mass=(section("mass") or [None])[0], meshing=(section("meshing") or [None])[0],
+                   view=(section("view") or [None])[0])
+    for figure in figures.values():
+        if isinstance(figure, dict):
+            figure.pop("vdb", None)  # the final shapes served the distances; the report takes figures
     return results
 
 
-def _find_run(runs, scenario, n):
-    for r in runs:
-        if r.get("scenario") == scenario and r.get("n") == n and not r.get("partial") and "error" not in r:
-            return r
-    return None
+def run(plan: Plan, log=_log, scheduler=None, workers=None, cache_dir=None, progress=False) -> dict:
+    """Runs the plan's tasks (on the embedded LocalCluster, a cluster at `scheduler`, or
+    "serial") and returns the figures for the report."""
+    p = plan_tasks(plan)
+    log(f"== {len(p.tasks)} tasks")
 
+    def done(task, outcome):
+        state = f"FAILED ({outcome['error']})" if outcome["error"] else "done"
+        log(f"  {task.key}: {state} after {outcome['wall_s']:.0f} s on {outcome['worker']}")
 
-def _companion(name: str, measure, log):
-    """Figures from a companion benchmark (meshing: incremental_ms, full_ms and speedup during
-    P(n), with the n it used; view: the heightfield's update per step): a dict of name -> figure."""
-    log(f"== {name}")
-    try:
-        return dict(measure())
-    except (RuntimeError, ValueError, MemoryError, OSError) as error:  # its failure must not lose the suite's figures
-        return {"error": repr(error)}
+    graph = run_graph(p.tasks, scheduler=scheduler, workers=workers, cache_dir=cache_dir, progress=progress,
+                      log=log, on_outcome=None if progress else done, description="benchmarks")
+    results = assemble(p, graph)
+    results.update(wall_s=graph.wall_s, cluster=graph.cluster, interrupted=graph.interrupted,
+                   computed=len(graph.computed), cached=len(graph.cached))
+    return results
 
 
 def main(argv=None) -> None:
@@ -291,12 +328,23 @@ def main(argv=None) -> None:
                         help="the issue's full specification: n up to 512, reference at n = 512 (hours today)")
     parser.add_argument("--json", help="also write the raw figures here")
     parser.add_argument("--from-json", help="rewrite the report from raw figures written by --json, no runs")
+    parser.add_argument("--scheduler", help="the address of an existing Dask scheduler (default: "
+                        "DASK_SCHEDULER_ADDRESS, else an embedded LocalCluster); its workers need vdbclay and this "
+                        "source tree on their PYTHONPATH")
+    parser.add_argument("--workers", type=int, help="worker processes of the embedded LocalCluster (default: one per core)")
+    parser.add_argument("--serial", action="store_true", help="one job after the other, without Dask (as before)")
+    parser.add_argument("--cache", help="a folder of finished jobs' figures: a rerun computes only what changed")
+    parser.add_argument("--progress", action="store_true", help="a progress bar instead of a line per job")
     args = parser.parse_args(argv)
+    if args.workers is not None and args.workers < 1:
+        parser.error(f"--workers must be at least 1, got {args.workers}")
     if args.from_json:
         results = json.loads(pathlib.Path(args.from_json).read_text())
     else:
-        results = run(FULL if args.full else DEFAULT)
-        results["command"] = "python -m benchmarks" + (" --full" if args.full else "")
+        results = run(FULL if args.full else DEFAULT, scheduler="serial" if args.serial else args.scheduler,
+                      workers=args.workers, cache_dir=args.cache, progress=args.progress)
+        results["command"] = "python -m benchmarks" + (" --full" if args.full else "") + (
+            " --serial" if args.serial else "")
         results["machine"] = report.machine()
         if args.json:
             pathlib.Path(args.json).write_text(json.dumps(results, indent=1))

@@ -98,3 +98,13 @@ def sculpted_clay():
     clay.undo()
     assert (clay.undo_depth, clay.redo_depth) == (2, 1)
     return clay
+
+
+@pytest.fixture(scope="session")
+def dask_client():
+    """A LocalCluster of two worker processes (one thread each), shared by the tests of the sweeps,
+    the task graph and the benchmark suite: it starts once."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, memory_limit=0,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        yield client

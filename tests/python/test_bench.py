@@ -23,7 +23,8 @@ def test_scene_runs_and_measures(build, tmp_path):
     assert r["mass_drift_worst"] < 1e-4
     assert 0.5 < r["max_density_worst"] < 2.0
     assert 0.0 <= r["above_fraction_worst"] <= 1.0
-    d = suite.surface_distance(path, path, samples=2000)
+    shape = tmp_path.joinpath("end.vdb").read_bytes()
+    d = suite.surface_distance(shape, shape, samples=2000)
     assert d["mean_pct"] == pytest.approx(0.0, abs=1e-9) and d["hausdorff_pct"] == pytest.approx(0.0, abs=1e-9)
 
 
@@ -77,3 +78,42 @@ def test_a_reach_keeps_the_press_local_and_the_report_shows_it(tmp_path):
     row = next(line for line in text.splitlines() if line.startswith("| P(16) | n/8 |"))
     assert "| 0.200 | 0.700 | 32 |" in row
     assert "P(256) >= 40 steps/s with layer 1's reach n/8 | - | not measured" in text
+
+
+# What differs between two runs of the same job: its times and where it ran.
+TIMINGS = {"steps_per_s", "step_ms", "layer_ms", "contact_step_ms", "ls_stage_ms", "full_remesh_ms",
+           "volume_to_mesh_ms", "stream_pass_ms", "wall_s", "seconds", "peak_rss_bytes", "host", "worker",
+           "load_start", "load_end", "others_on_host"}
+
+
+def _untimed(figures):
+    if isinstance(figures, list):
+        return [_untimed(f) for f in figures]
+    if isinstance(figures, dict):
+        return {k: _untimed(v) for k, v in figures.items() if k not in TIMINGS}
+    return figures
+
+
+def test_the_suite_runs_as_tasks_on_dask_with_the_figures_of_a_serial_run(dask_client, tmp_path, monkeypatch):
+    # A plan of B at n = 16 with a reference at 24, fewer sweep points: every kind of job and task.
+    monkeypatch.setattr(suite, "THRESHOLDS", (1.01, 1.1))
+    monkeypatch.setattr(suite, "CAPS", (suite.DEFAULT_CAP, 10_000))
+    monkeypatch.setattr(suite, "REACHES", (1 / 4,))
+    plan = suite.Plan(label="test", sizes=(16,), partial={}, sweep_n=16, reference_n=24, dense_sizes=(16,),
+                      memory_sizes=(16,), mass_n=16, mass_steps=6, dense_steps={16: 2}, locality_large=(64, 64, 32),
+                      locality_steps=2, scenarios=("B",), reach_n=16, partial_reach={}, companions=False)
+    planned = suite.plan_tasks(plan)
+    distances = [t for t in planned.tasks if t.function.endswith("distance_to_reference")]
+    assert len(distances) == 4  # the default run (also the sweep's default point), 2 sweep points, 1 reach
+    assert all(set(t.depends) == {"run", "reference_0"} for t in distances)
+    on_dask = suite.run(plan, log=lambda text: None, scheduler=dask_client)
+    serial = suite.run(plan, log=lambda text: None, scheduler="serial")
+    assert not [r for r in on_dask["runs"] + on_dask["sweeps"] + on_dask["dense"] if "error" in r]
+    run = on_dask["runs"][0]
+    assert run["reference_n"] == 24 and run["mean_pct"] > 0 and len(run["density_sha256"]) == 64
+    assert on_dask["sweeps"][0] is run  # one task, one dict
+    for section in ("runs", "sweeps", "reaches", "references", "dense", "memory", "locality", "static", "mass",
+                    "diagnostics"):
+        assert _untimed(on_dask[section]) == _untimed(serial[section]), section
+    text = report.write(on_dask, tmp_path / "benchmarks.md")
+    assert "B(16)" in text and "Dask scheduler" in text

@@ -104,6 +104,16 @@ void bindMesh(py::module_& m)
         .def("area", &vdbclay::surfaceArea, py::call_guard<py::gil_scoped_release>(), "Surface area (world units^2).")
         .def("is_closed", &vdbclay::isClosed, py::call_guard<py::gil_scoped_release>(),
              "True when every edge is shared by exactly two faces, once in each direction.")
+        .def(
+            "distance_to",
+            [](const TriangleMesh& self, const TriangleMesh& other, std::size_t samples, unsigned seed) {
+                py::gil_scoped_release release;
+                return vdbclay::oneSidedDistance(self, other, samples, seed);
+            },
+            "other"_a, py::kw_only(), "samples"_a = 100000, "seed"_a = 1,
+            "(mean, max) distance in world units from this surface (`samples` area-weighted points, seeded, and every "
+            "vertex) to `other`'s; the symmetric (Hausdorff) distance is the larger max of a.distance_to(b) and "
+            "b.distance_to(a). ValueError when either mesh has no non-degenerate triangle.")
         .def("save", &save, "path"_a, py::kw_only(), "up_axis"_a = py::none(), "scale"_a = 1.0, "name"_a = "clay",
              "Writes .obj, .ply (binary), .stl (binary) or .glb (binary glTF) by extension, atomically, with vertex "
              "normals; .usd, .usda or .usdc through the optional usd-core package (pip install vdbclay[usd]).\n"

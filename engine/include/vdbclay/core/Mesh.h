@@ -6,6 +6,7 @@
 
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace vdbclay {
@@ -31,6 +32,13 @@ bool isClosed(const TriangleMesh& mesh);
 double enclosedVolume(const TriangleMesh& mesh);
 /// Total surface area (CGAL).
 double surfaceArea(const TriangleMesh& mesh);
+
+/// Distances from points of `from` to the surface `to`, in world units: (mean, max) over
+/// `samples` points spread over `from` by area (a seeded generator: the same figures for the
+/// same meshes) plus all its vertices, where a marching-cubes surface deviates most (CGAL's
+/// AABB tree). Throws InvalidArgument when either mesh has no non-degenerate triangle.
+std::pair<double, double> oneSidedDistance(const TriangleMesh& from, const TriangleMesh& to, std::size_t samples,
+                                           unsigned seed);
 
 /// Area-weighted vertex normals, unit length: #V normals pointing outward for an outward mesh
 /// (a vertex of degenerate triangles only gets +z).
