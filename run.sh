@@ -19,7 +19,12 @@ PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "py
   "lizard==1.26.1"    # the function-length check of the test command, pinned: its counts are the rule
   "trimesh>=4"        # Mesh.to_trimesh / from_trimesh (an optional extra of the package)
   "usd-core"          # USD export (an optional extra of the package)
-  "pybind11-stubgen>=2.5")  # the type stubs vdbclay/_core.pyi, generated at build time
+  "pybind11-stubgen>=2.5"  # the type stubs vdbclay/_core.pyi, generated at build time
+  "dask[distributed]>=2024.1"  # vdbclay sweep and the benchmark suite run their jobs as Dask tasks
+  "bokeh>=3.1"        # the Dask dashboard of a sweep (its address is printed)
+  "pyyaml>=6"         # sweep files
+  "pydantic>=2"       # the sweep file's schema
+  "tqdm>=4")          # progress bars of sweeps
 # Only for the test command: a real Blender imports the exports (Debian 12's blender, 3.4.1:
 # about 35 s and 570 MB); VDBCLAY_NO_BLENDER=1 leaves it out, and its test then skips.
 TEST_APT_PACKAGES=(blender)

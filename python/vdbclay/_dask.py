@@ -5,6 +5,7 @@ outcomes as they finish (Ctrl-C keeps those)."""
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import os
 
 from . import taskgraph
@@ -41,9 +42,10 @@ def client_for(scheduler=None, workers: int | None = None):
     if count < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
     # memory_limit=0: each run is a child process of its worker, which the nanny does not
-    # measure; a limit here would only restart idle workers.
+    # measure; a limit here would only restart idle workers. The dashboard needs bokeh.
+    dashboard = ":0" if importlib.util.find_spec("bokeh") else None
     with distributed.LocalCluster(n_workers=count, threads_per_worker=_THREADS_PER_WORKER, processes=True,
-                                  memory_limit=0, dashboard_address=":0") as cluster, \
+                                  memory_limit=0, dashboard_address=dashboard) as cluster, \
             distributed.Client(cluster) as client:
         yield client
 
@@ -61,6 +63,8 @@ def describe(client) -> tuple[str, str | None]:
 def _release_finished_inputs(task, futures, waiting_on) -> None:
     """Drops this side's reference to an input once no task still to finish needs it."""
     for key in task.depends.values():
+        if key not in waiting_on:
+            continue  # read from the cache: it went to the workers as a value
         waiting_on[key] -= 1
         if waiting_on[key] == 0:
             futures.pop(key, None)
@@ -73,8 +77,7 @@ def run_on_dask(pending, run, cache, digests, bar, on_outcome, scheduler, worker
     with client_for(scheduler, workers) as client:
         run.cluster, run.dashboard = describe(client)
         log(run.cluster)
-        if run.dashboard:
-            log(f"dashboard: {run.dashboard}")
+        log(f"dashboard: {run.dashboard}" if run.dashboard else "no dashboard (it needs bokeh: pip install bokeh)")
         futures, tasks_of = {}, {}
         waiting_on = {t.key: 0 for t in pending}
         for task in pending:
@@ -84,7 +87,7 @@ def run_on_dask(pending, run, cache, digests, bar, on_outcome, scheduler, worker
                     inputs[name] = futures[key]
                     waiting_on[key] += 1
                 else:  # read from the cache: it travels as a value
-                    inputs[name] = client.scatter(run.outcomes[key], hash=False)
+                    inputs[name] = client.scatter([run.outcomes[key]], hash=False)[0]
             future = client.submit(taskgraph.execute, task.function, dict(task.params), inputs, task.isolate,
                                    task.accepts_failed, key=f"{task.key}-{digests[task.key][:12]}", pure=False)
             futures[task.key] = future

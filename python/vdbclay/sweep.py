@@ -8,12 +8,12 @@ A sweep file (YAML)::
       scene.fluidity: [0.1, 0.5, 1.0]
       clay.resolution: {from: 16, to: 32, step: 8}     # or {from: a, to: b, count: k}
     collect: [steps_per_s, ms_per_layer, mass_drift, max_density, volume_change, distance, peak_memory]
-    reference:                        # overrides of the reference run (for `distance`)
-      clay.resolution: 64
+    reference:                        # overrides that make a combination's reference run (for
+      clay.resolution: 64             # `distance`), on top of the combination's own
     output:
-      table: out/sweeps/press.csv     # .csv, or .parquet (with pyarrow)
+      table: out/sweeps/press.csv     # .csv, or .parquet (with pyarrow); under the current folder
       plots: out/sweeps/press         # a folder of PNGs (matplotlib)
-    cache: out/sweeps/cache           # finished runs by scene and parameter hash (the default)
+    cache: out/sweeps/cache           # finished runs by scene and parameter hash (default: beside the table)
 
 The whole file, and every combination's scene, is validated before any task runs: a bad file
 raises SweepFileError (a ValueError) naming the key, its line and what is allowed.
@@ -24,6 +24,7 @@ raises SweepFileError (a ValueError) naming the key, its line and what is allowe
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 import itertools
@@ -174,6 +175,8 @@ class SweepPlan:
     overrides, the figures to collect and where the table, plots and cache go."""
 
     scene: dict
+    base_dir: pathlib.Path   # where the scene's input paths start: the scene file's folder
+    scene_source: str        # the scene file, or "scene" for a scene inline
     keys: list
     combinations: list
     reference: dict | None
@@ -206,13 +209,13 @@ def _read_yaml(path_or_mapping, what: str):
     return data, text, str(path), path.parent
 
 
-def _scene_mapping(scene, base: pathlib.Path, source: str) -> dict:
-    """The scene as a mapping: a sweep's tasks carry its content (hashed with the parameters),
-    never a path that another machine would have to read."""
+def _scene_mapping(scene, base: pathlib.Path) -> tuple[dict, pathlib.Path, str]:
+    """(the scene as a mapping, the folder its input paths start from, its name for messages): a
+    sweep's tasks carry its content (hashed with the parameters), not a path to read."""
     if isinstance(scene, dict):
-        return scene
-    data, _, _, _ = _read_yaml(base / scene, "scene file")
-    return data
+        return scene, base, "scene"
+    data, _, source, folder = _read_yaml(base / scene, "scene file")
+    return data, folder.resolve(), source
 
 
 def _validated_specs(plan: SweepPlan) -> None:
@@ -220,14 +223,17 @@ def _validated_specs(plan: SweepPlan) -> None:
     so that a bad key or value is refused before any task runs."""
     from . import scenefile
     try:
-        base = scenefile.load(plan.scene)
+        base = scenefile.load(plan.scene_source) if plan.scene_source != "scene" else \
+            _scene_spec(plan.scene, str(plan.base_dir), {}, f"{plan.source}: scene")
     except scenefile.SceneFileError as error:
         raise SweepFileError(f"{plan.source}: scene: {error}") from error
-    for overrides in plan.combinations + ([plan.reference] if plan.reference is not None else []):
+    checks = [("vary", overrides) for overrides in plan.combinations]
+    if plan.reference is not None:
+        checks += [("reference", _reference_of(plan, overrides)) for overrides in plan.combinations]
+    for label, overrides in checks:
         try:
             base.with_overrides(overrides)
         except scenefile.SceneFileError as error:
-            label = "reference" if overrides is plan.reference else "vary"
             raise SweepFileError(f"{plan.source}: {label}: {error}") from error
 
 
@@ -245,13 +251,16 @@ def load(path_or_mapping) -> SweepPlan:
     if "distance" in spec.collect and not spec.reference:
         raise SweepFileError(f"{source}: reference: collecting distance needs a reference run: give the overrides "
                              "that make it (for example clay.resolution: 128), or leave distance out of collect")
-    table = base / spec.output.table
+    # Inputs (the scene file) are found beside the sweep file; outputs go under the current folder,
+    # as `vdbclay run` writes a scene's.
+    table = pathlib.Path(spec.output.table)
     if table.suffix == ".parquet":
         _require("pyarrow", "a .parquet table needs pyarrow: pip install pyarrow (or write a .csv)")
-    plan = SweepPlan(scene=_scene_mapping(spec.scene, base, source), keys=keys, combinations=combinations,
+    scene, scene_base, scene_source = _scene_mapping(spec.scene, base)
+    plan = SweepPlan(scene=scene, base_dir=scene_base, scene_source=scene_source, keys=keys, combinations=combinations,
                      reference=dict(spec.reference) if "distance" in spec.collect else None, collect=spec.collect,
-                     table=table, plots=base / spec.output.plots if spec.output.plots else None,
-                     cache=base / (spec.cache or str(pathlib.Path(spec.output.table).parent / "cache")), source=source)
+                     table=table, plots=pathlib.Path(spec.output.plots) if spec.output.plots else None,
+                     cache=pathlib.Path(spec.cache) if spec.cache else table.parent / "cache", source=source)
     _validated_specs(plan)
     return plan
 
@@ -314,29 +323,39 @@ def _step_figures(steps: list, collect) -> dict:
     out = dict(steps=len(steps), contact_steps=sum(1 for s in steps if s.get("contact")))
     if not timed:
         return out
-    seconds = statistics.median(s["wall_s"] for s in timed)
+    ms = statistics.median(s["wall_ms"] for s in timed)
     if "steps_per_s" in collect:
-        out.update(steps_per_s=1.0 / seconds if seconds > 0 else math.inf, step_ms=1e3 * seconds)
+        out.update(steps_per_s=1e3 / ms if ms > 0 else math.inf, step_ms=ms)
     if "ms_per_layer" in collect:
         for layer in timed[0].get("layer_ms", {}):
             out[f"ms_{layer}"] = statistics.median(s["layer_ms"].get(layer, math.nan) for s in timed)
     return out
 
 
-def run_case(scene: dict, overrides: dict, collect: list, keep_clay: bool = False) -> dict:
+def _scene_spec(scene: dict, base_dir: str, overrides: Mapping, source: str = "<sweep's scene>"):
+    """The scene file's spec with the overrides, its input files (meshes, a .vdb) relative to the
+    folder of the sweep's scene file (which workers read at the same path)."""
+    from . import scenefile
+    # scenefile.load(mapping) would take the current folder for the inputs: the mapping of a file
+    # is validated as load(path) validates it, with the file's folder.
+    spec = scenefile._validate(copy.deepcopy(scene), source=source, marks={}, base_dir=pathlib.Path(base_dir))
+    return spec.with_overrides(dict(overrides)) if overrides else spec
+
+
+def run_case(scene: dict, base_dir: str, overrides: dict, collect: list, keep_clay: bool = False) -> dict:
     """A task: the scene with the overrides, run (no outputs written) on the worker; its figures,
     the densities' hash, and with keep_clay the final clay (a Clay: it pickles as .vdb bytes)."""
     from . import scenefile
-    spec = scenefile.load(scene).with_overrides(overrides)
-    initial = scenefile.build_clay(spec)
-    mass0, volume0 = initial.mass(), _mesh_volume(initial) if "volume_change" in collect else math.nan
-    del initial
+    spec = _scene_spec(scene, base_dir, overrides)
+    volume0 = math.nan
+    if "volume_change" in collect:  # the clay as built, before any action
+        volume0 = _mesh_volume(scenefile.run(spec.with_overrides({"actions": []}), write_outputs=False).clay)
     result = scenefile.run(spec, progress=False, write_outputs=False)
-    clay = result.clay
-    figures = dict(_step_figures(result.steps, collect), density_sha256=density_hash(clay), mass=clay.mass())
+    clay, summary = result.clay, result.summary()
+    figures = dict(_step_figures(result.steps, collect), density_sha256=density_hash(clay), mass=summary["mass"],
+                   run_s=summary["seconds"])
     if "mass_drift" in collect:
-        masses = [s["mass_after"] for s in result.steps if "mass_after" in s] + [clay.mass()]
-        figures["mass_drift"] = max(abs(m - mass0) for m in masses) / mass0 if mass0 > 0 else math.nan
+        figures["mass_drift"] = summary["worst_mass_drift"]
     if "max_density" in collect:
         figures["max_density"] = max_density(clay)
     if "volume_change" in collect:
@@ -369,26 +388,40 @@ def _label(overrides: Mapping) -> str:
     return ", ".join(f"{k}={v}" for k, v in overrides.items())
 
 
+def _reference_of(plan: SweepPlan, overrides: Mapping) -> dict:
+    """A combination's reference: its overrides with the reference's on top, so that runs which
+    differ only in keys the reference sets (the resolution, a threshold) share one reference,
+    and the others (a fluidity) each get theirs."""
+    return {**overrides, **plan.reference}
+
+
 def plan_tasks(plan: SweepPlan) -> tuple[list, dict]:
-    """(the tasks, case -> its run's key and its distance's key): a run per combination, the
-    reference run, and a distance task per run that depends on both."""
+    """(the tasks, case -> (its run's key, its distance's key, its reference's key)): a run per
+    combination, a reference run per distinct reference, a distance task per run after both."""
     keep = plan.reference is not None
-    tasks, keys = [], {}
-    if keep:
-        tasks.append(taskgraph.Task(key=f"reference ({_label(plan.reference)})", function="vdbclay.sweep:run_case",
-                                    params=dict(scene=plan.scene, overrides=plan.reference, collect=plan.collect,
-                                                keep_clay=True)))
-        keys["reference"] = (tasks[0].key, None)
+    tasks, keys, references = [], {}, {}
     for case, overrides in enumerate(plan.combinations):
+        reference = None
+        if keep:
+            ref_overrides = _reference_of(plan, overrides)
+            reference = f"reference ({_label(ref_overrides)})"
+            if reference not in references:
+                references[reference] = ref_overrides
+                tasks.append(taskgraph.Task(key=reference, function="vdbclay.sweep:run_case",
+                                            params=dict(scene=plan.scene, base_dir=str(plan.base_dir),
+                                                        overrides=ref_overrides, collect=plan.collect,
+                                                        keep_clay=True)))
         run = taskgraph.Task(key=f"run {case} ({_label(overrides)})", function="vdbclay.sweep:run_case",
-                             params=dict(scene=plan.scene, overrides=overrides, collect=plan.collect, keep_clay=keep))
+                             params=dict(scene=plan.scene, base_dir=str(plan.base_dir), overrides=overrides,
+                                         collect=plan.collect, keep_clay=keep))
         tasks.append(run)
         distance = None
         if keep:
             distance = f"distance {case}"
             tasks.append(taskgraph.Task(key=distance, function="vdbclay.sweep:distance_case",
-                                        depends=dict(run=run.key, reference=keys["reference"][0])))
-        keys[case] = (run.key, distance)
+                                        depends=dict(run=run.key, reference=reference)))
+        keys[case] = (run.key, distance, reference)
+    keys["references"] = references
     return tasks, keys
 
 
@@ -418,12 +451,17 @@ def _row(case, overrides: Mapping, outcome: dict | None, distance: dict | None) 
 
 
 def rows_of(plan: SweepPlan, keys: dict, graph) -> list:
-    rows = []
-    if "reference" in keys:
-        rows.append(_row("reference", plan.reference, graph.outcomes.get(keys["reference"][0]), None))
+    """The references' rows (case "reference i"), then a row per combination naming its reference."""
+    rows, case_of = [], {}
+    for i, (key, overrides) in enumerate(keys["references"].items()):
+        case_of[key] = f"reference {i}"
+        rows.append(_row(case_of[key], overrides, graph.outcomes.get(key), None))
     for case, overrides in enumerate(plan.combinations):
-        run, distance = keys[case]
-        rows.append(_row(case, overrides, graph.outcomes.get(run), graph.outcomes.get(distance) if distance else None))
+        run, distance, reference = keys[case]
+        row = _row(case, overrides, graph.outcomes.get(run), graph.outcomes.get(distance) if distance else None)
+        if reference:
+            row["reference"] = case_of[reference]
+        rows.append(row)
     return rows
 
 
@@ -470,7 +508,7 @@ def pareto_front(points: list) -> list:
 def write_plots(rows: list, folder: pathlib.Path, keys: list) -> list:
     """speed_vs_error.png (every run) and pareto.png (the front, labelled); the paths written."""
     axis = _error_axis(rows)
-    runs = [r for r in rows if r["case"] != "reference" and r.get("status") in ("computed", "cached")]
+    runs = [r for r in rows if not str(r["case"]).startswith("reference") and r.get("status") in ("computed", "cached")]
     if axis is None or not runs or not any("steps_per_s" in r for r in runs):
         return []
     plt = _pyplot()
@@ -518,18 +556,19 @@ class SweepResult:
 
 
 def run_sweep(sweep, *, scheduler=None, workers: int | None = None, progress: bool = True, cache: bool = True,
-              log: Callable[[str], None] | None = print) -> SweepResult:
+              log: Callable[[str], None] | None = print, on_outcome=None) -> SweepResult:
     """Runs a sweep file (a path or a mapping): validated first (SweepFileError before any task),
     then every combination as a Dask task on the embedded LocalCluster (one worker process per
     core, or `workers`), on the cluster at `scheduler` (or DASK_SCHEDULER_ADDRESS), or "serial";
-    writes the table and the plots. Ctrl-C stops it and writes what finished."""
+    writes the table and the plots. Ctrl-C stops it and writes what finished. cache=False
+    neither reads nor writes the cache; on_outcome(task, outcome) is called as each task ends."""
     plan = load(sweep)
     tasks, keys = plan_tasks(plan)
     log = log or (lambda text: None)
     log(f"{plan.source}: {len(plan.combinations)} combinations of {', '.join(plan.keys)}"
-        + (", and a reference run" if plan.reference is not None else ""))
+        + (f", against {len(keys['references'])} reference runs" if plan.reference is not None else ""))
     graph = taskgraph.run_graph(tasks, scheduler=scheduler, workers=workers, cache_dir=plan.cache if cache else None,
-                                progress=progress, log=log, description="sweep")
+                                progress=progress, log=log, on_outcome=on_outcome, description="sweep")
     rows = rows_of(plan, keys, graph)
     write_table(rows, plan.table)
     plots = write_plots(rows, plan.plots, plan.keys) if plan.plots else []
@@ -541,7 +580,13 @@ def run_sweep(sweep, *, scheduler=None, workers: int | None = None, progress: bo
 
 
 def main(args) -> int:
-    """`vdbclay sweep`: the command line's subcommand (args: sweep, scheduler, workers, quiet)."""
+    """`vdbclay sweep` (see vdbclay.cli): runs the sweep file; 0 when it ran to the end (failed
+    runs are in the table), 1 when Ctrl-C stopped it (what finished is written)."""
+    import logging
+    log = logging.getLogger("vdbclay.sweep")
     result = run_sweep(args.sweep, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
-                       log=None if args.quiet else print)
-    return 130 if result.graph.interrupted else 0
+                       cache=not args.no_cache, log=log.info)
+    if result.graph.interrupted:
+        log.warning("stopped: the table holds the runs that finished; a rerun computes the others")
+        return 1
+    return 0

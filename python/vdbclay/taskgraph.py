@@ -137,8 +137,10 @@ def _child_environment() -> dict:
 
 def _run_isolated(function: str, params: Mapping, inputs: Mapping) -> dict:
     payload = pickle.dumps((function, dict(params), dict(inputs), os.getpid()), protocol=pickle.HIGHEST_PROTOCOL)
+    # A session of its own: Ctrl-C at the terminal stops the sweep's driver, which keeps what
+    # finished; the runs end with their worker (see _watch_parent), not halfway on the signal.
     proc = subprocess.run([sys.executable, "-m", "vdbclay.taskgraph"], input=payload, capture_output=True,
-                          env=_child_environment())
+                          env=_child_environment(), start_new_session=True)
     if proc.returncode == 0 and proc.stdout:
         return pickle.loads(proc.stdout)
     lines = proc.stderr.decode(errors="replace").strip().splitlines()
