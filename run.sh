@@ -20,18 +20,25 @@ PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "py
   "trimesh>=4"        # Mesh.to_trimesh / from_trimesh (an optional extra of the package)
   "usd-core"          # USD export (an optional extra of the package)
   "pybind11-stubgen>=2.5"  # the type stubs vdbclay/_core.pyi, generated at build time
+  "pydantic>=2,<3" "pyyaml>=6" "tqdm>=4.60"  # scene files and the command line (package dependencies)
+  "viser>=1.0"        # the live viewer (vdbclay view; an optional extra of the package)
+  "playwright>=1.40"  # the viewer's browser test, on Debian's chromium (no browser download of its own)
   "dask[distributed]>=2024.1"  # vdbclay sweep and the benchmark suite run their jobs as Dask tasks
-  "bokeh>=3.1"        # the Dask dashboard of a sweep (its address is printed)
-  "pyyaml>=6"         # sweep files
-  "pydantic>=2"       # the sweep file's schema
-  "tqdm>=4")          # progress bars of sweeps
+  "bokeh>=3.1")       # the Dask dashboard of a sweep (its address is printed)
 # Only for the test command: a real Blender imports the exports (Debian 12's blender, 3.4.1:
 # about 35 s and 570 MB); VDBCLAY_NO_BLENDER=1 leaves it out, and its test then skips.
-TEST_APT_PACKAGES=(blender)
+# chromium: the live viewer's test drives the page in it, headless.
+TEST_APT_PACKAGES=(blender
+  chromium)
 
 install_system_packages() {
   local missing=() wanted=("${APT_PACKAGES[@]}")
-  if [ "${1:-}" = test ] && [ "${VDBCLAY_NO_BLENDER:-0}" != 1 ]; then wanted+=("${TEST_APT_PACKAGES[@]}"); fi
+  if [ "${1:-}" = test ]; then
+    for p in "${TEST_APT_PACKAGES[@]}"; do
+      [ "$p" = blender ] && [ "${VDBCLAY_NO_BLENDER:-0}" = 1 ] && continue
+      wanted+=("$p")
+    done
+  fi
   for p in "${wanted[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
   done
@@ -88,9 +95,15 @@ case "$1" in
   main)
     install_all
     mkdir -p out
+    # The paper's results as scene files, through the command line (examples/paper_*.py make the same
+    # scenes through the Python API, with the heightfield view's figures: PYTHONPATH=. python examples/paper_bend.py).
+    for scene in examples/scenes/*.yaml; do
+      echo "== vdbclay run $scene"
+      .venv/bin/vdbclay run "$scene" --out out
+    done
     for example in examples/*.py; do
+      case "$example" in examples/paper_*.py) continue ;; esac  # run above, as scene files
       echo "== $example"
-      # The paper's examples use the helpers of the benchmarks package, imported from here.
       PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}" .venv/bin/python "$example" --out out
     done
     echo "== wrote: $(ls out | tr '\n' ' ')" ;;
