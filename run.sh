@@ -101,6 +101,8 @@ case "$1" in
       echo "== vdbclay run $scene"
       .venv/bin/vdbclay run "$scene" --out out
     done
+    echo "== vdbclay sweep examples/sweeps/press.yaml"
+    .venv/bin/vdbclay sweep examples/sweeps/press.yaml
     for example in examples/*.py; do
       case "$example" in examples/paper_*.py) continue ;; esac  # run above, as scene files
       echo "== $example"

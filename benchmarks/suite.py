@@ -152,6 +152,8 @@ class _Planner:
     def add(self, section: str | None, key: str, function: str, params: dict, depends=None, accepts_failed=False):
         identity = json.dumps([function, params, depends or {}], sort_keys=True)
         if identity not in self._keys:
+            taken = set(self._keys.values())
+            key = next(k for k in [key] + [f"{key} #{i}" for i in range(2, len(taken) + 3)] if k not in taken)
             self._keys[identity] = key
             self.tasks.append(Task(key=key, function=function, params=params, depends=depends or {},
                                    accepts_failed=accepts_failed))
@@ -164,7 +166,8 @@ class _Planner:
         what = job["kind"] + "".join(f" {k}={job[k]}" for k in ("n", "threshold", "cap", "steps") if k in job)
         if "spec" in job:
             spec = job["spec"]
-            what += f" {spec['name']}({spec['n']})" + "".join(
+            size = "x".join(map(str, spec["size"])) if spec.get("size") else spec["n"]
+            what += f" {spec['name']}({size})" + "".join(
                 f" {k}={job[k]}" for k in ("max_contact_steps", "disable") if job.get(k))
             what += f" reach={spec['reach']:g}" if spec.get("reach") else ""
         return self.add(section, what, "benchmarks.worker:run", dict(job=job))
