@@ -140,7 +140,7 @@ def _line_of(text: str, location: tuple) -> int | None:
 def _describe_errors(error, text: str | None, source: str) -> str:
     """A pydantic ValidationError as lines 'source:line: key: what is wrong (what is allowed)'."""
     lines = []
-    for item in error.errors():
+    for item in _without_other_branches(error.errors()):
         # A union's branches add their type names to the location: they are no keys of the file.
         location = tuple(p for p in item["loc"] if not (isinstance(p, str) and ("[" in p or p in
                                                                                 ("list", "Range", "str", "dict"))))
@@ -154,6 +154,26 @@ def _describe_errors(error, text: str | None, source: str) -> str:
             message += f", got {item.get('input')!r}"
         lines.append(f"{where}: {key}: {message}")
     return "\n".join(dict.fromkeys(lines))
+
+
+def _without_other_branches(errors: list) -> list:
+    """A value of vary is a list or a range: the error of the branch the value was not meant for
+    (a list's for a mapping, a range's for a list) is noise; a value that is neither gets one."""
+    out, seen = [], set()
+    for item in errors:
+        location, value = tuple(item["loc"][:2]), item.get("input")
+        if location[:1] == ("vary",) and len(item["loc"]) > 2:
+            ranged = "Range" in str(item["loc"][2])  # the branch's tag names the model
+            if isinstance(value, dict) and not ranged or isinstance(value, list) and ranged:
+                continue
+            if not isinstance(value, (dict, list)):
+                if location in seen:
+                    continue
+                seen.add(location)
+                item = dict(item, loc=location, type="value_error",
+                            msg=f"a list of values or a range {{from, to, step or count}}, got {value!r}")
+        out.append(item)
+    return out
 
 
 def _allowed_keys(location: tuple) -> str:
@@ -185,6 +205,7 @@ class SweepPlan:
     plots: pathlib.Path | None
     cache: pathlib.Path | None
     source: str
+    text: str | None = None   # the sweep file's text (for the lines of messages), None for a mapping
 
 
 def _read_yaml(path_or_mapping, what: str):
@@ -234,7 +255,20 @@ def _validated_specs(plan: SweepPlan) -> None:
         try:
             base.with_overrides(overrides)
         except scenefile.SceneFileError as error:
-            raise SweepFileError(f"{plan.source}: {label}: {error}") from error
+            raise SweepFileError(_override_error(plan, label, overrides, error)) from error
+
+
+def _override_error(plan: SweepPlan, label: str, overrides: Mapping, error) -> str:
+    """'sweep.yaml:LINE: vary.KEY = VALUE: what the scene file's schema says', for an override
+    the scene refuses (its line: the key's under vary, or under reference)."""
+    where = error.source if error.line is None else f"{error.source}:{error.line}"
+    said = str(error)[len(where) + 2:] if str(error).startswith(where + ": ") else str(error)
+    if said.startswith(error.key + ": "):
+        said = said[len(error.key) + 2:]
+    section = label if error.key in (plan.reference or {}) and label == "reference" else "vary"
+    line = _line_of(plan.text, (section, error.key)) if plan.text and error.key else None
+    value = f" = {overrides[error.key]!r}" if error.key in overrides else ""
+    return f"{plan.source}{f':{line}' if line else ''}: {section}.{error.key or '?'}{value}: {said}"
 
 
 def load(path_or_mapping) -> SweepPlan:
@@ -260,7 +294,8 @@ def load(path_or_mapping) -> SweepPlan:
     plan = SweepPlan(scene=scene, base_dir=scene_base, scene_source=scene_source, keys=keys, combinations=combinations,
                      reference=dict(spec.reference) if "distance" in spec.collect else None, collect=spec.collect,
                      table=table, plots=pathlib.Path(spec.output.plots) if spec.output.plots else None,
-                     cache=pathlib.Path(spec.cache) if spec.cache else table.parent / "cache", source=source)
+                     cache=pathlib.Path(spec.cache) if spec.cache else table.parent / "cache", source=source,
+                     text=text)
     _validated_specs(plan)
     return plan
 

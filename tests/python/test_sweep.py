@@ -106,15 +106,18 @@ def test_a_cached_rerun_computes_nothing_and_a_changed_value_only_its_tasks(dask
 
 
 def test_a_failing_run_is_reported_in_the_table_and_the_sweep_goes_on(dask_client, tmp_path):
-    # A tool that starts inside the clay at resolution 6 only: that run raises, the others run.
-    actions = [{"move": {"tool": "finger", "to": [0, 0, 0.8], "steps": 6}}, {"undo": 1}]
-    data = sweep_file(tmp_path, vary={"clay.resolution": [6, 8]}, collect=["steps_per_s", "mass_drift"],
-                      reference={})
-    data["scene"]["actions"] = actions
+    # A sphere added after the press: of radius 1e9 it lies beyond the grid's index range, and
+    # that run raises in the engine (the file is valid); the other runs to the end.
+    data = sweep_file(tmp_path, vary={"actions.1.add_sphere.radius": [1e9, 0.1]},
+                      collect=["steps_per_s", "mass_drift"], reference={})
+    data["scene"]["actions"].append({"add_sphere": {"center": [0, 0, 0.5], "radius": 0.1}})
     result = sweep.run_sweep(data, scheduler=dask_client, progress=False, log=None)
-    assert [r["status"] for r in result.rows] == ["failed", "failed"]
-    assert all("undo" in r["error"] for r in result.rows)  # scene.undoable is false: nothing to undo
-    assert result.table.exists()
+    assert [r["status"] for r in result.rows] == ["failed", "computed"]
+    assert result.rows[0]["error"].startswith("ValueError: the shape's lower corner")
+    assert "beyond the grid's index range" in result.rows[0]["error"]
+    assert result.rows[1]["error"] == "" and result.rows[1]["mass_drift"] < 1e-4
+    with open(result.table) as f:
+        assert [row["status"] for row in csv.DictReader(f)] == ["failed", "computed"]
 
 
 def test_ctrl_c_keeps_what_finished(dask_client, tmp_path):
@@ -133,7 +136,8 @@ def test_ctrl_c_keeps_what_finished(dask_client, tmp_path):
 
 BAD = [
     (dict(varry={"scene.fluidity": [0.1]}), "varry: unknown key (allowed here: scene, vary, collect"),
-    (dict(vary={"scene.fluidity": "fast"}), "vary.scene.fluidity: Input should be a valid list"),
+    (dict(vary={"scene.fluidity": "fast"}),
+     "vary.scene.fluidity: a list of values or a range {from, to, step or count}, got 'fast'"),
     (dict(vary={"clay.resolution": {"from": 8, "to": 4, "step": 2}}), "an empty range: to (4) is below from (8)"),
     (dict(vary={"clay.resolution": []}), "clay.resolution: an empty list of values"),
     (dict(vary={"clay.resolution": {"from": 4, "to": 8}}), "one of step (> 0) or count (>= 1)"),
@@ -141,8 +145,11 @@ BAD = [
     (dict(collect=["speed"]), "collect.0: Input should be 'steps_per_s', 'ms_per_layer'"),
     (dict(output={"table": "x.xlsx"}), "output.table: the table must be a .csv or .parquet file, got 'x.xlsx'"),
     (dict(output={"table": "x.csv", "plot": "p"}), "output.plot: unknown key (allowed here: table, plots)"),
-    (dict(vary={"clay.resolutoin": [6]}), "vary: "),
-    (dict(vary={"scene.fluidity": [0.1, 7.0]}), "vary: "),
+    (dict(vary={"clay.resolutoin": [6]}), "vary.clay.resolutoin = 6: unknown key 'clay.resolutoin': clay has no "
+                                          "'resolutoin'; allowed there: voxel_size, resolution"),
+    (dict(vary={"scene.fluidity": [0.1, 7.0]}), "vary.scene.fluidity = 7.0: layer \"large_scale_displacement\": "
+                                                "parameter fluidity cannot be 7 (allowed: [0, 1])"),
+    (dict(reference={"clay.resolution": -3}), "reference.clay.resolution = -3: "),
     (dict(reference={}), "collecting distance needs a reference run"),
 ]
 
@@ -165,7 +172,7 @@ def test_a_bad_key_in_a_sweep_file_is_named_with_its_line(tmp_path):
     (tmp_path / "scene.yaml").write_text("version: 1\n")
     with pytest.raises(SweepFileError, match=r"sweep.yaml:6: output.colour: unknown key \(allowed here: table, plots"):
         sweep.load(path)
-    path.write_text("scene: scene.yaml\nvary:\n  clay.resolutoin: [6]\noutput:\n  table: t.csv\n")
+    path.write_text("scene: scene.yaml\nvary:\n  clay.resolutoin: [6]\ncollect: [mass_drift]\noutput:\n  table: t.csv\n")
     with pytest.raises(SweepFileError, match="clay.resolutoin"):
         sweep.load(path)
 
