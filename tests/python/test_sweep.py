@@ -204,3 +204,19 @@ def test_the_densities_hash_in_slabs_is_the_hash_of_the_whole_box():
 def test_the_pareto_front_keeps_the_points_nothing_beats():
     points = [(0.5, 10.0, "a"), (0.2, 5.0, "b"), (0.3, 12.0, "c"), (0.1, 1.0, "d"), (0.4, 2.0, "e")]
     assert [p[2] for p in sweep.pareto_front(points)] == ["d", "b", "c"]
+
+
+def test_the_distance_between_two_surfaces_is_the_shift_between_them():
+    import vdbclay
+    a, b = vdbclay.Clay(voxel_size=0.1), vdbclay.Clay(voxel_size=0.1)
+    a.add_sphere((0.0, 0.0, 0.0), 2.0)
+    b.add_sphere((0.5, 0.0, 0.0), 2.0)
+    ma, mb = a.mesh(), b.mesh()
+    assert ma.distance_to(ma, samples=2000) == pytest.approx((0.0, 0.0), abs=1e-9)
+    mean, worst = ma.distance_to(mb, samples=20000)
+    assert worst == pytest.approx(0.5, abs=0.05)  # the points ahead of the shift
+    assert 0.1 < mean < worst
+    assert ma.distance_to(mb, samples=20000) == (mean, worst)  # seeded: the same figures
+    empty = vdbclay.Clay(voxel_size=0.1).mesh()
+    with pytest.raises(ValueError, match="non-degenerate triangle"):
+        ma.distance_to(empty)
