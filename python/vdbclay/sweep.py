@@ -548,7 +548,8 @@ def write_plots(rows: list, folder: pathlib.Path, keys: list) -> list:
         return []
     plt = _pyplot()
     column, label = axis
-    points = [(abs(r[column]), r["steps_per_s"], _label({k: r[k] for k in keys}))
+    # Labels by the keys' last parts ("resolution=12"): the dotted paths would not fit a plot.
+    points = [(abs(r[column]), r["steps_per_s"], "\n".join(f"{k.rsplit('.', 1)[-1]}={r[k]}" for k in keys))
               for r in runs if math.isfinite(r.get(column, math.nan)) and math.isfinite(r.get("steps_per_s", math.nan))]
     folder.mkdir(parents=True, exist_ok=True)
     written = []
@@ -559,7 +560,11 @@ def write_plots(rows: list, folder: pathlib.Path, keys: list) -> list:
         if labelled:
             ax.plot([p[0] for p in front], [p[1] for p in front], "o-", color="C3", label="Pareto front")
             for error, speed, text in front:
-                ax.annotate(text, (error, speed), fontsize=6, xytext=(3, 3), textcoords="offset points")
+                ax.annotate(text, (error, speed), fontsize=5.5, xytext=(4, -2), textcoords="offset points",
+                            va="top")
+        if labelled:  # room on the right for the labels of the front's points
+            lo, hi = ax.get_xlim()
+            ax.set_xlim(lo, hi + 0.3 * (hi - lo))
         ax.set_xlabel(label)
         ax.set_ylabel("steps per second (median over the steps in contact)")
         ax.grid(alpha=0.3)
