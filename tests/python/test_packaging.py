@@ -18,6 +18,6 @@ def test_the_metadata_names_the_license_and_the_extras():
     meta = metadata.metadata("vdbclay")
     assert meta["License-Expression"] == "GPL-3.0-or-later"
     assert any(f.name == "LICENSE" for f in metadata.files("vdbclay"))
-    assert {"usd", "trimesh", "test"} <= set(meta.get_all("Provides-Extra"))
+    assert {"usd", "trimesh", "test", "sweep", "bench"} <= set(meta.get_all("Provides-Extra"))
     assert "Typing :: Typed" in meta.get_all("Classifier")
     assert meta["Author"]
