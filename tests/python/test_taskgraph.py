@@ -125,3 +125,20 @@ def test_tasks_that_ran_together_on_a_host_say_so():
                 "e": dict(host="h", started=11.0, finished=13.0)}
     taskgraph.annotate_shared_hosts(outcomes)
     assert [outcomes[k]["others_on_host"] for k in "abcde"] == [2, 2, 2, 0, 1]
+
+
+def test_the_scheduler_address_comes_from_the_environment(dask_client, monkeypatch):
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", dask_client.scheduler.address)
+    run = run_graph(squares(2))
+    assert run.cluster.startswith(f"Dask scheduler {dask_client.scheduler.address}: 2 worker processes")
+    assert {o["worker"] for o in run.outcomes.values()} <= set(dask_client.scheduler_info()["workers"])
+
+
+def test_the_embedded_cluster_has_a_worker_process_per_core(monkeypatch):
+    monkeypatch.delenv("DASK_SCHEDULER_ADDRESS", raising=False)
+    lines = []
+    run = run_graph(squares(2, isolate=False), log=lines.append)
+    cores = os.cpu_count()
+    assert run.cluster.endswith(f": {cores} worker processes on 1 host") and lines[0] == run.cluster
+    assert lines[1].startswith("dashboard: http://") or lines[1].startswith("no dashboard")
+    assert all(o["worker"].startswith("tcp://127.0.0.1") for o in run.outcomes.values())
