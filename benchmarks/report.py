@@ -365,7 +365,8 @@ def _how_it_ran(results) -> str:
         return ""
     jobs = [r for group in ("runs", "sweeps", "reaches", "dense", "locality", "memory") for r in results.get(group, [])]
     shared = sum(1 for r in _ok(jobs) if r.get("others_on_host"))
-    text = f", as tasks on {results['cluster']}"
+    serial = results["cluster"].startswith("serial")
+    text = ", one after the other (--serial)" if serial else f", as tasks on the {results['cluster']}"
     if results.get("cached"):
         text += f" ({results['cached']} tasks read from the cache of an earlier run)"
     if shared:

@@ -110,6 +110,8 @@ def finest_reference(references: list, n: int) -> dict | None:
 def distance_to_reference(run: dict, **references) -> dict | None:
     """A task: the run's final surface against the finest of its references finer than itself
     (those that failed come as None), or None when there is none."""
+    if run is None:
+        raise ValueError("the run failed: it has no final shape to compare")
     ref = finest_reference(list(references.values()), run["n"])
     if ref is None:
         return None

@@ -314,7 +314,7 @@ def run_graph(tasks, *, scheduler=None, workers: int | None = None, cache_dir=No
 
 
 def _run_serial(pending, run: GraphRun, cache: Cache, digests, bar, on_outcome) -> None:
-    run.cluster = "serial (one task after the other, in this process's children)"
+    run.cluster = "serial: one task after the other, each in a child process of this one"
     try:
         for task in pending:
             inputs = {name: run.outcomes.get(key) or _lost(key) for name, key in task.depends.items()}
