@@ -32,7 +32,6 @@ import math
 import os
 import pathlib
 import statistics
-import tempfile
 from typing import Any, Callable, Literal, Mapping, Union
 
 import numpy as np
