@@ -479,8 +479,8 @@ def _row(case, overrides: Mapping, outcome: dict | None, distance: dict | None) 
     row["peak_memory_bytes"] = outcome.get("peak_rss_bytes")
     row.update({k: outcome.get(k) for k in _RAN})
     # Timings taken while other runs shared the machine are slower than a run alone would be.
-    row["timing_note"] = (f"shared {row['host']} with up to {row['others_on_host']} other runs"
-                          if row.get("others_on_host") else "")
+    others = row.get("others_on_host") or 0
+    row["timing_note"] = f"shared {row['host']} with up to {others} other run{'s' * (others > 1)}" if others else ""
     return row
 
 
