@@ -376,9 +376,11 @@ def _scene_spec(scene: dict, base_dir: str, overrides: Mapping, source: str = "<
     return spec.with_overrides(dict(overrides)) if overrides else spec
 
 
-def run_case(scene: dict, base_dir: str, overrides: dict, collect: list, keep_clay: bool = False) -> dict:
+def run_case(scene: dict, base_dir: str, overrides: dict, collect: list, keep_clay: bool = False,
+             inputs: dict | None = None) -> dict:
     """A task: the scene with the overrides, run (no outputs written) on the worker; its figures,
-    the densities' hash, and with keep_clay the final clay (a Clay: it pickles as .vdb bytes)."""
+    the densities' hash, and with keep_clay the final clay (a Clay: it pickles as .vdb bytes).
+    `inputs` (the input files' hashes) is not read: it is part of the task's hash."""
     from . import scenefile
     spec = _scene_spec(scene, base_dir, overrides)
     volume0 = math.nan
@@ -418,6 +420,49 @@ def distance_case(run: dict, reference: dict, samples: int = 100_000) -> dict:
 # The sweep as tasks, its table and its plots
 
 
+_INPUT_SUFFIXES = (".obj", ".ply", ".stl", ".glb", ".usda", ".usdc", ".usd", ".vdb")
+
+
+def _sha256(path: pathlib.Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def input_files(scene: Mapping, base_dir: pathlib.Path, overrides: Mapping = ()) -> dict:
+    """name -> sha256 of each input file the scene (or an override's value) names: the meshes
+    and .vdb it starts from or uses as tools, not its outputs. A task's hash includes them, so
+    that a changed input file runs its tasks again."""
+    found = {}
+
+    def add(name):
+        if isinstance(name, str) and name.lower().endswith(_INPUT_SUFFIXES):
+            path = pathlib.Path(os.path.expanduser(name))
+            path = path if path.is_absolute() else base_dir / path
+            if path.is_file():
+                found[name] = _sha256(path)
+
+    def walk(node):
+        if isinstance(node, Mapping):
+            for key, value in node.items():
+                if key in ("outputs", "picture"):
+                    continue  # files the run writes
+                if key in ("path", "vdb"):
+                    add(value)
+                else:
+                    walk(value)
+        elif isinstance(node, list):
+            for item in node:
+                walk(item)
+
+    walk(scene)
+    for value in dict(overrides).values():
+        add(value)
+    return dict(sorted(found.items()))
+
+
 def _label(overrides: Mapping) -> str:
     return ", ".join(f"{k}={v}" for k, v in overrides.items())
 
@@ -444,10 +489,13 @@ def plan_tasks(plan: SweepPlan) -> tuple[list, dict]:
                 tasks.append(taskgraph.Task(key=reference, function="vdbclay.sweep:run_case",
                                             params=dict(scene=plan.scene, base_dir=str(plan.base_dir),
                                                         overrides=ref_overrides, collect=plan.collect,
-                                                        keep_clay=True)))
+                                                        keep_clay=True,
+                                                        inputs=input_files(plan.scene, plan.base_dir,
+                                                                           ref_overrides))))
         run = taskgraph.Task(key=f"run {case} ({_label(overrides)})", function="vdbclay.sweep:run_case",
                              params=dict(scene=plan.scene, base_dir=str(plan.base_dir), overrides=overrides,
-                                         collect=plan.collect, keep_clay=keep))
+                                         collect=plan.collect, keep_clay=keep,
+                                         inputs=input_files(plan.scene, plan.base_dir, overrides)))
         tasks.append(run)
         distance = None
         if keep:

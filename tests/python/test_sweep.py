@@ -166,6 +166,16 @@ def test_a_bad_sweep_file_fails_before_any_task_runs(changes, message, tmp_path,
     assert not (tmp_path / "press.csv").exists() and not (tmp_path / "cache").exists()
 
 
+def test_a_parquet_table_without_pyarrow_is_refused_before_any_task_runs(tmp_path):
+    try:
+        import pyarrow  # noqa: F401
+        pytest.skip("pyarrow is installed here: a .parquet table is written")
+    except ImportError:
+        pass
+    with pytest.raises(SweepFileError, match="a .parquet table needs pyarrow: pip install pyarrow"):
+        sweep.load(sweep_file(tmp_path, output={"table": str(tmp_path / "t.parquet")}))
+
+
 def test_a_bad_key_in_a_sweep_file_is_named_with_its_line(tmp_path):
     path = tmp_path / "sweep.yaml"
     path.write_text("scene: scene.yaml\nvary:\n  clay.resolution: [6]\noutput:\n  table: t.csv\n  colour: red\n")
@@ -186,6 +196,8 @@ def test_the_command_line_runs_a_sweep_on_a_given_scheduler(dask_client, tmp_pat
     with open(tmp_path / "press.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 1 and rows[0]["status"] == "computed" and float(rows[0]["mass_drift"]) < 1e-4
+    assert cli.main(["sweep", str(path), "--workers", "0", "--quiet"]) == 2
+    assert "--workers must be at least 1, got 0" in capsys.readouterr().err
     path.write_text("scene: {}\nvary: {}\noutput: {table: t.csv}\n")
     assert cli.main(["sweep", str(path), "--quiet"]) == 2
     assert "vary needs at least one key" in capsys.readouterr().err
@@ -220,3 +232,24 @@ def test_the_distance_between_two_surfaces_is_the_shift_between_them():
     empty = vdbclay.Clay(voxel_size=0.1).mesh()
     with pytest.raises(ValueError, match="non-degenerate triangle"):
         ma.distance_to(empty)
+
+
+def test_a_changed_input_file_runs_its_tasks_again(tmp_path):
+    import yaml
+    from conftest import cube_mesh
+
+    def write_stamp(size):
+        vertices, faces = cube_mesh((-size / 2, -size / 2, -size / 2), size)
+        lines = [f"v {x} {y} {z}" for x, y, z in vertices] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
+        (tmp_path / "stamp.obj").write_text("\n".join(lines) + "\n")
+
+    data = sweep_file(tmp_path, vary={"clay.resolution": [6]}, reference={}, collect=["mass_drift"])
+    data["scene"]["scene"]["tools"].append({"name": "stamp", "mesh": {"path": "stamp.obj"}, "position": [0, 0, 3]})
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump(data))
+    write_stamp(0.5)
+    assert len(sweep.run_sweep(path, scheduler="serial", progress=False, log=None).graph.computed) == 1
+    assert sweep.run_sweep(path, scheduler="serial", progress=False, log=None).graph.computed == []
+    write_stamp(0.6)  # the same scene file, another mesh in the file it names
+    assert len(sweep.run_sweep(path, scheduler="serial", progress=False, log=None).graph.computed) == 1
+    assert list(sweep.input_files(data["scene"], tmp_path)) == ["stamp.obj"]
