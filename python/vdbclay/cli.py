@@ -6,6 +6,7 @@
     vdbclay mesh in.vdb out.glb                    the iso-surface of a .vdb as a mesh file
     vdbclay render in.vdb out.png                  a shaded picture of a .vdb
     vdbclay info in.vdb                            what a .vdb holds
+    vdbclay sweep sweep.yaml [--scheduler ADDRESS] [--workers N]   a scene's parameter sweep on Dask
 
 Exit codes: 0 done; 2 bad usage or a bad input file (the message on stderr); 1 a failure while running.
 
@@ -177,6 +178,21 @@ def info_command(args) -> int:
         for key, value in info.items():
             print(f"{key}: {value}")
     return EXIT_OK
+
+
+@command("sweep", "runs a scene over every combination of a sweep file's values as Dask tasks; writes a table "
+         "and plots (speed against error, the Pareto front)",
+         Arg("sweep", help="a sweep file (.yaml): scene, vary, collect, reference, output, cache"),
+         Arg("--scheduler", metavar="ADDRESS", default=None,
+             help="an existing Dask scheduler (default: DASK_SCHEDULER_ADDRESS, else an embedded LocalCluster)"),
+         Arg("--workers", type=int, default=None, help="the embedded LocalCluster's worker processes (default: "
+             "one per core)"),
+         Arg("--no-cache", action="store_true", help="neither read nor write the cache of finished runs"))
+def sweep_command(args) -> int:
+    from .sweep import main
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    return main(args)
 
 
 def parser() -> argparse.ArgumentParser:
