@@ -17,20 +17,27 @@ install(TARGETS _core LIBRARY DESTINATION vdbclay COMPONENT python)
 
 # Type stubs vdbclay/_core.pyi (shipped with py.typed), generated from the built module by
 # pybind11-stubgen, a build requirement: the package and the module are staged in the build
-# tree and imported from there.
+# tree and imported from there. The package reads them at import for its signatures (_signatures.py).
 execute_process(COMMAND ${Python_EXECUTABLE} -c "import pybind11_stubgen"
                 RESULT_VARIABLE VDBCLAY_NO_STUBGEN OUTPUT_QUIET ERROR_QUIET)
 if(VDBCLAY_NO_STUBGEN EQUAL 0)
   set(stage ${CMAKE_CURRENT_BINARY_DIR}/stubgen)
-  add_custom_command(TARGET _core POST_BUILD
+  set(stub ${stage}/stubs/vdbclay/_core.pyi)
+  # A command of its own (not a POST_BUILD step of _core), so that a change of stub_types.py alone
+  # regenerates the stub too.
+  add_custom_command(OUTPUT ${stub}
     COMMAND ${CMAKE_COMMAND} -E rm -rf ${stage}
     COMMAND ${CMAKE_COMMAND} -E copy_directory ${CMAKE_CURRENT_SOURCE_DIR}/vdbclay ${stage}/package/vdbclay
     COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:_core> ${stage}/package/vdbclay/
     COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${stage}/package PYTHONDONTWRITEBYTECODE=1
             ${Python_EXECUTABLE} -m pybind11_stubgen vdbclay._core --exit-code -o ${stage}/stubs
+    # The array, point and path parameters the bindings take as py::handle, typed with numpy.typing.
+    COMMAND ${Python_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/stub_types.py ${stub}
+    DEPENDS _core ${CMAKE_CURRENT_SOURCE_DIR}/stub_types.py
     COMMENT "Generating the type stubs vdbclay/_core.pyi"
     VERBATIM)
-  install(FILES ${stage}/stubs/vdbclay/_core.pyi DESTINATION vdbclay COMPONENT python)
+  add_custom_target(_core_stubs ALL DEPENDS ${stub})
+  install(FILES ${stub} DESTINATION vdbclay COMPONENT python)
 else()
   message(WARNING "pybind11-stubgen is not installed: the package gets no type stubs (pip install pybind11-stubgen)")
 endif()
