@@ -14,9 +14,15 @@ Mesh.save writes OBJ, PLY, STL and GLB (and USD through the optional usd-core, s
 each upright in Blender; a world unit is whatever the clay was built in (see Mesh.save's scale).
 """
 
-from . import _core, usd
-from ._core import (Camera, Clay, HeightfieldView, IncrementalMesher, Layer, LayerList, LayerParams, LayerTraits,
-                    Mesh, RenderPolicy, Scene, Tool, builtin_layer_names, memory_budget, set_memory_budget)
+from . import _core, _signatures
+
+# Before the names are taken from _core: its builtins become forwarding functions with signatures.
+_signatures.sign_module(_core)
+
+from . import usd  # noqa: E402
+from ._core import (Camera, Clay, HeightfieldView, IncrementalMesher, Layer, LayerList, LayerParams,  # noqa: E402
+                    LayerTraits, Mesh, RenderPolicy, Scene, Tool, builtin_layer_names, memory_budget,
+                    set_memory_budget)
 from .render import render, turntable
 from .viewer import Viewer, view  # viser itself is imported when a viewer starts (the extra vdbclay[viewer])
 
