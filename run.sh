@@ -22,7 +22,8 @@ PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "py
   "pybind11-stubgen>=2.5"  # the type stubs vdbclay/_core.pyi, generated at build time
   "pydantic>=2,<3" "pyyaml>=6" "tqdm>=4.60"  # scene files and the command line (package dependencies)
   "viser>=1.0"        # the live viewer (vdbclay view; an optional extra of the package)
-  "playwright>=1.40") # the viewer's browser test, on Debian's chromium (no browser download of its own)
+  "playwright>=1.40"  # the viewer's browser test, on Debian's chromium (no browser download of its own)
+  "mypy>=1.10")       # the signatures' test type-checks a script against the stubs
 # Only for the test command: a real Blender imports the exports (Debian 12's blender, 3.4.1:
 # about 35 s and 570 MB); VDBCLAY_NO_BLENDER=1 leaves it out, and its test then skips.
 # chromium: the live viewer's test drives the page in it, headless.
