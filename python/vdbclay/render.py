@@ -10,9 +10,10 @@ from __future__ import annotations
 import os
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _core
-from ._core import Camera
+from ._core import Camera, Clay, Mesh
 
 __all__ = ["Camera", "render", "turntable"]
 
@@ -21,9 +22,10 @@ def _path(path):
     return None if path is None else os.fspath(path)
 
 
-def render(subject, path: str | os.PathLike | None = None, camera: Camera | None = None, *, width: int = 640,
-           height: int = 480, supersample: int = 2, crease: float = 0.5, color=None, background=None,
-           alpha: bool = False, return_depth: bool = False, colour=None):
+def render(subject: Clay | Mesh, path: str | os.PathLike | None = None, camera: Camera | None = None, *,
+           width: int = 640, height: int = 480, supersample: int = 2, crease: float = 0.5,
+           color: npt.ArrayLike | None = None, background: npt.ArrayLike | None = None, alpha: bool = False,
+           return_depth: bool = False, colour: npt.ArrayLike | None = None):
     """A shaded picture of a Clay or a Mesh; written as PNG when `path` is given.
 
     camera: a vdbclay.Camera; None frames the subject from the front right, above (z up).
@@ -32,6 +34,8 @@ def render(subject, path: str | os.PathLike | None = None, camera: Camera | None
     with the coverage as alpha when `alpha`; with return_depth, also a float32 (height, width)
     array of distances along the view axis (inf where no surface).
     """
+    # No return annotation: the image, or (image, depth) with return_depth; a union would make
+    # every caller narrow it.
     if color is not None and colour is not None:
         raise TypeError("render takes color or its alias colour, not both")
     image, depth = _core._render(subject, _path(path), camera, width, height, supersample, crease,
@@ -39,7 +43,7 @@ def render(subject, path: str | os.PathLike | None = None, camera: Camera | None
     return (image, depth) if return_depth else image
 
 
-def turntable(subject, path: str | os.PathLike | None = None, frames: int = 36, camera: Camera | None = None, *,
+def turntable(subject: Clay | Mesh, path: str | os.PathLike | None = None, frames: int = 36, camera: Camera | None = None, *,
               width: int = 320, height: int = 240, supersample: int = 2, delay: int = 8) -> np.ndarray:
     """`frames` pictures of a Clay or a Mesh, the camera turning a full circle about its up axis
     through its target; written as a looping GIF (`delay` centiseconds a frame) when `path` is
