@@ -18,7 +18,8 @@ import sys
 
 ARRAY = "numpy.typing.ArrayLike"
 OPTIONAL_ARRAY = "numpy.typing.ArrayLike | None"
-PATH = "str | os.PathLike[str]"
+PATH = "os.PathLike | str | bytes"  # as pybind11 writes std::filesystem::path (Conversions.h's toPath)
+WHOLE = "typing.SupportsIndex"  # Conversions.h's toIndex and toByteCount: any integer but a bool
 
 WORLD_BOX = "tuple[tuple[float, float, float], tuple[float, float, float]] | None"
 INDEX_BOX = "tuple[tuple[int, int, int], tuple[int, int, int]] | None"
@@ -41,12 +42,13 @@ TYPES = {
     "Clay.save.path": PATH,
     "Clay.load.path": PATH,
     "Clay.bounds.return": WORLD_BOX,
-    "Clay.dense_budget_bytes.arg1": "int",
-    "Clay.undo_budget_bytes.arg1": "int",
+    "Clay.dense_budget_bytes.arg1": WHOLE,
+    "Clay.undo_budget_bytes.arg1": WHOLE,
     "Mesh.from_trimesh.return": "Mesh",
     **{f"Scene.{call}.{pose}": OPTIONAL_ARRAY for call in ("add_tool", "move_tool") for pose in ("position", "rotation")},
-    **{f"Scene.{call}.tool": "int" for call in ("remove_tool", "move_tool", "pose")},
-    "Scene.move_tools.moves": "typing.Iterable[tuple[int, numpy.typing.ArrayLike | None, numpy.typing.ArrayLike | None]]",
+    **{f"Scene.{call}.tool": WHOLE for call in ("remove_tool", "move_tool", "pose")},
+    "Scene.pose.return": "tuple[tuple[float, float, float], numpy.typing.NDArray[numpy.float64]]",
+    "Scene.move_tools.moves": f"typing.Iterable[tuple[{WHOLE}, {OPTIONAL_ARRAY}, {OPTIONAL_ARRAY}]]",
     "Scene.__init__.clay": "Clay",
     "Scene.clay.return": "Clay",
     "Scene.layers.return": "LayerList",
@@ -59,7 +61,7 @@ TYPES = {
     "Camera.__init__.target": ARRAY,
     "Camera.__init__.up": ARRAY,
     "Camera.framing.direction": ARRAY,
-    "set_memory_budget.bytes": "int",
+    "set_memory_budget.bytes": WHOLE,
 }
 
 # Public parameters and results that are any object on purpose: "Class.method.parameter" -> why.
