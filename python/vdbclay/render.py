@@ -8,6 +8,7 @@ engine too, atomically. No GPU, display or imaging library is involved.
 from __future__ import annotations
 
 import os
+from typing import Literal, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -22,10 +23,26 @@ def _path(path):
     return None if path is None else os.fspath(path)
 
 
+@overload
 def render(subject: Clay | Mesh, path: str | os.PathLike | None = None, camera: Camera | None = None, *,
            width: int = 640, height: int = 480, supersample: int = 2, crease: float = 0.5,
            color: npt.ArrayLike | None = None, background: npt.ArrayLike | None = None, alpha: bool = False,
-           return_depth: bool = False, colour: npt.ArrayLike | None = None):
+           return_depth: Literal[False] = False, colour: npt.ArrayLike | None = None) -> npt.NDArray[np.uint8]: ...
+
+
+@overload
+def render(subject: Clay | Mesh, path: str | os.PathLike | None = None, camera: Camera | None = None, *,
+           width: int = 640, height: int = 480, supersample: int = 2, crease: float = 0.5,
+           color: npt.ArrayLike | None = None, background: npt.ArrayLike | None = None, alpha: bool = False,
+           return_depth: Literal[True], colour: npt.ArrayLike | None = None
+           ) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.float32]]: ...
+
+
+def render(subject: Clay | Mesh, path: str | os.PathLike | None = None, camera: Camera | None = None, *,
+           width: int = 640, height: int = 480, supersample: int = 2, crease: float = 0.5,
+           color: npt.ArrayLike | None = None, background: npt.ArrayLike | None = None, alpha: bool = False,
+           return_depth: bool = False, colour: npt.ArrayLike | None = None
+           ) -> npt.NDArray[np.uint8] | tuple[npt.NDArray[np.uint8], npt.NDArray[np.float32]]:
     """A shaded picture of a Clay or a Mesh; written as PNG when `path` is given.
 
     camera: a vdbclay.Camera; None frames the subject from the front right, above (z up).
@@ -34,8 +51,6 @@ def render(subject: Clay | Mesh, path: str | os.PathLike | None = None, camera: 
     with the coverage as alpha when `alpha`; with return_depth, also a float32 (height, width)
     array of distances along the view axis (inf where no surface).
     """
-    # No return annotation: the image, or (image, depth) with return_depth; a union would make
-    # every caller narrow it.
     if color is not None and colour is not None:
         raise TypeError("render takes color or its alias colour, not both")
     image, depth = _core._render(subject, _path(path), camera, width, height, supersample, crease,

@@ -265,7 +265,9 @@ def test_mypy_accepts_a_script_using_the_stubs(tmp_path):
         if bounds is not None:
             low, high = bounds
             print(high[2] - low[2])
-        image = vdbclay.render(clay, width=64, height=48)
+        image: npt.NDArray[np.uint8] = vdbclay.render(clay, width=64, height=48)
+        shaded, depth = vdbclay.render(mesh, width=64, height=48, return_depth=True)
+        print(float(depth.min()), shaded.shape)
         budget: int = vdbclay.memory_budget()
         print(densities.shape, stats, image.shape, budget)
         """)
@@ -280,12 +282,16 @@ def test_mypy_flags_a_wrongly_typed_call(tmp_path):
         clay.add_sphere((0.0, 0.0, 0.0), radius="big")
         clay.add_sphere_at((0.0, 0.0, 0.0), 1.0)
         vdbclay.Tool.sphere(2.0).radius
+        vdbclay.render(clay).shape[0] + vdbclay.render(clay, return_depth=True).shape[0]
         """)
     assert result.returncode == 1
     assert 'example.py:4: error: Argument "radius" to "add_sphere" of "Clay" has incompatible type "str"' \
         in result.stdout
     assert 'example.py:5: error: "Clay" has no attribute "add_sphere_at"' in result.stdout
     assert 'example.py:6: error: "Tool" has no attribute "radius"' in result.stdout
+    # render's overloads: the image alone, or (image, depth) with return_depth=True.
+    assert result.stdout.count("example.py:7: error:") == 1
+    assert 'example.py:7: error: "tuple[' in result.stdout
 
 
 def test_the_forwarding_costs_little():
