@@ -6,7 +6,8 @@ pybind11-stubgen writes typing.Any. TYPES says what each accepts (numpy.typing.A
 being in the docstring); ANY lists the parameters that take any object on purpose and why. Run by
 the build after pybind11-stubgen (python stub_types.py <_core.pyi>), it rewrites the stub in place,
 so the stub, help() and inspect.signature (vdbclay._signatures reads the stub) say the same;
-tests/python/test_signatures.py fails on a parameter typed Any that neither table names.
+tests/python/test_signatures.py fails on a public parameter typed Any that neither table names,
+and on an entry of TYPES that names no parameter of the stub.
 """
 
 from __future__ import annotations
@@ -157,12 +158,12 @@ def main(argv: list[str]) -> int:
         return 2
     path = pathlib.Path(argv[1])
     text, found = retyped(unguarded(path.read_text(encoding="utf-8")))
+    path.write_text(text, encoding="utf-8")
     missing = sorted(set(TYPES) - found)
     if missing:
-        # A renamed binding or parameter: its type would silently fall back to Any.
-        print("stub_types.py: no such parameter in the stub: " + ", ".join(missing), file=sys.stderr)
-        return 1
-    path.write_text(text, encoding="utf-8")
+        # A renamed binding or parameter, whose type falls back to Any. A warning, not a failed
+        # build: test_signatures.py fails on it.
+        print("stub_types.py: warning: no such parameter in the stub: " + ", ".join(missing), file=sys.stderr)
     return 0
 
 

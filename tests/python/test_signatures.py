@@ -227,6 +227,17 @@ def test_retyped_splices_only_the_named_annotations():
     assert "import numpy.typing\n" in text
 
 
+def test_the_build_step_rewrites_the_stub_and_warns_of_a_stale_entry(tmp_path):
+    stub = tmp_path / "_core.pyi"
+    stub.write_text("from __future__ import annotations\nimport typing\nclass Clay:\n"
+                    "    def sample(self, points: typing.Any) -> None: ...\n")
+    result = subprocess.run([sys.executable, str(ROOT / "python" / "stub_types.py"), str(stub)],
+                            capture_output=True, text=True)
+    assert result.returncode == 0
+    assert "def sample(self, points: numpy.typing.ArrayLike) -> None: ..." in stub.read_text()
+    assert "warning: no such parameter in the stub: Camera.__init__.position" in result.stderr
+
+
 def test_unguarded_gives_a_guarded_constructor_its_real_signature():
     table = stub_types()
     source = ('class Clay:\n    @staticmethod\n    def __init__(*args, **kwargs):\n        """\n'
