@@ -227,6 +227,23 @@ def test_retyped_splices_only_the_named_annotations():
     assert "import numpy.typing\n" in text
 
 
+def test_signatures_read_from_stub_text():
+    from vdbclay import _signatures
+    found = _signatures.stub_signatures(
+        "import typing\n"
+        "def f(a: int, /, b: str = 'x', *rest: float, c: bool = True, d: typing.Any = numpy.float32, **more) -> int: ...\n"
+        "class Clay:\n"
+        "    @typing.overload\n    def g(self, x: int) -> int: ...\n"
+        "    @typing.overload\n    def g(self, x: str) -> str: ...\n"
+        "    @typing.overload\n    def h(self, x: int) -> None: ...\n"
+        "    @typing.overload\n    def h(self, y: int, z: int) -> None: ...\n")
+    assert str(_signatures.merged(found["f"])) == \
+        "(a: int, /, b: str = 'x', *rest: float, c: bool = True, d: typing.Any = numpy.float32, **more) -> int"
+    # Overloads: one signature when they take the same parameters, else the honest (*args, **kwargs).
+    assert str(_signatures.merged(found["Clay.g"])) == "(self, x: int | str) -> int | str"
+    assert str(_signatures.merged(found["Clay.h"])) == "(*args, **kwargs)"
+
+
 def test_the_build_step_rewrites_the_stub_and_warns_of_a_stale_entry(tmp_path):
     stub = tmp_path / "_core.pyi"
     stub.write_text("from __future__ import annotations\nimport typing\nclass Clay:\n"
