@@ -94,7 +94,9 @@ def retyped(source: str, types: dict[str, str] = TYPES) -> tuple[str, set[str]]:
     the annotations' positions, so the rest stays as pybind11-stubgen wrote it), and the keys of
     `types` it found."""
     tree = ast.parse(source)
-    offsets = _offsets(source.splitlines(keepends=True))
+    # ast's column offsets count UTF-8 bytes: the splicing is done on the encoded text.
+    encoded = source.encode("utf-8")
+    offsets = _offsets(encoded.splitlines(keepends=True))
     edits, found = [], set()
     for qualname, node in _qualified_defs(tree):
         annotated = [(f"{qualname}.{arg.arg}", arg.annotation) for arg in _arguments(node)]
@@ -104,16 +106,16 @@ def retyped(source: str, types: dict[str, str] = TYPES) -> tuple[str, set[str]]:
                 end = offsets[annotation.end_lineno - 1] + annotation.end_col_offset
                 edits.append((start, end, types[key]))
                 found.add(key)
-    text = source
     for start, end, annotation in sorted(edits, reverse=True):
-        text = text[:start] + annotation + text[end:]
+        encoded = encoded[:start] + annotation.encode("utf-8") + encoded[end:]
+    text = encoded.decode("utf-8")
     missing = [m for m in ("numpy", "numpy.typing", "os", "typing") if f"\nimport {m}\n" not in text]
     header = "from __future__ import annotations\n"
     text = text.replace(header, header + "".join(f"import {m}\n" for m in missing), 1)
     return text, found
 
 
-def _offsets(lines: list[str]) -> list[int]:
+def _offsets(lines: list[bytes]) -> list[int]:
     offsets = [0]
     for line in lines:
         offsets.append(offsets[-1] + len(line))

@@ -219,11 +219,13 @@ def test_the_installed_stub_has_every_type_of_the_table():
 
 def test_retyped_splices_only_the_named_annotations():
     table = stub_types()
+    # A non-ASCII default before the annotation: ast's column offsets count bytes, not characters.
     source = "from __future__ import annotations\nimport typing\nclass Clay:\n" \
-             "    def add_sphere(self, center: typing.Any, radius: float) -> None: ...\n"
-    text, found = table.retyped(source, {"Clay.add_sphere.center": "numpy.typing.ArrayLike"})
+             "    def add_sphere(self, name: str = 'Æ', center: typing.Any = None, radius: float = 1.0) -> None: ...\n"
+    text, found = table.retyped(source, {"Clay.add_sphere.center": "numpy.typing.ArrayLike | None"})
     assert found == {"Clay.add_sphere.center"}
-    assert "def add_sphere(self, center: numpy.typing.ArrayLike, radius: float) -> None: ..." in text
+    assert "def add_sphere(self, name: str = 'Æ', center: numpy.typing.ArrayLike | None = None, " \
+           "radius: float = 1.0) -> None: ..." in text
     assert "import numpy.typing\n" in text
 
 
