@@ -24,7 +24,8 @@ PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "py
   "viser>=1.0"        # the live viewer (vdbclay view; an optional extra of the package)
   "playwright>=1.40"  # the viewer's browser test, on Debian's chromium (no browser download of its own)
   "dask[distributed]>=2024.1"  # vdbclay sweep and the benchmark suite run their jobs as Dask tasks
-  "bokeh>=3.1")       # the Dask dashboard of a sweep (its address is printed)
+  "bokeh>=3.1"        # the Dask dashboard of a sweep (its address is printed)
+  "mypy>=1.10")       # the signatures' test type-checks a script against the stubs
 # Only for the test command: a real Blender imports the exports (Debian 12's blender, 3.4.1:
 # about 35 s and 570 MB); VDBCLAY_NO_BLENDER=1 leaves it out, and its test then skips.
 # chromium: the live viewer's test drives the page in it, headless.
