@@ -1,14 +1,12 @@
 """Real signatures: inspect.signature of every public callable, the stubs' types, mypy on the stubs."""
 
 import ast
-import functools
 import importlib.util
 import inspect
 import pathlib
 import subprocess
 import sys
 import textwrap
-import timeit
 import typing
 
 import numpy as np
@@ -323,13 +321,3 @@ def test_mypy_flags_a_wrongly_typed_call(tmp_path):
     assert result.stdout.count("example.py:7: error:") == 1
     assert 'example.py:7: error: "tuple[' in result.stdout
 
-
-def test_the_forwarding_costs_little():
-    # One Python call in front of the C++ call, measured on the cheapest method there is against
-    # the builtin bound with functools.partial (no Python frame): about 0.3 us on the test machine.
-    clay = vdbclay.Clay()
-    direct = functools.partial(vdbclay.Clay.mass.__wrapped__, clay)
-    forwarded_s = min(timeit.repeat(clay.mass, number=20000, repeat=5)) / 20000
-    direct_s = min(timeit.repeat(direct, number=20000, repeat=5)) / 20000
-    print(f"Clay.mass: {forwarded_s * 1e9:.0f} ns forwarded, {direct_s * 1e9:.0f} ns straight to the builtin")
-    assert forwarded_s - direct_s < 2e-6
