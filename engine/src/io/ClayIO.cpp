@@ -1,10 +1,15 @@
 // The clay as a .vdb: one fog-volume grid named "density", the voxel size in its transform and
-// the iso value in its metadata, which Blender and Houdini open as a volume.
+// the iso value in its metadata, which Blender and Houdini open as a volume; optionally a
+// level-set grid "surface" beside it for tools that expect a signed distance. Loading picks a
+// fog grid or converts a level set, and accepts a translation by whole voxels.
 #include "vdbclay/io/AtomicFile.h"
 #include "vdbclay/core/Clay.h"
 #include "vdbclay/core/Errors.h"
+#include "vdbclay/core/MemoryBudget.h"
 
 #include "core/Validate.h"
+#include "io/GridConversion.h"
+#include "io/GridReader.h"
 
 #include <openvdb/io/Stream.h>
 
@@ -18,6 +23,7 @@ namespace vdbclay {
 namespace {
 
 constexpr const char* kGridName = "density";
+constexpr const char* kSurfaceName = "surface";
 constexpr const char* kIsoKey = "vdbclay_iso";
 /// The largest density a loaded or adopted grid may hold: a deformation step may leave cells
 /// slightly above 1 while the clay settles; far more is no clay the layers can settle.
@@ -35,102 +41,51 @@ openvdb::GridPtrVecPtr gridsFor(const openvdb::FloatGrid& grid, double iso)
     return grids;
 }
 
-void writeGrids(std::ostream& os, const openvdb::FloatGrid& grid, double iso)
+/// Writes the density grid and, when `surface` is given, the level set after it.
+void writeGrids(std::ostream& os, const openvdb::FloatGrid& grid, double iso, const openvdb::FloatGrid::Ptr& surface)
 {
-    openvdb::io::Stream(os).write(*gridsFor(grid, iso));
+    auto grids = gridsFor(grid, iso);
+    if (surface) {
+        surface->setName(kSurfaceName);
+        surface->setGridClass(openvdb::GRID_LEVEL_SET);
+        grids->push_back(surface);
+    }
+    openvdb::io::Stream(os).write(*grids);
 }
 
-/// Reads the header of a .vdb stream, as OpenVDB's Archive writes it, up to the first grid's
-/// descriptor, so that what OpenVDB would read on trust is checked first: the format version
-/// (OpenVDB loads newer ones with a warning on stdout) and the grid's value type and tree
-/// configuration (a patched type makes OpenVDB read the data as another layout, which can run
-/// for ever). Leaves the stream at its start.
-class HeaderCheck {
-public:
-    HeaderCheck(std::istream& is, std::string source) : mIs(is), mSource(std::move(source)) {}
-
-    void run()
-    {
-        if (read<std::int64_t>() != openvdb::OPENVDB_MAGIC) fail("is not a .vdb file (its first bytes are not VDB's)");
-        const auto version = read<std::uint32_t>();
-        if (version < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION || version > openvdb::OPENVDB_FILE_VERSION)
-            fail("has file format version " + std::to_string(version) + "; this OpenVDB reads versions "
-                 + std::to_string(openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION) + " to "
-                 + std::to_string(openvdb::OPENVDB_FILE_VERSION));
-        read<std::uint32_t>(); // the library's major and minor version
-        read<std::uint32_t>();
-        read<char>();  // whether grid offsets are stored
-        skip(36);      // the UUID, as text
-        const auto entries = read<std::int32_t>(); // the file's metadata: name, type, value
-        for (std::int32_t m = 0; m < entries; ++m) {
-            text();
-            text();
-            skip(read<std::uint32_t>());
-        }
-        if (read<std::int32_t>() < 1) fail("holds no grids");
-        text(); // the first grid's name
-        const std::string type = text();
-        const std::string expected = openvdb::FloatGrid::gridType();
-        if (type != expected && type != expected + "_HalfFloat")
-            fail("holds a grid of type " + type + "; vdbclay reads float grids of OpenVDB's default tree (" + expected
-                 + ")");
-        mIs.clear();
-        mIs.seekg(0);
-    }
-
-private:
-    [[noreturn]] void fail(const std::string& what) const { throw IoError(mSource + " " + what); }
-
-    template <typename T>
-    T read()
-    {
-        T value{};
-        mIs.read(reinterpret_cast<char*>(&value), sizeof(T));
-        if (!mIs) fail("is truncated: it ends inside its header");
-        return value;
-    }
-    void skip(std::uint64_t bytes)
-    {
-        if (bytes > (std::uint64_t(1) << 30)) fail("is corrupt: its header announces a field of " + std::to_string(bytes) + " bytes");
-        mIs.ignore(std::streamsize(bytes));
-        if (!mIs) fail("is truncated: it ends inside its header");
-    }
-    std::string text()
-    {
-        const auto size = read<std::uint32_t>();
-        if (size > 4096) fail("is corrupt: its header holds a name of " + std::to_string(size) + " bytes");
-        std::string s(size, '\0');
-        mIs.read(s.data(), std::streamsize(size));
-        if (!mIs) fail("is truncated: it ends inside its header");
-        return s;
-    }
-
-    std::istream& mIs;
-    std::string mSource;
-};
-
-/// Reads the clay from a .vdb stream; `source` names it in error messages.
-Clay readClay(std::istream& is, const std::string& source)
+/// The grid a load takes: the one named `wanted`; else "density"; else the only float grid.
+/// A message that cannot choose lists the file's grids.
+openvdb::FloatGrid::Ptr chooseGrid(const std::vector<io_detail::GridEntry>& entries, const std::string& wanted,
+                                   const std::string& source)
 {
-    openvdb::initialize();
-    HeaderCheck(is, source).run();
-    openvdb::GridPtrVecPtr grids;
-    try {
-        openvdb::io::Stream stream(is, /*delayLoad=*/false);
-        grids = stream.getGrids();
-    } catch (const std::exception& e) {
-        throw IoError(source + " is not a readable .vdb file (" + e.what() + ")");
+    std::string listed;
+    std::vector<openvdb::FloatGrid::Ptr> floats;
+    for (const auto& entry : entries) {
+        listed += (listed.empty() ? "" : ", ") + io_detail::describeGrid(entry);
+        if (entry.grid) floats.push_back(entry.grid);
     }
-    // A stream cut short is read to its end without an exception: the failed read shows it.
-    if (is.fail()) throw IoError(source + " is truncated or corrupt: the grids end before their data does");
-    if (!grids) throw IoError(source + " holds no grids");
-    openvdb::GridBase::Ptr found;
-    for (const auto& g : *grids)
-        if (g && g->getName() == kGridName) found = g;
-    if (!found) throw IoError(source + " has no grid named \"density\": save the clay with vdbclay or rename the grid");
-    auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(found);
-    if (!grid)
-        throw IoError(source + ": the grid \"density\" holds " + found->valueType() + " values, not float");
+    const std::string name = wanted.empty() ? kGridName : wanted;
+    for (const auto& entry : entries) {
+        if (entry.name != name) continue;
+        if (!entry.grid)
+            throw IoError(source + ": the grid \"" + name + "\" is of type " + entry.type
+                          + ", not a float grid; vdbclay reads a float fog volume or level set: its grids are " + listed);
+        return entry.grid;
+    }
+    if (!wanted.empty()) throw IoError(source + " has no grid named \"" + wanted + "\": its grids are " + listed);
+    if (floats.size() == 1) return floats.front();
+    if (floats.empty())
+        throw IoError(source + " holds no float grid (a fog volume or level set), which vdbclay reads: its grids are " + listed);
+    throw IoError(source + " holds several float grids and none named \"density\": " + listed
+                  + "; choose one by name (Clay.load(path, grid=...))");
+}
+
+/// Reads the clay from a .vdb stream; `source` names it in error messages, `wanted` the grid
+/// (empty: the default choice).
+Clay readClay(std::istream& is, const std::string& source, const std::string& wanted)
+{
+    const auto entries = io_detail::readCheckedGrids(is, source);
+    auto grid = chooseGrid(entries, wanted, source);
     double iso = 0.6;
     if (auto meta = grid->getMetadata<openvdb::DoubleMetadata>(kIsoKey)) iso = meta->value();
     try {
@@ -140,11 +95,21 @@ Clay readClay(std::istream& is, const std::string& source)
     }
 }
 
+/// The cells at `box` moved by `offset` lie within the engine's index range.
+bool withinIndexRange(const openvdb::CoordBBox& box, const openvdb::Coord& offset)
+{
+    for (int a = 0; a < 3; ++a) {
+        const double lo = double(box.min()[a]) + offset[a], hi = double(box.max()[a]) + offset[a];
+        if (std::abs(lo) >= detail::kIndexLimit || std::abs(hi) >= detail::kIndexLimit) return false;
+    }
+    return true;
+}
+
 /// What the engine relies on in a grid's values: densities finite, in [0, kMaxDensity]; matter
 /// only in active cells (the measures count active cells, the samplers read every cell, so an
 /// inactive cell holding matter would be seen by some and not others: refused, not zeroed); and
-/// every node within the engine's index range.
-void requireValidValues(const openvdb::FloatTree& tree)
+/// every node, moved by `offset`, within the engine's index range.
+void requireValidValues(const openvdb::FloatTree& tree, const openvdb::Coord& offset)
 {
     for (auto it = tree.cbeginValueAll(); it; ++it) {
         const float v = *it;
@@ -155,15 +120,11 @@ void requireValidValues(const openvdb::FloatTree& tree)
         else if (v != 0.0f && !it.isValueOn())
             msg << "the inactive cell at " << it.getCoord() << " holds " << v
                 << ": matter must be in active cells (inactive ones are void, 0)";
-        else if (!it.isValueOn() && v == 0.0f)
+        else if (!it.isValueOn() || withinIndexRange(it.getBoundingBox(), offset))
             continue;
-        else {
-            const openvdb::CoordBBox box = it.getBoundingBox();
-            for (int a = 0; a < 3; ++a)
-                if (std::abs(double(box.min()[a])) >= detail::kIndexLimit || std::abs(double(box.max()[a])) >= detail::kIndexLimit)
-                    msg << "the cells at " << box << " lie beyond the engine's index range of +-2^30 voxels";
-            if (msg.str().empty()) continue;
-        }
+        else
+            msg << "the cells at " << it.getBoundingBox() << (offset == openvdb::Coord(0) ? "" : " (moved by the translation)")
+                << " lie beyond the engine's index range of +-2^30 voxels";
         throw InvalidArgument(msg.str());
     }
 }
@@ -174,47 +135,53 @@ Clay Clay::fromGrid(openvdb::FloatGrid::Ptr grid, double iso)
 {
     if (!grid) throw InvalidArgument("the grid is null");
     detail::requireIso(iso);
-    const auto& xform = grid->transform();
-    const openvdb::Vec3d voxel = grid->voxelSize();
-    if (!xform.isLinear() || !xform.hasUniformScale() || !(voxel[0] > 0.0) || !std::isfinite(voxel[0]))
-        throw InvalidArgument("the grid must have a linear transform with cubic voxels of finite size > 0");
-    detail::requireVoxelSize(voxel[0], "the grid's voxel size");
-    if (grid->background() != 0.0f)
-        throw InvalidArgument("the grid's background must be 0 (void), not " + std::to_string(grid->background()));
-    // Only a pure scale maps index (i, j, k) to world voxelSize * (i, j, k), as the clay assumes.
-    const auto clean = openvdb::math::Transform::createLinearTransform(voxel[0]);
-    if (!(xform == *clean))
-        throw InvalidArgument("the grid's transform must be a pure uniform scale (no rotation or translation)");
-    requireValidValues(grid->constTree());
-    auto own = grid->deepCopy();
+    // A translation by whole voxels moves the cells instead: world positions stay where they were.
+    const openvdb::Coord offset = io_detail::wholeVoxelOffset(grid->transform());
+    const double voxelSize = grid->voxelSize()[0];
+    detail::requireVoxelSize(voxelSize, "the grid's voxel size");
+    openvdb::FloatGrid::Ptr density = grid;
+    if (grid->getGridClass() == openvdb::GRID_LEVEL_SET)
+        density = io_detail::densityFromLevelSet(*grid, iso);
+    else if (grid->background() != 0.0f)
+        throw InvalidArgument("the grid's background must be 0 (void), not " + std::to_string(grid->background())
+                              + " (a fog volume; a level set must have the level-set class)");
+    requireValidValues(density->constTree(), offset);
+    auto own = openvdb::FloatGrid::create(io_detail::shiftedTree(density->constTree(), offset));
+    own->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
     own->setName(kGridName);
     own->setGridClass(openvdb::GRID_FOG_VOLUME);
     return Clay(own, iso);
 }
 
-void Clay::save(const std::string& path) const
+void Clay::save(const std::string& path, bool withLevelSet) const
 {
-    writeFileAtomically(path, [&](std::ostream& os) { writeGrids(os, *mGrid, mIso); });
+    openvdb::FloatGrid::Ptr surface;
+    if (withLevelSet) {
+        // The band of 3 voxels each side covers about the leaves of the surface and their neighbours.
+        requireMemory(memoryBytes(), 3.0 * double(memoryBytes()), "writing the clay's level set");
+        surface = io_detail::levelSetFromDensity(*mGrid, mIso);
+    }
+    writeFileAtomically(path, [&](std::ostream& os) { writeGrids(os, *mGrid, mIso, surface); });
 }
 
-Clay Clay::load(const std::string& path)
+Clay Clay::load(const std::string& path, const std::string& gridName)
 {
     std::ifstream file(path, std::ios::binary);
     if (!file) throw IoError("cannot open " + path + " for reading: check the path");
-    return readClay(file, path);
+    return readClay(file, path, gridName);
 }
 
 std::string Clay::toBytes() const
 {
     std::ostringstream os(std::ios::binary);
-    writeGrids(os, *mGrid, mIso);
+    writeGrids(os, *mGrid, mIso, nullptr);
     return os.str();
 }
 
-Clay Clay::fromBytes(const std::string& bytes)
+Clay Clay::fromBytes(const std::string& bytes, const std::string& gridName)
 {
     std::istringstream is(bytes, std::ios::binary);
-    return readClay(is, "the .vdb bytes");
+    return readClay(is, "the .vdb bytes", gridName);
 }
 
 } // namespace vdbclay

@@ -96,7 +96,7 @@ TEST(HostileFiles, AFileOfANewerFormatOrAnotherTreeIsRefusedBeforeItsDataIsRead)
         Clay::fromBytes(other);
         ADD_FAILURE() << "loaded an int32 tree";
     } catch (const IoError& e) {
-        EXPECT_NE(std::string(e.what()).find("holds a grid of type Tree_int32_5_4_3"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("holds the grid \"density\" of type Tree_int32_5_4_3"), std::string::npos) << e.what();
     }
     for (std::size_t cut : {std::size_t(3), std::size_t(20), at + 4})
         EXPECT_THROW(Clay::fromBytes(bytes.substr(0, cut)), IoError) << cut;

@@ -96,7 +96,7 @@ TEST(Io, LoadRejectsWhatIsNotAClay)
 {
     const fs::path dir = scratchDir("invalid");
     std::ofstream(dir / "garbage.vdb") << "this is not a vdb file at all";
-    auto named = openvdb::FloatGrid::create(0.0f);
+    auto named = openvdb::Int32Grid::create(0);
     named->setName("temperature");
     writeGrid(dir / "noname.vdb", named);
     auto vec = openvdb::Vec3SGrid::create();

@@ -36,8 +36,9 @@ class Clay {
 public:
     /// An empty clay. voxelSize: finite and > 0 (world units); iso: in (0, 1).
     explicit Clay(double voxelSize = 1.0, double iso = 0.6);
-    /// Adopts a density grid (validated as a load is: fog volume, uniform voxels, finite
-    /// non-negative values).
+    /// Adopts a density grid (validated as a load is: a fog volume, or a level set converted to
+    /// density; cubic, axis-aligned voxels, a translation by whole voxels moving the cells; finite
+    /// values in [0, 16]).
     static Clay fromGrid(openvdb::FloatGrid::Ptr grid, double iso = 0.6);
 
     /// Moving keeps each clay's change watchers with the object they watch: the watchers of
@@ -112,12 +113,16 @@ public:
     /// The iso-surface (at iso() unless given), closed and oriented outward.
     TriangleMesh mesh(std::optional<double> iso = std::nullopt, double adaptivity = 0.0) const;
     /// Saves a .vdb with one fog-volume grid named "density" (voxel size in its transform,
-    /// iso in its metadata), atomically.
-    void save(const std::string& path) const;
-    static Clay load(const std::string& path);
+    /// iso in its metadata), atomically; withLevelSet adds a level-set grid "surface" whose zero
+    /// crossing is the iso surface (narrow band of 3 voxels each side).
+    void save(const std::string& path, bool withLevelSet = false) const;
+    /// Reads a .vdb: the float grid named gridName; when empty, "density", else the file's only
+    /// float grid. A level set (its class) becomes density with the tools' soft edge, the iso
+    /// surface on its zero crossing; a translation by whole voxels moves the cells.
+    static Clay load(const std::string& path, const std::string& gridName = "");
     /// The same .vdb content as bytes (used for pickling).
     std::string toBytes() const;
-    static Clay fromBytes(const std::string& bytes);
+    static Clay fromBytes(const std::string& bytes, const std::string& gridName = "");
 
 private:
     friend class Scene; // deforms the density in place, outside the sculpting history

@@ -1,0 +1,127 @@
+#include "io/GridConversion.h"
+
+#include "vdbclay/core/Errors.h"
+#include "vdbclay/core/MemoryBudget.h"
+
+#include <openvdb/tools/LevelSetRebuild.h>
+#include <openvdb/tools/Prune.h>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace vdbclay::io_detail {
+
+namespace {
+
+std::string vectorText(double x, double y, double z)
+{
+    std::ostringstream s;
+    s.precision(9);
+    s << "(" << x << ", " << y << ", " << z << ")";
+    return s.str();
+}
+
+/// Bytes a leaf block takes (values, masks, the node): what a tile split into leaves costs.
+constexpr double kLeafBytes = 512 * 4 + 160;
+
+} // namespace
+
+openvdb::Coord wholeVoxelOffset(const openvdb::math::Transform& transform)
+{
+    if (!transform.isLinear())
+        throw InvalidArgument("the grid's transform is not linear (a frustum or another projective map): vdbclay reads "
+                              "cubic, axis-aligned voxels; resample the grid to a linear transform first");
+    const openvdb::Mat4d m = transform.baseMap()->getAffineMap()->getMat4();
+    const double h = m[0][0];
+    // OpenVDB's matrices act on row vectors: rows 0-2 are the index axes in world space, row 3 the translation.
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) {
+            if (r == c || m[r][c] == 0.0) continue;
+            throw InvalidArgument("the grid's transform is rotated or sheared: vdbclay reads axis-aligned voxels; "
+                                  "resample the grid to an axis-aligned transform (OpenVDB's tools::resampleToMatch)");
+        }
+    if (!(m[1][1] == h && m[2][2] == h))
+        throw InvalidArgument("the grid's transform scales the axes unevenly (voxel size " + vectorText(m[0][0], m[1][1], m[2][2])
+                              + "): vdbclay reads cubic voxels; resample the grid to one voxel size");
+    if (!(h > 0.0) || !std::isfinite(h))
+        throw InvalidArgument("the grid's voxel size must be finite and > 0 (its transform is mirrored or degenerate)");
+    openvdb::Coord offset;
+    for (int a = 0; a < 3; ++a) {
+        const double voxels = m[3][a] / h;
+        const double whole = std::round(voxels);
+        if (!(std::abs(voxels - whole) <= 1e-6) || std::abs(whole) >= double(1 << 30))
+            throw InvalidArgument("the grid's transform translates it by " + vectorText(m[3][0], m[3][1], m[3][2]) + ", which is "
+                                  + vectorText(m[3][0] / h, m[3][1] / h, m[3][2] / h)
+                                  + " voxels: vdbclay keeps a translation as a whole number of voxels within +-2^30 (its "
+                                    "cell (i, j, k) is centred at voxel_size * (i, j, k)); resample the grid or move it by whole voxels");
+        offset[a] = int(whole);
+    }
+    return offset;
+}
+
+openvdb::FloatTree::Ptr shiftedTree(const openvdb::FloatTree& tree, const openvdb::Coord& offset)
+{
+    if (offset == openvdb::Coord(0)) return openvdb::StaticPtrCast<openvdb::FloatTree>(tree.copy());
+    // A tile moves as a tile only when the offset is a multiple of its size; otherwise its cells become leaves.
+    double bytes = 0.0;
+    for (auto it = tree.cbeginValueOn(); it; ++it) {
+        const auto dim = it.getBoundingBox().dim();
+        const bool aligned = offset.x() % dim.x() == 0 && offset.y() % dim.y() == 0 && offset.z() % dim.z() == 0;
+        bytes += aligned ? kLeafBytes : double(it.getVoxelCount()) / 512.0 * kLeafBytes * 2.0;
+    }
+    requireMemory(0, bytes, "moving the grid by its translation");
+    auto out = std::make_shared<openvdb::FloatTree>(tree.background());
+    openvdb::tree::ValueAccessor<openvdb::FloatTree> acc(*out);
+    for (auto it = tree.cbeginValueOn(); it; ++it) {
+        if (it.isVoxelValue())
+            acc.setValue(it.getCoord() + offset, *it);
+        else {
+            const openvdb::CoordBBox box = it.getBoundingBox();
+            out->fill(openvdb::CoordBBox(box.min() + offset, box.max() + offset), *it, true);
+        }
+    }
+    openvdb::tools::prune(*out);
+    return out;
+}
+
+openvdb::FloatGrid::Ptr densityFromLevelSet(const openvdb::FloatGrid& levelSet, double iso)
+{
+    const double h = levelSet.voxelSize()[0];
+    const float background = levelSet.background();
+    if (!(double(background) >= h) || !std::isfinite(background))
+        throw InvalidArgument("the level set's background (its distance outside the narrow band) is " + std::to_string(background)
+                              + ": a level set's must be at least one voxel (" + std::to_string(h) + ") and finite");
+    // Interior tiles and inactive interior cells (negative) become full, active density; the
+    // output has the same leaves and tiles as the input, or fewer.
+    requireMemory(0, double(levelSet.constTree().memUsage()), "converting this level set to density");
+    auto out = openvdb::FloatGrid::create(0.0f);
+    out->setTransform(levelSet.transform().copy());
+    openvdb::tree::ValueAccessor<openvdb::FloatTree> acc(out->tree());
+    for (auto it = levelSet.constTree().cbeginValueAll(); it; ++it) {
+        const double distance = *it;
+        if (!std::isfinite(distance)) {
+            std::ostringstream s;
+            s << "the level set's distance at " << it.getCoord() << " is " << distance << ": distances must be finite";
+            throw InvalidArgument(s.str());
+        }
+        const float density = float(std::clamp(iso - distance / h, 0.0, 1.0));
+        if (density <= 0.0f) continue;
+        if (it.isVoxelValue())
+            acc.setValue(it.getCoord(), density);
+        else
+            out->tree().fill(it.getBoundingBox(), density, true);
+    }
+    openvdb::tools::prune(out->tree());
+    return out;
+}
+
+openvdb::FloatGrid::Ptr levelSetFromDensity(const openvdb::FloatGrid& density, double iso)
+{
+    // levelSetRebuild takes its inside where values lie below the iso value: negate the density.
+    auto negated = density.deepCopy();
+    for (auto it = negated->tree().beginValueOn(); it; ++it) it.setValue(-*it);
+    return openvdb::tools::levelSetRebuild(*negated, float(-iso), 3.0f, 3.0f);
+}
+
+} // namespace vdbclay::io_detail

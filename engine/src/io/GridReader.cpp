@@ -1,0 +1,209 @@
+#include "io/GridReader.h"
+
+#include "vdbclay/core/Errors.h"
+
+#include <openvdb/io/Archive.h>
+#include <openvdb/io/GridDescriptor.h>
+#include <openvdb/io/io.h>
+
+#include <cstdint>
+#include <map>
+
+namespace vdbclay::io_detail {
+
+namespace {
+
+/// Reads the fields of a .vdb stream that OpenVDB would take on trust, with bounds: sizes that
+/// would make it allocate gigabytes, a version it would read with a warning on stdout.
+class BoundedReader {
+public:
+    BoundedReader(std::istream& is, const std::string& source) : mIs(is), mSource(source) {}
+
+    [[noreturn]] void fail(const std::string& what) const { throw IoError(mSource + " " + what); }
+
+    template <typename T>
+    T read()
+    {
+        T value{};
+        mIs.read(reinterpret_cast<char*>(&value), sizeof(T));
+        if (!mIs) fail("is truncated: it ends inside its header or a grid's descriptor");
+        return value;
+    }
+    void skip(std::uint64_t bytes)
+    {
+        if (bytes > (std::uint64_t(1) << 30)) fail("is corrupt: it announces a field of " + std::to_string(bytes) + " bytes");
+        mIs.ignore(std::streamsize(bytes));
+        if (!mIs) fail("is truncated: it ends inside its header");
+    }
+    std::string text()
+    {
+        const auto size = read<std::uint32_t>();
+        if (size > 4096) fail("is corrupt: it holds a name of " + std::to_string(size) + " bytes");
+        std::string s(size, '\0');
+        mIs.read(s.data(), std::streamsize(size));
+        if (!mIs) fail("is truncated: it ends inside its header or a grid's descriptor");
+        return s;
+    }
+
+    /// The header as OpenVDB's Archive writes it, up to the grid count: magic, format version
+    /// (222..224: OpenVDB would load a newer one with a warning), sizes of the file's metadata.
+    void checkHeader()
+    {
+        if (read<std::int64_t>() != openvdb::OPENVDB_MAGIC) fail("is not a .vdb file (its first bytes are not VDB's)");
+        const auto version = read<std::uint32_t>();
+        if (version < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION || version > openvdb::OPENVDB_FILE_VERSION)
+            fail("has file format version " + std::to_string(version) + "; this OpenVDB reads versions "
+                 + std::to_string(openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION) + " to "
+                 + std::to_string(openvdb::OPENVDB_FILE_VERSION));
+        read<std::uint32_t>(); // the library's major and minor version
+        read<std::uint32_t>();
+        read<char>();  // whether grid offsets are stored
+        skip(36);      // the UUID, as text
+        const auto entries = read<std::int32_t>(); // the file's metadata: name, type, value
+        for (std::int32_t m = 0; m < entries; ++m) {
+            text();
+            text();
+            skip(read<std::uint32_t>());
+        }
+        if (read<std::int32_t>() < 1) fail("holds no grids");
+        mIs.clear();
+        mIs.seekg(0);
+    }
+
+private:
+    std::istream& mIs;
+    const std::string& mSource;
+};
+
+/// A grid descriptor read with bounds, before OpenVDB reads it: name, type, offsets.
+struct Descriptor {
+    std::string name, type;
+    std::int64_t gridPos = 0, endPos = 0;
+};
+
+bool isFloatTree(const std::string& type)
+{
+    const std::string expected = openvdb::FloatGrid::gridType();
+    return type == expected || type == expected + "_HalfFloat";
+}
+
+std::string displayName(const std::string& uniqueName) { return openvdb::io::GridDescriptor::nameAsString(uniqueName); }
+
+/// The metadata OpenVDB's readers find through the stream (format version, compression). The
+/// stream holds a pointer to the shared pointer itself, so both live here, and the stream lets go
+/// of them before they die, also when reading throws.
+class StreamMetadataScope {
+public:
+    explicit StreamMetadataScope(std::istream& is) : mIs(is) {}
+    ~StreamMetadataScope() { openvdb::io::clearStreamMetadataPtr(mIs); }
+    StreamMetadataScope(const StreamMetadataScope&) = delete;
+    StreamMetadataScope& operator=(const StreamMetadataScope&) = delete;
+
+    void attach() { openvdb::io::setStreamMetadataPtr(mIs, mMetadata, /*transfer=*/false); }
+
+private:
+    std::istream& mIs;
+    openvdb::io::StreamMetadata::Ptr mMetadata = std::make_shared<openvdb::io::StreamMetadata>();
+};
+
+/// OpenVDB's reading of a stream (io::Stream's loop), one grid at a time with each descriptor
+/// checked first; an Archive to reach its protected readers.
+class CheckedArchive : public openvdb::io::Archive {
+public:
+    CheckedArchive(std::istream& is, const std::string& source)
+        : mIs(is), mBounded(is, source), mMetadata(is)
+    {}
+
+    std::vector<GridEntry> readAll()
+    {
+        mBounded.checkHeader();
+        readHeader(mIs);
+        mMetadata.attach();
+        openvdb::io::setVersion(mIs, libraryVersion(), fileVersion());
+        openvdb::io::setDataCompression(mIs, compression());
+        openvdb::MetaMap().readMeta(mIs);
+        const std::int32_t count = readGridCount(mIs);
+        std::vector<GridEntry> entries;
+        std::vector<openvdb::io::GridDescriptor> descriptors;
+        NamedGridMap named;
+        for (std::int32_t i = 0; i < count; ++i) {
+            if (!mIs) mBounded.fail("is truncated: it announces " + std::to_string(count) + " grids and ends after " + std::to_string(i));
+            const std::streamoff start = mIs.tellg();
+            const Descriptor peeked = peek();
+            if (!isFloatTree(peeked.type)) {
+                skipGrid(peeked, start);
+                entries.push_back({displayName(peeked.name), peeked.type, nullptr});
+                continue;
+            }
+            mIs.seekg(start);
+            openvdb::io::GridDescriptor gd;
+            auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(gd.read(mIs));
+            if (!grid) mBounded.fail("holds a grid whose float type OpenVDB cannot make");
+            readGrid(grid, gd, mIs);
+            if (mIs.fail()) mBounded.fail("is truncated or corrupt: the grid \"" + gd.gridName() + "\" ends before its data does");
+            descriptors.push_back(gd);
+            named[gd.uniqueName()] = grid;
+            entries.push_back({gd.gridName(), peeked.type, grid});
+        }
+        for (const auto& gd : descriptors) connectInstance(gd, named);
+        return entries;
+    }
+
+private:
+    Descriptor peek()
+    {
+        const std::streamoff start = mIs.tellg();
+        Descriptor d;
+        d.name = mBounded.text();
+        d.type = mBounded.text();
+        if (fileVersion() >= openvdb::OPENVDB_FILE_VERSION_GRID_INSTANCING) mBounded.text();
+        d.gridPos = mBounded.read<std::int64_t>();
+        mBounded.read<std::int64_t>(); // where its blocks start
+        d.endPos = mBounded.read<std::int64_t>();
+        mIs.seekg(start);
+        return d;
+    }
+
+    /// Skips a grid vdbclay does not read, through its end offset, which must lie ahead (so a
+    /// file cannot loop its reader back).
+    void skipGrid(const Descriptor& d, std::streamoff start)
+    {
+        const std::string what = "holds the grid \"" + displayName(d.name) + "\" of type " + d.type;
+        if (!inputHasGridOffsets())
+            mBounded.fail(what + " and no grid offsets to skip it by: vdbclay reads float grids (" + openvdb::FloatGrid::gridType()
+                          + "); write the other grids to another file, or with OpenVDB's io::File, which stores offsets");
+        if (d.endPos <= start || d.gridPos <= start || d.endPos < d.gridPos) mBounded.fail(what + " and offsets that do not lead past it: it is corrupt");
+        mIs.seekg(d.endPos);
+        if (!mIs) mBounded.fail(what + " whose end offset lies beyond the file's end: it is truncated or corrupt");
+    }
+
+    std::istream& mIs;
+    BoundedReader mBounded;
+    StreamMetadataScope mMetadata;
+};
+
+} // namespace
+
+std::vector<GridEntry> readCheckedGrids(std::istream& is, const std::string& source)
+{
+    openvdb::initialize();
+    try {
+        return CheckedArchive(is, source).readAll();
+    } catch (const IoError&) {
+        throw;
+    } catch (const std::bad_alloc&) {
+        throw;
+    } catch (const std::exception& e) {
+        throw IoError(source + " is not a readable .vdb file (" + e.what() + ")");
+    }
+}
+
+std::string describeGrid(const GridEntry& entry)
+{
+    std::string kind = "of type " + entry.type;
+    if (entry.grid)
+        kind = std::string("float, ") + (entry.grid->getGridClass() == openvdb::GRID_LEVEL_SET ? "level set" : "fog volume");
+    return "\"" + entry.name + "\" (" + kind + ")";
+}
+
+} // namespace vdbclay::io_detail
