@@ -2,6 +2,7 @@
 
 #include "vdbclay/core/Blocks.h"
 #include "vdbclay/core/Errors.h"
+#include "vdbclay/core/MemoryBudget.h"
 #include "vdbclay/core/Topology.h"
 
 #include "tools/ClayUnderTool.h"
@@ -211,7 +212,16 @@ void Scene::fixBox(const Vec3d& minCorner, const Vec3d& maxCorner)
     const Coord hi(int(std::floor(maxCorner[0] / h)), int(std::floor(maxCorner[1] / h)),
                    int(std::floor(maxCorner[2] / h)));
     const openvdb::CoordBBox box(lo, hi);
-    if (!box.empty()) mFixed->tree().fill(box, true, true);
+    if (box.empty()) return;
+    // fill() makes tiles inside the box and leaves (about 200 bytes each) only on its faces.
+    double blocks = 1.0, inner = 1.0;
+    for (int a = 0; a < 3; ++a) {
+        const double span = std::floor(double(hi[a]) / 8.0) - std::floor(double(lo[a]) / 8.0) + 1.0;
+        blocks *= span;
+        inner *= std::max(0.0, span - 2.0);
+    }
+    requireMemory(mClay.memoryBytes() + mFixed->memUsage(), (blocks - inner) * 200.0, "fixing this box of cells");
+    mFixed->tree().fill(box, true, true);
 }
 
 void Scene::clearFixed()
@@ -356,6 +366,9 @@ Scene::Motion Scene::startMotion(const Placements& targets, std::vector<Pose> ta
     Motion m;
     m.targets = targets;
     m.targetPoses = std::move(targetPoses);
+    // The snapshot puts the clay back after a failed step; it is a copy of the whole tree.
+    requireMemory(mClay.memoryBytes() + mClay.mHistory.memoryBytes(), double(mClay.memoryBytes()),
+                  "this step's snapshot of the clay");
     m.snapshot = mClay.mGrid->deepCopy();
     for (const auto& [id, pose] : targets) {
         m.startPoses.push_back(slot(id).index);

@@ -1,6 +1,7 @@
 #include "vdbclay/tools/Tool.h"
 
 #include "vdbclay/core/Errors.h"
+#include "vdbclay/core/MemoryBudget.h"
 #include "vdbclay/core/Shapes.h"
 
 #include "core/Validate.h"
@@ -98,8 +99,19 @@ std::unique_ptr<FloatLeaf> makeDensityLeaf(const Coord& origin, const float* val
 
 /// The shape's density at the voxel centres of its index bounds, one block at a time
 /// (serially: leaves are created in one thread only).
+/// Checks the memory budget for a tool whose cells lie in `bounds`, before any is made: the tool
+/// keeps its density and inward distance as dense arrays over the bounds padded by a cell (8
+/// bytes a cell) and as leaf grids over its blocks (about 4.3 bytes a cell each).
+void requireToolMemory(const CoordBBox& bounds, const char* what)
+{
+    double cells = 1.0;
+    for (int a = 0; a < 3; ++a) cells *= std::max(0.0, double(bounds.max()[a]) - double(bounds.min()[a]) + 3.0);
+    requireMemory(0, cells * (8.0 + 2.0 * 4.3), what);
+}
+
 openvdb::FloatGrid::Ptr rasterise(const Shape& shape, double voxelSize)
 {
+    requireToolMemory(shape.indexBounds(voxelSize), "rasterising this tool");
     auto grid = makeDensityGrid(voxelSize);
     float values[kBlockCells];
     for (const Coord& origin : blockOrigins(shape.indexBounds(voxelSize))) {
@@ -290,6 +302,7 @@ Tool::Tool(openvdb::FloatGrid::Ptr density)
 {
     mBounds = mDensity->evalActiveVoxelBoundingBox();
     if (mBounds.empty()) throw InvalidArgument("the tool has no cell of density > 0");
+    requireToolMemory(mBounds, "making this tool's fields");
     auto fields = std::make_shared<detail::ToolFields>();
     fields->box = mBounds;
     fields->box.expand(1);

@@ -3,6 +3,7 @@
 
 #include "vdbclay/io/AtomicFile.h"
 #include "vdbclay/core/Errors.h"
+#include "vdbclay/core/MemoryBudget.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -528,6 +529,18 @@ void validateRenderSettings(const RenderSettings& s)
 
 namespace {
 
+/// Checks the memory budget for `frames` pictures before any is drawn: each frame's image (RGB,
+/// alpha and depth: 8 bytes a pixel) is kept, with the copy its caller makes (a GIF, NumPy's
+/// frames: 3 bytes a pixel), and one frame at a time has its supersampled depth and normals (28
+/// bytes a sample) and its screen triangles.
+void requirePictureMemory(const TriangleMesh& mesh, const RenderSettings& s, int frames, const char* what)
+{
+    const double pixels = double(s.width) * double(s.height);
+    const double samples = pixels * s.supersample * s.supersample;
+    const double triangles = double(mesh.triangles.size()) * 128.0 + double(mesh.vertices.size()) * 48.0;
+    requireMemory(0, double(frames) * pixels * 11.0 + samples * 28.0 + triangles, what);
+}
+
 void requireNormals(const TriangleMesh& mesh, const std::vector<openvdb::Vec3s>& normals)
 {
     if (!normals.empty() && normals.size() != mesh.vertices.size())
@@ -549,6 +562,7 @@ Image renderMesh(const TriangleMesh& mesh, const std::vector<openvdb::Vec3s>& no
     validateRenderSettings(settings);
     validateMesh(mesh);
     requireNormals(mesh, normals);
+    requirePictureMemory(mesh, settings, 1, "drawing this picture");
     const int ss = settings.supersample;
     const Samples samples =
         rasterise(mesh, normals, camera, settings.width * ss, settings.height * ss, settings.threaded);
@@ -559,6 +573,7 @@ Image renderClay(const Clay& clay, const std::optional<Camera>& camera, const Re
 {
     if (camera) validateCamera(*camera);
     validateRenderSettings(settings);
+    requirePictureMemory(TriangleMesh{}, settings, 1, "drawing this picture"); // before meshing the clay
     const auto bounds = clay.worldBounds();
     Camera c = camera ? *camera
                       : frameBounds(bounds ? *bounds : openvdb::BBoxd(Vec3d(-1.0), Vec3d(1.0)), settings.width,
@@ -581,6 +596,7 @@ std::vector<Image> turntable(const TriangleMesh& mesh, const std::vector<openvdb
         throw InvalidArgument("frames must be in [1, 3600], got " + std::to_string(frames));
     validateMesh(mesh);
     requireNormals(mesh, normals);
+    requirePictureMemory(mesh, settings, frames, "drawing these turntable frames");
     std::vector<Image> images;
     images.reserve(std::size_t(frames));
     const Vec3d axis = camera.up.unitSafe();

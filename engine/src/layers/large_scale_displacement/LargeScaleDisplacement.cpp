@@ -8,6 +8,7 @@
 #include "layers/large_scale_displacement/Propagation.h"
 #include "layers/large_scale_displacement/Splat.h"
 #include "vdbclay/core/Errors.h"
+#include "vdbclay/core/MemoryBudget.h"
 
 #include <tbb/parallel_for.h>
 
@@ -73,6 +74,29 @@ struct StepRules {
     const bool local;   // a finite reach: the propagations stop there
     const bool cellSplat;
 };
+
+/// Checks the memory budget for the step's working fields before any is made: per cell a field
+/// may reach, each source's distance (4 bytes) and owner (4), the displacement and box (24), the
+/// new density (4) and its share of the block tables (8). A field reaches the whole clay under
+/// the paper's rule, the cells within `reach` of each moving tool under a finite reach.
+void requireWorkingMemory(const openvdb::FloatGrid& density, const StepRules& rules)
+{
+    double cells = double(density.tree().activeVoxelCount());
+    if (rules.local) {
+        double nearTools = 0.0;
+        for (const MovingToolField& tool : rules.tools) {
+            const openvdb::CoordBBox box = tool.density->evalActiveVoxelBoundingBox();
+            double around = 1.0;
+            for (int a = 0; a < 3; ++a) around *= double(box.dim()[a]) + 2.0 * rules.params.reach + 2.0;
+            nearTools += around;
+        }
+        cells = std::min(cells, nearTools);
+    }
+    const double sources = rules.moving + 1;
+    // Held meanwhile: the clay and the step's snapshot of it.
+    requireMemory(std::size_t(2 * density.tree().memUsage()), cells * (8.0 * sources + 36.0),
+                  "layer 1's working fields for this step (large_scale_displacement)");
+}
 
 /// The cells each source holds. Under a finite reach the immobile set is not attached: the
 /// propagations probe it cell by cell, so that a support wider than the reach is never walked
@@ -469,6 +493,7 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     requireTools(tools);
     if (tools.empty() || params.fluidity == 0.0) return LargeScaleStats{};
     const StepRules rules(tools, params);
+    requireWorkingMemory(density, rules);
     LargeScaleStats::Stages ms;
     auto lap = std::chrono::steady_clock::now();
     const auto time = [&lap](double& stage) {
