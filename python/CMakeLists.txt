@@ -3,7 +3,7 @@
 find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
 find_package(pybind11 CONFIG REQUIRED)
 pybind11_add_module(_core MODULE
-  src/module.cpp
+  src/module.cpp src/ArgumentErrors.cpp
   src/core/clay.cpp src/core/mesh.cpp
   src/tools/tool.cpp
   src/scene/scene.cpp src/scene/layers.cpp

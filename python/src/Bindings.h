@@ -24,5 +24,8 @@ void bindMesher(py::module_& m);
 void bindHeightfieldView(py::module_& m);
 void bindRender(py::module_& m);
 void bindRenderPolicy(py::module_& m);
+/// Wraps every function and method of the module so that arguments of the wrong type get a
+/// short TypeError naming the argument (ArgumentErrors.cpp); called after all bindings.
+void explainArgumentTypes(py::module_& m);
 
 } // namespace vdbclay_python

@@ -64,4 +64,5 @@ PYBIND11_MODULE(_core, m)
         "set_memory_budget",
         [](pybind11::handle bytes) { vdbclay::setMemoryBudget(vdbclay_python::toByteCount(bytes, "bytes")); },
         pybind11::arg("bytes"), "Sets the memory budget for the whole process (bytes > 0).");
+    explainArgumentTypes(m);
 }

@@ -340,10 +340,10 @@ def test_a_patched_grid_type_is_refused_before_reading(patched):
         data = data[:at - 4] + len(patched).to_bytes(4, "little") + patched + data[at + len(original):]
     else:
         data = data.replace(original, patched)
-    with pytest.raises(OSError, match="holds a grid of type " + patched.decode()):
+    with pytest.raises(OSError, match="holds the grid \"density\" of type " + patched.decode()):
         vdbclay.Clay.from_bytes(data)
     state = (data, 1 << 20, 1 << 20)
-    with pytest.raises(OSError, match="holds a grid of type"):
+    with pytest.raises(OSError, match="holds the grid \"density\" of type"):
         pickle.loads(pickle.dumps(_NoState(vdbclay.Clay, state)))
 
 

@@ -225,19 +225,26 @@ void bindClayFiles(py::class_<PyClay>& cls)
             "merges flat regions.")
         .def(
             "save",
-            [](PyClay& self, py::handle path) {
+            [](PyClay& self, py::handle path, bool levelSet) {
                 const std::string file = toPath(path, "path");
-                withClay(self, [&](Clay& clay) { clay.save(file); });
+                withClay(self, [&](Clay& clay) { clay.save(file, levelSet); });
             },
-            "path"_a, "Writes a .vdb (fog-volume grid 'density', iso in its metadata), atomically.")
+            "path"_a, "level_set"_a = false,
+            "Writes a .vdb (fog-volume grid 'density', iso in its metadata), atomically; level_set=True adds a "
+            "level-set grid 'surface' whose zero crossing is the iso surface.")
         .def_static(
             "load",
-            [](py::handle path) {
+            [](py::handle path, std::optional<std::string> grid) {
                 const std::string file = toPath(path, "path");
+                const std::string name = grid.value_or("");
+                if (grid && name.empty()) throw py::value_error("grid must name a grid of the file (or be None), got ''");
                 py::gil_scoped_release release;
-                return wrap(Clay::load(file));
+                return wrap(Clay::load(file, name));
             },
-            "path"_a, "Reads a .vdb written by save (or any valid density grid).")
+            "path"_a, "grid"_a = py::none(),
+            "Reads a .vdb: the float grid named grid; by default 'density', or the file's only float grid. A level "
+            "set becomes density with the tools' soft edge (iso surface on its zero crossing); a translation by "
+            "whole voxels is kept (the cells move), a rotated or unevenly scaled transform is refused.")
         .def(
             "to_bytes",
             [](PyClay& self) {

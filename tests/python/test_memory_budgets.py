@@ -1,0 +1,100 @@
+"""The memory budget of what grows besides sculpting: a step's snapshot, layer 1's working fields,
+fixed boxes, tool rasterisation and pictures. Each raises MemoryError naming the budget before
+allocating, and leaves the clay, its history, the tools and the scene as they were."""
+
+import numpy as np
+import pytest
+
+import vdbclay
+from conftest import assert_unchanged, cube_mesh, snapshot
+
+
+@pytest.fixture
+def budget():
+    """Sets the process's memory budget for one test (a function of bytes), restored after it."""
+    previous = vdbclay.memory_budget()
+    yield vdbclay.set_memory_budget
+    vdbclay.set_memory_budget(previous)
+
+
+def press(half=40.0):
+    """A block with a finger above it, and the finger's id."""
+    clay = vdbclay.Clay()
+    clay.add_box((-half,) * 3, (half,) * 3)
+    scene = vdbclay.Scene(clay)
+    finger = scene.add_tool(vdbclay.Tool.sphere(3.0), position=(0, 0, half + 5.0))
+    return clay, scene, finger
+
+
+def refused(call, what):
+    with pytest.raises(MemoryError) as raised:
+        call()
+    message = str(raised.value)
+    assert what in message, message
+    assert f"above the memory budget of {vdbclay.memory_budget()} bytes" in message, message
+    assert "vdbclay.set_memory_budget" in message, message
+
+
+def test_a_step_whose_snapshot_would_pass_the_budget_changes_nothing(budget):
+    clay, scene, finger = press()
+    before = snapshot(clay)
+    budget(int(1.5 * clay.statistics()["memory_bytes"]))
+    refused(lambda: scene.move_tool(finger, position=(0, 0, 42.5)), "this step's snapshot of the clay")
+    assert_unchanged(before, snapshot(clay))
+    assert tuple(scene.pose(finger)[0]) == (0, 0, 45.0)
+
+
+def test_layer_one_s_working_fields_are_checked_and_the_step_rolls_back(budget):
+    clay, scene, finger = press()
+    before = snapshot(clay)
+    budget(int(4 * clay.statistics()["memory_bytes"] + 10 * clay.active_voxel_count()))
+    refused(lambda: scene.move_tool(finger, position=(0, 0, 42.5)), "layer 1's working fields")
+    assert_unchanged(before, snapshot(clay))
+    assert tuple(scene.pose(finger)[0]) == (0, 0, 45.0)
+    # With a reach the fields stay near the finger: the same budget suffices.
+    scene.layers["large_scale_displacement"].params["reach"] = 6.0
+    assert scene.move_tool(finger, position=(0, 0, 42.5))["contact"]
+    assert clay.undo_depth == before["undo_depth"] + 1
+
+
+def test_a_fixed_box_beyond_the_budget_is_refused_and_fixes_nothing(budget):
+    clay, scene, finger = press(10.0)
+    twin_clay, twin, twin_finger = press(10.0)
+    budget(64 << 20)
+    refused(lambda: scene.fix_box((-1e8,) * 3, (1e8,) * 3), "fixing this box of cells")
+    scene.move_tool(finger, position=(0, 0, 12.5))
+    twin.move_tool(twin_finger, position=(0, 0, 12.5))
+    assert np.array_equal(clay.to_dense((-14,) * 3, (14,) * 3), twin_clay.to_dense((-14,) * 3, (14,) * 3))
+
+
+TOOLS = [
+    ("sphere of radius 100", lambda: vdbclay.Tool.sphere(100.0)),
+    ("box 300 wide", lambda: vdbclay.Tool.box((0, 0, 0), (300, 300, 100))),
+    ("capsule 2e6 long", lambda: vdbclay.Tool.capsule((-1e6, 0, 0), (1e6, 0, 0), 10.0)),
+    ("cylinder of radius 150", lambda: vdbclay.Tool.cylinder((0, 0, 0), (0, 0, 40), 150.0)),
+    ("mesh cube of 250", lambda: vdbclay.Tool.from_mesh(*cube_mesh((0, 0, 0), 250.0))),
+]
+
+
+@pytest.mark.parametrize("name, make", TOOLS, ids=[t[0] for t in TOOLS])
+def test_tools_are_rasterised_only_within_the_budget(budget, name, make):
+    clay, scene, finger = press(10.0)
+    before = snapshot(clay)
+    budget(64 << 20)
+    # A tool is rasterised at the voxel size of the scene it joins.
+    refused(lambda: scene.add_tool(make(), position=(0, 0, 60)), "rasterising this")
+    assert scene.tool_count == 1
+    assert_unchanged(before, snapshot(clay))
+    scene.add_tool(vdbclay.Tool.sphere(20.0), position=(0, 0, 60))  # a small one joins
+    assert scene.tool_count == 2
+
+
+def test_pictures_and_turntables_are_checked_before_any_frame_is_drawn(budget):
+    clay = vdbclay.Clay()
+    clay.add_sphere((0, 0, 0), 6.0)
+    before = snapshot(clay)
+    budget(256 << 20)
+    refused(lambda: vdbclay.turntable(clay, frames=3600, width=2000, height=2000), "drawing these turntable frames")
+    refused(lambda: vdbclay.render(clay, width=4000, height=4000, supersample=4), "drawing this picture")
+    assert_unchanged(before, snapshot(clay))
+    assert vdbclay.turntable(clay, frames=3, width=48, height=32).shape == (3, 32, 48, 3)
