@@ -13,7 +13,9 @@ usage() { echo "usage: ./run.sh main|test|install" >&2; exit 2; }
 APT_PACKAGES=(build-essential cmake ninja-build ccache git pkg-config
   python3 python3-venv python3-dev
   libopenvdb-dev libtbb-dev libboost-iostreams-dev libblosc-dev libimath-dev python3-imath
-  libcgal-dev libgmp-dev libmpfr-dev libeigen3-dev zlib1g-dev googletest libgtest-dev)
+  libcgal-dev libgmp-dev libmpfr-dev libeigen3-dev zlib1g-dev googletest libgtest-dev
+  clang libclang-rt-14-dev  # the .vdb loader's fuzz target: libFuzzer with ASan + UBSan (scripts/fuzz.sh)
+  libopenvdb-tools)         # vdb_print, which a test reads the saved level set with
 PY_PACKAGES=("pybind11>=3.0,<4" "scikit-build-core>=0.10,<2" "numpy>=2.0,<3" "pytest>=7" "hypothesis>=6"
   "matplotlib>=3.5"   # the benchmark plots (python -m benchmarks)
   "lizard==1.26.1"    # the function-length check of the test command, pinned: its counts are the rule
@@ -101,6 +103,8 @@ case "$1" in
     echo "== C++ programs embedding the installed engine (find_package): examples/embed, examples/custom_layer"
     scripts/check_embedding.sh
     echo "== C++ tests under AddressSanitizer + UndefinedBehaviorSanitizer"
-    scripts/sanitize.sh ;;
+    scripts/sanitize.sh
+    echo "== the .vdb loader's fuzz target (libFuzzer, ASan + UBSan), a fixed number of runs from its corpus"
+    scripts/fuzz.sh ;;
   *) usage ;;
 esac
