@@ -106,6 +106,29 @@ private:
     openvdb::io::StreamMetadata::Ptr mMetadata = std::make_shared<openvdb::io::StreamMetadata>();
 };
 
+/// Makes every failed read throw while OpenVDB reads. Its readers take counts from the file and
+/// loop on them without looking at the stream (a root node's tile and child counts, up to 2^32,
+/// each child a node of 262 KB made before its read); most loops end at a decompression error,
+/// but a read past the end now ends any of them at its first turn.
+class ThrowOnFailedReads {
+public:
+    explicit ThrowOnFailedReads(std::istream& is) : mIs(is), mBefore(is.exceptions())
+    {
+        mIs.exceptions(std::ios::failbit | std::ios::badbit);
+    }
+    ~ThrowOnFailedReads()
+    {
+        mIs.clear(mIs.rdstate() & std::ios::eofbit); // restoring the mask must not throw
+        mIs.exceptions(mBefore);
+    }
+    ThrowOnFailedReads(const ThrowOnFailedReads&) = delete;
+    ThrowOnFailedReads& operator=(const ThrowOnFailedReads&) = delete;
+
+private:
+    std::istream& mIs;
+    std::ios::iostate mBefore;
+};
+
 /// OpenVDB's reading of a stream (io::Stream's loop), one grid at a time with each descriptor
 /// checked first; an Archive to reach its protected readers.
 class CheckedArchive : public openvdb::io::Archive {
@@ -137,19 +160,30 @@ public:
             }
             mIs.seekg(start);
             openvdb::io::GridDescriptor gd;
-            auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(gd.read(mIs));
-            if (!grid) mBounded.fail("holds a grid whose float type OpenVDB cannot make");
-            readGrid(grid, gd, mIs);
-            if (mIs.fail()) mBounded.fail("is truncated or corrupt: the grid \"" + gd.gridName() + "\" ends before its data does");
+            readFloatGrid(gd, peeked, entries);
             descriptors.push_back(gd);
-            named[gd.uniqueName()] = grid;
-            entries.push_back({gd.gridName(), peeked.type, grid});
+            named[gd.uniqueName()] = entries.back().grid;
         }
         for (const auto& gd : descriptors) connectInstance(gd, named);
         return entries;
     }
 
 private:
+    /// Reads a float grid as OpenVDB's Archive does, every read checked.
+    void readFloatGrid(openvdb::io::GridDescriptor& gd, const Descriptor& peeked, std::vector<GridEntry>& entries)
+    {
+        const std::string name = displayName(peeked.name);
+        try {
+            const ThrowOnFailedReads checked(mIs);
+            auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(gd.read(mIs));
+            if (!grid) mBounded.fail("holds a grid whose float type OpenVDB cannot make");
+            readGrid(grid, gd, mIs);
+            entries.push_back({gd.gridName(), peeked.type, grid});
+        } catch (const std::ios_base::failure&) {
+            mBounded.fail("is truncated or corrupt: the grid \"" + name + "\" announces more data than the file holds");
+        }
+    }
+
     Descriptor peek()
     {
         const std::streamoff start = mIs.tellg();

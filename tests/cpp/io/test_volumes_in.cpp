@@ -258,3 +258,21 @@ TEST(VolumesIn, ALevelSetSavedBesideTheDensityHasItsZeroCrossingOnTheIsoSurfaceA
     // The same surface, meshed from the ramp the level set becomes: within 1.5 % (radius 10 voxels).
     EXPECT_NEAR(enclosedVolume(back.mesh()) / enclosedVolume(mesh), 1.0, 0.015);
 }
+
+TEST(VolumesIn, ARootAnnouncingBillionsOfChildrenInAFewBytesIsRefusedAtItsFirstMissingRead)
+{
+    // One root tile: the topology is the buffer count (1), the background (0), the tile count (1),
+    // the child count (0), then the tile. OpenVDB's RootNode::readTopology makes a node of 262 KB
+    // for each child it is told of, before reading it: the first missing read must end it.
+    auto grid = fog("density", 0.5f);
+    grid->tree().clear();
+    grid->tree().addTile(3, Coord(0), 1.0f, true);
+    std::string bytes = streamBytes({grid});
+    const char counts[] = {1, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0};
+    const auto at = bytes.find(std::string(counts, sizeof(counts)));
+    ASSERT_NE(at, std::string::npos);
+    EXPECT_NO_THROW(Clay::fromBytes(bytes).activeVoxelCount());
+    std::memset(&bytes[at + 12], 0xFF, 4);
+    const std::string message = messageOf([&] { Clay::fromBytes(bytes); });
+    EXPECT_NE(message.find("the grid \"density\" announces more data than the file holds"), std::string::npos) << message;
+}
