@@ -43,6 +43,11 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)
 find_package(CGAL REQUIRED)
 
+# The linker options that route the engine's calls of OpenVDB 10.0's chunk readers through the
+# engine's size checks (engine/src/io/GridReader.cpp); the engine and the fuzz build use them.
+set(VDBCLAY_CHECKED_CHUNK_READERS
+  "LINKER:--wrap=_ZN7openvdb5v10_02io15bloscFromStreamERSiPcm,--wrap=_ZN7openvdb5v10_02io15unzipFromStreamERSiPcm")
+
 add_subdirectory(engine)
 
 if(VDBCLAY_BUILD_TESTS)

@@ -15,6 +15,10 @@ endforeach()
 find_package(ZLIB REQUIRED)
 target_link_libraries(vdbclay PUBLIC OpenVDB::openvdb TBB::tbb TBB::tbbmalloc PRIVATE CGAL::CGAL Eigen3::Eigen ZLIB::ZLIB)
 target_compile_options(vdbclay PRIVATE -Wall -Wextra)
+# OpenVDB 10.0's chunk readers trust the sizes in a file (io/GridReader.cpp): every program linking
+# the engine routes the engine's calls to them through its checks (VDBCLAY_CHECKED_CHUNK_READERS:
+# the top-level CMakeLists.txt).
+target_link_options(vdbclay INTERFACE ${VDBCLAY_CHECKED_CHUNK_READERS})
 
 # Dense-array implementations of the three layers, written to be obviously right: the reference
 # the tests check the sparse layers against, and the dense baseline of the benchmarks. Header-only

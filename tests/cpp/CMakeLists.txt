@@ -18,3 +18,6 @@ foreach(kind 0 1 2)
   target_compile_definitions(vdbclay_tests PRIVATE
     VDBCLAY_TEST_PLUGIN_${kind}="$<TARGET_FILE:vdbclay_test_plugin_${kind}>")
 endforeach()
+
+# The fuzz target's seed corpus, which the loader's tests read too (every input loads or is refused).
+target_compile_definitions(vdbclay_tests PRIVATE VDBCLAY_FUZZ_CORPUS="${PROJECT_SOURCE_DIR}/tests/fuzz/corpus/load")

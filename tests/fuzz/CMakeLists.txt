@@ -12,6 +12,7 @@ add_library(vdbclay_fuzz_engine STATIC
   ${engine}/mesh/Meshing.cpp ${engine}/mesh/MeshMeasures.cpp)
 target_include_directories(vdbclay_fuzz_engine PUBLIC ${PROJECT_SOURCE_DIR}/engine/include PRIVATE ${engine})
 target_link_libraries(vdbclay_fuzz_engine PUBLIC OpenVDB::openvdb TBB::tbb TBB::tbbmalloc PRIVATE CGAL::CGAL Eigen3::Eigen)
+target_link_options(vdbclay_fuzz_engine INTERFACE ${VDBCLAY_CHECKED_CHUNK_READERS})
 
 add_executable(vdbclay_fuzz_load fuzz_load.cpp)
 target_link_libraries(vdbclay_fuzz_load PRIVATE vdbclay_fuzz_engine)

@@ -12,7 +12,24 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <new>
 #include <string>
+
+// OpenVDB allocates a compressed block by the size a file gives before reading it. Outside the
+// fuzzer a size of terabytes makes the allocation fail and the engine refuses the file (IoError);
+// ASan's operator new[] aborts instead of throwing. So blocks above 64 MiB (none of the target's
+// inputs, at most 32 KB, holds one: OpenVDB's largest node buffer is 128 KB) throw std::bad_alloc
+// here, as the system's allocator does for terabytes, and the rest go through ASan's malloc,
+// checked as before.
+void* operator new[](std::size_t size)
+{
+    constexpr std::size_t kLargestBlock = std::size_t(64) << 20;
+    if (size > kLargestBlock) throw std::bad_alloc();
+    if (void* block = std::malloc(size)) return block;
+    throw std::bad_alloc();
+}
+void operator delete[](void* block) noexcept { std::free(block); }
+void operator delete[](void* block, std::size_t) noexcept { std::free(block); }
 
 namespace {
 

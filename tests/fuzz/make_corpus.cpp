@@ -48,9 +48,11 @@ std::string patched(std::string bytes, const std::string& from, const std::strin
 
 void writeVdbclayFiles()
 {
+    // Away from the origin, so that one node of each level holds it: a grid straddling the origin
+    // writes the masks of eight 4096^3 nodes (76 KB for these few cells).
     vdbclay::Clay clay(0.5);
-    clay.addSphere(openvdb::Vec3d(0.25, 0.0, 0.5), 1.5);
-    clay.removeBox(openvdb::Vec3d(0.0), openvdb::Vec3d(2.0), 0.5);
+    clay.addSphere(openvdb::Vec3d(8.25, 8.0, 8.5), 1.5);
+    clay.removeBox(openvdb::Vec3d(8.0), openvdb::Vec3d(10.0), 0.5);
     const std::string valid = clay.toBytes();
     put("clay.vdb", valid);
     clay.save(gDir + "/clay_with_surface.vdb", /*withLevelSet=*/true);
@@ -72,19 +74,23 @@ void writeVdbclayFiles()
 
 void writeOtherToolsFiles()
 {
-    auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.5f, openvdb::Vec3f(0.0f), 0.5f, 2.0f);
+    auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.5f, openvdb::Vec3f(4.0f), 0.5f, 2.0f);
     sphere->setName("ls");
     put("level_set.vdb", fileBytes({sphere}));
     auto moved = openvdb::FloatGrid::create(0.0f);
     moved->setName("density");
-    moved->tree().setValueOn(openvdb::Coord(1, 2, 3), 0.75f);
-    moved->tree().addTile(1, openvdb::Coord(128, 0, 0), 0.5f, true);
+    moved->tree().setValueOn(openvdb::Coord(9, 10, 11), 0.75f);
+    moved->tree().addTile(1, openvdb::Coord(128, 8, 8), 0.5f, true);
     moved->transform().postTranslate(openvdb::Vec3d(2.0, -1.0, 3.0));
     put("translated_with_tile.vdb", fileBytes({moved}));
     auto velocity = openvdb::Vec3SGrid::create();
     velocity->setName("v");
-    velocity->tree().setValueOn(openvdb::Coord(0), openvdb::Vec3s(1.0f));
+    velocity->tree().setValueOn(openvdb::Coord(8), openvdb::Vec3s(1.0f));
     put("vector_then_density.vdb", fileBytes({velocity, moved}));
+    auto tile = openvdb::FloatGrid::create(0.0f);
+    tile->setName("density");
+    tile->tree().addTile(3, openvdb::Coord(0), 1.0f, true); // one root tile: a few hundred bytes
+    put("root_tile.vdb", fileBytes({tile}));
 }
 
 } // namespace

@@ -32,7 +32,14 @@ openvdb::Coord wholeVoxelOffset(const openvdb::math::Transform& transform)
     if (!transform.isLinear())
         throw InvalidArgument("the grid's transform is not linear (a frustum or another projective map): vdbclay reads "
                               "cubic, axis-aligned voxels; resample the grid to a linear transform first");
-    const openvdb::Mat4d m = transform.baseMap()->getAffineMap()->getMat4();
+    openvdb::Mat4d m;
+    try {
+        m = transform.baseMap()->getAffineMap()->getMat4();
+    } catch (const openvdb::Exception& e) {
+        // A scale of 0 (or nearly): OpenVDB refuses to make its affine form (found by the fuzz target).
+        throw InvalidArgument(std::string("the grid's transform is degenerate (") + e.what()
+                              + "): vdbclay reads cubic voxels of a size in [1e-4, 1e6]");
+    }
     const double h = m[0][0];
     // OpenVDB's matrices act on row vectors: rows 0-2 are the index axes in world space, row 3 the translation.
     for (int r = 0; r < 3; ++r)

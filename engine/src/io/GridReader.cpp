@@ -6,6 +6,7 @@
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/io/io.h>
 
+#include <cmath>
 #include <cstdint>
 #include <map>
 
@@ -59,15 +60,34 @@ public:
         read<std::uint32_t>();
         read<char>();  // whether grid offsets are stored
         skip(36);      // the UUID, as text
-        const auto entries = read<std::int32_t>(); // the file's metadata: name, type, value
+        metadata(); // the file's
+        if (read<std::int32_t>() < 1) fail("holds no grids");
+        mIs.clear();
+        mIs.seekg(0);
+    }
+
+    /// A grid's fields before its topology, as Archive::readGrid reads them: its compression
+    /// flags, its metadata and its transform's map type (OpenVDB makes a string of the length the
+    /// file gives: 4 GiB for a patched one). Leaves the stream where it was.
+    void checkGridHeader()
+    {
+        const std::streamoff start = mIs.tellg();
+        read<std::uint32_t>();
+        metadata();
+        text();
+        mIs.clear();
+        mIs.seekg(start);
+    }
+
+    /// Metadata entries: name, type, and a value of the size given.
+    void metadata()
+    {
+        const auto entries = read<std::int32_t>();
         for (std::int32_t m = 0; m < entries; ++m) {
             text();
             text();
             skip(read<std::uint32_t>());
         }
-        if (read<std::int32_t>() < 1) fail("holds no grids");
-        mIs.clear();
-        mIs.seekg(0);
     }
 
 private:
@@ -177,10 +197,20 @@ private:
             const ThrowOnFailedReads checked(mIs);
             auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(gd.read(mIs));
             if (!grid) mBounded.fail("holds a grid whose float type OpenVDB cannot make");
+            mIs.exceptions(std::ios::goodbit); // the bounded reader reports its own failures
+            mBounded.checkGridHeader();
+            mIs.exceptions(std::ios::failbit | std::ios::badbit);
             readGrid(grid, gd, mIs);
             entries.push_back({gd.gridName(), peeked.type, grid});
+        } catch (const IoError& e) { // a chunk size refused by requireChunkFits, thrown from inside OpenVDB
+            mBounded.fail("is corrupt: in the grid \"" + name + "\", " + e.what());
         } catch (const std::ios_base::failure&) {
             mBounded.fail("is truncated or corrupt: the grid \"" + name + "\" announces more data than the file holds");
+        } catch (const std::bad_alloc&) {
+            // OpenVDB allocates a compressed block by the size the file gives before reading it
+            // (found by the fuzz target: 64 TiB asked by a 25 KB file).
+            mBounded.fail("cannot be read: its grid \"" + name + "\" asks for more memory than the system gives (a size "
+                          "field of a corrupt file, or a grid too large for this machine)");
         }
     }
 
@@ -240,4 +270,47 @@ std::string describeGrid(const GridEntry& entry)
     return "\"" + entry.name + "\" (" + kind + ")";
 }
 
+// --- OpenVDB's compressed chunks, checked before OpenVDB reads them ----------------------------
+// io::bloscFromStream and io::unzipFromStream (OpenVDB 10.0) read a chunk's size from the file,
+// then, for a negative size (a chunk stored uncompressed), read that many bytes into the node's
+// buffer before comparing the size with the buffer's: a heap overflow from any .vdb file (found by
+// the fuzz target); for a positive size they allocate it before reading (64 TiB asked by a 25 KB
+// file). OpenVDB's readers reach them from its header templates (io::readData), compiled into the
+// engine, so the linker routes those calls here (--wrap, engine/CMakeLists.txt), where the size
+// is checked against the buffer first: an uncompressed chunk must fill it exactly, a compressed
+// one can exceed it only by the codecs' overhead.
+namespace {
+
+void requireChunkFits(std::istream& is, std::size_t bufferBytes, const char* codec)
+{
+    std::int64_t size = 0;
+    is.read(reinterpret_cast<char*>(&size), sizeof(size));
+    if (!is) throw IoError(std::string("a ") + codec + " chunk's size is cut off: the grid ends before its data does");
+    is.seekg(-std::streamoff(sizeof(size)), std::ios::cur);
+    const double announced = std::abs(double(size)), buffer = double(bufferBytes);
+    const bool fits = size <= 0 ? announced == buffer : announced <= buffer + buffer / 8.0 + 64.0;
+    if (!fits)
+        throw IoError(std::string("a ") + codec + " chunk announces " + std::to_string(size) + " bytes for a node buffer of "
+                      + std::to_string(bufferBytes) + " bytes");
+}
+
+} // namespace
+
 } // namespace vdbclay::io_detail
+
+extern "C" {
+void __real__ZN7openvdb5v10_02io15bloscFromStreamERSiPcm(std::istream&, char*, std::size_t);
+void __real__ZN7openvdb5v10_02io15unzipFromStreamERSiPcm(std::istream&, char*, std::size_t);
+
+void __wrap__ZN7openvdb5v10_02io15bloscFromStreamERSiPcm(std::istream& is, char* data, std::size_t bytes)
+{
+    vdbclay::io_detail::requireChunkFits(is, bytes, "blosc");
+    __real__ZN7openvdb5v10_02io15bloscFromStreamERSiPcm(is, data, bytes);
+}
+
+void __wrap__ZN7openvdb5v10_02io15unzipFromStreamERSiPcm(std::istream& is, char* data, std::size_t bytes)
+{
+    vdbclay::io_detail::requireChunkFits(is, bytes, "zip");
+    __real__ZN7openvdb5v10_02io15unzipFromStreamERSiPcm(is, data, bytes);
+}
+}
