@@ -9,7 +9,7 @@
 # a crash leaves its input as build/fuzz/crash-*; add it to the corpus with a regression test.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-runs=500 seconds=0 make_corpus=0
+runs=1000 seconds=0 make_corpus=0
 fork=()
 case "${1:-}" in
   --runs) runs=$2 ;;

@@ -3,12 +3,14 @@
 #include "vdbclay/core/Errors.h"
 
 #include <openvdb/io/Archive.h>
+#include <openvdb/io/DelayedLoadMetadata.h>
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/io/io.h>
 
 #include <cmath>
 #include <cstdint>
 #include <map>
+#include <mutex>
 
 namespace vdbclay::io_detail {
 
@@ -248,9 +250,24 @@ private:
 
 } // namespace
 
+/// OpenVDB writes a "__delayedload" metadata into every grid (the blosc-compressed sizes of its
+/// leaves, for reading them later from a mapped file) and decodes it on reading with blosc, which
+/// trusts the sizes in its own header: a patched one read past the metadata's buffer (a heap
+/// overflow ASan showed in the fuzz target). vdbclay reads grids whole and never uses it, so the
+/// type is unregistered once: OpenVDB then keeps such metadata as unread bytes.
+void ignoreDelayedLoadMetadata()
+{
+    static std::once_flag once;
+    std::call_once(once, [] {
+        const std::string type = openvdb::io::DelayedLoadMetadata::staticTypeName();
+        if (openvdb::Metadata::isRegisteredType(type)) openvdb::Metadata::unregisterType(type);
+    });
+}
+
 std::vector<GridEntry> readCheckedGrids(std::istream& is, const std::string& source)
 {
     openvdb::initialize();
+    ignoreDelayedLoadMetadata();
     try {
         return CheckedArchive(is, source).readAll();
     } catch (const IoError&) {
