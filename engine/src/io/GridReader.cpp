@@ -20,7 +20,13 @@ namespace {
 /// would make it allocate gigabytes, a version it would read with a warning on stdout.
 class BoundedReader {
 public:
-    BoundedReader(std::istream& is, const std::string& source) : mIs(is), mSource(source) {}
+    BoundedReader(std::istream& is, const std::string& source) : mIs(is), mSource(source)
+    {
+        const std::streamoff at = is.tellg();
+        is.seekg(0, std::ios::end);
+        mEnd = is.tellg();
+        is.seekg(at);
+    }
 
     [[noreturn]] void fail(const std::string& what) const { throw IoError(mSource + " " + what); }
 
@@ -32,9 +38,18 @@ public:
         if (!mIs) fail("is truncated: it ends inside its header or a grid's descriptor");
         return value;
     }
+    /// A field of `bytes` must fit in what is left of the stream: OpenVDB makes (and zero-fills)
+    /// a buffer of the size it reads before reading into it.
+    void requireLeft(std::uint64_t bytes)
+    {
+        const std::streamoff at = mIs.tellg();
+        if (at < 0 || double(bytes) > double(mEnd - at))
+            fail("is truncated or corrupt: it announces a field of " + std::to_string(bytes) + " bytes where "
+                 + std::to_string(at < 0 ? 0 : mEnd - at) + " are left");
+    }
     void skip(std::uint64_t bytes)
     {
-        if (bytes > (std::uint64_t(1) << 30)) fail("is corrupt: it announces a field of " + std::to_string(bytes) + " bytes");
+        requireLeft(bytes);
         mIs.ignore(std::streamsize(bytes));
         if (!mIs) fail("is truncated: it ends inside its header");
     }
@@ -42,6 +57,7 @@ public:
     {
         const auto size = read<std::uint32_t>();
         if (size > 4096) fail("is corrupt: it holds a name of " + std::to_string(size) + " bytes");
+        requireLeft(size);
         std::string s(size, '\0');
         mIs.read(s.data(), std::streamsize(size));
         if (!mIs) fail("is truncated: it ends inside its header or a grid's descriptor");
@@ -95,6 +111,7 @@ public:
 private:
     std::istream& mIs;
     const std::string& mSource;
+    std::streamoff mEnd = 0;
 };
 
 /// A grid descriptor read with bounds, before OpenVDB reads it: name, type, offsets.
