@@ -45,6 +45,7 @@ TYPES = {
     "Clay.bounds.return": WORLD_BOX,
     "Clay.dense_budget_bytes.arg1": WHOLE,
     "Clay.undo_budget_bytes.arg1": WHOLE,
+    "Clay.sculpt_edge.arg1": "str",  # 'centred' or 'surface'
     "Mesh.from_trimesh.return": "Mesh",
     **{f"Scene.{call}.{pose}": OPTIONAL_ARRAY for call in ("add_tool", "move_tool") for pose in ("position", "rotation")},
     **{f"Scene.{call}.tool": WHOLE for call in ("remove_tool", "move_tool", "pose")},

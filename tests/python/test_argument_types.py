@@ -44,6 +44,12 @@ def placeholder(name, annotation, objects):
     return objects.get(kind.rsplit(".", 1)[-1], 0)
 
 
+def pybind_doc(function) -> str:
+    """The docstring pybind11 wrote, with its signature lines: vdbclay._signatures puts a forwarding
+    function in front of each builtin, which keeps the builtin as __wrapped__."""
+    return getattr(function, "__wrapped__", function).__doc__ or ""
+
+
 def float_cases():
     """(label, call(value)) for each float parameter of each public callable of the module."""
     objects = instances()
@@ -76,15 +82,15 @@ def float_cases():
                                   lambda value, obj=obj, member=member: setattr(obj, member, value), False))
                 continue
             if member == "__init__":
-                add(f"{cls_name}.__init__", "__init__", raw.__doc__, lambda cls=cls, **kw: cls(**kw))
+                add(f"{cls_name}.__init__", "__init__", pybind_doc(raw), lambda cls=cls, **kw: cls(**kw))
             elif isinstance(raw, staticmethod):
-                add(f"{cls_name}.{member}", member, raw.__func__.__doc__, getattr(cls, member))
+                add(f"{cls_name}.{member}", member, pybind_doc(raw.__func__), getattr(cls, member))
             else:
-                add(f"{cls_name}.{member}", member, getattr(raw, "__doc__", ""), getattr(objects[cls_name], member))
+                add(f"{cls_name}.{member}", member, pybind_doc(raw), getattr(objects[cls_name], member))
     for name in dir(_core):
         value = getattr(_core, name)
         if callable(value) and not isinstance(value, type) and not name.startswith("__"):
-            add(name, name, value.__doc__, value)
+            add(name, name, pybind_doc(value), value)
     return cases
 
 
@@ -140,8 +146,10 @@ def test_the_messages_read_as_the_engine_s_own():
 
 def test_wrapped_functions_keep_their_names_docstrings_and_errors():
     assert vdbclay.Clay.add_sphere.__name__ == "add_sphere"
-    assert vdbclay.Clay.add_sphere.__doc__.startswith("add_sphere(self: vdbclay._core.Clay, center")
-    assert vdbclay.Tool.sphere.__doc__.startswith("sphere(")
+    assert pybind_doc(vdbclay.Clay.add_sphere).startswith("add_sphere(self: vdbclay._core.Clay, center")
+    assert pybind_doc(vdbclay.Tool.sphere).startswith("sphere(")
+    # What help() shows: the signature from the stub, then the binding's description.
+    assert "radius > 0" in vdbclay.Clay.add_sphere.__doc__
     # The engine's own errors pass through unchanged.
     with pytest.raises(ValueError, match="radius must be a finite number > 0"):
         make_sphere_clay(4.0).add_sphere((0, 0, 0), -1.0)
