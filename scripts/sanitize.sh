@@ -9,4 +9,10 @@ cmake --build build/sanitize --target vdbclay_tests
 # TBB keeps thread-local caches alive at exit; they are not leaks of ours.
 export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-ctest --test-dir build/sanitize --output-on-failure -j "$(nproc)"
+# The fuzz corpus holds files whose tile flags are bytes other than 0 and 1: OpenVDB 10.0's
+# RootNode::readTopology reads them straight into a bool, undefined behaviour in its header that
+# GCC's UBSan cannot be told to leave out. The corpus runs in the release tests, and in the clang
+# fuzz build, whose ignorelist (tests/fuzz/sanitizer_ignorelist.txt) names that one function.
+ctest --test-dir build/sanitize --output-on-failure -j "$(nproc)" \
+  -E '^FuzzCorpus\.EveryInputLoadsOrIsRefusedWithATypedError$'
+
