@@ -46,7 +46,9 @@ def test_a_sphere_sculpted_with_the_surface_edge_meshes_at_its_size(radius):
         assert abs(error) < 0.005, f"r {radius}: mesh volume {100 * error:+.3f}% from the sphere's"
     centred = vdbclay.Clay()
     centred.add_sphere((0.3, 0.1, 0.7), radius)
-    assert centred.mesh().volume() / exact - 1.0 < 2 * error - 0.001, "the default edge meshes smaller"
+    centred_error = centred.mesh().volume() / exact - 1.0
+    # The centred edge's iso-surface lies inside the solid: a percent and more at these radii.
+    assert centred_error < error - 0.005, f"centred edge {100 * centred_error:+.3f}%, surface {100 * error:+.3f}%"
 
 
 def test_the_sculpt_edge_is_checked_and_kept_by_copies():
