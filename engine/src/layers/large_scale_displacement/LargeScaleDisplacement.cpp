@@ -203,6 +203,14 @@ std::vector<std::uint32_t> reachedBlocks(const Fields& fields, const ClayBlocks&
     return reached;
 }
 
+/// A block's displacements, all 0 to begin with.
+BlockBuffer<openvdb::Vec3d> zeroDisplacements()
+{
+    BlockBuffer<openvdb::Vec3d> buffer = makeBlockBuffer<openvdb::Vec3d>();
+    std::fill(buffer.get(), buffer.get() + kBlockCells, openvdb::Vec3d(0.0));
+    return buffer;
+}
+
 /// k_ab = (d_a - d_b) / d_ab clamped to [-1, 1] (§3.1.1); -1 or 1 by which is nearer when the
 /// sources touch or never meet.
 double kRule(double da, double db, double dab)
@@ -318,13 +326,16 @@ private:
     }
 
     /// A cell that does not move may still be stretched (where a pulled bar's flow stands
-    /// still): under the cell splat its displacement is kept for its box.
+    /// still): under the cell splat its displacement is kept for its box. A block none of whose
+    /// cells shifts gets no buffer (its displacements are 0): under the paper's rule most of a
+    /// large press's clay is held still by the supports (k = 1), and only such blocks next to
+    /// moving ones are given their zeros, for their boxes (giveStillBordersZeros).
     void keep(BlockMoves& out, int offset, const openvdb::Vec3d& delta, float density) const
     {
         const bool shifts = delta.lengthSqr() > 1e-14;
         if (!(density > 0.0f && (shifts || mRules.cellSplat))) return;
-        if (!out.displacement) out.displacement = makeBlockBuffer<openvdb::Vec3d>();
-        out.displacement[offset] = delta;
+        if (shifts && !out.displacement) out.displacement = zeroDisplacements();
+        if (out.displacement) out.displacement[offset] = delta;
         out.displaced[offset] = true;
         out.moved[offset] = shifts;
         out.movedCount += shifts;
@@ -359,7 +370,7 @@ std::vector<BlockMoves> computeDisplacements(const std::vector<std::uint32_t>& r
 inline bool clayDisplacement(const BlockMoves* m, const float* density, int offset, float border, openvdb::Vec3d& u)
 {
     if (!(density[offset] > border)) return false;
-    u = m && m->displaced[offset] ? m->displacement[offset] : openvdb::Vec3d(0.0);
+    u = m && m->displacement && m->displaced[offset] ? m->displacement[offset] : openvdb::Vec3d(0.0);
     return true;
 }
 
@@ -447,12 +458,35 @@ private:
     std::array<std::array<double, kSide * kSide * kSide>, 3> mU; // by axis: the component along it
 };
 
+/// The blocks that keep cells but shifted none (no displacement buffer) and touch a block that
+/// shifted some get their zeros: their face cells' boxes may be stretched by that neighbour.
+/// The others keep none: all their cells and those around them stand still, so every box is
+/// the unit box and nothing of theirs moves.
+void giveStillBordersZeros(std::vector<BlockMoves>& moves, const MovesIndex& index)
+{
+    std::vector<char> borders(moves.size(), 0);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, moves.size()), [&](const auto& range) {
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            if (moves[i].displacement || std::none_of(moves[i].displaced.begin(), moves[i].displaced.end(),
+                                                      [](bool d) { return d; }))
+                continue;
+            for (const std::uint32_t nb : index.blocks.block(moves[i].block).next) {
+                const BlockMoves* m = nb == kNoBlock ? nullptr : index.find(nb);
+                if (m && m->displacement) borders[i] = 1;
+            }
+        }
+    });
+    for (std::size_t i = 0; i < moves.size(); ++i)
+        if (borders[i]) moves[i].displacement = zeroDisplacements();
+}
+
 /// Splat::Cell: each displaced cell's box, and a cell moves if its box is not the unit box,
 /// even where its displacement is 0. Each block writes only its own lengths and moves, and
 /// reads its neighbours' displacements, so the blocks are done in parallel.
 void stretchBoxes(std::vector<BlockMoves>& moves, const ClayBlocks& blocks, float border)
 {
     const MovesIndex index(moves, blocks, border);
+    giveStillBordersZeros(moves, index);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, moves.size()), [&](const auto& range) {
         auto near = std::make_unique<BlockNeighbourhood>(index); // 28 kB: off the stack
         for (std::size_t i = range.begin(); i != range.end(); ++i) {

@@ -103,6 +103,30 @@ public:
         mOrigin = mBlocks.block(block).origin;
         mValues.fill(nullptr);
     }
+    /// Which of the three blocks along `axis` (0 below the centre block, 1 it, 2 above) holds
+    /// coordinate c; outside 0..2 beyond them.
+    int nearIndex(int axis, int c) const { return ((c - mOrigin[axis]) >> 3) + 1; }
+    /// Whether the cells first[axis] .. first[axis] + count[axis] - 1 all lie in the 27 blocks.
+    bool holds(const int* first, const int* count) const
+    {
+        for (int axis = 0; axis < 3; ++axis)
+            if (nearIndex(axis, first[axis]) < 0 || nearIndex(axis, first[axis] + count[axis] - 1) > 2) return false;
+        return true;
+    }
+    /// The copy of near block n ((i * 3 + j) * 3 + k, by nearIndex along x, y, z) and its flags.
+    float* copyOf(int n, std::uint8_t*& flags)
+    {
+        if (!mValues[std::size_t(n)]) {
+            const int i = n / 9, j = (n / 3) % 3, k = n % 3;
+            const std::uint32_t b =
+                mBlocks.at(mOrigin.offsetBy((i - 1) * kBlockDim, (j - 1) * kBlockDim, (k - 1) * kBlockDim));
+            mValues[std::size_t(n)] = mDensities.valuesOf(b);
+            mFlags[std::size_t(n)] = mDensities.writtenOf(b);
+        }
+        flags = mFlags[std::size_t(n)];
+        return mValues[std::size_t(n)];
+    }
+
     /// The copy holding `cell` and the cell's offset in it; `flags` receives its flags.
     float* copyAt(const Coord& cell, std::uint8_t*& flags, int& offset)
     {
@@ -292,12 +316,43 @@ private:
         int first[3], count[3];
         for (int axis = 0; axis < 3; ++axis)
             count[axis] = boxShares(q[axis], double(length[axis]), first[axis], share[axis]);
+        if (mNear.holds(first, count)) return splatBoxNear(matter, share, first, count);
         for (int a = 0; a < count[0]; ++a)
             for (int b = 0; b < count[1]; ++b)
                 for (int c = 0; c < count[2]; ++c) {
                     const double w = share[0][a] * share[1][b] * share[2][c];
                     if (w > 0.0) give(matter, Coord(first[0] + a, first[1] + b, first[2] + c), w);
                 }
+    }
+
+    /// splatBox when every cell the box meets lies in the 27 blocks around the centre block
+    /// (nearly always: a box reaches a cell or two from its own): the same shares added in the
+    /// same order, with each axis's block and offset in the block worked out once instead of
+    /// once per share.
+    void splatBoxNear(float matter, const std::array<std::array<double, 4>, 3>& share, const int* first,
+                      const int* count)
+    {
+        int block[3][4], offset[3][4];
+        for (int axis = 0; axis < 3; ++axis)
+            for (int i = 0; i < count[axis]; ++i) {
+                const int c = first[axis] + i;
+                block[axis][i] = mNear.nearIndex(axis, c);
+                offset[axis][i] = (c & kBlockMask) << (6 - 3 * axis);
+            }
+        for (int a = 0; a < count[0]; ++a) {
+            const bool aside = first[0] + a < mAsideBelow;
+            for (int b = 0; b < count[1]; ++b) {
+                const double wab = share[0][a] * share[1][b];
+                const int blockAB = (block[0][a] * 3 + block[1][b]) * 3, offsetAB = offset[0][a] | offset[1][b];
+                for (int c = 0; c < count[2]; ++c) {
+                    const double w = wab * share[2][c];
+                    if (!(w > 0.0)) continue;
+                    std::uint8_t* flags;
+                    float* values = mNear.copyOf(blockAB + block[2][c], flags);
+                    addShare(values, flags, offsetAB | offset[2][c], float(matter * w), aside);
+                }
+            }
+        }
     }
 
     /// Splat::Point: the trilinear weights of the 8 closest cells.
@@ -317,8 +372,12 @@ private:
         std::uint8_t* flags;
         int at;
         float* values = mNear.copyAt(n, flags, at);
-        const float amount = float(matter * w);
-        if (n.x() < mAsideBelow) {
+        addShare(values, flags, at, float(matter * w), n.x() < mAsideBelow);
+    }
+
+    void addShare(float* values, std::uint8_t* flags, int at, float amount, bool aside)
+    {
+        if (aside) {
             mAside.push_back({values, flags, at, amount});
         } else {
             values[at] = values[at] + amount;
