@@ -5,6 +5,7 @@
 #include <openvdb/openvdb.h>
 
 #include <functional>
+#include <optional>
 
 namespace vdbclay {
 
@@ -15,6 +16,22 @@ struct MovingToolField {
     /// The displacement, in voxels, of the matter the tool carries at an index-space point:
     /// the tool's motion since it touched the clay.
     std::function<openvdb::Vec3d(const openvdb::Vec3d&)> displacement;
+
+    /// A tool that only translates, from its pose `from` at contact to `to`: its displacement,
+    /// the same as `displacement` bit for bit, without a call through a std::function (layer 1
+    /// asks it for every cell of the clay).
+    struct Translation {
+        openvdb::Vec3d from, to;
+        openvdb::Vec3d at(const openvdb::Vec3d& index) const { return ((index - from) + to) - index; }
+    };
+    /// Set when the tool only translates.
+    std::optional<Translation> translation;
+
+    /// The displacement at an index-space point.
+    openvdb::Vec3d displacementAt(const openvdb::Vec3d& index) const
+    {
+        return translation ? translation->at(index) : displacement(index);
+    }
 };
 
 } // namespace vdbclay

@@ -273,7 +273,7 @@ private:
             openvdb::Vec3d delta(0.0);
             if (w != 0.0) {
                 const openvdb::Vec3d p = (block.origin + blockOffsetCoord(at)).asVec3d();
-                delta += w * fade(d0, mRules.params.reach) * mRules.tools[0].displacement(p);
+                delta += w * fade(d0, mRules.params.reach) * mRules.tools[0].displacementAt(p);
             }
             delta *= mRules.params.fluidity;
             keep(out, at, delta, block.density[at]);
@@ -305,7 +305,7 @@ private:
         for (int a = 0; a < mCount; ++a) {
             if (mReaching[a] == mImmobile) continue; // the immobile set moves by 0
             const double w = weight(a);
-            delta += w * fade(mRaw[a], mRules.params.reach) * mRules.tools[mReaching[a]].displacement(p);
+            delta += w * fade(mRaw[a], mRules.params.reach) * mRules.tools[mReaching[a]].displacementAt(p);
         }
         return delta;
     }
@@ -427,9 +427,8 @@ public:
     /// A cell's box length along `axis`, 1 + the derivative of the displacement's component
     /// there. Neighbours outside the clay have no displacement of their own: the difference is
     /// taken on the other side.
-    float boxLength(int offset, const openvdb::Vec3d& own, int axis) const
+    float boxLength(const Coord& c, const openvdb::Vec3d& own, int axis) const
     {
-        const Coord c = blockOffsetCoord(offset);
         const int at = padded(c.x(), c.y(), c.z()), stride = kStride[axis];
         const bool hasUp = mClay[std::size_t(at + stride)], hasDown = mClay[std::size_t(at - stride)];
         const double up = mU[axis][std::size_t(at + stride)], down = mU[axis][std::size_t(at - stride)];
@@ -496,8 +495,9 @@ void stretchBoxes(std::vector<BlockMoves>& moves, const ClayBlocks& blocks, floa
             m.length = makeBlockBuffer<openvdb::Vec3f>();
             for (int offset = 0; offset < kBlockCells; ++offset) {
                 if (!m.displaced[offset]) continue;
+                const Coord c = blockOffsetCoord(offset);
                 for (int axis = 0; axis < 3; ++axis)
-                    m.length[offset][axis] = near->boxLength(offset, m.displacement[offset], axis);
+                    m.length[offset][axis] = near->boxLength(c, m.displacement[offset], axis);
                 if (!m.moved[offset] && m.length[offset] != openvdb::Vec3f(1.0f)) {
                     m.moved[offset] = true;
                     ++m.movedCount;

@@ -91,16 +91,23 @@ private:
     BlockArray<std::uint8_t> mWritten{0}; // kGave, kReceived
 };
 
+/// The indices of the 27 blocks around a block ((i * 3 + j) * 3 + k for the steps i - 1, j - 1,
+/// k - 1 along x, y, z) that its matter may land in; kNoBlock for the others.
+using NearBlocks = std::array<std::uint32_t, 27>;
+
 /// The copies of the 27 blocks around one block, looked up once each: a splat lands within a
 /// cell or two of its source, so nearly every share is added without a block lookup.
 class NearCopies {
 public:
     NearCopies(ClayBlocks& blocks, NewDensities& densities) : mBlocks(blocks), mDensities(densities) {}
-    void centre(std::uint32_t block)
+    /// Centres the copies on `block`, whose near blocks are `near` (found beforehand, so that
+    /// moving from block to block along a row costs no hash lookup).
+    void centre(std::uint32_t block, const NearBlocks& near)
     {
         if (block == mCentre) return;
         mCentre = block;
         mOrigin = mBlocks.block(block).origin;
+        mNear = &near;
         mValues.fill(nullptr);
     }
     /// Which of the three blocks along `axis` (0 below the centre block, 1 it, 2 above) holds
@@ -116,13 +123,7 @@ public:
     /// The copy of near block n ((i * 3 + j) * 3 + k, by nearIndex along x, y, z) and its flags.
     float* copyOf(int n, std::uint8_t*& flags)
     {
-        if (!mValues[std::size_t(n)]) {
-            const int i = n / 9, j = (n / 3) % 3, k = n % 3;
-            const std::uint32_t b =
-                mBlocks.at(mOrigin.offsetBy((i - 1) * kBlockDim, (j - 1) * kBlockDim, (k - 1) * kBlockDim));
-            mValues[std::size_t(n)] = mDensities.valuesOf(b);
-            mFlags[std::size_t(n)] = mDensities.writtenOf(b);
-        }
+        if (!mValues[std::size_t(n)]) load(n);
         flags = mFlags[std::size_t(n)];
         return mValues[std::size_t(n)];
     }
@@ -139,20 +140,28 @@ public:
             return mDensities.valuesOf(b);
         }
         const int n = (i * 3 + j) * 3 + k;
-        if (!mValues[std::size_t(n)]) {
-            const std::uint32_t b = mBlocks.blockAt(cell);
-            mValues[std::size_t(n)] = mDensities.valuesOf(b);
-            mFlags[std::size_t(n)] = mDensities.writtenOf(b);
-        }
+        if (!mValues[std::size_t(n)]) load(n);
         flags = mFlags[std::size_t(n)];
         return mValues[std::size_t(n)];
     }
 
 private:
+    void load(int n)
+    {
+        std::uint32_t b = (*mNear)[std::size_t(n)];
+        if (b == kNoBlock) {
+            const int i = n / 9, j = (n / 3) % 3, k = n % 3;
+            b = mBlocks.at(mOrigin.offsetBy((i - 1) * kBlockDim, (j - 1) * kBlockDim, (k - 1) * kBlockDim));
+        }
+        mValues[std::size_t(n)] = mDensities.valuesOf(b);
+        mFlags[std::size_t(n)] = mDensities.writtenOf(b);
+    }
+
     ClayBlocks& mBlocks;
     NewDensities& mDensities;
     std::uint32_t mCentre = kNoBlock;
     Coord mOrigin;
+    const NearBlocks* mNear = nullptr;
     std::array<float*, 27> mValues{};
     std::array<std::uint8_t*, 27> mFlags{};
 };
@@ -186,11 +195,28 @@ struct BlockLanding {
     int reachX() const { return std::max(-int(std::floor(low[0])), int(std::floor(high[0])) + 1) + 1; }
 };
 
+/// The block at `target` (an origin), found from block b at `origin` through the blocks' face
+/// links when it is one of the 26 around b (a landing nearly always is): a few array reads
+/// instead of a hash lookup.
+inline std::uint32_t nearBlock(ClayBlocks& blocks, std::uint32_t b, const Coord& origin, const Coord& target)
+{
+    const Coord step = target - origin;
+    for (int axis = 0; axis < 3; ++axis)
+        if (step[axis] < -kBlockDim || step[axis] > kBlockDim) return blocks.at(target);
+    for (int axis = 0; axis < 3; ++axis)
+        if (step[axis] != 0) b = blocks.neighbourBlock(b, directionAlong(axis, step[axis] > 0));
+    return b;
+}
+
 /// Where each block's matter may land, and the farthest any lands along x from its cell, in
 /// parallel; then every block that may receive is found and given its copy here, so that the
-/// splat creates nothing. Returns that farthest reach along x.
-inline int prepareLandings(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities)
+/// splat creates nothing, and noted in `near` (by move). Returns that farthest reach along x.
+inline int prepareLandings(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities,
+                           std::vector<NearBlocks>& near)
 {
+    NearBlocks none;
+    none.fill(kNoBlock);
+    near.assign(moves.size(), none);
     std::vector<BlockLanding> landing(moves.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, moves.size()), [&](const auto& range) {
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
@@ -204,11 +230,19 @@ inline int prepareLandings(const std::vector<BlockMoves>& moves, ClayBlocks& blo
     for (std::size_t i = 0; i < moves.size(); ++i) {
         if (!moves[i].movedCount) continue;
         reach = std::max(reach, landing[i].reachX());
-        const openvdb::CoordBBox box = landing[i].box(blocks.block(moves[i].block).origin);
+        const std::uint32_t b = moves[i].block;
+        const Coord origin = blocks.block(b).origin;
+        const openvdb::CoordBBox box = landing[i].box(origin);
         for (int x = blockOrigin(box.min()).x(); x <= box.max().x(); x += kBlockDim)
             for (int y = blockOrigin(box.min()).y(); y <= box.max().y(); y += kBlockDim)
-                for (int z = blockOrigin(box.min()).z(); z <= box.max().z(); z += kBlockDim)
-                    densities.copyOf(blocks.at(Coord(x, y, z)));
+                for (int z = blockOrigin(box.min()).z(); z <= box.max().z(); z += kBlockDim) {
+                    const Coord target(x, y, z);
+                    const std::uint32_t t = nearBlock(blocks, b, origin, target);
+                    densities.copyOf(t);
+                    const Coord step = (target - origin) >> 3;
+                    if (std::abs(step.x()) <= 1 && std::abs(step.y()) <= 1 && std::abs(step.z()) <= 1)
+                        near[i][std::size_t(((step.x() + 1) * 3 + step.y() + 1) * 3 + step.z() + 1)] = t;
+                }
     }
     return reach;
 }
@@ -262,9 +296,10 @@ struct Share {
 /// those shares are kept aside, in order.
 class GroupSplat {
 public:
-    GroupSplat(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities,
-               std::vector<Share>& aside, long long asideBelow)
-        : mMoves(moves), mBlocks(blocks), mAside(aside), mAsideBelow(asideBelow), mNear(blocks, densities)
+    GroupSplat(const std::vector<BlockMoves>& moves, const std::vector<NearBlocks>& near, ClayBlocks& blocks,
+               NewDensities& densities, std::vector<Share>& aside, long long asideBelow)
+        : mMoves(moves), mNearBlocks(near), mBlocks(blocks), mAside(aside), mAsideBelow(asideBelow),
+          mNear(blocks, densities)
     {}
 
     void run(std::size_t begin, std::size_t end)
@@ -275,7 +310,7 @@ public:
                 for (std::size_t rowBegin = slabBegin; rowBegin < slabEnd;) {
                     const std::size_t rowEnd = runEnd(rowBegin, slabEnd, 1);
                     for (int y = 0; y < kBlockDim; ++y)
-                        for (std::size_t i = rowBegin; i < rowEnd; ++i) splatLine(mMoves[i], x, y);
+                        for (std::size_t i = rowBegin; i < rowEnd; ++i) splatLine(i, x, y);
                     rowBegin = rowEnd;
                 }
             slabBegin = slabEnd;
@@ -293,12 +328,13 @@ private:
     }
 
     /// The moved cells of one block at (x, y), along z.
-    void splatLine(const BlockMoves& m, int x, int y)
+    void splatLine(std::size_t move, int x, int y)
     {
+        const BlockMoves& m = mMoves[move];
         if (!m.movedCount) return;
         const float* source = mBlocks.block(m.block).density;
         const Coord origin = mBlocks.block(m.block).origin;
-        mNear.centre(m.block);
+        mNear.centre(m.block, mNearBlocks[move]);
         for (int z = 0; z < kBlockDim; ++z) {
             const int offset = blockOffset(x, y, z);
             if (!m.moved[offset]) continue;
@@ -386,6 +422,7 @@ private:
     }
 
     const std::vector<BlockMoves>& mMoves;
+    const std::vector<NearBlocks>& mNearBlocks; // by move
     ClayBlocks& mBlocks;
     std::vector<Share>& mAside;
     const long long mAsideBelow;
@@ -399,7 +436,8 @@ private:
 inline void splatMatter(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities)
 {
     densities.emptyMovedCells(moves);
-    const int zone = prepareLandings(moves, blocks, densities);
+    std::vector<NearBlocks> near;
+    const int zone = prepareLandings(moves, blocks, densities, near);
     const SplatGroups groups(moves, blocks);
     std::vector<std::vector<Share>> aside(groups.count());
     blocks.seal(); // every block the splat may reach is known: a lookup outside them throws
@@ -408,7 +446,7 @@ inline void splatMatter(const std::vector<BlockMoves>& moves, ClayBlocks& blocks
         if (begin == end) return; // no block moved at all
         const int firstX = blocks.block(moves[begin].block).origin.x();
         const long long asideBelow = g == 0 ? std::numeric_limits<long long>::min() : (long long)firstX + zone;
-        GroupSplat(moves, blocks, densities, aside[g], asideBelow).run(begin, end);
+        GroupSplat(moves, near, blocks, densities, aside[g], asideBelow).run(begin, end);
     });
     blocks.unseal();
     for (const std::vector<Share>& shares : aside)
@@ -420,36 +458,44 @@ inline void splatMatter(const std::vector<BlockMoves>& moves, ClayBlocks& blocks
 
 /// Into the grid: moved cells that received nothing become empty (inactive, 0), receivers
 /// active. Leaves are created serially (tiles and empty space get a leaf where written), then
-/// written through their buffers and masks. Every cell written is reported to `touched`, when
-/// given.
+/// written through their buffers and masks, block by block in parallel. Every cell written is
+/// reported to `touched`, when given, in the blocks' order (the same with any thread count).
 inline void writeDensities(openvdb::FloatGrid& density, const ClayBlocks& blocks, const NewDensities& densities,
                            std::vector<Coord>* touched)
 {
     const auto written = [](std::uint8_t f) { return f != 0; };
-    if (touched) {
-        std::size_t count = 0;
-        for (const std::uint32_t b : densities.blocks())
-            count += std::size_t(std::count_if(densities.written(b), densities.written(b) + kBlockCells, written));
-        touched->reserve(touched->size() + count);
-    }
+    const std::vector<std::uint32_t>& copied = densities.blocks();
+    std::vector<openvdb::FloatTree::LeafNodeType*> leaves(copied.size(), nullptr);
+    std::vector<std::size_t> firstTouched(copied.size() + 1, 0); // where each block's cells go in `touched`
     auto acc = density.getAccessor();
-    for (const std::uint32_t b : densities.blocks()) {
-        const std::uint8_t* flags = densities.written(b);
-        if (std::none_of(flags, flags + kBlockCells, written)) continue;
-        const Coord origin = blocks.block(b).origin;
-        auto* leaf = acc.touchLeaf(origin);
-        float* data = leaf->buffer().data();
-        auto mask = leaf->getValueMask();
-        const float* values = densities.values(b);
-        for (int offset = 0; offset < kBlockCells; ++offset) {
-            if (!flags[offset]) continue;
-            const bool received = flags[offset] & NewDensities::kReceived;
-            data[offset] = received ? values[offset] : 0.0f;
-            mask.set(Index(offset), received);
-            if (touched) touched->push_back(origin + blockOffsetCoord(offset));
-        }
-        leaf->setValueMask(mask);
+    for (std::size_t i = 0; i < copied.size(); ++i) {
+        const std::uint8_t* flags = densities.written(copied[i]);
+        const std::size_t count = std::size_t(std::count_if(flags, flags + kBlockCells, written));
+        firstTouched[i + 1] = firstTouched[i] + count;
+        if (count) leaves[i] = acc.touchLeaf(blocks.block(copied[i]).origin);
     }
+    const std::size_t before = touched ? touched->size() : 0;
+    if (touched) touched->resize(before + firstTouched.back());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, copied.size()), [&](const auto& range) {
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            if (!leaves[i]) continue;
+            const std::uint32_t b = copied[i];
+            const std::uint8_t* flags = densities.written(b);
+            const Coord origin = blocks.block(b).origin;
+            float* data = leaves[i]->buffer().data();
+            auto mask = leaves[i]->getValueMask();
+            const float* values = densities.values(b);
+            std::size_t next = before + firstTouched[i];
+            for (int offset = 0; offset < kBlockCells; ++offset) {
+                if (!flags[offset]) continue;
+                const bool received = flags[offset] & NewDensities::kReceived;
+                data[offset] = received ? values[offset] : 0.0f;
+                mask.set(Index(offset), received);
+                if (touched) (*touched)[next++] = origin + blockOffsetCoord(offset);
+            }
+            leaves[i]->setValueMask(mask);
+        }
+    });
 }
 
 } // namespace vdbclay::detail::large_scale
