@@ -10,11 +10,13 @@
 #include "core/Validate.h"
 
 #include <openvdb/math/Quat.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <numeric>
 #include <optional>
 #include <utility>
 
@@ -222,12 +224,14 @@ void Scene::fixBox(const Vec3d& minCorner, const Vec3d& maxCorner)
     }
     requireMemory(mClay.memoryBytes() + mFixed->memUsage(), (blocks - inner) * 200.0, "fixing this box of cells");
     mFixed->tree().fill(box, true, true);
+    mAnyFixed = true;
 }
 
 void Scene::clearFixed()
 {
     requireNotStepping("clear the fixed cells");
     mFixed = openvdb::BoolGrid::create(false);
+    mAnyFixed = false;
 }
 
 // --- The pipeline ---------------------------------------------------------------------
@@ -329,7 +333,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
     }
     const Motion motion = startMotion(targets, std::move(targetPoses));
     StepStats stats;
-    stats.massBefore = mClay.mass();
+    stats.massBefore = massBeforeStep();
     const std::size_t componentsBefore = mCountComponents ? countComponents(*mClay.mGrid, mClay.iso()) : 0;
     const bool unreported = unreportedChanges();
     mStepBlocks.clear();
@@ -351,8 +355,9 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
         rollBack(motion);
         throw;
     }
-    finishStep(motion, unreported);
-    stats.massAfter = mClay.mass();
+    const std::vector<openvdb::CoordBBox> changed = stepRegions(motion, unreported);
+    finishStep(motion, changed);
+    stats.massAfter = massAfterStep(motion, changed, unreported, stats.massBefore);
     if (mCountComponents) {
         stats.components = countComponents(*mClay.mGrid, mClay.iso());
         if (stats.components > componentsBefore) stats.splits = stats.components - componentsBefore;
@@ -462,18 +467,12 @@ void Scene::rollBack(const Motion& m)
     }
 }
 
-void Scene::finishStep(const Motion& m, bool unreported)
+std::vector<openvdb::CoordBBox> Scene::stepRegions(const Motion& m, bool unreported)
 {
-    Placements from, to;
-    for (std::size_t t = 0; t < m.targets.size(); ++t) {
-        from.emplace_back(m.targets[t].first, m.startWorldPoses[t]);
-        to.push_back(m.targets[t]);
-        slot(m.targets[t].first).pose = m.targets[t].second;
-    }
     // When every layer reports the cells it changes (the built-in ones do), the step's undo
-    // entry and the change watchers (meshers, views) get the leaf blocks holding those cells, at
-    // a cost that follows the step (the locality scene's large block is 512 x 512 x 256). A layer
-    // that does not report may change any cell: then the whole trees are compared.
+    // entry, the change watchers (meshers, views) and the mass get the leaf blocks holding those
+    // cells, at a cost that follows the step (the locality scene's large block is 512 x 512 x
+    // 256). A layer that does not report may change any cell: then the whole trees are compared.
     std::vector<openvdb::CoordBBox> changed;
     if (unreported) {
         if (mClay.watched() || mUndoable) changed = differingRegions(m.snapshot->tree(), mClay.mGrid->tree());
@@ -484,6 +483,64 @@ void Scene::finishStep(const Motion& m, bool unreported)
             changed.push_back(openvdb::CoordBBox::createCube(origin, kBlockDim));
     }
     mStepBlocks = {};
+    return changed;
+}
+
+namespace {
+
+/// The sum of the active densities of the leaf block at `origin` (a leaf's, or its tile's).
+double blockDensitySum(const openvdb::FloatTree& tree, const Coord& origin)
+{
+    if (const auto* leaf = tree.probeConstLeaf(origin)) {
+        const float* v = leaf->buffer().data();
+        double s = 0.0;
+        for (openvdb::Index j = 0; j < openvdb::Index(kBlockCells); ++j)
+            s += leaf->isValueOn(j) ? double(v[j]) : 0.0;
+        return s;
+    }
+    float value = 0.0f;
+    return tree.probeValue(origin, value) ? double(value) * double(kBlockCells) : 0.0;
+}
+
+} // namespace
+
+double Scene::massBeforeStep() const
+{
+    const bool known = mKnownMass && mKnownMass->editRevision == mClay.mEditRevision
+                       && mKnownMass->deformRevision == mClay.mDeformRevision;
+    return known ? mKnownMass->mass : mClay.mass();
+}
+
+double Scene::massAfterStep(const Motion& m, const std::vector<openvdb::CoordBBox>& changed, bool unreported,
+                            double before)
+{
+    ++mClay.mDeformRevision;
+    double after;
+    if (unreported) {
+        after = mClay.mass();
+    } else {
+        // Per block in parallel, added in block order: the same figure with any thread count.
+        std::vector<double> change(changed.size(), 0.0);
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, changed.size()), [&](const auto& range) {
+            for (std::size_t i = range.begin(); i != range.end(); ++i)
+                change[i] = blockDensitySum(mClay.mGrid->tree(), changed[i].min())
+                            - blockDensitySum(m.snapshot->tree(), changed[i].min());
+        });
+        const double h = mClay.voxelSize();
+        after = before + std::accumulate(change.begin(), change.end(), 0.0) * h * h * h;
+    }
+    mKnownMass = KnownMass{mClay.mEditRevision, mClay.mDeformRevision, after};
+    return after;
+}
+
+void Scene::finishStep(const Motion& m, const std::vector<openvdb::CoordBBox>& changed)
+{
+    Placements from, to;
+    for (std::size_t t = 0; t < m.targets.size(); ++t) {
+        from.emplace_back(m.targets[t].first, m.startWorldPoses[t]);
+        to.push_back(m.targets[t]);
+        slot(m.targets[t].first).pose = m.targets[t].second;
+    }
     if (mUndoable) recordStep(*m.snapshot, changed, std::move(from), std::move(to));
     else mClay.mHistory.clear(); // the step changed the clay outside the history
     mSeenEditRevision = mClay.mEditRevision;
@@ -535,7 +592,7 @@ void Scene::runLayer(Layer& layer, const std::vector<MovingToolField>& moving, b
                          mRoom->density(),
                          mRoom->directions(),
                          mRoom->supportDensity(),
-                         mFixed->activeVoxelCount() > 0 ? mFixed.get() : nullptr,
+                         mAnyFixed ? mFixed.get() : nullptr,
                          changed,
                          given,
                          report,
@@ -575,7 +632,7 @@ bool Scene::logsChanges() const
 
 void Scene::noteStepBlocks(std::vector<Coord>::const_iterator begin, std::vector<Coord>::const_iterator end)
 {
-    if (!mUndoable && !mClay.watched()) return;
+    // Always kept: the step's mass is measured over these blocks.
     for (auto c = begin; c != end; ++c) {
         const Coord origin = blockOrigin(*c);
         if (mStepBlocks.empty() || mStepBlocks.back() != origin) mStepBlocks.push_back(origin);

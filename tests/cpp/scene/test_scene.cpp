@@ -630,3 +630,46 @@ TEST(Scene, TheClayUndoesAStepAfterItsSceneIsGone)
     expectSameDensity(clay.grid(), before.grid());
     ASSERT_TRUE(clay.redo());
 }
+
+TEST(Scene, TheStepsMassFollowsTheChangedBlocksAndAgreesWithAFullSum)
+{
+    // The mass a step reports is the mass before plus the change of the blocks the layers
+    // changed, and the next step starts from it while nothing else changed the clay. Against a
+    // sum over the whole clay each time it must agree to float rounding, and a change outside
+    // the scene (an edit, an undo, another scene's step) must be seen.
+    PressScene press(0.5);
+    double worst = 0.0, previousAfter = press.clay.mass();
+    for (int i = 0; i < 12; ++i) {
+        const StepStats st =
+            press.scene.moveTool(press.finger, at(0, 0, press.scene.pose(press.finger).translation.z() - 0.25));
+        const double full = press.clay.mass();
+        worst = std::max(worst, std::abs(st.massAfter - full) / full);
+        EXPECT_EQ(st.massBefore, previousAfter) << "step " << i << " starts from the last step's mass";
+        previousAfter = st.massAfter;
+    }
+    std::cout << "[ figures  ] worst |reported - full sum| / mass over 12 steps: " << worst << "\n";
+    EXPECT_LT(worst, 1e-12);
+
+    const auto nextStep = [&] {
+        return press.scene.moveTool(press.finger, at(0, 0, press.scene.pose(press.finger).translation.z() - 0.25));
+    };
+    press.clay.addSphere(Vec3d(10, 10, PressScene::kTop), 2.0); // an edit between steps
+    double full = press.clay.mass();
+    EXPECT_EQ(nextStep().massBefore, full) << "an edit changes the mass the next step starts from";
+    ASSERT_TRUE(press.clay.undo()); // undoes that step
+    full = press.clay.mass();
+    EXPECT_EQ(nextStep().massBefore, full) << "an undo changes it too";
+
+    Scene other(press.clay); // a second scene on the same clay, whose step this one must see
+    const ToolId poke = other.addTool(Tool::sphere(2.0, 1.0), at(-10, -10, PressScene::kTop + 2.5));
+    other.moveTool(poke, at(-10, -10, PressScene::kTop + 1.0));
+    full = press.clay.mass();
+    const StepStats st = nextStep();
+    EXPECT_EQ(st.massBefore, full) << "another scene's step changes it too";
+    expectRelativelyNear(st.massAfter, press.clay.mass(), 1e-12);
+
+    // With a layer that does not report its changes the whole clay is summed, bit for bit.
+    press.scene.addLayer(std::make_unique<SilentLayer>());
+    const double reported = nextStep().massAfter;
+    EXPECT_EQ(reported, press.clay.mass());
+}

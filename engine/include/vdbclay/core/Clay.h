@@ -163,6 +163,9 @@ private:
     /// Counts the changes made outside deformation steps (edits, undo, redo, replacement), so
     /// that a scene knows when its incremental layers must look at the whole clay again.
     std::uint64_t mEditRevision = 0;
+    /// Counts the deformation steps (of any scene): with mEditRevision, it tells a scene whether
+    /// the mass it measured after its last step still holds.
+    std::uint64_t mDeformRevision = 0;
     /// Set by a scene while its step runs: the layers hold the grid, so edits, undo and redo wait.
     bool mDeforming = false;
 };

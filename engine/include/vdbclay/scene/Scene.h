@@ -142,8 +142,18 @@ private:
     std::vector<MovingToolField> advanceTools(const Motion& motion, double t, StepStats& stats);
     void placeAllTools(std::vector<const PlacedTool*>& placed, std::vector<bool>& isStatic);
     void rollBack(const Motion& motion);
+    /// The regions the step changed: the leaf blocks the layers reported, or (some layer does
+    /// not report) those differing from the snapshot when the history or a watcher needs them.
+    std::vector<openvdb::CoordBBox> stepRegions(const Motion& motion, bool unreported);
     /// Enters the step into the history and tells the watchers what changed.
-    void finishStep(const Motion& motion, bool unreported);
+    void finishStep(const Motion& motion, const std::vector<openvdb::CoordBBox>& changed);
+    /// The clay's mass before a step: the figure measured after this scene's last step while
+    /// nothing changed the clay since, else a sum over the whole clay.
+    double massBeforeStep() const;
+    /// The clay's mass after a step: `before` plus the change of the blocks it changed (when
+    /// every layer reports its changes), else a sum over the whole clay. Kept for the next step.
+    double massAfterStep(const Motion& motion, const std::vector<openvdb::CoordBBox>& changed, bool unreported,
+                         double before);
     void runLayers(const std::vector<MovingToolField>& moving, const std::vector<const PlacedTool*>& placed,
                    const std::vector<bool>& isStatic, bool wholeClay, StepStats& stats);
     /// Whether the layers after `layer` changed cells since it last ran in this sub-step.
@@ -171,12 +181,18 @@ private:
     Clay& mClay;
     std::vector<std::unique_ptr<ToolSlot>> mTools; // index = ToolId; removed tools leave null
     openvdb::BoolGrid::Ptr mFixed;
+    bool mAnyFixed = false; // mFixed holds a cell (asked by every layer of every step)
     std::vector<std::pair<std::unique_ptr<Layer>, bool>> mLayers; // layer, enabled
     std::unique_ptr<detail::ToolRoom> mRoom; // the tools' densities and directions, as the layers read them
     bool mCountComponents = true;
     std::vector<openvdb::Coord> mChanges;              // cells the layers changed, oldest first
     std::map<const Layer*, std::size_t> mLayerSeen;    // per layer: how much of mChanges it has seen
     std::optional<std::uint64_t> mSeenEditRevision; // the clay's edit revision after the last step
+    struct KnownMass {
+        std::uint64_t editRevision, deformRevision;
+        double mass;
+    };
+    std::optional<KnownMass> mKnownMass; // the mass after the last step, and the clay's revisions then
     bool mUndoable = true;
     bool mStepping = false; // a step's layers run: the pipeline, tools and fixed cells hold still
     // Origins of the leaf blocks holding the cells the layers reported changed in this call,

@@ -109,6 +109,7 @@ public:
     std::size_t scan(const FloatLeaf& leaf, std::vector<Transfer>& out)
     {
         const float* values = leaf.buffer().data();
+        if (!anyFaint(values)) return 0; // most leaves of a large clay: full, or empty and clay
         const double targetSq = mParams.targetGradient * mParams.targetGradient;
         std::size_t givers = 0;
         for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) {
@@ -129,6 +130,16 @@ public:
     }
 
 private:
+    /// Whether some value of the leaf lies in (0, lowDensity), active or not: one branchless
+    /// pass the compiler vectorises, so that a leaf with no faint cell costs a read of its buffer.
+    bool anyFaint(const float* values) const
+    {
+        int faint = 0;
+        for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i)
+            faint |= int(values[i] > 0.0f) & int(double(values[i]) < mParams.lowDensity);
+        return faint != 0;
+    }
+
     /// |grad d|^2 by central differences; neighbours inside the leaf are read from its buffer.
     double gradientSq(const FloatLeaf& leaf, const float* values, openvdb::Index offset)
     {
