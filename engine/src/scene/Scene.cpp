@@ -554,13 +554,24 @@ void Scene::runLayers(const std::vector<MovingToolField>& moving, const std::vec
     std::vector<const PlacedTool*> supports, movable;
     for (std::size_t t = 0; t < placed.size(); ++t) (isStatic[t] ? supports : movable).push_back(placed[t]);
     if (!mRoom) mRoom = std::make_unique<detail::ToolRoom>();
-    mRoom->setSupports(supports);
+    if (mRoom->setSupports(supports)) mToolBlocksBefore.reset();
     const detail::ToolRoom::Overlay overlay(*mRoom, movable);
+    // Where the room may differ from the last run: where the moving tools were and are.
+    std::vector<Coord> toolBlocks = overlay.blocks();
+    std::optional<std::vector<Coord>> toolChanged;
+    if (mToolBlocksBefore) {
+        toolChanged = toolBlocks;
+        toolChanged->insert(toolChanged->end(), mToolBlocksBefore->begin(), mToolBlocksBefore->end());
+        std::sort(toolChanged->begin(), toolChanged->end());
+        toolChanged->erase(std::unique(toolChanged->begin(), toolChanged->end()), toolChanged->end());
+    }
+    mToolBlocksBefore = std::move(toolBlocks);
+    const std::vector<Coord>* toolBlocksChanged = toolChanged ? &*toolChanged : nullptr;
     for (auto& [layer, enabled] : mLayers)
-        if (enabled) runLayer(*layer, moving, wholeClay, stats);
+        if (enabled) runLayer(*layer, moving, wholeClay, toolBlocksChanged, stats);
     for (auto& [layer, enabled] : mLayers)
         if (enabled && layer->traits().settlesLaterChanges && changedSinceItRan(*layer))
-            runLayer(*layer, moving, wholeClay, stats);
+            runLayer(*layer, moving, wholeClay, toolBlocksChanged, stats);
     keepUnseenChanges();
 }
 
@@ -572,7 +583,8 @@ bool Scene::changedSinceItRan(const Layer& layer) const
     return seen == mLayerSeen.end() || seen->second < mChanges.size();
 }
 
-void Scene::runLayer(Layer& layer, const std::vector<MovingToolField>& moving, bool wholeClay, StepStats& stats)
+void Scene::runLayer(Layer& layer, const std::vector<MovingToolField>& moving, bool wholeClay,
+                     const std::vector<Coord>* toolBlocksChanged, StepStats& stats)
 {
     // A layer that looks near the changes is told the cells the other layers changed since it
     // last ran (this step's before it, and the previous step's after it), so that it also sees
@@ -596,7 +608,8 @@ void Scene::runLayer(Layer& layer, const std::vector<MovingToolField>& moving, b
                          changed,
                          given,
                          report,
-                         wholeClay || (looks && !known)};
+                         wholeClay || (looks && !known),
+                         toolBlocksChanged};
     const auto start = std::chrono::steady_clock::now();
     layer.apply(context);
     const double ms = milliseconds(start);
@@ -659,6 +672,7 @@ void Scene::forgetChanges()
 {
     mChanges.clear();
     mLayerSeen.clear();
+    mToolBlocksBefore.reset();
 }
 
 void Scene::recordStep(const openvdb::FloatGrid& before, const std::vector<openvdb::CoordBBox>& changed,

@@ -126,9 +126,9 @@ void sortUnique(std::vector<Coord>& cells)
 
 } // namespace
 
-void ToolRoom::setSupports(const std::vector<const PlacedTool*>& supports)
+bool ToolRoom::setSupports(const std::vector<const PlacedTool*>& supports)
 {
-    if (mBuilt && supports == mSupports) return;
+    if (mBuilt && supports == mSupports) return false;
     mDensity = openvdb::FloatGrid::create(0.0f);
     mState = openvdb::Int32Grid::create(kFreeState);
     mSupport = openvdb::FloatGrid::create(0.0f);
@@ -153,6 +153,7 @@ void ToolRoom::setSupports(const std::vector<const PlacedTool*>& supports)
     mBuilt = true;
     mAnySupport = mSupport->activeVoxelCount() > 0;
     mSupportLeaves = mDensity->tree().leafCount();
+    return true;
 }
 
 PlacedTool ToolRoom::combined() const
@@ -275,6 +276,14 @@ ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>&
     blocked.insert(blocked.end(), room.mSupportBlocked.begin(), room.mSupportBlocked.end());
     sortUnique(blocked);
     resolveBlocked(blocked, st, m, saveCell);
+}
+
+std::vector<Coord> ToolRoom::Overlay::blocks() const
+{
+    std::vector<Coord> origins;
+    origins.reserve(mSaved.size());
+    for (const Saved& s : mSaved) origins.push_back(s.origin);
+    return origins;
 }
 
 ToolRoom::Overlay::~Overlay()

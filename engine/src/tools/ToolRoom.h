@@ -24,8 +24,9 @@ class ToolRoom {
 public:
     ToolRoom();
 
-    /// Rebuilds the supports' part when the set of supports (their placements) changed.
-    void setSupports(const std::vector<const PlacedTool*>& supports);
+    /// Rebuilds the supports' part when the set of supports (their placements) changed; true
+    /// when it did.
+    bool setSupports(const std::vector<const PlacedTool*>& supports);
 
     /// The moving tools written over the supports' part while it lives.
     class Overlay {
@@ -34,6 +35,9 @@ public:
         ~Overlay();
         Overlay(const Overlay&) = delete;
         Overlay& operator=(const Overlay&) = delete;
+        /// The origins of the leaf blocks the moving tools wrote: outside them the room is the
+        /// supports' part alone.
+        std::vector<openvdb::Coord> blocks() const;
 
     private:
         /// One 8^3 block of a grid as it was before the overlay wrote to it: a copy of its leaf,

@@ -109,3 +109,30 @@ TEST(SceneLocality, AHoleThroughFluidClayGivesTheWholeClayResult)
     });
     twins.stepBoth(40, [](Scene& scene, int i) { return scene.moveTool(0, at(0, 0, 2.5 - 0.25 * (i + 1))); });
 }
+
+TEST(SceneLocality, FaintCellsNearATouchingAndAHoveringToolGiveTheWholeClayResult)
+{
+    // Surface tension scans only the leaves near what changed since its last run: the cells the
+    // layers changed and where the tools were or are. A press leaves faint cells by the dent;
+    // the tool then lifts off, and a second tool hovers over them without touching the clay,
+    // blocking the faint cells' searches where it passes.
+    Twins twins([](Clay& clay, Scene& scene) {
+        setLargeScale(scene, 0.1, 6.0);
+        clay.addBox(Vec3d(-31.5, -31.5, -0.5), Vec3d(31.5, 31.5, 11.5));
+        addFarSlab(clay);
+        scene.addTool(Tool::box(Vec3d(-40, -40, -4), Vec3d(40, 40, -0.5), 1.0), Pose{}, true);
+        scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 15.0));
+        scene.addTool(Tool::sphere(2.0, 1.0), at(-12, 0, 17.0));
+    });
+    std::size_t localLeaves = 0, wholeLeaves = 0;
+    const auto move = [&](Scene& scene, int i) {
+        const double z = i < 16 ? 15.0 - 0.25 * (i + 1) : 11.0 + 0.25 * (i - 15);
+        const StepStats st = scene.moveTools({{1, at(0, 0, z)}, {2, at(-12 + 0.5 * i, 0, 14.5)}});
+        (&scene == &twins.local ? localLeaves : wholeLeaves) += std::size_t(st.counter("faint_leaves_scanned"));
+        return st;
+    };
+    twins.stepBoth(40, move);
+    std::cout << "[ figures  ] faint-cell pass: " << localLeaves << " leaves scanned near the changes, " << wholeLeaves
+              << " over the whole clay\n";
+    EXPECT_LT(localLeaves, wholeLeaves / 4); // the local path was taken
+}

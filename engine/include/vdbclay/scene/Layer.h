@@ -123,6 +123,10 @@ struct LayerContext {
     /// sculpting edit, undo, or a layer that does not report its changes): a layer that looks
     /// only near the changes must look at the whole clay then.
     bool wholeClay = true;
+    /// The origins of the leaf blocks where the tools' room (toolDensity, toolDirections) may
+    /// differ from what it was when the layer last ran (where the moving tools were then and are
+    /// now); nullptr when that is not known (the first step, new supports, a rolled back step).
+    const std::vector<openvdb::Coord>* toolBlocksChanged = nullptr;
 
     /// Whether a layer may work near the others' changes only, and whether that is cheaper than
     /// one pass over the clay: beyond 16 cells a leaf, sorting and visiting them costs more.

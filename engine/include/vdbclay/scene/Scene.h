@@ -158,7 +158,8 @@ private:
                    const std::vector<bool>& isStatic, bool wholeClay, StepStats& stats);
     /// Whether the layers after `layer` changed cells since it last ran in this sub-step.
     bool changedSinceItRan(const Layer& layer) const;
-    void runLayer(Layer& layer, const std::vector<MovingToolField>& moving, bool wholeClay, StepStats& stats);
+    void runLayer(Layer& layer, const std::vector<MovingToolField>& moving, bool wholeClay,
+                  const std::vector<openvdb::Coord>* toolBlocksChanged, StepStats& stats);
     /// Adds the cells a layer changed to the log the others read and to the step's blocks.
     void noteChanged(std::vector<openvdb::Coord>::const_iterator begin, std::vector<openvdb::Coord>::const_iterator end);
     void noteStepBlocks(std::vector<openvdb::Coord>::const_iterator begin,
@@ -186,6 +187,8 @@ private:
     std::unique_ptr<detail::ToolRoom> mRoom; // the tools' densities and directions, as the layers read them
     bool mCountComponents = true;
     std::vector<openvdb::Coord> mChanges;              // cells the layers changed, oldest first
+    // The blocks the moving tools covered when the layers last ran (unknown: nullopt).
+    std::optional<std::vector<openvdb::Coord>> mToolBlocksBefore;
     std::map<const Layer*, std::size_t> mLayerSeen;    // per layer: how much of mChanges it has seen
     std::optional<std::uint64_t> mSeenEditRevision; // the clay's edit revision after the last step
     struct KnownMass {

@@ -235,12 +235,47 @@ private:
     std::vector<std::pair<Coord, double>> mFound, mDenser;
 };
 
-/// Moves the matter of the flat faint cells; appends the cells it changed to `changed`.
+/// A leaf origin's place in the tree's leaf order: the root's children (4096^3) by origin, then
+/// the children of each internal node in their offset order (x slowest, then y, then z).
+std::array<int, 9> leafOrderKey(const Coord& o)
+{
+    static_assert(FloatTree::RootNodeType::ChildNodeType::DIM == 4096 && FloatLeaf::DIM == 8, "a 5-4-3 tree");
+    return {o.x() & ~4095,         o.y() & ~4095,         o.z() & ~4095,
+            (o.x() & 4095) >> 7,   (o.y() & 4095) >> 7,   (o.z() & 4095) >> 7,
+            (o.x() & 127) >> 3,    (o.y() & 127) >> 3,    (o.z() & 127) >> 3};
+}
+
+/// The leaves within `reach` cells of the boxes, in the tree's leaf order.
+std::vector<const FloatLeaf*> leavesNear(const FloatTree& tree, const std::vector<openvdb::CoordBBox>& boxes, int reach)
+{
+    std::vector<Coord> origins;
+    for (openvdb::CoordBBox box : boxes) {
+        box.expand(reach);
+        const Coord lo = box.min() & ~kBlockMask;
+        for (int x = lo.x(); x <= box.max().x(); x += kBlockDim)
+            for (int y = lo.y(); y <= box.max().y(); y += kBlockDim)
+                for (int z = lo.z(); z <= box.max().z(); z += kBlockDim) origins.emplace_back(x, y, z);
+    }
+    std::sort(origins.begin(), origins.end(),
+              [](const Coord& a, const Coord& b) { return leafOrderKey(a) < leafOrderKey(b); });
+    origins.erase(std::unique(origins.begin(), origins.end()), origins.end());
+    std::vector<const FloatLeaf*> leaves;
+    for (const Coord& o : origins)
+        if (const FloatLeaf* leaf = tree.probeConstLeaf(o)) leaves.push_back(leaf);
+    return leaves;
+}
+
+/// Moves the matter of the flat faint cells of the leaves near `faintNear` (nullptr: of every
+/// leaf); appends the cells it changed to `changed`, and counts the leaves scanned.
 std::size_t moveFaintCells(FloatTree& tree, const openvdb::FloatGrid* tool, const SurfaceTensionParams& params,
-                           std::vector<Coord>& changed)
+                           std::vector<Coord>& changed, const std::vector<openvdb::CoordBBox>* faintNear,
+                           std::size_t& scanned)
 {
     std::vector<const FloatLeaf*> leaves;
-    for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
+    if (faintNear) leaves = leavesNear(tree, *faintNear, int(params.searchRadius) + 1);
+    else
+        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
+    scanned = leaves.size();
     std::vector<std::vector<Transfer>> transfers(leaves.size());
     std::vector<std::size_t> givers(leaves.size(), 0);
     const FloatTree& snapshot = tree;
@@ -572,14 +607,14 @@ std::vector<Coord> crumbStarts(const FloatTree& tree, const std::vector<Coord>* 
 
 SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                         const SurfaceTensionParams& params, const std::vector<Coord>* seeds,
-                                        std::vector<Coord>* changedOut)
+                                        std::vector<Coord>* changedOut, const std::vector<openvdb::CoordBBox>* faintNear)
 {
     validate(params);
     SurfaceTensionStats stats;
     FloatTree& tree = density.tree();
     splitFaintTiles(tree, params.lowDensity);
     std::vector<Coord> changed;
-    stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed);
+    stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed, faintNear, stats.faintLeavesScanned);
     std::vector<Coord> crumbed;
     CrumbRemoval crumbs(tree, toolDensity, params, stats, crumbed);
     // Cells known to be in large components (KnownLarge) start no search, and a search that

@@ -1,6 +1,7 @@
 // Layer 3 as a pipeline stage: its parameters described for the scene and the bindings, and the
 // scene's context handed to applySurfaceTension (§3.3), near the cells changed when it can be.
 #include "vdbclay/layers/surface_tension/SurfaceTension.h"
+#include "vdbclay/core/Blocks.h"
 #include "vdbclay/scene/LayerParams.h"
 
 #include <limits>
@@ -24,14 +25,31 @@ public:
         // the search starts near the cells changed. When they are many (the search looks at 27
         // cells around each), one scan of the whole clay costs less.
         const bool local = c.worthLookingNearChanges();
+        // The faint cells' decisions change only near what changed since the last run: the
+        // others' cells, this layer's own, and where the tools moved.
+        const bool faintLocal = local && c.toolBlocksChanged && mOwnChangesKnown;
+        std::vector<openvdb::CoordBBox> faintNear;
+        if (faintLocal) {
+            for (std::size_t i = 0; i < c.changedGiven; ++i) faintNear.emplace_back(c.changed[i], c.changed[i]);
+            for (const openvdb::Coord& own : mOwnChanges) faintNear.emplace_back(own, own);
+            for (const openvdb::Coord& block : *c.toolBlocksChanged)
+                faintNear.push_back(openvdb::CoordBBox::createCube(block, kBlockDim));
+        }
         // c.changed holds the others' cells only until this layer appends its own.
         std::vector<openvdb::Coord> changed;
-        const SurfaceTensionStats s =
-            applySurfaceTension(c.density, c.toolDensity, p, local ? &c.changed : nullptr, &changed);
+        const SurfaceTensionStats s = applySurfaceTension(c.density, c.toolDensity, p, local ? &c.changed : nullptr,
+                                                          &changed, faintLocal ? &faintNear : nullptr);
         c.changed.insert(c.changed.end(), changed.begin(), changed.end());
+        mOwnChanges = std::move(changed);
+        mOwnChangesKnown = true;
         c.report.count("cells_touched", double(s.cellsMoved));
         c.report.count("crumbs", double(s.crumbsRemoved));
+        c.report.count("faint_leaves_scanned", double(s.faintLeavesScanned));
     }
+
+private:
+    std::vector<openvdb::Coord> mOwnChanges; // the cells the last run changed
+    bool mOwnChangesKnown = false;
 
 protected:
     const ParamTable<SurfaceTensionParams>& table() const override

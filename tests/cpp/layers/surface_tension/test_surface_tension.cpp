@@ -713,3 +713,39 @@ INSTANTIATE_TEST_SUITE_P(RandomCrumbs, CrumbsVsDense,
                          ::testing::Values(CrumbCase{11, 8, 32, true, false}, CrumbCase{21, 8, 32, true, true},
                                            CrumbCase{21, 3, 32, true, false}, CrumbCase{30, 8, 3, true, false},
                                            CrumbCase{15, 8, 32, false, true}, CrumbCase{31, 12, 2, false, false}));
+
+TEST(SurfaceTension, TheFaintPassNearTheChangesGivesTheWholeScansResultAndNeedsWhereAToolLeft)
+{
+    // A haze around a sphere, part of it under a tool: the first pass gathers the haze the tool
+    // does not cover. The tool then goes. Scanning only near where it was gives what a scan of
+    // the whole clay gives, bit for bit; scanning near nothing misses the faint cells it left.
+    FloatGrid::Ptr grid = hazySphere();
+    vdbclay::Clay far; // clay far from both, whose leaves a local scan leaves alone
+    far.addBox(openvdb::Vec3d(40.0), openvdb::Vec3d(80.0));
+    auto acc = grid->getAccessor();
+    for (auto v = far.grid().cbeginValueOn(); v; ++v) {
+        openvdb::CoordBBox box;
+        v.getBoundingBox(box);
+        for (auto c = box.begin(); c; ++c) acc.setValueOn(*c, *v);
+    }
+    FloatGrid::Ptr tool = FloatGrid::create(0.0f);
+    const openvdb::CoordBBox under(Coord(-4, -4, 8), Coord(4, 4, 12));
+    tool->tree().fill(under, 1.0f, true);
+    SurfaceTensionParams params;
+    applySurfaceTension(*grid, tool.get(), params);
+
+    FloatGrid::Ptr whole = grid->deepCopy(), near = grid->deepCopy(), nowhere = grid->deepCopy();
+    const SurfaceTensionStats all = applySurfaceTension(*whole, nullptr, params);
+    const std::vector<openvdb::CoordBBox> whereTheToolWas{under};
+    const SurfaceTensionStats local = applySurfaceTension(*near, nullptr, params, nullptr, nullptr, &whereTheToolWas);
+    const std::vector<openvdb::CoordBBox> none;
+    const SurfaceTensionStats missed = applySurfaceTension(*nowhere, nullptr, params, nullptr, nullptr, &none);
+    std::cout << "[ figures  ] faint cells given after the tool left: whole scan " << all.cellsMoved << " over "
+              << all.faintLeavesScanned << " leaves, near the tool " << local.cellsMoved << " over "
+              << local.faintLeavesScanned << ", near nothing " << missed.cellsMoved << "\n";
+    ASSERT_GT(all.cellsMoved, 0u); // the cells the tool covered give now
+    EXPECT_EQ(local.cellsMoved, all.cellsMoved);
+    EXPECT_LT(local.faintLeavesScanned, all.faintLeavesScanned);
+    expectSameDensity(*near, *whole);
+    EXPECT_EQ(missed.cellsMoved, 0u);
+}

@@ -49,6 +49,7 @@ struct SurfaceTensionParams {
 struct SurfaceTensionStats {
     std::size_t cellsMoved = 0;    ///< faint cells that gave their matter away
     std::size_t crumbsRemoved = 0; ///< crumbs returned or dropped
+    std::size_t faintLeavesScanned = 0; ///< leaves the faint-cell pass looked at
     /// Matter of the removed crumbs, in density units (sum of densities), given back to the clay
     /// or dropped.
     double crumbMassReturned = 0, crumbMassDropped = 0;
@@ -66,8 +67,12 @@ struct SurfaceTensionStats {
 /// seeds: cells near which matter changed this step (nullptr: the whole clay). The crumb search
 ///   starts only from the cells >= iso among the seeds, the cells this pass changed, and their 6
 ///   face neighbours (a piece that became a crumb holds such a cell), so it costs what changed.
-///   The faint-cell pass always scans the whole clay: it reads raw leaf buffers, which is cheap,
-///   and computes gradients only at faint cells.
+/// faintNear: boxes of cells near which a faint cell's decision may have changed since the last
+///   call (the cells changed since, and where the tools' room changed); nullptr: anywhere. A
+///   faint cell decides from the densities within searchRadius + 1 steps and the tools within
+///   searchRadius, and the givers of the last call were emptied by it: so only the leaves within
+///   searchRadius + 1 cells of these boxes can hold a giver, and only they are scanned (in the
+///   tree's leaf order, as the whole scan would), with the same result.
 ///
 /// Faint cells (Jacobi: every decision is made from the densities before the pass, so the result
 /// does not depend on traversal order or threads). A cell under no tool with 0 < d < lowDensity
@@ -103,6 +108,7 @@ struct SurfaceTensionStats {
 SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                         const SurfaceTensionParams& params,
                                         const std::vector<openvdb::Coord>* seeds = nullptr,
-                                        std::vector<openvdb::Coord>* changed = nullptr);
+                                        std::vector<openvdb::Coord>* changed = nullptr,
+                                        const std::vector<openvdb::CoordBBox>* faintNear = nullptr);
 
 } // namespace vdbclay
