@@ -245,20 +245,29 @@ std::array<int, 9> leafOrderKey(const Coord& o)
             (o.x() & 127) >> 3,    (o.y() & 127) >> 3,    (o.z() & 127) >> 3};
 }
 
-/// The leaves within `reach` cells of the boxes, in the tree's leaf order.
+/// The leaves within `reach` cells of the boxes, in the tree's leaf order. Each box is first
+/// widened to whole leaves: the changed cells come by thousands from a few leaves.
 std::vector<const FloatLeaf*> leavesNear(const FloatTree& tree, const std::vector<openvdb::CoordBBox>& boxes, int reach)
 {
+    std::vector<std::pair<Coord, Coord>> leafBoxes;
+    leafBoxes.reserve(boxes.size());
+    for (const openvdb::CoordBBox& box : boxes)
+        leafBoxes.emplace_back(box.min() & ~kBlockMask, box.max() & ~kBlockMask);
+    std::sort(leafBoxes.begin(), leafBoxes.end());
+    leafBoxes.erase(std::unique(leafBoxes.begin(), leafBoxes.end()), leafBoxes.end());
     std::vector<Coord> origins;
-    for (openvdb::CoordBBox box : boxes) {
+    for (const auto& [low, high] : leafBoxes) {
+        openvdb::CoordBBox box(low, high.offsetBy(kBlockMask));
         box.expand(reach);
-        const Coord lo = box.min() & ~kBlockMask;
-        for (int x = lo.x(); x <= box.max().x(); x += kBlockDim)
-            for (int y = lo.y(); y <= box.max().y(); y += kBlockDim)
-                for (int z = lo.z(); z <= box.max().z(); z += kBlockDim) origins.emplace_back(x, y, z);
+        const Coord first = box.min() & ~kBlockMask;
+        for (int x = first.x(); x <= box.max().x(); x += kBlockDim)
+            for (int y = first.y(); y <= box.max().y(); y += kBlockDim)
+                for (int z = first.z(); z <= box.max().z(); z += kBlockDim) origins.emplace_back(x, y, z);
     }
+    std::sort(origins.begin(), origins.end());
+    origins.erase(std::unique(origins.begin(), origins.end()), origins.end());
     std::sort(origins.begin(), origins.end(),
               [](const Coord& a, const Coord& b) { return leafOrderKey(a) < leafOrderKey(b); });
-    origins.erase(std::unique(origins.begin(), origins.end()), origins.end());
     std::vector<const FloatLeaf*> leaves;
     for (const Coord& o : origins)
         if (const FloatLeaf* leaf = tree.probeConstLeaf(o)) leaves.push_back(leaf);
@@ -612,7 +621,9 @@ SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openv
     validate(params);
     SurfaceTensionStats stats;
     FloatTree& tree = density.tree();
-    splitFaintTiles(tree, params.lowDensity);
+    // Faint tiles come only from edits and files (the layers write leaves): near the changes of
+    // a step there are none to split, and the tiles of a large clay are not walked.
+    if (!faintNear) splitFaintTiles(tree, params.lowDensity);
     std::vector<Coord> changed;
     stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed, faintNear, stats.faintLeavesScanned);
     std::vector<Coord> crumbed;

@@ -72,7 +72,9 @@ struct SurfaceTensionStats {
 ///   faint cell decides from the densities within searchRadius + 1 steps and the tools within
 ///   searchRadius, and the givers of the last call were emptied by it: so only the leaves within
 ///   searchRadius + 1 cells of these boxes can hold a giver, and only they are scanned (in the
-///   tree's leaf order, as the whole scan would), with the same result.
+///   tree's leaf order, as the whole scan would), with the same result. Faint tiles are then
+///   not looked for either: only edits and files make tiles, and a call after them has no
+///   faintNear.
 ///
 /// Faint cells (Jacobi: every decision is made from the densities before the pass, so the result
 /// does not depend on traversal order or threads). A cell under no tool with 0 < d < lowDensity
