@@ -439,6 +439,7 @@ std::vector<MovingToolField> Scene::advanceTools(const Motion& m, double time, S
                                   return apply(to, applyInverse(c, index)) - index;
                               }};
         if (!turns) field.translation = MovingToolField::Translation{c.translation, to.translation};
+        field.id = m.targets[t].first;
         moving.push_back(std::move(field));
     }
     return moving;

@@ -51,7 +51,7 @@ TEST(LayerParams, EveryBuiltinParameterReadsItsDefaultAndAcceptsIt)
             ++count;
         }
     }
-    EXPECT_EQ(count, 17u); // 5 + 6 + 6
+    EXPECT_EQ(count, 18u); // 6 + 6 + 6
 }
 
 TEST(LayerParams, ASetValueReadsBackAndABadOneIsRefusedWithItsRangeLeavingTheValue)
@@ -105,6 +105,7 @@ TEST(StepStatistics, CountersAreKeyedByLayerName)
     Clay clay;
     clay.addBox(Vec3d(-8.5), Vec3d(8.5));
     Scene scene(clay);
+    scene.fixBox(Vec3d(-9.0), Vec3d(9.0, 9.0, -8.0)); // held at the bottom: the press deforms it
     const ToolId finger = scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 11.6));
     StepStats s;
     for (int i = 1; i <= 8; ++i) s = scene.moveTool(finger, at(0, 0, 11.6 - 0.5 * i));

@@ -312,8 +312,9 @@ TEST(Scene, AFastToolIsSubSteppedAndDoesNotPassThroughTheClay)
     const StepStats stats = scene.moveTool(finger, at(0, 0, -5.0)); // 10 voxels in one call
     EXPECT_GE(stats.substeps, 20u);
     EXPECT_TRUE(stats.contact);
-    // The clay under the finger was pushed down with it, not left above it.
-    const double above = centroid(clay, Coord(-2, -2, -4), Coord(2, 2, 4)).z();
+    // The clay under the finger was pushed down with it, not left above it (the plate, which
+    // nothing holds, goes down whole).
+    const double above = centroid(clay, Coord(-2, -2, -14), Coord(2, 2, 4)).z();
     EXPECT_LT(clay.sample({Vec3d(0, 0, 0)})[0], 0.05f);
     EXPECT_LT(above, 0.0);
     expectRelativelyNear(clay.mass(), 21.0 * 21.0 * 3.0, 1e-6);
@@ -672,4 +673,85 @@ TEST(Scene, TheStepsMassFollowsTheChangedBlocksAndAgreesWithAFullSum)
     press.scene.addLayer(std::make_unique<SilentLayer>());
     const double reported = nextStep().massAfter;
     EXPECT_EQ(reported, press.clay.mass());
+}
+
+namespace {
+
+/// A ball of radius 20 with no support pushed along +x by a sphere, 32 steps of a quarter voxel
+/// (from radius 20 on, the sculpted ball's soft edge holds under 3% of its matter below iso).
+struct RigidPush {
+    Clay clay;
+    Scene scene{clay};
+    ToolId pusher;
+    static constexpr double kBall = 20.0, kPusher = 5.0;
+
+    explicit RigidPush(bool wholeVoxels)
+    {
+        clay.addSphere(Vec3d(0.0), kBall);
+        setLayerParam(scene, "large_scale_displacement", "rigid_whole_voxels", wholeVoxels);
+        pusher = scene.addTool(Tool::sphere(kPusher, 1.0), at(-(kBall + kPusher) + 0.5, 0, 0));
+    }
+    void push(int steps)
+    {
+        for (int i = 1; i <= steps; ++i) scene.moveTool(pusher, at(-(kBall + kPusher) + 0.5 + 0.25 * i, 0, 0));
+    }
+};
+
+/// The share of the matter in cells at or above iso, the densest cell, the box of the cells at
+/// or above iso and the centre of mass (voxels).
+struct BallFigures {
+    double inside = 0.0, densest = 0.0;
+    openvdb::CoordBBox extent;
+    Vec3d centre{0.0};
+
+    explicit BallFigures(const Clay& clay)
+    {
+        double total = 0.0;
+        for (auto v = clay.grid().cbeginValueOn(); v; ++v) {
+            openvdb::CoordBBox box;
+            v.getBoundingBox(box);
+            const double m = double(*v) * double(box.volume());
+            total += m;
+            centre += m * box.getCenter();
+            densest = std::max(densest, double(*v));
+            if (*v >= clay.iso()) {
+                inside += m;
+                extent.expand(box);
+            }
+        }
+        inside /= total;
+        centre /= total;
+    }
+};
+
+} // namespace
+
+TEST(Scene, APushedBallWithNoSupportMovesByWholeVoxelsAndKeepsItsShape)
+{
+    // §3.1: a piece no support holds moves rigidly with the tool. Splatted by a quarter voxel a
+    // step, the ball blurs; moved by whole voxels (the rest kept), its densities move with it.
+    RigidPush wholeVoxels(true), paper(false);
+    const BallFigures start(wholeVoxels.clay);
+    wholeVoxels.push(32);
+    paper.push(32);
+    const BallFigures moved(wholeVoxels.clay), splatted(paper.clay);
+    const Vec3d grew = moved.extent.dim().asVec3d() - start.extent.dim().asVec3d();
+    std::cout << "[ figures  ] rigid push, 32 x 0.25 voxel: matter inside the iso surface " << start.inside
+              << " at the start, " << moved.inside << " by whole voxels, " << splatted.inside
+              << " splatted; densest " << moved.densest << " / " << splatted.densest << "; extent change "
+              << grew << " / " << (splatted.extent.dim() - start.extent.dim()) << "; centre moved "
+              << moved.centre.x() - start.centre.x() << " / " << splatted.centre.x() - start.centre.x() << "\n";
+    EXPECT_GE(start.inside, 0.97);
+    EXPECT_GE(moved.inside, 0.97);
+    EXPECT_NEAR(moved.inside, start.inside, 1e-3);
+    for (int a = 0; a < 3; ++a) EXPECT_LE(std::abs(grew[a]), 1.0) << "axis " << a;
+    EXPECT_GE(moved.densest, 0.99);
+    // It went where the pusher sent it, 8 voxels, leading where the splat would put it by less
+    // than one.
+    EXPECT_GE(moved.centre.x() - start.centre.x(), 8.0 - 1e-3);
+    EXPECT_LT(moved.centre.x() - start.centre.x(), 9.0);
+    EXPECT_NEAR(moved.centre.y() - start.centre.y(), 0.0, 1e-6);
+    // The paper's splat is the option; it blurs the same push.
+    EXPECT_LT(splatted.inside, moved.inside - 0.01);
+    EXPECT_GE(splatted.extent.dim().x() - start.extent.dim().x(), 1);
 }

@@ -26,6 +26,8 @@ struct MovingToolField {
     };
     /// Set when the tool only translates.
     std::optional<Translation> translation;
+    /// The scene's id of the tool (for what a layer keeps about a tool from step to step).
+    std::optional<std::size_t> id;
 
     /// The displacement at an index-space point.
     openvdb::Vec3d displacementAt(const openvdb::Vec3d& index) const

@@ -16,6 +16,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <string>
 
 namespace vdbclay {
@@ -211,6 +212,48 @@ BlockBuffer<openvdb::Vec3d> zeroDisplacements()
     return buffer;
 }
 
+/// By source: the whole-voxel shift of the piece a tool carries rigidly this step, if it does.
+using WholeShifts = std::vector<std::optional<openvdb::Vec3d>>;
+
+/// Whether moving tool i carries its piece rigidly: it translates, and under the paper's rule
+/// its field met no other source (then every cell it reached moves by its motion, k-rule weight
+/// 1, and no other field reached them: §3.1.1 for a cell one tool reaches).
+bool carriesRigidly(const Fields& fields, const StepRules& rules, int i)
+{
+    if (rules.local || !rules.tools[std::size_t(i)].translation || !rules.tools[std::size_t(i)].id) return false;
+    for (int s = 0; s < int(fields.of.size()); ++s)
+        if (s != i && std::min(fields.of[i].toSource[s], fields.of[s].toSource[i]) < double(kFar)) return false;
+    return true;
+}
+
+/// The step's whole-voxel shifts (RigidCarry): along each axis of the motion delta, the matter
+/// moves by the whole number s that keeps it ahead of where the splat would put it by less than a
+/// voxel, lead' = lead + s - delta in [0, 1) (moving up the axis) or (-1, 0] (down). The carry
+/// forgets the tools that reach clay without carrying it rigidly.
+WholeShifts carriedShifts(const Fields& fields, const StepRules& rules, RigidCarry* carry)
+{
+    WholeShifts shifts(fields.of.size());
+    if (!carry || !rules.params.rigidWholeVoxels) return shifts;
+    constexpr double kSlack = 1e-9; // rests of sums of motions are rounded: 1 - 1e-12 is a voxel
+    for (int i = 0; i < rules.moving; ++i) {
+        const MovingToolField& tool = rules.tools[std::size_t(i)];
+        if (!carriesRigidly(fields, rules, i)) {
+            if (tool.id) carry->lead.erase(*tool.id);
+            continue;
+        }
+        const openvdb::Vec3d delta = rules.params.fluidity * (tool.translation->to - tool.translation->from);
+        openvdb::Vec3d& lead = carry->lead[*tool.id];
+        openvdb::Vec3d shift(0.0);
+        for (int a = 0; a < 3; ++a) {
+            const double owed = delta[a] - lead[a]; // how far the splat's position is ahead of the matter
+            shift[a] = delta[a] > 0.0 ? std::ceil(owed - kSlack) : delta[a] < 0.0 ? std::floor(owed + kSlack) : 0.0;
+            lead[a] = shift[a] - owed;
+        }
+        shifts[std::size_t(i)] = shift;
+    }
+    return shifts;
+}
+
 /// k_ab = (d_a - d_b) / d_ab clamped to [-1, 1] (§3.1.1); -1 or 1 by which is nearer when the
 /// sources touch or never meet.
 double kRule(double da, double db, double dab)
@@ -223,8 +266,9 @@ double kRule(double da, double db, double dab)
 /// looked up once per step, and the scratch arrays are kept from cell to cell.
 class BlockDisplacer {
 public:
-    BlockDisplacer(const Fields& fields, const StepRules& rules)
-        : mRules(rules), mSources(int(fields.of.size())), mImmobile(fields.hasImmobile ? rules.immobile : -1),
+    BlockDisplacer(const Fields& fields, const StepRules& rules, const WholeShifts& shifts)
+        : mRules(rules), mShifts(shifts), mSources(int(fields.of.size())),
+          mImmobile(fields.hasImmobile ? rules.immobile : -1),
           mDistance(mSources), mBetween(std::size_t(mSources) * std::size_t(mSources), 0.0), mReaching(mSources),
           mD(mSources), mRaw(mSources)
     {
@@ -247,6 +291,10 @@ public:
         for (int offset = 0; offset < kBlockCells; ++offset) {
             if (!gatherReaching(offset)) continue;
             ++out.reached;
+            if (mCount == 1 && mShifts[std::size_t(mReaching[0])]) { // carried rigidly: whole voxels
+                keep(out, offset, *mShifts[std::size_t(mReaching[0])], block.density[offset]);
+                continue;
+            }
             openvdb::Vec3d delta = weightedDisplacement((block.origin + blockOffsetCoord(offset)).asVec3d());
             delta *= mRules.params.fluidity;
             keep(out, offset, delta, block.density[offset]);
@@ -271,11 +319,15 @@ private:
                                                             d1 + (d1 > 0.0f ? offset : 0.0), between))
                                        : 1.0;
             openvdb::Vec3d delta(0.0);
-            if (w != 0.0) {
-                const openvdb::Vec3d p = (block.origin + blockOffsetCoord(at)).asVec3d();
-                delta += w * fade(d0, mRules.params.reach) * mRules.tools[0].displacementAt(p);
+            if (mShifts[0] && !(d1 < kFar)) {
+                delta = *mShifts[0]; // a piece the tool carries rigidly: whole voxels
+            } else {
+                if (w != 0.0) {
+                    const openvdb::Vec3d p = (block.origin + blockOffsetCoord(at)).asVec3d();
+                    delta += w * fade(d0, mRules.params.reach) * mRules.tools[0].displacementAt(p);
+                }
+                delta *= mRules.params.fluidity;
             }
-            delta *= mRules.params.fluidity;
             keep(out, at, delta, block.density[at]);
         }
     }
@@ -342,6 +394,7 @@ private:
     }
 
     const StepRules& mRules;
+    const WholeShifts& mShifts;
     const int mSources;
     const int mImmobile; // the immobile set's source index, -1 when it is no source
     std::vector<const BlockArray<float>*> mField;
@@ -354,11 +407,11 @@ private:
 
 /// Each reached cell's displacement, block by block in parallel: all reads.
 std::vector<BlockMoves> computeDisplacements(const std::vector<std::uint32_t>& reached, const ClayBlocks& blocks,
-                                             const Fields& fields, const StepRules& rules)
+                                             const Fields& fields, const StepRules& rules, const WholeShifts& shifts)
 {
     std::vector<BlockMoves> moves(reached.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, reached.size()), [&](const auto& range) {
-        BlockDisplacer displacer(fields, rules);
+        BlockDisplacer displacer(fields, rules, shifts);
         for (std::size_t i = range.begin(); i != range.end(); ++i)
             displacer.displace(moves[i], reached[i], blocks.block(reached[i]));
     });
@@ -521,7 +574,7 @@ LargeScaleStats countCells(const std::vector<BlockMoves>& moves)
 
 LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
                                    const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
-                                   const LargeScaleParams& params, std::vector<Coord>* touched)
+                                   const LargeScaleParams& params, std::vector<Coord>* touched, RigidCarry* carry)
 {
     requireParams(params);
     requireTools(tools);
@@ -545,7 +598,9 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     const Fields fields = rules.local ? propagateLocally(attached, ownerOf, blocks, rules)
                                       : propagateEverywhere(density, attached, ownerOf, blocks, rules);
     time(ms.propagate);
-    std::vector<BlockMoves> moves = computeDisplacements(reachedBlocks(fields, blocks, rules), blocks, fields, rules);
+    const WholeShifts shifts = carriedShifts(fields, rules, carry);
+    std::vector<BlockMoves> moves =
+        computeDisplacements(reachedBlocks(fields, blocks, rules), blocks, fields, rules, shifts);
     if (rules.cellSplat) stretchBoxes(moves, blocks, rules.border);
     time(ms.displace);
     NewDensities densities(blocks);

@@ -19,8 +19,9 @@ public:
     LayerTraits traits() const override { return {true, false}; }
     void apply(LayerContext& c) override
     {
+        if (c.wholeClay) mCarry.lead.clear(); // the clay changed outside the steps: start afresh
         const LargeScaleStats s =
-            displaceLargeScale(c.density, c.movingTools, c.staticDensity, c.fixedCells, params(), &c.changed);
+            displaceLargeScale(c.density, c.movingTools, c.staticDensity, c.fixedCells, params(), &c.changed, &mCarry);
         c.report.count("cells_touched", double(s.cellsMoved));
         c.report.count("cells_reached", double(s.cellsReached));
         // Where the layer's time goes, stage by stage.
@@ -46,7 +47,10 @@ protected:
                       "pseudo-distance (voxels) at which a moving tool's influence fades out; inf: the paper's rule",
                       true, false)
                 .choice("splat", &LargeScaleParams::splat, {{"cell", Splat::Cell}, {"point", Splat::Point}},
-                        "how moved matter lands: cell (its box, stretched) or point (the paper's trilinear splat)");
+                        "how moved matter lands: cell (its box, stretched) or point (the paper's trilinear splat)")
+                .flag("rigid_whole_voxels", &LargeScaleParams::rigidWholeVoxels,
+                      "a piece one tool carries rigidly moves by whole voxels, the rest kept (false: the paper's "
+                      "splat, which blurs it)");
         return t;
     }
     void check(const LargeScaleParams& p) const override
@@ -55,6 +59,9 @@ protected:
         auto empty = openvdb::FloatGrid::create(0.0f);
         displaceLargeScale(*empty, {}, nullptr, nullptr, p);
     }
+
+private:
+    RigidCarry mCarry; // the sub-voxel rests of the pieces tools carry rigidly
 };
 
 } // namespace

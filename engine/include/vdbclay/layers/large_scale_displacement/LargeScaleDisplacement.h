@@ -33,6 +33,7 @@
 
 #include <functional>
 #include <limits>
+#include <map>
 #include <vector>
 
 namespace vdbclay {
@@ -63,6 +64,20 @@ struct LargeScaleParams {
     double reach = std::numeric_limits<double>::infinity();
     /// How moved matter lands (§3.1.2).
     Splat splat = Splat::Cell;
+    /// Beyond the paper: a piece that moves rigidly with one translating tool (no other tool and
+    /// no support or fixed cell reaches it, under the paper's rule) moves by whole voxels, the
+    /// sub-voxel rest kept for the next step (RigidCarry), instead of being splatted by a fraction
+    /// of a voxel each step, which blurs it. Its matter then leads where the splat would have put
+    /// it by less than a voxel, along each axis of the motion. Used only when the caller keeps a
+    /// RigidCarry (the layer does); false: the paper's splat.
+    bool rigidWholeVoxels = true;
+};
+
+/// What layer 1 keeps from step to step for the pieces tools carry rigidly: by tool id, how far
+/// (voxels, per axis) the matter's whole-voxel position leads the position the paper's splat
+/// would have given it.
+struct RigidCarry {
+    std::map<std::size_t, openvdb::Vec3d> lead;
 };
 
 struct LargeScaleStats {
@@ -81,8 +96,11 @@ struct LargeScaleStats {
 /// every cell whose density changed. Deterministic: the same result with any number of threads
 /// (the propagations, displacements and splat run in parallel; each cell sums its shares in
 /// one fixed order). Throws InvalidArgument for parameters out of range, before touching the grid.
+/// carry, when given (with params.rigidWholeVoxels), is read and updated for the tools that
+/// carry a piece rigidly, and forgets the others.
 LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
                                    const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
-                                   const LargeScaleParams& params, std::vector<openvdb::Coord>* touched = nullptr);
+                                   const LargeScaleParams& params, std::vector<openvdb::Coord>* touched = nullptr,
+                                   RigidCarry* carry = nullptr);
 
 } // namespace vdbclay
