@@ -378,6 +378,7 @@ Scene::Motion Scene::startMotion(const Placements& targets, std::vector<Pose> ta
     for (const auto& [id, pose] : targets) {
         m.startPoses.push_back(slot(id).index);
         m.startWorldPoses.push_back(slot(id).pose);
+        m.startPlaced.push_back(slot(id).placed);
     }
     return m;
 }
@@ -464,7 +465,9 @@ void Scene::rollBack(const Motion& m)
         ToolSlot& ts = slot(m.targets[t].first);
         ts.pose = m.startWorldPoses[t];
         ts.index = m.startPoses[t];
-        ts.placed.reset();
+        // Placed as before, the tool touches the clay from its start as the step before left
+        // it: the next step then moves the clay as if this one had not been tried.
+        ts.placed = m.startPlaced[t];
     }
 }
 

@@ -755,3 +755,31 @@ TEST(Scene, APushedBallWithNoSupportMovesByWholeVoxelsAndKeepsItsShape)
     EXPECT_LT(splatted.inside, moved.inside - 0.01);
     EXPECT_GE(splatted.extent.dim().x() - start.extent.dim().x(), 1);
 }
+
+TEST(Scene, AFailedStepInARigidPushLeavesTheSameBallAsNoFailure)
+{
+    // A failed step puts the tools back placed as they were (touching the clay from where they
+    // start), and the lead of a rigid carry is continued from where the tool starts: the next
+    // step carries on as if the failed one had not been tried, under either splat. (Before, the
+    // tool was placed again from scratch and its contact searched anew, and the paper's splat
+    // then differed in 18648 cells.)
+    for (const bool wholeVoxels : {true, false}) {
+        RigidPush steady(wholeVoxels), interrupted(wholeVoxels);
+        const auto to = [](int i) { return at(-(RigidPush::kBall + RigidPush::kPusher) + 0.5 + 0.25 * i, 0, 0); };
+        for (int i = 1; i <= 6; ++i) {
+            steady.scene.moveTool(steady.pusher, to(i));
+            interrupted.scene.moveTool(interrupted.pusher, to(i));
+        }
+        auto failing = std::make_unique<CountingLayer>();
+        failing->fail = true;
+        interrupted.scene.addLayer(std::move(failing));
+        EXPECT_THROW(interrupted.scene.moveTool(interrupted.pusher, to(7)), Error);
+        interrupted.scene.removeLayer(interrupted.scene.layerIndex("counting"));
+        for (int i = 7; i <= 12; ++i) {
+            steady.scene.moveTool(steady.pusher, to(i));
+            interrupted.scene.moveTool(interrupted.pusher, to(i));
+        }
+        SCOPED_TRACE(wholeVoxels ? "whole voxels" : "the paper's splat");
+        expectSameDensity(interrupted.clay.grid(), steady.clay.grid());
+    }
+}

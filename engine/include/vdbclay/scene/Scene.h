@@ -129,6 +129,7 @@ private:
     struct Motion {
         Placements targets;
         std::vector<Pose> targetPoses, startPoses, startWorldPoses;
+        std::vector<std::optional<PlacedTool>> startPlaced; // so that a failed step puts them back as they were
         openvdb::FloatGrid::Ptr snapshot;
     };
     Motion startMotion(const Placements& targets, std::vector<Pose> targetPoses);

@@ -226,29 +226,29 @@ bool carriesRigidly(const Fields& fields, const StepRules& rules, int i)
     return true;
 }
 
-/// The step's whole-voxel shifts (RigidCarry): along each axis of the motion delta, the matter
-/// moves by the whole number s that keeps it ahead of where the splat would put it by less than a
-/// voxel, lead' = lead + s - delta in [0, 1) (moving up the axis) or (-1, 0] (down). The carry
-/// forgets the tools that reach clay without carrying it rigidly.
+/// The step's whole-voxel shifts: along each axis of the motion delta (the tool's, times the
+/// fluidity), the matter moves by the whole number that keeps it ahead of where the splat would
+/// put it by less than a voxel: lead' = lead + shift - delta in [0, 1) moving up the axis,
+/// (-1, 0] moving down, the lead continued from the carry that ended where the tool starts.
 WholeShifts carriedShifts(const Fields& fields, const StepRules& rules, RigidCarry* carry)
 {
     WholeShifts shifts(fields.of.size());
     if (!carry || !rules.params.rigidWholeVoxels) return shifts;
-    constexpr double kSlack = 1e-9; // rests of sums of motions are rounded: 1 - 1e-12 is a voxel
+    constexpr double kSlack = 1e-9; // sums of motions are rounded: 1 - 1e-12 voxels is a voxel
     for (int i = 0; i < rules.moving; ++i) {
+        if (!carriesRigidly(fields, rules, i)) continue;
         const MovingToolField& tool = rules.tools[std::size_t(i)];
-        if (!carriesRigidly(fields, rules, i)) {
-            if (tool.id) carry->lead.erase(*tool.id);
-            continue;
-        }
-        const openvdb::Vec3d delta = rules.params.fluidity * (tool.translation->to - tool.translation->from);
-        openvdb::Vec3d& lead = carry->lead[*tool.id];
-        openvdb::Vec3d shift(0.0);
+        // Continuing a carry, the motion counts from where it ended: the tool may have caught up
+        // with the matter ahead of it without touching it first.
+        openvdb::Vec3d start = tool.translation->from, lead(0.0), shift(0.0);
+        carry->continued(*tool.id, rules.params.fluidity, start, lead);
+        const openvdb::Vec3d delta = rules.params.fluidity * (tool.translation->to - start);
         for (int a = 0; a < 3; ++a) {
             const double owed = delta[a] - lead[a]; // how far the splat's position is ahead of the matter
             shift[a] = delta[a] > 0.0 ? std::ceil(owed - kSlack) : delta[a] < 0.0 ? std::floor(owed + kSlack) : 0.0;
-            lead[a] = shift[a] - owed;
+            if (delta[a] != 0.0) lead[a] = shift[a] - owed;
         }
+        carry->note(*tool.id, tool.translation->to, lead);
         shifts[std::size_t(i)] = shift;
     }
     return shifts;
@@ -571,6 +571,31 @@ LargeScaleStats countCells(const std::vector<BlockMoves>& moves)
 }
 
 } // namespace
+
+bool RigidCarry::continued(std::size_t tool, double fluidity, openvdb::Vec3d& from, openvdb::Vec3d& lead) const
+{
+    constexpr double kSlack = 1e-9;
+    for (auto e = mRecent.rbegin(); e != mRecent.rend(); ++e) {
+        if (e->tool != tool) continue;
+        bool caughtUp = true; // from lies between the carry's end and the matter ahead of it
+        for (int a = 0; a < 3; ++a) {
+            const double free = fluidity * (from[a] - e->position[a]);
+            caughtUp = caughtUp && free * e->lead[a] >= 0.0 && std::abs(free) <= std::abs(e->lead[a]) + kSlack
+                       && (e->lead[a] != 0.0 || free == 0.0);
+        }
+        if (!caughtUp) continue;
+        from = e->position;
+        lead = e->lead;
+        return true;
+    }
+    return false;
+}
+
+void RigidCarry::note(std::size_t tool, const openvdb::Vec3d& position, const openvdb::Vec3d& lead)
+{
+    if (mRecent.size() == kKept) mRecent.erase(mRecent.begin());
+    mRecent.push_back({tool, position, lead});
+}
 
 LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
                                    const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,

@@ -19,7 +19,6 @@ public:
     LayerTraits traits() const override { return {true, false}; }
     void apply(LayerContext& c) override
     {
-        if (c.wholeClay) mCarry.lead.clear(); // the clay changed outside the steps: start afresh
         const LargeScaleStats s =
             displaceLargeScale(c.density, c.movingTools, c.staticDensity, c.fixedCells, params(), &c.changed, &mCarry);
         c.report.count("cells_touched", double(s.cellsMoved));
@@ -49,8 +48,8 @@ protected:
                 .choice("splat", &LargeScaleParams::splat, {{"cell", Splat::Cell}, {"point", Splat::Point}},
                         "how moved matter lands: cell (its box, stretched) or point (the paper's trilinear splat)")
                 .flag("rigid_whole_voxels", &LargeScaleParams::rigidWholeVoxels,
-                      "a piece one tool carries rigidly moves by whole voxels, the rest kept (false: the paper's "
-                      "splat, which blurs it)");
+                      "a piece one tool carries rigidly moves by whole voxels (false: the paper's splat, which "
+                      "blurs it)");
         return t;
     }
     void check(const LargeScaleParams& p) const override
@@ -61,7 +60,7 @@ protected:
     }
 
 private:
-    RigidCarry mCarry; // the sub-voxel rests of the pieces tools carry rigidly
+    RigidCarry mCarry; // the leads of the pieces tools carried rigidly
 };
 
 } // namespace

@@ -33,7 +33,6 @@
 
 #include <functional>
 #include <limits>
-#include <map>
 #include <vector>
 
 namespace vdbclay {
@@ -65,19 +64,36 @@ struct LargeScaleParams {
     /// How moved matter lands (§3.1.2).
     Splat splat = Splat::Cell;
     /// Beyond the paper: a piece that moves rigidly with one translating tool (no other tool and
-    /// no support or fixed cell reaches it, under the paper's rule) moves by whole voxels, the
-    /// sub-voxel rest kept for the next step (RigidCarry), instead of being splatted by a fraction
-    /// of a voxel each step, which blurs it. Its matter then leads where the splat would have put
-    /// it by less than a voxel, along each axis of the motion. Used only when the caller keeps a
-    /// RigidCarry (the layer does); false: the paper's splat.
+    /// no support or fixed cell reaches it, under the paper's rule) moves by whole voxels instead
+    /// of being splatted by a fraction of a voxel each step, which blurs it; the matter then leads
+    /// where the splat would have put it by less than a voxel along each axis of the motion (the
+    /// lead is kept in a RigidCarry). Used only when the caller keeps one (the layer does);
+    /// false: the paper's splat.
     bool rigidWholeVoxels = true;
 };
 
-/// What layer 1 keeps from step to step for the pieces tools carry rigidly: by tool id, how far
-/// (voxels, per axis) the matter's whole-voxel position leads the position the paper's splat
-/// would have given it.
-struct RigidCarry {
-    std::map<std::size_t, openvdb::Vec3d> lead;
+/// What layer 1 keeps between steps for the pieces tools carry rigidly: the lead of each recent
+/// carry (how far, per axis, the matter's whole-voxel position is ahead of where the splat would
+/// have put it), by tool and by the tool's position at its end. A step continues the newest carry
+/// of its tool that ended where the tool meets the clay now, or behind it by no more than the
+/// lead (the tool caught up with the matter ahead of it). A step that failed, or was undone, left
+/// its carry ahead of where the tool starts again: the next step continues the one before, as if
+/// it had not been tried.
+class RigidCarry {
+public:
+    /// Finds the carry a tool meeting the clay at `from` continues: then `from` becomes the
+    /// position it ended at and `lead` its lead, and true is returned.
+    bool continued(std::size_t tool, double fluidity, openvdb::Vec3d& from, openvdb::Vec3d& lead) const;
+    /// Notes a carry that ended with the tool at `position` and the matter ahead by `lead`.
+    void note(std::size_t tool, const openvdb::Vec3d& position, const openvdb::Vec3d& lead);
+
+private:
+    struct Entry {
+        std::size_t tool;
+        openvdb::Vec3d position, lead;
+    };
+    static constexpr std::size_t kKept = 64; // carries remembered, newest last
+    std::vector<Entry> mRecent;
 };
 
 struct LargeScaleStats {
@@ -96,8 +112,8 @@ struct LargeScaleStats {
 /// every cell whose density changed. Deterministic: the same result with any number of threads
 /// (the propagations, displacements and splat run in parallel; each cell sums its shares in
 /// one fixed order). Throws InvalidArgument for parameters out of range, before touching the grid.
-/// carry, when given (with params.rigidWholeVoxels), is read and updated for the tools that
-/// carry a piece rigidly, and forgets the others.
+/// carry, when given (with params.rigidWholeVoxels), is read and noted for the tools that carry
+/// a piece rigidly.
 LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
                                    const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
                                    const LargeScaleParams& params, std::vector<openvdb::Coord>* touched = nullptr,
