@@ -65,17 +65,21 @@ void setLargeScale(Scene& scene, double fluidity, double reach)
     setLayerParam(scene, "large_scale_displacement", "reach", reach);
 }
 
+/// A fluid block on a support beside the far slab, a finger (tool 1) above it; a reach of 6.
+void addPressedBlock(Clay& clay, Scene& scene)
+{
+    setLargeScale(scene, 0.1, 6.0);
+    clay.addBox(Vec3d(-31.5, -31.5, -0.5), Vec3d(31.5, 31.5, 11.5));
+    addFarSlab(clay);
+    scene.addTool(Tool::box(Vec3d(-40, -40, -4), Vec3d(40, 40, -0.5), 1.0), Pose{}, true);
+    scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 15.0));
+}
+
 } // namespace
 
 TEST(SceneLocality, ALocalPressGivesTheWholeClayResult)
 {
-    Twins twins([](Clay& clay, Scene& scene) {
-        setLargeScale(scene, 0.1, 6.0);
-        clay.addBox(Vec3d(-31.5, -31.5, -0.5), Vec3d(31.5, 31.5, 11.5));
-        addFarSlab(clay);
-        scene.addTool(Tool::box(Vec3d(-40, -40, -4), Vec3d(40, 40, -0.5), 1.0), Pose{}, true);
-        scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 15.0));
-    });
+    Twins twins(addPressedBlock);
     twins.stepBoth(24, [](Scene& scene, int i) { return scene.moveTool(1, at(0.1 * i, 0, 15.0 - 0.25 * (i + 1))); });
 }
 
@@ -117,11 +121,7 @@ TEST(SceneLocality, FaintCellsNearATouchingAndAHoveringToolGiveTheWholeClayResul
     // the tool then lifts off, and a second tool hovers over them without touching the clay,
     // blocking the faint cells' searches where it passes.
     Twins twins([](Clay& clay, Scene& scene) {
-        setLargeScale(scene, 0.1, 6.0);
-        clay.addBox(Vec3d(-31.5, -31.5, -0.5), Vec3d(31.5, 31.5, 11.5));
-        addFarSlab(clay);
-        scene.addTool(Tool::box(Vec3d(-40, -40, -4), Vec3d(40, 40, -0.5), 1.0), Pose{}, true);
-        scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 15.0));
+        addPressedBlock(clay, scene);
         scene.addTool(Tool::sphere(2.0, 1.0), at(-12, 0, 17.0));
     });
     std::size_t localLeaves = 0, wholeLeaves = 0;
