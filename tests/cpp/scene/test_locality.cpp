@@ -118,8 +118,10 @@ TEST(SceneLocality, FaintCellsNearATouchingAndAHoveringToolGiveTheWholeClayResul
 {
     // Surface tension scans only the leaves near what changed since its last run: the cells the
     // layers changed and where the tools were or are. A press leaves faint cells by the dent;
-    // the tool then lifts off, and a second tool hovers over them without touching the clay,
-    // blocking the faint cells' searches where it passes.
+    // the tool then lifts off, and a second tool passes over them without touching the clay.
+    // Here the grids agree and the local path runs (without the tools' blocks from the scene the
+    // layer scans the whole clay); that the blocks a tool left must be scanned is shown on the
+    // layer itself (SurfaceTension.TheFaintPassNearTheChangesGivesTheWholeScansResultAndNeeds...).
     Twins twins([](Clay& clay, Scene& scene) {
         addPressedBlock(clay, scene);
         scene.addTool(Tool::sphere(2.0, 1.0), at(-12, 0, 17.0));

@@ -241,7 +241,7 @@ WholeShifts carriedShifts(const Fields& fields, const StepRules& rules, RigidCar
         // Continuing a carry, the motion counts from where it ended: the tool may have caught up
         // with the matter ahead of it without touching it first.
         openvdb::Vec3d start = tool.translation->from, lead(0.0), shift(0.0);
-        carry->continued(*tool.id, rules.params.fluidity, start, lead);
+        carry->continueFrom(*tool.id, rules.params.fluidity, start, lead);
         const openvdb::Vec3d delta = rules.params.fluidity * (tool.translation->to - start);
         for (int a = 0; a < 3; ++a) {
             const double owed = delta[a] - lead[a]; // how far the splat's position is ahead of the matter
@@ -572,7 +572,7 @@ LargeScaleStats countCells(const std::vector<BlockMoves>& moves)
 
 } // namespace
 
-bool RigidCarry::continued(std::size_t tool, double fluidity, openvdb::Vec3d& from, openvdb::Vec3d& lead) const
+void RigidCarry::continueFrom(std::size_t tool, double fluidity, openvdb::Vec3d& from, openvdb::Vec3d& lead) const
 {
     constexpr double kSlack = 1e-9;
     for (auto e = mRecent.rbegin(); e != mRecent.rend(); ++e) {
@@ -586,9 +586,8 @@ bool RigidCarry::continued(std::size_t tool, double fluidity, openvdb::Vec3d& fr
         if (!caughtUp) continue;
         from = e->position;
         lead = e->lead;
-        return true;
+        return;
     }
-    return false;
 }
 
 void RigidCarry::note(std::size_t tool, const openvdb::Vec3d& position, const openvdb::Vec3d& lead)

@@ -82,8 +82,8 @@ struct LargeScaleParams {
 class RigidCarry {
 public:
     /// Finds the carry a tool meeting the clay at `from` continues: then `from` becomes the
-    /// position it ended at and `lead` its lead, and true is returned.
-    bool continued(std::size_t tool, double fluidity, openvdb::Vec3d& from, openvdb::Vec3d& lead) const;
+    /// position it ended at and `lead` its lead; with none, both are left as they are.
+    void continueFrom(std::size_t tool, double fluidity, openvdb::Vec3d& from, openvdb::Vec3d& lead) const;
     /// Notes a carry that ended with the tool at `position` and the matter ahead by `lead`.
     void note(std::size_t tool, const openvdb::Vec3d& position, const openvdb::Vec3d& lead);
 
