@@ -40,6 +40,8 @@ TYPES = {
     "Clay.to_dense.max_index": ARRAY,
     "Clay.from_dense.array": ARRAY,
     "Clay.from_dense.origin_index": ARRAY,
+    "Clay.__init__.origin": ARRAY,
+    "Clay.origin.return": "tuple[float, float, float]",
     "Clay.save.path": PATH,
     "Clay.load.path": PATH,
     "Clay.bounds.return": WORLD_BOX,

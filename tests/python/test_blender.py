@@ -22,19 +22,23 @@ pytestmark = pytest.mark.skipif(BLENDER is None, reason="Blender is not installe
                                                         "this test imports the exports in a real Blender")
 
 
-def figure():
+def figure(origin):
     """A figure taller than wide, wider than deep, with a nose towards -y: any axis swapped or flipped
-    moves its bounding box."""
-    clay = vdbclay.Clay(voxel_size=VOXEL)
-    clay.add_box((-5.0, -3.0, 0.0), (5.0, 3.0, 14.0))    # body
-    clay.add_sphere((0.0, 0.0, 17.0), 3.5)               # head
-    clay.add_capsule((0.0, -2.0, 17.0), (0.0, -6.0, 17.5), 1.0)  # nose
-    clay.add_box((3.0, -1.0, 8.0), (9.0, 1.0, 10.0))     # an arm towards +x
+    moves its bounding box. Sculpted at `origin` on a clay whose cell (0, 0, 0) is centred there."""
+    clay = vdbclay.Clay(voxel_size=VOXEL, origin=origin)
+    o = np.array(origin)
+    clay.add_box(o + (-5.0, -3.0, 0.0), o + (5.0, 3.0, 14.0))    # body
+    clay.add_sphere(o + (0.0, 0.0, 17.0), 3.5)                   # head
+    clay.add_capsule(o + (0.0, -2.0, 17.0), o + (0.0, -6.0, 17.5), 1.0)  # nose
+    clay.add_box(o + (3.0, -1.0, 8.0), o + (9.0, 1.0, 10.0))     # an arm towards +x
     return clay
 
 
-def test_blender_imports_every_export_upright_and_in_place(tmp_path):
-    clay = figure()
+# A clay at the world origin, and one whose cells are offset by whole voxels and fractions (as a
+# file from elsewhere gives): the .vdb's transform carries the offset, the meshes their vertices.
+@pytest.mark.parametrize("origin", [(0.0, 0.0, 0.0), (10.3, -4.15, 2.2)], ids=["at zero", "with an origin"])
+def test_blender_imports_every_export_upright_and_in_place(tmp_path, origin):
+    clay = figure(origin)
     mesh = clay.mesh()
     paths = [tmp_path / f"figure{extension}" for extension in (".glb", ".obj", ".stl", ".ply")]
     for path in paths:

@@ -69,3 +69,50 @@ def test_a_patched_second_grid_type_is_refused_naming_the_grid(tmp_path):
     patched = data[:second] + b"Tree_int32_5_4_3" + data[second + 16:]
     with pytest.raises(OSError, match='holds the grid "surface" of type Tree_int32_5_4_3 and no grid offsets'):
         vdbclay.Clay.from_bytes(patched)
+
+
+def test_a_clay_with_an_origin_keeps_it_through_files_pickles_and_copies(tmp_path):
+    import pickle
+
+    origin = (0.1, -0.35, 2.2)  # fractions of the 0.5 voxel and whole voxels alike
+    clay = vdbclay.Clay(voxel_size=0.5, origin=origin)
+    assert clay.origin == origin and "origin=(0.1, -0.35, 2.2)" in repr(clay)
+    center = np.array(origin) + (1.3, 0.4, -0.7)
+    clay.add_sphere(center, 4.0)
+    # Sculpted at a world point, the sphere's surface is centred there.
+    lo, hi = clay.bounds()
+    assert (np.array(lo) + np.array(hi)) / 2 == pytest.approx(center, abs=0.5 * 0.5)
+    vertices = clay.mesh().vertices
+    assert vertices.mean(axis=0) == pytest.approx(center, abs=0.02)
+    assert np.linalg.norm(vertices - center, axis=1).max() < 4.0 + 0.5
+    path = tmp_path / "moved.vdb"
+    clay.save(path)
+    for again in (vdbclay.Clay.load(path), pickle.loads(pickle.dumps(clay)), clay.copy()):
+        assert again.origin == origin
+        assert_same_density(snapshot(clay), snapshot(again))
+        assert again.sample([center]).tolist() == clay.sample([center]).tolist()
+
+
+def test_an_origin_given_out_of_range_is_refused_and_the_default_is_zero():
+    assert vdbclay.Clay().origin == (0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="origin"):
+        vdbclay.Clay(origin=(float("nan"), 0.0, 0.0))
+    with pytest.raises(ValueError, match="origin"):
+        vdbclay.Clay(voxel_size=1.0, origin=(0.0, 3e9, 0.0))
+    with pytest.raises(ValueError, match="origin"):
+        vdbclay.Clay(origin=(0.0, 1.0))
+
+
+@pytest.mark.skipif(shutil.which("vdb_print") is None, reason="OpenVDB's vdb_print (libopenvdb-tools) is not installed")
+def test_vdb_print_reads_the_origin_of_a_saved_clay(tmp_path):
+    clay = vdbclay.Clay(voxel_size=0.5, origin=(0.125, 0.0, -3.0))
+    clay.add_sphere((0.125, 0.0, -3.0), 2.0)
+    path = tmp_path / "moved.vdb"
+    clay.save(path)
+    meta = subprocess.run(["vdb_print", "-m", str(path)], capture_output=True, text=True, check=True).stdout
+    # OpenVDB prints the index-to-world matrix row by row; the last row is the translation.
+    rows = [line.strip() for line in meta.splitlines() if line.strip().startswith("[")]
+    assert rows[:4] == ["[0.5, 0, 0, 0]", "[0, 0.5, 0, 0]", "[0, 0, 0.5, 0]", "[0.125, 0, -3, 1]"], meta
+    # The sphere of radius 2 (4 voxels) is stored around index (0, 0, 0), not moved.
+    assert "(-4,-4,-4)->(4,4,4)" in subprocess.run(["vdb_print", str(path)], capture_output=True, text=True,
+                                                    check=True).stdout

@@ -86,9 +86,9 @@ constexpr double kTileBytes = 96.0 + sizeof(RegionState);
 /// grows, and the plan stops with BudgetExceeded as soon as it would pass the memory budget.
 class ShapePlanner {
 public:
-    ShapePlanner(const Shape& shape, const SoftEdge& edge, double voxelSize, const TreeT& tree,
+    ShapePlanner(const Shape& shape, const SoftEdge& edge, const VoxelFrame& frame, const TreeT& tree,
                  std::optional<float> fillValue, EditPlan& plan, std::string what)
-        : mShape(shape), mEdge(edge), mVoxelSize(voxelSize), mTree(tree), mFill(fillValue), mPlan(plan), mWhat(std::move(what))
+        : mShape(shape), mEdge(edge), mFrame(frame), mTree(tree), mFill(fillValue), mPlan(plan), mWhat(std::move(what))
     {
         mPlan.tileValue = fillValue.value_or(0.0f);
     }
@@ -110,7 +110,7 @@ private:
     {
         if (!CoordBBox(origin, origin.offsetBy(size - 1)).hasOverlap(mBounds)) return;
         if (size == kRegionDim[kTopLevel]) return visit(origin, kTopLevel);
-        const Coverage coverage = mShape.classify(mVoxelSize, origin, size, mEdge);
+        const Coverage coverage = mShape.classify(mFrame, origin, size, mEdge);
         if (coverage == Coverage::Empty) return;
         if (coverage == Coverage::Full && mFill && *mFill > 0.0f) {
             const double tiles = std::pow(double(size) / kRegionDim[kTopLevel], 3.0);
@@ -130,7 +130,7 @@ private:
     void visit(const Coord& origin, Index level)
     {
         const int dim = kRegionDim[level];
-        const Coverage coverage = mShape.classify(mVoxelSize, origin, dim, mEdge);
+        const Coverage coverage = mShape.classify(mFrame, origin, dim, mEdge);
         if (coverage == Coverage::Empty) return;
         const bool uniform = regionIsUniform(mTree, origin, level);
         if (coverage == Coverage::Full && mFill && uniform) {
@@ -157,7 +157,7 @@ private:
 
     const Shape& mShape;
     SoftEdge mEdge;
-    double mVoxelSize;
+    VoxelFrame mFrame;
     const TreeT& mTree;
     std::optional<float> mFill;
     EditPlan& mPlan;
@@ -221,11 +221,11 @@ std::vector<Region> runEdit(TreeT& tree, EditHistory& history, const EditPlan& p
     return changed;
 }
 
-openvdb::FloatGrid::Ptr makeDensityGrid(double voxelSize)
+openvdb::FloatGrid::Ptr makeDensityGrid(const VoxelFrame& frame)
 {
     openvdb::initialize();
     auto grid = openvdb::FloatGrid::create(0.0f);
-    grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
+    grid->setTransform(frame.transform());
     grid->setGridClass(openvdb::GRID_FOG_VOLUME);
     grid->setName("density");
     return grid;
@@ -249,23 +249,25 @@ void requireWithinBudget(std::size_t bytes, std::size_t budget, const char* what
 
 } // namespace
 
-Clay::Clay(double voxelSize, double iso) : mVoxelSize(voxelSize), mIso(iso)
+Clay::Clay(double voxelSize, double iso, const openvdb::Vec3d& origin) : mFrame(voxelSize, origin), mIso(iso)
 {
     detail::requireVoxelSize(voxelSize);
     detail::requireIso(iso);
-    mGrid = makeDensityGrid(voxelSize);
+    detail::requireOrigin(origin, voxelSize);
+    mGrid = makeDensityGrid(mFrame);
 }
 
 Clay::Clay(openvdb::FloatGrid::Ptr grid, double iso)
-    : mGrid(std::move(grid)), mVoxelSize(mGrid->voxelSize()[0]), mIso(iso)
+    : mGrid(std::move(grid)), mFrame(mGrid->voxelSize()[0], mGrid->transform().indexToWorld(openvdb::Vec3d(0.0))),
+      mIso(iso)
 {
 }
 
 Clay::Clay(Clay&& other) noexcept
-    : mGrid(std::move(other.mGrid)), mVoxelSize(other.mVoxelSize), mIso(other.mIso),
+    : mGrid(std::move(other.mGrid)), mFrame(other.mFrame), mIso(other.mIso),
       mHistory(std::move(other.mHistory)), mDenseBudget(other.mDenseBudget), mSculptEdge(other.mSculptEdge)
 {
-    other.mGrid = makeDensityGrid(mVoxelSize); // a moved-from clay is empty, not broken
+    other.mGrid = makeDensityGrid(mFrame); // a moved-from clay is empty, not broken
     other.noteEverythingChanged();
 }
 
@@ -273,12 +275,12 @@ Clay& Clay::operator=(Clay&& other) noexcept
 {
     if (this == &other) return *this;
     mGrid = std::move(other.mGrid);
-    mVoxelSize = other.mVoxelSize;
+    mFrame = other.mFrame;
     mIso = other.mIso;
     mHistory = std::move(other.mHistory);
     mDenseBudget = other.mDenseBudget;
     mSculptEdge = other.mSculptEdge;
-    other.mGrid = makeDensityGrid(mVoxelSize);
+    other.mGrid = makeDensityGrid(mFrame);
     other.noteEverythingChanged();
     noteEverythingChanged();
     return *this;
@@ -309,7 +311,7 @@ void Clay::applyShape(const Shape& shape, EditMode mode, double strength)
     const SoftEdge edge = mSculptEdge == SculptEdge::Centred ? SoftEdge::centred()
                           : mode == EditMode::Add           ? SoftEdge::solidSurface(mIso)
                                                             : SoftEdge::holeSurface(mIso);
-    const CoordBBox bounds = shape.indexBounds(mVoxelSize, edge);
+    const CoordBBox bounds = shape.indexBounds(mFrame, edge);
     // At full strength a fully covered region ends up constant: 1 for add, 0 for remove.
     std::optional<float> fill;
     if (strength == 1.0) fill = mode == EditMode::Add ? 1.0f : 0.0f;
@@ -320,16 +322,15 @@ void Clay::applyShape(const Shape& shape, EditMode mode, double strength)
         else reach = CoordBBox();
     }
     EditPlan plan;
-    ShapePlanner(shape, edge, mVoxelSize, mGrid->tree(), fill, plan,
+    ShapePlanner(shape, edge, mFrame, mGrid->tree(), fill, plan,
                  mode == EditMode::Add ? "this addition" : "this removal")
         .run(reach);
 
     const float s = float(strength);
-    const double h = mVoxelSize;
     noteChanged(runEdit(mGrid->tree(), mHistory, plan, [&](std::size_t i, float* values) {
         float tool[kBlockCells];
         if (plan.blockCoverage[i] == Coverage::Full) std::fill(tool, tool + kBlockCells, 1.0f);
-        else shape.fillBlock(h, plan.blocks[i], edge, tool);
+        else shape.fillBlock(mFrame, plan.blocks[i], edge, tool);
         if (mode == EditMode::Add) {
             for (int j = 0; j < kBlockCells; ++j)
                 if (values[j] < 1.0f) values[j] = std::min(1.0f, values[j] + s * tool[j]);
@@ -357,12 +358,12 @@ void Clay::removeCapsule(const openvdb::Vec3d& a, const openvdb::Vec3d& b, doubl
 void Clay::addMesh(const TriangleMesh& m, double s)
 {
     detail::requireStrength(s);
-    add(MeshShape(m.vertices, m.triangles, mVoxelSize), s);
+    add(MeshShape(m.vertices, m.triangles, mFrame), s);
 }
 void Clay::removeMesh(const TriangleMesh& m, double s)
 {
     detail::requireStrength(s);
-    remove(MeshShape(m.vertices, m.triangles, mVoxelSize), s);
+    remove(MeshShape(m.vertices, m.triangles, mFrame), s);
 }
 
 void Clay::smoothSphere(const openvdb::Vec3d& center, double radius, double strength)
@@ -370,7 +371,7 @@ void Clay::smoothSphere(const openvdb::Vec3d& center, double radius, double stre
     requireIdle("smooth the clay");
     const SphereShape sphere(center, radius);
     detail::requireStrength(strength);
-    const CoordBBox box = sphere.indexBounds(mVoxelSize, SoftEdge::centred()); // the weights' own ramp
+    const CoordBBox box = sphere.indexBounds(mFrame, SoftEdge::centred()); // the weights' own ramp
     if (box.empty()) { // a sphere smaller than a voxel between cell centres: nothing to smooth
         runEdit(mGrid->tree(), mHistory, EditPlan{}, {});
         return;
@@ -388,9 +389,9 @@ void Clay::smoothSphere(const openvdb::Vec3d& center, double radius, double stre
     tbb::parallel_for(std::size_t(0), nx, [&](std::size_t x) {
         for (std::size_t y = 0; y < ny; ++y)
             for (std::size_t z = 0; z < nz; ++z) {
-                const openvdb::Vec3d p = (box.min() + Coord(int(x), int(y), int(z))).asVec3d() * mVoxelSize;
+                const openvdb::Vec3d p = mFrame.world((box.min() + Coord(int(x), int(y), int(z))).asVec3d());
                 weight[at(x, y, z)] =
-                    float(std::clamp(0.5 - sphere.signedDistance(p) / mVoxelSize, 0.0, 1.0));
+                    float(std::clamp(0.5 - sphere.signedDistance(p) / mFrame.voxelSize, 0.0, 1.0));
             }
     });
 
@@ -534,7 +535,8 @@ double Clay::mass() const
     detail::forEachActiveTile(tree, [&](float value, const Coord&, int dim) {
         total += double(value) * (double(dim) * double(dim) * double(dim));
     });
-    return total * mVoxelSize * mVoxelSize * mVoxelSize;
+    const double h = mFrame.voxelSize;
+    return total * h * h * h;
 }
 
 ClayStatistics Clay::statistics() const
@@ -556,7 +558,7 @@ std::optional<openvdb::BBoxd> Clay::worldBounds() const
     CoordBBox box;
     if (!mGrid->tree().evalActiveVoxelBoundingBox(box)) return std::nullopt;
     // Cells are centred on their index: the box reaches half a voxel beyond the extreme centres.
-    return openvdb::BBoxd((box.min().asVec3d() - 0.5) * mVoxelSize, (box.max().asVec3d() + 0.5) * mVoxelSize);
+    return openvdb::BBoxd(mFrame.world(box.min().asVec3d() - 0.5), mFrame.world(box.max().asVec3d() + 0.5));
 }
 
 std::vector<float> Clay::sample(const std::vector<openvdb::Vec3d>& points) const
@@ -564,13 +566,13 @@ std::vector<float> Clay::sample(const std::vector<openvdb::Vec3d>& points) const
     for (std::size_t i = 0; i < points.size(); ++i) {
         const std::string name = "points[" + std::to_string(i) + "]";
         detail::requireFinite(points[i], name.c_str());
-        detail::requireIndexRange(points[i], mVoxelSize, name.c_str());
+        detail::requireIndexRange(points[i], mFrame, name.c_str());
     }
     std::vector<float> out(points.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 1024), [&](const auto& range) {
         auto acc = mGrid->getConstAccessor(); // one accessor per task: they are not thread-safe
         for (std::size_t i = range.begin(); i < range.end(); ++i)
-            out[i] = openvdb::tools::BoxSampler::sample(acc, points[i] / mVoxelSize);
+            out[i] = openvdb::tools::BoxSampler::sample(acc, mFrame.index(points[i]));
     });
     return out;
 }

@@ -36,62 +36,69 @@ double bandBytes(const std::vector<openvdb::Vec3s>& vertices, const std::vector<
 } // namespace
 
 MeshShape::MeshShape(const std::vector<openvdb::Vec3s>& vertices,
-                     const std::vector<openvdb::Vec3I>& triangles, double voxelSize)
-    : mVoxelSize(voxelSize)
+                     const std::vector<openvdb::Vec3I>& triangles, const VoxelFrame& frame)
+    : mFrame(frame)
 {
-    detail::requirePositive(voxelSize, "voxel_size");
+    detail::requirePositive(frame.voxelSize, "voxel_size");
+    detail::requireFinite(frame.origin, "the clay's origin");
     TriangleMesh mesh{vertices, triangles};
     validateMesh(mesh);
-    for (const openvdb::Vec3s& v : vertices) detail::requireIndexRange(v, voxelSize, "a mesh vertex");
+    for (const openvdb::Vec3s& v : vertices) detail::requireIndexRange(v, frame, "a mesh vertex");
     if (triangles.empty()) throw InvalidArgument("the mesh has no triangles: give at least one closed surface");
     // A sign flood fill of an open mesh would leak the inside to the whole band.
     if (!isClosed(mesh))
         throw InvalidArgument("the mesh is not closed (some edge is not shared by exactly two triangles): "
                               "a tool mesh must bound a solid");
-    requireMemory(0, bandBytes(vertices, triangles, voxelSize), "rasterising this mesh");
-    const auto transform = openvdb::math::Transform::createLinearTransform(voxelSize);
+    requireMemory(0, bandBytes(vertices, triangles, frame.voxelSize), "rasterising this mesh");
+    // The level set's index space is the clay's: its transform carries the frame's origin.
+    const auto transform = openvdb::math::Transform::createLinearTransform(frame.voxelSize);
+    if (frame.origin != openvdb::Vec3d(0.0)) transform->postTranslate(frame.origin);
     std::vector<openvdb::Vec4I> noQuads;
     mDistance = openvdb::tools::meshToLevelSet<openvdb::FloatGrid>(*transform, vertices, triangles, noQuads,
                                                                   kHalfBandVoxels);
     mBounds = mDistance->evalActiveVoxelBoundingBox();
 }
 
-void MeshShape::requireVoxelSize(double voxelSize) const
+void MeshShape::requireFrame(const VoxelFrame& frame) const
 {
-    if (voxelSize != mVoxelSize)
-        throw InvalidArgument("this mesh shape was rasterised at voxel size " + std::to_string(mVoxelSize)
-                              + ", not " + std::to_string(voxelSize) + ": build it for the clay it edits");
+    if (frame != mFrame)
+        throw InvalidArgument("this mesh shape was rasterised at voxel size " + std::to_string(mFrame.voxelSize)
+                              + " and origin " + detail::describe(mFrame.origin) + ", not "
+                              + std::to_string(frame.voxelSize) + " and " + detail::describe(frame.origin)
+                              + ": build it for the clay it edits");
 }
 
-openvdb::CoordBBox MeshShape::indexBounds(double voxelSize, const SoftEdge&) const
+openvdb::CoordBBox MeshShape::indexBounds(const VoxelFrame& frame, const SoftEdge&) const
 {
-    requireVoxelSize(voxelSize);
+    requireFrame(frame);
     return mBounds;
 }
 
 // The narrow band (kHalfBandVoxels) is wider than any edge's reach, so beyond it every edge gives
 // 0 or 1 and the band's bounds hold every partial cell.
-Coverage MeshShape::classify(double voxelSize, const openvdb::Coord& origin, int size, const SoftEdge&) const
+Coverage MeshShape::classify(const VoxelFrame& frame, const openvdb::Coord& blockMin, int size, const SoftEdge&) const
 {
-    requireVoxelSize(voxelSize);
-    const openvdb::CoordBBox cube(origin, origin.offsetBy(size - 1));
+    requireFrame(frame);
+    const openvdb::CoordBBox cube(blockMin, blockMin.offsetBy(size - 1));
     if (!cube.hasOverlap(mBounds)) return Coverage::Empty;
     if (size > kBlockDim) return Coverage::Partial;
     const auto& tree = mDistance->tree();
-    if (tree.probeConstLeaf(origin)) return Coverage::Partial;
+    if (tree.probeConstLeaf(blockMin)) return Coverage::Partial;
     // Outside the narrow band the level set holds +-background: wholly outside or inside.
-    return tree.getValue(origin) < 0.0f ? Coverage::Full : Coverage::Empty;
+    return tree.getValue(blockMin) < 0.0f ? Coverage::Full : Coverage::Empty;
 }
 
-void MeshShape::fillBlock(double voxelSize, const openvdb::Coord& origin, const SoftEdge& edge, float* out) const
+void MeshShape::fillBlock(const VoxelFrame& frame, const openvdb::Coord& blockMin, const SoftEdge& edge,
+                          float* out) const
 {
-    requireVoxelSize(voxelSize);
+    requireFrame(frame);
+    const double h = frame.voxelSize;
     const auto& tree = mDistance->tree();
-    if (const auto* leaf = tree.probeConstLeaf(origin)) {
+    if (const auto* leaf = tree.probeConstLeaf(blockMin)) {
         const float* distance = leaf->buffer().data();
-        for (int i = 0; i < kBlockCells; ++i) out[i] = edge.density(double(distance[i]) / voxelSize);
+        for (int i = 0; i < kBlockCells; ++i) out[i] = edge.density(double(distance[i]) / h);
     } else {
-        std::fill(out, out + kBlockCells, edge.density(double(tree.getValue(origin)) / voxelSize));
+        std::fill(out, out + kBlockCells, edge.density(double(tree.getValue(blockMin)) / h));
     }
 }
 

@@ -18,44 +18,44 @@ SoftEdge::SoftEdge(Kind kind, double iso) : mKind(kind)
     mOffset = kind == Kind::SolidSurface ? iso : 1.0 - iso;
 }
 
-openvdb::CoordBBox DistanceShape::indexBounds(double voxelSize, const SoftEdge& edge) const
+openvdb::CoordBBox DistanceShape::indexBounds(const VoxelFrame& frame, const SoftEdge& edge) const
 {
     const openvdb::BBoxd box = worldBounds();
-    detail::requireIndexRange(box.min(), voxelSize, "the shape's lower corner");
-    detail::requireIndexRange(box.max(), voxelSize, "the shape's upper corner");
+    detail::requireIndexRange(box.min(), frame, "the shape's lower corner");
+    detail::requireIndexRange(box.max(), frame, "the shape's upper corner");
     // The soft edge beyond the surface, then the cells whose centres fall inside.
-    const double pad = edge.reach() * voxelSize;
+    const double pad = edge.reach() * frame.voxelSize;
     openvdb::Coord lo, hi;
     for (int a = 0; a < 3; ++a) {
-        lo[a] = int(std::ceil((box.min()[a] - pad) / voxelSize));
-        hi[a] = int(std::floor((box.max()[a] + pad) / voxelSize));
+        lo[a] = int(std::ceil(frame.index(box.min()[a] - pad, a)));
+        hi[a] = int(std::floor(frame.index(box.max()[a] + pad, a)));
     }
     return openvdb::CoordBBox(lo, hi);
 }
 
-Coverage DistanceShape::classify(double voxelSize, const openvdb::Coord& origin, int size,
+Coverage DistanceShape::classify(const VoxelFrame& frame, const openvdb::Coord& blockMin, int size,
                                  const SoftEdge& edge) const
 {
     // A 1-Lipschitz distance changes by at most the half diagonal between the cube's centre and
     // any of its voxel centres.
     const double half = 0.5 * (size - 1);
-    const openvdb::Vec3d centre = (origin.asVec3d() + openvdb::Vec3d(half)) * voxelSize;
-    const double reach = (std::sqrt(3.0) * half + edge.reach()) * voxelSize;
+    const openvdb::Vec3d centre = frame.world(blockMin.asVec3d() + openvdb::Vec3d(half));
+    const double reach = (std::sqrt(3.0) * half + edge.reach()) * frame.voxelSize;
     const double d = signedDistance(centre);
     if (d >= reach) return Coverage::Empty;
     if (d <= -reach) return Coverage::Full;
     return Coverage::Partial;
 }
 
-void DistanceShape::fillBlock(double voxelSize, const openvdb::Coord& origin, const SoftEdge& edge,
+void DistanceShape::fillBlock(const VoxelFrame& frame, const openvdb::Coord& blockMin, const SoftEdge& edge,
                               float* out) const
 {
     for (int dx = 0; dx < kBlockDim; ++dx)
         for (int dy = 0; dy < kBlockDim; ++dy)
             for (int dz = 0; dz < kBlockDim; ++dz) {
-                const openvdb::Vec3d p((origin.x() + dx) * voxelSize, (origin.y() + dy) * voxelSize,
-                                       (origin.z() + dz) * voxelSize);
-                out[blockOffset(dx, dy, dz)] = edge.density(signedDistance(p) / voxelSize);
+                const openvdb::Vec3d p(frame.world(blockMin.x() + dx, 0), frame.world(blockMin.y() + dy, 1),
+                                       frame.world(blockMin.z() + dz, 2));
+                out[blockOffset(dx, dy, dz)] = edge.density(signedDistance(p) / frame.voxelSize);
             }
 }
 
@@ -99,30 +99,32 @@ openvdb::BBoxd BoxShape::worldBounds() const
     return openvdb::BBoxd(mCenter - mHalf, mCenter + mHalf);
 }
 
-Coverage BoxShape::classify(double voxelSize, const openvdb::Coord& origin, int size, const SoftEdge& edge) const
+Coverage BoxShape::classify(const VoxelFrame& frame, const openvdb::Coord& blockMin, int size,
+                            const SoftEdge& edge) const
 {
     // Under either edge the density is 0 where some axis is the edge's reach outside, 1 where
     // every axis is that far inside: the per-axis (Chebyshev) distance decides.
-    const double half = 0.5 * (size - 1);
+    const double half = 0.5 * (size - 1), h = frame.voxelSize;
     double farthest = -std::numeric_limits<double>::infinity(), nearest = farthest;
     for (int a = 0; a < 3; ++a) {
-        const double centre = (origin[a] + half) * voxelSize;
+        const double centre = frame.world(blockMin[a] + half, a);
         const double q = std::abs(centre - mCenter[a]) - mHalf[a];
-        farthest = std::max(farthest, q + half * voxelSize); // the cube's worst voxel on this axis
-        nearest = std::max(nearest, q - half * voxelSize);
+        farthest = std::max(farthest, q + half * h); // the cube's worst voxel on this axis
+        nearest = std::max(nearest, q - half * h);
     }
-    const double reach = edge.reach() * voxelSize;
+    const double reach = edge.reach() * h;
     if (nearest >= reach) return Coverage::Empty;
     if (farthest <= -reach) return Coverage::Full;
     return Coverage::Partial;
 }
 
-void BoxShape::fillBlock(double voxelSize, const openvdb::Coord& origin, const SoftEdge& edge, float* out) const
+void BoxShape::fillBlock(const VoxelFrame& frame, const openvdb::Coord& blockMin, const SoftEdge& edge,
+                         float* out) const
 {
     double q[3][kBlockDim]; // per-axis signed distance in voxels
     for (int a = 0; a < 3; ++a)
         for (int i = 0; i < kBlockDim; ++i)
-            q[a][i] = (std::abs((origin[a] + i) * voxelSize - mCenter[a]) - mHalf[a]) / voxelSize;
+            q[a][i] = (std::abs(frame.world(blockMin[a] + i, a) - mCenter[a]) - mHalf[a]) / frame.voxelSize;
     const bool centred = edge.kind() == SoftEdge::Kind::Centred;
     for (int dx = 0; dx < kBlockDim; ++dx)
         for (int dy = 0; dy < kBlockDim; ++dy)

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "vdbclay/core/Errors.h"
+#include "vdbclay/core/VoxelFrame.h"
 
 #include <openvdb/openvdb.h>
 
@@ -70,15 +71,25 @@ inline void requireVoxelSize(double voxelSize, const char* name = "voxel_size")
 /// +-2^30 so that block, node and neighbour arithmetic can never overflow.
 constexpr double kIndexLimit = double(1 << 30);
 
-/// The world point (or box corner) must map to an index inside +-2^30 at this voxel size.
-inline void requireIndexRange(const openvdb::Vec3d& world, double voxelSize, const char* name)
+/// The world point (or box corner) must map to an index inside +-2^30 in this frame.
+inline void requireIndexRange(const openvdb::Vec3d& world, const VoxelFrame& frame, const char* name)
 {
     for (int a = 0; a < 3; ++a) {
-        if (!(std::abs(world[a] / voxelSize) < kIndexLimit))
+        if (!(std::abs(frame.index(world[a], a)) < kIndexLimit))
             throw InvalidArgument(std::string(name) + " " + describe(world) + " lies beyond the grid's index range ("
-                                  + "+-2^30 voxels of size " + std::to_string(voxelSize)
-                                  + "): move it nearer the origin or use a larger voxel size");
+                                  + "+-2^30 voxels of size " + std::to_string(frame.voxelSize)
+                                  + " from the clay's origin): move it nearer the origin or use a larger voxel size");
     }
+}
+
+/// A clay's origin (the world position of cell (0, 0, 0)'s centre): finite, within the index range.
+inline void requireOrigin(const openvdb::Vec3d& origin, double voxelSize)
+{
+    requireFinite(origin, "origin");
+    for (int a = 0; a < 3; ++a)
+        if (!(std::abs(origin[a] / voxelSize) < kIndexLimit))
+            throw InvalidArgument("origin " + describe(origin) + " lies beyond +-2^30 voxels of size "
+                                  + std::to_string(voxelSize) + " from the world origin: bring it nearer");
 }
 
 /// An inclusive index box inside +-2^30, min <= max on every axis.

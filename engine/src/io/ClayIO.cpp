@@ -1,7 +1,8 @@
 // The clay as a .vdb: one fog-volume grid named "density", the voxel size in its transform and
 // the iso value in its metadata, which Blender and Houdini open as a volume; optionally a
 // level-set grid "surface" beside it for tools that expect a signed distance. Loading picks a
-// fog grid or converts a level set, and accepts a translation by whole voxels.
+// fog grid or converts a level set, and keeps a translation (whole voxels move the cells, the
+// fraction of a voxel is the clay's origin).
 #include "vdbclay/io/AtomicFile.h"
 #include "vdbclay/core/Clay.h"
 #include "vdbclay/core/Errors.h"
@@ -95,21 +96,20 @@ Clay readClay(std::istream& is, const std::string& source, const std::string& wa
     }
 }
 
-/// The cells at `box` moved by `offset` lie within the engine's index range.
-bool withinIndexRange(const openvdb::CoordBBox& box, const openvdb::Coord& offset)
+/// The cells at `box` lie within the engine's index range.
+bool withinIndexRange(const openvdb::CoordBBox& box)
 {
-    for (int a = 0; a < 3; ++a) {
-        const double lo = double(box.min()[a]) + offset[a], hi = double(box.max()[a]) + offset[a];
-        if (std::abs(lo) >= detail::kIndexLimit || std::abs(hi) >= detail::kIndexLimit) return false;
-    }
+    for (int a = 0; a < 3; ++a)
+        if (std::abs(double(box.min()[a])) >= detail::kIndexLimit || std::abs(double(box.max()[a])) >= detail::kIndexLimit)
+            return false;
     return true;
 }
 
 /// What the engine relies on in a grid's values: densities finite, in [0, kMaxDensity]; matter
 /// only in active cells (the measures count active cells, the samplers read every cell, so an
 /// inactive cell holding matter would be seen by some and not others: refused, not zeroed); and
-/// every node, moved by `offset`, within the engine's index range.
-void requireValidValues(const openvdb::FloatTree& tree, const openvdb::Coord& offset)
+/// every node within the engine's index range.
+void requireValidValues(const openvdb::FloatTree& tree)
 {
     for (auto it = tree.cbeginValueAll(); it; ++it) {
         const float v = *it;
@@ -120,11 +120,10 @@ void requireValidValues(const openvdb::FloatTree& tree, const openvdb::Coord& of
         else if (v != 0.0f && !it.isValueOn())
             msg << "the inactive cell at " << it.getCoord() << " holds " << v
                 << ": matter must be in active cells (inactive ones are void, 0)";
-        else if (!it.isValueOn() || withinIndexRange(it.getBoundingBox(), offset))
+        else if (!it.isValueOn() || withinIndexRange(it.getBoundingBox()))
             continue;
         else
-            msg << "the cells at " << it.getBoundingBox() << (offset == openvdb::Coord(0) ? "" : " (moved by the translation)")
-                << " lie beyond the engine's index range of +-2^30 voxels";
+            msg << "the cells at " << it.getBoundingBox() << " lie beyond the engine's index range of +-2^30 voxels";
         throw InvalidArgument(msg.str());
     }
 }
@@ -135,8 +134,8 @@ Clay Clay::fromGrid(openvdb::FloatGrid::Ptr grid, double iso)
 {
     if (!grid) throw InvalidArgument("the grid is null");
     detail::requireIso(iso);
-    // A translation by whole voxels moves the cells instead: world positions stay where they were.
-    const openvdb::Coord offset = io_detail::wholeVoxelOffset(grid->transform());
+    // The translation is the clay's origin: every cell keeps its index and its world position.
+    const openvdb::Vec3d origin = io_detail::gridOrigin(grid->transform());
     const double voxelSize = grid->voxelSize()[0];
     detail::requireVoxelSize(voxelSize, "the grid's voxel size");
     openvdb::FloatGrid::Ptr density = grid;
@@ -145,9 +144,11 @@ Clay Clay::fromGrid(openvdb::FloatGrid::Ptr grid, double iso)
     else if (grid->background() != 0.0f)
         throw InvalidArgument("the grid's background must be 0 (void), not " + std::to_string(grid->background())
                               + " (a fog volume; a level set must have the level-set class)");
-    requireValidValues(density->constTree(), offset);
-    auto own = openvdb::FloatGrid::create(io_detail::shiftedTree(density->constTree(), offset));
-    own->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
+    requireValidValues(density->constTree());
+    // The clay owns its tree: a grid handed in is not changed later by the clay's edits.
+    auto own = density == grid ? openvdb::FloatGrid::create(openvdb::StaticPtrCast<openvdb::FloatTree>(grid->constTree().copy()))
+                               : openvdb::FloatGrid::create(density->treePtr());
+    own->setTransform(VoxelFrame(voxelSize, origin).transform());
     own->setName(kGridName);
     own->setGridClass(openvdb::GRID_FOG_VOLUME);
     return Clay(own, iso);

@@ -22,12 +22,9 @@ std::string vectorText(double x, double y, double z)
     return s.str();
 }
 
-/// Bytes a leaf block takes (values, masks, the node): what a tile split into leaves costs.
-constexpr double kLeafBytes = 512 * 4 + 160;
-
 } // namespace
 
-openvdb::Coord wholeVoxelOffset(const openvdb::math::Transform& transform)
+openvdb::Vec3d gridOrigin(const openvdb::math::Transform& transform)
 {
     if (!transform.isLinear())
         throw InvalidArgument("the grid's transform is not linear (a frustum or another projective map): vdbclay reads "
@@ -53,43 +50,13 @@ openvdb::Coord wholeVoxelOffset(const openvdb::math::Transform& transform)
                               + "): vdbclay reads cubic voxels; resample the grid to one voxel size");
     if (!(h > 0.0) || !std::isfinite(h))
         throw InvalidArgument("the grid's voxel size must be finite and > 0 (its transform is mirrored or degenerate)");
-    openvdb::Coord offset;
-    for (int a = 0; a < 3; ++a) {
-        const double voxels = m[3][a] / h;
-        const double whole = std::round(voxels);
-        if (!(std::abs(voxels - whole) <= 1e-6) || std::abs(whole) >= double(1 << 30))
-            throw InvalidArgument("the grid's transform translates it by " + vectorText(m[3][0], m[3][1], m[3][2]) + ", which is "
-                                  + vectorText(m[3][0] / h, m[3][1] / h, m[3][2] / h)
-                                  + " voxels: vdbclay keeps a translation as a whole number of voxels within +-2^30 (its "
-                                    "cell (i, j, k) is centred at voxel_size * (i, j, k)); resample the grid or move it by whole voxels");
-        offset[a] = int(whole);
-    }
-    return offset;
-}
-
-openvdb::FloatTree::Ptr shiftedTree(const openvdb::FloatTree& tree, const openvdb::Coord& offset)
-{
-    if (offset == openvdb::Coord(0)) return openvdb::StaticPtrCast<openvdb::FloatTree>(tree.copy());
-    // A tile moves as a tile only when the offset is a multiple of its size; otherwise its cells become leaves.
-    double bytes = 0.0;
-    for (auto it = tree.cbeginValueOn(); it; ++it) {
-        const auto dim = it.getBoundingBox().dim();
-        const bool aligned = offset.x() % dim.x() == 0 && offset.y() % dim.y() == 0 && offset.z() % dim.z() == 0;
-        bytes += aligned ? kLeafBytes : double(it.getVoxelCount()) / 512.0 * kLeafBytes * 2.0;
-    }
-    requireMemory(0, bytes, "moving the grid by its translation");
-    auto out = std::make_shared<openvdb::FloatTree>(tree.background());
-    openvdb::tree::ValueAccessor<openvdb::FloatTree> acc(*out);
-    for (auto it = tree.cbeginValueOn(); it; ++it) {
-        if (it.isVoxelValue())
-            acc.setValue(it.getCoord() + offset, *it);
-        else {
-            const openvdb::CoordBBox box = it.getBoundingBox();
-            out->fill(openvdb::CoordBBox(box.min() + offset, box.max() + offset), *it, true);
-        }
-    }
-    openvdb::tools::prune(*out);
-    return out;
+    const openvdb::Vec3d origin(m[3][0], m[3][1], m[3][2]);
+    for (int a = 0; a < 3; ++a)
+        if (!(std::abs(origin[a] / h) < double(1 << 30)))
+            throw InvalidArgument("the grid's transform translates it by " + vectorText(origin[0], origin[1], origin[2])
+                                  + ", which is " + vectorText(origin[0] / h, origin[1] / h, origin[2] / h)
+                                  + " voxels: vdbclay keeps a translation within +-2^30 voxels; move the grid nearer the origin");
+    return origin;
 }
 
 openvdb::FloatGrid::Ptr densityFromLevelSet(const openvdb::FloatGrid& levelSet, double iso)

@@ -1,20 +1,16 @@
-// Grids in and out of the clay's form: a level set made density (and back), and a grid
-// translated by whole voxels brought to the clay's pure-scale index space.
+// Grids in and out of the clay's form: a level set made density (and back), and the clay's
+// frame read from a grid's transform.
 #pragma once
 
 #include <openvdb/openvdb.h>
 
 namespace vdbclay::io_detail {
 
-/// The index offset that brings `transform` to the clay's pure scale (cell (i, j, k) centred at
-/// voxelSize * (i, j, k)): a translation by a whole number of voxels. Throws InvalidArgument for
-/// a transform that is not linear, rotated, sheared, scaled unevenly, or translated by a
-/// fraction of a voxel, with a message that says which.
-openvdb::Coord wholeVoxelOffset(const openvdb::math::Transform& transform);
-
-/// The tree with every value moved by `offset` cells; checks the memory budget first (tiles
-/// that the offset does not keep aligned become leaves).
-openvdb::FloatTree::Ptr shiftedTree(const openvdb::FloatTree& tree, const openvdb::Coord& offset);
+/// The world position of index (0, 0, 0) under `transform`, which becomes the clay's origin: the
+/// cells keep their indices and their world positions. Throws InvalidArgument for a transform
+/// that is not linear, rotated, sheared or scaled unevenly, or translated beyond +-2^30 voxels,
+/// with a message that says which.
+openvdb::Vec3d gridOrigin(const openvdb::math::Transform& transform);
 
 /// A level set (signed distance in world units, negative inside) as density, with the sculpting
 /// tools' soft edge, a ramp one voxel wide, placed so that the clay's iso surface is the level

@@ -180,7 +180,7 @@ ToolId Scene::addTool(const Tool& tool, const Pose& pose, bool isStatic)
         throw InvalidArgument("the tool was made at voxel size " + std::to_string(tool.voxelSize())
                               + " but the clay's is " + std::to_string(mClay.voxelSize())
                               + ": make the tool with the clay's voxel size");
-    const Pose index = toIndexPose(pose, mClay.voxelSize()); // validates the pose before the scene changes
+    const Pose index = toIndexPose(pose, mClay.frame()); // validates the pose before the scene changes
     PlacedTool placed = tool.placeInIndexSpace(index);
     mTools.push_back(std::make_unique<ToolSlot>(ToolSlot{tool, pose, index, isStatic, std::move(placed)}));
     if (isStatic) mRoom.reset(); // the supports changed
@@ -207,12 +207,12 @@ void Scene::fixBox(const Vec3d& minCorner, const Vec3d& maxCorner)
     detail::requireFinite(minCorner, "min_corner");
     detail::requireFinite(maxCorner, "max_corner");
     detail::requireOrdered(minCorner, maxCorner, "min_corner", "max_corner");
-    const double h = mClay.voxelSize();
-    detail::requireIndexRange(minCorner, h, "min_corner");
-    detail::requireIndexRange(maxCorner, h, "max_corner");
-    const Coord lo(int(std::ceil(minCorner[0] / h)), int(std::ceil(minCorner[1] / h)), int(std::ceil(minCorner[2] / h)));
-    const Coord hi(int(std::floor(maxCorner[0] / h)), int(std::floor(maxCorner[1] / h)),
-                   int(std::floor(maxCorner[2] / h)));
+    const VoxelFrame& frame = mClay.frame();
+    detail::requireIndexRange(minCorner, frame, "min_corner");
+    detail::requireIndexRange(maxCorner, frame, "max_corner");
+    const openvdb::Vec3d low = frame.index(minCorner), high = frame.index(maxCorner);
+    const Coord lo(int(std::ceil(low[0])), int(std::ceil(low[1])), int(std::ceil(low[2])));
+    const Coord hi(int(std::floor(high[0])), int(std::floor(high[1])), int(std::floor(high[2])));
     const openvdb::CoordBBox box(lo, hi);
     if (box.empty()) return;
     // fill() makes tiles inside the box and leaves (about 200 bytes each) only on its faces.
@@ -329,7 +329,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
         if (std::find(ids.begin(), ids.end(), id) != ids.end())
             throw InvalidArgument("tool " + std::to_string(id) + " is named twice in one call: give each tool once");
         ids.push_back(id);
-        targetPoses.push_back(toIndexPose(pose, mClay.voxelSize()));
+        targetPoses.push_back(toIndexPose(pose, mClay.frame()));
     }
     const Motion motion = startMotion(targets, std::move(targetPoses));
     StepStats stats;
@@ -707,7 +707,7 @@ void Scene::placeTools(const Placements& poses)
         if (id >= mTools.size() || !mTools[id]) continue; // removed since the step
         ToolSlot& ts = *mTools[id];
         ts.pose = pose;
-        ts.index = toIndexPose(pose, mClay.voxelSize());
+        ts.index = toIndexPose(pose, mClay.frame());
         ts.placed.reset();
     }
 }

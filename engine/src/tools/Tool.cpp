@@ -378,13 +378,14 @@ Tool Tool::fromDensity(const openvdb::FloatGrid& density)
     return Tool(grid);
 }
 
-Pose toIndexPose(const Pose& world, double voxelSize)
+Pose toIndexPose(const Pose& world, const VoxelFrame& frame)
 {
     requireValidPose(world);
+    const double voxelSize = frame.voxelSize;
     detail::requirePositive(voxelSize, "voxel_size");
     Pose index = world;
     for (int a = 0; a < 3; ++a) {
-        const double voxels = world.translation[a] / voxelSize;
+        const double voxels = frame.index(world.translation[a], a);
         // Scaling by a power of two is exact, so the only rounding is to the quantum.
         index.translation[a] = std::round(voxels / kIndexTranslationQuantum) * kIndexTranslationQuantum;
     }
@@ -394,7 +395,7 @@ Pose toIndexPose(const Pose& world, double voxelSize)
     for (int a = 0; a < 3; ++a)
         if (!(std::abs(index.translation[a]) <= kTranslationLimit)) {
             std::ostringstream s;
-            s << "pose.translation " << world.translation << " is " << index.translation[a] << " voxels from the origin on "
+            s << "pose.translation " << world.translation << " is " << index.translation[a] << " voxels from the clay's origin on "
               << "xyz"[a] << ": a tool's position must lie within +-2^29 voxels (+-" << kTranslationLimit * voxelSize
               << " world units at voxel size " << voxelSize << ")";
             throw InvalidArgument(s.str());

@@ -206,7 +206,7 @@ namespace {
 
 /// The world coordinate along the axis where the row crosses iso, between its first node and
 /// the one before (linear interpolation, §4.2); the first node itself when it is cell 0.
-float crossingDepth(const Row& row, int first, double voxelSize)
+float crossingDepth(const Row& row, int first, const VoxelFrame& frame)
 {
     const double v1 = row.value(first);
     double t = first;
@@ -214,7 +214,7 @@ float crossingDepth(const Row& row, int first, double voxelSize)
         const double v0 = row.value(first - 1); // < iso: the node is the row's first
         t = (first - 1) + (row.iso - v0) / (v1 - v0);
     }
-    return float((row.start[row.axis] + row.dir * t) * voxelSize);
+    return float(frame.world(row.start[row.axis] + row.dir * t, row.axis));
 }
 
 } // namespace
@@ -228,7 +228,6 @@ HeightfieldStats HeightfieldView::fullScan(CoordBBox domain)
     stats.rows = mFirst.size();
     stats.rowsTouched = stats.rows;
     const float iso = float(mClay.iso());
-    const double h = mClay.voxelSize();
     const auto& grid = mClay.grid();
     std::atomic<std::uint64_t> reads{0};
     std::atomic<std::size_t> found{0};
@@ -242,7 +241,7 @@ HeightfieldStats HeightfieldView::fullScan(CoordBBox domain)
             const int first = row.firstAtOrAbove(0, mLength - 1);
             if (first >= 0) {
                 mFirst[i] = first;
-                mDepth[i] = crossingDepth(row, first, h);
+                mDepth[i] = crossingDepth(row, first, mClay.frame());
                 ++localFound;
             }
         }
@@ -370,7 +369,6 @@ int firstNodeAfterEvents(const Row& row, int first, int c0, int c1, int n, bool&
 void HeightfieldView::updateRows(const RowChanges& changes, HeightfieldStats& stats)
 {
     const float iso = float(mClay.iso());
-    const double h = mClay.voxelSize();
     const auto& grid = mClay.grid();
     const int n = mLength;
     std::atomic<std::uint64_t> reads{0};
@@ -394,7 +392,7 @@ void HeightfieldView::updateRows(const RowChanges& changes, HeightfieldStats& st
             if (node != first) ++localMoved;
             mFirst[i] = node;
             // The crossing reads the node and the cell before it, either of which may have changed.
-            mDepth[i] = node < n ? crossingDepth(row, node, h) : std::numeric_limits<float>::quiet_NaN();
+            mDepth[i] = node < n ? crossingDepth(row, node, mClay.frame()) : std::numeric_limits<float>::quiet_NaN();
         }
         reads += localReads;
         searched += localSearched;
@@ -467,8 +465,9 @@ private:
     openvdb::Vec3s position(double px, double py, double depth) const
     {
         openvdb::Vec3s p;
-        p[v.mRightIndex] = float((c0[v.mRightIndex] + v.mRightSign * px) * h);
-        p[v.mUpIndex] = float((c0[v.mUpIndex] - py) * h);
+        const VoxelFrame& frame = v.mClay.frame();
+        p[v.mRightIndex] = float(frame.world(c0[v.mRightIndex] + v.mRightSign * px, v.mRightIndex));
+        p[v.mUpIndex] = float(frame.world(c0[v.mUpIndex] - py, v.mUpIndex));
         p[v.mAxisIndex] = float(depth);
         return p;
     }
@@ -591,7 +590,7 @@ private:
             if (value >= iso) {
                 const double at = t > t0 ? (t - 1) + (iso - previous) / (value - previous) : t;
                 p.hit = true;
-                p.depth = (startA + dir * at) * h;
+                p.depth = v.mClay.frame().world(startA + dir * at, v.mAxisIndex);
                 return;
             }
             previous = value;

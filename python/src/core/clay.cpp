@@ -259,8 +259,9 @@ void bindClayFiles(py::class_<PyClay>& cls)
             },
             "path"_a, "grid"_a = py::none(),
             "Reads a .vdb: the float grid named grid; by default 'density', or the file's only float grid. A level "
-            "set becomes density with the tools' soft edge (iso surface on its zero crossing); a translation by "
-            "whole voxels is kept (the cells move), a rotated or unevenly scaled transform is refused.")
+            "set becomes density with the tools' soft edge (iso surface on its zero crossing); a translation is "
+            "kept as the clay's origin (cells keep their indices and world positions), a rotated or unevenly "
+            "scaled transform is refused.")
         .def(
             "to_bytes",
             [](PyClay& self) {
@@ -296,6 +297,9 @@ void bindClayHistory(py::class_<PyClay>& cls)
     cls.def_property_readonly("voxel_size", [](PyClay& self) { return self.clay.voxelSize(); },
                                "World size of a cell.")
         .def_property_readonly("iso", [](PyClay& self) { return self.clay.iso(); }, "Density of the surface.")
+        .def_property_readonly("origin", [](PyClay& self) { return toTuple(self.clay.origin()); },
+                               "World position (x,y,z) of cell (0,0,0)'s centre: (0,0,0) unless given, or a loaded "
+                               "file's translation.")
         .def_property_readonly("undo_depth", lockedCall([](Clay& clay) { return clay.history().undoDepth(); }),
                                "Number of edits undo can revert.")
         .def_property_readonly("redo_depth", lockedCall([](Clay& clay) { return clay.history().redoDepth(); }),
@@ -317,8 +321,12 @@ void bindClayHistory(py::class_<PyClay>& cls)
                       "voxel times its area above its volume).")
         .def("__repr__", [](PyClay& self) {
             const auto count = withClay(self, [](Clay& clay) { return clay.activeVoxelCount(); });
+            const auto& o = self.clay.origin();
+            const std::string origin = o == openvdb::Vec3d(0.0)
+                                           ? ""
+                                           : " origin=" + py::repr(toTuple(o)).cast<std::string>();
             return "<vdbclay.Clay voxel_size=" + py::repr(py::float_(self.clay.voxelSize())).cast<std::string>()
-                   + " iso=" + py::repr(py::float_(self.clay.iso())).cast<std::string>()
+                   + " iso=" + py::repr(py::float_(self.clay.iso())).cast<std::string>() + origin
                    + " active_voxels=" + std::to_string(count) + ">";
         });
 }
@@ -330,14 +338,17 @@ void bindClay(py::module_& m)
     using vdbclay::Clay;
     py::class_<PyClay> cls(m, "Clay",
                        "Virtual clay: a density in [0, 1] on a sparse grid; index (i,j,k) is the cell centred at "
-                       "voxel_size * (i,j,k), its surface the iso-surface at iso.");
+                       "origin + voxel_size * (i,j,k), its surface the iso-surface at iso.");
     cls.def(
         "__init__",
-        [](py::detail::value_and_holder& v_h, double voxelSize, double iso) {
-            py::detail::initimpl::construct<py::class_<PyClay>>(v_h, wrap(Clay(voxelSize, iso)), false);
+        [](py::detail::value_and_holder& v_h, double voxelSize, double iso, py::handle origin) {
+            const auto at = toVec3(origin, "origin");
+            py::detail::initimpl::construct<py::class_<PyClay>>(v_h, wrap(Clay(voxelSize, iso, at)), false);
         },
         py::detail::is_new_style_constructor(), "voxel_size"_a = 1.0, "iso"_a = 0.6,
-        "An empty clay. voxel_size: in [1e-3, 1e6] (world units); iso: in (0, 1).");
+        "origin"_a = py::make_tuple(0.0, 0.0, 0.0),
+        "An empty clay. voxel_size: in [1e-4, 1e6] (world units); iso: in (0, 1); origin: the world position "
+        "(x,y,z) of cell (0,0,0)'s centre.");
     bindClaySculpting(cls);
     bindClayMeasures(cls);
     bindClayDense(cls);

@@ -1,5 +1,5 @@
-// Volumes from other tools: a grid chosen by name, a level set made density, a translation by
-// whole voxels kept, other transforms refused; a level set written beside the density; every
+// Volumes from other tools: a grid chosen by name, a level set made density, a translation kept
+// as the clay's origin, other transforms refused; a level set written beside the density; every
 // grid's type checked before its data is read.
 #include "Fixtures.h"
 
@@ -185,39 +185,41 @@ TEST(VolumesIn, AnEndOffsetThatLeadsBackIsRefusedNotLoopedOn)
     EXPECT_NE(message.find("offsets that do not lead past it"), std::string::npos) << message;
 }
 
-TEST(VolumesIn, ATranslationByWholeVoxelsMovesTheCellsAndKeepsTheWorldPositions)
+TEST(VolumesIn, ATranslationIsKeptAsTheOriginWithEveryCellAtItsIndexAndWorldPosition)
 {
+    // 2.2, -3.4 and 5.1 voxels: whole voxels and fractions alike stay in the origin.
+    const Vec3d translation(1.1, -1.7, 2.55);
     auto grid = fog("density", 0.5f);
     grid->setTransform(openvdb::math::Transform::createLinearTransform(0.5));
-    grid->transform().postTranslate(Vec3d(1.0, -1.5, 2.5)); // (2, -3, 5) voxels
+    grid->transform().postTranslate(translation);
     const Clay clay = Clay::fromGrid(grid);
-    EXPECT_FLOAT_EQ(densityAt(clay, Coord(3, -1, 8)), 0.5f);
-    EXPECT_FLOAT_EQ(densityAt(clay, Coord(1, 2, 3)), 0.0f);
+    EXPECT_EQ(clay.origin(), translation);
+    EXPECT_FLOAT_EQ(densityAt(clay, Coord(1, 2, 3)), 0.5f);
     EXPECT_EQ(clay.activeVoxelCount(), 1u);
-    // The cell's world centre is where the file put it.
+    // The cell's world centre is where the file put it, and sampling there reads it.
+    const Vec3d centre = grid->transform().indexToWorld(Vec3d(1, 2, 3));
     const auto bounds = clay.worldBounds();
     ASSERT_TRUE(bounds.has_value());
-    EXPECT_NEAR(bounds->getCenter()[0], 0.5 * 1 + 1.0, 1e-12);
-    EXPECT_NEAR(bounds->getCenter()[1], 0.5 * 2 - 1.5, 1e-12);
-    EXPECT_NEAR(bounds->getCenter()[2], 0.5 * 3 + 2.5, 1e-12);
-    // A tile keeps its cells too when the offset breaks its alignment.
+    EXPECT_NEAR((bounds->getCenter() - centre).length(), 0.0, 1e-12);
+    EXPECT_FLOAT_EQ(clay.sample({centre})[0], 0.5f);
+    EXPECT_FLOAT_EQ(clay.sample({centre + Vec3d(0.125, 0.0, 0.0)})[0], 0.375f) << "a quarter voxel off: trilinear";
+    // Saved and read back, the file's transform is the same.
+    const Clay back = Clay::fromBytes(clay.toBytes());
+    EXPECT_EQ(back.origin(), translation);
+    expectSameDensity(back.grid(), clay.grid());
+    // A tile stays a tile: nothing is moved, so nothing is split.
     auto tiled = openvdb::FloatGrid::create(0.0f);
     tiled->tree().addTile(2, Coord(0), 1.0f, true); // 128^3 cells
-    tiled->transform().postTranslate(Vec3d(3.0, 0.0, 0.0));
-    const Clay moved = Clay::fromGrid(tiled);
-    EXPECT_EQ(moved.activeVoxelCount(), 128u * 128u * 128u);
-    EXPECT_FLOAT_EQ(densityAt(moved, Coord(3, 0, 0)), 1.0f);
-    EXPECT_FLOAT_EQ(densityAt(moved, Coord(2, 0, 0)), 0.0f);
-    EXPECT_FLOAT_EQ(densityAt(moved, Coord(130, 127, 127)), 1.0f);
+    tiled->transform().postTranslate(Vec3d(3.25, 0.0, 0.0));
+    const Clay kept = Clay::fromGrid(tiled);
+    EXPECT_EQ(kept.activeVoxelCount(), 128u * 128u * 128u);
+    EXPECT_EQ(kept.statistics().leafCount, 0u);
+    EXPECT_EQ(kept.statistics().tileCount, 1u);
+    EXPECT_NEAR(kept.worldBounds()->min().x(), 3.25 - 0.5, 1e-12);
 }
 
-TEST(VolumesIn, FractionalTranslationsRotationsAndUnevenScalesAreRefusedSayingWhich)
+TEST(VolumesIn, RotationsUnevenScalesAndFarTranslationsAreRefusedSayingWhich)
 {
-    auto half = fog("density", 0.5f);
-    half->transform().postTranslate(Vec3d(0.5, 0.0, 0.0));
-    const std::string fractional = messageOf([&] { Clay::fromGrid(half); });
-    EXPECT_NE(fractional.find("(0.5, 0, 0) voxels"), std::string::npos) << fractional;
-    EXPECT_NE(fractional.find("whole number of voxels"), std::string::npos) << fractional;
     auto rotated = fog("density", 0.5f);
     rotated->transform().postRotate(0.3, openvdb::math::Z_AXIS);
     EXPECT_NE(messageOf([&] { Clay::fromGrid(rotated); }).find("rotated or sheared"), std::string::npos);

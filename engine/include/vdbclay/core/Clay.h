@@ -3,8 +3,9 @@
 // Only blocks holding matter are stored and a uniformly full interior is kept as tiles, so
 // memory follows the surface, not the volume. There are no domain bounds.
 //
-// Index (i, j, k) is the cell centred at world position voxelSize * (i, j, k); a cell holds
-// density * voxelSize^3 of matter.
+// Index (i, j, k) is the cell centred at world position origin + voxelSize * (i, j, k) (the
+// clay's VoxelFrame; the origin is (0, 0, 0) unless given, or kept from a file translated by a
+// fraction of a voxel); a cell holds density * voxelSize^3 of matter.
 #pragma once
 
 #include "vdbclay/core/ChangeLog.h"
@@ -12,6 +13,7 @@
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/Mesh.h"
 #include "vdbclay/core/Shapes.h"
+#include "vdbclay/core/VoxelFrame.h"
 
 #include <openvdb/openvdb.h>
 
@@ -46,11 +48,12 @@ struct ClayStatistics {
 
 class Clay {
 public:
-    /// An empty clay. voxelSize: finite and > 0 (world units); iso: in (0, 1).
-    explicit Clay(double voxelSize = 1.0, double iso = 0.6);
+    /// An empty clay. voxelSize: in [1e-4, 1e6] (world units); iso: in (0, 1); origin: the world
+    /// position of cell (0, 0, 0)'s centre, finite.
+    explicit Clay(double voxelSize = 1.0, double iso = 0.6, const openvdb::Vec3d& origin = openvdb::Vec3d(0.0));
     /// Adopts a density grid (validated as a load is: a fog volume, or a level set converted to
-    /// density; cubic, axis-aligned voxels, a translation by whole voxels moving the cells; finite
-    /// values in [0, 16]).
+    /// density; cubic, axis-aligned voxels; a translation's whole voxels move the cells and its
+    /// fraction of a voxel becomes the clay's origin; finite values in [0, 16]).
     static Clay fromGrid(openvdb::FloatGrid::Ptr grid, double iso = 0.6);
 
     /// Moving keeps each clay's change watchers with the object they watch: the watchers of
@@ -62,7 +65,12 @@ public:
     /// A deep copy of the density and settings, with an empty edit history.
     Clay copy() const;
 
-    double voxelSize() const { return mVoxelSize; }
+    double voxelSize() const { return mFrame.voxelSize; }
+    /// The world position of cell (0, 0, 0)'s centre.
+    const openvdb::Vec3d& origin() const { return mFrame.origin; }
+    /// Where the cells lie in the world: every world point given to or read from the clay maps
+    /// through it.
+    const VoxelFrame& frame() const { return mFrame; }
     double iso() const { return mIso; }
     const openvdb::FloatGrid& grid() const { return *mGrid; }
 
@@ -128,13 +136,14 @@ public:
     // --- Surface and files -------------------------------------------------------------
     /// The iso-surface (at iso() unless given), closed and oriented outward.
     TriangleMesh mesh(std::optional<double> iso = std::nullopt, double adaptivity = 0.0) const;
-    /// Saves a .vdb with one fog-volume grid named "density" (voxel size in its transform,
+    /// Saves a .vdb with one fog-volume grid named "density" (voxel size and origin in its transform,
     /// iso in its metadata), atomically; withLevelSet adds a level-set grid "surface" whose zero
     /// crossing is the iso surface (narrow band of 3 voxels each side).
     void save(const std::string& path, bool withLevelSet = false) const;
     /// Reads a .vdb: the float grid named gridName; when empty, "density", else the file's only
     /// float grid. A level set (its class) becomes density with the tools' soft edge, the iso
-    /// surface on its zero crossing; a translation by whole voxels moves the cells.
+    /// surface on its zero crossing; a translation's whole voxels move the cells, its fraction of
+    /// a voxel is kept as the origin (world positions stay where the file has them).
     static Clay load(const std::string& path, const std::string& gridName = "");
     /// The same .vdb content as bytes (used for pickling).
     std::string toBytes() const;
@@ -154,7 +163,7 @@ private:
     void requireIdle(const char* what) const;
 
     openvdb::FloatGrid::Ptr mGrid;
-    double mVoxelSize;
+    VoxelFrame mFrame; // the grid's transform is mFrame.transform()
     double mIso;
     EditHistory mHistory;
     std::size_t mDenseBudget = std::size_t(1) << 30;

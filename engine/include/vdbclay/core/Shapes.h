@@ -5,6 +5,7 @@
 #pragma once
 
 #include "vdbclay/core/Blocks.h"
+#include "vdbclay/core/VoxelFrame.h"
 
 #include <openvdb/openvdb.h>
 
@@ -53,22 +54,22 @@ enum class Coverage { Empty, Partial, Full };
 // Shapes are classified and filled by leaf blocks (kBlockDim^3 = kBlockCells voxels, Blocks.h),
 // the unit of every edit.
 
-/// A solid with a tool density defined at voxel centres of a grid of voxel size h, index
-/// (i, j, k) lying at world position h * (i, j, k).
+/// A solid with a tool density defined at the voxel centres of a grid's frame: index (i, j, k)
+/// lies at world position frame.origin + h * (i, j, k), h the frame's voxel size.
 class Shape {
 public:
     virtual ~Shape() = default;
 
     /// Inclusive index box outside which the density is 0 (empty box for an empty shape).
-    virtual openvdb::CoordBBox indexBounds(double voxelSize, const SoftEdge& edge) const = 0;
+    virtual openvdb::CoordBBox indexBounds(const VoxelFrame& frame, const SoftEdge& edge) const = 0;
 
-    /// Classifies the cube of `size`^3 voxels whose lowest voxel is `origin`.
-    virtual Coverage classify(double voxelSize, const openvdb::Coord& origin, int size,
+    /// Classifies the cube of `size`^3 voxels whose lowest voxel is `blockMin`.
+    virtual Coverage classify(const VoxelFrame& frame, const openvdb::Coord& blockMin, int size,
                               const SoftEdge& edge) const = 0;
 
-    /// Writes the density of the 8^3 voxels of the block at `origin` into `out`, in leaf
+    /// Writes the density of the 8^3 voxels of the block at `blockMin` into `out`, in leaf
     /// buffer order (offset = 64 * dx + 8 * dy + dz).
-    virtual void fillBlock(double voxelSize, const openvdb::Coord& origin, const SoftEdge& edge,
+    virtual void fillBlock(const VoxelFrame& frame, const openvdb::Coord& blockMin, const SoftEdge& edge,
                            float* out) const = 0;
 };
 
@@ -80,9 +81,9 @@ public:
     /// World box containing the solid.
     virtual openvdb::BBoxd worldBounds() const = 0;
 
-    openvdb::CoordBBox indexBounds(double voxelSize, const SoftEdge& edge) const override;
-    Coverage classify(double voxelSize, const openvdb::Coord& origin, int size, const SoftEdge& edge) const override;
-    void fillBlock(double voxelSize, const openvdb::Coord& origin, const SoftEdge& edge, float* out) const override;
+    openvdb::CoordBBox indexBounds(const VoxelFrame& frame, const SoftEdge& edge) const override;
+    Coverage classify(const VoxelFrame& frame, const openvdb::Coord& blockMin, int size, const SoftEdge& edge) const override;
+    void fillBlock(const VoxelFrame& frame, const openvdb::Coord& blockMin, const SoftEdge& edge, float* out) const override;
 };
 
 class SphereShape final : public DistanceShape {
@@ -106,8 +107,8 @@ public:
     BoxShape(const openvdb::Vec3d& minCorner, const openvdb::Vec3d& maxCorner);
     double signedDistance(const openvdb::Vec3d& p) const override;
     openvdb::BBoxd worldBounds() const override;
-    Coverage classify(double voxelSize, const openvdb::Coord& origin, int size, const SoftEdge& edge) const override;
-    void fillBlock(double voxelSize, const openvdb::Coord& origin, const SoftEdge& edge, float* out) const override;
+    Coverage classify(const VoxelFrame& frame, const openvdb::Coord& blockMin, int size, const SoftEdge& edge) const override;
+    void fillBlock(const VoxelFrame& frame, const openvdb::Coord& blockMin, const SoftEdge& edge, float* out) const override;
 
 private:
     openvdb::Vec3d mCenter, mHalf;
@@ -126,21 +127,21 @@ private:
 };
 
 /// The interior of a closed triangle mesh, rasterised once through OpenVDB's mesh-to-volume
-/// at the voxel size of the clay it will edit.
+/// in the frame (voxel size and origin) of the clay it will edit.
 class MeshShape final : public Shape {
 public:
     /// vertices: #V world points; triangles: #F index triples into vertices. Throws
     /// InvalidArgument for non-finite vertices, out-of-range indices or an open mesh.
     MeshShape(const std::vector<openvdb::Vec3s>& vertices,
-              const std::vector<openvdb::Vec3I>& triangles, double voxelSize);
+              const std::vector<openvdb::Vec3I>& triangles, const VoxelFrame& frame);
 
-    openvdb::CoordBBox indexBounds(double voxelSize, const SoftEdge& edge) const override;
-    Coverage classify(double voxelSize, const openvdb::Coord& origin, int size, const SoftEdge& edge) const override;
-    void fillBlock(double voxelSize, const openvdb::Coord& origin, const SoftEdge& edge, float* out) const override;
+    openvdb::CoordBBox indexBounds(const VoxelFrame& frame, const SoftEdge& edge) const override;
+    Coverage classify(const VoxelFrame& frame, const openvdb::Coord& blockMin, int size, const SoftEdge& edge) const override;
+    void fillBlock(const VoxelFrame& frame, const openvdb::Coord& blockMin, const SoftEdge& edge, float* out) const override;
 
 private:
-    void requireVoxelSize(double voxelSize) const;
-    double mVoxelSize;
+    void requireFrame(const VoxelFrame& frame) const;
+    VoxelFrame mFrame;
     openvdb::FloatGrid::Ptr mDistance; // signed distance in world units, interior filled
     openvdb::CoordBBox mBounds;
 };

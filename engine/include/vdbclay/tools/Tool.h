@@ -19,6 +19,7 @@
 
 #include "vdbclay/core/Blocks.h"
 #include "vdbclay/core/Mesh.h"
+#include "vdbclay/core/VoxelFrame.h"
 
 #include <openvdb/openvdb.h>
 
@@ -44,15 +45,15 @@ void requireValidPose(const Pose& pose);
 /// The quantum of a pose's translation in index space: 2^-24 voxel.
 constexpr double kIndexTranslationQuantum = 1.0 / double(1 << 24);
 
-/// A world pose in the clay's index space at voxel size h: the same rotation, the translation
-/// divided by h and rounded to the nearest multiple of kIndexTranslationQuantum. The engine
+/// A world pose in the clay's index space (its frame: voxel size h and origin o): the same
+/// rotation, the translation less o divided by h and rounded to the nearest multiple of kIndexTranslationQuantum. The engine
 /// converts the caller's pose once, here, and does all its pose and displacement arithmetic in
 /// voxels. The rounding makes the result independent of h: a caller's x * h comes back from the
 /// division as x within a few ulps of x (2e-15 for 10.5 at h = 1e-4), which the quantum absorbs
 /// up to 2^27 voxels from the origin, while the quantum itself is below what the float fields
 /// resolve (a float near 1 has an ulp of 2^-23). A whole number of voxels thus comes back whole
 /// (0.3 world units at h = 0.1 is exactly 3 voxels). Throws InvalidArgument for a bad pose.
-Pose toIndexPose(const Pose& world, double voxelSize);
+Pose toIndexPose(const Pose& world, const VoxelFrame& frame);
 
 // PlacedTool::directions holds direction masks (Blocks.h): bit d allows matter to leave a tool
 // cell towards its neighbour along face direction d; cells outside the tool allow all six.
