@@ -83,7 +83,8 @@ class _Runner:
 
     def build_clay(self) -> Clay:
         c = self.spec.clay
-        clay = Clay.load(str(self.spec.resolve(c.vdb))) if c.vdb else Clay(voxel_size=c.size, iso=c.iso)
+        origin = self.length(c.origin) or (0.0, 0.0, 0.0)
+        clay = Clay.load(str(self.spec.resolve(c.vdb))) if c.vdb else Clay(voxel_size=c.size, iso=c.iso, origin=origin)
         for edit in c.shapes:
             self.sculpt(clay, edit)
         log.info("clay: %d active voxels, mass %.2f", clay.active_voxel_count(), clay.mass())

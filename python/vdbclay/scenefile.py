@@ -116,6 +116,7 @@ class ClaySpec(Strict):
     iso: Annotated[float, Field(gt=0, lt=1)] = 0.6
     units: Literal["world", "voxels"] = "world"  # of every length in the file (positions, radii, moves)
     vdb: Optional[str] = None               # start from a .vdb written by Clay.save (its voxel size and iso)
+    origin: Optional[Vec3] = None           # the world position of cell (0, 0, 0)'s centre (default 0, 0, 0)
     shapes: list[SculptEdit] = []
 
     @model_validator(mode="after")
@@ -125,6 +126,8 @@ class ClaySpec(Strict):
         if self.vdb is not None and (self.voxel_size is not None or self.resolution is not None):
             raise ValueError("a clay read from a .vdb keeps the file's voxel size: leave voxel_size and "
                              "resolution out")
+        if self.vdb is not None and self.origin is not None:
+            raise ValueError("a clay read from a .vdb keeps the file's translation as its origin: leave origin out")
         return self
 
     @property

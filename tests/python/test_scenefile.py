@@ -213,3 +213,15 @@ def test_a_mesh_file_tool_and_a_vdb_clay_run(tmp_path):
     assert result.steps and any(s["contact"] for s in result.steps)
     assert density_hash(result.clay) != density_hash(start)
     assert result.clay.mass() == pytest.approx(start.mass(), rel=1e-5)
+
+
+def test_a_clay_origin_in_voxels_is_scaled_and_refused_beside_a_vdb(tmp_path):
+    shapes = [{"add_sphere": {"center": [2, 0, 0], "radius": 6}}]
+    in_voxels = scenefile.load({"clay": {"voxel_size": 0.5, "units": "voxels", "origin": [1, 0, 0.5],
+                                         "shapes": shapes}})
+    clay = scenefile.run(in_voxels, write_outputs=False).clay
+    assert clay.origin == (0.5, 0.0, 0.25)
+    # The sphere is sculpted at its world centre (1, 0, 0): the origin only places the cells.
+    assert clay.mesh().vertices.mean(axis=0) == pytest.approx((1.0, 0.0, 0.0), abs=0.02)
+    with pytest.raises(scenefile.SceneFileError, match="origin"):
+        scenefile.load({"clay": {"vdb": "x.vdb", "origin": [0, 0, 0]}})
