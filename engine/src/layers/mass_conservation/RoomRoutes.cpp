@@ -6,6 +6,8 @@
 
 #include <openvdb/tools/Dense.h>
 
+#include <cstddef>
+#include <cstdint>
 #include <optional>
 #include <utility>
 
@@ -18,9 +20,11 @@ using openvdb::Coord;
 /// found on the trees; within it, on dense copies of the box, which is several times faster.
 constexpr std::size_t kMostWindowCells = std::size_t(8) << 20;
 
-/// What the route finder reads and marks, cell by cell, through the trees' accessors.
+/// What the route finder reads and marks, cell by cell, through the trees' accessors. A cell is
+/// named by its coordinate.
 class TreeCells {
 public:
+    using Cell = Coord;
     TreeCells(const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
               const openvdb::Int32Grid* allowedDirections)
         : mClay(density.getConstAccessor()), mRegionAcc(mRegion.getAccessor()), mDistanceAcc(mDistance.getAccessor())
@@ -28,6 +32,10 @@ public:
         if (toolDensity) mTool.emplace(toolDensity->getConstAccessor());
         if (allowedDirections) mAllowed.emplace(allowedDirections->getConstAccessor());
     }
+    Cell cell(const Coord& c) const { return c; }
+    Coord coord(const Cell& c) const { return c; }
+    Cell neighbour(const Cell& c, int direction) const { return c + faceStep(direction); }
+    Cell backward(const Cell& c, int direction) const { return c - faceStep(direction); }
     float clay(const Coord& c) const { return mClay.getValue(c); }
     float tool(const Coord& c) const { return mTool ? mTool->getValue(c) : 0.0f; }
     bool hasTool() const { return bool(mTool); }
@@ -45,9 +53,12 @@ private:
     openvdb::Int32Grid::Accessor mRegionAcc, mDistanceAcc;
 };
 
-/// The same on dense copies of a box that holds every cell the walks can reach.
+/// The same on dense copies of a box that holds every cell the walks can reach. A cell is named
+/// by its offset in the copies, and a step is an addition: the walks never leave the box, so no
+/// step needs a bounds check or a coordinate.
 class WindowCells {
 public:
+    using Cell = std::ptrdiff_t;
     WindowCells(const openvdb::CoordBBox& box, const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                 const openvdb::Int32Grid* allowedDirections)
         : mBox(box), mClay(box, 0.0f), mRegion(box.volume(), 0), mDistance(box.volume(), -1)
@@ -61,45 +72,65 @@ public:
             mAllowed.emplace(box, 0);
             openvdb::tools::copyToDense(*allowedDirections, *mAllowed);
         }
+        const Coord dim = box.dim();
+        const std::ptrdiff_t stride[3] = {std::ptrdiff_t(dim.y()) * dim.z(), dim.z(), 1};
+        for (int i = 0; i < kFaceDirections; ++i) {
+            const Coord step = faceStep(i);
+            mStep[i] = step.x() * stride[0] + step.y() * stride[1] + step.z() * stride[2];
+        }
     }
-    float clay(const Coord& c) const { return mClay.getValue(c); }
-    float tool(const Coord& c) const { return mTool ? mTool->getValue(c) : 0.0f; }
+    Cell cell(const Coord& c) const { return Cell(mClay.coordToOffset(c)); }
+    Coord coord(Cell c) const
+    {
+        const Coord dim = mBox.dim();
+        const std::ptrdiff_t yz = std::ptrdiff_t(dim.y()) * dim.z();
+        return mBox.min() + Coord(int(c / yz), int(c % yz / dim.z()), int(c % dim.z()));
+    }
+    Cell neighbour(Cell c, int direction) const { return c + mStep[direction]; }
+    Cell backward(Cell c, int direction) const { return c - mStep[direction]; }
+    float clay(Cell c) const { return mClay.data()[c]; }
+    float tool(Cell c) const { return mTool ? mTool->data()[c] : 0.0f; }
     bool hasTool() const { return bool(mTool); }
-    int allowed(const Coord& c) const { return mAllowed ? mAllowed->getValue(c) : kAllDirections; }
-    int region(const Coord& c) const { return mRegion[mClay.coordToOffset(c)]; }
-    void setRegion(const Coord& c, int v) { mRegion[mClay.coordToOffset(c)] = v; }
-    int distance(const Coord& c) const { return mDistance[mClay.coordToOffset(c)]; }
-    void setDistance(const Coord& c, int d) { mDistance[mClay.coordToOffset(c)] = d; }
+    int allowed(Cell c) const { return mAllowed ? mAllowed->data()[c] : kAllDirections; }
+    int region(Cell c) const { return mRegion[std::size_t(c)]; }
+    void setRegion(Cell c, int v) { mRegion[std::size_t(c)] = std::int8_t(v); }
+    int distance(Cell c) const { return mDistance[std::size_t(c)]; }
+    void setDistance(Cell c, int d) { mDistance[std::size_t(c)] = d; }
 
 private:
     openvdb::CoordBBox mBox;
     openvdb::tools::Dense<float, openvdb::tools::LayoutZYX> mClay;
     std::optional<openvdb::tools::Dense<float, openvdb::tools::LayoutZYX>> mTool;
     std::optional<openvdb::tools::Dense<std::int32_t, openvdb::tools::LayoutZYX>> mAllowed;
-    std::vector<std::int32_t> mRegion, mDistance;
+    std::vector<std::int8_t> mRegion;
+    std::vector<std::int32_t> mDistance;
+    std::ptrdiff_t mStep[kFaceDirections];
 };
 
 /// What routesToRoom does, on either kind of cells. Its three phases (the region, the distances
 /// to room, the routes) are separate functions so that each reads as its own walk.
 template<typename Cells>
 class RouteFinder {
+    using Cell = typename Cells::Cell;
+
 public:
     RouteFinder(Cells& cells, double threshold) : mCells(cells), mMargin(roomMargin(threshold)) {}
 
     /// The region: walks of up to `radius` steps from the seeds that hold excess, through full
     /// cells; the cells with room met on the way end the walks. Region values: 1 a full cell of
     /// the region, 2 a room cell. Returns the room cells in the order met.
-    std::vector<Coord> walkRegion(const std::vector<Coord>& excess, int radius)
+    std::vector<Cell> walkRegion(const std::vector<Coord>& excess, int radius)
     {
-        std::vector<Coord> level, next, room;
-        for (const Coord& s : excess) {
+        std::vector<Cell> level, next, room;
+        for (const Coord& e : excess) {
+            const Cell s = mCells.cell(e);
             if (mCells.region(s)) continue;
             mCells.setRegion(s, 1);
             level.push_back(s);
         }
         for (int step = 0; step < radius && !level.empty(); ++step) {
             next.clear();
-            for (const Coord& c : level) stepOutOf(c, next, room);
+            for (const Cell& c : level) stepOutOf(c, next, room);
             std::swap(level, next);
         }
         return room;
@@ -107,17 +138,17 @@ public:
 
     /// Distances to room, backwards from the room cells over the region's full cells: a cell
     /// one step closer is a neighbour n of c that c may give to.
-    std::vector<Coord> measureDistances(const std::vector<Coord>& room)
+    std::vector<Cell> measureDistances(const std::vector<Cell>& room)
     {
-        std::vector<Coord> measured;
-        for (const Coord& r : room) mCells.setDistance(r, 0);
-        std::vector<Coord> level = room, next;
+        std::vector<Cell> measured;
+        for (const Cell& r : room) mCells.setDistance(r, 0);
+        std::vector<Cell> level = room, next;
         for (int d = 1; !level.empty(); ++d) {
             next.clear();
-            for (const Coord& n : level)
+            for (const Cell& n : level)
                 for (int i = 0; i < kFaceDirections; ++i) {
                     // c = n - step i gives to n along direction i.
-                    const Coord c = n - faceStep(i);
+                    const Cell c = mCells.backward(n, i);
                     if (mCells.region(c) != 1 || mCells.distance(c) >= 0) continue;
                     if (!((directions(c) >> i) & 1)) continue;
                     mCells.setDistance(c, d);
@@ -130,27 +161,27 @@ public:
     }
 
     /// Each cell at distance d > 0 gets kRouted and its allowed directions to cells at d - 1.
-    void writeRoutes(const std::vector<Coord>& measured, openvdb::Int32Grid& routes)
+    void writeRoutes(const std::vector<Cell>& measured, openvdb::Int32Grid& routes)
     {
         auto out = routes.getAccessor();
-        for (const Coord& c : measured) {
+        for (const Cell& c : measured) {
             const int d = mCells.distance(c);
             const int mask = directions(c);
             int down = 0;
             for (int i = 0; i < kFaceDirections; ++i)
-                if (((mask >> i) & 1) && mCells.distance(c + faceStep(i)) == d - 1) down |= directionBit(i);
-            out.setValue(c, down | kRouted);
+                if (((mask >> i) & 1) && mCells.distance(mCells.neighbour(c, i)) == d - 1) down |= directionBit(i);
+            out.setValue(mCells.coord(c), down | kRouted);
         }
     }
 
 private:
     /// One step of the region's walks out of c, in the directions c allows.
-    void stepOutOf(const Coord& c, std::vector<Coord>& next, std::vector<Coord>& room)
+    void stepOutOf(const Cell& c, std::vector<Cell>& next, std::vector<Cell>& room)
     {
         const int mask = directions(c);
         for (int i = 0; i < kFaceDirections; ++i) {
             if (!((mask >> i) & 1)) continue;
-            const Coord n = c + faceStep(i);
+            const Cell n = mCells.neighbour(c, i);
             // The walks leave the tools and never enter one: excess is not sent into a tool.
             if (mCells.region(n) || underTool(n)) continue;
             if (hasRoom(n)) {
@@ -163,10 +194,10 @@ private:
         }
     }
 
-    int directions(const Coord& c) const { return mCells.allowed(c) & kAllDirections; }
-    double capacity(const Coord& c) const { return mCells.hasTool() ? capacityUnder(mCells.tool(c)) : 1.0; }
-    bool hasRoom(const Coord& c) const { return double(mCells.clay(c)) < capacity(c) - mMargin; }
-    bool underTool(const Coord& c) const { return mCells.hasTool() && mCells.tool(c) > 0.0f; }
+    int directions(const Cell& c) const { return mCells.allowed(c) & kAllDirections; }
+    double capacity(const Cell& c) const { return mCells.hasTool() ? capacityUnder(mCells.tool(c)) : 1.0; }
+    bool hasRoom(const Cell& c) const { return double(mCells.clay(c)) < capacity(c) - mMargin; }
+    bool underTool(const Cell& c) const { return mCells.hasTool() && mCells.tool(c) > 0.0f; }
 
     Cells& mCells;
     double mMargin;
@@ -176,7 +207,7 @@ template<typename Cells>
 void findRoutes(Cells& cells, double threshold, int radius, const std::vector<Coord>& excess, openvdb::Int32Grid& routes)
 {
     RouteFinder<Cells> finder(cells, threshold);
-    const std::vector<Coord> room = finder.walkRegion(excess, radius);
+    const auto room = finder.walkRegion(excess, radius);
     if (room.empty()) return;
     finder.writeRoutes(finder.measureDistances(room), routes);
 }
