@@ -10,6 +10,7 @@ import platform
 import statistics
 
 from .dependencies import pyplot
+from .scenarios import DEFAULT_CAP, DEFAULT_THRESHOLD
 
 LAYERS = (("large_scale_displacement", "LS"), ("mass_conservation", "MC"), ("surface_tension", "ST"))
 
@@ -278,7 +279,7 @@ def _front(ax, runs, label, colour, marker=lambda r: "o"):
 
 
 def _sweep_fronts(results, axes) -> None:
-    default_cap = 300_000
+    default_cap = DEFAULT_CAP
     for ax, name in zip(axes, results["plan"]["scenarios"]):
         runs = [r for r in _ok(results["sweeps"]) if r["scenario"] == name and "mean_pct" in r]
         _front(ax, runs, label=lambda r: f"t{r['threshold']}" if r["cap"] == default_cap else f"c{_cap(r['cap'])}",
@@ -422,7 +423,7 @@ def _scenarios(results) -> list:
     """Every scenario at every n with the default settings."""
     plan = results["plan"]
     lines = []
-    lines += ["", "## Scenarios against n (default settings: threshold 1.01, cap 3e5)", "",
+    lines += ["", f"## Scenarios against n (default settings: threshold {DEFAULT_THRESHOLD}, cap {_cap(DEFAULT_CAP)})", "",
               "Cells touched: median per contact step. Throughput: cells touched over the layers' time. Memory: the "
               "sparse grid at the end. Mass drift: worst over the steps. Max density and the fraction above the "
               "threshold: worst at the end of a step. Excess carried: what a capped relaxation leaves to the next "
@@ -457,7 +458,7 @@ def _sweeps(results) -> list:
     plan = results["plan"]
     lines = []
     lines += ["", f"## Speed against error: threshold and cap sweeps at n = {plan['sweep_n']}", "",
-              "Threshold sweep at cap 3e5; cap sweep at threshold 1.01. Error: distance of the final surface to the "
+              f"Threshold sweep at cap {_cap(DEFAULT_CAP)}; cap sweep at threshold {DEFAULT_THRESHOLD}. Error: distance of the final surface to the "
               "finest reference run of the scenario (its n in the last column). A cap above the pops a step needs gives the same result "
               "as no cap: the speed differences between such rows are the machine's noise.", ""]
     rows = []

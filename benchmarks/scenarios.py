@@ -27,7 +27,7 @@ _native = native()
 
 UNLIMITED = 9 * 10**15  # "relaxation uncapped": the largest cap the layer takes, more pops than any run makes
 DEFAULT_THRESHOLD = 1.01
-DEFAULT_CAP = 300_000
+DEFAULT_CAP = 10_000_000  # the layer's default max_relax_iterations
 
 
 def press(n: int, depth_voxels: float | None = None, radius_voxels: float | None = None,

@@ -23,7 +23,7 @@ from .dependencies import native
 from .scenarios import DEFAULT_CAP, DEFAULT_THRESHOLD, UNLIMITED
 
 THRESHOLDS = (1.1, 1.05, 1.01, 1.001)
-CAPS = (10_000, 30_000, 100_000, 300_000, UNLIMITED)
+CAPS = (10_000, 30_000, 100_000, 300_000, DEFAULT_CAP, UNLIMITED)
 # Layer 1's reach (the rule the paper names and sets aside: matter far from the tool does not
 # move), as fractions of n: "model only what a scene needs". The default, no reach, is the
 # paper's rule.

@@ -214,7 +214,7 @@ void bindDenseScene(py::module_& m)
                  });
              }),
              "clay"_a, "lo"_a, "hi"_a, "fluidity"_a = 1.0, "excess_threshold"_a = 1.01,
-             "max_relax_iterations"_a = 300000, "tension_threshold"_a = 0.3, "target_gradient"_a = 0.25,
+             "max_relax_iterations"_a = 10000000, "tension_threshold"_a = 0.3, "target_gradient"_a = 0.25,
              "search_radius"_a = 8)
         .def(
             "add_support",

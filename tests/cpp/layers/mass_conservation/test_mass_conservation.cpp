@@ -287,6 +287,34 @@ TEST_F(MassConservation, RoutesPassCellsALittleUnderFullOnTheirWayToTheSurface)
     EXPECT_EQ(invariantViolations(*clay), 0u);
 }
 
+TEST_F(MassConservation, ABlockCrossingTheThresholdAtOnceSettlesInOneCallUnderTheDefaultCap)
+{
+    // What layer 1 does to a pressed block whose cells the relaxation left at the allowed 1%
+    // compression (P(128) at its 23rd contact step: 500476 cells from 1.0100 to 1.0101 at once):
+    // every cell holds excess, about a hundredth of a cell, and it all must reach the surface.
+    // Under the default cap the call settles it; under the old cap of 3e5 pops it stopped with
+    // excess queued, which the next steps carried on (a cell reached 25 times its capacity).
+    const CoordBBox box(Coord(0), Coord(79, 79, 39));
+    auto pressed = makeBlock(box, 1.0101f, false);
+    auto capped = pressed->deepCopy();
+    const double mass = vdbclay::testing::densitySum(*pressed);
+    MassConservationParams defaults;
+    defaults.routeRadius = 16;
+    const MassConservationStats settled = conserveMass(*pressed, nullptr, nullptr, defaults);
+    MassConservationParams old = defaults;
+    old.maxIterations = 300000;
+    const MassConservationStats stopped = conserveMass(*capped, nullptr, nullptr, old);
+    std::cout << "[ figures  ] " << box.volume() << " cells at 1.0101: " << settled.iterations << " pops under the default cap, excess left "
+              << settled.excessLeft << "; capped at 3e5: excess left " << stopped.excessLeft << "\n";
+    EXPECT_TRUE(settled.converged);
+    EXPECT_EQ(settled.excessLeft, 0.0);
+    EXPECT_EQ(cellsWithExcess(*pressed, nullptr, defaults.excessThreshold), 0u);
+    EXPECT_GT(settled.iterations, old.maxIterations) << "the case needs more pops than the old cap";
+    EXPECT_FALSE(stopped.converged);
+    EXPECT_GT(stopped.excessLeft, 1.0);
+    vdbclay::testing::expectRelativelyNear(vdbclay::testing::densitySum(*pressed), mass, 1e-6);
+}
+
 TEST_F(MassConservation, RoutesIntoAFullPocketStillConverge)
 {
     // Five units of excess two cells from a one-cell cavity deep in a full block: the cavity is

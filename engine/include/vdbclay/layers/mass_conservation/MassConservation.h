@@ -29,7 +29,10 @@ struct MassConservationParams {
     /// higher than 1"). Finite and >= 1; larger converges faster but lets the clay swell a little.
     double excessThreshold = 1.01;
     /// Queue pops per call, > 0. The cells still queued keep their excess; the next call finds it.
-    std::size_t maxIterations = 300000;
+    /// A guard against a relaxation that would run for minutes (about 2 s at 5 M pops/s), not a
+    /// speed setting: a capped step carries its excess into the next, which then pays for it
+    /// again (docs/design.md, "the cap").
+    std::size_t maxIterations = 10000000;
     /// §3.2.3: move min(density, 6/5 * excess) instead of the excess, since a sixth of what a cell
     /// gives comes back to it from its neighbours; fewer round trips, faster convergence.
     bool overMove = true;
