@@ -3,6 +3,7 @@ error whose message names what to change, and leaves the clay, its history and t
 were. Cases that could hang or take the process down before the fix run in a subprocess with a
 timeout (test_fuzz.py holds the broad randomised suite)."""
 
+import json
 import os
 import pickle
 import subprocess
@@ -345,6 +346,36 @@ def test_a_patched_grid_type_is_refused_before_reading(patched):
     state = (data, 1 << 20, 1 << 20)
     with pytest.raises(OSError, match="holds the grid \"density\" of type"):
         pickle.loads(pickle.dumps(_NoState(vdbclay.Clay, state)))
+
+
+CORPUS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "fuzz", "corpus", "load")
+
+
+def test_a_metadata_count_of_billions_is_refused_within_a_few_megabytes():
+    # A 21 KB file (a fuzz finding) whose metadata count OpenVDB reads as 4194304000 entries: it
+    # drove OpenVDB's reader to 5.9 GB resident before it was refused. In a fresh process, under an
+    # address-space limit, the peak resident size grows by a few megabytes at most.
+    code = f"""
+        import json, resource
+        resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
+        import vdbclay
+        vdbclay.Clay.from_bytes(vdbclay.Clay().to_bytes())  # OpenVDB's registries made
+        data = open({os.path.join(CORPUS, "crash_metadata_count.vdb")!r}, "rb").read()
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        try:
+            vdbclay.Clay.from_bytes(data)
+            message = "loaded"
+        except OSError as error:
+            message = str(error)
+        grown = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
+        print(json.dumps([message, grown, len(data)]))
+    """
+    code_, out, err = run_isolated(code)
+    assert code_ == 0, err
+    message, grown_kib, size = json.loads(out.strip().splitlines()[-1])
+    assert size == 21101
+    assert "announces 4194304000 metadata entries (12 bytes each at least) where 21040 bytes are left" in message, message
+    assert grown_kib < 8 * 1024, f"the peak resident size grew by {grown_kib} KiB"
 
 
 def test_densities_above_the_maximum_are_refused():

@@ -9,8 +9,10 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <map>
 #include <mutex>
+#include <sstream>
 
 namespace vdbclay::io_detail {
 
@@ -97,15 +99,45 @@ public:
         mIs.seekg(start);
     }
 
-    /// Metadata entries: name, type, and a value of the size given.
+    /// Metadata entries: name, type, and a value of the size given, walked as OpenVDB's
+    /// MetaMap::readMeta reads them. It takes the count as unsigned (a count the walk once read as
+    /// negative, and so as none, made OpenVDB read the next bytes as 4 billion entries, of names
+    /// up to 2 GB: 5.9 GB resident for a 21 KB file), and a registered type's value with that
+    /// type's reader, whatever size the entry gives (an int32 reads 4 bytes): a value of another
+    /// size would put OpenVDB out of step with this walk.
     void metadata()
     {
-        const auto entries = read<std::int32_t>();
-        for (std::int32_t m = 0; m < entries; ++m) {
-            text();
-            text();
-            skip(read<std::uint32_t>());
+        const auto entries = read<std::uint32_t>();
+        const std::streamoff at = mIs.tellg();
+        constexpr std::uint64_t kEntryBytes = 12; // the name's and type's lengths, the value's size
+        if (at < 0 || double(entries) * kEntryBytes > double(mEnd - at))
+            fail("is truncated or corrupt: it announces " + std::to_string(entries) + " metadata entries ("
+                 + std::to_string(kEntryBytes) + " bytes each at least) where " + std::to_string(at < 0 ? 0 : mEnd - at)
+                 + " bytes are left");
+        for (std::uint32_t m = 0; m < entries; ++m) {
+            const std::string name = text(), type = text();
+            const auto size = read<std::uint32_t>();
+            if (openvdb::Metadata::isRegisteredType(type)) requireValueReadsAs(name, type, size);
+            else skip(size);
         }
+    }
+
+    /// Reads a value of a registered metadata type as OpenVDB does (its own reader, from a copy of
+    /// the `size` bytes the entry gives), which must take exactly those bytes.
+    void requireValueReadsAs(const std::string& name, const std::string& type, std::uint32_t size)
+    {
+        requireLeft(size);
+        std::string value(sizeof(size) + size, '\0');
+        std::memcpy(value.data(), &size, sizeof(size));
+        mIs.read(value.data() + sizeof(size), std::streamsize(size));
+        if (!mIs) fail("is truncated: it ends inside its header or a grid's descriptor");
+        std::istringstream copy(value, std::ios::binary);
+        openvdb::Metadata::createMetadata(type)->read(copy);
+        const std::streamoff taken = copy ? std::streamoff(copy.tellg()) - std::streamoff(sizeof(size)) : -1;
+        if (taken != std::streamoff(size))
+            fail("is corrupt: its metadata \"" + name + "\" of type " + type + " gives a value of "
+                 + std::to_string(size) + " bytes, which OpenVDB reads as "
+                 + (taken < 0 ? std::string("more") : std::to_string(taken)) + " bytes");
     }
 
 private:

@@ -47,7 +47,7 @@ TEST(FuzzCorpus, EveryInputLoadsOrIsRefusedWithATypedError)
     std::map<std::string, std::string> outcomes;
     for (const auto& entry : fs::directory_iterator(VDBCLAY_FUZZ_CORPUS))
         if (entry.path().extension() == ".vdb") outcomes[entry.path().filename().string()] = outcome(contentOf(entry.path()));
-    ASSERT_GE(outcomes.size(), 17u);
+    ASSERT_GE(outcomes.size(), 19u);
     for (const auto& [name, result] : outcomes) EXPECT_EQ(result.find("untyped error"), std::string::npos) << name << ": " << result;
     for (const char* valid : {"clay.vdb", "clay_with_surface.vdb", "level_set.vdb", "translated_with_tile.vdb",
                               "vector_then_density.vdb", "root_tile.vdb"})
@@ -76,4 +76,16 @@ TEST(FuzzCorpus, ATransformOfScaleZeroIsRefusedAsDegenerate)
     // OpenVDB threw its ArithmeticError out of the loader (found by the fuzz target).
     const std::string message = outcome(contentOf(fs::path(VDBCLAY_FUZZ_CORPUS) / "crash_singular_transform.vdb"));
     EXPECT_NE(message.find("the grid's transform is degenerate"), std::string::npos) << message;
+}
+
+TEST(FuzzCorpus, AMetadataCountOpenVDBReadsAsUnsignedIsRefusedBeforeAnyEntry)
+{
+    // A 21 KB file whose file-level metadata count, 0xFA000000, the reader's walk took as negative
+    // (no entries) while OpenVDB read the bytes after it as 4 billion entries: 5.9 GB resident
+    // before it was refused (found by the fuzz target).
+    const std::string message = outcome(contentOf(fs::path(VDBCLAY_FUZZ_CORPUS) / "crash_metadata_count.vdb"));
+    EXPECT_NE(message.find("the .vdb bytes is truncated or corrupt: it announces 4194304000 metadata entries (12 bytes each "
+                           "at least) where "),
+              std::string::npos)
+        << message;
 }

@@ -45,6 +45,16 @@ void expectRefused(const openvdb::FloatGrid::Ptr& grid, const std::string& messa
     }
 }
 
+std::string refusal(const std::string& bytes)
+{
+    try {
+        Clay::fromBytes(bytes);
+    } catch (const IoError& e) {
+        return e.what();
+    }
+    return "loaded";
+}
+
 } // namespace
 
 TEST(HostileFiles, AnInactiveCellHoldingMatterIsRefused)
@@ -121,4 +131,22 @@ TEST(HostileFiles, AClayOfLargeRootTilesMeshesOrIsRefusedAgainstTheBudget)
     }
     setMemoryBudget(previous);
     EXPECT_EQ(clay.activeVoxelCount(), 2ull * 4096ull * 4096ull * 4096ull);
+}
+
+TEST(HostileFiles, AMetadataValueOfAnotherSizeThanItsTypeReadsIsRefused)
+{
+    // OpenVDB reads a registered type's value by the type (an int32: 4 bytes), whatever size the
+    // entry gives; the entries after it would then be read out of step.
+    auto grid = densityGrid();
+    grid->insertMeta("probe", openvdb::Int32Metadata(7));
+    std::string bytes = bytesOf(grid);
+    const std::string entry = std::string("\x05\0\0\0", 4) + "probe" + std::string("\x05\0\0\0", 4) + "int32";
+    const auto at = bytes.find(entry);
+    ASSERT_NE(at, std::string::npos);
+    ASSERT_EQ(bytes[at + entry.size()], '\x04');
+    EXPECT_EQ(refusal(bytes).find("the .vdb bytes"), std::string::npos) << "the unpatched file is refused";
+    bytes[at + entry.size()] = '\x08';
+    EXPECT_NE(refusal(bytes).find("its metadata \"probe\" of type int32 gives a value of 8 bytes, which OpenVDB reads as 4 bytes"),
+              std::string::npos)
+        << refusal(bytes);
 }
