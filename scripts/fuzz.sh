@@ -9,7 +9,7 @@
 # a crash leaves its input as build/fuzz/crash-*; add it to the corpus with a regression test.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-runs=1000 seconds=0 make_corpus=0
+runs=5000 seconds=0 make_corpus=0
 fork=()
 case "${1:-}" in
   --runs) runs=$2 ;;
@@ -34,9 +34,10 @@ export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:alloc_dealloc_mismatch=0
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 # One process, a fixed seed (the short run is the same every time), 10 s per input at most,
 # 3 GB of resident memory (the engine's budget inside the target is 256 MB), inputs up to 32 KB.
-# OpenVDB 10.0's RootNode::readTopology leaks the 264 KB node whose reading throws (a file cut
-# inside it): refused inputs add up over a long run, so --time runs restart (-fork) and keep
-# their limits per job.
+# The resident size stays flat (408 MB after 1000 inputs, 455 MB after 10 000): the reader walks
+# a grid's topology before OpenVDB reads it, whose RootNode::readTopology leaked 264 KB for every
+# input refused inside a root child (2.5 GB after 2000 inputs). --time runs in restarting jobs
+# (-fork), each with these limits.
 build/fuzz/tests/fuzz/vdbclay_fuzz_load "${fork[@]}" -seed=1 -runs="$runs" -max_total_time="$seconds" -timeout=10 \
   -rss_limit_mb=3072 -max_len=32768 -print_final_stats=1 -artifact_prefix=build/fuzz/ \
   build/fuzz/corpus tests/fuzz/corpus/load

@@ -3,6 +3,7 @@
 #include "vdbclay/core/Errors.h"
 
 #include <openvdb/io/Archive.h>
+#include <openvdb/io/Compression.h>
 #include <openvdb/io/DelayedLoadMetadata.h>
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/io/io.h>
@@ -13,6 +14,7 @@
 #include <map>
 #include <mutex>
 #include <sstream>
+#include <type_traits>
 
 namespace vdbclay::io_detail {
 
@@ -200,6 +202,121 @@ private:
     std::ios::iostate mBefore;
 };
 
+/// A float grid's topology walked before OpenVDB reads it. OpenVDB 10.0's RootNode::readTopology
+/// makes each of the root's children (the upper internal node, 264 KB) with new and files it in
+/// the root only when the child's read returns: a read that throws inside it (a file cut there, a
+/// chunk refused, a stream that does not decompress) leaks the node and every node under it. The
+/// walk reads the same bytes first with OpenVDB's own readers of a node's parts (NodeMask::load,
+/// io::readCompressedValues, so the same chunk checks and codecs), into buffers it owns, and
+/// throws where nothing is held; OpenVDB then reads bytes that are known to read. Leaves'
+/// topology is their value mask; their buffers come after the topology, read into a tree the grid
+/// already owns. The stream's settings (format version, compression) are those OpenVDB has set
+/// for this grid by the time it reads the topology.
+class TopologyWalk {
+public:
+    TopologyWalk(std::istream& is, bool fromHalf) : mIs(is), mFromHalf(fromHalf) {}
+
+    void run()
+    {
+        const std::streamoff start = mIs.tellg();
+        const void* const background = openvdb::io::getGridBackgroundValuePtr(mIs);
+        try {
+            root();
+        } catch (...) {
+            openvdb::io::setGridBackgroundValuePtr(mIs, background);
+            throw;
+        }
+        openvdb::io::setGridBackgroundValuePtr(mIs, background);
+        mIs.seekg(start);
+    }
+
+private:
+    using Root = openvdb::FloatTree::RootNodeType;
+    using Upper = Root::ChildNodeType;
+    using Lower = Upper::ChildNodeType;
+    using Leaf = Lower::ChildNodeType;
+
+    template <typename T>
+    T read()
+    {
+        T value{};
+        mIs.read(reinterpret_cast<char*>(&value), sizeof(T));
+        return value;
+    }
+
+    /// As Tree::readTopology and RootNode::readTopology read it (format 222 and later): the buffer
+    /// count, the background (which the nodes' compressed values use), the tiles and the children.
+    void root()
+    {
+        read<std::int32_t>();
+        mBackground = read<float>();
+        openvdb::io::setGridBackgroundValuePtr(mIs, &mBackground);
+        const auto tiles = read<openvdb::Index32>(), children = read<openvdb::Index32>();
+        constexpr std::streamoff kTileBytes = 3 * sizeof(std::int32_t) + sizeof(float) + 1;
+        requireLeft(double(tiles) * kTileBytes, "its root's " + std::to_string(tiles) + " tiles");
+        mIs.seekg(std::streamoff(tiles) * kTileBytes, std::ios::cur);
+        for (openvdb::Index32 n = 0; n < children; ++n) {
+            read<openvdb::Coord>();
+            node<Upper>();
+        }
+    }
+
+    /// As InternalNode::readTopology reads it: child and value masks, the values (compressed),
+    /// then each child's topology.
+    template <typename NodeT>
+    void node()
+    {
+        typename NodeT::NodeMaskType childMask, valueMask;
+        childMask.load(mIs);
+        valueMask.load(mIs);
+        std::vector<float>& values = scratch<NodeT>();
+        openvdb::io::readCompressedValues(mIs, values.data(), NodeT::NUM_VALUES, valueMask, mFromHalf);
+        for (auto child = childMask.beginOn(); child; ++child) {
+            if constexpr (std::is_same_v<typename NodeT::ChildNodeType, Leaf>) {
+                typename Leaf::NodeMaskType leafMask;
+                leafMask.load(mIs);
+            } else {
+                node<typename NodeT::ChildNodeType>();
+            }
+        }
+    }
+
+    template <typename NodeT>
+    std::vector<float>& scratch()
+    {
+        std::vector<float>& values = std::is_same_v<NodeT, Upper> ? mUpperValues : mLowerValues;
+        values.resize(NodeT::NUM_VALUES);
+        return values;
+    }
+
+    void requireLeft(double bytes, const std::string& what)
+    {
+        const std::streamoff at = mIs.tellg();
+        mIs.seekg(0, std::ios::end);
+        const std::streamoff end = mIs.tellg();
+        mIs.seekg(at);
+        if (bytes > double(end - at))
+            throw IoError(what + " take " + std::to_string(std::uint64_t(bytes)) + " bytes where "
+                          + std::to_string(end - at) + " are left");
+    }
+
+    std::istream& mIs;
+    bool mFromHalf;
+    float mBackground = 0.0f;
+    std::vector<float> mUpperValues, mLowerValues;
+};
+
+/// A float grid whose topology is walked (TopologyWalk) before OpenVDB reads it. It lives only
+/// while the grid is read: the reader hands on a plain FloatGrid sharing its tree.
+class TopologyCheckedGrid final : public openvdb::FloatGrid {
+public:
+    void readTopology(std::istream& is) override
+    {
+        TopologyWalk(is, saveFloatAsHalf()).run();
+        openvdb::FloatGrid::readTopology(is);
+    }
+};
+
 /// OpenVDB's reading of a stream (io::Stream's loop), one grid at a time with each descriptor
 /// checked first; an Archive to reach its protected readers.
 class CheckedArchive : public openvdb::io::Archive {
@@ -246,13 +363,16 @@ private:
         const std::string name = displayName(peeked.name);
         try {
             const ThrowOnFailedReads checked(mIs);
-            auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(gd.read(mIs));
-            if (!grid) mBounded.fail("holds a grid whose float type OpenVDB cannot make");
+            const openvdb::GridBase::Ptr described = gd.read(mIs);
+            if (!openvdb::gridPtrCast<openvdb::FloatGrid>(described))
+                mBounded.fail("holds a grid whose float type OpenVDB cannot make");
+            auto reading = std::make_shared<TopologyCheckedGrid>();
+            reading->setSaveFloatAsHalf(described->saveFloatAsHalf());
             mIs.exceptions(std::ios::goodbit); // the bounded reader reports its own failures
             mBounded.checkGridHeader();
             mIs.exceptions(std::ios::failbit | std::ios::badbit);
-            readGrid(grid, gd, mIs);
-            entries.push_back({gd.gridName(), peeked.type, grid});
+            readGrid(reading, gd, mIs);
+            entries.push_back({gd.gridName(), peeked.type, reading->copy()});
         } catch (const IoError& e) { // a chunk size refused by requireChunkFits, thrown from inside OpenVDB
             mBounded.fail("is corrupt: in the grid \"" + name + "\", " + e.what());
         } catch (const std::ios_base::failure&) {

@@ -8,6 +8,8 @@
 #include <gtest/gtest.h>
 #include <openvdb/io/Stream.h>
 
+#include <malloc.h>
+
 #include <string>
 
 using namespace vdbclay;
@@ -53,6 +55,13 @@ std::string refusal(const std::string& bytes)
         return e.what();
     }
     return "loaded";
+}
+
+/// Bytes the process's allocator has handed out and not had back (every arena, and mapped blocks).
+std::size_t bytesInUse()
+{
+    const struct mallinfo2 m = mallinfo2();
+    return m.uordblks + m.hblkhd;
 }
 
 } // namespace
@@ -149,4 +158,19 @@ TEST(HostileFiles, AMetadataValueOfAnotherSizeThanItsTypeReadsIsRefused)
     EXPECT_NE(refusal(bytes).find("its metadata \"probe\" of type int32 gives a value of 8 bytes, which OpenVDB reads as 4 bytes"),
               std::string::npos)
         << refusal(bytes);
+}
+
+TEST(HostileFiles, AFileCutInsideItsTreeIsRefusedWithoutLeakingItsNodes)
+{
+    // OpenVDB 10.0 leaks the root's child (264 KB, with the nodes under it) whose read throws; the
+    // reader walks the topology first. 63 cuts through a sphere's file, topology and buffers alike.
+    const std::string bytes = makeSphere(20.0).toBytes();
+    refusal(bytes.substr(0, bytes.size() / 2)); // OpenVDB's first use makes its registries
+    const std::size_t before = bytesInUse();
+    int refused = 0;
+    for (int k = 1; k < 64; ++k)
+        refused += refusal(bytes.substr(0, bytes.size() * k / 64)).find("the .vdb bytes") != std::string::npos;
+    EXPECT_EQ(refused, 63);
+    const std::size_t after = bytesInUse();
+    EXPECT_LT(double(after) - double(before), 64.0 * 1024.0) << before << " -> " << after << " bytes in use";
 }
