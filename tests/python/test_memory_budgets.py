@@ -1,6 +1,7 @@
 """The memory budget of what grows besides sculpting: a step's snapshot, layer 1's working fields,
-fixed boxes, tool rasterisation and pictures. Each raises MemoryError naming the budget before
-allocating, and leaves the clay, its history, the tools and the scene as they were."""
+layer 2's dense window, fixed boxes, tool rasterisation and pictures. Each raises MemoryError
+naming the budget before allocating, and leaves the clay, its history, the tools and the scene as
+they were."""
 
 import numpy as np
 import pytest
@@ -35,6 +36,14 @@ def refused(call, what):
     assert "vdbclay.set_memory_budget" in message, message
 
 
+def forget_the_history(clay):
+    """Empties the edit history, so that a budget can be set from the clay's memory alone."""
+    undo_budget = clay.undo_budget_bytes
+    clay.undo_budget_bytes = 0
+    clay.undo_budget_bytes = undo_budget
+    assert clay.undo_memory_bytes == 0
+
+
 def test_a_step_whose_snapshot_would_pass_the_budget_changes_nothing(budget):
     clay, scene, finger = press()
     before = snapshot(clay)
@@ -46,6 +55,8 @@ def test_a_step_whose_snapshot_would_pass_the_budget_changes_nothing(budget):
 
 def test_layer_one_s_working_fields_are_checked_and_the_step_rolls_back(budget):
     clay, scene, finger = press()
+    # Layer 2 on the tree: its dense window (16 MB for this press) is checked on its own below.
+    scene.layers["mass_conservation"].params["window_cells"] = 0
     before = snapshot(clay)
     budget(int(4 * clay.statistics()["memory_bytes"] + 10 * clay.active_voxel_count()))
     refused(lambda: scene.move_tool(finger, position=(0, 0, 42.5)), "layer 1's working fields")
@@ -98,3 +109,20 @@ def test_pictures_and_turntables_are_checked_before_any_frame_is_drawn(budget):
     refused(lambda: vdbclay.render(clay, width=4000, height=4000, supersample=4), "drawing this picture")
     assert_unchanged(before, snapshot(clay))
     assert vdbclay.turntable(clay, frames=3, width=48, height=32).shape == (3, 32, 48, 3)
+
+
+def test_layer_two_s_dense_window_is_checked_and_the_step_rolls_back(budget):
+    clay, scene, finger = press(20.0)
+    scene.layers["large_scale_displacement"].enabled = False
+    forget_the_history(clay)
+    before = snapshot(clay)
+    # The step's snapshot fits (the clay again), and 16 KB more: not the window around the
+    # excess under the finger (13^3 cells at least, 23 bytes each: 50 KB).
+    held = 2 * clay.memory_bytes()
+    budget(held + (16 << 10))
+    refused(lambda: scene.move_tool(finger, position=(0, 0, 22.5)), "layer 2's dense window")
+    assert_unchanged(before, snapshot(clay))
+    assert tuple(scene.pose(finger)[0]) == (0, 0, 25.0)
+    budget(held + (64 << 20))
+    assert scene.move_tool(finger, position=(0, 0, 22.5))["contact"]
+    assert clay.undo_depth == before["undo_depth"] + 1

@@ -1,11 +1,12 @@
 // The memory budget of the operations that grow besides sculpting: a step's snapshot, layer 1's
-// working fields, fixed boxes, tool rasterisation and pictures. Each is checked from the
+// working fields, layer 2's dense window, fixed boxes, tool rasterisation and pictures. Each is checked from the
 // operation's bounds before allocating, refused with BudgetExceeded naming the budget, and leaves
 // the clay, its history, the tools and the scene as they were.
 #include "Fixtures.h"
 
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/MemoryBudget.h"
+#include "vdbclay/layers/mass_conservation/MassConservation.h"
 #include "vdbclay/scene/Scene.h"
 #include "vdbclay/tools/Tool.h"
 #include "vdbclay/view/Render.h"
@@ -17,6 +18,7 @@
 
 using namespace vdbclay;
 using namespace vdbclay::testing;
+using openvdb::Coord;
 using openvdb::Vec3d;
 
 namespace {
@@ -66,6 +68,25 @@ struct Press {
     }
 };
 
+/// A block of 25^3 cells of clay with a cube of 5^3 cells of excess (density 3) at its centre.
+openvdb::FloatGrid::Ptr blockWithExcess()
+{
+    Clay clay(1.0);
+    clay.addBox(Vec3d(-12.0), Vec3d(12.0));
+    openvdb::FloatGrid::Ptr grid = clay.grid().deepCopy();
+    for (int x = -2; x <= 2; ++x)
+        for (int y = -2; y <= 2; ++y)
+            for (int z = -2; z <= 2; ++z) grid->tree().setValueOn(Coord(x, y, z), 3.0f);
+    return grid;
+}
+
+double massOf(const openvdb::FloatGrid& grid)
+{
+    double mass = 0.0;
+    for (auto it = grid.cbeginValueOn(); it; ++it) mass += double(*it) * double(it.getVoxelCount());
+    return mass;
+}
+
 } // namespace
 
 TEST(MemoryBudgets, AStepWhoseSnapshotWouldPassTheBudgetIsRefusedAndChangesNothing)
@@ -87,6 +108,8 @@ TEST(MemoryBudgets, AStepWhoseSnapshotWouldPassTheBudgetIsRefusedAndChangesNothi
 TEST(MemoryBudgets, LayerOnesWorkingFieldsAreCheckedBeforeTheyAreMadeAndTheStepRollsBack)
 {
     Press press(40.0); // 81^3 cells, mostly tiles: the tree is small, the fields follow the cells
+    // Layer 2 on the tree: its dense window (16 MB for this press) is checked on its own below.
+    press.scene.layer(press.scene.layerIndex("mass_conservation")).setParam("window_cells", 0.0);
     const auto before = press.clay.grid().deepCopy();
     const std::size_t undo = press.clay.history().undoDepth();
     const double cells = double(press.clay.activeVoxelCount());
@@ -150,4 +173,56 @@ TEST(MemoryBudgets, PicturesAndTurntablesAreCheckedBeforeAnyFrameIsDrawn)
     expectRefused([&] { renderClay(clay, camera, settings); }, "drawing this picture");
     settings.width = settings.height = 64;
     EXPECT_EQ(turntable(mesh, camera, 3, settings).size(), 3u);
+}
+
+TEST(MemoryBudgets, LayerTwosDenseWindowIsCheckedBeforeItIsMade)
+{
+    const openvdb::FloatGrid::Ptr grid = blockWithExcess();
+    const openvdb::FloatGrid::Ptr before = grid->deepCopy();
+    // Held: the clay and a step's snapshot of it. The first window, the excess and a margin of 6
+    // cells (17^3 cells of 14 bytes: 69 KB), does not fit 16 KB more.
+    const std::size_t held = 2 * grid->tree().memUsage();
+    const MassConservationParams params;
+    {
+        BudgetOf budget(held + (16 << 10));
+        expectRefused([&] { conserveMass(*grid, nullptr, nullptr, params); }, "layer 2's dense window");
+        expectSameDensity(*grid, *before);
+        // On the tree (no window) the same budget suffices.
+        MassConservationParams onTree = params;
+        onTree.windowCells = 0;
+        const openvdb::FloatGrid::Ptr treeResult = grid->deepCopy();
+        EXPECT_TRUE(conserveMass(*treeResult, nullptr, nullptr, onTree).converged);
+        // Within the budget, the window gives the same cells bit for bit.
+        setMemoryBudget(held + (64 << 20));
+        const MassConservationStats stats = conserveMass(*grid, nullptr, nullptr, params);
+        EXPECT_TRUE(stats.converged);
+        EXPECT_GT(stats.cellsTouched, 125u);
+        expectSameDensity(*grid, *treeResult);
+    }
+    EXPECT_NEAR(massOf(*grid), massOf(*before), 1e-3);
+}
+
+TEST(MemoryBudgets, ARefusedWindowRollsTheStepBack)
+{
+    Press press(20.0);
+    press.scene.setLayerEnabled(press.scene.layerIndex("large_scale_displacement"), false);
+    const std::size_t undoBudget = press.clay.history().budgetBytes();
+    press.clay.setUndoBudgetBytes(0); // the block's edit forgotten: the budget below is the clay's alone
+    press.clay.setUndoBudgetBytes(undoBudget);
+    const auto before = press.clay.grid().deepCopy();
+    const std::size_t undo = press.clay.history().undoDepth();
+    const std::size_t clay = press.clay.memoryBytes(), history = press.clay.history().memoryBytes();
+    EXPECT_EQ(history, 0u);
+    {
+        // Room for the step's snapshot (the clay again) and 16 KB: not for the window around the
+        // excess under the finger (13^3 cells at least, 23 bytes each: 50 KB).
+        BudgetOf budget(2 * clay + history + (16 << 10));
+        expectRefused([&] { press.scene.moveTool(press.finger, at(0, 0, 22.5)); }, "layer 2's dense window");
+    }
+    expectSameDensity(press.clay.grid(), *before);
+    EXPECT_EQ(press.clay.history().undoDepth(), undo);
+    EXPECT_EQ(press.scene.pose(press.finger).translation, Vec3d(0, 0, 25.0));
+    BudgetOf budget(2 * clay + history + (64 << 20));
+    EXPECT_TRUE(press.scene.moveTool(press.finger, at(0, 0, 22.5)).contact);
+    EXPECT_EQ(press.clay.history().undoDepth(), undo + 1);
 }

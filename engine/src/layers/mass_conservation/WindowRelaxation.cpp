@@ -1,6 +1,7 @@
 #include "layers/mass_conservation/WindowRelaxation.h"
 
 #include "layers/mass_conservation/RelaxationRules.h"
+#include "vdbclay/core/MemoryBudget.h"
 
 #include <openvdb/tools/Dense.h>
 
@@ -24,7 +25,12 @@ class Window {
 public:
     Window(openvdb::FloatGrid& density, const openvdb::FloatGrid* tool, const openvdb::Int32Grid* directions,
            const openvdb::Int32Grid* routes, const MassConservationParams& params)
-        : mGrid(density), mToolGrid(tool), mDirectionGrid(directions), mRouteGrid(routes), mParams(params)
+        : mGrid(density)
+        , mToolGrid(tool)
+        , mDirectionGrid(directions)
+        , mRouteGrid(routes)
+        , mParams(params)
+        , mHeldBytes(2 * density.tree().memUsage()) // the clay and the step's snapshot of it
     {
     }
 
@@ -34,6 +40,10 @@ public:
     bool cover(const CoordBBox& box, std::size_t budgetCells)
     {
         if (box.volume() > budgetCells) return false;
+        // The window being replaced is held until the new one has taken its cells.
+        const double replaced = bytesPerCell(false) * double(mBox.empty() ? 0 : mBox.volume());
+        requireMemory(mHeldBytes + std::size_t(replaced), bytesPerCell(true) * double(box.volume()),
+                      "layer 2's dense window for this step (mass_conservation)");
         const Coord dim = box.dim();
         const std::size_t count = std::size_t(box.volume());
         std::vector<float> density(count), tool(mToolGrid ? count : 0);
@@ -172,6 +182,16 @@ public:
     }
 
 private:
+    /// A window's bytes per cell: its density, tool density, direction, route and flag arrays,
+    /// and a queue entry (a cell is queued at most once at a time); while it is filled, one
+    /// grid's int32 masks besides.
+    double bytesPerCell(bool filling) const
+    {
+        const double arrays = sizeof(float) * (mToolGrid ? 2.0 : 1.0) + 3.0 * sizeof(std::uint8_t);
+        const double masks = filling && (mDirectionGrid || mRouteGrid) ? sizeof(std::int32_t) : 0.0;
+        return arrays + sizeof(std::size_t) + masks;
+    }
+
     static std::size_t indexIn(const CoordBBox& box, const Coord& dim, const Coord& c)
     {
         return (std::size_t(c.x() - box.min().x()) * dim.y() + std::size_t(c.y() - box.min().y())) * dim.z()
@@ -230,6 +250,7 @@ private:
     const openvdb::Int32Grid* mDirectionGrid;
     const openvdb::Int32Grid* mRouteGrid;
     const MassConservationParams& mParams;
+    std::size_t mHeldBytes;
     CoordBBox mBox;
     Coord mDim;
     std::ptrdiff_t mStride[3] = {0, 0, 0};

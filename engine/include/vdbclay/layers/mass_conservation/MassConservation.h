@@ -40,8 +40,9 @@ struct MassConservationParams {
     /// everywhere. In [0, 64].
     int routeRadius = 16;
     /// The pops run on a dense copy of a box around the excess (several times faster than on
-    /// the tree), which grows as the excess spreads, up to this many cells (10 bytes each);
-    /// beyond, and with 0, they run on the tree. Both give bit-identical results.
+    /// the tree), which grows as the excess spreads, up to this many cells (11 bytes each and a
+    /// queue entry, checked against the memory budget before each growth); beyond, and with 0,
+    /// they run on the tree. Both give bit-identical results.
     std::size_t windowCells = std::size_t(16) << 20;
     /// As a pipeline stage: run once more at the end of a sub-step when the layers after it
     /// changed cells, near those changes, so that what surface tension gives to full cells is
