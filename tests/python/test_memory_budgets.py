@@ -1,7 +1,6 @@
-"""The memory budget of what grows besides sculpting: a step's snapshot, layer 1's working fields,
-layer 2's dense window, fixed boxes, tool rasterisation and pictures. Each raises MemoryError
-naming the budget before allocating, and leaves the clay, its history, the tools and the scene as
-they were."""
+"""The memory budget of what grows besides sculpting: a step's snapshot, the three layers' working
+memory, fixed boxes, tool rasterisation and pictures. Each raises MemoryError naming the budget
+before allocating, and leaves the clay, its history, the tools and the scene as they were."""
 
 import numpy as np
 import pytest
@@ -126,3 +125,32 @@ def test_layer_two_s_dense_window_is_checked_and_the_step_rolls_back(budget):
     budget(held + (64 << 20))
     assert scene.move_tool(finger, position=(0, 0, 22.5))["contact"]
     assert clay.undo_depth == before["undo_depth"] + 1
+
+
+def haze_around_a_ball():
+    """A faint haze (one tile of 128^3 cells at density 0.1, as from_dense prunes it) and a ball of
+    clay in its face that the faint cells beside it give to."""
+    clay = vdbclay.Clay.from_dense(np.full((128, 128, 128), 0.1, np.float32))
+    clay.add_sphere((0.0, 64.0, 64.0), 8.0)
+    forget_the_history(clay)
+    return clay
+
+
+def test_layer_three_s_scratch_is_checked_before_faint_tiles_are_split(budget):
+    clay = haze_around_a_ball()
+    scene = vdbclay.Scene(clay)
+    for name in ("large_scale_displacement", "mass_conservation"):  # layer 3 alone
+        scene.layers[name].enabled = False
+    # One cell around each faint cell: the haze's 2 M cells take a fraction of a second (40 s at 8).
+    scene.layers["surface_tension"].params["search_radius"] = 1
+    before = snapshot(clay)
+    leaves = clay.statistics()["leaf_count"]
+    held = 2 * clay.memory_bytes()
+    # Split, what is left of the haze's tile is 4000 leaves and more, of about 2.1 KB (8.4 MB).
+    budget(held + (1 << 20))
+    refused(scene.step, "layer 3's scratch")
+    assert_unchanged(before, snapshot(clay))
+    assert clay.statistics()["leaf_count"] == leaves
+    budget(held + (64 << 20))
+    assert scene.step()["cells_touched"] > 100  # the haze around the ball gathers on it
+    assert abs(clay.mass() - before["mass"]) < 1e-2

@@ -1,5 +1,5 @@
-// The memory budget of the operations that grow besides sculpting: a step's snapshot, layer 1's
-// working fields, layer 2's dense window, fixed boxes, tool rasterisation and pictures. Each is checked from the
+// The memory budget of the operations that grow besides sculpting: a step's snapshot, the three
+// layers' working memory, fixed boxes, tool rasterisation and pictures. Each is checked from the
 // operation's bounds before allocating, refused with BudgetExceeded naming the budget, and leaves
 // the clay, its history, the tools and the scene as they were.
 #include "Fixtures.h"
@@ -7,6 +7,7 @@
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/MemoryBudget.h"
 #include "vdbclay/layers/mass_conservation/MassConservation.h"
+#include "vdbclay/layers/surface_tension/SurfaceTension.h"
 #include "vdbclay/scene/Scene.h"
 #include "vdbclay/tools/Tool.h"
 #include "vdbclay/view/Render.h"
@@ -78,6 +79,26 @@ openvdb::FloatGrid::Ptr blockWithExcess()
         for (int y = -2; y <= 2; ++y)
             for (int z = -2; z <= 2; ++z) grid->tree().setValueOn(Coord(x, y, z), 3.0f);
     return grid;
+}
+
+/// A faint haze, one tile of 128^3 cells at density 0.1 (what a file or a dense array can hold),
+/// and a ball of clay in its face that the faint cells beside it give to.
+Clay hazeAroundABall()
+{
+    auto haze = openvdb::FloatGrid::create(0.0f);
+    haze->tree().addTile(2, Coord(0), 0.1f, true);
+    Clay clay = Clay::fromGrid(haze);
+    clay.addSphere(Vec3d(0.0, 64.0, 64.0), 8.0);
+    return clay;
+}
+
+/// Surface tension searching one cell around each faint cell: the haze's 2 M cells are scanned in
+/// a fraction of a second (they search 8 cells around by default: 40 s here).
+SurfaceTensionParams nearSearch()
+{
+    SurfaceTensionParams params;
+    params.searchRadius = 1;
+    return params;
 }
 
 double massOf(const openvdb::FloatGrid& grid)
@@ -225,4 +246,48 @@ TEST(MemoryBudgets, ARefusedWindowRollsTheStepBack)
     BudgetOf budget(2 * clay + history + (64 << 20));
     EXPECT_TRUE(press.scene.moveTool(press.finger, at(0, 0, 22.5)).contact);
     EXPECT_EQ(press.clay.history().undoDepth(), undo + 1);
+}
+
+TEST(MemoryBudgets, LayerThreesScratchIsCheckedBeforeFaintTilesAreSplit)
+{
+    const openvdb::FloatGrid::Ptr grid = hazeAroundABall().grid().deepCopy();
+    const openvdb::FloatGrid::Ptr before = grid->deepCopy();
+    const openvdb::Index64 leaves = grid->tree().leafCount();
+    // Split, what is left of the haze's tile is 4000 leaves and more (2.1 KB each: 8.4 MB).
+    const std::size_t held = 2 * grid->tree().memUsage();
+    const SurfaceTensionParams params = nearSearch();
+    {
+        BudgetOf budget(held + (1 << 20));
+        expectRefused([&] { applySurfaceTension(*grid, nullptr, params); }, "layer 3's scratch");
+    }
+    expectSameDensity(*grid, *before);
+    EXPECT_EQ(grid->tree().leafCount(), leaves); // no tile was split
+    BudgetOf budget(held + (64 << 20));
+    const SurfaceTensionStats stats = applySurfaceTension(*grid, nullptr, params);
+    EXPECT_GT(stats.cellsMoved, 100u); // the haze around the ball gathers on it
+    EXPECT_NEAR(massOf(*grid), massOf(*before), 1e-2);
+}
+
+TEST(MemoryBudgets, ARefusedScratchRollsTheStepBack)
+{
+    Clay clay = hazeAroundABall();
+    clay.setUndoBudgetBytes(0); // the ball's edit forgotten: the budget below is the clay's alone
+    clay.setUndoBudgetBytes(std::size_t(1) << 30);
+    Scene scene(clay);
+    scene.layer(scene.layerIndex("surface_tension")).setParam("search_radius", 1.0);
+    // Layer 3 alone: layer 1's fields under the paper's rule would cover the haze's 2 M cells.
+    scene.setLayerEnabled(scene.layerIndex("large_scale_displacement"), false);
+    scene.setLayerEnabled(scene.layerIndex("mass_conservation"), false);
+    const auto before = clay.grid().deepCopy();
+    const std::size_t undo = clay.history().undoDepth();
+    const std::size_t bytes = clay.memoryBytes(), history = clay.history().memoryBytes();
+    {
+        // The snapshot fits; the haze's leaves (8.4 MB) do not.
+        BudgetOf budget(2 * bytes + history + (1 << 20));
+        expectRefused([&] { scene.step(); }, "layer 3's scratch");
+    }
+    expectSameDensity(clay.grid(), *before);
+    EXPECT_EQ(clay.history().undoDepth(), undo);
+    BudgetOf budget(2 * bytes + history + (64 << 20));
+    EXPECT_GT(scene.step().counter("cells_touched"), 100.0);
 }

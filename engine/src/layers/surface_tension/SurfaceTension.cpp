@@ -10,6 +10,7 @@
 #include "vdbclay/core/Blocks.h"
 
 #include "vdbclay/core/Errors.h"
+#include "vdbclay/core/MemoryBudget.h"
 
 #include <openvdb/tools/Prune.h>
 
@@ -18,6 +19,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <bitset>
 #include <cmath>
 #include <deque>
@@ -40,6 +42,31 @@ constexpr std::size_t kMaxSearchRadius = 16;
 
 // The six face steps, Blocks.h's, held here once so that the neighbour loops read a plain array.
 const std::array<Coord, kFaceDirections> kFaces = faceSteps();
+
+/// What the layer's working memory is charged against the budget by, before each part is made
+/// (a part's bytes are not given back within the call, so the sum bounds what it holds at once).
+/// Held meanwhile: the clay and the step's snapshot of it. Thread-safe: the scans charge in parallel.
+class Scratch {
+public:
+    explicit Scratch(const FloatTree& tree) : mHeld(2 * tree.memUsage()) {}
+
+    void charge(double bytes)
+    {
+        double before = mCharged.load();
+        while (!mCharged.compare_exchange_weak(before, before + bytes)) {
+        }
+        requireMemory(mHeld, before + bytes, "layer 3's scratch for this step (surface_tension)");
+    }
+
+private:
+    std::size_t mHeld;
+    std::atomic<double> mCharged{0.0};
+};
+
+// A leaf made where a tile or nothing was, and the internal nodes a tile of theirs splits into.
+constexpr double kLeafBytes = sizeof(FloatLeaf) + FloatLeaf::SIZE * sizeof(float);
+using LowerNode = FloatTree::RootNodeType::ChildNodeType::ChildNodeType;
+using UpperNode = FloatTree::RootNodeType::ChildNodeType;
 
 void validate(const SurfaceTensionParams& p)
 {
@@ -72,13 +99,22 @@ private:
 };
 
 /// Splits active tiles below lowDensity into leaves, so that the leaf scan sees every faint cell.
-/// Sculpted clay has only full tiles; a grid adopted from elsewhere may have any.
-void splitFaintTiles(FloatTree& tree, double lowDensity)
+/// Sculpted clay has only full tiles; a grid adopted from elsewhere may have any. The leaves and
+/// the internal nodes a tile splits into are charged before the first is made.
+void splitFaintTiles(FloatTree& tree, double lowDensity, Scratch& scratch)
 {
     std::vector<openvdb::CoordBBox> boxes;
+    double bytes = 0.0;
     detail::forEachActiveTile(tree, [&](float value, const Coord& origin, int dim) {
-        if (double(value) < lowDensity) boxes.push_back(openvdb::CoordBBox::createCube(origin, dim));
+        if (double(value) >= lowDensity) return;
+        boxes.push_back(openvdb::CoordBBox::createCube(origin, dim));
+        const double cells = double(dim) * dim * dim;
+        bytes += cells / FloatLeaf::SIZE * kLeafBytes;
+        if (dim >= int(LowerNode::DIM)) bytes += cells / double(LowerNode::NUM_VOXELS) * sizeof(LowerNode);
+        if (dim >= int(UpperNode::DIM)) bytes += sizeof(UpperNode);
     });
+    // A faint tile of 4096^3 cells (one root entry in a file) is 134 M leaves.
+    scratch.charge(bytes);
     openvdb::FloatGrid::Accessor acc(tree);
     for (const openvdb::CoordBBox& box : boxes)
         for (int x = box.min().x(); x <= box.max().x(); x += kBlockDim)
@@ -247,7 +283,8 @@ std::array<int, 9> leafOrderKey(const Coord& o)
 
 /// The leaves within `reach` cells of the boxes, in the tree's leaf order. Each box is first
 /// widened to whole leaves: the changed cells come by thousands from a few leaves.
-std::vector<const FloatLeaf*> leavesNear(const FloatTree& tree, const std::vector<openvdb::CoordBBox>& boxes, int reach)
+std::vector<const FloatLeaf*> leavesNear(const FloatTree& tree, const std::vector<openvdb::CoordBBox>& boxes, int reach,
+                                         Scratch& scratch)
 {
     std::vector<std::pair<Coord, Coord>> leafBoxes;
     leafBoxes.reserve(boxes.size());
@@ -255,6 +292,14 @@ std::vector<const FloatLeaf*> leavesNear(const FloatTree& tree, const std::vecto
         leafBoxes.emplace_back(box.min() & ~kBlockMask, box.max() & ~kBlockMask);
     std::sort(leafBoxes.begin(), leafBoxes.end());
     leafBoxes.erase(std::unique(leafBoxes.begin(), leafBoxes.end()), leafBoxes.end());
+    double candidates = 0.0;
+    for (const auto& [low, high] : leafBoxes) {
+        double blocks = 1.0;
+        for (int a = 0; a < 3; ++a)
+            blocks *= double(high[a] - low[a]) / kBlockDim + 2.0 * std::ceil(double(reach) / kBlockDim) + 1.0;
+        candidates += blocks;
+    }
+    scratch.charge(candidates * (sizeof(Coord) + sizeof(const FloatLeaf*)));
     std::vector<Coord> origins;
     for (const auto& [low, high] : leafBoxes) {
         openvdb::CoordBBox box(low, high.offsetBy(kBlockMask));
@@ -274,34 +319,68 @@ std::vector<const FloatLeaf*> leavesNear(const FloatTree& tree, const std::vecto
     return leaves;
 }
 
+/// Charges the nodes that writing `transfers` makes: a receiver in a tile (a full tile of the
+/// clay, or a denser tile of haze) splits it into a leaf, and a tile above a leaf's level into an
+/// internal node too. The cells of one leaf are counted once.
+void chargeSplitTiles(const FloatTree& tree, const std::vector<Transfer>& transfers, Scratch& scratch)
+{
+    openvdb::tree::ValueAccessor<const FloatTree> acc(tree);
+    std::unordered_set<Coord> split;
+    double bytes = 0.0;
+    for (const Transfer& t : transfers) {
+        if (acc.probeConstLeaf(t.cell) || !split.insert(t.cell & ~kBlockMask).second) continue;
+        const int depth = acc.getValueDepth(t.cell); // 0: a root tile, 1 and 2: the internal nodes' values
+        // -1: no node holds the cell (the root's background): an upper and a lower node besides.
+        bytes += kLeafBytes + (depth <= 1 ? double(sizeof(LowerNode)) : 0.0)
+               + (depth <= 0 ? double(sizeof(UpperNode)) : 0.0);
+    }
+    scratch.charge(bytes);
+}
+
 /// Moves the matter of the flat faint cells of the leaves near `faintNear` (nullptr: of every
 /// leaf); appends the cells it changed to `changed`, and counts the leaves scanned.
 std::size_t moveFaintCells(FloatTree& tree, const openvdb::FloatGrid* tool, const SurfaceTensionParams& params,
                            std::vector<Coord>& changed, const std::vector<openvdb::CoordBBox>* faintNear,
-                           std::size_t& scanned)
+                           std::size_t& scanned, Scratch& scratch)
 {
     std::vector<const FloatLeaf*> leaves;
-    if (faintNear) leaves = leavesNear(tree, *faintNear, int(params.searchRadius) + 1);
-    else
+    if (faintNear) {
+        leaves = leavesNear(tree, *faintNear, int(params.searchRadius) + 1, scratch);
+    } else {
+        scratch.charge(double(tree.leafCount()) * sizeof(const FloatLeaf*));
         for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
+    }
     scanned = leaves.size();
+    scratch.charge(double(leaves.size()) * (sizeof(std::vector<Transfer>) + sizeof(std::size_t)));
     std::vector<std::vector<Transfer>> transfers(leaves.size());
     std::vector<std::size_t> givers(leaves.size(), 0);
     const FloatTree& snapshot = tree;
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const tbb::blocked_range<std::size_t>& r) {
         FaintCellScan scan(snapshot, tool, params);
-        for (std::size_t i = r.begin(); i != r.end(); ++i) givers[i] = scan.scan(*leaves[i], transfers[i]);
+        std::vector<Transfer> found; // one leaf's, charged before they are kept
+        for (std::size_t i = r.begin(); i != r.end(); ++i) {
+            found.clear();
+            givers[i] = scan.scan(*leaves[i], found);
+            if (found.empty()) continue;
+            scratch.charge(double(found.size()) * sizeof(Transfer));
+            transfers[i] = found;
+        }
     });
 
     // Concatenated in leaf order and sorted stably, each cell's transfers are summed in an order
     // fixed by the grid alone.
-    std::vector<Transfer> all;
-    std::size_t moved = 0;
+    std::size_t moved = 0, count = 0;
     for (std::size_t i = 0; i < leaves.size(); ++i) {
-        all.insert(all.end(), transfers[i].begin(), transfers[i].end());
+        count += transfers[i].size();
         moved += givers[i];
     }
+    scratch.charge(double(count) * sizeof(Transfer));
+    std::vector<Transfer> all;
+    all.reserve(count);
+    for (const std::vector<Transfer>& leafTransfers : transfers)
+        all.insert(all.end(), leafTransfers.begin(), leafTransfers.end());
     std::stable_sort(all.begin(), all.end(), [](const Transfer& a, const Transfer& b) { return a.cell < b.cell; });
+    chargeSplitTiles(tree, all, scratch);
     openvdb::FloatGrid::Accessor acc(tree);
     for (std::size_t i = 0; i < all.size();) {
         const Coord c = all[i].cell;
@@ -552,43 +631,64 @@ private:
     std::deque<std::vector<Coord>> mCrumbs;
 };
 
+/// The crumb search's starts over the whole clay: every cell >= iso not known to be in a large
+/// component, and one cell per tile >= iso when crumbs may be as large as a leaf. Each leaf's
+/// starts are counted and charged before they are kept.
+std::vector<Coord> startsInEveryLeaf(const FloatTree& tree, const SurfaceTensionParams& params, Scratch& scratch)
+{
+    const double iso = params.iso;
+    // When crumbs are smaller than a leaf, no search starts in a cell known to be in a large
+    // component: a full leaf has none to offer, a tile neither.
+    // Leaves are read in parallel, their starts joined in leaf order.
+    const bool knownLarge = params.crumbMaxCells < FloatLeaf::SIZE;
+    scratch.charge(double(tree.leafCount()) * (sizeof(const FloatLeaf*) + sizeof(std::vector<Coord>)));
+    std::vector<const FloatLeaf*> leaves;
+    for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
+    std::vector<std::vector<Coord>> perLeaf(leaves.size());
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
+        for (std::size_t l = range.begin(); l != range.end(); ++l) {
+            const FloatLeaf& leaf = *leaves[l];
+            if (knownLarge && isFull(leaf, iso)) continue;
+            const std::bitset<FloatLeaf::SIZE> large =
+                knownLarge ? largeWithinLeaf(leaf, iso, params.crumbMaxCells) : std::bitset<FloatLeaf::SIZE>();
+            const float* values = leaf.buffer().data();
+            std::bitset<FloatLeaf::SIZE> start;
+            for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i)
+                start[i] = double(values[i]) >= iso && leaf.isValueOn(i);
+            start &= ~large;
+            if (start.none()) continue;
+            scratch.charge(double(start.count()) * sizeof(Coord));
+            perLeaf[l].reserve(start.count());
+            for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i)
+                if (start[i]) perLeaf[l].push_back(leaf.offsetToGlobalCoord(i));
+        }
+    });
+    std::size_t count = 0;
+    for (const std::vector<Coord>& cells : perLeaf) count += cells.size();
+    scratch.charge(double(count) * sizeof(Coord));
+    std::vector<Coord> starts;
+    starts.reserve(count);
+    for (const std::vector<Coord>& cells : perLeaf) starts.insert(starts.end(), cells.begin(), cells.end());
+    // A tile is connected: one of its cells stands for all.
+    if (!knownLarge)
+        detail::forEachActiveTile(tree, [&](float value, const Coord& origin, int) {
+            if (double(value) >= iso) starts.push_back(origin);
+        });
+    return starts;
+}
+
 /// Where the crumb search starts: every cell >= iso (one per tile) not known to be in a large
 /// component, or those around the seeds.
 std::vector<Coord> crumbStarts(const FloatTree& tree, const std::vector<Coord>* seeds,
-                               const std::vector<Coord>& changed, const SurfaceTensionParams& params)
+                               const std::vector<Coord>& changed, const SurfaceTensionParams& params, Scratch& scratch)
 {
+    if (!seeds) return startsInEveryLeaf(tree, params, scratch);
     const double iso = params.iso;
     KnownLarge knownLarge(tree, params);
     std::vector<Coord> starts;
-    if (!seeds) {
-        // When crumbs are smaller than a leaf, no search starts in a cell known to be in a large
-        // component: a full leaf has none to offer, a tile neither.
-        // Leaves are read in parallel, their starts joined in leaf order.
-        const bool knownLarge = params.crumbMaxCells < FloatLeaf::SIZE;
-        std::vector<const FloatLeaf*> leaves;
-        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
-        std::vector<std::vector<Coord>> perLeaf(leaves.size());
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()), [&](const auto& range) {
-            for (std::size_t l = range.begin(); l != range.end(); ++l) {
-                const FloatLeaf& leaf = *leaves[l];
-                if (knownLarge && isFull(leaf, iso)) continue;
-                const std::bitset<FloatLeaf::SIZE> large =
-                    knownLarge ? largeWithinLeaf(leaf, iso, params.crumbMaxCells) : std::bitset<FloatLeaf::SIZE>();
-                const float* values = leaf.buffer().data();
-                for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i)
-                    if (double(values[i]) >= iso && leaf.isValueOn(i) && !large[i])
-                        perLeaf[l].push_back(leaf.offsetToGlobalCoord(i));
-            }
-        });
-        for (const std::vector<Coord>& cells : perLeaf) starts.insert(starts.end(), cells.begin(), cells.end());
-        // A tile is connected: one of its cells stands for all.
-        if (!knownLarge)
-            detail::forEachActiveTile(tree, [&](float value, const Coord& origin, int) {
-                if (double(value) >= iso) starts.push_back(origin);
-            });
-        return starts;
-    }
     openvdb::FloatGrid::ConstAccessor acc(tree);
+    // The seeds and changed cells, and the starts among them and their face neighbours (seven a cell).
+    scratch.charge(double(seeds->size() + changed.size()) * (1.0 + kFaceDirections + 1.0) * sizeof(Coord));
     // The seeds come from several layers and repeat cells: each is expanded once.
     std::vector<Coord> near(seeds->begin(), seeds->end());
     near.insert(near.end(), changed.begin(), changed.end());
@@ -621,16 +721,17 @@ SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openv
     validate(params);
     SurfaceTensionStats stats;
     FloatTree& tree = density.tree();
+    Scratch scratch(tree);
     // Faint tiles come only from edits and files (the layers write leaves): near the changes of
     // a step there are none to split, and the tiles of a large clay are not walked.
-    if (!faintNear) splitFaintTiles(tree, params.lowDensity);
+    if (!faintNear) splitFaintTiles(tree, params.lowDensity, scratch);
     std::vector<Coord> changed;
-    stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed, faintNear, stats.faintLeavesScanned);
+    stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed, faintNear, stats.faintLeavesScanned, scratch);
     std::vector<Coord> crumbed;
     CrumbRemoval crumbs(tree, toolDensity, params, stats, crumbed);
     // Cells known to be in large components (KnownLarge) start no search, and a search that
     // meets one stops.
-    crumbs.run(crumbStarts(tree, seeds, changed, params));
+    crumbs.run(crumbStarts(tree, seeds, changed, params, scratch));
     if (changedOut) {
         changedOut->insert(changedOut->end(), changed.begin(), changed.end());
         changedOut->insert(changedOut->end(), crumbed.begin(), crumbed.end());
