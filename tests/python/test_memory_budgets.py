@@ -1,6 +1,7 @@
 """The memory budget of what grows besides sculpting: a step's snapshot, the three layers' working
-memory, fixed boxes, tool rasterisation and pictures. Each raises MemoryError naming the budget
-before allocating, and leaves the clay, its history, the tools and the scene as they were."""
+memory, fixed boxes, tool rasterisation, pictures and a level set saved beside the density. Each
+raises MemoryError naming the budget before allocating, and leaves the clay, its history, the tools
+and the scene as they were."""
 
 import numpy as np
 import pytest
@@ -154,3 +155,20 @@ def test_layer_three_s_scratch_is_checked_before_faint_tiles_are_split(budget):
     budget(held + (64 << 20))
     assert scene.step()["cells_touched"] > 100  # the haze around the ball gathers on it
     assert abs(clay.mass() - before["mass"]) < 1e-2
+
+
+def test_a_level_set_is_written_beside_the_density_only_within_the_budget(budget, tmp_path):
+    clay = vdbclay.Clay()
+    clay.add_sphere((0, 0, 0), 24.0)
+    before = snapshot(clay)
+    path = tmp_path / "with_surface.vdb"
+    # The negated copy of the density alone is the clay's size again.
+    budget(int(1.5 * clay.memory_bytes()))
+    refused(lambda: clay.save(str(path), level_set=True), "writing the clay's level set")
+    assert not path.exists()  # refused before the file was begun
+    clay.save(str(path))  # the density alone writes within it
+    assert_unchanged(before, snapshot(clay))
+    budget(256 << 20)
+    clay.save(str(path), level_set=True)
+    surface = vdbclay.Clay.load(str(path), grid="surface")
+    assert abs(surface.mass() / clay.mass() - 1.0) < 0.01

@@ -3,6 +3,7 @@
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/MemoryBudget.h"
 
+#include "core/SurfaceQuads.h"
 #include "core/TileWalk.h"
 #include "core/Validate.h"
 
@@ -616,23 +617,13 @@ Clay Clay::fromDense(const float* values, const Coord& dims, double voxelSize, c
 
 namespace {
 
-/// What extracting the surface allocates, estimated before volumeToMesh runs: a tile's faces
-/// whose neighbour (at the face's centre) lies below iso, one quad per boundary cell, and about
-/// 128 quads per leaf block; a quad costs two triangles, a vertex and volumeToMesh's work copies.
+/// What extracting the surface allocates, estimated before volumeToMesh runs from the quads the
+/// surface can have (core/SurfaceQuads.h); a quad costs two triangles, a vertex and
+/// volumeToMesh's work copies.
 double surfaceBytes(const TreeT& tree, double iso)
 {
-    constexpr double kBytesPerQuad = 48.0, kQuadsPerLeaf = 128.0;
-    double quads = double(tree.leafCount()) * kQuadsPerLeaf;
-    detail::forEachActiveTile(tree, [&](float, const Coord& origin, int dim) {
-        const Coord centre = origin.offsetBy(dim / 2);
-        for (int a = 0; a < 3; ++a)
-            for (const int side : {-1, dim}) {
-                Coord outside = centre;
-                outside[a] = origin[a] + side;
-                if (!(double(tree.getValue(outside)) >= iso)) quads += double(dim) * double(dim);
-            }
-    });
-    return quads * kBytesPerQuad;
+    constexpr double kBytesPerQuad = 48.0;
+    return detail::surfaceQuadBound(tree, iso) * kBytesPerQuad;
 }
 
 } // namespace

@@ -157,8 +157,7 @@ void Clay::save(const std::string& path, bool withLevelSet) const
 {
     openvdb::FloatGrid::Ptr surface;
     if (withLevelSet) {
-        // The band of 3 voxels each side covers about the leaves of the surface and their neighbours.
-        requireMemory(memoryBytes(), 3.0 * double(memoryBytes()), "writing the clay's level set");
+        requireMemory(memoryBytes(), io_detail::levelSetBytes(*mGrid, mIso), "writing the clay's level set");
         surface = io_detail::levelSetFromDensity(*mGrid, mIso);
     }
     writeFileAtomically(path, [&](std::ostream& os) { writeGrids(os, *mGrid, mIso, surface); });

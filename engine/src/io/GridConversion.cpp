@@ -3,6 +3,8 @@
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/MemoryBudget.h"
 
+#include "core/SurfaceQuads.h"
+
 #include <openvdb/tools/LevelSetRebuild.h>
 #include <openvdb/tools/Prune.h>
 
@@ -121,6 +123,16 @@ openvdb::FloatGrid::Ptr densityFromLevelSet(const openvdb::FloatGrid& levelSet, 
     }
     openvdb::tools::prune(out->tree());
     return out;
+}
+
+double levelSetBytes(const openvdb::FloatGrid& density, double iso)
+{
+    // Per quad: the mesher's polygons, points and work copies (48 bytes, as meshing the clay),
+    // levelSetRebuild's copies of a point and a primitive (28), and the band's 7 cells across
+    // about a voxel squared of surface, each a distance and a closest-primitive index with their
+    // work copies (24 bytes a cell, as a mesh tool's band).
+    constexpr double kBytesPerQuad = 48.0 + 28.0 + 7.0 * 24.0;
+    return double(density.tree().memUsage()) + detail::surfaceQuadBound(density.tree(), iso) * kBytesPerQuad;
 }
 
 openvdb::FloatGrid::Ptr levelSetFromDensity(const openvdb::FloatGrid& density, double iso)

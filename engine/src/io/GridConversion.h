@@ -22,6 +22,11 @@ openvdb::FloatTree::Ptr shiftedTree(const openvdb::FloatTree& tree, const openvd
 /// InvalidArgument for a background under one voxel (no outside the ramp can reach 0 in).
 openvdb::FloatGrid::Ptr densityFromLevelSet(const openvdb::FloatGrid& levelSet, double iso);
 
+/// What levelSetFromDensity allocates, estimated from the density's tree before it runs: the
+/// negated copy of the tree, and per quad the surface can have (core/SurfaceQuads.h) its mesh,
+/// levelSetRebuild's copy of it and the narrow band around it.
+double levelSetBytes(const openvdb::FloatGrid& density, double iso);
+
 /// The clay's iso surface as a level set (narrow band of 3 voxels each side), the grid that
 /// tools expecting a signed distance read; its zero crossing is the density's iso surface.
 openvdb::FloatGrid::Ptr levelSetFromDensity(const openvdb::FloatGrid& density, double iso);

@@ -1,5 +1,5 @@
 // The memory budget of the operations that grow besides sculpting: a step's snapshot, the three
-// layers' working memory, fixed boxes, tool rasterisation and pictures. Each is checked from the
+// layers' working memory, fixed boxes, tool rasterisation, pictures and a saved level set. Each is checked from the
 // operation's bounds before allocating, refused with BudgetExceeded naming the budget, and leaves
 // the clay, its history, the tools and the scene as they were.
 #include "Fixtures.h"
@@ -14,6 +14,7 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <functional>
 #include <string>
 
@@ -290,4 +291,25 @@ TEST(MemoryBudgets, ARefusedScratchRollsTheStepBack)
     EXPECT_EQ(clay.history().undoDepth(), undo);
     BudgetOf budget(2 * bytes + history + (64 << 20));
     EXPECT_GT(scene.step().counter("cells_touched"), 100.0);
+}
+
+TEST(MemoryBudgets, ALevelSetIsWrittenOnlyWithinTheBudget)
+{
+    const Clay clay = makeSphere(24.0);
+    const auto before = clay.grid().deepCopy();
+    const std::filesystem::path path = std::filesystem::path(::testing::TempDir()) / "budget_level_set.vdb";
+    std::filesystem::remove(path);
+    {
+        // The negated copy alone is the clay's size again.
+        BudgetOf budget(std::size_t(1.5 * double(clay.memoryBytes())));
+        expectRefused([&] { clay.save(path.string(), /*withLevelSet=*/true); }, "writing the clay's level set");
+        EXPECT_FALSE(std::filesystem::exists(path)); // refused before the file was begun
+        clay.save(path.string()); // the density alone writes within it
+    }
+    expectSameDensity(clay.grid(), *before);
+    BudgetOf budget(std::size_t(256) << 20);
+    clay.save(path.string(), true);
+    // The level set beside the density is its surface: read back as clay, the same matter within 1 %.
+    EXPECT_NEAR(Clay::load(path.string(), "surface").mass() / clay.mass(), 1.0, 0.01);
+    std::filesystem::remove(path);
 }
