@@ -211,7 +211,9 @@ private:
 /// throws where nothing is held; OpenVDB then reads bytes that are known to read. Leaves'
 /// topology is their value mask; their buffers come after the topology, read into a tree the grid
 /// already owns. The stream's settings (format version, compression) are those OpenVDB has set
-/// for this grid by the time it reads the topology.
+/// for this grid by the time it reads the topology, and it throws on a failed read
+/// (ThrowOnFailedReads), so every read of the walk either reads or throws. The background pointer
+/// the nodes' values are read against points at the walk's copy meanwhile, then back.
 class TopologyWalk {
 public:
     TopologyWalk(std::istream& is, bool fromHalf) : mIs(is), mFromHalf(fromHalf) {}
