@@ -1,22 +1,26 @@
-// The memory budget of the operations that grow besides sculpting: a step's snapshot, layer 1's
-// working fields, fixed boxes, tool rasterisation and pictures. Each is checked from the
+// The memory budget of the operations that grow besides sculpting: a step's snapshot, the three
+// layers' working memory, fixed boxes, tool rasterisation, pictures and a saved level set. Each is checked from the
 // operation's bounds before allocating, refused with BudgetExceeded naming the budget, and leaves
 // the clay, its history, the tools and the scene as they were.
 #include "Fixtures.h"
 
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/MemoryBudget.h"
+#include "vdbclay/layers/mass_conservation/MassConservation.h"
+#include "vdbclay/layers/surface_tension/SurfaceTension.h"
 #include "vdbclay/scene/Scene.h"
 #include "vdbclay/tools/Tool.h"
 #include "vdbclay/view/Render.h"
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <functional>
 #include <string>
 
 using namespace vdbclay;
 using namespace vdbclay::testing;
+using openvdb::Coord;
 using openvdb::Vec3d;
 
 namespace {
@@ -66,6 +70,45 @@ struct Press {
     }
 };
 
+/// A block of 25^3 cells of clay with a cube of 5^3 cells of excess (density 3) at its centre.
+openvdb::FloatGrid::Ptr blockWithExcess()
+{
+    Clay clay(1.0);
+    clay.addBox(Vec3d(-12.0), Vec3d(12.0));
+    openvdb::FloatGrid::Ptr grid = clay.grid().deepCopy();
+    for (int x = -2; x <= 2; ++x)
+        for (int y = -2; y <= 2; ++y)
+            for (int z = -2; z <= 2; ++z) grid->tree().setValueOn(Coord(x, y, z), 3.0f);
+    return grid;
+}
+
+/// A faint haze, one tile of 128^3 cells at density 0.1 (what a file or a dense array can hold),
+/// and a ball of clay in its face that the faint cells beside it give to.
+Clay hazeAroundABall()
+{
+    auto haze = openvdb::FloatGrid::create(0.0f);
+    haze->tree().addTile(2, Coord(0), 0.1f, true);
+    Clay clay = Clay::fromGrid(haze);
+    clay.addSphere(Vec3d(0.0, 64.0, 64.0), 8.0);
+    return clay;
+}
+
+/// Surface tension searching one cell around each faint cell: the haze's 2 M cells are scanned in
+/// a fraction of a second (they search 8 cells around by default: 40 s here).
+SurfaceTensionParams nearSearch()
+{
+    SurfaceTensionParams params;
+    params.searchRadius = 1;
+    return params;
+}
+
+double massOf(const openvdb::FloatGrid& grid)
+{
+    double mass = 0.0;
+    for (auto it = grid.cbeginValueOn(); it; ++it) mass += double(*it) * double(it.getVoxelCount());
+    return mass;
+}
+
 } // namespace
 
 TEST(MemoryBudgets, AStepWhoseSnapshotWouldPassTheBudgetIsRefusedAndChangesNothing)
@@ -87,6 +130,8 @@ TEST(MemoryBudgets, AStepWhoseSnapshotWouldPassTheBudgetIsRefusedAndChangesNothi
 TEST(MemoryBudgets, LayerOnesWorkingFieldsAreCheckedBeforeTheyAreMadeAndTheStepRollsBack)
 {
     Press press(40.0); // 81^3 cells, mostly tiles: the tree is small, the fields follow the cells
+    // Layer 2 on the tree: its dense window (16 MB for this press) is checked on its own below.
+    press.scene.layer(press.scene.layerIndex("mass_conservation")).setParam("window_cells", 0.0);
     const auto before = press.clay.grid().deepCopy();
     const std::size_t undo = press.clay.history().undoDepth();
     const double cells = double(press.clay.activeVoxelCount());
@@ -150,4 +195,121 @@ TEST(MemoryBudgets, PicturesAndTurntablesAreCheckedBeforeAnyFrameIsDrawn)
     expectRefused([&] { renderClay(clay, camera, settings); }, "drawing this picture");
     settings.width = settings.height = 64;
     EXPECT_EQ(turntable(mesh, camera, 3, settings).size(), 3u);
+}
+
+TEST(MemoryBudgets, LayerTwosDenseWindowIsCheckedBeforeItIsMade)
+{
+    const openvdb::FloatGrid::Ptr grid = blockWithExcess();
+    const openvdb::FloatGrid::Ptr before = grid->deepCopy();
+    // Held: the clay and a step's snapshot of it. The first window, the excess and a margin of 6
+    // cells (17^3 cells of 14 bytes: 69 KB), does not fit 16 KB more.
+    const std::size_t held = 2 * grid->tree().memUsage();
+    const MassConservationParams params;
+    {
+        BudgetOf budget(held + (16 << 10));
+        expectRefused([&] { conserveMass(*grid, nullptr, nullptr, params); }, "layer 2's dense window");
+        expectSameDensity(*grid, *before);
+        // On the tree (no window) the same budget suffices.
+        MassConservationParams onTree = params;
+        onTree.windowCells = 0;
+        const openvdb::FloatGrid::Ptr treeResult = grid->deepCopy();
+        EXPECT_TRUE(conserveMass(*treeResult, nullptr, nullptr, onTree).converged);
+        // Within the budget, the window gives the same cells bit for bit.
+        setMemoryBudget(held + (64 << 20));
+        const MassConservationStats stats = conserveMass(*grid, nullptr, nullptr, params);
+        EXPECT_TRUE(stats.converged);
+        EXPECT_GT(stats.cellsTouched, 125u);
+        expectSameDensity(*grid, *treeResult);
+    }
+    EXPECT_NEAR(massOf(*grid), massOf(*before), 1e-3);
+}
+
+TEST(MemoryBudgets, ARefusedWindowRollsTheStepBack)
+{
+    Press press(20.0);
+    press.scene.setLayerEnabled(press.scene.layerIndex("large_scale_displacement"), false);
+    const std::size_t undoBudget = press.clay.history().budgetBytes();
+    press.clay.setUndoBudgetBytes(0); // the block's edit forgotten: the budget below is the clay's alone
+    press.clay.setUndoBudgetBytes(undoBudget);
+    const auto before = press.clay.grid().deepCopy();
+    const std::size_t undo = press.clay.history().undoDepth();
+    const std::size_t clay = press.clay.memoryBytes(), history = press.clay.history().memoryBytes();
+    EXPECT_EQ(history, 0u);
+    {
+        // Room for the step's snapshot (the clay again) and 16 KB: not for the window around the
+        // excess under the finger (13^3 cells at least, 23 bytes each: 50 KB).
+        BudgetOf budget(2 * clay + history + (16 << 10));
+        expectRefused([&] { press.scene.moveTool(press.finger, at(0, 0, 22.5)); }, "layer 2's dense window");
+    }
+    expectSameDensity(press.clay.grid(), *before);
+    EXPECT_EQ(press.clay.history().undoDepth(), undo);
+    EXPECT_EQ(press.scene.pose(press.finger).translation, Vec3d(0, 0, 25.0));
+    BudgetOf budget(2 * clay + history + (64 << 20));
+    EXPECT_TRUE(press.scene.moveTool(press.finger, at(0, 0, 22.5)).contact);
+    EXPECT_EQ(press.clay.history().undoDepth(), undo + 1);
+}
+
+TEST(MemoryBudgets, LayerThreesScratchIsCheckedBeforeFaintTilesAreSplit)
+{
+    const openvdb::FloatGrid::Ptr grid = hazeAroundABall().grid().deepCopy();
+    const openvdb::FloatGrid::Ptr before = grid->deepCopy();
+    const openvdb::Index64 leaves = grid->tree().leafCount();
+    // Split, what is left of the haze's tile is 4000 leaves and more (2.1 KB each: 8.4 MB).
+    const std::size_t held = 2 * grid->tree().memUsage();
+    const SurfaceTensionParams params = nearSearch();
+    {
+        BudgetOf budget(held + (1 << 20));
+        expectRefused([&] { applySurfaceTension(*grid, nullptr, params); }, "layer 3's scratch");
+    }
+    expectSameDensity(*grid, *before);
+    EXPECT_EQ(grid->tree().leafCount(), leaves); // no tile was split
+    BudgetOf budget(held + (64 << 20));
+    const SurfaceTensionStats stats = applySurfaceTension(*grid, nullptr, params);
+    EXPECT_GT(stats.cellsMoved, 100u); // the haze around the ball gathers on it
+    EXPECT_NEAR(massOf(*grid), massOf(*before), 1e-2);
+}
+
+TEST(MemoryBudgets, ARefusedScratchRollsTheStepBack)
+{
+    Clay clay = hazeAroundABall();
+    clay.setUndoBudgetBytes(0); // the ball's edit forgotten: the budget below is the clay's alone
+    clay.setUndoBudgetBytes(std::size_t(1) << 30);
+    Scene scene(clay);
+    scene.layer(scene.layerIndex("surface_tension")).setParam("search_radius", 1.0);
+    // Layer 3 alone: layer 1's fields under the paper's rule would cover the haze's 2 M cells.
+    scene.setLayerEnabled(scene.layerIndex("large_scale_displacement"), false);
+    scene.setLayerEnabled(scene.layerIndex("mass_conservation"), false);
+    const auto before = clay.grid().deepCopy();
+    const std::size_t undo = clay.history().undoDepth();
+    const std::size_t bytes = clay.memoryBytes(), history = clay.history().memoryBytes();
+    {
+        // The snapshot fits; the haze's leaves (8.4 MB) do not.
+        BudgetOf budget(2 * bytes + history + (1 << 20));
+        expectRefused([&] { scene.step(); }, "layer 3's scratch");
+    }
+    expectSameDensity(clay.grid(), *before);
+    EXPECT_EQ(clay.history().undoDepth(), undo);
+    BudgetOf budget(2 * bytes + history + (64 << 20));
+    EXPECT_GT(scene.step().counter("cells_touched"), 100.0);
+}
+
+TEST(MemoryBudgets, ALevelSetIsWrittenOnlyWithinTheBudget)
+{
+    const Clay clay = makeSphere(24.0);
+    const auto before = clay.grid().deepCopy();
+    const std::filesystem::path path = std::filesystem::path(::testing::TempDir()) / "budget_level_set.vdb";
+    std::filesystem::remove(path);
+    {
+        // The negated copy alone is the clay's size again.
+        BudgetOf budget(std::size_t(1.5 * double(clay.memoryBytes())));
+        expectRefused([&] { clay.save(path.string(), /*withLevelSet=*/true); }, "writing the clay's level set");
+        EXPECT_FALSE(std::filesystem::exists(path)); // refused before the file was begun
+        clay.save(path.string()); // the density alone writes within it
+    }
+    expectSameDensity(clay.grid(), *before);
+    BudgetOf budget(std::size_t(256) << 20);
+    clay.save(path.string(), true);
+    // The level set beside the density is its surface: read back as clay, the same matter within 1 %.
+    EXPECT_NEAR(Clay::load(path.string(), "surface").mass() / clay.mass(), 1.0, 0.01);
+    std::filesystem::remove(path);
 }
