@@ -9,6 +9,7 @@ import pathlib
 import platform
 import statistics
 
+from . import behaviours
 from .dependencies import pyplot
 
 LAYERS = (("large_scale_displacement", "LS"), ("mass_conservation", "MC"), ("surface_tension", "ST"))
@@ -632,8 +633,45 @@ def _mass_and_failures(results) -> list:
     return lines
 
 
-SECTIONS = (_intro, _scenarios, _sweeps, _reaches, _references, _dense, _meshing, _locality, _memory, _diagnostics,
-            _mass_and_failures)
+BEHAVIOURS_HEADING = "## Clay behaviours (the issue's targets)"
+
+
+def _behaviours(results) -> list:
+    """The issue's behaviours of the clay, a row per target (benchmarks/behaviours.py)."""
+    if not results.get("behaviours"):
+        return []
+    command = results.get("command", "python -m benchmarks")
+    return ["", BEHAVIOURS_HEADING, "",
+            "Each behaviour on a scene of its own (the scene column), through the Python API; the volume, densest-"
+            "cell and distance rows read the scenarios table's runs. None of these figures is a timing. Written by `"
+            + command + f"` on {results.get('machine', '?')}.", ""] + _table(
+        ("target", "figure(s)", "status", "scene"),
+        [[str(cell).replace("|", "\\|") for cell in row] for row in behaviours.rows(results)])  # | ends a cell
+
+
+def splice_behaviours(results, out: pathlib.Path) -> str:
+    """Writes the behaviours section into the existing report at `out` where the whole report puts
+    it (replacing the section if it is there), leaving every other byte as it was; returns the text."""
+    lines = _behaviours(results)
+    if not lines:
+        raise ValueError("no behaviours among the figures: nothing to write")
+    text = out.read_text()
+    section = "\n" + "\n".join(lines)
+    start = text.find("\n\n" + BEHAVIOURS_HEADING + "\n")
+    if start >= 0:
+        end = text.find("\n\n## ", start + 2)
+        text = text[:start] + section + (text[end:] if end >= 0 else "\n")
+    else:
+        at = text.find("\n\n## Scenarios against n")
+        text = text[:at] + section + text[at:] if at >= 0 else text.rstrip("\n") + section + "\n"
+    tmp = out.with_name("." + out.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, out)
+    return text
+
+
+SECTIONS = (_intro, _behaviours, _scenarios, _sweeps, _reaches, _references, _dense, _meshing, _locality, _memory,
+            _diagnostics, _mass_and_failures)
 
 
 def write(results, out: pathlib.Path) -> str:

@@ -59,6 +59,10 @@ class Plan:
     partial_reach: dict = dataclasses.field(default_factory=lambda: {"P": 1 / 8, "B": 1 / 2})
     # The companion benchmarks (incremental meshing during P(512), the heightfield view).
     companions: bool = True
+    # The clay's behaviours (benchmarks/behaviours.py) on scenes of their own, and the bend whose
+    # side is looked at for a zigzag.
+    behaviours: bool = True
+    bend_n: int = 128
 
 
 # About 10 minutes here. Under the paper's rule a press moves every cell of its block at every
@@ -160,8 +164,9 @@ class _Planner:
             self.tasks.append(Task(key=key, function=function, params=params, depends=depends or {},
                                    accepts_failed=accepts_failed))
         key = self._keys[identity]
-        if section:
-            self.sections.setdefault(section, []).append(key)
+        keys = self.sections.setdefault(section, []) if section else []
+        if section and key not in keys:  # a job asked again for its own section is there once
+            keys.append(key)
         return key
 
     def job(self, section, job: dict) -> str:
@@ -178,10 +183,11 @@ class _Planner:
         return self.job(section, dict(kind="sparse", spec=spec, threshold=threshold, cap=cap, **job))
 
 
-def _references(p: _Planner) -> dict:
-    """name -> the keys of its reference runs (relaxation uncapped, threshold 1.001)."""
+def _references(p: _Planner, names=None) -> dict:
+    """name -> the keys of its reference runs (relaxation uncapped, threshold 1.001), for the
+    plan's scenarios or those named."""
     plan, refs = p.plan, {}
-    for name in plan.scenarios:
+    for name in names or plan.scenarios:
         sizes = sorted({plan.reference_n, plan.fine_references.get(name, plan.reference_n)})
         refs[name] = [p.sparse(f"references/{name}", scenarios.BUILDERS[name](n), 1.001, UNLIMITED, save=True,
                                remesh=False) for n in sizes]
@@ -223,6 +229,13 @@ def _sweeps(p: _Planner) -> None:
                 p.sparse("sweeps", scenarios.BUILDERS[name](plan.sweep_n), threshold, cap, save=True, remesh=False)
 
 
+def _distance(p: _Planner, run: str, refs: list) -> str:
+    """The task of a saved run's distance to its scenario's references."""
+    depends = dict(run=run, **{f"reference_{i}": key for i, key in enumerate(refs)})
+    return p.add(f"distance/{run}", f"distance {run}", "benchmarks.suite:distance_to_reference", {}, depends,
+                 accepts_failed=True)
+
+
 def _distances(p: _Planner, refs: dict) -> None:
     """A distance task for each saved run, after its scenario's references; the static ones."""
     plan = p.plan
@@ -231,10 +244,7 @@ def _distances(p: _Planner, refs: dict) -> None:
         job = task.params.get("job", {})
         if job.get("kind") != "sparse" or not job.get("save") or task.key in reference_keys:
             continue
-        name = job["spec"]["name"]
-        depends = dict(run=task.key, **{f"reference_{i}": key for i, key in enumerate(refs[name])})
-        p.add(f"distance/{task.key}", f"distance {task.key}", "benchmarks.suite:distance_to_reference", {},
-              depends, accepts_failed=True)
+        _distance(p, task.key, refs[job["spec"]["name"]])
     for name in plan.scenarios:
         for n in sorted(set(plan.sizes) | {plan.sweep_n}):
             p.add("static", f"static distance {name}({n})", "benchmarks.suite:static_distance", dict(name=name, n=n),
@@ -264,6 +274,22 @@ def _diagnostics_and_baselines(p: _Planner) -> None:
         p.add(name.split(".")[0], name, "benchmarks.suite:companion", dict(name=name))
 
 
+# Each behaviour's scenes: (function of benchmarks.behaviours, its parameters).
+BEHAVIOURS = [("rigid_push", {})] + [("press", dict(kind=kind, fluidity=f)) for kind in ("sphere", "capsule")
+                                     for f in (1.0, 0.1)] + [("folds", {}), ("sculpted_all", {})]
+
+
+def _behaviours(p: _Planner) -> None:
+    """The behaviours' own scenes, and the zigzag of the bend's run at bend_n (the run's task:
+    the same job as the scenarios table's)."""
+    for function, params in BEHAVIOURS:
+        what = " ".join([function] + [f"{k}={v}" for k, v in params.items()])
+        p.add("behaviours", f"behaviour {what}", f"benchmarks.behaviours:{function}", params)
+    bend = p.sparse("runs", scenarios.BUILDERS["B"](p.plan.bend_n), save=True)
+    p.add("behaviours", f"behaviour zigzag of {bend}", "benchmarks.behaviours:zigzag_of_run", {}, dict(run=bend),
+          accepts_failed=True)
+
+
 def plan_tasks(plan: Plan) -> _Planner:
     """Every job of the plan as a task; references before the runs measured against them."""
     p = _Planner(plan)
@@ -272,6 +298,19 @@ def plan_tasks(plan: Plan) -> _Planner:
         phase(p)
     _distances(p, refs)
     _diagnostics_and_baselines(p)
+    if plan.behaviours:
+        _behaviours(p)
+    return p
+
+
+def plan_behaviour_tasks(plan: Plan) -> _Planner:
+    """What the behaviours section reads, alone: the scenario runs (their volume change and
+    densest cell), the bend's references and its run's distance to them, the behaviours' scenes."""
+    p = _Planner(plan)
+    refs = _references(p, ["B"])
+    _default_runs(p)
+    _distance(p, p.sparse("runs", scenarios.BUILDERS["B"](plan.bend_n), save=True), refs["B"])
+    _behaviours(p)
     return p
 
 
@@ -301,17 +340,19 @@ def assemble(p: _Planner, graph) -> dict:
                    references={name: section(f"references/{name}") for name in p.plan.scenarios},
                    static=[s for s in section("static") if s and "error" not in s],
                    mass=(section("mass") or [None])[0], meshing=(section("meshing") or [None])[0],
-                   view=(section("view") or [None])[0])
+                   view=(section("view") or [None])[0], behaviours=section("behaviours"))
     for figure in figures.values():
         if isinstance(figure, dict):
             figure.pop("vdb", None)  # the final shapes served the distances; the report takes figures
     return results
 
 
-def run(plan: Plan, log=_log, scheduler=None, workers=None, cache_dir=None, progress=False) -> dict:
-    """Runs the plan's tasks (on the embedded LocalCluster, a cluster at `scheduler`, or
-    "serial") and returns the figures for the report."""
-    p = plan_tasks(plan)
+def run(plan: Plan, log=_log, scheduler=None, workers=None, cache_dir=None, progress=False,
+        planner=plan_tasks) -> dict:
+    """Runs the plan's tasks (`planner` makes them: all, or those of the behaviours section) on the
+    embedded LocalCluster, a cluster at `scheduler`, or "serial", and returns the figures for the
+    report."""
+    p = planner(plan)
     log(f"== {len(p.tasks)} tasks")
 
     def done(task, outcome):
@@ -326,11 +367,14 @@ def run(plan: Plan, log=_log, scheduler=None, workers=None, cache_dir=None, prog
     return results
 
 
-def main(argv=None) -> None:
+def _arguments(argv):
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     parser.add_argument("--out", default="docs/benchmarks.md", help="the report (plots go beside it)")
     parser.add_argument("--full", action="store_true",
                         help="the issue's full specification: n up to 512, reference at n = 512 (hours today)")
+    parser.add_argument("--only", choices=["behaviours"],
+                        help="run only what one section needs and rewrite that section alone in the existing report "
+                             "(its other sections stay as they are, byte for byte)")
     parser.add_argument("--json", help="also write the raw figures here")
     parser.add_argument("--from-json", help="rewrite the report from raw figures written by --json, no runs")
     parser.add_argument("--scheduler", help="the address of an existing Dask scheduler (default: "
@@ -343,17 +387,32 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         parser.error(f"--workers must be at least 1, got {args.workers}")
+    if args.only and not pathlib.Path(args.out).is_file():
+        parser.error(f"--only rewrites a section of an existing report; {args.out} does not exist")
+    return args
+
+
+def _command(args) -> str:
+    return "python -m benchmarks" + "".join(f" {flag}" for flag, on in (
+        ("--full", args.full), ("--only behaviours", args.only == "behaviours"), ("--serial", args.serial)) if on)
+
+
+def main(argv=None) -> None:
+    args = _arguments(argv)
     if args.from_json:
         results = json.loads(pathlib.Path(args.from_json).read_text())
     else:
         results = run(FULL if args.full else DEFAULT, scheduler="serial" if args.serial else args.scheduler,
-                      workers=args.workers, cache_dir=args.cache, progress=args.progress)
-        results["command"] = "python -m benchmarks" + (" --full" if args.full else "") + (
-            " --serial" if args.serial else "")
+                      workers=args.workers, cache_dir=args.cache, progress=args.progress,
+                      planner=plan_behaviour_tasks if args.only == "behaviours" else plan_tasks)
+        results["command"] = _command(args)
         results["machine"] = report.machine()
         if args.json:
             pathlib.Path(args.json).write_text(json.dumps(results, indent=1))
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    text = report.write(results, out)
+    if args.only == "behaviours":
+        text = report.splice_behaviours(results, out)
+    else:
+        text = report.write(results, out)
     print(f"wrote {out} ({len(text)} characters)")

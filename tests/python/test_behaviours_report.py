@@ -1,0 +1,112 @@
+"""The clay's behaviours of the benchmark report (benchmarks/behaviours.py), measured at small
+sizes and held to figures, and their section of docs/benchmarks.md: its rows, and its rewriting
+alone in an existing report. No timing assertions."""
+
+import dataclasses
+import os
+import tempfile
+
+import numpy as np
+import pytest
+
+from benchmarks import behaviours, report, scenarios, suite
+from vdbclay import Clay
+
+
+def test_a_ball_pushed_with_no_support_keeps_its_shape():
+    b = behaviours.rigid_push(radius=12.0, steps=16)
+    assert all(abs(g) <= 1 for g in b["extent_change"]), b
+    assert b["densest"] >= 0.99
+    assert b["inside_end"] == pytest.approx(b["inside_start"], abs=1e-3)
+
+
+def test_a_press_dents_the_slab_to_its_depth_and_raises_the_surface_beside_the_tool():
+    dry, fluid = behaviours.press("sphere", 1.0), behaviours.press("sphere", 0.1)
+    for b in (dry, fluid):
+        assert b["centre_depth"] == pytest.approx(behaviours.PRESS_DEPTH, abs=0.5), b
+        assert b["rise_beside"] > 0.5 and b["rise_met"], b
+    # Fluid clay sends the finger's matter to the surface beside it; dry clay under the paper's
+    # rule sinks the whole top with the finger, so its rim holds less of a larger dent.
+    assert fluid["rise_beside"] > 2.0
+    assert fluid["rim_over_dent"] > 5 * dry["rim_over_dent"]
+    assert dry["dent_volume"] > 2 * fluid["dent_volume"]
+
+
+def test_the_pressed_sphere_shows_creases_and_the_undeformed_one_none():
+    b = behaviours.folds()
+    assert b["creases_undeformed"] == 0
+    assert b["creases"] >= 2 and b["met"]
+
+
+@pytest.mark.parametrize("solid", ["sphere", "capsule"])
+def test_a_solid_sculpted_with_the_surface_edge_meshes_within_a_percent_at_radius_20(solid):
+    surface = behaviours.sculpted(solid, "surface", 20.0, placements=2)
+    centred = behaviours.sculpted(solid, "centred", 20.0, placements=2)
+    assert abs(surface["worst_error_pct"]) <= 1.0 and surface["met"], surface
+    # The centred edge's iso surface lies inside the solid; its mass is the solid's volume.
+    assert centred["worst_error_pct"] < surface["worst_error_pct"] - 0.5
+    assert centred["mass_over_volume"][1] == pytest.approx(1.0, abs=2e-3)
+    assert surface["mass_over_volume"][0] > 1.01
+
+
+def test_the_zigzag_measure_gives_half_the_difference_of_alternating_advances():
+    y = np.cumsum(np.tile([0.28, 0.57], 20))
+    assert behaviours.period_two(y) == pytest.approx(0.145, abs=1e-9)
+    smooth = 0.01 * np.arange(40.0) ** 2
+    assert behaviours.period_two(smooth) == pytest.approx(0.0, abs=1e-9)
+
+
+def _bend_zigzag(n, disable=()):
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "bend.vdb")
+        scenarios.run_sparse(scenarios.bend(n), save=path, remesh=False, disable=disable)
+        return behaviours.zigzag(Clay.load(path), n)
+
+
+def test_the_bends_side_zigzags_with_surface_tension_and_not_without():
+    # The known limit of docs/design.md: the zigzag comes from surface tension's faint-cell rule.
+    with_tension, without = _bend_zigzag(64), _bend_zigzag(64, disable=("surface_tension",))
+    assert without["amplitude"] <= behaviours.ZIGZAG_TARGET and without["met"], without
+    assert with_tension["amplitude"] > 2 * without["amplitude"], (with_tension, without)
+
+
+def _results(**runs_and_behaviours):
+    return dict(plan=dataclasses.asdict(suite.DEFAULT), machine="test", command="test", **runs_and_behaviours)
+
+
+def test_the_rows_read_the_scenario_runs_figures_and_say_which_missed():
+    runs = [dict(scenario="P", n=64, volume_change_pct=-0.3, max_density_worst=1.01, threshold=1.01),
+            dict(scenario="B", n=128, volume_change_pct=6.5, max_density_worst=1.01, threshold=1.01,
+                 hausdorff_pct=2.3, reference_n=256),
+            dict(scenario="P", n=128, volume_change_pct=-0.3, max_density_worst=25.1, threshold=1.01)]
+    rows = {row[0]: row for row in behaviours.rows(_results(runs=runs, behaviours=[]))}
+    volume = rows["|mesh volume change| <= 1% on P, B and H at n = 64 and 128"]
+    assert volume[1] == "P(64) -0.30%, P(128) -0.30%, B(128) +6.50%" and volume[2] == "missed: B(128)"
+    assert rows["No cell above 1.05 at the end of any step, on P, B, H at every n run"][2] == "missed: P(128)"
+    assert rows["B(128): Hausdorff distance to the reference <= 2% of the diagonal"][1:3] == ("2.300%", "missed")
+    assert rows["Rigid push with no support, 32 quarter-voxel steps: >= 97% of the matter inside the iso surface, "
+                "the iso extent within 1 voxel of the start, the densest cells >= 0.99"][2] == "not measured"
+
+
+def test_the_section_is_rewritten_alone_leaving_the_rest_of_the_report_as_it_was(tmp_path):
+    results = _results(runs=[], behaviours=[behaviours.rigid_push(radius=12.0, steps=4)])
+    section = "\n".join(report._behaviours(results))
+    assert report.BEHAVIOURS_HEADING in section and "| met |" not in section  # radius 12: 0.94 inside
+    before = "# Benchmarks\n\n## Plots\n\nplots\n\n## Scenarios against n (default)\n\ntable\n"
+    out = tmp_path / "benchmarks.md"
+    out.write_text(before)
+    once = report.splice_behaviours(results, out)
+    # Where the whole report puts it, after the plots, each section after a blank line.
+    assert once == before.replace("\n\n## Scenarios", "\n" + section + "\n\n## Scenarios")
+    assert "plots\n\n" + report.BEHAVIOURS_HEADING in once
+    assert report.splice_behaviours(results, out) == once == out.read_text()  # replaced, not added again
+
+
+def test_the_behaviours_plan_has_no_timed_section_beyond_the_scenario_runs():
+    plan = dataclasses.replace(suite.DEFAULT, sizes=(16,), partial={}, bend_n=16)
+    p = suite.plan_behaviour_tasks(plan)
+    bend = next(key for key in p.sections["runs"] if key.endswith(" B(16)"))
+    assert set(p.sections) == {"references/B", "runs", "distance/" + bend, "behaviours"}
+    assert len(p.sections["runs"]) == 3  # P, B, H at 16, the bend's run once
+    functions = {t.function.split(":")[1] for t in p.tasks if t.key in p.sections["behaviours"]}
+    assert functions == {"rigid_push", "press", "folds", "sculpted_all", "zigzag_of_run"}
