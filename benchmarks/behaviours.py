@@ -451,9 +451,10 @@ def _bend_rows(results) -> list:
              f"{r['hausdorff_pct']:.3f}%" if r else "-", _status(r["hausdorff_pct"] <= 2.0 if r else None),
              f"the scenarios table's B({bend_n}) against its reference at n = {r['reference_n']}" if r else "")]
     z = next(iter(_measured(results, "zigzag")), None)
+    sides = {"+y": "+y face (away from the tool)", "-y": "-y face (the tool's side)"}
     figures = "-" if z is None else "; ".join(
-        f"{face} face amplitude {f['amplitude']:.3f} voxel (advances {f['advance_even']:.2f} / {f['advance_odd']:.2f} "
-        "on even / odd columns)" for face, f in z["faces"].items())
+        f"{sides[face]} amplitude {f['amplitude']:.3f} voxel (advances {f['advance_even']:.2f} / "
+        f"{f['advance_odd']:.2f} on even / odd columns)" for face, f in z["faces"].items())
     rows.append((f"B({bend_n}): no period-2 zigzag on the bent side (iso crossing column by column)", figures,
                  _status(z["met"] if z else None),
                  "" if z is None else
