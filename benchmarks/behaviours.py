@@ -158,7 +158,8 @@ def _concavity(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray) -> np
     """How far (voxels) each vertex lies below the mean of its neighbours along its outward
     normal: > 0 in a hollow or a crease, < 0 on a convex surface."""
     normals = np.zeros_like(vertices)
-    face_normals = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    corners = vertices[faces]
+    face_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])  # area-weighted
     for k in range(3):
         np.add.at(normals, faces[:, k], face_normals)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True) + 1e-30
@@ -216,8 +217,11 @@ def folds() -> dict:
     finger = scene.add_tool(Tool.sphere(FOLD_FINGER), position=tuple(start))
     for i in range(1, FOLD_STEPS + 1):
         scene.move_tool(finger, position=tuple(start + (end - start) * i / FOLD_STEPS))
+    # The finger's own print: the creases along the floor of the groove it leaves lie up to 1.2
+    # voxels beyond its radius from its path (measured on this scene), so 1.5 leaves them out.
     found = creases(clay, exclude=(start, end, FOLD_FINGER + 1.5))
-    return dict(behaviour="folds", creases=found, creases_undeformed=undeformed, met=bool(found >= 2 and undeformed == 0))
+    return dict(behaviour="folds", creases=found, creases_undeformed=undeformed,
+                met=bool(found >= 2 and undeformed == 0))
 
 
 # --- Sculpted solids --------------------------------------------------------------------------
@@ -240,7 +244,8 @@ def sculpted(solid: str, edge: str, radius: float, placements: int = 3, seed: in
     against the exact solid (target: within 1%) and the mass over the solid's volume (its range)."""
     add, volume = SOLIDS[solid]
     exact = volume(radius)
-    rng = np.random.default_rng([seed, int(radius), len(solid)])
+    # Its own placements for each solid and radius, the same at every run.
+    rng = np.random.default_rng([seed, int(radius), list(SOLIDS).index(solid)])
     errors, masses = [], []
     for _ in range(placements):
         clay = Clay()
@@ -253,14 +258,17 @@ def sculpted(solid: str, edge: str, radius: float, placements: int = 3, seed: in
                 mass_over_volume=[min(masses), max(masses)], met=bool(abs(worst) <= 0.01))
 
 
-def sculpted_all(radii=RADII, placements: int = 3) -> list:
+def sculpted_all(radii=RADII, placements: int = 3) -> dict:
     """A task: sculpted() for every solid, sculpt edge and radius."""
-    return dict(behaviour="sculpted", solids=[sculpted(solid, edge, r, placements) for solid in SOLIDS for edge in EDGES for r in radii])
+    return dict(behaviour="sculpted",
+                solids=[sculpted(solid, edge, r, placements) for solid in SOLIDS for edge in EDGES for r in radii])
 
 
 # --- The bend's side --------------------------------------------------------------------------
 
-ZIGZAG_WINDOW = 16    # columns over which a period-2 component is looked for (fewer: noise reaches the target)
+# Columns over which a period-2 component is looked for: over 8, the noise of a smooth face (its
+# crossings advancing by 0.2 to 0.45 voxel at random) already reached the target.
+ZIGZAG_WINDOW = 16
 ZIGZAG_TARGET = 0.05  # voxels
 
 
@@ -290,6 +298,8 @@ def zigzag(clay: Clay, n: int) -> dict:
     voxels clear of each), and the crossings' mean advance on even and odd columns."""
     values, lo = _dense(clay)
     x = np.arange(values.shape[0]) + lo[0]
+    # bend(n): the first n/8 columns are fixed; the tool (radius n/16) starts n/16 + 1 voxels
+    # from the free end, so it reaches down to column n/2 - n/8 - 1.
     span = (x > -n / 2 + n / 8 + 2) & (x < n / 2 - n / 8 - 3)
     faces = {}
     for name, sign in (("+y", 1), ("-y", -1)):
@@ -366,7 +376,8 @@ def _press_rows(results) -> list:
                                                                    if fluid else ""),
                  _status(all(b["rise_met"] for b in dry) if dry else None,
                          [b["kind"] for b in dry if not b["rise_met"]]), _SLAB))
-    share = lambda b: f"rim / dent {b['rim_over_dent']:.2f} ({b['rim_volume']:.0f} / {b['dent_volume']:.0f} voxels)"  # noqa: E731
+    share = lambda b: (f"rim / dent {b['rim_over_dent']:.2f} ({b['rim_volume']:.0f} / "  # noqa: E731
+                       f"{b['dent_volume']:.0f} voxels)")
     for label, presses in (("dry (fluidity 1)", dry), ("fluid (fluidity 0.1)", fluid)):
         rows.append((f"Press, {label}: the rim holds >= 95% of the dent's volume", _press_figures(presses, share),
                      _status(all(b["rim_met"] for b in presses) if presses else None,
@@ -437,7 +448,8 @@ def _density_rows(results) -> list:
                           ("No cell above the threshold + 0.01 once the step's layers settled, on P, B, H at every "
                            "n run", lambda r: r["threshold"] + 0.01)):
         missed = [_label(r) for r in runs if r["max_density_worst"] > bound(r) + 1e-9]
-        rows.append((target, "densest cell at the end of any step: " + figures, _status(not missed if runs else None, missed),
+        rows.append((target, "densest cell at the end of any step: " + figures,
+                     _status(not missed if runs else None, missed),
                      _RUNS + "; a step ends after its layers settled (settle_later_changes on, the default), so both "
                      "targets read the same figure"))
     return rows
