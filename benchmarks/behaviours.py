@@ -18,6 +18,8 @@ import numpy as np
 
 from vdbclay import Clay, Scene, Tool
 
+from .scenarios import DEFAULT_CAP, DEFAULT_THRESHOLD
+
 # A quarter voxel a step, the pace of every scene of the suite.
 PACE = 0.25
 
@@ -428,7 +430,8 @@ def _sculpt_scene(solid, cells) -> str:
             "offsets; worst error of the placements against the exact solid's volume; the mass's range over them")
 
 
-_RUNS = "the scenario runs of the scenarios table (default settings: threshold 1.01, cap 3e5)"
+_RUNS = (f"the scenario runs of the scenarios table (default settings: threshold {DEFAULT_THRESHOLD}, "
+         f"cap {DEFAULT_CAP:.0e}".replace("+0", "") + ")")
 
 
 def _volume_rows(results) -> list:
