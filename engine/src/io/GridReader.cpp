@@ -256,10 +256,27 @@ private:
         const auto tiles = read<openvdb::Index32>(), children = read<openvdb::Index32>();
         constexpr std::streamoff kTileBytes = 3 * sizeof(std::int32_t) + sizeof(float) + 1;
         requireLeft(double(tiles) * kTileBytes, "its root's " + std::to_string(tiles) + " tiles");
-        mIs.seekg(std::streamoff(tiles) * kTileBytes, std::ios::cur);
+        for (openvdb::Index32 n = 0; n < tiles; ++n) {
+            requireAligned(read<openvdb::Coord>(), "tile");
+            mIs.seekg(kTileBytes - std::streamoff(sizeof(openvdb::Coord)), std::ios::cur);
+        }
         for (openvdb::Index32 n = 0; n < children; ++n) {
-            read<openvdb::Coord>();
+            requireAligned(read<openvdb::Coord>(), "child node");
             node<Upper>();
+        }
+    }
+
+    /// OpenVDB keeps a root tile or child at the coordinate the file gives. One off the grid of
+    /// its size (4096) covers a box across four to eight of the root's cells: the loader's
+    /// conversions then fill it as leaves (a 21 KB file so asked 2 GB, found by the fuzz target),
+    /// and the tree's lookups, which assume the grid, would not find it.
+    void requireAligned(const openvdb::Coord& origin, const char* what)
+    {
+        constexpr int kMask = int(Upper::DIM) - 1;
+        if ((origin.x() & kMask) || (origin.y() & kMask) || (origin.z() & kMask)) {
+            std::ostringstream s;
+            s << "its root holds a " << what << " at " << origin << ", which is not a multiple of " << Upper::DIM;
+            throw IoError(s.str());
         }
     }
 

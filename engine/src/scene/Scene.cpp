@@ -435,10 +435,12 @@ std::vector<MovingToolField> Scene::advanceTools(const Motion& m, double time, S
         // Layer 1 asks each clay cell's displacement. Without a rotation the two matrix
         // products are skipped: multiplying by the identity changes no bit of the result.
         const bool turns = !(c.rotation == openvdb::Mat3d::identity() && to.rotation == openvdb::Mat3d::identity());
-        MovingToolField field{ts.placed->density.get(), [c, to, turns](const Vec3d& index) {
-                                  if (!turns) return ((index - c.translation) + to.translation) - index;
-                                  return apply(to, applyInverse(c, index)) - index;
-                              }};
+        MovingToolField field;
+        field.density = ts.placed->density.get();
+        field.displacement = [c, to, turns](const Vec3d& index) {
+            if (!turns) return ((index - c.translation) + to.translation) - index;
+            return apply(to, applyInverse(c, index)) - index;
+        };
         if (!turns) field.translation = MovingToolField::Translation{c.translation, to.translation};
         field.id = m.targets[t].first;
         moving.push_back(std::move(field));

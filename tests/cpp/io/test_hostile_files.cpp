@@ -160,6 +160,29 @@ TEST(HostileFiles, AMetadataValueOfAnotherSizeThanItsTypeReadsIsRefused)
         << refusal(bytes);
 }
 
+TEST(HostileFiles, ARootTileOffItsGridIsRefusedBeforeItIsFilledAsLeaves)
+{
+    // OpenVDB keeps a root tile at the coordinate the file gives. One at x = 5 instead of 0 spans
+    // parts of eight root cells: converting it (a level set's tile) filled it as 970 k leaves,
+    // 2 GB from a 16 KB file (found by the fuzz target; its input is in the seed corpus).
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->setName("density");
+    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    grid->tree().addTile(3, openvdb::Coord(0), 1.0f, true); // a 4096^3 root tile
+    std::string bytes = bytesOf(grid);
+    EXPECT_EQ(refusal(bytes).find("the .vdb bytes"), std::string::npos) << "the unpatched file is refused";
+    const float one = 1.0f;
+    std::string tile(12, '\0');
+    tile.append(reinterpret_cast<const char*>(&one), sizeof(one));
+    tile.push_back('\x01');
+    const auto at = bytes.find(tile);
+    ASSERT_NE(at, std::string::npos);
+    bytes[at] = '\x05';
+    const std::string message = refusal(bytes);
+    EXPECT_NE(message.find("its root holds a tile at [5, 0, 0], which is not a multiple of 4096"), std::string::npos)
+        << message;
+}
+
 TEST(HostileFiles, AFileCutInsideItsTreeIsRefusedWithoutLeakingItsNodes)
 {
     // OpenVDB 10.0 leaks the root's child (264 KB, with the nodes under it) whose read throws; the
