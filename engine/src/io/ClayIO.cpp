@@ -1,8 +1,8 @@
 // The clay as a .vdb: one fog-volume grid named "density", the voxel size in its transform and
 // the iso value in its metadata, which Blender and Houdini open as a volume; optionally a
 // level-set grid "surface" beside it for tools that expect a signed distance. Loading picks a
-// fog grid or converts a level set, and keeps a translation (whole voxels move the cells, the
-// fraction of a voxel is the clay's origin).
+// fog grid or converts a level set, and keeps a translation as the clay's origin (the cells keep
+// their indices).
 #include "vdbclay/io/AtomicFile.h"
 #include "vdbclay/core/Clay.h"
 #include "vdbclay/core/Errors.h"

@@ -4,8 +4,8 @@
 // memory follows the surface, not the volume. There are no domain bounds.
 //
 // Index (i, j, k) is the cell centred at world position origin + voxelSize * (i, j, k) (the
-// clay's VoxelFrame; the origin is (0, 0, 0) unless given, or kept from a file translated by a
-// fraction of a voxel); a cell holds density * voxelSize^3 of matter.
+// clay's VoxelFrame; the origin is (0, 0, 0) unless given, or a loaded file's translation); a
+// cell holds density * voxelSize^3 of matter.
 #pragma once
 
 #include "vdbclay/core/ChangeLog.h"
@@ -52,8 +52,8 @@ public:
     /// position of cell (0, 0, 0)'s centre, finite.
     explicit Clay(double voxelSize = 1.0, double iso = 0.6, const openvdb::Vec3d& origin = openvdb::Vec3d(0.0));
     /// Adopts a density grid (validated as a load is: a fog volume, or a level set converted to
-    /// density; cubic, axis-aligned voxels; a translation's whole voxels move the cells and its
-    /// fraction of a voxel becomes the clay's origin; finite values in [0, 16]).
+    /// density; cubic, axis-aligned voxels; a translation becomes the clay's origin, the cells
+    /// keeping their indices; finite values in [0, 16]).
     static Clay fromGrid(openvdb::FloatGrid::Ptr grid, double iso = 0.6);
 
     /// Moving keeps each clay's change watchers with the object they watch: the watchers of
@@ -142,8 +142,8 @@ public:
     void save(const std::string& path, bool withLevelSet = false) const;
     /// Reads a .vdb: the float grid named gridName; when empty, "density", else the file's only
     /// float grid. A level set (its class) becomes density with the tools' soft edge, the iso
-    /// surface on its zero crossing; a translation's whole voxels move the cells, its fraction of
-    /// a voxel is kept as the origin (world positions stay where the file has them).
+    /// surface on its zero crossing; a translation is kept as the origin (the cells keep their
+    /// indices and the world positions the file gives them).
     static Clay load(const std::string& path, const std::string& gridName = "");
     /// The same .vdb content as bytes (used for pickling).
     std::string toBytes() const;

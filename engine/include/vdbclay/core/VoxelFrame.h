@@ -1,5 +1,5 @@
-// Where a grid's cells lie in the world. A clay loaded from a file translated by a fraction of a
-// voxel keeps that fraction as its origin; every world point the engine is given or gives back
+// Where a grid's cells lie in the world. A clay loaded from a translated file keeps the
+// translation as its origin; every world point the engine is given or gives back
 // (shapes, tool poses, fixed boxes, samples, bounds, meshes, views) goes through this one map.
 #pragma once
 
