@@ -334,7 +334,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
     const Motion motion = startMotion(targets, std::move(targetPoses));
     StepStats stats;
     stats.massBefore = massBeforeStep();
-    const std::size_t componentsBefore = mCountComponents ? countComponents(*mClay.mGrid, mClay.iso()) : 0;
+    const std::size_t componentsBefore = mCountComponents ? piecesBeforeStep() : 0;
     const bool unreported = unreportedChanges();
     mStepBlocks.clear();
     try {
@@ -360,6 +360,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
     stats.massAfter = massAfterStep(motion, changed, unreported, stats.massBefore);
     if (mCountComponents) {
         stats.components = countComponents(*mClay.mGrid, mClay.iso());
+        mKnownMass->pieces = stats.components;
         if (stats.components > componentsBefore) stats.splits = stats.components - componentsBefore;
         else stats.fusions = componentsBefore - stats.components;
     }
@@ -510,11 +511,21 @@ double blockDensitySum(const openvdb::FloatTree& tree, const Coord& origin)
 
 } // namespace
 
+bool Scene::clayAsLastStepLeftIt() const
+{
+    return mKnownMass && mKnownMass->editRevision == mClay.mEditRevision
+           && mKnownMass->deformRevision == mClay.mDeformRevision;
+}
+
 double Scene::massBeforeStep() const
 {
-    const bool known = mKnownMass && mKnownMass->editRevision == mClay.mEditRevision
-                       && mKnownMass->deformRevision == mClay.mDeformRevision;
-    return known ? mKnownMass->mass : mClay.mass();
+    return clayAsLastStepLeftIt() ? mKnownMass->mass : mClay.mass();
+}
+
+std::size_t Scene::piecesBeforeStep() const
+{
+    return clayAsLastStepLeftIt() && mKnownMass->pieces ? *mKnownMass->pieces
+                                                        : countComponents(*mClay.mGrid, mClay.iso());
 }
 
 double Scene::massAfterStep(const Motion& m, const std::vector<openvdb::CoordBBox>& changed, bool unreported,
@@ -535,7 +546,7 @@ double Scene::massAfterStep(const Motion& m, const std::vector<openvdb::CoordBBo
         const double h = mClay.voxelSize();
         after = before + std::accumulate(change.begin(), change.end(), 0.0) * h * h * h;
     }
-    mKnownMass = KnownMass{mClay.mEditRevision, mClay.mDeformRevision, after};
+    mKnownMass = KnownMass{mClay.mEditRevision, mClay.mDeformRevision, after, std::nullopt};
     return after;
 }
 

@@ -675,6 +675,31 @@ TEST(Scene, TheStepsMassFollowsTheChangedBlocksAndAgreesWithAFullSum)
     EXPECT_EQ(reported, press.clay.mass());
 }
 
+TEST(Scene, APiecesCountKeptFromTheLastStepSeesAnEditAndAnUndo)
+{
+    // The count before a step is the last step's count while nothing else changed the clay
+    // (the revisions the kept mass is checked by); otherwise it is counted again. Each case
+    // would report a split or fusion that did not happen in this step if the kept count were used.
+    PressScene press(0.5);
+    const auto nextStep = [&] {
+        return press.scene.moveTool(press.finger, at(0, 0, press.scene.pose(press.finger).translation.z() - 0.25));
+    };
+    for (int i = 0; i < 4; ++i) {
+        const StepStats st = nextStep();
+        EXPECT_EQ(st.components, countComponents(press.clay.grid(), press.clay.iso()));
+        EXPECT_EQ(st.splits + st.fusions, 0u);
+    }
+    press.clay.addSphere(Vec3d(12, 12, PressScene::kTop + 6.0), 2.0); // a second piece, far from the finger
+    StepStats st = nextStep();
+    EXPECT_EQ(st.components, 2u);
+    EXPECT_EQ(st.splits, 0u) << "the edit's piece is not a split of this step";
+    ASSERT_TRUE(press.clay.undo()); // undoes that step
+    ASSERT_TRUE(press.clay.undo()); // and the sphere
+    st = nextStep();
+    EXPECT_EQ(st.components, 1u);
+    EXPECT_EQ(st.fusions, 0u) << "the undone piece is not a fusion of this step";
+}
+
 namespace {
 
 /// A ball of radius 20 with no support pushed along +x by a sphere, 32 steps of a quarter voxel

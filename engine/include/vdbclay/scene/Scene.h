@@ -150,7 +150,9 @@ private:
     void finishStep(const Motion& motion, const std::vector<openvdb::CoordBBox>& changed);
     /// The clay's mass before a step: the figure measured after this scene's last step while
     /// nothing changed the clay since, else a sum over the whole clay.
+    bool clayAsLastStepLeftIt() const; // no edit, undo or other scene changed it since
     double massBeforeStep() const;
+    std::size_t piecesBeforeStep() const;
     /// The clay's mass after a step: `before` plus the change of the blocks it changed (when
     /// every layer reports its changes), else a sum over the whole clay. Kept for the next step.
     double massAfterStep(const Motion& motion, const std::vector<openvdb::CoordBBox>& changed, bool unreported,
@@ -195,8 +197,9 @@ private:
     struct KnownMass {
         std::uint64_t editRevision, deformRevision;
         double mass;
+        std::optional<std::size_t> pieces; // when counted
     };
-    std::optional<KnownMass> mKnownMass; // the mass after the last step, and the clay's revisions then
+    std::optional<KnownMass> mKnownMass; // the mass (and pieces) after the last step, and the clay's revisions then
     bool mUndoable = true;
     bool mStepping = false; // a step's layers run: the pipeline, tools and fixed cells hold still
     // Origins of the leaf blocks holding the cells the layers reported changed in this call,
