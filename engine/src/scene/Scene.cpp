@@ -364,6 +364,7 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
         if (stats.components > componentsBefore) stats.splits = stats.components - componentsBefore;
         else stats.fusions = componentsBefore - stats.components;
     }
+    keepSnapshot(motion, changed, unreported);
     return stats;
 }
 
@@ -372,16 +373,72 @@ Scene::Motion Scene::startMotion(const Placements& targets, std::vector<Pose> ta
     Motion m;
     m.targets = targets;
     m.targetPoses = std::move(targetPoses);
-    // The snapshot puts the clay back after a failed step; it is a copy of the whole tree.
-    requireMemory(mClay.memoryBytes() + mClay.mHistory.memoryBytes(), double(mClay.memoryBytes()),
-                  "this step's snapshot of the clay");
-    m.snapshot = mClay.mGrid->deepCopy();
+    m.snapshot = takeSnapshot();
     for (const auto& [id, pose] : targets) {
         m.startPoses.push_back(slot(id).index);
         m.startWorldPoses.push_back(slot(id).pose);
         m.startPlaced.push_back(slot(id).placed);
     }
     return m;
+}
+
+openvdb::FloatGrid::Ptr Scene::takeSnapshot()
+{
+    // The snapshot puts the clay back after a failed step: the last step's, when it is still
+    // the clay's state, or a copy of the whole tree. A failed step's clay becomes its snapshot,
+    // so the kept one is taken, not shared.
+    openvdb::FloatGrid::Ptr kept = std::move(mKeptSnapshot);
+    mKeptSnapshot.reset();
+    if (kept && mKeptRevisions == std::make_pair(mClay.mEditRevision, mClay.mDeformRevision)) return kept;
+    kept.reset();
+    requireMemory(mClay.memoryBytes() + mClay.mHistory.memoryBytes(), double(mClay.memoryBytes()),
+                  "this step's snapshot of the clay");
+    return mClay.mGrid->deepCopy();
+}
+
+namespace {
+
+/// Gives `copy` the clay's values and active states in the given leaf blocks: a leaf's buffer
+/// and mask, or the tile or background value the clay holds there.
+void copyBlocks(openvdb::FloatTree& copy, const openvdb::FloatTree& clay, const std::vector<openvdb::CoordBBox>& blocks)
+{
+    using Leaf = openvdb::FloatTree::LeafNodeType;
+    std::vector<std::pair<const Leaf*, Leaf*>> leaves; // made serially, filled in parallel
+    leaves.reserve(blocks.size());
+    for (const openvdb::CoordBBox& block : blocks) {
+        const Coord origin = block.min();
+        if (const Leaf* from = clay.probeConstLeaf(origin)) {
+            leaves.emplace_back(from, copy.touchLeaf(origin));
+            continue;
+        }
+        float value = 0.0f, held = 0.0f;
+        const bool on = clay.probeValue(origin, value);
+        if (!copy.probeConstLeaf(origin) && copy.probeValue(origin, held) == on && held == value) continue;
+        copy.addTile(1, origin, value, on); // replaces the copy's leaf (level 1: one leaf block)
+    }
+    tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) {
+        const auto& [from, to] = leaves[i];
+        std::copy_n(from->buffer().data(), Leaf::SIZE, to->buffer().data());
+        to->setValueMask(from->getValueMask());
+    });
+}
+
+} // namespace
+
+void Scene::keepSnapshot(const Motion& m, const std::vector<openvdb::CoordBBox>& changed, bool unreported)
+{
+    // Brought up to the clay in the leaf blocks the step changed, the step's snapshot is the
+    // next one's. Without the layers' blocks (one does not report its changes) it is dropped,
+    // and so it is when copying fails: the step is done, the next one copies the whole tree.
+    mKeptSnapshot.reset();
+    if (unreported) return;
+    try {
+        copyBlocks(m.snapshot->tree(), mClay.mGrid->tree(), changed);
+    } catch (...) {
+        return;
+    }
+    mKeptSnapshot = m.snapshot;
+    mKeptRevisions = {mClay.mEditRevision, mClay.mDeformRevision};
 }
 
 bool Scene::unreportedChanges() const

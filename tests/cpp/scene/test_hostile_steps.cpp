@@ -30,6 +30,27 @@ private:
     std::function<void()> mAct;
 };
 
+/// A layer that changes nothing and says so (the scene then keeps its snapshot between steps),
+/// or throws when told to.
+class FailingLayer final : public Layer {
+public:
+    explicit FailingLayer(const bool& fail) : mFail(fail) {}
+    std::string name() const override { return "failing"; }
+    LayerTraits traits() const override
+    {
+        LayerTraits t;
+        t.reportsEveryChange = true;
+        return t;
+    }
+    void apply(LayerContext&) override
+    {
+        if (mFail) throw std::runtime_error("this step fails after the layers moved the clay");
+    }
+
+private:
+    const bool& mFail;
+};
+
 Pose at(double x, double y, double z)
 {
     Pose p;
@@ -72,6 +93,42 @@ TEST(HostileSteps, ALayerCallingBackIntoItsSceneOrClayGetsAStateErrorAndTheStepR
         scene.removeLayer(scene.layerIndex("call_back"));
         EXPECT_NO_THROW(scene.moveTool(tool, at(0, 0, 8))); // the scene steps again once the layer is gone
     }
+}
+
+TEST(HostileSteps, StepsFailingBetweenKeptStepsPutTheClayBackBitForBitAndChangeNoLaterStep)
+{
+    // A step's snapshot is the last step's, brought up to date block by block. Failing every
+    // other step after the layers have moved the clay must give back the clay that step began
+    // with, and the steps that went through must give what they give in a scene that never failed.
+    const auto run = [](bool failEveryOther) {
+        auto clay = std::make_unique<Clay>(makeSphere(8.0));
+        auto scene = std::make_unique<Scene>(*clay);
+        const ToolId tool = scene->addTool(Tool::sphere(3.0, 1.0), at(0, 0, 11.75));
+        bool fail = false;
+        scene->addLayer(std::make_unique<FailingLayer>(fail));
+        double z = 11.75;
+        for (int i = 0; i < 16; ++i) {
+            if (!failEveryOther && i % 2 == 1) continue; // the same 8 steps, none tried in between
+            fail = failEveryOther && i % 2 == 1;
+            const auto before = clay->grid().deepCopy();
+            const std::size_t undo = clay->history().undoDepth();
+            if (!fail) {
+                z -= 0.25;
+                scene->moveTool(tool, at(0, 0, z));
+                continue;
+            }
+            EXPECT_THROW(scene->moveTool(tool, at(0, 0, z - 0.25)), std::runtime_error);
+            expectSameDensity(clay->grid(), *before);
+            EXPECT_EQ(clay->history().undoDepth(), undo);
+        }
+        return std::make_pair(std::move(clay), std::move(scene));
+    };
+    auto [failed, failedScene] = run(true);
+    auto [plain, plainScene] = run(false);
+    expectSameDensity(failed->grid(), plain->grid()); // 8 steps each; failures changed nothing
+    const Clay start = makeSphere(8.0);
+    for (int i = 0; i < 8; ++i) ASSERT_TRUE(failed->undo());
+    expectSameDensity(failed->grid(), start.grid());
 }
 
 TEST(HostileSteps, AMotionThroughEmptySpaceTakesOneStepAndNearTheClayHalfVoxelSteps)

@@ -133,6 +133,8 @@ private:
         openvdb::FloatGrid::Ptr snapshot;
     };
     Motion startMotion(const Placements& targets, std::vector<Pose> targetPoses);
+    openvdb::FloatGrid::Ptr takeSnapshot();
+    void keepSnapshot(const Motion& motion, const std::vector<openvdb::CoordBBox>& changed, bool unreported);
     bool unreportedChanges() const;
     /// How many sub-steps of at most half a voxel the whole motion would take (a whole number).
     double substepCount(const Motion& motion);
@@ -200,6 +202,11 @@ private:
         std::optional<std::size_t> pieces; // when counted
     };
     std::optional<KnownMass> mKnownMass; // the mass (and pieces) after the last step, and the clay's revisions then
+    // The last step's snapshot brought up to the clay it left, and the clay's revisions then:
+    // the next step's snapshot while nothing else changed the clay (copied block by block as a
+    // step changes them, instead of the whole tree each step).
+    openvdb::FloatGrid::Ptr mKeptSnapshot;
+    std::pair<std::uint64_t, std::uint64_t> mKeptRevisions{0, 0};
     bool mUndoable = true;
     bool mStepping = false; // a step's layers run: the pipeline, tools and fixed cells hold still
     // Origins of the leaf blocks holding the cells the layers reported changed in this call,
