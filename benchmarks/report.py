@@ -175,6 +175,21 @@ def _layer1_throughput_target(results, t: _Targets) -> None:
                 f"ms by stage {stages}")
 
 
+def _mass_conservation_target(results, t: _Targets) -> None:
+    """Layer 2 at P(128): its pops over its time, and where that time goes."""
+    name = ">= 20 M pops/s through mass conservation at P(128)"
+    r = next((r for r in _ok(results["runs"]) if r["scenario"] == "P" and r["n"] == 128), None)
+    if not r or not r.get("mc_ms"):
+        t.add(name, None, 20)
+        return
+    stages = " / ".join(f"{k} {v:.0f}" for k, v in sorted(r.get("mc_stage_ms", {}).items()))
+    t.add(name, r["mc_pops_per_s"] / 1e6, 20, fmt="{:.2f} M/s",
+          notes=f"{r['mc_pops']:.3g} pops over {r['contact_steps']} contact steps in {r['mc_ms'] / 1e3:.1f} s; "
+                f"median ms a step by part: {stages} (routes: the walks of up to route_radius steps from every "
+                f"cell holding excess through full cells, on dense copies of the box around them, and the routes "
+                f"grid; relax: the pops on the dense window, with its copies in and out)")
+
+
 def _locality_target(results, t: _Targets) -> None:
     loc = sorted(_ok(results["locality"]), key=lambda r: r["active_voxels"])
     name = "L: large block's step <= 2x the small block's"
@@ -246,7 +261,7 @@ def _distance_targets(results, t: _Targets) -> None:
 def targets(results) -> list:
     """(target, figure, status, notes) rows; status met / missed / not measured / pending."""
     t = _Targets()
-    for rows in (_speed_targets, _layer1_throughput_target, _locality_target, _memory_targets, _meshing_and_mass_targets, _distance_targets):
+    for rows in (_speed_targets, _layer1_throughput_target, _mass_conservation_target, _locality_target, _memory_targets, _meshing_and_mass_targets, _distance_targets):
         rows(results, t)
     return t.rows
 

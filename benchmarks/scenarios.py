@@ -159,6 +159,7 @@ class _Steps:
         self.mass0, self.threshold = mass0, threshold
         self.times, self.layers, self.touched, self.relax, self.excess = [], {}, [], [], []
         self.reached, self.stages = [], {}  # layer 1: cells its tools reached, ms of its stages
+        self.mc_pops, self.mc_ms, self.mc_stages = 0.0, 0.0, {}  # layer 2 over the contact steps
         self.worst_drift = self.worst_max = self.worst_above = 0.0
         self.steps = self.contact_steps = 0
 
@@ -182,6 +183,12 @@ class _Steps:
                 self.stages.setdefault(k[3:], []).append(v)
         self.relax.append(stats["relax_iterations"])
         self.excess.append(stats["excess_left"])
+        mc = stats["layers"].get("mass_conservation", {})
+        self.mc_pops += mc.get("relax_iterations", 0)
+        self.mc_ms += stats["layer_ms"].get("mass_conservation", 0.0)
+        for k, v in mc.items():
+            if k.startswith("ms_"):
+                self.mc_stages.setdefault(k[3:], []).append(v)
 
     def figures(self) -> dict:
         times = self.times
@@ -191,6 +198,9 @@ class _Steps:
                     contact_step_ms=[1e3 * t for t in times], cells_touched=_median(self.touched),
                     cells_reached=_median(self.reached), ls_stage_ms={k: _median(v) for k, v in self.stages.items()},
                     relax_iterations=_median(self.relax), relax_max=max(self.relax or [0]),
+                    mc_pops_per_s=self.mc_pops / (self.mc_ms / 1e3) if self.mc_ms > 0 else float("nan"),
+                    mc_pops=self.mc_pops, mc_ms=self.mc_ms,
+                    mc_stage_ms={k: _median(v) for k, v in self.mc_stages.items()},
                     excess_left_end=self.excess[-1] if self.excess else float("nan"),
                     mass_drift_worst=self.worst_drift, max_density_worst=self.worst_max,
                     above_fraction_worst=self.worst_above)

@@ -81,7 +81,8 @@ def test_a_reach_keeps_the_press_local_and_the_report_shows_it(tmp_path):
 
 
 # What differs between two runs of the same job: its times and where it ran.
-TIMINGS = {"steps_per_s", "step_ms", "layer_ms", "contact_step_ms", "ls_stage_ms", "full_remesh_ms",
+TIMINGS = {"steps_per_s", "step_ms", "layer_ms", "contact_step_ms", "ls_stage_ms", "mc_pops_per_s", "mc_ms",
+           "mc_stage_ms", "full_remesh_ms",
            "volume_to_mesh_ms", "stream_pass_ms", "wall_s", "seconds", "peak_rss_bytes", "host", "worker",
            "load_start", "load_end", "others_on_host"}
 

@@ -11,6 +11,7 @@
 #include "layers/mass_conservation/WindowRelaxation.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <deque>
@@ -227,6 +228,10 @@ MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::F
                                    std::vector<openvdb::Coord>* changed)
 {
     validate(params);
+    const auto since = [](std::chrono::steady_clock::time_point t) {
+        return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+    };
+    const auto start = std::chrono::steady_clock::now();
     MassConservationStats stats;
     std::vector<openvdb::Coord> found;
     if (!seeds) found = Relaxation(density, toolDensity, allowedDirections, nullptr, params).findExcessCells();
@@ -236,15 +241,22 @@ MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::F
     if (params.routeRadius > 0)
         routes = detail::routesToRoom(density, toolDensity, allowedDirections, params.excessThreshold,
                                       params.routeRadius, queued);
+    const double routesMs = since(start);
+    const auto relaxStart = std::chrono::steady_clock::now();
     Relaxation relaxation(density, toolDensity, allowedDirections, routes.get(), params);
     // The same pops on flat arrays when the excess fits the window budget; the tree otherwise.
+    std::optional<MassConservationStats> windowed;
     if (params.windowCells > 0)
-        if (auto windowed =
-                detail::relaxInWindow(density, toolDensity, allowedDirections, routes.get(), params, queued,
-                                      params.windowCells, changed))
-            return *windowed;
-    stats.excessBefore = relaxation.seed(queued);
-    relaxation.run(stats, changed);
+        windowed = detail::relaxInWindow(density, toolDensity, allowedDirections, routes.get(), params, queued,
+                                         params.windowCells, changed);
+    if (windowed) {
+        stats = *windowed;
+    } else {
+        stats.excessBefore = relaxation.seed(queued);
+        relaxation.run(stats, changed);
+    }
+    stats.milliseconds.routes = routesMs;
+    stats.milliseconds.relax = since(relaxStart);
     return stats;
 }
 

@@ -41,6 +41,8 @@ public:
         c.report.count("cells_touched", double(s.cellsTouched));
         c.report.count("relax_iterations", double(s.iterations));
         c.report.level("excess_left", s.excessLeft);
+        c.report.count("ms_routes", s.milliseconds.routes);
+        c.report.count("ms_relax", s.milliseconds.relax);
     }
 
 protected:

@@ -60,6 +60,11 @@ struct MassConservationStats {
     /// cells at the start, and by the cells still queued or stuck (no allowed direction) at the end.
     double excessBefore = 0, excessLeft = 0;
     bool converged = false; ///< the queue ran empty before maxIterations pops
+    /// Wall time of the call's two parts: finding the excess (without seeds) and its routes to
+    /// room; the pops, with the dense window's copies in and out.
+    struct {
+        double routes = 0, relax = 0;
+    } milliseconds;
 };
 
 /// Pushes the excess of matter out of the cells that cannot hold it (§3.2), in place.
