@@ -54,8 +54,10 @@ private:
 /// the block (0, 1, ... in the order of their first cells), the others with kNone.
 struct LeafPieces {
     static constexpr std::uint16_t kNone = 0xffff;
-    std::array<std::uint16_t, Leaf::SIZE> label;
+    std::array<std::uint16_t, Leaf::SIZE> label; // not filled in a full leaf: every cell is piece 0
     std::uint32_t count = 0;
+    bool full = false;
+    std::uint16_t at(int offset) const { return full ? 0 : label[std::size_t(offset)]; }
 };
 
 Cells cellsAtIso(const Leaf& leaf, float iso)
@@ -70,12 +72,12 @@ Cells cellsAtIso(const Leaf& leaf, float iso)
 
 void labelLeaf(const Cells& cells, LeafPieces& out)
 {
-    out.label.fill(LeafPieces::kNone);
     if (cells.isOn()) { // an interior leaf: one piece (the common case inside deformed clay)
-        out.label.fill(0);
+        out.full = true;
         out.count = 1;
         return;
     }
+    out.label.fill(LeafPieces::kNone);
     // Within a block the offset is x * 64 + y * 8 + z; a cell joins its -z, -y and -x neighbours.
     std::array<std::uint16_t, Leaf::SIZE> parent;
     std::iota(parent.begin(), parent.end(), std::uint16_t(0));
@@ -186,9 +188,12 @@ private:
                 const std::optional<std::uint32_t> tile = tileNodeAt(next, tileDimAt(next));
                 if (!tile) continue;
                 const int face = sign > 0 ? 7 * stride : 0;
+                std::uint16_t last = LeafPieces::kNone; // a face is mostly one piece: join it once
                 forFaceOffsets(stride, [&](int base) {
-                    const std::uint16_t l = mine.label[base + face];
-                    if (l != LeafPieces::kNone) sets.join(std::uint32_t(mFirst[i] + l), *tile);
+                    const std::uint16_t l = mine.at(base + face);
+                    if (l == LeafPieces::kNone || l == last) return;
+                    sets.join(std::uint32_t(mFirst[i] + l), *tile);
+                    last = l;
                 });
             }
         }
@@ -199,10 +204,18 @@ private:
         const LeafPieces& a = mPieces[i];
         const LeafPieces& b = mPieces[j];
         if (b.count == 0) return;
+        if (a.full && b.full) {
+            sets.join(std::uint32_t(mFirst[i]), std::uint32_t(mFirst[j]));
+            return;
+        }
+        std::uint32_t last = ~0u; // the pair last joined: a face is mostly one pair of pieces
         forFaceOffsets(stride, [&](int base) {
-            const std::uint16_t la = a.label[base + 7 * stride], lb = b.label[base];
-            if (la != LeafPieces::kNone && lb != LeafPieces::kNone)
-                sets.join(std::uint32_t(mFirst[i] + la), std::uint32_t(mFirst[j] + lb));
+            const std::uint16_t la = a.at(base + 7 * stride), lb = b.at(base);
+            if (la == LeafPieces::kNone || lb == LeafPieces::kNone) return;
+            const std::uint32_t pair = std::uint32_t(la) << 16 | lb;
+            if (pair == last) return;
+            sets.join(std::uint32_t(mFirst[i] + la), std::uint32_t(mFirst[j] + lb));
+            last = pair;
         });
     }
 

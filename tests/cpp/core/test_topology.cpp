@@ -33,7 +33,7 @@ std::size_t segmentCount(const FloatGrid& density, float iso)
 TEST(Topology, CountsThePiecesOfRandomBlobsAsOpenVDBsSegmentationDoes)
 {
     std::mt19937 random(7);
-    std::uniform_real_distribution<double> at(-30.0, 30.0), radius(0.8, 6.0);
+    std::uniform_real_distribution<double> at(-30.0, 30.0), radius(0.8, 11.0); // large ones hold full leaves
     std::size_t most = 0;
     for (int scene = 0; scene < 12; ++scene) {
         Clay clay(1.0);
