@@ -1,7 +1,7 @@
 // Pieces are counted on the leaves' buffers and masks, not voxel by voxel through accessors: the
 // scene counts them every step by default. The old count (a mask grid set cell by cell, then
-// OpenVDB's segmentation into one grid per piece) took 161-166 ms on P(256) after two contact
-// steps, this one 30-37 ms (the same count; tests/cpp/core/test_topology.cpp compares the two).
+// OpenVDB's segmentation into one grid per piece) took 161-233 ms on P(256) after one or two
+// contact steps, this one 22-34 ms (the same count; tests/cpp/core/test_topology.cpp compares them).
 #include "vdbclay/core/Topology.h"
 
 #include <tbb/parallel_for.h>
