@@ -424,11 +424,35 @@ def _intro(results) -> list:
     return lines
 
 
+# What bounds the speed targets the table may show missed, and what was tried: the measurements
+# of each attempt are in docs/design.md (Deformation, and What a step costs besides its layers).
+MISSED_SPEED_NOTES = [
+    "What bounds the missed speed targets, and what was tried (each attempt's figures: docs/design.md, "
+    "*Deformation*):",
+    "",
+    "- **P(256), P(512), layer 1's cells per second.** Under the paper's rule every cell between the tool "
+    "and the supports moves each step (by k times the tool's motion, 0 < k < 1), so layer 1 works on the "
+    "whole clay; the profile (the stage times in the notes) is the two fields' sweeps, the displacements and "
+    "boxes, and the cell splat (8 shares a cell). Tried and kept, each bit for bit: sweeps over leaf blocks "
+    "instead of a heap, a bucket order, blocks that do not move skipped, the splat's landing blocks linked, "
+    "a translating tool's displacement inline, the write and the step's mass block by block, the rollback "
+    "snapshot and the pieces count following the change. Not built: d2 kept between steps, fusing the "
+    "displacement, box and splat per block (it changes results at float rounding), tiles as super-nodes "
+    "(a pressed block's interior moves, and becomes leaves, at its first step).",
+    "- **B(512) and the reach rows.** The same stages on fewer cells; the steps' other parts are in the notes.",
+    "- **Mass conservation's pops per second.** The routes to room, not the pops, take most of the layer's "
+    "time (the split in the notes): at P(128) a few thousand cells hold excess each step, spread over the "
+    "block, so the walks' dense box is the whole block (about 2.6 M cells) and 420-480 thousand cells get a "
+    "route, where the pops touch 28-104 thousand (a C++ driver, 30 contact steps).",
+]
+
+
 def _targets_and_plots(results, out: pathlib.Path) -> list:
     """The targets met or missed, and the plots written beside the report."""
     lines = []
     lines += ["## Targets", ""]
     lines += _table(("target", "figure", "status", "notes"), targets(results))
+    lines += ["", *MISSED_SPEED_NOTES]
 
     images = plots(results, out.parent)
     lines += ["", "## Plots", ""] + [f"![{name}]({name})" for name in images]
