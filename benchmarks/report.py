@@ -191,17 +191,39 @@ def _mass_conservation_target(results, t: _Targets) -> None:
 
 
 def _locality_target(results, t: _Targets) -> None:
-    loc = sorted(_ok(results["locality"]), key=lambda r: r["active_voxels"])
-    name = "L: large block's step <= 2x the small block's"
-    if len(loc) != 2:
-        t.add(name, None, 2.0)
-        return
-    small, large = loc
-    big = "x".join(map(str, results["plan"]["locality_large"]))
-    t.add(name, large["step_ms"] / small["step_ms"], 2.0, higher=False, fmt="{:.1f}x",
-          notes=f"{small['step_ms']:.1f} ms on 64^3 ({_layer_text(small)}), {large['step_ms']:.1f} ms on "
-                f"{big}" + ("" if big == "512x512x256" else " (the issue's 512x512x256: --full)")
-                + f" ({_layer_text(large)}); medians over {large['contact_steps']} contact steps")
+    """L for each clay the suite ran it with (fluid and dry): the large block against the small."""
+    runs = _ok(results["locality"])
+    for fluidity in sorted({r.get("fluidity", 0.1) for r in runs}) or [0.1]:
+        loc = sorted((r for r in runs if r.get("fluidity", 0.1) == fluidity), key=lambda r: r["active_voxels"])
+        name = f"L (fluidity {fluidity:g}): large block's step <= 2x the small block's"
+        if len(loc) != 2:
+            t.add(name, None, 2.0)
+            continue
+        small, large = loc
+        big = "x".join(map(str, results["plan"]["locality_large"]))
+        t.add(name, large["step_ms"] / small["step_ms"], 2.0, higher=False, fmt="{:.1f}x",
+              notes=f"{small['step_ms']:.1f} ms on 64^3 ({_layer_text(small)}), {large['step_ms']:.1f} ms on "
+                    f"{big}" + ("" if big == "512x512x256" else " (the issue's 512x512x256: --full)")
+                    + f" ({_layer_text(large)}); medians over {large['contact_steps']} contact steps"
+                    + _locality_option(results, large))
+
+
+def _locality_option(results, run) -> str:
+    """Which option makes the locality scene local, and the error that option brings where measured."""
+    reach = run.get("reach")
+    if reach is None:
+        return "; the paper's rule (no reach)"
+    text = f"; with layer 1's reach of {reach:g} voxels on both blocks"
+    errors = []
+    for scenario in ("P", "B", "H"):
+        paper = _find(results["runs"], scenario, results["plan"].get("reach_n"), partial=False)
+        for r in _reach_runs(results, scenario, results["plan"].get("reach_n"), partial=False):
+            if r.get("reach") == reach and "mean_pct" in r and paper and "mean_pct" in paper:
+                errors.append(f"{scenario}({r['n']}) {r['mean_pct']:.3f}% mean / {r['hausdorff_pct']:.3f}% "
+                              f"Hausdorff (paper's rule {paper['mean_pct']:.3f}% / {paper['hausdorff_pct']:.3f}%)")
+    if errors:
+        text += f"; the same reach in voxels on the scenes of the reach table: " + ", ".join(errors)
+    return text
 
 
 def _memory_targets(results, t: _Targets) -> None:
@@ -611,9 +633,10 @@ def _locality(results) -> list:
     lines += ["", "## Locality: the same small press on a small and a large block", ""]
     rows = []
     for r in _ok(results["locality"]):
-        rows.append(("x".join(map(str, r.get("size") or [r["n"]])) + " block", r["active_voxels"], _f(r["steps_per_s"], 2), _f(r["step_ms"]), _layer_text(r),
+        rows.append(("x".join(map(str, r.get("size") or [r["n"]])) + " block", _f(r.get("fluidity", 0.1), 1),
+                     r["active_voxels"], _f(r["steps_per_s"], 2), _f(r["step_ms"]), _layer_text(r),
                      _f(r["cells_touched"], 0), _f(r["memory_bytes"] / 1e6, 1), _f(r["peak_rss_bytes"] / 1e6, 0)))
-    lines += _table(("block", "active voxels", "steps/s", "ms/step", "ms per layer", "cells touched", "MB",
+    lines += _table(("block", "fluidity", "active voxels", "steps/s", "ms/step", "ms per layer", "cells touched", "MB",
                      "peak RSS MB"), rows)
     return lines
 

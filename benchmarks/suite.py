@@ -263,8 +263,10 @@ def _diagnostics_and_baselines(p: _Planner) -> None:
         for n in plan.dense_sizes:
             p.job("dense", dict(kind="dense", spec=scenarios.BUILDERS[name](n), threshold=DEFAULT_THRESHOLD,
                                 cap=DEFAULT_CAP, max_contact_steps=plan.dense_steps.get(n)))
-    for size in ((64, 64, 64), plan.locality_large):
-        p.sparse("locality", scenarios.locality(size), remesh=False, max_contact_steps=plan.locality_steps)
+    for fluidity in (0.1, 1.0):  # the issue asks for fluid and dry clay
+        for size in ((64, 64, 64), plan.locality_large):
+            p.sparse("locality", dict(scenarios.locality(size), fluidity=fluidity), remesh=False,
+                     max_contact_steps=plan.locality_steps)
     for name in plan.scenarios:
         for n in plan.memory_sizes:
             # A few steps show what deformation does to the tiles; beyond n = 128 they cost minutes.
