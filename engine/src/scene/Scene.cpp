@@ -359,7 +359,8 @@ StepStats Scene::moveTools(const std::vector<std::pair<ToolId, Pose>>& targets)
     finishStep(motion, changed);
     stats.massAfter = massAfterStep(motion, changed, unreported, stats.massBefore);
     if (mCountComponents) {
-        stats.components = countComponents(*mClay.mGrid, mClay.iso());
+        const bool sameCells = !unreported && sameCellsAtIso(motion.snapshot->tree(), mClay.mGrid->tree(), changed, mClay.iso());
+        stats.components = sameCells ? componentsBefore : countComponents(*mClay.mGrid, mClay.iso());
         mKnownMass->pieces = stats.components;
         if (stats.components > componentsBefore) stats.splits = stats.components - componentsBefore;
         else stats.fusions = componentsBefore - stats.components;
@@ -577,6 +578,35 @@ bool Scene::clayAsLastStepLeftIt() const
 double Scene::massBeforeStep() const
 {
     return clayAsLastStepLeftIt() ? mKnownMass->mass : mClay.mass();
+}
+
+namespace {
+
+/// The cells of a leaf block that are active and >= iso (a leaf's, or its tile's: all or none).
+openvdb::util::NodeMask<3> cellsAtIso(const openvdb::FloatTree& tree, const Coord& origin, float iso)
+{
+    openvdb::util::NodeMask<3> cells;
+    if (const auto* leaf = tree.probeConstLeaf(origin)) {
+        const float* v = leaf->buffer().data();
+        for (openvdb::Index i = 0; i < kBlockCells; ++i)
+            if (v[i] >= iso) cells.setOn(i);
+        cells &= leaf->getValueMask();
+        return cells;
+    }
+    float value = 0.0f;
+    if (tree.probeValue(origin, value) && value >= iso) cells.setOn();
+    return cells;
+}
+
+} // namespace
+
+bool Scene::sameCellsAtIso(const openvdb::FloatTree& before, const openvdb::FloatTree& after,
+                           const std::vector<openvdb::CoordBBox>& changed, double iso)
+{
+    // Pieces are made of the cells >= iso: where none of them came or went, the count stands.
+    return std::all_of(changed.begin(), changed.end(), [&](const openvdb::CoordBBox& block) {
+        return cellsAtIso(before, block.min(), float(iso)) == cellsAtIso(after, block.min(), float(iso));
+    });
 }
 
 std::size_t Scene::piecesBeforeStep() const

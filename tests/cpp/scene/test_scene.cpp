@@ -689,6 +689,15 @@ TEST(Scene, APiecesCountKeptFromTheLastStepSeesAnEditAndAnUndo)
         EXPECT_EQ(st.components, countComponents(press.clay.grid(), press.clay.iso()));
         EXPECT_EQ(st.splits + st.fusions, 0u);
     }
+    // Steps that leave every cell >= iso as it was (the finger lifted clear of the clay, then
+    // moved through the air) keep the count without counting again.
+    const Pose pressed = press.scene.pose(press.finger);
+    for (double dz : {3.0, 4.0, 5.0}) {
+        const StepStats st = press.scene.moveTool(press.finger, at(dz - 3.0, 0, PressScene::kTop + PressScene::kRadius + dz));
+        EXPECT_EQ(st.components, 1u);
+        EXPECT_EQ(st.components, countComponents(press.clay.grid(), press.clay.iso()));
+    }
+    press.scene.moveTool(press.finger, pressed);
     press.clay.addSphere(Vec3d(12, 12, PressScene::kTop + 6.0), 2.0); // a second piece, far from the finger
     StepStats st = nextStep();
     EXPECT_EQ(st.components, 2u);

@@ -155,6 +155,9 @@ private:
     bool clayAsLastStepLeftIt() const; // no edit, undo or other scene changed it since
     double massBeforeStep() const;
     std::size_t piecesBeforeStep() const;
+    /// Whether the step left every cell >= iso as it was, given the leaf blocks it changed.
+    static bool sameCellsAtIso(const openvdb::FloatTree& before, const openvdb::FloatTree& after,
+                               const std::vector<openvdb::CoordBBox>& changed, double iso);
     /// The clay's mass after a step: `before` plus the change of the blocks it changed (when
     /// every layer reports its changes), else a sum over the whole clay. Kept for the next step.
     double massAfterStep(const Motion& motion, const std::vector<openvdb::CoordBBox>& changed, bool unreported,
