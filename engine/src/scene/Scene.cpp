@@ -558,9 +558,14 @@ double blockDensitySum(const openvdb::FloatTree& tree, const Coord& origin)
 {
     if (const auto* leaf = tree.probeConstLeaf(origin)) {
         const float* v = leaf->buffer().data();
+        const auto& mask = leaf->getValueMask();
         double s = 0.0;
+        if (mask.isOn()) { // a full leaf (most of a deformed clay's): no test per cell, the same sum
+            for (openvdb::Index j = 0; j < openvdb::Index(kBlockCells); ++j) s += double(v[j]);
+            return s;
+        }
         for (openvdb::Index j = 0; j < openvdb::Index(kBlockCells); ++j)
-            s += leaf->isValueOn(j) ? double(v[j]) : 0.0;
+            s += mask.isOn(j) ? double(v[j]) : 0.0;
         return s;
     }
     float value = 0.0f;
