@@ -114,6 +114,7 @@ def test_pictures_and_turntables_are_checked_before_any_frame_is_drawn(budget):
 def test_layer_two_s_dense_window_is_checked_and_the_step_rolls_back(budget):
     clay, scene, finger = press(20.0)
     scene.layers["large_scale_displacement"].enabled = False
+    scene.layers["mass_conservation"].params["route_radius"] = 0  # their search is charged on its own
     forget_the_history(clay)
     before = snapshot(clay)
     # The step's snapshot fits (the clay again), and 16 KB more: not the window around the

@@ -204,18 +204,23 @@ TEST(MemoryBudgets, LayerTwosDenseWindowIsCheckedBeforeItIsMade)
     // Held: the clay and a step's snapshot of it. The first window, the excess and a margin of 6
     // cells (17^3 cells of 14 bytes: 69 KB), does not fit 16 KB more.
     const std::size_t held = 2 * grid->tree().memUsage();
-    const MassConservationParams params;
+    // Without routes: their search (on the trees here, 2 MB of internal nodes around the origin)
+    // is charged on its own (LayerTwosRouteSearchIsChargedAsItGrows).
+    MassConservationParams params;
+    params.routeRadius = 0;
     {
         BudgetOf budget(held + (16 << 10));
         expectRefused([&] { conserveMass(*grid, nullptr, nullptr, params); }, "layer 2's dense window");
         expectSameDensity(*grid, *before);
-        // On the tree (no window) the same budget suffices.
+        // On the tree (no window) neither: its flags' internal nodes around the origin take 2 MB.
         MassConservationParams onTree = params;
         onTree.windowCells = 0;
+        expectRefused([&] { conserveMass(*grid, nullptr, nullptr, onTree); }, "layer 2's relaxation on the tree");
+        expectSameDensity(*grid, *before);
+        // Within the budget, the window gives the same cells bit for bit as the tree.
+        setMemoryBudget(held + (64 << 20));
         const openvdb::FloatGrid::Ptr treeResult = grid->deepCopy();
         EXPECT_TRUE(conserveMass(*treeResult, nullptr, nullptr, onTree).converged);
-        // Within the budget, the window gives the same cells bit for bit.
-        setMemoryBudget(held + (64 << 20));
         const MassConservationStats stats = conserveMass(*grid, nullptr, nullptr, params);
         EXPECT_TRUE(stats.converged);
         EXPECT_GT(stats.cellsTouched, 125u);
@@ -228,6 +233,8 @@ TEST(MemoryBudgets, ARefusedWindowRollsTheStepBack)
 {
     Press press(20.0);
     press.scene.setLayerEnabled(press.scene.layerIndex("large_scale_displacement"), false);
+    // Without routes, whose search is charged on its own.
+    press.scene.layer(press.scene.layerIndex("mass_conservation")).setParam("route_radius", 0.0);
     const std::size_t undoBudget = press.clay.history().budgetBytes();
     press.clay.setUndoBudgetBytes(0); // the block's edit forgotten: the budget below is the clay's alone
     press.clay.setUndoBudgetBytes(undoBudget);

@@ -5,6 +5,8 @@
 
 #include "vdbclay/core/Errors.h"
 
+#include "core/CellJournal.h"
+#include "core/GrowthCheck.h"
 #include "tools/ClayUnderTool.h"
 #include "layers/mass_conservation/RelaxationRules.h"
 #include "layers/mass_conservation/RoomRoutes.h"
@@ -32,17 +34,26 @@ void validate(const MassConservationParams& params)
         throw InvalidArgument("routeRadius must be in [0, 64], got " + std::to_string(params.routeRadius));
 }
 
+/// What the relaxation on the tree grows as it pops, charged against the memory budget every
+/// GrowthCheck::kEvery pops (a counter compare a pop): the leaves the pops make in the clay, the
+/// flags, the queue, the stuck cells, the routed cells' counts and the journal of the cells written.
+constexpr const char* kTreeRelaxation = "layer 2's relaxation on the tree for this step (mass_conservation)";
+
 class Relaxation {
     using FloatLeaf = openvdb::FloatTree::LeafNodeType;
     using FlagLeaf = openvdb::BoolTree::LeafNodeType;
     static_assert(FloatLeaf::DIM == FlagLeaf::DIM, "a cell's offset must be the same in both leaves");
 
 public:
+    /// heldBytes: what the budget counts as held meanwhile (the clay, the step's snapshot, the routes).
     Relaxation(openvdb::FloatGrid& density, const openvdb::FloatGrid* tool, const openvdb::Int32Grid* directions,
-               const openvdb::Int32Grid* routes, const MassConservationParams& params)
+               const openvdb::Int32Grid* routes, const MassConservationParams& params, std::size_t heldBytes = 0)
         : mParams(params)
         , mDensityTree(density.tree())
         , mDensity(density.tree())
+        , mDensityBytesBefore(detail::nodeBytes(density.tree()))
+        , mJournal(density.tree())
+        , mGrowth(heldBytes, kTreeRelaxation)
         , mFlags(false)
         , mFlagAcc(mFlags)
     {
@@ -57,6 +68,7 @@ public:
     /// Queues the given cells that hold excess, in order; returns the excess they hold.
     double seed(const std::vector<openvdb::Coord>& cells)
     {
+        mGrowth.require(workingBytes() + double(cells.size()) * sizeof(openvdb::Coord)); // the queue
         double total = 0.0;
         for (const openvdb::Coord& c : cells) {
             if (queued(c)) continue;
@@ -98,14 +110,22 @@ public:
         return cells;
     }
 
+    /// Pops until the queue is empty or the cap is reached. Refused by the memory budget half-way,
+    /// it puts every cell it wrote back (the journal) before rethrowing: the clay is as it was.
     void run(MassConservationStats& stats, std::vector<openvdb::Coord>* changed)
     {
-        while (!mQueue.empty() && stats.iterations < mParams.maxIterations) {
-            const openvdb::Coord c = mQueue.front();
-            mQueue.pop_front();
-            mFlagAcc.setValueOnly(c, false);
-            ++stats.iterations;
-            relax(c);
+        try {
+            while (!mQueue.empty() && stats.iterations < mParams.maxIterations) {
+                const openvdb::Coord c = mQueue.front();
+                mQueue.pop_front();
+                mFlagAcc.setValueOnly(c, false);
+                ++stats.iterations;
+                relax(c);
+                mGrowth.grew([this] { return workingBytes(); });
+            }
+        } catch (...) {
+            mJournal.restore();
+            throw;
         }
         stats.converged = mQueue.empty();
         stats.cellsTouched = static_cast<std::size_t>(mFlags.activeVoxelCount());
@@ -115,6 +135,25 @@ public:
     }
 
 private:
+    /// What the relaxation holds beyond the clay as it came (see kTreeRelaxation).
+    double workingBytes() const
+    {
+        const double routeUses = detail::hashedBytes(mRouteUses.size(), mRouteUses.bucket_count(),
+                                                     sizeof(openvdb::Coord) + sizeof(std::uint8_t));
+        return detail::nodeBytes(mDensityTree) - mDensityBytesBefore + detail::nodeBytes(mFlags)
+             + double(mQueue.size() + mStuck.capacity()) * sizeof(openvdb::Coord) + routeUses + mJournal.bytes();
+    }
+
+    /// Records c before its first write; the journal's growth (it doubles) is charged before it grows.
+    void journal(const openvdb::Coord& c)
+    {
+        if (mJournal.size() == mJournal.capacity()) {
+            mGrowth.require(workingBytes() + mJournal.bytesWith(1) - mJournal.bytes());
+            mJournal.reserve(1);
+        }
+        mJournal.record(mDensity, c);
+    }
+
     double capacity(const openvdb::Coord& c)
     {
         return mTool ? detail::capacityUnder(mTool->getValue(c)) : 1.0;
@@ -143,9 +182,12 @@ private:
     void relax(const openvdb::Coord& c)
     {
         // One probe per grid and cell: the leaf is fetched once and read and written by offset.
-        // touchLeaf densifies a tile into a leaf with the tile's value, so tiles just work.
-        FloatLeaf* leaf = mDensity.touchLeaf(c);
+        // touchLeaf densifies a tile into a leaf with the tile's value, so tiles just work. A
+        // cell not written yet (its flag inactive) is journaled before its leaf is touched.
         const openvdb::Index offset = FloatLeaf::coordToOffset(c);
+        FlagLeaf* flags = mFlagAcc.touchLeaf(c);
+        if (!flags->isValueMaskOn(offset)) journal(c);
+        FloatLeaf* leaf = mDensity.touchLeaf(c);
         const double d = leaf->getValue(offset);
         const double e = excess(c, d);
         // A queued cell only gains matter until it is popped, so this holds unless the tool
@@ -172,21 +214,22 @@ private:
         } else {
             leaf->setValueOff(offset, 0.0f);
         }
-        mFlagAcc.touchLeaf(c)->setActiveState(offset, true);
+        flags->setActiveState(offset, true);
         for (int i = 0; i < kFaceDirections; ++i) {
             if (!((mask >> i) & 1)) continue;
             const auto& o = kFaceOffsets[i];
             const openvdb::Coord n = c.offsetBy(o[0], o[1], o[2]);
-            FloatLeaf* nLeaf = mDensity.touchLeaf(n);
             const openvdb::Index nOffset = FloatLeaf::coordToOffset(n);
+            FlagLeaf* nFlags = mFlagAcc.touchLeaf(n);
+            if (!nFlags->isValueMaskOn(nOffset)) journal(n);
+            FloatLeaf* nLeaf = mDensity.touchLeaf(n);
             const float value = static_cast<float>(double(nLeaf->getValue(nOffset)) + share);
             // Only a share below the smallest float can round to 0; keep the cell void then.
             if (!(value > 0.0f)) continue;
             nLeaf->setValueOn(nOffset, value);
-            FlagLeaf* flags = mFlagAcc.touchLeaf(n);
-            flags->setActiveState(nOffset, true);
-            if (!flags->getValue(nOffset) && excess(n, value) > 0.0) {
-                flags->setValueOnly(nOffset, true);
+            nFlags->setActiveState(nOffset, true);
+            if (!nFlags->getValue(nOffset) && excess(n, value) > 0.0) {
+                nFlags->setValueOnly(nOffset, true);
                 mQueue.push_back(n);
             }
         }
@@ -206,6 +249,9 @@ private:
     const MassConservationParams& mParams;
     const openvdb::FloatTree& mDensityTree;
     openvdb::FloatGrid::Accessor mDensity;
+    double mDensityBytesBefore;
+    detail::CellJournal mJournal; // each cell written, as it was before its first write
+    detail::GrowthCheck mGrowth;
     const openvdb::FloatTree* mToolTree = nullptr;
     std::optional<openvdb::FloatGrid::ConstAccessor> mTool;
     std::optional<openvdb::Int32Grid::ConstAccessor> mDirections;
@@ -231,12 +277,15 @@ MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::F
     std::vector<openvdb::Coord> found;
     if (!seeds) found = Relaxation(density, toolDensity, allowedDirections, nullptr, params).findExcessCells();
     const std::vector<openvdb::Coord>& queued = seeds ? *seeds : found;
+    // Held while the routes are found and the pops run: the clay and the step's snapshot of it.
+    const std::size_t held = 2 * density.tree().memUsage();
     // The routes are found once, before the first pop, from the densities the relaxation starts from.
     openvdb::Int32Grid::Ptr routes;
     if (params.routeRadius > 0)
         routes = detail::routesToRoom(density, toolDensity, allowedDirections, params.excessThreshold,
-                                      params.routeRadius, queued);
-    Relaxation relaxation(density, toolDensity, allowedDirections, routes.get(), params);
+                                      params.routeRadius, queued, held);
+    Relaxation relaxation(density, toolDensity, allowedDirections, routes.get(), params,
+                          held + (routes ? routes->tree().memUsage() : 0));
     // The same pops on flat arrays when the excess fits the window budget; the tree otherwise.
     if (params.windowCells > 0)
         if (auto windowed =

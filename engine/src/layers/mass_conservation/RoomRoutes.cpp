@@ -2,6 +2,7 @@
 
 #include "vdbclay/layers/mass_conservation/MassConservation.h"
 
+#include "core/GrowthCheck.h"
 #include "layers/mass_conservation/RelaxationRules.h"
 
 #include <openvdb/tools/Dense.h>
@@ -16,8 +17,9 @@ namespace {
 
 using openvdb::Coord;
 
-/// Beyond this many cells in the box around the excess (about 17 bytes each), the routes are
-/// found on the trees; within it, on dense copies of the box, which is several times faster.
+/// Beyond this many cells in the box around the excess (about 17 bytes each), or beyond the
+/// memory budget, the routes are found on the trees; within both, on dense copies of the box,
+/// which is several times faster.
 constexpr std::size_t kMostWindowCells = std::size_t(8) << 20;
 
 /// What the route finder reads and marks, cell by cell, through the trees' accessors. A cell is
@@ -44,6 +46,8 @@ public:
     void setRegion(const Coord& c, int v) { mRegionAcc.setValue(c, v); }
     int distance(const Coord& c) { return mDistanceAcc.getValue(c); }
     void setDistance(const Coord& c, int d) { mDistanceAcc.setValue(c, d); }
+    /// The marks' trees, which grow with the region.
+    double bytes() const { return nodeBytes(mRegion.tree()) + nodeBytes(mDistance.tree()); }
 
 private:
     openvdb::FloatGrid::ConstAccessor mClay;
@@ -59,6 +63,15 @@ private:
 class WindowCells {
 public:
     using Cell = std::ptrdiff_t;
+    /// What the copies of a box take: the clay's, the tools' and the masks' values, the region
+    /// marks and the distances, per cell.
+    static double bytesFor(const openvdb::CoordBBox& box, bool tool, bool allowed)
+    {
+        const double perCell = sizeof(float) * (tool ? 2.0 : 1.0) + (allowed ? sizeof(std::int32_t) : 0.0)
+                             + sizeof(std::int8_t) + sizeof(std::int32_t);
+        return perCell * double(box.volume());
+    }
+
     WindowCells(const openvdb::CoordBBox& box, const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                 const openvdb::Int32Grid* allowedDirections)
         : mBox(box), mClay(box, 0.0f), mRegion(box.volume(), 0), mDistance(box.volume(), -1)
@@ -96,6 +109,7 @@ public:
     void setRegion(Cell c, int v) { mRegion[std::size_t(c)] = std::int8_t(v); }
     int distance(Cell c) const { return mDistance[std::size_t(c)]; }
     void setDistance(Cell c, int d) { mDistance[std::size_t(c)] = d; }
+    double bytes() const { return bytesFor(mBox, bool(mTool), bool(mAllowed)); }
 
 private:
     openvdb::CoordBBox mBox;
@@ -108,75 +122,80 @@ private:
 };
 
 /// What routesToRoom does, on either kind of cells. Its three phases (the region, the distances
-/// to room, the routes) are separate functions so that each reads as its own walk.
+/// to room, the routes) are separate functions so that each reads as its own walk. Each cell a
+/// phase adds to its lists, marks or routes is a growth step of the budget's check.
 template<typename Cells>
 class RouteFinder {
     using Cell = typename Cells::Cell;
 
 public:
-    RouteFinder(Cells& cells, double threshold) : mCells(cells), mMargin(roomMargin(threshold)) {}
+    RouteFinder(Cells& cells, double threshold, GrowthCheck& growth, const openvdb::Int32Grid& routes)
+        : mCells(cells), mMargin(roomMargin(threshold)), mGrowth(growth), mRoutes(routes)
+    {
+    }
 
     /// The region: walks of up to `radius` steps from the seeds that hold excess, through full
     /// cells; the cells with room met on the way end the walks. Region values: 1 a full cell of
     /// the region, 2 a room cell. Returns the room cells in the order met.
-    std::vector<Cell> walkRegion(const std::vector<Coord>& excess, int radius)
+    const std::vector<Cell>& walkRegion(const std::vector<Coord>& excess, int radius)
     {
-        std::vector<Cell> level, next, room;
         for (const Coord& e : excess) {
             const Cell s = mCells.cell(e);
             if (mCells.region(s)) continue;
             mCells.setRegion(s, 1);
-            level.push_back(s);
+            mLevel.push_back(s);
+            grew();
         }
-        for (int step = 0; step < radius && !level.empty(); ++step) {
-            next.clear();
-            for (const Cell& c : level) stepOutOf(c, next, room);
-            std::swap(level, next);
+        for (int step = 0; step < radius && !mLevel.empty(); ++step) {
+            mNext.clear();
+            for (const Cell& c : mLevel) stepOutOf(c);
+            std::swap(mLevel, mNext);
         }
-        return room;
+        return mRoom;
     }
 
     /// Distances to room, backwards from the room cells over the region's full cells: a cell
-    /// one step closer is a neighbour n of c that c may give to.
-    std::vector<Cell> measureDistances(const std::vector<Cell>& room)
+    /// one step closer is a neighbour n of c that c may give to. Returns the cells measured.
+    const std::vector<Cell>& measureDistances()
     {
-        std::vector<Cell> measured;
-        for (const Cell& r : room) mCells.setDistance(r, 0);
-        std::vector<Cell> level = room, next;
-        for (int d = 1; !level.empty(); ++d) {
-            next.clear();
-            for (const Cell& n : level)
+        for (const Cell& r : mRoom) mCells.setDistance(r, 0);
+        mLevel = mRoom;
+        for (int d = 1; !mLevel.empty(); ++d) {
+            mNext.clear();
+            for (const Cell& n : mLevel)
                 for (int i = 0; i < kFaceDirections; ++i) {
                     // c = n - step i gives to n along direction i.
                     const Cell c = mCells.backward(n, i);
                     if (mCells.region(c) != 1 || mCells.distance(c) >= 0) continue;
                     if (!((directions(c) >> i) & 1)) continue;
                     mCells.setDistance(c, d);
-                    next.push_back(c);
-                    measured.push_back(c);
+                    mNext.push_back(c);
+                    mMeasured.push_back(c);
+                    grew();
                 }
-            std::swap(level, next);
+            std::swap(mLevel, mNext);
         }
-        return measured;
+        return mMeasured;
     }
 
     /// Each cell at distance d > 0 gets kRouted and its allowed directions to cells at d - 1.
-    void writeRoutes(const std::vector<Cell>& measured, openvdb::Int32Grid& routes)
+    void writeRoutes(openvdb::Int32Grid& routes)
     {
         auto out = routes.getAccessor();
-        for (const Cell& c : measured) {
+        for (const Cell& c : mMeasured) {
             const int d = mCells.distance(c);
             const int mask = directions(c);
             int down = 0;
             for (int i = 0; i < kFaceDirections; ++i)
                 if (((mask >> i) & 1) && mCells.distance(mCells.neighbour(c, i)) == d - 1) down |= directionBit(i);
             out.setValue(mCells.coord(c), down | kRouted);
+            grew();
         }
     }
 
 private:
     /// One step of the region's walks out of c, in the directions c allows.
-    void stepOutOf(const Cell& c, std::vector<Cell>& next, std::vector<Cell>& room)
+    void stepOutOf(const Cell& c)
     {
         const int mask = directions(c);
         for (int i = 0; i < kFaceDirections; ++i) {
@@ -186,12 +205,21 @@ private:
             if (mCells.region(n) || underTool(n)) continue;
             if (hasRoom(n)) {
                 mCells.setRegion(n, 2);
-                room.push_back(n);
+                mRoom.push_back(n);
             } else {
                 mCells.setRegion(n, 1);
-                next.push_back(n);
+                mNext.push_back(n);
             }
+            grew();
         }
+    }
+
+    void grew()
+    {
+        mGrowth.grew([this] {
+            const double lists = double(mLevel.capacity() + mNext.capacity() + mRoom.capacity() + mMeasured.capacity());
+            return mCells.bytes() + lists * sizeof(Cell) + nodeBytes(mRoutes.tree());
+        });
     }
 
     int directions(const Cell& c) const { return mCells.allowed(c) & kAllDirections; }
@@ -201,23 +229,28 @@ private:
 
     Cells& mCells;
     double mMargin;
+    GrowthCheck& mGrowth;
+    const openvdb::Int32Grid& mRoutes;
+    std::vector<Cell> mLevel, mNext, mRoom, mMeasured;
 };
 
 template<typename Cells>
-void findRoutes(Cells& cells, double threshold, int radius, const std::vector<Coord>& excess, openvdb::Int32Grid& routes)
+void findRoutes(Cells& cells, double threshold, int radius, const std::vector<Coord>& excess, openvdb::Int32Grid& routes,
+                GrowthCheck& growth)
 {
-    RouteFinder<Cells> finder(cells, threshold);
-    const auto room = finder.walkRegion(excess, radius);
-    if (room.empty()) return;
-    finder.writeRoutes(finder.measureDistances(room), routes);
+    RouteFinder<Cells> finder(cells, threshold, growth, routes);
+    if (finder.walkRegion(excess, radius).empty()) return;
+    finder.measureDistances();
+    finder.writeRoutes(routes);
 }
 
 } // namespace
 
 openvdb::Int32Grid::Ptr routesToRoom(const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                      const openvdb::Int32Grid* allowedDirections, double threshold, int radius,
-                                     const std::vector<openvdb::Coord>& seeds)
+                                     const std::vector<openvdb::Coord>& seeds, std::size_t heldBytes)
 {
+    GrowthCheck growth(heldBytes, "layer 2's routes to room for this step (mass_conservation)");
     auto routes = openvdb::Int32Grid::create(0);
     // Only the seeds holding excess start walks: the region is then the same whichever
     // superset of them the caller gives.
@@ -238,12 +271,14 @@ openvdb::Int32Grid::Ptr routesToRoom(const openvdb::FloatGrid& density, const op
     // Every cell the walks may ask about lies within radius + 1 steps of an excess cell.
     box.expand(radius + 1);
     const openvdb::Coord dim = box.dim(); // in double: a box of spread seeds overflows 64 bits
-    if (double(dim.x()) * double(dim.y()) * double(dim.z()) <= double(kMostWindowCells)) {
+    // Copies the budget cannot hold are not made: the trees give the same routes in less memory.
+    if (double(dim.x()) * double(dim.y()) * double(dim.z()) <= double(kMostWindowCells)
+        && growth.fits(WindowCells::bytesFor(box, toolDensity, allowedDirections))) {
         WindowCells cells(box, density, toolDensity, allowedDirections);
-        findRoutes(cells, threshold, radius, excess, *routes);
+        findRoutes(cells, threshold, radius, excess, *routes, growth);
     } else {
         TreeCells cells(density, toolDensity, allowedDirections);
-        findRoutes(cells, threshold, radius, excess, *routes);
+        findRoutes(cells, threshold, radius, excess, *routes, growth);
     }
     return routes;
 }

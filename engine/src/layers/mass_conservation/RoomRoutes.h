@@ -13,6 +13,7 @@
 
 #include <openvdb/openvdb.h>
 
+#include <cstddef>
 #include <vector>
 
 namespace vdbclay::detail {
@@ -25,8 +26,13 @@ namespace vdbclay::detail {
 /// allowed directions to its neighbours one step closer to room (the closest-room distance is
 /// the length of the shortest walk). Cells with room, and cells
 /// from which no room is reached, are not routed: the paper's rule applies there.
+///
+/// What the search holds (dense copies of the box around the excess, checked before they are
+/// made; on the trees, the marks it grows, checked as they grow; its lists of cells; the routes)
+/// is charged against the memory budget, `heldBytes` counted as held meanwhile: beyond it,
+/// BudgetExceeded naming "layer 2's routes to room". It only reads the grids.
 openvdb::Int32Grid::Ptr routesToRoom(const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                      const openvdb::Int32Grid* allowedDirections, double threshold, int radius,
-                                     const std::vector<openvdb::Coord>& seeds);
+                                     const std::vector<openvdb::Coord>& seeds, std::size_t heldBytes);
 
 } // namespace vdbclay::detail

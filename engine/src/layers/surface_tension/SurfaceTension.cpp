@@ -6,6 +6,8 @@
 // Crumbs: serial bounded searches through accessors; crumbs are rare and small.
 #include "vdbclay/layers/surface_tension/SurfaceTension.h"
 
+#include "core/CellJournal.h"
+#include "core/GrowthCheck.h"
 #include "core/TileWalk.h"
 #include "vdbclay/core/Blocks.h"
 
@@ -36,6 +38,7 @@ using openvdb::Coord;
 using FloatTree = openvdb::FloatTree;
 using FloatLeaf = FloatTree::LeafNodeType;
 using CoordSet = std::unordered_set<Coord>;
+using detail::CellJournal;
 
 // Bounds the giver's search cube, (2r + 1)^3 marks per thread.
 constexpr std::size_t kMaxSearchRadius = 16;
@@ -57,6 +60,9 @@ public:
         }
         requireMemory(mHeld, before + bytes, "layer 3's scratch for this step (surface_tension)");
     }
+
+    /// The clay, its snapshot and what was charged so far: held while the crumb search runs.
+    std::size_t heldSoFar() const { return mHeld + std::size_t(mCharged.load()); }
 
 private:
     std::size_t mHeld;
@@ -100,8 +106,9 @@ private:
 
 /// Splits active tiles below lowDensity into leaves, so that the leaf scan sees every faint cell.
 /// Sculpted clay has only full tiles; a grid adopted from elsewhere may have any. The leaves and
-/// the internal nodes a tile splits into are charged before the first is made.
-void splitFaintTiles(FloatTree& tree, double lowDensity, Scratch& scratch)
+/// the internal nodes a tile splits into are charged before the first is made, and each tile is
+/// journaled before it is split.
+void splitFaintTiles(FloatTree& tree, double lowDensity, Scratch& scratch, CellJournal& journal)
 {
     std::vector<openvdb::CoordBBox> boxes;
     double bytes = 0.0;
@@ -114,8 +121,10 @@ void splitFaintTiles(FloatTree& tree, double lowDensity, Scratch& scratch)
         if (dim >= int(UpperNode::DIM)) bytes += sizeof(UpperNode);
     });
     // A faint tile of 4096^3 cells (one root entry in a file) is 134 M leaves.
-    scratch.charge(bytes);
+    scratch.charge(bytes + journal.bytesWith(boxes.size()) - journal.bytes());
+    journal.reserve(boxes.size());
     openvdb::FloatGrid::Accessor acc(tree);
+    for (const openvdb::CoordBBox& box : boxes) journal.record(acc, box.min());
     for (const openvdb::CoordBBox& box : boxes)
         for (int x = box.min().x(); x <= box.max().x(); x += kBlockDim)
             for (int y = box.min().y(); y <= box.max().y(); y += kBlockDim)
@@ -338,10 +347,11 @@ void chargeSplitTiles(const FloatTree& tree, const std::vector<Transfer>& transf
 }
 
 /// Moves the matter of the flat faint cells of the leaves near `faintNear` (nullptr: of every
-/// leaf); appends the cells it changed to `changed`, and counts the leaves scanned.
+/// leaf); appends the cells it changed to `changed`, and counts the leaves scanned. Each cell is
+/// journaled before it is written.
 std::size_t moveFaintCells(FloatTree& tree, const openvdb::FloatGrid* tool, const SurfaceTensionParams& params,
                            std::vector<Coord>& changed, const std::vector<openvdb::CoordBBox>* faintNear,
-                           std::size_t& scanned, Scratch& scratch)
+                           std::size_t& scanned, Scratch& scratch, CellJournal& journal)
 {
     std::vector<const FloatLeaf*> leaves;
     if (faintNear) {
@@ -381,9 +391,12 @@ std::size_t moveFaintCells(FloatTree& tree, const openvdb::FloatGrid* tool, cons
         all.insert(all.end(), leafTransfers.begin(), leafTransfers.end());
     std::stable_sort(all.begin(), all.end(), [](const Transfer& a, const Transfer& b) { return a.cell < b.cell; });
     chargeSplitTiles(tree, all, scratch);
+    scratch.charge(journal.bytesWith(all.size()) - journal.bytes());
+    journal.reserve(all.size());
     openvdb::FloatGrid::Accessor acc(tree);
     for (std::size_t i = 0; i < all.size();) {
         const Coord c = all[i].cell;
+        journal.record(acc, c);
         double sum = 0.0;
         for (; i < all.size() && all[i].cell == c; ++i) sum += all[i].amount;
         // A giver that received nothing comes to d - d, exactly 0.
@@ -466,6 +479,13 @@ public:
         return (*mLastLarge)[FloatLeaf::coordToOffset(c)];
     }
 
+    /// The answers kept, a leaf's bits each.
+    double bytes() const
+    {
+        return detail::hashedBytes(mLarge.size(), mLarge.bucket_count(),
+                                   sizeof(const FloatLeaf*) + sizeof(std::bitset<FloatLeaf::SIZE>));
+    }
+
 private:
     openvdb::tree::ValueAccessor<const FloatTree> mAcc;
     const SurfaceTensionParams& mParams;
@@ -475,11 +495,28 @@ private:
     const std::bitset<FloatLeaf::SIZE>* mLastLarge = nullptr;
 };
 
-/// Finds and removes crumbs, serially.
+/// Points `slot` at `value` for the guard's scope: the sets and lists of a search under way,
+/// which the budget's check counts.
+template<typename T>
+class Watched {
+public:
+    Watched(const T*& slot, const T& value) : mSlot(slot) { slot = &value; }
+    ~Watched() { mSlot = nullptr; }
+    Watched(const Watched&) = delete;
+    Watched& operator=(const Watched&) = delete;
+
+private:
+    const T*& mSlot;
+};
+
+/// Finds and removes crumbs, serially. What the searches grow (the explored marks, KnownLarge's
+/// answers, the crumbs waiting, a search's sets and lists), the journal and the leaves a removal
+/// makes in tiles are charged against the budget as they grow, every GrowthCheck::kEvery cells;
+/// a removal journals the cells it writes and is charged before it writes any.
 class CrumbRemoval {
 public:
     CrumbRemoval(FloatTree& tree, const openvdb::FloatGrid* tool, const SurfaceTensionParams& params,
-                 SurfaceTensionStats& stats, std::vector<Coord>& changed)
+                 SurfaceTensionStats& stats, std::vector<Coord>& changed, CellJournal& journal, const Scratch& scratch)
         : mParams(params)
         , mStats(stats)
         , mChanged(changed)
@@ -488,6 +525,9 @@ public:
         , mKnownLarge(tree, params)
         , mExplored(false)
         , mExploredAcc(mExplored)
+        , mJournal(journal)
+        , mJournalBytesBefore(journal.bytes())
+        , mGrowth(scratch.heldSoFar(), "layer 3's crumb search for this step (surface_tension)")
     {
     }
 
@@ -497,12 +537,13 @@ public:
         for (const Coord& s : starts) {
             if (!dense(s) || mExploredAcc.isValueOn(s)) continue;
             std::vector<Coord> component;
-            if (!explore(s, component)) mCrumbs.push_back(std::move(component));
+            if (!explore(s, component)) queueCrumb(std::move(component));
             // Searching a crumb's surroundings may find more crumbs; they are handled here too.
             while (!mCrumbs.empty()) {
                 const std::vector<Coord> crumb = std::move(mCrumbs.front());
                 mCrumbs.pop_front();
                 remove(crumb);
+                mCrumbCells -= crumb.size();
             }
         }
     }
@@ -515,6 +556,7 @@ private:
     /// whether the component is larger; returns that. `component` gets the cells seen.
     bool explore(const Coord& start, std::vector<Coord>& component)
     {
+        const Watched<std::vector<Coord>> watched(mLive.component, component);
         component.assign(1, start);
         bool large = mKnownLarge.holds(start);
         for (std::size_t i = 0; i < component.size() && !large; ++i) {
@@ -530,9 +572,13 @@ private:
                     break;
                 }
                 component.push_back(n);
+                grew();
             }
         }
-        for (const Coord& c : component) mExploredAcc.setValueOn(c, large);
+        for (const Coord& c : component) {
+            mExploredAcc.setValueOn(c, large);
+            grew();
+        }
         return large;
     }
 
@@ -542,8 +588,15 @@ private:
         if (mExploredAcc.isValueOn(c)) return mExploredAcc.getValue(c);
         std::vector<Coord> component;
         if (explore(c, component)) return true;
-        mCrumbs.push_back(std::move(component));
+        queueCrumb(std::move(component));
         return false;
+    }
+
+    void queueCrumb(std::vector<Coord>&& crumb)
+    {
+        mCrumbCells += crumb.size();
+        mCrumbs.push_back(std::move(crumb));
+        grew();
     }
 
     /// The cells >= iso of larger components at the closest level of a breadth-first search from
@@ -553,12 +606,16 @@ private:
         std::vector<std::pair<Coord, double>> eaters;
         CoordSet seen(inCrumb);
         std::vector<Coord> frontier(crumb), next;
+        const Watched<CoordSet> watchSeen(mLive.seen, seen);
+        const Watched<std::vector<Coord>> watchFrontier(mLive.frontier, frontier), watchNext(mLive.next, next);
         for (std::size_t level = 1; level <= mParams.returnRadius && eaters.empty() && !frontier.empty(); ++level) {
             next.clear();
             for (const Coord& p : frontier) {
                 for (const Coord& f : kFaces) {
                     const Coord n = p + f;
-                    if (!seen.insert(n).second || mTool.covers(n)) continue;
+                    if (!seen.insert(n).second) continue;
+                    grew();
+                    if (mTool.covers(n)) continue;
                     if (dense(n) && inLargeComponent(n)) {
                         eaters.emplace_back(n, double(mAcc.getValue(n)));
                     } else {
@@ -575,13 +632,18 @@ private:
     {
         for (const Coord& c : crumb)
             if (mTool.covers(c)) return;
+        // The crumb's set, and findEaters' copy of it.
+        mGrowth.require(bytes() + 2.0 * detail::hashedBytes(crumb.size(), crumb.size(), sizeof(Coord)));
         const CoordSet inCrumb(crumb.begin(), crumb.end());
+        const Watched<CoordSet> watchCrumb(mLive.inCrumb, inCrumb);
         const std::vector<std::pair<Coord, double>> eaters = findEaters(crumb, inCrumb);
         if (eaters.empty()) return;
 
         // The halo: faint neighbours of the crumb that no other dense cell holds.
         std::vector<Coord> matter(crumb);
         CoordSet inHalo;
+        const Watched<std::vector<Coord>> watchMatter(mLive.matter, matter);
+        const Watched<CoordSet> watchHalo(mLive.inHalo, inHalo);
         for (const Coord& c : crumb) {
             for (const Coord& f : kFaces) {
                 const Coord n = c + f;
@@ -596,8 +658,10 @@ private:
                 if (heldElsewhere) continue;
                 inHalo.insert(n);
                 matter.push_back(n);
+                grew();
             }
         }
+        journalWrites(matter, eaters);
 
         double mass = 0.0;
         for (const Coord& c : matter) {
@@ -619,6 +683,47 @@ private:
         mStats.crumbMassReturned += mass;
     }
 
+    /// Journals the cells a removal writes and charges the journal and the leaves the writes
+    /// make in tiles, before any cell is written.
+    void journalWrites(const std::vector<Coord>& matter, const std::vector<std::pair<Coord, double>>& eaters)
+    {
+        const std::size_t writes = matter.size() + (mParams.returnCrumbs ? eaters.size() : 0);
+        mGrowth.require(bytes() + mJournal.bytesWith(writes) - mJournal.bytes());
+        mJournal.reserve(writes);
+        std::vector<Coord> split; // the leaf blocks made, each charged once
+        const auto record = [&](const Coord& c) {
+            const int depth = mJournal.record(mAcc, c);
+            const Coord block = c & ~kBlockMask;
+            if (depth == CellJournal::kInLeaf || std::find(split.begin(), split.end(), block) != split.end()) return;
+            split.push_back(block);
+            mSplitBytes += kLeafBytes + (depth <= 1 ? double(sizeof(LowerNode)) : 0.0)
+                         + (depth <= 0 ? double(sizeof(UpperNode)) : 0.0);
+        };
+        for (const Coord& c : matter) record(c);
+        if (mParams.returnCrumbs)
+            for (const auto& e : eaters) record(e.first);
+        mGrowth.require(bytes());
+    }
+
+    void grew()
+    {
+        mGrowth.grew([this] { return bytes(); });
+    }
+
+    /// What the crumb search holds beyond the scratch charged before it.
+    double bytes() const
+    {
+        double lists = double(mCrumbCells);
+        for (const std::vector<Coord>* list : {mLive.component, mLive.frontier, mLive.next, mLive.matter})
+            if (list) lists += double(list->capacity());
+        double sets = 0.0;
+        for (const CoordSet* set : {mLive.seen, mLive.inCrumb, mLive.inHalo})
+            if (set) sets += detail::hashedBytes(set->size(), set->bucket_count(), sizeof(Coord));
+        return detail::nodeBytes(mExplored) + mKnownLarge.bytes() + lists * sizeof(Coord)
+             + double(mCrumbs.size()) * sizeof(std::vector<Coord>) + sets + mJournal.bytes() - mJournalBytesBefore
+             + mSplitBytes;
+    }
+
     const SurfaceTensionParams& mParams;
     SurfaceTensionStats& mStats;
     std::vector<Coord>& mChanged;
@@ -629,6 +734,21 @@ private:
     openvdb::BoolTree mExplored;
     openvdb::tree::ValueAccessor<openvdb::BoolTree> mExploredAcc;
     std::deque<std::vector<Coord>> mCrumbs;
+    std::size_t mCrumbCells = 0; // in mCrumbs and the crumb being removed
+    CellJournal& mJournal;
+    double mJournalBytesBefore;
+    double mSplitBytes = 0.0;
+    detail::GrowthCheck mGrowth;
+    /// The sets and lists of the search and the removal under way (nullptr: none).
+    struct {
+        const std::vector<Coord>* component = nullptr; // explore's
+        const CoordSet* seen = nullptr;                // findEaters'
+        const std::vector<Coord>* frontier = nullptr;
+        const std::vector<Coord>* next = nullptr;
+        const CoordSet* inCrumb = nullptr; // remove's
+        const CoordSet* inHalo = nullptr;
+        const std::vector<Coord>* matter = nullptr;
+    } mLive;
 };
 
 /// The crumb search's starts over the whole clay: every cell >= iso not known to be in a large
@@ -722,16 +842,24 @@ SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openv
     SurfaceTensionStats stats;
     FloatTree& tree = density.tree();
     Scratch scratch(tree);
-    // Faint tiles come only from edits and files (the layers write leaves): near the changes of
-    // a step there are none to split, and the tiles of a large clay are not walked.
-    if (!faintNear) splitFaintTiles(tree, params.lowDensity, scratch);
-    std::vector<Coord> changed;
-    stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed, faintNear, stats.faintLeavesScanned, scratch);
-    std::vector<Coord> crumbed;
-    CrumbRemoval crumbs(tree, toolDensity, params, stats, crumbed);
-    // Cells known to be in large components (KnownLarge) start no search, and a search that
-    // meets one stops.
-    crumbs.run(crumbStarts(tree, seeds, changed, params, scratch));
+    std::vector<Coord> changed, crumbed;
+    // Refused by the budget half-way, the call puts back every cell it wrote: the clay is as it
+    // was, bit for bit, its nodes included (CellJournal.h).
+    CellJournal journal(tree);
+    try {
+        // Faint tiles come only from edits and files (the layers write leaves): near the changes
+        // of a step there are none to split, and the tiles of a large clay are not walked.
+        if (!faintNear) splitFaintTiles(tree, params.lowDensity, scratch, journal);
+        stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed, faintNear, stats.faintLeavesScanned,
+                                          scratch, journal);
+        CrumbRemoval crumbs(tree, toolDensity, params, stats, crumbed, journal, scratch);
+        // Cells known to be in large components (KnownLarge) start no search, and a search that
+        // meets one stops.
+        crumbs.run(crumbStarts(tree, seeds, changed, params, scratch));
+    } catch (...) {
+        journal.restore();
+        throw;
+    }
     if (changedOut) {
         changedOut->insert(changedOut->end(), changed.begin(), changed.end());
         changedOut->insert(changedOut->end(), crumbed.begin(), crumbed.end());
