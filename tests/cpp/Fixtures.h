@@ -74,6 +74,27 @@ inline void expectSameDensity(const openvdb::FloatGrid& a, const openvdb::FloatG
     EXPECT_EQ(mismatches, 0u);
 }
 
+/// Expects the two grids to be the same tree bit for bit: the same nodes (the root's entries, the
+/// internal nodes, leaves and tiles) and, in every node, the same values (inactive ones too) and
+/// active states.
+inline void expectIdentical(const openvdb::FloatGrid& a, const openvdb::FloatGrid& b)
+{
+    EXPECT_EQ(a.tree().root().getTableSize(), b.tree().root().getTableSize());
+    EXPECT_EQ(a.tree().nodeCount(), b.tree().nodeCount());
+    ASSERT_TRUE(a.tree().hasSameTopology(b.tree()));
+    // With the same nodes the two walks over every value run in step.
+    std::size_t mismatches = 0;
+    auto ib = b.tree().cbeginValueAll();
+    for (auto ia = a.tree().cbeginValueAll(); ia; ++ia, ++ib) {
+        ASSERT_TRUE(ib);
+        if (ia.getCoord() != ib.getCoord() || ia.getDepth() != ib.getDepth() || ia.isValueOn() != ib.isValueOn()
+            || !sameBits(*ia, *ib))
+            ++mismatches;
+    }
+    EXPECT_FALSE(ib);
+    EXPECT_EQ(mismatches, 0u);
+}
+
 /// Every value of the grid (tiles included) lies in [lo, hi] and is finite.
 inline void expectDensitiesWithin(const openvdb::FloatGrid& grid, float lo, float hi)
 {

@@ -15,6 +15,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <cmath>
+#include <cstdio>
 #include <functional>
 #include <string>
 
@@ -100,6 +102,68 @@ SurfaceTensionParams nearSearch()
     SurfaceTensionParams params;
     params.searchRadius = 1;
     return params;
+}
+
+/// A ball of clay with a tile of faint haze beside it, which gathers on it, and crumbs around it:
+/// 60 lone cells of clay 2.5 cells off its surface, which surface tension gives back to it.
+openvdb::FloatGrid::Ptr ballWithCrumbs()
+{
+    openvdb::FloatGrid::Ptr grid = makeSphere(10.0).grid().deepCopy();
+    grid->tree().addTile(1, Coord(16, 0, 0), 0.1f, true);
+    const int crumbs = 60;
+    for (int i = 0; i < crumbs; ++i) { // a spiral over the sphere of radius 13, about 6 cells apart
+        const double z = 1.0 - (2.0 * i + 1.0) / crumbs, r = std::sqrt(1.0 - z * z), phi = 2.39996323 * i;
+        const Vec3d p = 13.0 * Vec3d(r * std::cos(phi), r * std::sin(phi), z);
+        grid->tree().setValueOn(Coord(int(std::lround(p.x())), int(std::lround(p.y())), int(std::lround(p.z()))), 1.0f);
+    }
+    return grid;
+}
+
+/// The smallest budget within which `call` goes through on a copy of `grid`, found by bisection
+/// from a budget that refuses it (`low`) and one that does not (`high`). Below the budget that
+/// refuses it, a call makes the same checks whatever the budget, so it goes through exactly from
+/// the largest of them up: one byte less is refused by that check, at that point of the work.
+std::size_t smallestBudgetFor(const openvdb::FloatGrid& grid, const std::function<void(openvdb::FloatGrid&)>& call,
+                              std::size_t low, std::size_t high)
+{
+    const auto fits = [&](std::size_t bytes) {
+        BudgetOf budget(bytes);
+        const openvdb::FloatGrid::Ptr copy = grid.deepCopy();
+        try {
+            call(*copy);
+            return true;
+        } catch (const BudgetExceeded&) {
+            return false;
+        }
+    };
+    EXPECT_FALSE(fits(low));
+    EXPECT_TRUE(fits(high));
+    while (high - low > 1) {
+        const std::size_t middle = low + (high - low) / 2;
+        (fits(middle) ? high : low) = middle;
+    }
+    return high;
+}
+
+/// Expects `call` on `grid` to be refused one byte below its smallest budget, naming `what`,
+/// with `grid` then the same tree bit for bit, and to go through within it, giving `grid` bit
+/// for bit what it gives without a budget. Returns that budget less what is held (2 x the clay).
+double expectRefusedJustBelowItsNeed(openvdb::FloatGrid& grid, const std::function<void(openvdb::FloatGrid&)>& call,
+                                     const std::string& what)
+{
+    const openvdb::FloatGrid::Ptr before = grid.deepCopy(), unbudgeted = grid.deepCopy();
+    call(*unbudgeted);
+    const std::size_t held = 2 * grid.tree().memUsage();
+    const std::size_t need = smallestBudgetFor(grid, call, held, held + (std::size_t(256) << 20));
+    {
+        BudgetOf budget(need - 1);
+        expectRefused([&] { call(grid); }, what);
+    }
+    expectIdentical(grid, *before);
+    BudgetOf budget(need);
+    call(grid);
+    expectIdentical(grid, *unbudgeted);
+    return double(need - held);
 }
 
 double massOf(const openvdb::FloatGrid& grid)
@@ -319,4 +383,46 @@ TEST(MemoryBudgets, ALevelSetIsWrittenOnlyWithinTheBudget)
     // The level set beside the density is its surface: read back as clay, the same matter within 1 %.
     EXPECT_NEAR(Clay::load(path.string(), "surface").mass() / clay.mass(), 1.0, 0.01);
     std::filesystem::remove(path);
+}
+
+TEST(MemoryBudgets, LayerTwosRelaxationOnTheTreeIsChargedAsItGrowsAndARefusedCallChangesNothing)
+{
+    const openvdb::FloatGrid::Ptr grid = blockWithExcess();
+    MassConservationParams onTree;
+    onTree.windowCells = 0;
+    onTree.routeRadius = 0;           // the route search is charged on its own (below)
+    onTree.maxIterations = 20 * 1024; // of the 810 k pops it takes: the bisection runs it 28 times
+    MassConservationStats stats;
+    const auto relax = [&](openvdb::FloatGrid& g) { stats = conserveMass(g, nullptr, nullptr, onTree); };
+    const double need = expectRefusedJustBelowItsNeed(*grid, relax, "layer 2's relaxation on the tree");
+    // The budget is checked every 1024 pops: the refused call stopped after some of them had
+    // written cells, and the flags' internal nodes around the origin alone take 2 MB.
+    EXPECT_EQ(stats.iterations, 20u * 1024u);
+    EXPECT_GT(need, 2e6);
+    std::printf("[ figures  ] relaxation on the tree: %zu pops, %zu cells, needs %.0f bytes\n", stats.iterations,
+                stats.cellsTouched, need);
+}
+
+TEST(MemoryBudgets, LayerTwosRouteSearchIsChargedAsItGrows)
+{
+    const openvdb::FloatGrid::Ptr grid = blockWithExcess();
+    const MassConservationParams defaults; // routes within 16 cells, the pops on the dense window
+    MassConservationStats stats;
+    const auto relax = [&](openvdb::FloatGrid& g) { stats = conserveMass(g, nullptr, nullptr, defaults); };
+    const double need = expectRefusedJustBelowItsNeed(*grid, relax, "layer 2's routes to room");
+    EXPECT_TRUE(stats.converged);
+    std::printf("[ figures  ] route search and relaxation: needs %.0f bytes\n", need);
+}
+
+TEST(MemoryBudgets, LayerThreesCrumbSearchIsChargedAsItGrowsAndARefusedCallChangesNothing)
+{
+    const openvdb::FloatGrid::Ptr grid = ballWithCrumbs();
+    const SurfaceTensionParams defaults;
+    SurfaceTensionStats stats;
+    const auto smooth = [&](openvdb::FloatGrid& g) { stats = applySurfaceTension(g, nullptr, defaults); };
+    const double need = expectRefusedJustBelowItsNeed(*grid, smooth, "layer 3's crumb search");
+    // Refused, the call had split the haze's tile, moved its faint cells and removed crumbs.
+    EXPECT_EQ(stats.crumbsRemoved, 60u);
+    EXPECT_GT(stats.cellsMoved, 100u);
+    std::printf("[ figures  ] surface tension with 60 crumbs: needs %.0f bytes\n", need);
 }

@@ -852,10 +852,11 @@ SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openv
         if (!faintNear) splitFaintTiles(tree, params.lowDensity, scratch, journal);
         stats.cellsMoved = moveFaintCells(tree, toolDensity, params, changed, faintNear, stats.faintLeavesScanned,
                                           scratch, journal);
-        CrumbRemoval crumbs(tree, toolDensity, params, stats, crumbed, journal, scratch);
         // Cells known to be in large components (KnownLarge) start no search, and a search that
-        // meets one stops.
-        crumbs.run(crumbStarts(tree, seeds, changed, params, scratch));
+        // meets one stops. The starts are charged to the scratch, held while the search runs.
+        const std::vector<Coord> starts = crumbStarts(tree, seeds, changed, params, scratch);
+        CrumbRemoval crumbs(tree, toolDensity, params, stats, crumbed, journal, scratch);
+        crumbs.run(starts);
     } catch (...) {
         journal.restore();
         throw;
