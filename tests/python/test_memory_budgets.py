@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import vdbclay
-from conftest import assert_unchanged, cube_mesh, snapshot
+from conftest import assert_same_density, assert_unchanged, cube_mesh, snapshot
 
 
 @pytest.fixture
@@ -173,3 +173,97 @@ def test_a_level_set_is_written_beside_the_density_only_within_the_budget(budget
     clay.save(str(path), level_set=True)
     surface = vdbclay.Clay.load(str(path), grid="surface")
     assert abs(surface.mass() / clay.mass() - 1.0) < 0.01
+
+
+def smallest_budget(budget, attempt, low, high):
+    """The smallest budget within which attempt() (on objects of its own) goes through, by bisection
+    from a budget that refuses it (low) and one that does not (high): below the budget that refuses
+    it, an attempt makes the same checks whatever the budget, so one byte less is refused by the
+    largest of them."""
+
+    def fits(bytes_):
+        budget(bytes_)
+        try:
+            attempt()
+            return True
+        except MemoryError:
+            return False
+
+    assert not fits(low) and fits(high)
+    while high - low > 1:
+        middle = (low + high) // 2
+        low, high = (low, middle) if fits(middle) else (middle, high)
+    return high
+
+
+def press_on_the_tree():
+    """A press whose excess layer 2 relaxes on the tree, without routes: layer 1 off."""
+    clay, scene, finger = press(20.0)
+    scene.layers["large_scale_displacement"].enabled = False
+    scene.layers["mass_conservation"].params["window_cells"] = 0
+    scene.layers["mass_conservation"].params["route_radius"] = 0
+    forget_the_history(clay)
+    return clay, scene, finger
+
+
+def test_layer_two_s_relaxation_on_the_tree_is_charged_as_it_grows_and_the_step_rolls_back(budget):
+    def attempt():
+        _, scene, finger = press_on_the_tree()
+        scene.move_tool(finger, position=(0, 0, 21.0))
+
+    clay, scene, finger = press_on_the_tree()
+    held = 2 * clay.memory_bytes()
+    need = smallest_budget(budget, attempt, held, held + (256 << 20))
+    before = snapshot(clay)
+    budget(need - 1)
+    refused(lambda: scene.move_tool(finger, position=(0, 0, 21.0)), "layer 2's relaxation on the tree")
+    assert_unchanged(before, snapshot(clay))
+    assert tuple(scene.pose(finger)[0]) == (0, 0, 25.0)
+    # Within the budget it needs, the step gives the cells a step without a budget gives.
+    budget(need)
+    stats = scene.move_tool(finger, position=(0, 0, 21.0))
+    assert stats["relax_iterations"] > 40_000  # the budget is checked every 1024 pops
+    budget(held + (256 << 20))
+    twin_clay, twin, twin_finger = press_on_the_tree()
+    twin.move_tool(twin_finger, position=(0, 0, 21.0))
+    assert_same_density(snapshot(twin_clay), snapshot(clay))
+
+
+def ball_with_crumbs():
+    """A ball of clay of radius 10, a block of faint haze beside it that gathers on it, and 60 crumbs
+    around it (lone cells 2.5 cells off its surface) that surface tension gives back to it."""
+    n = 40
+    x, y, z = np.meshgrid(*(np.arange(n) - n // 2,) * 3, indexing="ij")
+    dense = np.clip(10.5 - np.sqrt(x * x + y * y + z * z), 0.0, 1.0).astype(np.float32)
+    dense[36:40, 18:22, 18:22] = 0.1
+    for i in range(60):  # a spiral over the sphere of radius 13, about 6 cells apart
+        h = 1.0 - (2.0 * i + 1.0) / 60
+        r, phi = np.sqrt(1.0 - h * h), 2.39996323 * i
+        p = np.rint(13.0 * np.array([r * np.cos(phi), r * np.sin(phi), h])).astype(int) + n // 2
+        dense[tuple(p)] = 1.0
+    clay = vdbclay.Clay.from_dense(dense)
+    forget_the_history(clay)
+    scene = vdbclay.Scene(clay)
+    for name in ("large_scale_displacement", "mass_conservation"):  # layer 3 alone
+        scene.layers[name].enabled = False
+    return clay, scene
+
+
+def test_layer_three_s_crumb_search_is_charged_as_it_grows_and_the_step_rolls_back(budget):
+    def attempt():
+        ball_with_crumbs()[1].step()
+
+    clay, scene = ball_with_crumbs()
+    held = 2 * clay.memory_bytes()
+    need = smallest_budget(budget, attempt, held, held + (256 << 20))
+    before = snapshot(clay)
+    budget(need - 1)
+    refused(scene.step, "layer 3's crumb search")
+    assert_unchanged(before, snapshot(clay))
+    budget(need)
+    stats = scene.step()
+    assert stats["crumbs"] == 60
+    budget(held + (256 << 20))
+    twin_clay, twin = ball_with_crumbs()
+    twin.step()
+    assert_same_density(snapshot(twin_clay), snapshot(clay))
