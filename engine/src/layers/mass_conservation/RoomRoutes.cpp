@@ -235,8 +235,8 @@ private:
 };
 
 template<typename Cells>
-void findRoutes(Cells& cells, double threshold, int radius, const std::vector<Coord>& excess, openvdb::Int32Grid& routes,
-                GrowthCheck& growth)
+void findRoutes(Cells& cells, double threshold, int radius, const std::vector<Coord>& excess,
+                openvdb::Int32Grid& routes, GrowthCheck& growth)
 {
     RouteFinder<Cells> finder(cells, threshold, growth, routes);
     if (finder.walkRegion(excess, radius).empty()) return;

@@ -27,10 +27,11 @@ namespace vdbclay::detail {
 /// the length of the shortest walk). Cells with room, and cells
 /// from which no room is reached, are not routed: the paper's rule applies there.
 ///
-/// What the search holds (dense copies of the box around the excess, checked before they are
-/// made; on the trees, the marks it grows, checked as they grow; its lists of cells; the routes)
-/// is charged against the memory budget, `heldBytes` counted as held meanwhile: beyond it,
-/// BudgetExceeded naming "layer 2's routes to room". It only reads the grids.
+/// What the search holds (dense copies of the box around the excess, made only when they fit
+/// the budget, else the same search runs on trees; the trees' marks, its lists of cells and the
+/// routes, checked as they grow) is charged against the memory budget, `heldBytes` counted as
+/// held meanwhile: beyond it, BudgetExceeded naming "layer 2's routes to room". It only reads
+/// the grids.
 openvdb::Int32Grid::Ptr routesToRoom(const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                      const openvdb::Int32Grid* allowedDirections, double threshold, int radius,
                                      const std::vector<openvdb::Coord>& seeds, std::size_t heldBytes);

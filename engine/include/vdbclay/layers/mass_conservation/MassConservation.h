@@ -88,6 +88,10 @@ struct MassConservationStats {
 ///
 /// Throws InvalidArgument, before touching the grid, when excessThreshold is not finite or is
 /// below 1, or maxIterations is 0.
+/// Throws BudgetExceeded when its working memory would pass the memory budget
+/// (core/MemoryBudget.h), naming "layer 2's dense window", "layer 2's routes to room" or "layer
+/// 2's relaxation on the tree"; the grid is then the same tree as before the call, bit for bit:
+/// the window writes only once it has finished, and the pops on the tree put back what they wrote.
 MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                    const openvdb::Int32Grid* allowedDirections,
                                    const MassConservationParams& params,

@@ -106,7 +106,10 @@ struct SurfaceTensionStats {
 /// changed, when given, receives every cell whose density this call wrote (for the layers
 /// after, and the relaxation of the next step: a receiver may be over-full).
 ///
-/// Throws InvalidArgument, before touching the grid, when a parameter is out of range.
+/// Throws InvalidArgument, before touching the grid, when a parameter is out of range. Throws
+/// BudgetExceeded when its working memory would pass the memory budget (core/MemoryBudget.h),
+/// naming "layer 3's scratch" or "layer 3's crumb search"; the grid is then the same tree as
+/// before the call, bit for bit: what the call wrote is put back (changed is left as it was).
 SurfaceTensionStats applySurfaceTension(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                         const SurfaceTensionParams& params,
                                         const std::vector<openvdb::Coord>* seeds = nullptr,
