@@ -209,23 +209,23 @@ def press_on_the_tree():
 def test_layer_two_s_relaxation_on_the_tree_is_charged_as_it_grows_and_the_step_rolls_back(budget):
     def attempt():
         _, scene, finger = press_on_the_tree()
-        scene.move_tool(finger, position=(0, 0, 21.0))
+        scene.move_tool(finger, position=(0, 0, 19.5))
 
     clay, scene, finger = press_on_the_tree()
     held = 2 * clay.memory_bytes()
     need = smallest_budget(budget, attempt, held, held + (256 << 20))
     before = snapshot(clay)
     budget(need - 1)
-    refused(lambda: scene.move_tool(finger, position=(0, 0, 21.0)), "layer 2's relaxation on the tree")
+    refused(lambda: scene.move_tool(finger, position=(0, 0, 19.5)), "layer 2's relaxation on the tree")
     assert_unchanged(before, snapshot(clay))
     assert tuple(scene.pose(finger)[0]) == (0, 0, 25.0)
     # Within the budget it needs, the step gives the cells a step without a budget gives.
     budget(need)
-    stats = scene.move_tool(finger, position=(0, 0, 21.0))
-    assert stats["relax_iterations"] > 40_000  # the budget is checked every 1024 pops
+    stats = scene.move_tool(finger, position=(0, 0, 19.5))
+    assert stats["relax_iterations"] > 150_000  # 11 sub-steps; the budget is checked every 8192 pops
     budget(held + (256 << 20))
     twin_clay, twin, twin_finger = press_on_the_tree()
-    twin.move_tool(twin_finger, position=(0, 0, 21.0))
+    twin.move_tool(twin_finger, position=(0, 0, 19.5))
     assert_same_density(snapshot(twin_clay), snapshot(clay))
 
 

@@ -1,9 +1,11 @@
 // The memory budget of working sets that grow a cell at a time (a relaxation's queue and flags, a
 // search's visited set, the leaves a walk makes): no bound on them is known before the work, so
-// they are charged while they grow. Every kEvery growth steps the owner's present bytes are
+// they are charged while they grow. Every so many growth steps the owner's present bytes are
 // checked against the budget; between checks a step costs a counter compare, and the overshoot
-// is what kEvery steps can add. The owner counts its trees by their nodes (nodeBytes): a walk
-// over the internal nodes alone, cheap enough to repeat.
+// is what those steps can add. The owner counts its trees by their nodes (nodeBytes): a walk
+// over the internal nodes alone, cheap enough to repeat, though not at every step (where the
+// clay spans the origin, 8 upper nodes of 32768 entries each: some 200,000 instructions for a
+// relaxation's two trees, the cost of about 130 pops).
 #pragma once
 
 #include "vdbclay/core/MemoryBudget.h"
@@ -40,19 +42,19 @@ inline double hashedBytes(std::size_t entries, std::size_t buckets, std::size_t 
 
 class GrowthCheck {
 public:
-    /// Steps between two checks.
-    static constexpr unsigned kEvery = 1024;
-
     /// heldBytes: what is held meanwhile (the clay, the step's snapshot); what: the operation, as
-    /// the message names it.
-    GrowthCheck(std::size_t heldBytes, std::string what) : mHeld(heldBytes), mWhat(std::move(what)) {}
+    /// the message names it; every: the growth steps between two checks.
+    GrowthCheck(std::size_t heldBytes, std::string what, unsigned every)
+        : mHeld(heldBytes), mWhat(std::move(what)), mEvery(every)
+    {
+    }
 
-    /// One growth step; every kEvery steps, throws BudgetExceeded unless the held bytes and
+    /// One growth step; every `every` steps, throws BudgetExceeded unless the held bytes and
     /// bytesNow() fit the budget.
     template<typename BytesNow>
     void grew(BytesNow&& bytesNow)
     {
-        if (++mSteps < kEvery) return;
+        if (++mSteps < mEvery) return;
         mSteps = 0;
         require(bytesNow());
     }
@@ -65,6 +67,7 @@ public:
 private:
     std::size_t mHeld;
     std::string mWhat;
+    unsigned mEvery;
     unsigned mSteps = 0;
 };
 

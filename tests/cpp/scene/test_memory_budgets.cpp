@@ -391,13 +391,14 @@ TEST(MemoryBudgets, LayerTwosRelaxationOnTheTreeIsChargedAsItGrowsAndARefusedCal
     MassConservationParams onTree;
     onTree.windowCells = 0;
     onTree.routeRadius = 0;           // the route search is charged on its own (below)
-    onTree.maxIterations = 20 * 1024; // of the 810 k pops it takes: the bisection runs it 28 times
+    onTree.maxIterations = 40960; // of the 810 k pops it takes: the bisection runs it 28 times
     MassConservationStats stats;
     const auto relax = [&](openvdb::FloatGrid& g) { stats = conserveMass(g, nullptr, nullptr, onTree); };
     const double need = expectRefusedJustBelowItsNeed(*grid, relax, "layer 2's relaxation on the tree");
-    // The budget is checked every 1024 pops: the refused call stopped after some of them had
-    // written cells, and the flags' internal nodes around the origin alone take 2 MB.
-    EXPECT_EQ(stats.iterations, 20u * 1024u);
+    // The check before the first pop asks 1.5 KB (the queue of the 125 seeds); the others come
+    // every 8192 pops, and the flags' internal nodes around the origin alone take 2 MB. So the
+    // refused call was stopped by a check after 8192 pops or more had written cells.
+    EXPECT_EQ(stats.iterations, 40960u);
     EXPECT_GT(need, 2e6);
     std::printf("[ figures  ] relaxation on the tree: %zu pops, %zu cells, needs %.0f bytes\n", stats.iterations,
                 stats.cellsTouched, need);

@@ -35,9 +35,14 @@ void validate(const MassConservationParams& params)
 }
 
 /// What the relaxation on the tree grows as it pops, charged against the memory budget every
-/// GrowthCheck::kEvery pops (a counter compare a pop): the leaves the pops make in the clay, the
-/// flags, the queue, the stuck cells, the routed cells' counts and the journal of the cells written.
+/// kPopsPerCheck pops (a counter compare a pop): the leaves the pops make in the clay, the flags,
+/// the queue, the stuck cells, the routed cells' counts and the journal of the cells written.
 constexpr const char* kTreeRelaxation = "layer 2's relaxation on the tree for this step (mass_conservation)";
+/// A check counts the two trees' nodes, as long as about 130 pops where the clay spans the
+/// origin; every 8192 pops it adds under 2 %. What 8192 pops make between two checks passes
+/// unchecked: at most 7 leaves of the clay and 7 of the flags a pop, in practice one new leaf
+/// every few hundred pops (as the excess reaches new blocks), a few MB at most.
+constexpr unsigned kPopsPerCheck = 8192;
 
 class Relaxation {
     using FloatLeaf = openvdb::FloatTree::LeafNodeType;
@@ -53,7 +58,7 @@ public:
         , mDensity(density.tree())
         , mDensityBytesBefore(detail::nodeBytes(density.tree()))
         , mJournal(density.tree())
-        , mGrowth(heldBytes, kTreeRelaxation)
+        , mGrowth(heldBytes, kTreeRelaxation, kPopsPerCheck)
         , mFlags(false)
         , mFlagAcc(mFlags)
     {
@@ -135,8 +140,9 @@ public:
     }
 
 private:
-    /// What the relaxation holds beyond the clay as it came (see kTreeRelaxation).
-    double workingBytes() const
+    /// What the relaxation holds beyond the clay as it came (see kTreeRelaxation). Not inlined:
+    /// it runs once in kPopsPerCheck pops, and kept out of the pop's loop it leaves that small.
+    [[gnu::noinline]] double workingBytes() const
     {
         const double routeUses = detail::hashedBytes(mRouteUses.size(), mRouteUses.bucket_count(),
                                                      sizeof(openvdb::Coord) + sizeof(std::uint8_t));
@@ -144,8 +150,9 @@ private:
              + double(mQueue.size() + mStuck.capacity()) * sizeof(openvdb::Coord) + routeUses + mJournal.bytes();
     }
 
-    /// Records c before its first write; the journal's growth (it doubles) is charged before it grows.
-    void journal(const openvdb::Coord& c)
+    /// Records c before its first write; the journal's growth (it doubles) is charged before it
+    /// grows. Once per cell written, so kept out of the pop's loop.
+    [[gnu::noinline]] void journal(const openvdb::Coord& c)
     {
         if (mJournal.size() == mJournal.capacity()) {
             mGrowth.require(workingBytes() + mJournal.bytesWith(1) - mJournal.bytes());
@@ -179,7 +186,9 @@ private:
         return mDirections ? mDirections->getValue(c) & kAllDirections : kAllDirections;
     }
 
-    void relax(const openvdb::Coord& c)
+    // Inlined into run's loop: once the budget's checks and the journal came in, GCC kept it
+    // (and the flag accessor's touchLeaf) out of line, at 10 % more instructions a pop (callgrind).
+    [[gnu::always_inline]] void relax(const openvdb::Coord& c)
     {
         // One probe per grid and cell: the leaf is fetched once and read and written by offset.
         // touchLeaf densifies a tile into a leaf with the tile's value, so tiles just work. A

@@ -250,7 +250,8 @@ openvdb::Int32Grid::Ptr routesToRoom(const openvdb::FloatGrid& density, const op
                                      const openvdb::Int32Grid* allowedDirections, double threshold, int radius,
                                      const std::vector<openvdb::Coord>& seeds, std::size_t heldBytes)
 {
-    GrowthCheck growth(heldBytes, "layer 2's routes to room for this step (mass_conservation)");
+    // Checked every 8192 cells: a check counts up to three trees' nodes.
+    GrowthCheck growth(heldBytes, "layer 2's routes to room for this step (mass_conservation)", 8192);
     auto routes = openvdb::Int32Grid::create(0);
     // Only the seeds holding excess start walks: the region is then the same whichever
     // superset of them the caller gives.

@@ -511,9 +511,12 @@ private:
 
 /// Finds and removes crumbs, serially. What the searches grow (the explored marks, KnownLarge's
 /// answers, the crumbs waiting, a search's sets and lists), the journal and the leaves a removal
-/// makes in tiles are charged against the budget as they grow, every GrowthCheck::kEvery cells;
-/// a removal journals the cells it writes and is charged before it writes any.
+/// makes in tiles are charged against the budget as they grow, every kCellsPerCheck cells (a
+/// cell of a search costs a set insertion, so a check, which counts the explored tree's nodes,
+/// adds little); a removal journals the cells it writes and is charged before it writes any.
 class CrumbRemoval {
+    static constexpr unsigned kCellsPerCheck = 1024;
+
 public:
     CrumbRemoval(FloatTree& tree, const openvdb::FloatGrid* tool, const SurfaceTensionParams& params,
                  SurfaceTensionStats& stats, std::vector<Coord>& changed, CellJournal& journal, const Scratch& scratch)
@@ -527,7 +530,7 @@ public:
         , mExploredAcc(mExplored)
         , mJournal(journal)
         , mJournalBytesBefore(journal.bytes())
-        , mGrowth(scratch.heldSoFar(), "layer 3's crumb search for this step (surface_tension)")
+        , mGrowth(scratch.heldSoFar(), "layer 3's crumb search for this step (surface_tension)", kCellsPerCheck)
     {
     }
 
