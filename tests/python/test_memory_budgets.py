@@ -229,6 +229,35 @@ def test_layer_two_s_relaxation_on_the_tree_is_charged_as_it_grows_and_the_step_
     assert_same_density(snapshot(twin_clay), snapshot(clay))
 
 
+def press_with_routes():
+    """A press whose excess layer 2 sends along routes to room (the defaults), layer 1 off."""
+    clay, scene, finger = press(20.0)
+    scene.layers["large_scale_displacement"].enabled = False
+    forget_the_history(clay)
+    return clay, scene, finger
+
+
+def test_layer_two_s_route_search_is_charged_as_it_grows_and_the_step_rolls_back(budget):
+    def attempt():
+        _, scene, finger = press_with_routes()
+        scene.move_tool(finger, position=(0, 0, 21.0))
+
+    clay, scene, finger = press_with_routes()
+    held = 2 * clay.memory_bytes()
+    need = smallest_budget(budget, attempt, held, held + (256 << 20))
+    before = snapshot(clay)
+    budget(need - 1)
+    refused(lambda: scene.move_tool(finger, position=(0, 0, 21.0)), "layer 2's routes to room")
+    assert_unchanged(before, snapshot(clay))
+    assert tuple(scene.pose(finger)[0]) == (0, 0, 25.0)
+    budget(need)
+    scene.move_tool(finger, position=(0, 0, 21.0))
+    budget(held + (256 << 20))
+    twin_clay, twin, twin_finger = press_with_routes()
+    twin.move_tool(twin_finger, position=(0, 0, 21.0))
+    assert_same_density(snapshot(twin_clay), snapshot(clay))
+
+
 def ball_with_crumbs():
     """A ball of clay of radius 10, a block of faint haze beside it that gathers on it, and 60 crumbs
     around it (lone cells 2.5 cells off its surface) that surface tension gives back to it."""
