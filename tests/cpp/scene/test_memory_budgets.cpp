@@ -15,6 +15,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <cmath>
+#include <cstdio>
 #include <functional>
 #include <string>
 
@@ -100,6 +102,68 @@ SurfaceTensionParams nearSearch()
     SurfaceTensionParams params;
     params.searchRadius = 1;
     return params;
+}
+
+/// A ball of clay with a tile of faint haze beside it, which gathers on it, and crumbs around it:
+/// 60 lone cells of clay 2.5 cells off its surface, which surface tension gives back to it.
+openvdb::FloatGrid::Ptr ballWithCrumbs()
+{
+    openvdb::FloatGrid::Ptr grid = makeSphere(10.0).grid().deepCopy();
+    grid->tree().addTile(1, Coord(16, 0, 0), 0.1f, true);
+    const int crumbs = 60;
+    for (int i = 0; i < crumbs; ++i) { // a spiral over the sphere of radius 13, about 6 cells apart
+        const double z = 1.0 - (2.0 * i + 1.0) / crumbs, r = std::sqrt(1.0 - z * z), phi = 2.39996323 * i;
+        const Vec3d p = 13.0 * Vec3d(r * std::cos(phi), r * std::sin(phi), z);
+        grid->tree().setValueOn(Coord(int(std::lround(p.x())), int(std::lround(p.y())), int(std::lround(p.z()))), 1.0f);
+    }
+    return grid;
+}
+
+/// The smallest budget within which `call` goes through on a copy of `grid`, found by bisection
+/// from a budget that refuses it (`low`) and one that does not (`high`). Below the budget that
+/// refuses it, a call makes the same checks whatever the budget, so it goes through exactly from
+/// the largest of them up: one byte less is refused by that check, at that point of the work.
+std::size_t smallestBudgetFor(const openvdb::FloatGrid& grid, const std::function<void(openvdb::FloatGrid&)>& call,
+                              std::size_t low, std::size_t high)
+{
+    const auto fits = [&](std::size_t bytes) {
+        BudgetOf budget(bytes);
+        const openvdb::FloatGrid::Ptr copy = grid.deepCopy();
+        try {
+            call(*copy);
+            return true;
+        } catch (const BudgetExceeded&) {
+            return false;
+        }
+    };
+    EXPECT_FALSE(fits(low));
+    EXPECT_TRUE(fits(high));
+    while (high - low > 1) {
+        const std::size_t middle = low + (high - low) / 2;
+        (fits(middle) ? high : low) = middle;
+    }
+    return high;
+}
+
+/// Expects `call` on `grid` to be refused one byte below its smallest budget, naming `what`,
+/// with `grid` then the same tree bit for bit, and to go through within it, giving `grid` bit
+/// for bit what it gives without a budget. Returns that budget less what is held (2 x the clay).
+double expectRefusedJustBelowItsNeed(openvdb::FloatGrid& grid, const std::function<void(openvdb::FloatGrid&)>& call,
+                                     const std::string& what)
+{
+    const openvdb::FloatGrid::Ptr before = grid.deepCopy(), unbudgeted = grid.deepCopy();
+    call(*unbudgeted);
+    const std::size_t held = 2 * grid.tree().memUsage();
+    const std::size_t need = smallestBudgetFor(grid, call, held, held + (std::size_t(256) << 20));
+    {
+        BudgetOf budget(need - 1);
+        expectRefused([&] { call(grid); }, what);
+    }
+    expectIdentical(grid, *before);
+    BudgetOf budget(need);
+    call(grid);
+    expectIdentical(grid, *unbudgeted);
+    return double(need - held);
 }
 
 double massOf(const openvdb::FloatGrid& grid)
@@ -204,18 +268,23 @@ TEST(MemoryBudgets, LayerTwosDenseWindowIsCheckedBeforeItIsMade)
     // Held: the clay and a step's snapshot of it. The first window, the excess and a margin of 6
     // cells (17^3 cells of 14 bytes: 69 KB), does not fit 16 KB more.
     const std::size_t held = 2 * grid->tree().memUsage();
-    const MassConservationParams params;
+    // Without routes: their search (on the trees here, 2 MB of internal nodes around the origin)
+    // is charged on its own (LayerTwosRouteSearchIsChargedAsItGrows).
+    MassConservationParams params;
+    params.routeRadius = 0;
     {
         BudgetOf budget(held + (16 << 10));
         expectRefused([&] { conserveMass(*grid, nullptr, nullptr, params); }, "layer 2's dense window");
         expectSameDensity(*grid, *before);
-        // On the tree (no window) the same budget suffices.
+        // On the tree (no window) neither: its flags' internal nodes around the origin take 2 MB.
         MassConservationParams onTree = params;
         onTree.windowCells = 0;
+        expectRefused([&] { conserveMass(*grid, nullptr, nullptr, onTree); }, "layer 2's relaxation on the tree");
+        expectSameDensity(*grid, *before);
+        // Within the budget, the window gives the same cells bit for bit as the tree.
+        setMemoryBudget(held + (64 << 20));
         const openvdb::FloatGrid::Ptr treeResult = grid->deepCopy();
         EXPECT_TRUE(conserveMass(*treeResult, nullptr, nullptr, onTree).converged);
-        // Within the budget, the window gives the same cells bit for bit.
-        setMemoryBudget(held + (64 << 20));
         const MassConservationStats stats = conserveMass(*grid, nullptr, nullptr, params);
         EXPECT_TRUE(stats.converged);
         EXPECT_GT(stats.cellsTouched, 125u);
@@ -228,6 +297,8 @@ TEST(MemoryBudgets, ARefusedWindowRollsTheStepBack)
 {
     Press press(20.0);
     press.scene.setLayerEnabled(press.scene.layerIndex("large_scale_displacement"), false);
+    // Without routes, whose search is charged on its own.
+    press.scene.layer(press.scene.layerIndex("mass_conservation")).setParam("route_radius", 0.0);
     const std::size_t undoBudget = press.clay.history().budgetBytes();
     press.clay.setUndoBudgetBytes(0); // the block's edit forgotten: the budget below is the clay's alone
     press.clay.setUndoBudgetBytes(undoBudget);
@@ -312,4 +383,47 @@ TEST(MemoryBudgets, ALevelSetIsWrittenOnlyWithinTheBudget)
     // The level set beside the density is its surface: read back as clay, the same matter within 1 %.
     EXPECT_NEAR(Clay::load(path.string(), "surface").mass() / clay.mass(), 1.0, 0.01);
     std::filesystem::remove(path);
+}
+
+TEST(MemoryBudgets, LayerTwosRelaxationOnTheTreeIsChargedAsItGrowsAndARefusedCallChangesNothing)
+{
+    const openvdb::FloatGrid::Ptr grid = blockWithExcess();
+    MassConservationParams onTree;
+    onTree.windowCells = 0;
+    onTree.routeRadius = 0;           // the route search is charged on its own (below)
+    onTree.maxIterations = 40960; // of the 810 k pops it takes: the bisection runs it 28 times
+    MassConservationStats stats;
+    const auto relax = [&](openvdb::FloatGrid& g) { stats = conserveMass(g, nullptr, nullptr, onTree); };
+    const double need = expectRefusedJustBelowItsNeed(*grid, relax, "layer 2's relaxation on the tree");
+    // The check before the first pop asks 1.5 KB (the queue of the 125 seeds); the others come
+    // every 8192 pops, and the flags' internal nodes around the origin alone take 2 MB. So the
+    // refused call was stopped by a check after 8192 pops or more had written cells.
+    EXPECT_EQ(stats.iterations, 40960u);
+    EXPECT_GT(need, 2e6);
+    std::printf("[ figures  ] relaxation on the tree: %zu pops, %zu cells, needs %.0f bytes\n", stats.iterations,
+                stats.cellsTouched, need);
+}
+
+TEST(MemoryBudgets, LayerTwosRouteSearchIsChargedAsItGrows)
+{
+    const openvdb::FloatGrid::Ptr grid = blockWithExcess();
+    const MassConservationParams defaults; // routes within 16 cells, the pops on the dense window
+    MassConservationStats stats;
+    const auto relax = [&](openvdb::FloatGrid& g) { stats = conserveMass(g, nullptr, nullptr, defaults); };
+    const double need = expectRefusedJustBelowItsNeed(*grid, relax, "layer 2's routes to room");
+    EXPECT_TRUE(stats.converged);
+    std::printf("[ figures  ] route search and relaxation: needs %.0f bytes\n", need);
+}
+
+TEST(MemoryBudgets, LayerThreesCrumbSearchIsChargedAsItGrowsAndARefusedCallChangesNothing)
+{
+    const openvdb::FloatGrid::Ptr grid = ballWithCrumbs();
+    const SurfaceTensionParams defaults;
+    SurfaceTensionStats stats;
+    const auto smooth = [&](openvdb::FloatGrid& g) { stats = applySurfaceTension(g, nullptr, defaults); };
+    const double need = expectRefusedJustBelowItsNeed(*grid, smooth, "layer 3's crumb search");
+    // Refused, the call had split the haze's tile, moved its faint cells and removed crumbs.
+    EXPECT_EQ(stats.crumbsRemoved, 60u);
+    EXPECT_GT(stats.cellsMoved, 100u);
+    std::printf("[ figures  ] surface tension with 60 crumbs: needs %.0f bytes\n", need);
 }
