@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <numeric>
 #include <optional>
 #include <unordered_map>
@@ -54,10 +55,15 @@ private:
 /// the block (0, 1, ... in the order of their first cells), the others with kNone.
 struct LeafPieces {
     static constexpr std::uint16_t kNone = 0xffff;
-    std::array<std::uint16_t, Leaf::SIZE> label; // not filled in a full leaf: every cell is piece 0
+    using Labels = std::array<std::uint16_t, Leaf::SIZE>;
+    // Only a leaf that is neither full nor empty keeps labels: the memory follows the surface.
+    std::unique_ptr<Labels> label;
     std::uint32_t count = 0;
     bool full = false;
-    std::uint16_t at(int offset) const { return full ? 0 : label[std::size_t(offset)]; }
+    std::uint16_t at(int offset) const
+    {
+        return full ? 0 : label ? (*label)[std::size_t(offset)] : kNone;
+    }
 };
 
 Cells cellsAtIso(const Leaf& leaf, float iso)
@@ -77,7 +83,10 @@ void labelLeaf(const Cells& cells, LeafPieces& out)
         out.count = 1;
         return;
     }
-    out.label.fill(LeafPieces::kNone);
+    if (cells.isOff()) return; // no matter: no piece
+    out.label = std::make_unique<LeafPieces::Labels>();
+    LeafPieces::Labels& label = *out.label;
+    label.fill(LeafPieces::kNone);
     // Within a block the offset is x * 64 + y * 8 + z; a cell joins its -z, -y and -x neighbours.
     std::array<std::uint16_t, Leaf::SIZE> parent;
     std::iota(parent.begin(), parent.end(), std::uint16_t(0));
@@ -100,7 +109,7 @@ void labelLeaf(const Cells& cells, LeafPieces& out)
     for (std::uint16_t i = 0; i < Leaf::SIZE; ++i) {
         if (!cells.isOn(i)) continue;
         const std::uint16_t root = find(i);
-        out.label[i] = root == i ? std::uint16_t(out.count++) : out.label[root];
+        label[i] = root == i ? std::uint16_t(out.count++) : label[root];
     }
 }
 
