@@ -206,27 +206,35 @@ def press_on_the_tree():
     return clay, scene, finger
 
 
-def test_layer_two_s_relaxation_on_the_tree_is_charged_as_it_grows_and_the_step_rolls_back(budget):
+def refused_below_its_need_and_the_same_within_it(budget, make, z, message):
+    """A press step made by `make` (clay, scene, finger), moved to height z: one byte below the
+    budget it needs (found by bisection) it is refused naming `message` and changes nothing; at
+    the need it gives the cells a step without a budget gives. Returns the step's stats."""
     def attempt():
-        _, scene, finger = press_on_the_tree()
-        scene.move_tool(finger, position=(0, 0, 19.5))
+        _, scene, finger = make()
+        scene.move_tool(finger, position=(0, 0, z))
 
-    clay, scene, finger = press_on_the_tree()
+    clay, scene, finger = make()
     held = 2 * clay.memory_bytes()
     need = smallest_budget(budget, attempt, held, held + (256 << 20))
     before = snapshot(clay)
     budget(need - 1)
-    refused(lambda: scene.move_tool(finger, position=(0, 0, 19.5)), "layer 2's relaxation on the tree")
+    refused(lambda: scene.move_tool(finger, position=(0, 0, z)), message)
     assert_unchanged(before, snapshot(clay))
     assert tuple(scene.pose(finger)[0]) == (0, 0, 25.0)
-    # Within the budget it needs, the step gives the cells a step without a budget gives.
     budget(need)
-    stats = scene.move_tool(finger, position=(0, 0, 19.5))
-    assert stats["relax_iterations"] > 150_000  # 11 sub-steps; the budget is checked every 8192 pops
+    stats = scene.move_tool(finger, position=(0, 0, z))
     budget(held + (256 << 20))
-    twin_clay, twin, twin_finger = press_on_the_tree()
-    twin.move_tool(twin_finger, position=(0, 0, 19.5))
+    twin_clay, twin, twin_finger = make()
+    twin.move_tool(twin_finger, position=(0, 0, z))
     assert_same_density(snapshot(twin_clay), snapshot(clay))
+    return stats
+
+
+def test_layer_two_s_relaxation_on_the_tree_is_charged_as_it_grows_and_the_step_rolls_back(budget):
+    stats = refused_below_its_need_and_the_same_within_it(budget, press_on_the_tree, 19.5,
+                                                           "layer 2's relaxation on the tree")
+    assert stats["relax_iterations"] > 150_000  # 11 sub-steps; the budget is checked every 8192 pops
 
 
 def press_with_routes():
@@ -238,24 +246,7 @@ def press_with_routes():
 
 
 def test_layer_two_s_route_search_is_charged_as_it_grows_and_the_step_rolls_back(budget):
-    def attempt():
-        _, scene, finger = press_with_routes()
-        scene.move_tool(finger, position=(0, 0, 21.0))
-
-    clay, scene, finger = press_with_routes()
-    held = 2 * clay.memory_bytes()
-    need = smallest_budget(budget, attempt, held, held + (256 << 20))
-    before = snapshot(clay)
-    budget(need - 1)
-    refused(lambda: scene.move_tool(finger, position=(0, 0, 21.0)), "layer 2's routes to room")
-    assert_unchanged(before, snapshot(clay))
-    assert tuple(scene.pose(finger)[0]) == (0, 0, 25.0)
-    budget(need)
-    scene.move_tool(finger, position=(0, 0, 21.0))
-    budget(held + (256 << 20))
-    twin_clay, twin, twin_finger = press_with_routes()
-    twin.move_tool(twin_finger, position=(0, 0, 21.0))
-    assert_same_density(snapshot(twin_clay), snapshot(clay))
+    refused_below_its_need_and_the_same_within_it(budget, press_with_routes, 21.0, "layer 2's routes to room")
 
 
 def ball_with_crumbs():
