@@ -300,9 +300,8 @@ MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::F
                                       params.routeRadius, queued, held);
     const double routesMs = since(start);
     const auto relaxStart = std::chrono::steady_clock::now();
-    Relaxation relaxation(density, toolDensity, allowedDirections, routes.get(), params,
-                          held + (routes ? routes->tree().memUsage() : 0));
-    // The same pops on flat arrays when the excess fits the window budget; the tree otherwise.
+    // The same pops on flat arrays when the excess fits the window budget; the tree otherwise
+    // (the tree's relaxation, which measures the tree and journals it, is made only then).
     std::optional<MassConservationStats> windowed;
     if (params.windowCells > 0)
         windowed = detail::relaxInWindow(density, toolDensity, allowedDirections, routes.get(), params, queued,
@@ -310,6 +309,8 @@ MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::F
     if (windowed) {
         stats = *windowed;
     } else {
+        Relaxation relaxation(density, toolDensity, allowedDirections, routes.get(), params,
+                              held + (routes ? routes->tree().memUsage() : 0));
         stats.excessBefore = relaxation.seed(queued);
         relaxation.run(stats, changed);
     }
