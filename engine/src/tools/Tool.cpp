@@ -5,6 +5,7 @@
 #include "vdbclay/core/Shapes.h"
 
 #include "core/Validate.h"
+#include "tools/ToolFields.h"
 
 #include <openvdb/tools/Dense.h>
 #include <tbb/blocked_range.h>
@@ -126,83 +127,6 @@ openvdb::FloatGrid::Ptr rasterise(const Shape& shape, double voxelSize)
 
 } // namespace
 
-namespace detail {
-
-/// A tool's density and inward distance as dense arrays over its bounds padded by one empty
-/// cell, x slowest and z fastest.
-struct ToolFields {
-    CoordBBox box;
-    std::size_t nx = 0, ny = 0, nz = 0;
-    std::vector<float> density, distance;
-
-    std::size_t index(const Coord& c) const
-    {
-        const Coord r = c - box.min();
-        return (std::size_t(r.x()) * ny + std::size_t(r.y())) * nz + std::size_t(r.z());
-    }
-
-    /// Trilinear value of `field` at `p`, in index units relative to box.min(). At integer
-    /// positions the weights are 0 and the stored value comes back unchanged. Outside the box
-    /// the field is 0, as it is on the padding.
-    float sample(const std::vector<float>& field, const Vec3d& p) const
-    {
-        const double fx = std::floor(p[0]), fy = std::floor(p[1]), fz = std::floor(p[2]);
-        if (fx < 0.0 || fy < 0.0 || fz < 0.0 || fx + 1.0 >= double(nx) || fy + 1.0 >= double(ny)
-            || fz + 1.0 >= double(nz))
-            return 0.0f;
-        return interpolate(field, std::size_t(fx), std::size_t(fy), std::size_t(fz), float(p[0] - fx),
-                           float(p[1] - fy), float(p[2] - fz));
-    }
-
-    /// The trilinear value in the cell (x, y, z) at weights (wx, wy, wz): sample()'s arithmetic.
-    float interpolate(const std::vector<float>& field, std::size_t x, std::size_t y, std::size_t z, float wx,
-                      float wy, float wz) const
-    {
-        const std::size_t sx = ny * nz;
-        const float* v = field.data() + (x * ny + y) * nz + z;
-        const auto lerp = [](float a, float b, float w) { return a + (b - a) * w; };
-        const float c0 = lerp(lerp(v[0], v[1], wz), lerp(v[nz], v[nz + 1], wz), wy);
-        const float c1 = lerp(lerp(v[sx], v[sx + 1], wz), lerp(v[sx + nz], v[sx + nz + 1], wz), wy);
-        return lerp(c0, c1, wx);
-    }
-};
-
-/// The points base + (i, j, k), i, j, k in [-1, kBlockDim], of an unrotated placement: each axis
-/// is sampled on its own, so the floors, weights and bounds sample() computes per point are
-/// computed once per axis and point, with the same arithmetic (the same values, bit for bit).
-class AxisAlignedLattice {
-public:
-    static constexpr int kPoints = kBlockDim + 2; // index i + 1 holds the point at offset i
-
-    AxisAlignedLattice(const ToolFields& fields, const Vec3d& base) : mFields(fields)
-    {
-        const std::size_t size[3] = {fields.nx, fields.ny, fields.nz};
-        for (int a = 0; a < 3; ++a)
-            for (int i = 0; i < kPoints; ++i) {
-                const double p = base[a] + double(i - 1), f = std::floor(p);
-                mInside[a][i] = !(f < 0.0) && !(f + 1.0 >= double(size[a]));
-                mCell[a][i] = mInside[a][i] ? std::size_t(f) : 0;
-                mWeight[a][i] = float(p - f);
-            }
-    }
-
-    /// The field at the point of offset (x, y, z), each in [-1, kBlockDim].
-    float at(const std::vector<float>& field, int x, int y, int z) const
-    {
-        ++x, ++y, ++z;
-        if (!mInside[0][x] || !mInside[1][y] || !mInside[2][z]) return 0.0f;
-        return mFields.interpolate(field, mCell[0][x], mCell[1][y], mCell[2][z], mWeight[0][x], mWeight[1][y],
-                                   mWeight[2][z]);
-    }
-
-private:
-    const ToolFields& mFields;
-    bool mInside[3][kPoints];
-    std::size_t mCell[3][kPoints];
-    float mWeight[3][kPoints];
-};
-
-} // namespace detail
 
 namespace {
 
@@ -459,13 +383,19 @@ std::vector<Coord> blocksUnderPose(const IndexPoseMap& map)
     return blockOrigins(CoordBBox(Coord::floor(posed.min()), Coord::ceil(posed.max())));
 }
 
-/// The field at the clay cell base + (x, y, z): through the lattice when the pose is
-/// unrotated (a point's coordinates are then base + (x, y, z) exactly, as the general sum
-/// gives them), else sampled at the mapped point.
-float fieldAt(const detail::ToolFields& fields, const std::vector<float>& field, const IndexPoseMap& map,
-              const std::optional<detail::AxisAlignedLattice>& lattice, const Vec3d& base, int x, int y, int z)
+/// The field at the clay cells base + (x, y, z) for x, y, z from first to first + n - 1, x
+/// slowest and z fastest: through the lattice when the pose is unrotated (a point's coordinates
+/// are then base + (x, y, z) exactly, as the general sum gives them), else sampled at each
+/// mapped point.
+void sampleBlock(const detail::ToolFields& fields, const std::vector<float>& field, const IndexPoseMap& map,
+                 const std::optional<detail::AxisAlignedLattice>& lattice, const Vec3d& base, int first, int n,
+                 float* out)
 {
-    return lattice ? lattice->at(field, x, y, z) : fields.sample(field, map.offsetFrom(base, x, y, z));
+    if (lattice) return lattice->fill(field, first, n, out);
+    for (int x = 0; x < n; ++x)
+        for (int y = 0; y < n; ++y)
+            for (int z = 0; z < n; ++z)
+                out[(x * n + y) * n + z] = fields.sample(field, map.offsetFrom(base, first + x, first + y, first + z));
 }
 
 constexpr int kPadded = kBlockDim + 2; // a block and one more cell each side, for central differences
@@ -513,19 +443,13 @@ PlacedBlock placeBlock(const detail::ToolFields& fields, const IndexPoseMap& map
     const Vec3d base = map.toLocal(corner);
     std::optional<detail::AxisAlignedLattice> lattice;
     if (map.axisAligned) lattice.emplace(fields, base);
-    float values[kBlockCells];
-    for (int x = 0; x < kBlockDim; ++x)
-        for (int y = 0; y < kBlockDim; ++y)
-            for (int z = 0; z < kBlockDim; ++z)
-                values[blockOffset(x, y, z)] = fieldAt(fields, fields.density, map, lattice, base, x, y, z);
+    float values[kBlockCells]; // in leaf order: x slowest, z fastest
+    sampleBlock(fields, fields.density, map, lattice, base, 0, kBlockDim, values);
     out.density = makeDensityLeaf(origin, values);
     if (!out.density) return out;
 
     PaddedBlock distance;
-    for (int x = 0; x < kPadded; ++x)
-        for (int y = 0; y < kPadded; ++y)
-            for (int z = 0; z < kPadded; ++z)
-                distance[x][y][z] = fieldAt(fields, fields.distance, map, lattice, base, x - 1, y - 1, z - 1);
+    sampleBlock(fields, fields.distance, map, lattice, base, -1, kPadded, &distance[0][0][0]);
     out.directions = std::make_unique<Int32Leaf>(origin, kAllDirections);
     for (auto v = out.density->cbeginValueOn(); v; ++v) {
         const int i = int(v.pos());
