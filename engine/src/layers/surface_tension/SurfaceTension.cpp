@@ -281,13 +281,41 @@ private:
 };
 
 /// A leaf origin's place in the tree's leaf order: the root's children (4096^3) by origin, then
-/// the children of each internal node in their offset order (x slowest, then y, then z).
-std::array<int, 9> leafOrderKey(const Coord& o)
+/// the children of each internal node in their offset order (x slowest, then y, then z); the
+/// offsets in the upper node (5 bits an axis) and the lower node (4 bits) packed in that order.
+std::array<int, 4> leafOrderKey(const Coord& o)
 {
     static_assert(FloatTree::RootNodeType::ChildNodeType::DIM == 4096 && FloatLeaf::DIM == 8, "a 5-4-3 tree");
-    return {o.x() & ~4095,         o.y() & ~4095,         o.z() & ~4095,
-            (o.x() & 4095) >> 7,   (o.y() & 4095) >> 7,   (o.z() & 4095) >> 7,
-            (o.x() & 127) >> 3,    (o.y() & 127) >> 3,    (o.z() & 127) >> 3};
+    const int upper = ((o.x() & 4095) >> 7) << 10 | ((o.y() & 4095) >> 7) << 5 | ((o.z() & 4095) >> 7);
+    const int lower = ((o.x() & 127) >> 3) << 8 | ((o.y() & 127) >> 3) << 4 | ((o.z() & 127) >> 3);
+    return {o.x() & ~4095, o.y() & ~4095, o.z() & ~4095, upper << 12 | lower};
+}
+
+void sortUnique(std::vector<Coord>& cells)
+{
+    std::sort(cells.begin(), cells.end());
+    cells.erase(std::unique(cells.begin(), cells.end()), cells.end());
+}
+
+/// The blocks (in block coordinates, origin / 8) within `d` blocks of `blocks` along every axis,
+/// dilated one axis at a time: overlapping neighbourhoods are then not listed (2d + 1)^3 times
+/// over, as listing each block's whole neighbourhood did.
+std::vector<Coord> dilateBlocks(std::vector<Coord> blocks, int d)
+{
+    sortUnique(blocks);
+    for (int axis = 2; axis >= 0; --axis) {
+        std::vector<Coord> wider;
+        wider.reserve(blocks.size() * std::size_t(2 * d + 1));
+        for (const Coord& b : blocks)
+            for (int k = -d; k <= d; ++k) {
+                Coord n = b;
+                n[axis] += k;
+                wider.push_back(n);
+            }
+        sortUnique(wider);
+        blocks.swap(wider);
+    }
+    return blocks;
 }
 
 /// The leaves within `reach` cells of the boxes, in the tree's leaf order. Each box is first
@@ -309,22 +337,24 @@ std::vector<const FloatLeaf*> leavesNear(const FloatTree& tree, const std::vecto
         candidates += blocks;
     }
     scratch.charge(candidates * (sizeof(Coord) + sizeof(const FloatLeaf*)));
-    std::vector<Coord> origins;
-    for (const auto& [low, high] : leafBoxes) {
-        openvdb::CoordBBox box(low, high.offsetBy(kBlockMask));
-        box.expand(reach);
-        const Coord first = box.min() & ~kBlockMask;
-        for (int x = first.x(); x <= box.max().x(); x += kBlockDim)
-            for (int y = first.y(); y <= box.max().y(); y += kBlockDim)
-                for (int z = first.z(); z <= box.max().z(); z += kBlockDim) origins.emplace_back(x, y, z);
+    // A box of whole leaves widened by `reach` cells reaches ceil(reach / 8) blocks beyond it on
+    // either side.
+    std::vector<Coord> blocks;
+    for (const auto& [low, high] : leafBoxes)
+        for (int x = low.x() >> 3; x <= high.x() >> 3; ++x)
+            for (int y = low.y() >> 3; y <= high.y() >> 3; ++y)
+                for (int z = low.z() >> 3; z <= high.z() >> 3; ++z) blocks.emplace_back(x, y, z);
+    blocks = dilateBlocks(std::move(blocks), (reach + kBlockDim - 1) / kBlockDim);
+    std::vector<std::pair<std::array<int, 4>, Coord>> origins;
+    origins.reserve(blocks.size());
+    for (const Coord& b : blocks) {
+        const Coord origin(b.x() * kBlockDim, b.y() * kBlockDim, b.z() * kBlockDim);
+        origins.emplace_back(leafOrderKey(origin), origin);
     }
     std::sort(origins.begin(), origins.end());
-    origins.erase(std::unique(origins.begin(), origins.end()), origins.end());
-    std::sort(origins.begin(), origins.end(),
-              [](const Coord& a, const Coord& b) { return leafOrderKey(a) < leafOrderKey(b); });
     std::vector<const FloatLeaf*> leaves;
-    for (const Coord& o : origins)
-        if (const FloatLeaf* leaf = tree.probeConstLeaf(o)) leaves.push_back(leaf);
+    for (const auto& entry : origins)
+        if (const FloatLeaf* leaf = tree.probeConstLeaf(entry.second)) leaves.push_back(leaf);
     return leaves;
 }
 
