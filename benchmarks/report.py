@@ -458,10 +458,19 @@ MISSED_SPEED_NOTES = [
     "boxes, and the cell splat (8 shares a cell). Tried and kept, each bit for bit: sweeps over leaf blocks "
     "instead of a heap, a bucket order, blocks that do not move skipped, the splat's landing blocks linked, "
     "a translating tool's displacement inline, the write and the step's mass block by block, the rollback "
-    "snapshot and the pieces count following the change. Not built: d2 kept between steps, fusing the "
-    "displacement, box and splat per block (it changes results at float rounding), tiles as super-nodes "
-    "(a pressed block's interior moves, and becomes leaves, at its first step).",
-    "- **B(512) and the reach rows.** The same stages on fewer cells; the steps' other parts are in the notes.",
+    "snapshot and the pieces count following the change. Tried and not kept: the boxes' lengths fused into "
+    "the splat block by block (320 -> 348 ms for the two stages at P(256): the arithmetic per cell, not the "
+    "passes, is what costs), prefetching, the splat's copies in parallel, allocator settings. Not built: d2 "
+    "kept between steps (under the paper's rule the press changes every cell's density), tiles as "
+    "super-nodes (a pressed block's interior moves, and becomes leaves, at its first step), the k = 1 stop "
+    "(exact, but it makes the tool's field wait for the supports', where the two now run side by side).",
+    "- **B(256), B(512) and the reach rows.** The same stages on fewer cells; the steps' other parts are in "
+    "the notes. B(256) and B(512) lie within 10% of their targets, on either side from one run of the suite "
+    "to the next (the last two: B(256) 26.82 and 24.66 steps/s, B(512) 3.88 and 4.25). "
+    "Outside the layers a moving tool is placed every step, each cell of its box sampled: now with the lerps "
+    "shared between neighbouring points (a sphere of radius 64 voxels: 20 -> 14 ms); layer 3 finds the "
+    "leaves near the change by a dilation instead of listing each leaf's neighbourhood (P(512) with a reach, "
+    "late steps: 30-33 -> 11-12 ms).",
     "- **Mass conservation's pops per second.** The routes to room, not the pops, take most of the layer's "
     "time (the split in the notes): at P(128) a few thousand cells hold excess each step, spread over the "
     "block, so the walks' dense box is the whole block (about 2.6 M cells) and 420-480 thousand cells get a "
