@@ -12,9 +12,10 @@
 #   ClayBlocks.h    the leaf blocks of the clay as flat tables (private)
 #   DenseBox.h      the dense box of the layers' references (private)
 #   CellJournal.cpp the cells an operation wrote, as they were, to put back when it is refused (private)
+#   BlockBufferCache.cpp freed block buffers kept for the next step (private)
 #   GrowthCheck.h   the memory budget of working sets that grow a cell at a time (private)
 # Header only: vdbclay/core/Blocks.h, the leaf blocks' size and layout and the six face
 # directions (offsets, mask bits, opposites), defined once for every component.
 target_sources(vdbclay PRIVATE Clay.cpp Shapes.cpp MeshShape.cpp EditHistory.cpp ChangeLog.cpp Topology.cpp
-  MemoryBudget.cpp Version.cpp CellJournal.cpp)
+  MemoryBudget.cpp Version.cpp CellJournal.cpp BlockBufferCache.cpp)
 set_property(SOURCE Version.cpp TARGET_DIRECTORY vdbclay APPEND PROPERTY COMPILE_DEFINITIONS VDBCLAY_VERSION="${PROJECT_VERSION}")

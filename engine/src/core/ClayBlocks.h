@@ -9,6 +9,7 @@
 // shared constant block.
 #pragma once
 
+#include "core/BlockBufferCache.h"
 #include "core/TileWalk.h"
 #include "vdbclay/core/Blocks.h"
 
@@ -179,20 +180,30 @@ private:
     bool mSealed = false;
 };
 
-/// The 512 values of one block, from TBB's scalable allocator: it keeps freed blocks for the
-/// next step instead of handing them back to the system, so a step that fills hundreds of
+/// The 512 values of one block, from TBB's scalable allocator, which keeps small freed blocks
+/// for the next step instead of handing them back to the system; larger ones (a Vec3d a cell)
+/// go to the block buffer cache (BlockBufferCache.h), so that a step that fills hundreds of
 /// megabytes of scratch (layer 1 at 256^3) does not fault in fresh zeroed pages every time.
-struct ScalableFree {
-    void operator()(void* p) const { scalable_free(p); }
+template<typename T>
+struct BlockFree {
+    static constexpr std::size_t kBytes = sizeof(T) * kBlockCells;
+    void operator()(T* p) const
+    {
+        if (kBytes >= BlockBufferCache::kCachedFrom && BlockBufferCache::shared().keep(p, kBytes)) return;
+        scalable_free(p);
+    }
 };
 template<typename T>
-using BlockBuffer = std::unique_ptr<T[], ScalableFree>;
+using BlockBuffer = std::unique_ptr<T[], BlockFree<T>>;
 
+/// A block's buffer, its values not set.
 template<typename T>
 BlockBuffer<T> makeBlockBuffer()
 {
     static_assert(std::is_trivially_destructible_v<T> && std::is_trivially_copyable_v<T>);
-    void* p = scalable_malloc(sizeof(T) * kBlockCells);
+    constexpr std::size_t bytes = BlockFree<T>::kBytes;
+    void* p = bytes >= BlockBufferCache::kCachedFrom ? BlockBufferCache::shared().take(bytes) : nullptr;
+    if (!p) p = scalable_malloc(bytes);
     if (!p) throw std::bad_alloc();
     return BlockBuffer<T>(static_cast<T*>(p));
 }
