@@ -719,6 +719,13 @@ void Scene::runLayer(Layer& layer, const std::vector<MovingToolField>& moving, b
                          report,
                          wholeClay || (looks && !known),
                          toolBlocksChanged};
+    // The test the record below applies once the layer has run, asked by the layer before it
+    // lists its cells; it then lists the blocks holding them, and the record is dropped alike.
+    std::vector<Coord> changedBlocks;
+    context.tooManyCellsToList = [&](std::size_t cells) {
+        return !logsChanges() || mChanges.size() + (changed.size() - given) + cells > changeLogLimit();
+    };
+    context.changedBlocks = &changedBlocks;
     const auto start = std::chrono::steady_clock::now();
     layer.apply(context);
     const double ms = milliseconds(start);
@@ -727,11 +734,15 @@ void Scene::runLayer(Layer& layer, const std::vector<MovingToolField>& moving, b
     if (entry == stats.layers.end()) entry = stats.layers.insert(stats.layers.end(), LayerStepStats{name, 0.0, {}});
     entry->milliseconds += ms;
     for (const LayerReport::Counter& counter : report.counters()) entry->report.merge(counter);
+    if (!changedBlocks.empty()) {
+        if (logsChanges()) forgetChanges();
+        noteStepBlocks(changedBlocks.begin(), changedBlocks.end());
+        return;
+    }
     // A record longer than the clay is worth is dropped (the layers that look near changes see
     // the whole clay instead) before it is copied: under the paper's rule layer 1 reports
     // millions of cells a step.
-    const std::size_t logLimit = 16 * std::size_t(mClay.mGrid->tree().leafCount()) + 4096;
-    if (logsChanges() && mChanges.size() + (changed.size() - given) > logLimit) {
+    if (logsChanges() && mChanges.size() + (changed.size() - given) > changeLogLimit()) {
         forgetChanges();
         noteStepBlocks(changed.begin() + std::ptrdiff_t(given), changed.end());
         return;
@@ -744,6 +755,11 @@ void Scene::noteChanged(std::vector<Coord>::const_iterator begin, std::vector<Co
 {
     if (logsChanges()) mChanges.insert(mChanges.end(), begin, end);
     noteStepBlocks(begin, end);
+}
+
+std::size_t Scene::changeLogLimit() const
+{
+    return 16 * std::size_t(mClay.mGrid->tree().leafCount()) + 4096;
 }
 
 bool Scene::logsChanges() const

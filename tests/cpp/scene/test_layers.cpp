@@ -180,6 +180,72 @@ TEST(CustomLayer, ItsChangesFeedUndoAndTheMesherWhetherItReportsThemOrNot)
     }
 }
 
+/// Adds 0.005 to every cell denser than 0.5 (within the threshold: no later layer moves them, so
+/// the step's mass and undo know them from this layer's report alone) and reports what it
+/// changed: as cells, or, when `listsBlocks` and the scene says the cells are too many to list,
+/// as the leaf blocks holding them.
+class SwellLayer final : public Layer {
+public:
+    explicit SwellLayer(bool listsBlocks) : mListsBlocks(listsBlocks) {}
+    std::string name() const override { return "swell"; }
+    LayerTraits traits() const override { return {true, false}; }
+    void apply(LayerContext& c) override
+    {
+        std::vector<Coord> cells, blocks;
+        for (auto leaf = c.density.tree().beginLeaf(); leaf; ++leaf) {
+            const std::size_t before = cells.size();
+            for (auto v = leaf->beginValueOn(); v; ++v)
+                if (*v > 0.5f) {
+                    v.setValue(*v + 0.005f);
+                    cells.push_back(v.getCoord());
+                }
+            if (cells.size() > before) blocks.push_back(leaf->origin());
+        }
+        lastCells = cells.size();
+        if (mListsBlocks && c.changedBlocks && c.tooManyCellsToList && c.tooManyCellsToList(cells.size())) {
+            c.changedBlocks->insert(c.changedBlocks->end(), blocks.begin(), blocks.end());
+            ++blockLists;
+        } else {
+            c.changed.insert(c.changed.end(), cells.begin(), cells.end());
+        }
+    }
+    int blockLists = 0;
+    std::size_t lastCells = 0;
+
+private:
+    bool mListsBlocks;
+};
+
+TEST(CustomLayer, ListingItsBlocksInsteadOfTooManyCellsLeavesTheStepsAndTheirUndoAsListingTheCells)
+{
+    // Two scenes alike but for how the first layer reports: the clay after each step, the
+    // steps' mass, and undoing them all must agree bit for bit.
+    Clay cellsClay, blocksClay;
+    for (Clay* c : {&cellsClay, &blocksClay}) c->addSphere(Vec3d(0.0), 12.0);
+    const auto start = cellsClay.grid().deepCopy();
+    Scene cells(cellsClay), blocks(blocksClay);
+    cells.addLayer(std::make_unique<SwellLayer>(false), 0);
+    auto swell = std::make_unique<SwellLayer>(true);
+    SwellLayer* swelling = swell.get();
+    blocks.addLayer(std::move(swell), 0);
+    for (int step = 0; step < 4; ++step) {
+        const double massBefore = cellsClay.mass();
+        const StepStats a = cells.step(), b = blocks.step();
+        EXPECT_EQ(a.massAfter, b.massAfter) << step;
+        EXPECT_NEAR(b.massAfter - massBefore, 0.005 * double(swelling->lastCells), 1e-3) << step;
+        expectSameDensity(blocksClay.grid(), cellsClay.grid());
+    }
+    // Every step changed more cells (those of a ball of radius 12) than the scene keeps a record
+    // of for this clay (16 a leaf and 4096 more), so every step's list went as blocks.
+    EXPECT_EQ(swelling->blockLists, 4);
+    for (int step = 0; step < 4; ++step) {
+        ASSERT_TRUE(cells.undo());
+        ASSERT_TRUE(blocks.undo());
+    }
+    expectSameDensity(blocksClay.grid(), *start);
+    expectSameDensity(cellsClay.grid(), *start);
+}
+
 TEST(CustomLayer, ANameAlreadyInThePipelineIsRefusedAndThePipelineKept)
 {
     Clay clay;

@@ -17,6 +17,7 @@
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <string>
@@ -127,6 +128,15 @@ struct LayerContext {
     /// differ from what it was when the layer last ran (where the moving tools were then and are
     /// now); nullptr when that is not known (the first step, new supports, a rolled back step).
     const std::vector<openvdb::Coord>* toolBlocksChanged = nullptr;
+    /// Asked with the number of cells a layer changed, before it appends them to `changed`:
+    /// true when the scene would not keep a list that long (it keeps the leaf blocks changed
+    /// only, and the layers that look near changes look at the whole clay next). The layer may
+    /// then append the origins of the leaf blocks holding those cells to `changedBlocks` instead,
+    /// in the order it would have listed the cells: under the paper's rule layer 1 changes every
+    /// cell of a pressed block (36 M cells at 512 x 512 x 256, 431 MB as a list). Unset or
+    /// nullptr: list the cells.
+    std::function<bool(std::size_t)> tooManyCellsToList;
+    std::vector<openvdb::Coord>* changedBlocks = nullptr;
 
     /// Whether a layer may work near the others' changes only, and whether that is cheaper than
     /// one pass over the clay: beyond 16 cells a leaf, sorting and visiting them costs more.

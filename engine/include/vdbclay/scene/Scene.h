@@ -172,6 +172,9 @@ private:
     void noteChanged(std::vector<openvdb::Coord>::const_iterator begin, std::vector<openvdb::Coord>::const_iterator end);
     void noteStepBlocks(std::vector<openvdb::Coord>::const_iterator begin,
                         std::vector<openvdb::Coord>::const_iterator end);
+    /// The longest record of changed cells the scene keeps: beyond 16 cells a leaf of the clay,
+    /// the layers that look near changes look at the whole clay instead.
+    std::size_t changeLogLimit() const;
     bool logsChanges() const; ///< some enabled layer looks near the changes
     void keepUnseenChanges();
     void forgetChanges();

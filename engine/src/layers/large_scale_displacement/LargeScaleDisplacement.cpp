@@ -598,7 +598,8 @@ void RigidCarry::note(std::size_t tool, const openvdb::Vec3d& position, const op
 
 LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
                                    const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
-                                   const LargeScaleParams& params, std::vector<Coord>* touched, RigidCarry* carry)
+                                   const LargeScaleParams& params, std::vector<Coord>* touched, RigidCarry* carry,
+                                   const BlocksInstead* blocksInstead)
 {
     requireParams(params);
     requireTools(tools);
@@ -630,7 +631,7 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     NewDensities densities(blocks);
     splatMatter(moves, blocks, densities);
     time(ms.splat);
-    writeDensities(density, blocks, densities, touched);
+    writeDensities(density, blocks, densities, touched, blocksInstead);
     time(ms.write);
     LargeScaleStats stats = countCells(moves);
     stats.milliseconds = ms;

@@ -19,8 +19,9 @@ public:
     LayerTraits traits() const override { return {true, false}; }
     void apply(LayerContext& c) override
     {
-        const LargeScaleStats s =
-            displaceLargeScale(c.density, c.movingTools, c.staticDensity, c.fixedCells, params(), &c.changed, &mCarry);
+        const BlocksInstead blocks{c.tooManyCellsToList, c.changedBlocks};
+        const LargeScaleStats s = displaceLargeScale(c.density, c.movingTools, c.staticDensity, c.fixedCells,
+                                                     params(), &c.changed, &mCarry, &blocks);
         c.report.count("cells_touched", double(s.cellsMoved));
         c.report.count("cells_reached", double(s.cellsReached));
         // Where the layer's time goes, stage by stage.

@@ -4,6 +4,7 @@
 #pragma once
 
 #include "core/ClayBlocks.h"
+#include "vdbclay/layers/large_scale_displacement/LargeScaleDisplacement.h"
 
 #include <openvdb/openvdb.h>
 #include <tbb/parallel_for.h>
@@ -459,9 +460,10 @@ inline void splatMatter(const std::vector<BlockMoves>& moves, ClayBlocks& blocks
 /// Into the grid: moved cells that received nothing become empty (inactive, 0), receivers
 /// active. Leaves are created serially (tiles and empty space get a leaf where written), then
 /// written through their buffers and masks, block by block in parallel. Every cell written is
-/// reported to `touched`, when given, in the blocks' order (the same with any thread count).
+/// reported to `touched`, when given, in the blocks' order (the same with any thread count), or
+/// the written blocks' origins, in that order, when `blocksInstead` finds the cells too many.
 inline void writeDensities(openvdb::FloatGrid& density, const ClayBlocks& blocks, const NewDensities& densities,
-                           std::vector<Coord>* touched)
+                           std::vector<Coord>* touched, const BlocksInstead* blocksInstead = nullptr)
 {
     const auto written = [](std::uint8_t f) { return f != 0; };
     const std::vector<std::uint32_t>& copied = densities.blocks();
@@ -473,6 +475,12 @@ inline void writeDensities(openvdb::FloatGrid& density, const ClayBlocks& blocks
         const std::size_t count = std::size_t(std::count_if(flags, flags + kBlockCells, written));
         firstTouched[i + 1] = firstTouched[i] + count;
         if (count) leaves[i] = acc.touchLeaf(blocks.block(copied[i]).origin);
+    }
+    if (touched && blocksInstead && blocksInstead->blocks && blocksInstead->tooManyCells
+        && blocksInstead->tooManyCells(firstTouched.back())) {
+        for (std::size_t i = 0; i < copied.size(); ++i)
+            if (leaves[i]) blocksInstead->blocks->push_back(blocks.block(copied[i]).origin);
+        touched = nullptr;
     }
     const std::size_t before = touched ? touched->size() : 0;
     if (touched) touched->resize(before + firstTouched.back());

@@ -126,6 +126,18 @@ TEST(LargeScale, WithoutSupportThePieceMovesRigidly)
         EXPECT_EQ(moved.sample({Vec3d(x + 1, 4, 4)})[0], clay.sample({Vec3d(x, 4, 4)})[0]) << x;
 }
 
+/// A tool plate (z = 21) and a support plate (z = 0), |x|, |y| <= half: a column between them.
+static std::pair<openvdb::FloatGrid::Ptr, openvdb::FloatGrid::Ptr> platesAbove21AndBelow1(int half)
+{
+    auto tool = openvdb::FloatGrid::create(0.0f), support = openvdb::FloatGrid::create(0.0f);
+    for (int x = -half; x <= half; ++x)
+        for (int y = -half; y <= half; ++y) {
+            tool->tree().setValueOn(Coord(x, y, 21), 1.0f);
+            support->tree().setValueOn(Coord(x, y, 0), 1.0f);
+        }
+    return {tool, support};
+}
+
 TEST(LargeScale, TheSupportHoldsAndTheMiddleMovesPartway)
 {
     // A column pressed from the top on a support: the top moves with the tool, the bottom stays,
@@ -135,12 +147,7 @@ TEST(LargeScale, TheSupportHoldsAndTheMiddleMovesPartway)
     clay.setSculptEdge(SculptEdge::Centred);
     clay.addBox(Vec3d(-1.5, -1.5, 0.5), Vec3d(1.5, 1.5, 20.5));
     auto grid = clay.grid().deepCopy();
-    auto tool = openvdb::FloatGrid::create(0.0f), support = openvdb::FloatGrid::create(0.0f);
-    for (int x = -2; x <= 2; ++x)
-        for (int y = -2; y <= 2; ++y) {
-            tool->tree().setValueOn(Coord(x, y, 21), 1.0f);
-            support->tree().setValueOn(Coord(x, y, 0), 1.0f);
-        }
+    const auto [tool, support] = platesAbove21AndBelow1(2);
     const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.0, 0.0, -0.5); }}};
     std::vector<Coord> touched;
     displaceLargeScale(*grid, fields, support.get(), nullptr, LargeScaleParams{}, &touched);
@@ -190,6 +197,36 @@ std::vector<float> pulledBarRow(Splat splat)
 }
 
 } // namespace
+
+TEST(LargeScale, TooManyCellsToListGoAsTheirBlocksInTheirOrderAndTheClayIsTheSame)
+{
+    // The column of TheSupportHoldsAndTheMiddleMovesPartway, pressed twice over: once listing
+    // the cells, once told they are too many (the blocks holding them, in the cells' order).
+    Clay clay;
+    clay.addBox(Vec3d(-9.5, -9.5, 0.5), Vec3d(9.5, 9.5, 20.5));
+    const auto [tool, support] = platesAbove21AndBelow1(10);
+    const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.1, 0.0, -0.5); }}};
+    auto listed = clay.grid().deepCopy(), blocked = clay.grid().deepCopy();
+    std::vector<Coord> cells, none, blocks;
+    std::size_t asked = 0;
+    const BlocksInstead neverTooMany{[](std::size_t) { return false; }, &blocks};
+    displaceLargeScale(*listed, fields, support.get(), nullptr, LargeScaleParams{}, &cells, nullptr, &neverTooMany);
+    ASSERT_GT(cells.size(), 1000u);
+    EXPECT_TRUE(blocks.empty());
+    const BlocksInstead tooMany{[&](std::size_t n) {
+                                    asked = n;
+                                    return true;
+                                },
+                                &blocks};
+    displaceLargeScale(*blocked, fields, support.get(), nullptr, LargeScaleParams{}, &none, nullptr, &tooMany);
+    EXPECT_EQ(asked, cells.size());
+    EXPECT_TRUE(none.empty());
+    std::vector<Coord> origins;
+    for (const Coord& c : cells)
+        if (origins.empty() || origins.back() != (c & ~7)) origins.push_back(c & ~7);
+    EXPECT_EQ(blocks, origins);
+    expectSameDensity(*blocked, *listed);
+}
 
 TEST(LargeScale, AStretchedBarDilutesEvenlyUnderTheCellSplatWhereThePointSplatKeepsAFullCell)
 {

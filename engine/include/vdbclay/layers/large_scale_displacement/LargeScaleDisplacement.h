@@ -113,10 +113,17 @@ struct LargeScaleStats {
 /// (the propagations, displacements and splat run in parallel; each cell sums its shares in
 /// one fixed order). Throws InvalidArgument for parameters out of range, before touching the grid.
 /// carry, when given (with params.rigidWholeVoxels), is read and noted for the tools that carry
-/// a piece rigidly.
+/// a piece rigidly. blocksInstead, when given, is asked the number of cells changed before they
+/// go to `touched`: when it says they are too many, the origins of the leaf blocks holding them
+/// go to its `blocks` instead (in the order the cells would have been listed), and `touched`
+/// gets none.
+struct BlocksInstead {
+    std::function<bool(std::size_t)> tooManyCells;
+    std::vector<openvdb::Coord>* blocks = nullptr;
+};
 LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
                                    const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
                                    const LargeScaleParams& params, std::vector<openvdb::Coord>* touched = nullptr,
-                                   RigidCarry* carry = nullptr);
+                                   RigidCarry* carry = nullptr, const BlocksInstead* blocksInstead = nullptr);
 
 } // namespace vdbclay
