@@ -740,8 +740,8 @@ void Scene::runLayer(Layer& layer, const std::vector<MovingToolField>& moving, b
         return;
     }
     // A record longer than the clay is worth is dropped (the layers that look near changes see
-    // the whole clay instead) before it is copied: under the paper's rule layer 1 reports
-    // millions of cells a step.
+    // the whole clay instead) before it is copied: a layer that does not ask may list millions
+    // of cells a step (layer 1 asks, and lists its blocks then).
     if (logsChanges() && mChanges.size() + (changed.size() - given) > changeLogLimit()) {
         forgetChanges();
         noteStepBlocks(changed.begin() + std::ptrdiff_t(given), changed.end());

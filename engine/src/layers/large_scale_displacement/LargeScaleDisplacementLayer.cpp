@@ -15,7 +15,8 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 class LargeScaleDisplacementLayer final : public ParameterisedLayer<LargeScaleParams> {
 public:
     std::string name() const override { return "large_scale_displacement"; }
-    // It reports every cell it moves; it starts from the moving tools, not from others' changes.
+    // It reports every cell it moves (their leaf blocks when the scene would not keep so many
+    // cells); it starts from the moving tools, not from others' changes.
     LayerTraits traits() const override { return {true, false}; }
     void apply(LayerContext& c) override
     {
