@@ -1,5 +1,7 @@
 #include "core/BlockBufferCache.h"
 
+#include <tbb/scalable_allocator.h>
+
 namespace vdbclay::detail {
 
 void* BlockBufferCache::take(std::size_t bytes)
@@ -20,6 +22,17 @@ bool BlockBufferCache::keep(void* buffer, std::size_t bytes)
     mKept[bytes].push_back(buffer);
     mBytes += bytes;
     return true;
+}
+
+std::size_t BlockBufferCache::release()
+{
+    std::lock_guard<std::mutex> lock(mMutex);
+    for (auto& [bytes, buffers] : mKept)
+        for (void* b : buffers) scalable_free(b);
+    mKept.clear();
+    const std::size_t released = mBytes;
+    mBytes = 0;
+    return released;
 }
 
 std::size_t BlockBufferCache::bytes() const

@@ -26,26 +26,15 @@ public:
     explicit BlockBufferCache(std::size_t mostBytes) : mMostBytes(mostBytes) {}
     BlockBufferCache(const BlockBufferCache&) = delete;
     BlockBufferCache& operator=(const BlockBufferCache&) = delete;
-    /// The buffers are not freed: the process-wide cache lives as long as the process.
-    ~BlockBufferCache() = default;
+    ~BlockBufferCache() { release(); }
 
     /// A kept buffer of `bytes` (its contents whatever they were), or nullptr.
     void* take(std::size_t bytes);
-    /// Keeps `buffer` (of `bytes`) for a later take(); false when that would pass the total
-    /// (the caller frees it).
+    /// Keeps `buffer` (of `bytes`, from TBB's scalable_malloc) for a later take(); false when
+    /// that would pass the total (the caller frees it).
     bool keep(void* buffer, std::size_t bytes);
-    /// Hands every kept buffer to `free`; returns the bytes they held.
-    template<typename Free>
-    std::size_t release(Free free)
-    {
-        std::lock_guard<std::mutex> lock(mMutex);
-        for (auto& [bytes, buffers] : mKept)
-            for (void* b : buffers) free(b);
-        mKept.clear();
-        const std::size_t released = mBytes;
-        mBytes = 0;
-        return released;
-    }
+    /// Frees every kept buffer; returns the bytes they held.
+    std::size_t release();
     std::size_t bytes() const;
 
     /// The cache the block buffers of every clay share.

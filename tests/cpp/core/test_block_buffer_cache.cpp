@@ -14,15 +14,6 @@
 
 using vdbclay::detail::BlockBufferCache;
 
-namespace {
-
-std::size_t releaseAll(BlockBufferCache& cache)
-{
-    return cache.release([](void* b) { scalable_free(b); });
-}
-
-} // namespace
-
 TEST(BlockBufferCache, AKeptBufferComesBackForItsOwnSizeOnlyAndOnce)
 {
     BlockBufferCache cache(1 << 20);
@@ -47,7 +38,7 @@ TEST(BlockBufferCache, KeepsNoMoreThanItsTotal)
     EXPECT_FALSE(cache.keep(c, 4096)) << "12288 bytes would pass the total of 10000";
     EXPECT_EQ(cache.bytes(), 8192u);
     scalable_free(c);
-    EXPECT_EQ(releaseAll(cache), 8192u);
+    EXPECT_EQ(cache.release(), 8192u);
     EXPECT_EQ(cache.bytes(), 0u);
     EXPECT_EQ(cache.take(4096), nullptr);
 }
