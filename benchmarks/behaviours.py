@@ -241,29 +241,62 @@ RADII = (5.0, 10.0, 20.0, 40.0)
 EDGES = ("centred", "surface")
 
 
-def sculpted(solid: str, edge: str, radius: float, placements: int = 3, seed: int = 11) -> dict:
+def _exact_distance(solid: str, o: np.ndarray, r: float, points: np.ndarray) -> np.ndarray:
+    """The solid's signed (Euclidean) distance at `points` (..., 3), as SOLIDS places it."""
+    if solid == "sphere":
+        return np.linalg.norm(points - o, axis=-1) - r
+    if solid == "box":
+        q = np.abs(points - o) - np.array([r, 0.75 * r, 0.5 * r])
+        return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(q.max(axis=-1), 0.0)
+    a, b = o - (r, 0.3 * r, 0.0), o + (r, 0.3 * r, 0.0)
+    t = np.clip((points - a) @ (b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+    return np.linalg.norm(points - (a + t[..., None] * (b - a)), axis=-1) - r
+
+
+def exact_distance_error(solid: str, o: np.ndarray, r: float) -> float:
+    """Marching cubes' own error on the solid (its floor for any soft edge): the mesh volume of
+    densities linear in the exact distance over a band far wider than a voxel, so that the
+    interpolation along every edge of the grid is exact, against the exact solid's volume."""
+    half = {"sphere": (1.0, 1.0, 1.0), "box": (1.0, 0.75, 0.5), "capsule": (2.0, 1.3, 1.0)}[solid]
+    reach = [int(math.ceil(f * r)) + 6 for f in half]  # the solid's half extents and a margin
+    axes = [np.arange(-n, n + 1) for n in reach]
+    points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).astype(float)
+    values = np.clip(0.6 - 0.1 * _exact_distance(solid, o, r, points), 0.0, 8.0).astype(np.float32)
+    clay = Clay.from_dense(values, 1.0, tuple(-n for n in reach), 0.6)
+    return clay.mesh().volume() / SOLIDS[solid][1](r) - 1.0
+
+
+def sculpted(solid: str, edge: str, radius: float, placements: int = 3, seed: int = 11,
+             with_floor: bool = False) -> dict:
     """The solid sculpted at `placements` random sub-voxel offsets: the worst mesh volume error
-    against the exact solid (target: within 1%) and the mass over the solid's volume (its range)."""
+    against the exact solid (target: within 1%) and the mass over the solid's volume (its range);
+    with_floor: also the worst error of its exact distance meshed at the same placements."""
     add, volume = SOLIDS[solid]
     exact = volume(radius)
     # Its own placements for each solid and radius, the same at every run.
     rng = np.random.default_rng([seed, int(radius), list(SOLIDS).index(solid)])
-    errors, masses = [], []
+    errors, floors, masses = [], [], []
     for _ in range(placements):
         clay = Clay()
         clay.sculpt_edge = edge
-        add(clay, rng.uniform(0.0, 1.0, 3), radius)
+        o = rng.uniform(0.0, 1.0, 3)
+        add(clay, o, radius)
         errors.append(clay.mesh().volume() / exact - 1.0)
         masses.append(clay.mass() / exact)
+        if with_floor:
+            floors.append(exact_distance_error(solid, o, radius))
     worst = max(errors, key=abs)
+    floor = 100.0 * max(floors, key=abs) if floors else None
     return dict(solid=solid, edge=edge, radius=radius, placements=placements, worst_error_pct=100.0 * worst,
-                mass_over_volume=[min(masses), max(masses)], met=bool(abs(worst) <= 0.01))
+                exact_distance_error_pct=floor, mass_over_volume=[min(masses), max(masses)],
+                met=bool(abs(worst) <= 0.01))
 
 
 def sculpted_all(radii=RADII, placements: int = 3) -> dict:
     """A task: sculpted() for every solid, sculpt edge and radius."""
     return dict(behaviour="sculpted",
-                solids=[sculpted(solid, edge, r, placements) for solid in SOLIDS for edge in EDGES for r in radii])
+                solids=[sculpted(solid, edge, r, placements, with_floor=edge == "surface")
+                        for solid in SOLIDS for edge in EDGES for r in radii])
 
 
 # --- The bend's side --------------------------------------------------------------------------
@@ -414,7 +447,8 @@ def _sculpt_rows(results) -> list:
         for edge in EDGES:
             cells = [c for c in b["solids"] if c["solid"] == solid and c["edge"] == edge]
             radii = ", ".join(f"{c['radius']:g}" for c in cells)
-            figures = ("volume error " + ", ".join(f"r {c['radius']:g}: {c['worst_error_pct']:+.2f}%" for c in cells)
+            figures = ("volume error " + ", ".join(f"r {c['radius']:g}: {c['worst_error_pct']:+.2f}%{_floor(c)}"
+                                                    for c in cells)
                        + "; mass / volume " + ", ".join(_range(c["mass_over_volume"]) for c in cells))
             rows.append((f'Sculpted {solid}, sculpt edge "{edge}": mesh volume within 1% of the exact solid at any '
                          f"sub-voxel placement, radius {radii} voxels", figures,
@@ -423,11 +457,18 @@ def _sculpt_rows(results) -> list:
     return rows
 
 
+def _floor(cell) -> str:
+    floor = cell.get("exact_distance_error_pct")
+    return "" if floor is None else f" (exact distance {floor:+.2f}%)"
+
+
 def _sculpt_scene(solid, cells) -> str:
     shape = {"sphere": "a sphere of radius r", "box": "a box 2r x 1.5r x r",
              "capsule": "a capsule of radius r, its axis 2.09r long"}[solid]
     return (f"{shape} sculpted into an empty clay (voxel size 1) at {cells[0]['placements']} random sub-voxel "
-            "offsets; worst error of the placements against the exact solid's volume; the mass's range over them")
+            "offsets; worst error of the placements against the exact solid's volume; the mass's range over them; "
+            "exact distance: marching cubes' own error at those placements (densities linear in the exact "
+            "distance, the floor of any soft edge that follows the distance)")
 
 
 _RUNS = (f"the scenario runs of the scenarios table (default settings: threshold {DEFAULT_THRESHOLD}, "

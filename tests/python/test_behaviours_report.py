@@ -38,14 +38,19 @@ def test_the_pressed_sphere_shows_creases_and_the_undeformed_one_none():
     assert b["creases"] >= 2 and b["met"]
 
 
+@pytest.mark.parametrize("radius", [5.0, 20.0])
 @pytest.mark.parametrize("solid", ["sphere", "capsule"])
-def test_a_solid_sculpted_with_the_surface_edge_meshes_within_a_percent_at_radius_20(solid):
-    surface = behaviours.sculpted(solid, "surface", 20.0, placements=2)
-    centred = behaviours.sculpted(solid, "centred", 20.0, placements=2)
+def test_a_curved_solid_sculpted_with_the_surface_edge_meshes_within_a_percent_below_its_exact_distance(solid, radius):
+    surface = behaviours.sculpted(solid, "surface", radius, placements=2, with_floor=True)
+    centred = behaviours.sculpted(solid, "centred", radius, placements=2)
     assert abs(surface["worst_error_pct"]) <= 1.0 and surface["met"], surface
+    # Marching cubes on the exact distance misses these by 2.7 to 4.6% at radius 5, 0.17 to 0.29%
+    # at 20: the edge's offset on curved surfaces does better than that floor.
+    assert abs(surface["worst_error_pct"]) < abs(surface["exact_distance_error_pct"]) / 4, surface
     # The centred edge's iso surface lies inside the solid; its mass is the solid's volume.
     assert centred["worst_error_pct"] < surface["worst_error_pct"] - 0.5
-    assert centred["mass_over_volume"][1] == pytest.approx(1.0, abs=2e-3)
+    # (Up to the ramp's curvature term: 1.009 to 1.010 of the volume at radius 5.)
+    assert centred["mass_over_volume"][1] == pytest.approx(1.0, abs=2e-3 if radius >= 20 else 0.012)
     assert surface["mass_over_volume"][0] > 1.01
 
 

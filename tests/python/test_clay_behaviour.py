@@ -34,7 +34,7 @@ def test_under_the_papers_single_run_surface_tension_leaves_over_full_cells():
     assert densest > 1.05, f"B(32) without settling: densest cell {densest:.4f}"
 
 
-@pytest.mark.parametrize("radius", [20.0, 40.0])
+@pytest.mark.parametrize("radius", [5.0, 10.0, 20.0, 40.0])
 def test_a_sphere_sculpted_with_the_surface_edge_meshes_at_its_size(radius):
     rng = np.random.default_rng(int(radius))
     exact = 4.0 / 3.0 * math.pi * radius**3

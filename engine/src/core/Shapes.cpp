@@ -7,6 +7,25 @@
 #include <limits>
 
 namespace vdbclay {
+namespace {
+
+/// Marching cubes' chords lie inside a convex surface by about this many h^2 (k1 + k2): spheres
+/// of radius 5 to 40 voxels meshed from their exact distance, at random sub-voxel offsets, miss
+/// their volume by -1.14% x (10 / r)^2 (r in voxels), which is 3 x 0.19 x (2 / r) / r.
+constexpr double kChordDepth = 0.19;
+/// A cap on the offset, in voxels: below a radius of about 1.5 voxels no offset meshes a solid
+/// at its size.
+constexpr double kMostMeshingOffset = 0.25;
+
+/// How far outside the solid's surface (voxels) a surface edge puts the density's iso value,
+/// where the surface's k1 + k2 is `curvatureSum` (1 / world units): 0 under the centred edge.
+double meshingOffset(const SoftEdge& edge, double curvatureSum, double voxelSize)
+{
+    if (edge.kind() == SoftEdge::Kind::Centred) return 0.0;
+    return std::min(kChordDepth * curvatureSum * voxelSize, kMostMeshingOffset);
+}
+
+} // namespace
 
 SoftEdge::SoftEdge(Kind kind, double iso) : mKind(kind)
 {
@@ -24,7 +43,8 @@ openvdb::CoordBBox DistanceShape::indexBounds(const VoxelFrame& frame, const Sof
     detail::requireIndexRange(box.min(), frame, "the shape's lower corner");
     detail::requireIndexRange(box.max(), frame, "the shape's upper corner");
     // The soft edge beyond the surface, then the cells whose centres fall inside.
-    const double pad = edge.reach() * frame.voxelSize;
+    const double h = frame.voxelSize;
+    const double pad = (edge.reach() + meshingOffset(edge, largestCurvatureSum(), h)) * h;
     openvdb::Coord lo, hi;
     for (int a = 0; a < 3; ++a) {
         lo[a] = int(std::ceil(frame.index(box.min()[a] - pad, a)));
@@ -40,7 +60,8 @@ Coverage DistanceShape::classify(const VoxelFrame& frame, const openvdb::Coord& 
     // any of its voxel centres.
     const double half = 0.5 * (size - 1);
     const openvdb::Vec3d centre = frame.world(blockMin.asVec3d() + openvdb::Vec3d(half));
-    const double reach = (std::sqrt(3.0) * half + edge.reach()) * frame.voxelSize;
+    const double offset = meshingOffset(edge, largestCurvatureSum(), frame.voxelSize);
+    const double reach = (std::sqrt(3.0) * half + edge.reach() + offset) * frame.voxelSize;
     const double d = signedDistance(centre);
     if (d >= reach) return Coverage::Empty;
     if (d <= -reach) return Coverage::Full;
@@ -55,7 +76,8 @@ void DistanceShape::fillBlock(const VoxelFrame& frame, const openvdb::Coord& blo
             for (int dz = 0; dz < kBlockDim; ++dz) {
                 const openvdb::Vec3d p(frame.world(blockMin.x() + dx, 0), frame.world(blockMin.y() + dy, 1),
                                        frame.world(blockMin.z() + dz, 2));
-                out[blockOffset(dx, dy, dz)] = edge.density(signedDistance(p) / frame.voxelSize);
+                const double offset = meshingOffset(edge, curvatureSum(p), frame.voxelSize);
+                out[blockOffset(dx, dy, dz)] = edge.density(signedDistance(p) / frame.voxelSize - offset);
             }
 }
 
@@ -150,6 +172,14 @@ double CapsuleShape::signedDistance(const openvdb::Vec3d& p) const
     const double len2 = ab.lengthSqr();
     const double t = len2 > 0.0 ? std::clamp((p - mA).dot(ab) / len2, 0.0, 1.0) : 0.0;
     return (p - (mA + t * ab)).length() - mRadius;
+}
+
+double CapsuleShape::curvatureSum(const openvdb::Vec3d& p) const
+{
+    const openvdb::Vec3d ab = mB - mA;
+    const double len2 = ab.lengthSqr();
+    const double t = len2 > 0.0 ? (p - mA).dot(ab) / len2 : 0.0;
+    return (t > 0.0 && t < 1.0 ? 1.0 : 2.0) / mRadius;
 }
 
 openvdb::BBoxd CapsuleShape::worldBounds() const

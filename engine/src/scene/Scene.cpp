@@ -718,7 +718,9 @@ void Scene::runLayer(Layer& layer, const std::vector<MovingToolField>& moving, b
                          given,
                          report,
                          wholeClay || (looks && !known),
-                         toolBlocksChanged};
+                         toolBlocksChanged,
+                         {},
+                         nullptr};
     // The test the record below applies once the layer has run, asked by the layer before it
     // lists its cells; it then lists the blocks holding them, and the record is dropped alike.
     std::vector<Coord> changedBlocks;

@@ -65,14 +65,17 @@ Clay surfaceClay()
 
 } // namespace
 
-TEST(SculptSurface, EachSolidMeshesAsCloseToItsVolumeAsItsExactDistanceDoes)
+TEST(SculptSurface, CurvedSolidsMeshWithin1PercentOfTheirVolumeAndBoxesAsCloseAsTheirExactDistance)
 {
     // Marching cubes alone misses a sphere of radius 5 voxels by 4.5% and of radius 10 by 1.1% (its
-    // chords), and cuts a box's edges: only from 20 voxels on is that floor within 1%.
+    // chords, the floor of the exact distance), and cuts a box's edges: only from 20 voxels on is
+    // that floor within 1%. The edge's offset on curved surfaces puts spheres and capsules within
+    // 1% at every radius; a box, whose faces are flat, keeps its exact distance's error.
     std::mt19937 rng(11);
     std::uniform_real_distribution<double> offset(0.0, 1.0);
     for (const Solid& solid : solids())
         for (double r : {5.0, 10.0, 20.0, 40.0}) {
+            const bool curved = std::string(solid.name) != "box";
             double worst = 0.0, worstFloor = 0.0, excessPerArea = 0.0;
             for (int trial = 0; trial < 3; ++trial) {
                 const Vec3d o(offset(rng), offset(rng), offset(rng));
@@ -82,7 +85,8 @@ TEST(SculptSurface, EachSolidMeshesAsCloseToItsVolumeAsItsExactDistanceDoes)
                 const TriangleMesh mesh = clay.mesh();
                 const double exact = solid.volume(r), error = enclosedVolume(mesh) / exact - 1.0;
                 const double floor = r <= 20.0 ? exactDistanceVolume(*shape) / exact - 1.0 : 0.0;
-                if (r <= 20.0) EXPECT_LE(std::abs(error), std::abs(floor) + 2e-3) << solid.name << " r " << r;
+                if (!curved && r <= 20.0) EXPECT_LE(std::abs(error), std::abs(floor) + 2e-3) << solid.name << " r " << r;
+                if (curved && r <= 10.0) EXPECT_LT(std::abs(error), std::abs(floor) / 4) << solid.name << " r " << r;
                 if (std::abs(error) > std::abs(worst)) worst = error;
                 if (std::abs(floor) > std::abs(worstFloor)) worstFloor = floor;
                 excessPerArea = std::max(excessPerArea, (clay.mass() - exact) / surfaceArea(mesh));
@@ -91,9 +95,10 @@ TEST(SculptSurface, EachSolidMeshesAsCloseToItsVolumeAsItsExactDistanceDoes)
             std::cout << "[ figures  ] " << solid.name << " r " << r << ": worst mesh volume error " << 100 * worst
                       << "% (exact distance " << 100 * worstFloor << "%), mass above the volume " << excessPerArea
                       << " voxel x area\n";
-            if (r >= 20.0) EXPECT_LT(std::abs(worst), 0.01) << solid.name << " r " << r;
+            if (curved || r >= 20.0) EXPECT_LT(std::abs(worst), 0.01) << solid.name << " r " << r;
             // The mass is the volume plus the soft edge's (0.6^2 - 0.4^2) / (2 x 0.4) = 0.25 voxel
-            // times the area, plus curvature and (for the box) edge terms that fade with the size.
+            // times the area, plus the offset, curvature and (for the box) edge terms that fade with
+            // the size.
             EXPECT_GT(excessPerArea, 0.2) << solid.name << " r " << r;
             if (r >= 20.0) EXPECT_LT(excessPerArea, 0.33) << solid.name << " r " << r;
         }
@@ -117,7 +122,8 @@ TEST(SculptSurface, AFlatFaceHoldsTheIsoValueOnTheSurfaceAndTheMeshLiesOnIt)
 TEST(SculptSurface, RemovingCarvesAHoleOfTheSolidsOwnMeshVolume)
 {
     // The hole's surface is the sphere's from the other side: its volume is the sculpted sphere's
-    // mesh volume (both 2.3% under 4/3 pi r^3 at radius 7: marching cubes' chords).
+    // mesh volume, and both are 4/3 pi r^3 (marching cubes' chords alone would leave them 2.3%
+    // under it at radius 7).
     const Vec3d centre(3.3, 2.6, -1.2);
     Clay sphere = surfaceClay();
     sphere.addSphere(centre, 7.0);
@@ -128,6 +134,7 @@ TEST(SculptSurface, RemovingCarvesAHoleOfTheSolidsOwnMeshVolume)
     const double hole = before - enclosedVolume(clay.mesh()), solid = enclosedVolume(sphere.mesh());
     std::cout << "[ figures  ] hole of radius 7: " << hole << " against the sphere's mesh " << solid << "\n";
     expectRelativelyNear(hole, solid, 2e-3);
+    expectRelativelyNear(hole, 4.0 / 3.0 * kPi * 343.0, 3e-3);
     EXPECT_FLOAT_EQ(clay.sample({Vec3d(3.3, 2.6, -1.2)})[0], 0.0f);
     expectDensitiesWithin(clay.grid(), 0.0f, 1.0f);
 }

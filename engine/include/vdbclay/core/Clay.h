@@ -29,7 +29,9 @@ namespace vdbclay {
 /// Where sculpting puts a shape's surface (SoftEdge in Shapes.h).
 enum class SculptEdge {
     /// On the clay's iso-surface: the mesh of a sculpted solid has the solid's size, for any
-    /// sub-voxel placement; the mass is the volume plus about 0.25 voxel times the area. Not yet
+    /// sub-voxel placement (curved solids within 0.1% from a radius of 5 voxels; a box's edges
+    /// are chamfered by marching cubes); the mass is the volume plus about 0.25 voxel times the
+    /// area. Not yet
     /// the default: surface tension gathers the edge's faint outer cells at the first step, and a
     /// dry bend then swells (docs/design.md, "Tool densities").
     Surface,

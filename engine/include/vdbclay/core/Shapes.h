@@ -75,11 +75,21 @@ public:
 
 /// A shape given by a signed distance in world units (negative inside, 1-Lipschitz), whose
 /// density is the edge's profile of distance / h.
+///
+/// Under a surface edge the distance is taken a little outside a curved surface (by
+/// meshingOffset): marching cubes' chords cut inside a convex surface by about
+/// 0.19 h^2 (k1 + k2), k1 and k2 its principal curvatures, which for a sphere of radius 5 voxels
+/// is 4.5% of its volume. The offset puts the mesh's volume back on the solid's.
 class DistanceShape : public Shape {
 public:
     virtual double signedDistance(const openvdb::Vec3d& world) const = 0;
     /// World box containing the solid.
     virtual openvdb::BBoxd worldBounds() const = 0;
+    /// k1 + k2 (1 / world units, positive where convex) of the surface at the point closest to
+    /// `world`. 0 by default: flat faces need no offset.
+    virtual double curvatureSum(const openvdb::Vec3d& /*world*/) const { return 0.0; }
+    /// The largest curvatureSum anywhere: how far the offset can move the surface.
+    virtual double largestCurvatureSum() const { return 0.0; }
 
     openvdb::CoordBBox indexBounds(const VoxelFrame& frame, const SoftEdge& edge) const override;
     Coverage classify(const VoxelFrame& frame, const openvdb::Coord& blockMin, int size, const SoftEdge& edge) const override;
@@ -91,6 +101,8 @@ public:
     SphereShape(const openvdb::Vec3d& center, double radius);
     double signedDistance(const openvdb::Vec3d& p) const override;
     openvdb::BBoxd worldBounds() const override;
+    double curvatureSum(const openvdb::Vec3d&) const override { return 2.0 / mRadius; }
+    double largestCurvatureSum() const override { return 2.0 / mRadius; }
 
 private:
     openvdb::Vec3d mCenter;
@@ -120,6 +132,9 @@ public:
     CapsuleShape(const openvdb::Vec3d& a, const openvdb::Vec3d& b, double radius);
     double signedDistance(const openvdb::Vec3d& p) const override;
     openvdb::BBoxd worldBounds() const override;
+    /// 1 / radius on the cylinder, 2 / radius on the caps.
+    double curvatureSum(const openvdb::Vec3d& p) const override;
+    double largestCurvatureSum() const override { return 2.0 / mRadius; }
 
 private:
     openvdb::Vec3d mA, mB;
