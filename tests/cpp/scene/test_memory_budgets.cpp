@@ -407,9 +407,12 @@ TEST(MemoryBudgets, LayerTwosRelaxationOnTheTreeIsChargedAsItGrowsAndARefusedCal
 TEST(MemoryBudgets, LayerTwosRouteSearchIsChargedAsItGrows)
 {
     const openvdb::FloatGrid::Ptr grid = blockWithExcess();
-    const MassConservationParams defaults; // routes within 16 cells, the pops on the dense window
+    // Routes within 40 cells, the pops on the dense window: the search's box (87^3 cells, 6 bytes
+    // each) then needs more than the window, so the smallest budget is the search's.
+    MassConservationParams params;
+    params.routeRadius = 40;
     MassConservationStats stats;
-    const auto relax = [&](openvdb::FloatGrid& g) { stats = conserveMass(g, nullptr, nullptr, defaults); };
+    const auto relax = [&](openvdb::FloatGrid& g) { stats = conserveMass(g, nullptr, nullptr, params); };
     const double need = expectRefusedJustBelowItsNeed(*grid, relax, "layer 2's routes to room");
     EXPECT_TRUE(stats.converged);
     std::printf("[ figures  ] route search and relaxation: needs %.0f bytes\n", need);

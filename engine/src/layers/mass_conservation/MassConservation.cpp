@@ -53,7 +53,7 @@ class Relaxation {
 public:
     /// heldBytes: what the budget counts as held meanwhile (the clay, the step's snapshot, the routes).
     Relaxation(openvdb::FloatGrid& density, const openvdb::FloatGrid* tool, const openvdb::Int32Grid* directions,
-               const openvdb::Int32Grid* routes, const MassConservationParams& params, std::size_t heldBytes = 0)
+               const detail::RouteMasks* routes, const MassConservationParams& params, std::size_t heldBytes = 0)
         : mParams(params)
         , mDensityTree(density.tree())
         , mDensity(density.tree())
@@ -68,7 +68,7 @@ public:
             mTool.emplace(tool->constTree());
         }
         if (directions) mDirections.emplace(directions->constTree());
-        if (routes) mRoutes.emplace(routes->constTree());
+        if (routes) mRoutes.emplace(*routes);
     }
 
     /// Queues the given cells that hold excess, in order; returns the excess they hold.
@@ -206,7 +206,7 @@ private:
         int mask = directions(c);
         bool overMove = mParams.overMove;
         // Only routed cells get a count: a lookup for every pop would fill the map with them all.
-        if (const int route = mRoutes ? mRoutes->getValue(c) : 0; route & detail::kRouted) {
+        if (const int route = mRoutes ? mRoutes->at(c) : 0; route & detail::kRouted) {
             std::uint8_t& used = mRouteUses[c];
             int uses = used;
             detail::followRoute(route, uses, mask, overMove);
@@ -265,7 +265,7 @@ private:
     const openvdb::FloatTree* mToolTree = nullptr;
     std::optional<openvdb::FloatGrid::ConstAccessor> mTool;
     std::optional<openvdb::Int32Grid::ConstAccessor> mDirections;
-    std::optional<openvdb::Int32Grid::ConstAccessor> mRoutes;
+    std::optional<detail::RouteMasks::Reader> mRoutes;
     std::unordered_map<openvdb::Coord, std::uint8_t> mRouteUses; // routed pops per cell; lookups only, so order-free
     // The flags' active states record the cells written, their values the cells queued.
     openvdb::BoolTree mFlags;
@@ -294,7 +294,7 @@ MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::F
     // Held while the routes are found and the pops run: the clay and the step's snapshot of it.
     const std::size_t held = 2 * density.tree().memUsage();
     // The routes are found once, before the first pop, from the densities the relaxation starts from.
-    openvdb::Int32Grid::Ptr routes;
+    std::optional<detail::RouteMasks> routes;
     if (params.routeRadius > 0)
         routes = detail::routesToRoom(density, toolDensity, allowedDirections, params.excessThreshold,
                                       params.routeRadius, queued, held);
@@ -304,13 +304,13 @@ MassConservationStats conserveMass(openvdb::FloatGrid& density, const openvdb::F
     // (the tree's relaxation, which measures the tree and journals it, is made only then).
     std::optional<MassConservationStats> windowed;
     if (params.windowCells > 0)
-        windowed = detail::relaxInWindow(density, toolDensity, allowedDirections, routes.get(), params, queued,
+        windowed = detail::relaxInWindow(density, toolDensity, allowedDirections, routes ? &*routes : nullptr, params, queued,
                                          params.windowCells, changed);
     if (windowed) {
         stats = *windowed;
     } else {
-        Relaxation relaxation(density, toolDensity, allowedDirections, routes.get(), params,
-                              held + (routes ? routes->tree().memUsage() : 0));
+        Relaxation relaxation(density, toolDensity, allowedDirections, routes ? &*routes : nullptr, params,
+                              held + std::size_t(routes ? routes->bytes() : 0.0));
         stats.excessBefore = relaxation.seed(queued);
         relaxation.run(stats, changed);
     }

@@ -2,11 +2,14 @@
 
 #include "vdbclay/layers/mass_conservation/MassConservation.h"
 
+#include "vdbclay/core/Blocks.h"
+
 #include "core/GrowthCheck.h"
 #include "layers/mass_conservation/RelaxationRules.h"
 
 #include <openvdb/tools/Dense.h>
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -17,10 +20,21 @@ namespace {
 
 using openvdb::Coord;
 
-/// Beyond this many cells in the box around the excess (about 17 bytes each), or beyond the
-/// memory budget, the routes are found on the trees; within both, on dense copies of the box,
-/// which is several times faster.
+/// Beyond this many cells in the box around the excess (6 bytes each), or beyond the memory
+/// budget, the routes are found on the trees; within both, on flat arrays over the box, which is
+/// several times faster.
 constexpr std::size_t kMostWindowCells = std::size_t(8) << 20;
+
+/// The distances' marks before a cell is measured: outside the region, or in it.
+constexpr std::int32_t kOutside = -2, kUnmeasured = -1;
+
+/// Whether a cell has room: its density below capacity - margin (RoomRoutes.h), capacity the
+/// room its tool leaves.
+bool roomIn(float clay, float tool, bool hasTool, double margin)
+{
+    const double capacity = hasTool ? capacityUnder(tool) : 1.0;
+    return double(clay) < capacity - margin;
+}
 
 /// What the route finder reads and marks, cell by cell, through the trees' accessors. A cell is
 /// named by its coordinate.
@@ -28,96 +42,136 @@ class TreeCells {
 public:
     using Cell = Coord;
     TreeCells(const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
-              const openvdb::Int32Grid* allowedDirections)
-        : mClay(density.getConstAccessor()), mRegionAcc(mRegion.getAccessor()), mDistanceAcc(mDistance.getAccessor())
+              const openvdb::Int32Grid* allowedDirections, double margin)
+        : mClay(density.getConstAccessor())
+        , mMargin(margin)
+        , mDistanceAcc(mDistance.getAccessor())
+        , mRoutes(openvdb::Int32Grid::create(0))
+        , mRoutesAcc(mRoutes->getAccessor())
     {
         if (toolDensity) mTool.emplace(toolDensity->getConstAccessor());
         if (allowedDirections) mAllowed.emplace(allowedDirections->getConstAccessor());
     }
     Cell cell(const Coord& c) const { return c; }
-    Coord coord(const Cell& c) const { return c; }
     Cell neighbour(const Cell& c, int direction) const { return c + faceStep(direction); }
     Cell backward(const Cell& c, int direction) const { return c - faceStep(direction); }
-    float clay(const Coord& c) const { return mClay.getValue(c); }
-    float tool(const Coord& c) const { return mTool ? mTool->getValue(c) : 0.0f; }
-    bool hasTool() const { return bool(mTool); }
-    int allowed(const Coord& c) const { return mAllowed ? mAllowed->getValue(c) : kAllDirections; }
-    int region(const Coord& c) { return mRegionAcc.getValue(c); }
-    void setRegion(const Coord& c, int v) { mRegionAcc.setValue(c, v); }
+    int directions(const Coord& c) const { return (mAllowed ? mAllowed->getValue(c) : kAllDirections) & kAllDirections; }
+    bool hasRoom(const Coord& c) const { return roomIn(mClay.getValue(c), tool(c), bool(mTool), mMargin); }
+    bool underTool(const Coord& c) const { return tool(c) > 0.0f; }
     int distance(const Coord& c) { return mDistanceAcc.getValue(c); }
     void setDistance(const Coord& c, int d) { mDistanceAcc.setValue(c, d); }
-    /// The marks' trees, which grow with the region.
-    double bytes() const { return nodeBytes(mRegion.tree()) + nodeBytes(mDistance.tree()); }
+    void setRoute(const Coord& c, int mask) { mRoutesAcc.setValue(c, mask); }
+    RouteMasks takeRoutes() { return RouteMasks(mRoutes); }
+    /// The marks' and the routes' trees, which grow with the region.
+    double bytes() const { return nodeBytes(mDistance.tree()) + nodeBytes(mRoutes->tree()); }
 
 private:
+    float tool(const Coord& c) const { return mTool ? mTool->getValue(c) : 0.0f; }
+
     openvdb::FloatGrid::ConstAccessor mClay;
     std::optional<openvdb::FloatGrid::ConstAccessor> mTool;
     std::optional<openvdb::Int32Grid::ConstAccessor> mAllowed;
-    openvdb::Int32Grid mRegion{0}, mDistance{-1};
-    openvdb::Int32Grid::Accessor mRegionAcc, mDistanceAcc;
+    double mMargin;
+    openvdb::Int32Grid mDistance{kOutside};
+    openvdb::Int32Grid::Accessor mDistanceAcc;
+    openvdb::Int32Grid::Ptr mRoutes;
+    openvdb::Int32Grid::Accessor mRoutesAcc;
 };
 
-/// The same on dense copies of a box that holds every cell the walks can reach. A cell is named
-/// by its offset in the copies, and a step is an addition: the walks never leave the box, so no
-/// step needs a bounds check or a coordinate.
+/// The same on flat arrays over a box that holds every cell the walks can reach. All the walks
+/// ask of a cell (its directions, whether it has room, whether a tool covers it) is worked out
+/// once, as the box is filled, into one byte: the walks' reads stay in one small array. A cell is
+/// named by its offset in the arrays, and a step is an addition: the walks never leave the box,
+/// so no step needs a bounds check or a coordinate.
 class WindowCells {
 public:
     using Cell = std::ptrdiff_t;
-    /// What the copies of a box take: the clay's, the tools' and the masks' values, the region
-    /// marks and the distances, per cell.
-    static double bytesFor(const openvdb::CoordBBox& box, bool tool, bool allowed)
+    /// Per cell: the state byte, the distance and the route.
+    static double bytesFor(const openvdb::CoordBBox& box)
     {
-        const double perCell = sizeof(float) * (tool ? 2.0 : 1.0) + (allowed ? sizeof(std::int32_t) : 0.0)
-                             + sizeof(std::int8_t) + sizeof(std::int32_t);
-        return perCell * double(box.volume());
+        return (2.0 * sizeof(std::uint8_t) + sizeof(std::int32_t)) * double(box.volume());
     }
 
     WindowCells(const openvdb::CoordBBox& box, const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
-                const openvdb::Int32Grid* allowedDirections)
-        : mBox(box), mClay(box, 0.0f), mRegion(box.volume(), 0), mDistance(box.volume(), -1)
+                const openvdb::Int32Grid* allowedDirections, double margin)
+        : mBox(box), mState(box.volume()), mDistance(box.volume(), kOutside), mRoutes(box.volume(), 0)
     {
-        openvdb::tools::copyToDense(density, mClay);
-        if (toolDensity) {
-            mTool.emplace(box, 0.0f);
-            openvdb::tools::copyToDense(*toolDensity, *mTool);
-        }
-        if (allowedDirections) {
-            mAllowed.emplace(box, 0);
-            openvdb::tools::copyToDense(*allowedDirections, *mAllowed);
-        }
         const Coord dim = box.dim();
-        const std::ptrdiff_t stride[3] = {std::ptrdiff_t(dim.y()) * dim.z(), dim.z(), 1};
+        mStride[0] = std::ptrdiff_t(dim.y()) * dim.z();
+        mStride[1] = dim.z();
+        mStride[2] = 1;
         for (int i = 0; i < kFaceDirections; ++i) {
             const Coord step = faceStep(i);
-            mStep[i] = step.x() * stride[0] + step.y() * stride[1] + step.z() * stride[2];
+            mStep[i] = step.x() * mStride[0] + step.y() * mStride[1] + step.z() * mStride[2];
         }
+        fillStates(density, toolDensity, allowedDirections, margin);
     }
-    Cell cell(const Coord& c) const { return Cell(mClay.coordToOffset(c)); }
-    Coord coord(Cell c) const
+    Cell cell(const Coord& c) const
     {
-        const Coord dim = mBox.dim();
-        const std::ptrdiff_t yz = std::ptrdiff_t(dim.y()) * dim.z();
-        return mBox.min() + Coord(int(c / yz), int(c % yz / dim.z()), int(c % dim.z()));
+        const Coord o = c - mBox.min();
+        return o.x() * mStride[0] + o.y() * mStride[1] + o.z();
     }
     Cell neighbour(Cell c, int direction) const { return c + mStep[direction]; }
     Cell backward(Cell c, int direction) const { return c - mStep[direction]; }
-    float clay(Cell c) const { return mClay.data()[c]; }
-    float tool(Cell c) const { return mTool ? mTool->data()[c] : 0.0f; }
-    bool hasTool() const { return bool(mTool); }
-    int allowed(Cell c) const { return mAllowed ? mAllowed->data()[c] : kAllDirections; }
-    int region(Cell c) const { return mRegion[std::size_t(c)]; }
-    void setRegion(Cell c, int v) { mRegion[std::size_t(c)] = std::int8_t(v); }
+    int directions(Cell c) const { return mState[std::size_t(c)] & kAllDirections; }
+    bool hasRoom(Cell c) const { return mState[std::size_t(c)] & kRoomBit; }
+    bool underTool(Cell c) const { return mState[std::size_t(c)] & kToolBit; }
     int distance(Cell c) const { return mDistance[std::size_t(c)]; }
     void setDistance(Cell c, int d) { mDistance[std::size_t(c)] = d; }
-    double bytes() const { return bytesFor(mBox, bool(mTool), bool(mAllowed)); }
+    void setRoute(Cell c, int mask) { mRoutes[std::size_t(c)] = std::uint8_t(mask); }
+    /// The routes as found, over the box in the arrays' order: the relaxation's window copies
+    /// them from there.
+    RouteMasks takeRoutes() { return RouteMasks(mBox, std::move(mRoutes)); }
+    double bytes() const { return bytesFor(mBox); }
 
 private:
+    static constexpr std::uint8_t kRoomBit = 1 << kFaceDirections, kToolBit = 2 << kFaceDirections;
+    static_assert((kToolBit | kRoomBit | kAllDirections) <= 0xff, "a cell's state must fit a byte");
+
+    using FloatLeaf = openvdb::FloatTree::LeafNodeType;
+    using MaskLeaf = openvdb::Int32Tree::LeafNodeType;
+
+    /// Leaf block by leaf block: one probe per grid and block, then the block's cells in the box
+    /// from its buffer (or its tile's or the background's value).
+    void fillStates(const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
+                    const openvdb::Int32Grid* allowedDirections, double margin)
+    {
+        const Coord lo = blockOrigin(mBox.min()), hi = mBox.max();
+        for (int bx = lo.x(); bx <= hi.x(); bx += kBlockDim)
+            for (int by = lo.y(); by <= hi.y(); by += kBlockDim)
+                for (int bz = lo.z(); bz <= hi.z(); bz += kBlockDim) {
+                    const Coord origin(bx, by, bz);
+                    const FloatLeaf* clay = density.tree().probeConstLeaf(origin);
+                    const float clayValue = clay ? 0.0f : density.tree().getValue(origin);
+                    const FloatLeaf* tool = toolDensity ? toolDensity->tree().probeConstLeaf(origin) : nullptr;
+                    const float toolValue = toolDensity && !tool ? toolDensity->tree().getValue(origin) : 0.0f;
+                    const MaskLeaf* allowed = allowedDirections ? allowedDirections->tree().probeConstLeaf(origin) : nullptr;
+                    const int allowedValue = allowedDirections && !allowed ? allowedDirections->tree().getValue(origin)
+                                                                            : kAllDirections;
+                    openvdb::CoordBBox cells(origin, origin + Coord(kBlockDim - 1));
+                    cells.intersect(mBox);
+                    const int z0 = cells.min().z(), z1 = cells.max().z();
+                    for (int x = cells.min().x(); x <= cells.max().x(); ++x)
+                        for (int y = cells.min().y(); y <= cells.max().y(); ++y) {
+                            std::uint8_t* row = mState.data() + cell(Coord(x, y, z0));
+                            const openvdb::Index rowOffset = FloatLeaf::coordToOffset(Coord(x, y, z0));
+                            for (int z = z0; z <= z1; ++z) {
+                                const openvdb::Index offset = rowOffset + openvdb::Index(z - z0);
+                                const float t = tool ? tool->getValue(offset) : toolValue;
+                                const float d = clay ? clay->getValue(offset) : clayValue;
+                                const int a = (allowed ? allowed->getValue(offset) : allowedValue) & kAllDirections;
+                                *row++ = std::uint8_t(a | (roomIn(d, t, toolDensity, margin) ? kRoomBit : 0)
+                                                      | (t > 0.0f ? kToolBit : 0));
+                            }
+                        }
+                }
+    }
+
     openvdb::CoordBBox mBox;
-    openvdb::tools::Dense<float, openvdb::tools::LayoutZYX> mClay;
-    std::optional<openvdb::tools::Dense<float, openvdb::tools::LayoutZYX>> mTool;
-    std::optional<openvdb::tools::Dense<std::int32_t, openvdb::tools::LayoutZYX>> mAllowed;
-    std::vector<std::int8_t> mRegion;
+    std::vector<std::uint8_t> mState;
     std::vector<std::int32_t> mDistance;
+    std::vector<std::uint8_t> mRoutes;
+    std::ptrdiff_t mStride[3] = {0, 0, 0};
     std::ptrdiff_t mStep[kFaceDirections];
 };
 
@@ -129,20 +183,17 @@ class RouteFinder {
     using Cell = typename Cells::Cell;
 
 public:
-    RouteFinder(Cells& cells, double threshold, GrowthCheck& growth, const openvdb::Int32Grid& routes)
-        : mCells(cells), mMargin(roomMargin(threshold)), mGrowth(growth), mRoutes(routes)
-    {
-    }
+    RouteFinder(Cells& cells, GrowthCheck& growth) : mCells(cells), mGrowth(growth) {}
 
     /// The region: walks of up to `radius` steps from the seeds that hold excess, through full
-    /// cells; the cells with room met on the way end the walks. Region values: 1 a full cell of
-    /// the region, 2 a room cell. Returns the room cells in the order met.
+    /// cells; the cells with room met on the way end the walks. The region's full cells get the
+    /// distance kUnmeasured, its room cells 0. Returns the room cells in the order met.
     const std::vector<Cell>& walkRegion(const std::vector<Coord>& excess, int radius)
     {
         for (const Coord& e : excess) {
             const Cell s = mCells.cell(e);
-            if (mCells.region(s)) continue;
-            mCells.setRegion(s, 1);
+            if (mCells.distance(s) != kOutside) continue;
+            mCells.setDistance(s, kUnmeasured);
             mLevel.push_back(s);
             grew();
         }
@@ -158,7 +209,6 @@ public:
     /// one step closer is a neighbour n of c that c may give to. Returns the cells measured.
     const std::vector<Cell>& measureDistances()
     {
-        for (const Cell& r : mRoom) mCells.setDistance(r, 0);
         mLevel = mRoom;
         for (int d = 1; !mLevel.empty(); ++d) {
             mNext.clear();
@@ -166,7 +216,7 @@ public:
                 for (int i = 0; i < kFaceDirections; ++i) {
                     // c = n - step i gives to n along direction i.
                     const Cell c = mCells.backward(n, i);
-                    if (mCells.region(c) != 1 || mCells.distance(c) >= 0) continue;
+                    if (mCells.distance(c) != kUnmeasured) continue; // outside, or measured
                     if (!((directions(c) >> i) & 1)) continue;
                     mCells.setDistance(c, d);
                     mNext.push_back(c);
@@ -179,16 +229,15 @@ public:
     }
 
     /// Each cell at distance d > 0 gets kRouted and its allowed directions to cells at d - 1.
-    void writeRoutes(openvdb::Int32Grid& routes)
+    void writeRoutes()
     {
-        auto out = routes.getAccessor();
         for (const Cell& c : mMeasured) {
             const int d = mCells.distance(c);
             const int mask = directions(c);
             int down = 0;
             for (int i = 0; i < kFaceDirections; ++i)
                 if (((mask >> i) & 1) && mCells.distance(mCells.neighbour(c, i)) == d - 1) down |= directionBit(i);
-            out.setValue(mCells.coord(c), down | kRouted);
+            mCells.setRoute(c, down | kRouted);
             grew();
         }
     }
@@ -202,12 +251,12 @@ private:
             if (!((mask >> i) & 1)) continue;
             const Cell n = mCells.neighbour(c, i);
             // The walks leave the tools and never enter one: excess is not sent into a tool.
-            if (mCells.region(n) || underTool(n)) continue;
+            if (mCells.distance(n) != kOutside || underTool(n)) continue;
             if (hasRoom(n)) {
-                mCells.setRegion(n, 2);
+                mCells.setDistance(n, 0);
                 mRoom.push_back(n);
             } else {
-                mCells.setRegion(n, 1);
+                mCells.setDistance(n, kUnmeasured);
                 mNext.push_back(n);
             }
             grew();
@@ -218,41 +267,89 @@ private:
     {
         mGrowth.grew([this] {
             const double lists = double(mLevel.capacity() + mNext.capacity() + mRoom.capacity() + mMeasured.capacity());
-            return mCells.bytes() + lists * sizeof(Cell) + nodeBytes(mRoutes.tree());
+            return mCells.bytes() + lists * sizeof(Cell);
         });
     }
 
-    int directions(const Cell& c) const { return mCells.allowed(c) & kAllDirections; }
-    double capacity(const Cell& c) const { return mCells.hasTool() ? capacityUnder(mCells.tool(c)) : 1.0; }
-    bool hasRoom(const Cell& c) const { return double(mCells.clay(c)) < capacity(c) - mMargin; }
-    bool underTool(const Cell& c) const { return mCells.hasTool() && mCells.tool(c) > 0.0f; }
+    int directions(const Cell& c) const { return mCells.directions(c); }
+    bool hasRoom(const Cell& c) const { return mCells.hasRoom(c); }
+    bool underTool(const Cell& c) const { return mCells.underTool(c); }
 
     Cells& mCells;
-    double mMargin;
     GrowthCheck& mGrowth;
-    const openvdb::Int32Grid& mRoutes;
     std::vector<Cell> mLevel, mNext, mRoom, mMeasured;
 };
 
 template<typename Cells>
-void findRoutes(Cells& cells, double threshold, int radius, const std::vector<Coord>& excess,
-                openvdb::Int32Grid& routes, GrowthCheck& growth)
+RouteMasks findRoutes(Cells& cells, int radius, const std::vector<Coord>& excess, GrowthCheck& growth)
 {
-    RouteFinder<Cells> finder(cells, threshold, growth, routes);
-    if (finder.walkRegion(excess, radius).empty()) return;
+    RouteFinder<Cells> finder(cells, growth);
+    if (finder.walkRegion(excess, radius).empty()) return {};
     finder.measureDistances();
-    finder.writeRoutes(routes);
+    finder.writeRoutes();
+    return cells.takeRoutes();
 }
 
 } // namespace
 
-openvdb::Int32Grid::Ptr routesToRoom(const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
-                                     const openvdb::Int32Grid* allowedDirections, double threshold, int radius,
-                                     const std::vector<openvdb::Coord>& seeds, std::size_t heldBytes)
+RouteMasks::RouteMasks(const openvdb::CoordBBox& box, std::vector<std::uint8_t> masks)
+    : mBox(box), mDense(std::move(masks))
+{
+}
+
+RouteMasks::RouteMasks(openvdb::Int32Grid::Ptr masks) : mTree(std::move(masks)) {}
+
+RouteMasks::Reader::Reader(const RouteMasks& routes) : mRoutes(routes)
+{
+    if (routes.mTree) mTree.emplace(routes.mTree->getConstAccessor());
+}
+
+int RouteMasks::Reader::at(const Coord& c)
+{
+    if (mTree) return mTree->getValue(c);
+    const openvdb::CoordBBox& box = mRoutes.mBox;
+    if (!box.isInside(c)) return 0;
+    const Coord dim = box.dim(), o = c - box.min();
+    return mRoutes.mDense[(std::size_t(o.x()) * dim.y() + std::size_t(o.y())) * dim.z() + std::size_t(o.z())];
+}
+
+void RouteMasks::copyInto(const openvdb::CoordBBox& box, std::uint8_t* out) const
+{
+    const Coord dim = box.dim();
+    std::fill_n(out, box.volume(), std::uint8_t(0));
+    if (mTree) {
+        std::vector<std::int32_t> masks(box.volume());
+        openvdb::tools::Dense<std::int32_t, openvdb::tools::LayoutZYX> dense(box, masks.data());
+        openvdb::tools::copyToDense(*mTree, dense);
+        for (std::size_t i = 0; i < masks.size(); ++i) out[i] = std::uint8_t(masks[i] & (kRouted | kDirectionBits));
+        return;
+    }
+    openvdb::CoordBBox both = box;
+    both.intersect(mBox);
+    if (mDense.empty() || both.empty()) return;
+    // Row by row along z, the copies' and the window's fastest axis.
+    const Coord from = mBox.dim();
+    const std::size_t rowLength = std::size_t(both.dim().z());
+    for (int x = both.min().x(); x <= both.max().x(); ++x)
+        for (int y = both.min().y(); y <= both.max().y(); ++y) {
+            const Coord a = Coord(x, y, both.min().z()) - mBox.min(), b = Coord(x, y, both.min().z()) - box.min();
+            const std::size_t src = (std::size_t(a.x()) * from.y() + std::size_t(a.y())) * from.z() + std::size_t(a.z());
+            const std::size_t dst = (std::size_t(b.x()) * dim.y() + std::size_t(b.y())) * dim.z() + std::size_t(b.z());
+            std::copy_n(mDense.begin() + std::ptrdiff_t(src), rowLength, out + dst);
+        }
+}
+
+double RouteMasks::bytes() const
+{
+    return double(mDense.capacity()) + (mTree ? double(mTree->tree().memUsage()) : 0.0);
+}
+
+RouteMasks routesToRoom(const openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
+                        const openvdb::Int32Grid* allowedDirections, double threshold, int radius,
+                        const std::vector<openvdb::Coord>& seeds, std::size_t heldBytes, bool onTrees)
 {
     // Checked every 8192 cells: a check counts up to three trees' nodes.
     GrowthCheck growth(heldBytes, "layer 2's routes to room for this step (mass_conservation)", 8192);
-    auto routes = openvdb::Int32Grid::create(0);
     // Only the seeds holding excess start walks: the region is then the same whichever
     // superset of them the caller gives.
     std::vector<Coord> excess;
@@ -268,20 +365,19 @@ openvdb::Int32Grid::Ptr routesToRoom(const openvdb::FloatGrid& density, const op
             box.expand(s);
         }
     }
-    if (excess.empty()) return routes;
+    if (excess.empty()) return {};
     // Every cell the walks may ask about lies within radius + 1 steps of an excess cell.
     box.expand(radius + 1);
     const openvdb::Coord dim = box.dim(); // in double: a box of spread seeds overflows 64 bits
     // Copies the budget cannot hold are not made: the trees give the same routes in less memory.
-    if (double(dim.x()) * double(dim.y()) * double(dim.z()) <= double(kMostWindowCells)
-        && growth.fits(WindowCells::bytesFor(box, toolDensity, allowedDirections))) {
-        WindowCells cells(box, density, toolDensity, allowedDirections);
-        findRoutes(cells, threshold, radius, excess, *routes, growth);
-    } else {
-        TreeCells cells(density, toolDensity, allowedDirections);
-        findRoutes(cells, threshold, radius, excess, *routes, growth);
+    const double margin = roomMargin(threshold);
+    if (!onTrees && double(dim.x()) * double(dim.y()) * double(dim.z()) <= double(kMostWindowCells)
+        && growth.fits(WindowCells::bytesFor(box))) {
+        WindowCells cells(box, density, toolDensity, allowedDirections, margin);
+        return findRoutes(cells, radius, excess, growth);
     }
-    return routes;
+    TreeCells cells(density, toolDensity, allowedDirections, margin);
+    return findRoutes(cells, radius, excess, growth);
 }
 
 } // namespace vdbclay::detail

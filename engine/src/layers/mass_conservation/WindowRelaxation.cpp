@@ -24,13 +24,14 @@ constexpr int kMargin = 6; // room around the seeds before the first growth
 class Window {
 public:
     Window(openvdb::FloatGrid& density, const openvdb::FloatGrid* tool, const openvdb::Int32Grid* directions,
-           const openvdb::Int32Grid* routes, const MassConservationParams& params)
+           const RouteMasks* routes, const MassConservationParams& params)
         : mGrid(density)
         , mToolGrid(tool)
         , mDirectionGrid(directions)
-        , mRouteGrid(routes)
+        , mRouteMasks(routes)
         , mParams(params)
-        , mHeldBytes(2 * density.tree().memUsage()) // the clay and the step's snapshot of it
+        // The clay, the step's snapshot of it, and the routes.
+        , mHeldBytes(2 * density.tree().memUsage() + std::size_t(routes ? routes->bytes() : 0.0))
     {
     }
 
@@ -47,7 +48,7 @@ public:
         const Coord dim = box.dim();
         const std::size_t count = std::size_t(box.volume());
         std::vector<float> density(count), tool(mToolGrid ? count : 0);
-        std::vector<std::uint8_t> directions(count, kAllDirections), flags(count, 0), routes(mRouteGrid ? count : 0, 0);
+        std::vector<std::uint8_t> directions(count, kAllDirections), flags(count, 0), routes(mRouteMasks ? count : 0, 0);
         {
             openvdb::tools::Dense<float, openvdb::tools::LayoutZYX> d(box, density.data());
             openvdb::tools::copyToDense(mGrid, d);
@@ -62,12 +63,7 @@ public:
             openvdb::tools::copyToDense(*mDirectionGrid, m);
             for (std::size_t i = 0; i < count; ++i) directions[i] = std::uint8_t(masks[i] & kAllDirections);
         }
-        if (mRouteGrid) {
-            std::vector<std::int32_t> masks(count);
-            openvdb::tools::Dense<std::int32_t, openvdb::tools::LayoutZYX> m(box, masks.data());
-            openvdb::tools::copyToDense(*mRouteGrid, m);
-            for (std::size_t i = 0; i < count; ++i) routes[i] = std::uint8_t(masks[i] & (kRouted | kDirectionBits));
-        }
+        if (mRouteMasks) mRouteMasks->copyInto(box, routes.data());
         if (!mBox.empty()) { // carry over the cells already relaxed, and re-index the queue
             for (int x = mBox.min().x(); x <= mBox.max().x(); ++x)
                 for (int y = mBox.min().y(); y <= mBox.max().y(); ++y) {
@@ -188,7 +184,7 @@ private:
     double bytesPerCell(bool filling) const
     {
         const double arrays = sizeof(float) * (mToolGrid ? 2.0 : 1.0) + 3.0 * sizeof(std::uint8_t);
-        const double masks = filling && (mDirectionGrid || mRouteGrid) ? sizeof(std::int32_t) : 0.0;
+        const double masks = filling && (mDirectionGrid || mRouteMasks) ? sizeof(std::int32_t) : 0.0;
         return arrays + sizeof(std::size_t) + masks;
     }
 
@@ -217,7 +213,7 @@ private:
         if (e <= 0.0) return;
         int mask = mDirections[c];
         bool overMove = mParams.overMove;
-        if (mRouteGrid) {
+        if (mRouteMasks) {
             int uses = mFlags[c] >> kUsesShift;
             followRoute(mRoutes[c], uses, mask, overMove);
             mFlags[c] = std::uint8_t((mFlags[c] & ((1 << kUsesShift) - 1)) | (uses << kUsesShift));
@@ -248,7 +244,7 @@ private:
     openvdb::FloatGrid& mGrid;
     const openvdb::FloatGrid* mToolGrid;
     const openvdb::Int32Grid* mDirectionGrid;
-    const openvdb::Int32Grid* mRouteGrid;
+    const RouteMasks* mRouteMasks;
     const MassConservationParams& mParams;
     std::size_t mHeldBytes;
     CoordBBox mBox;
@@ -264,7 +260,7 @@ private:
 
 std::optional<MassConservationStats> relaxInWindow(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                                    const openvdb::Int32Grid* allowedDirections,
-                                                   const openvdb::Int32Grid* routes,
+                                                   const RouteMasks* routes,
                                                    const MassConservationParams& params,
                                                    const std::vector<Coord>& seeds, std::size_t budgetCells,
                                                    std::vector<Coord>* changed)

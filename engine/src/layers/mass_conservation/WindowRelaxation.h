@@ -6,6 +6,8 @@
 
 #include "vdbclay/layers/mass_conservation/MassConservation.h"
 
+#include "layers/mass_conservation/RoomRoutes.h"
+
 #include <openvdb/openvdb.h>
 
 #include <optional>
@@ -19,7 +21,7 @@ namespace vdbclay::detail {
 /// caller then relaxes on the tree itself.
 std::optional<MassConservationStats> relaxInWindow(openvdb::FloatGrid& density, const openvdb::FloatGrid* toolDensity,
                                                    const openvdb::Int32Grid* allowedDirections,
-                                                   const openvdb::Int32Grid* routes,
+                                                   const RouteMasks* routes,
                                                    const MassConservationParams& params,
                                                    const std::vector<openvdb::Coord>& seeds, std::size_t budgetCells,
                                                    std::vector<openvdb::Coord>* changed);

@@ -1,6 +1,8 @@
 // Layer 2, mass conservation (paper §3.2): behaviour with figures, and agreement with a dense
 // reference on small random grids.
 #include "layers/mass_conservation/DenseMassConservation.h"
+#include "layers/mass_conservation/RelaxationRules.h"
+#include "layers/mass_conservation/RoomRoutes.h"
 #include "Fixtures.h"
 
 #include "vdbclay/core/Errors.h"
@@ -681,4 +683,34 @@ TEST_F(MassConservation, TheWindowAndTheTreeGiveBitIdenticalResults)
                 EXPECT_EQ(s->converged, sa.converged);
             }
         }
+}
+
+TEST_F(MassConservation, RoutesFoundOnFlatArraysAndOnTheTreesAreTheSameMasks)
+{
+    // A sphere pushed into a block, through direction masks: the cells under the tool hold excess
+    // and start the walks. The flat arrays' routes are read through both of their ways out (the
+    // reader and a window's copy) and compared cell by cell with the trees'.
+    const Vec3d center(16.0, 16.0, 24.0);
+    auto tool = makeSphereTool(center, 7.0);
+    auto masks = makeSphereMasks(center, 7.0);
+    auto block = makeBlock(CoordBBox(Coord(0), Coord(31, 31, 23)), 1.0f);
+    std::vector<Coord> seeds;
+    for (auto it = tool->cbeginValueOn(); it; ++it)
+        if (block->tree().isValueOn(it.getCoord())) seeds.push_back(it.getCoord());
+    const auto flat = vdbclay::detail::routesToRoom(*block, tool.get(), masks.get(), 1.01, 16, seeds, 0);
+    const auto trees = vdbclay::detail::routesToRoom(*block, tool.get(), masks.get(), 1.01, 16, seeds, 0, true);
+    const CoordBBox box(Coord(-20), Coord(52, 52, 44)); // beyond the walks' box on every side
+    std::vector<std::uint8_t> fromFlat(box.volume()), fromTrees(box.volume());
+    flat.copyInto(box, fromFlat.data());
+    trees.copyInto(box, fromTrees.data());
+    vdbclay::detail::RouteMasks::Reader flatReader(flat), treeReader(trees);
+    std::size_t routed = 0, i = 0;
+    for (auto c = box.begin(); c; ++c, ++i) {
+        ASSERT_EQ(fromFlat[i], fromTrees[i]) << *c;
+        ASSERT_EQ(flatReader.at(*c), treeReader.at(*c)) << *c;
+        ASSERT_EQ(flatReader.at(*c), int(fromFlat[i])) << *c;
+        if (fromFlat[i] & vdbclay::detail::kRouted) ++routed;
+    }
+    EXPECT_GT(seeds.size(), 100u);
+    EXPECT_GT(routed, 1000u) << "the walks must route the block's cells around the tool";
 }
