@@ -186,8 +186,8 @@ def _mass_conservation_target(results, t: _Targets) -> None:
     t.add(name, r["mc_pops_per_s"] / 1e6, 20, fmt="{:.2f} M/s",
           notes=f"{r['mc_pops']:.3g} pops over {r['contact_steps']} contact steps in {r['mc_ms'] / 1e3:.1f} s; "
                 f"median ms a step by part: {stages} (routes: the walks of up to route_radius steps from every "
-                f"cell holding excess through full cells, on dense copies of the box around them, and the routes "
-                f"grid; relax: the pops on the dense window, with its copies in and out)")
+                f"cell holding excess through full cells, on flat arrays over the box around them; relax: the pops "
+                f"on the dense window, with its copies in and out)")
 
 
 def _locality_target(results, t: _Targets) -> None:
@@ -467,8 +467,8 @@ MISSED_SPEED_NOTES = [
     "super-nodes (a pressed block's interior moves, and becomes leaves, at its first step), the k = 1 stop "
     "(exact, but it makes the tool's field wait for the supports', where the two now run side by side).",
     "- **B(256), B(512) and the reach rows.** The same stages on fewer cells; the steps' other parts are in "
-    "the notes. B(256) and B(512) lie within about 10% of their targets, on either side from one run of the "
-    "suite to the next (the three runs of 2026-12-17: B(256) 26.82, 24.66 and 28.22 steps/s, B(512) 3.88, "
+    "the notes. On the machine of 2026-12-17, B(256) and B(512) lay within about 10% of their targets, on either "
+    "side from one run of the suite to the next (its three runs: B(256) 26.82, 24.66 and 28.22 steps/s, B(512) 3.88, "
     "4.25 and 4.48). "
     "Outside the layers a moving tool is placed every step, each cell of its box sampled: now with the lerps "
     "shared between neighbouring points (a sphere of radius 64 voxels: 20 -> 14 ms); layer 3 finds the "
@@ -476,8 +476,20 @@ MISSED_SPEED_NOTES = [
     "late steps: 30-33 -> 11-12 ms).",
     "- **Mass conservation's pops per second.** The routes to room, not the pops, take most of the layer's "
     "time (the split in the notes): at P(128) a few thousand cells hold excess each step, spread over the "
-    "block, so the walks' dense box is the whole block (about 2.6 M cells) and 420-480 thousand cells get a "
-    "route, where the pops touch 28-104 thousand (a C++ driver, 30 contact steps).",
+    "block, so the walks' box is the whole block (about 2.7 M cells) and 420-790 thousand cells get a "
+    "route, where the pops touch 28-104 thousand (a C++ driver, 30 contact steps). Kept, the same masks bit "
+    "for bit: a state byte per cell filled leaf block by leaf block instead of three dense copies, and the "
+    "routes handed to the relaxation as flat arrays instead of an int32 grid (the routes over P(128)'s 66 "
+    "contact steps, C++ driver, 4 runs each: 3770-4375 -> 2764-3072 ms). The pops alone run at about "
+    "19 M pops/s (perf's share of the window's relaxation); the routes' box and the window's copies "
+    "scale with the spread of the excess.",
+    "- **This run's machine.** The report of 2026-12-17 ran on an Intel Xeon, this one on an AMD EPYC (both "
+    "2 cores): layer 1, unchanged since, is slower here (P(256) 437 -> 641 ms). B(256) measured on this "
+    "machine with a C++ driver (5 contact steps, median, alternating builds): 16.6-18.3 steps/s before this "
+    "report's changes, 16.4-19.6 after, the final grids' hashes equal; so B(256) is missed here by the "
+    "machine, not by a change (B(512), whose layers 1 and 3 are unchanged too, was not measured so). L's steps take a few milliseconds, and its ratio moved between 0.94 "
+    "and 1.58 for fluid clay over three reruns of the same two jobs in one process on this machine, "
+    "against the report's 2.2x.",
 ]
 
 
