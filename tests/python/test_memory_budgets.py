@@ -238,9 +238,12 @@ def test_layer_two_s_relaxation_on_the_tree_is_charged_as_it_grows_and_the_step_
 
 
 def press_with_routes():
-    """A press whose excess layer 2 sends along routes to room (the defaults), layer 1 off."""
+    """A press whose excess layer 2 sends along routes to room, layer 1 off. The routes reach 40
+    cells: their search's flat arrays (6 bytes a cell over the box around the excess) then need
+    more than the relaxation's window, so the smallest budget is the search's."""
     clay, scene, finger = press(20.0)
     scene.layers["large_scale_displacement"].enabled = False
+    scene.layers["mass_conservation"].params["route_radius"] = 40
     forget_the_history(clay)
     return clay, scene, finger
 
