@@ -71,12 +71,14 @@ Coverage DistanceShape::classify(const VoxelFrame& frame, const openvdb::Coord& 
 void DistanceShape::fillBlock(const VoxelFrame& frame, const openvdb::Coord& blockMin, const SoftEdge& edge,
                               float* out) const
 {
+    const bool surface = edge.kind() != SoftEdge::Kind::Centred;
     for (int dx = 0; dx < kBlockDim; ++dx)
         for (int dy = 0; dy < kBlockDim; ++dy)
             for (int dz = 0; dz < kBlockDim; ++dz) {
                 const openvdb::Vec3d p(frame.world(blockMin.x() + dx, 0), frame.world(blockMin.y() + dy, 1),
                                        frame.world(blockMin.z() + dz, 2));
-                const double offset = meshingOffset(edge, curvatureSum(p), frame.voxelSize);
+                // The curvature is asked only under a surface edge: the centred one takes no offset.
+                const double offset = surface ? meshingOffset(edge, curvatureSum(p), frame.voxelSize) : 0.0;
                 out[blockOffset(dx, dy, dz)] = edge.density(signedDistance(p) / frame.voxelSize - offset);
             }
 }

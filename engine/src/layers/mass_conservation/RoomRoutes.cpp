@@ -25,6 +25,13 @@ using openvdb::Coord;
 /// several times faster.
 constexpr std::size_t kMostWindowCells = std::size_t(8) << 20;
 
+/// The index of cell c in a flat array over `box` (x slowest, z fastest).
+std::size_t flatIndex(const openvdb::CoordBBox& box, const Coord& c)
+{
+    const Coord dim = box.dim(), o = c - box.min();
+    return (std::size_t(o.x()) * dim.y() + std::size_t(o.y())) * dim.z() + std::size_t(o.z());
+}
+
 /// The distances' marks before a cell is measured: outside the region, or in it.
 constexpr std::int32_t kOutside = -2, kUnmeasured = -1;
 
@@ -307,15 +314,11 @@ RouteMasks::Reader::Reader(const RouteMasks& routes) : mRoutes(routes)
 int RouteMasks::Reader::at(const Coord& c)
 {
     if (mTree) return mTree->getValue(c);
-    const openvdb::CoordBBox& box = mRoutes.mBox;
-    if (!box.isInside(c)) return 0;
-    const Coord dim = box.dim(), o = c - box.min();
-    return mRoutes.mDense[(std::size_t(o.x()) * dim.y() + std::size_t(o.y())) * dim.z() + std::size_t(o.z())];
+    return mRoutes.mBox.isInside(c) ? mRoutes.mDense[flatIndex(mRoutes.mBox, c)] : 0;
 }
 
 void RouteMasks::copyInto(const openvdb::CoordBBox& box, std::uint8_t* out) const
 {
-    const Coord dim = box.dim();
     std::fill_n(out, box.volume(), std::uint8_t(0));
     if (mTree) {
         std::vector<std::int32_t> masks(box.volume());
@@ -327,15 +330,12 @@ void RouteMasks::copyInto(const openvdb::CoordBBox& box, std::uint8_t* out) cons
     openvdb::CoordBBox both = box;
     both.intersect(mBox);
     if (mDense.empty() || both.empty()) return;
-    // Row by row along z, the copies' and the window's fastest axis.
-    const Coord from = mBox.dim();
+    // Row by row along z, the masks' and the window's fastest axis.
     const std::size_t rowLength = std::size_t(both.dim().z());
     for (int x = both.min().x(); x <= both.max().x(); ++x)
         for (int y = both.min().y(); y <= both.max().y(); ++y) {
-            const Coord a = Coord(x, y, both.min().z()) - mBox.min(), b = Coord(x, y, both.min().z()) - box.min();
-            const std::size_t src = (std::size_t(a.x()) * from.y() + std::size_t(a.y())) * from.z() + std::size_t(a.z());
-            const std::size_t dst = (std::size_t(b.x()) * dim.y() + std::size_t(b.y())) * dim.z() + std::size_t(b.z());
-            std::copy_n(mDense.begin() + std::ptrdiff_t(src), rowLength, out + dst);
+            const Coord first(x, y, both.min().z());
+            std::copy_n(mDense.begin() + std::ptrdiff_t(flatIndex(mBox, first)), rowLength, out + flatIndex(box, first));
         }
 }
 

@@ -60,9 +60,9 @@ private:
 /// walk). Cells with room, and cells from which no room is reached, are not routed: the paper's
 /// rule applies there.
 ///
-/// What the search holds (dense copies of the box around the excess, made only when they fit
-/// the budget, else the same search runs on trees; the trees' marks, its lists of cells and the
-/// routes, checked as they grow) is charged against the memory budget, `heldBytes` counted as
+/// What the search holds (flat arrays over the box around the excess, made only when they fit
+/// the budget, else the same search runs on trees; the trees' marks and routes and its lists of
+/// cells, checked as they grow) is charged against the memory budget, `heldBytes` counted as
 /// held meanwhile: beyond it, BudgetExceeded naming "layer 2's routes to room". It only reads
 /// the grids. onTrees: the search on the trees even where flat arrays would fit (the two give
 /// the same masks; the tests compare them).
