@@ -129,6 +129,10 @@ def build_scene(spec: dict, threshold: float, cap: int):
                   reach=spec.get("reach"))
     # Counting pieces visits every cell each step: a diagnostic, not one of the paper's layers.
     scene.set_count_components(False)
+    # A variant of the scene: layer parameters by "layer.name" (e.g. the paper's splat alone).
+    for key, value in spec.get("params", {}).items():
+        layer, name = key.split(".")
+        scene.layers[layer].params[name] = value
     if spec["support"]:
         scene.add_tool(Tool.box(*map(tuple, spec["support"])), static=True)
     for lo, hi in spec["fixed"]:

@@ -61,18 +61,24 @@ def test_the_zigzag_measure_gives_half_the_difference_of_alternating_advances():
     assert behaviours.period_two(smooth) == pytest.approx(0.0, abs=1e-9)
 
 
-def _bend_zigzag(n, disable=()):
+def _bend_zigzag(n, disable=(), **params):
+    spec = dict(scenarios.bend(n), params=params)
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "bend.vdb")
-        scenarios.run_sparse(scenarios.bend(n), save=path, remesh=False, disable=disable)
+        scenarios.run_sparse(spec, save=path, remesh=False, disable=disable)
         return behaviours.zigzag(Clay.load(path), n)
 
 
-def test_the_bends_side_zigzags_with_surface_tension_and_not_without():
-    # The known limit of docs/design.md: the zigzag comes from surface tension's faint-cell rule.
-    with_tension, without = _bend_zigzag(64), _bend_zigzag(64, disable=("surface_tension",))
-    assert without["amplitude"] <= behaviours.ZIGZAG_TARGET and without["met"], without
-    assert with_tension["amplitude"] > 2 * without["amplitude"], (with_tension, without)
+def test_the_sharpened_splat_takes_most_of_the_zigzag_off_the_bends_side():
+    # docs/design.md: under the paper's splat alone, surface tension's faint-cell rule leaves the
+    # widened border of a face tilted to the grid a staircase (none without surface tension); the
+    # sharpened splat keeps that border thin. B(128), the report's scene.
+    paper = {"large_scale_displacement.sharpen_splat": False}
+    sharpened, alone = _bend_zigzag(128), _bend_zigzag(128, **paper)
+    untensed = _bend_zigzag(128, disable=("surface_tension",), **paper)
+    assert untensed["amplitude"] <= behaviours.ZIGZAG_TARGET and untensed["met"], untensed
+    assert alone["amplitude"] > 4 * behaviours.ZIGZAG_TARGET, alone
+    assert sharpened["amplitude"] < 0.25 * alone["amplitude"], (sharpened, alone)
 
 
 def _results(**runs_and_behaviours):

@@ -200,7 +200,8 @@ struct StretchFigures {
 /// on either side of the neck, pushing its inner face outwards; the left hand moves by
 /// leftSpeed voxels a step, the right by rightSpeed. handIsOneTool: each hand is one tool (its
 /// two fingers made into one field); otherwise each finger is a tool of its own (four tools).
-StretchFigures stretchDumbbell(bool handIsOneTool, int steps, double leftSpeed = 0.125, double rightSpeed = 0.375)
+StretchFigures stretchDumbbell(bool handIsOneTool, int steps, double leftSpeed = 0.125, double rightSpeed = 0.375,
+                               bool sharpenSplat = true)
 {
     Clay clay;
     // figures calibrated on the centred sculpting edge (the soft edge of the tools)
@@ -209,6 +210,7 @@ StretchFigures stretchDumbbell(bool handIsOneTool, int steps, double leftSpeed =
     clay.addBox(Vec3d(6.5, -3.5, -3.5), Vec3d(20.5, 3.5, 3.5));
     clay.addBox(Vec3d(-7.0, -1.5, -1.5), Vec3d(7.0, 1.5, 1.5));
     Scene scene(clay);
+    setLayerParam(scene, "large_scale_displacement", "sharpen_splat", sharpenSplat);
     const Tool finger = Tool::box(Vec3d(-1, -1.5, -4), Vec3d(1, 1.5, 4), 1.0);
     Clay fingers;
     fingers.addBox(Vec3d(-1, -5, -4), Vec3d(1, -2, 4));
@@ -279,8 +281,16 @@ TEST(Scene, HandsOfTwoFingerToolsEachTearTheNeckToo)
 {
     // Four tools: the many-tool weights share each cell's motion among the fingers (a cell at
     // one hand moves by 5/6 of it), the neck stretches a little more evenly and thins to below
-    // the surface-tension threshold a few steps later than with two tools.
-    expectTornIntoTwoPieces(stretchDumbbell(false, 72));
+    // the surface-tension threshold a few steps later than with two tools. Under the paper's
+    // splat it tears once; the sharpened splat keeps the long thread denser, and it breaks in two
+    // places (a third piece between the blocks, docs/design.md), the blocks apart all the same.
+    expectTornIntoTwoPieces(stretchDumbbell(false, 72, 0.125, 0.375, false));
+    const StretchFigures sharpened = stretchDumbbell(false, 72);
+    EXPECT_GE(sharpened.pieces, 2u);
+    EXPECT_LE(sharpened.pieces, 3u);
+    EXPECT_GE(sharpened.cut, 1);
+    EXPECT_LT(sharpened.leftCentre, sharpened.leftBefore - 2.0);
+    EXPECT_GT(sharpened.rightCentre, sharpened.rightBefore + 12.0);
 }
 
 TEST(Scene, SqueezeBetweenClosingToolsTerminatesAndKeepsTheMass)
@@ -719,10 +729,12 @@ struct RigidPush {
     ToolId pusher;
     static constexpr double kBall = 20.0, kPusher = 5.0;
 
+    /// wholeVoxels false: the paper's splat (and no sharpening of it).
     explicit RigidPush(bool wholeVoxels)
     {
         clay.addSphere(Vec3d(0.0), kBall);
         setLayerParam(scene, "large_scale_displacement", "rigid_whole_voxels", wholeVoxels);
+        setLayerParam(scene, "large_scale_displacement", "sharpen_splat", wholeVoxels);
         pusher = scene.addTool(Tool::sphere(kPusher, 1.0), at(-(kBall + kPusher) + 0.5, 0, 0));
     }
     void push(int steps)

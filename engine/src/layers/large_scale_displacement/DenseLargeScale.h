@@ -7,6 +7,7 @@
 #pragma once
 
 #include "core/DenseBox.h"
+#include "layers/large_scale_displacement/Sharpening.h"
 #include "vdbclay/core/Blocks.h"
 #include "vdbclay/layers/large_scale_displacement/LargeScaleDisplacement.h"
 
@@ -224,7 +225,7 @@ inline std::vector<Move> movesOf(const DenseBox& box, const std::vector<float>& 
 }
 
 /// Splat::Point: the matter shared trilinearly by the 8 cells around its destination.
-inline void splatPoint(const Move& m, const DenseBox& box, std::vector<float>& clay)
+inline void splatPoint(const Move& m, const DenseBox& box, std::vector<float>& clay, std::vector<char>& written)
 {
     const int bx = int(std::floor(m.to[0])), by = int(std::floor(m.to[1])), bz = int(std::floor(m.to[2]));
     const double fx = m.to[0] - bx, fy = m.to[1] - by, fz = m.to[2] - bz;
@@ -234,11 +235,12 @@ inline void splatPoint(const Move& m, const DenseBox& box, std::vector<float>& c
         if (w <= 0.0) continue;
         const std::size_t n = box.at(bx + dx, by + dy, bz + dz);
         clay[n] = clay[n] + float(m.matter * w);
+        written[n] = 1;
     }
 }
 
 /// Splat::Cell: each cell near the destination receives the fraction of the box it overlaps.
-inline void splatBox(const Move& m, const DenseBox& box, std::vector<float>& clay)
+inline void splatBox(const Move& m, const DenseBox& box, std::vector<float>& clay, std::vector<char>& written)
 {
     // The overlap of [centre - length / 2, centre + length / 2] with cell i's [i - 1/2, i + 1/2].
     const auto share = [&](int axis, int i) {
@@ -254,7 +256,49 @@ inline void splatBox(const Move& m, const DenseBox& box, std::vector<float>& cla
                 if (w <= 0.0 || !box.inside(x, y, z)) continue;
                 const std::size_t n = box.at(x, y, z);
                 clay[n] = clay[n] + float(m.matter * w);
+                written[n] = 1;
             }
+}
+
+/// The splat's sharpening (Sharpening.h) over the cells it wrote and no tool covers: `before`
+/// the densities before the splat, `written` those cells, `gave` those whose matter moved.
+inline void sharpen(const DenseBox& box, std::vector<float>& clay, const std::vector<float>& before,
+                    const std::vector<char>& written, const std::vector<char>& gave, const Displacements& u)
+{
+    using namespace vdbclay::detail::large_scale;
+    const auto along = [&](std::size_t c, int axis) { return gave[c] ? u.displacement[c][axis] : 0.0; };
+    const auto stencil = [&](std::size_t c, const std::vector<double>* raise, const std::vector<double>* lower) {
+        SharpeningStencil s;
+        s.now = clay[c];
+        s.before = before[c];
+        s.displaced = gave[c];
+        for (int axis = 0; axis < 3; ++axis) s.displacement[axis] = along(c, axis);
+        const openvdb::Coord at = box.coords(c);
+        for (int d = 0; d < kFaceDirections; ++d) {
+            const auto& step = kFaceOffsets[std::size_t(d)];
+            const int x = at.x() + step[0], y = at.y() + step[1], z = at.z() + step[2];
+            SharpeningFace& f = s.face[std::size_t(d)];
+            f.written = box.inside(x, y, z) && written[box.at(x, y, z)];
+            if (!f.written) continue;
+            const std::size_t n = box.at(x, y, z);
+            f.now = clay[n];
+            f.before = before[n];
+            f.displaced = gave[n];
+            f.along = along(n, directionAxis(d));
+            if (raise) {
+                f.raise = (*raise)[n];
+                f.lower = (*lower)[n];
+            }
+        }
+        return s;
+    };
+    std::vector<double> raise(box.size(), 0.0), lower(box.size(), 0.0);
+    for (std::size_t c = 0; c < box.size(); ++c)
+        if (written[c]) sharpeningLimits(stencil(c, nullptr, nullptr), raise[c], lower[c]);
+    std::vector<float> sharpened = clay;
+    for (std::size_t c = 0; c < box.size(); ++c)
+        if (written[c]) sharpened[c] = sharpenedDensity(stencil(c, &raise, &lower), raise[c], lower[c]);
+    clay.swap(sharpened);
 }
 
 } // namespace dense
@@ -264,7 +308,7 @@ inline void splatBox(const Move& m, const DenseBox& box, std::vector<float>& cla
 /// Splat::Cell, the boxes must stay inside: the box's second layer of cells empty too).
 inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const std::vector<DenseMovingTool>& tools,
                             const std::vector<float>& staticTool, const std::vector<char>& fixed, double fluidity,
-                            double offset, float border, Splat splat = Splat::Cell)
+                            double offset, float border, Splat splat = Splat::Cell, bool sharpenSplat = true)
 {
     const int immobile = int(tools.size());
     const std::vector<int> owner = dense::claimCells(box, clay, tools, staticTool, fixed, border);
@@ -275,10 +319,23 @@ inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const
     const dense::Displacements u = dense::displace(box, clay, fields, tools, hasImmobile, fluidity, offset);
     // Every moved cell gives all its matter, then the cells around its destination receive it.
     const std::vector<dense::Move> moves = dense::movesOf(box, clay, u, border, splat);
-    for (const dense::Move& m : moves) clay[m.cell] = 0.0f;
+    const std::vector<float> before = clay;
+    std::vector<char> written(box.size(), 0), gave(box.size(), 0);
     for (const dense::Move& m : moves) {
-        if (splat == Splat::Point) dense::splatPoint(m, box, clay);
-        else dense::splatBox(m, box, clay);
+        clay[m.cell] = 0.0f;
+        written[m.cell] = gave[m.cell] = 1;
+    }
+    for (const dense::Move& m : moves) {
+        if (splat == Splat::Point) dense::splatPoint(m, box, clay, written);
+        else dense::splatBox(m, box, clay, written);
+    }
+    if (sharpenSplat) {
+        for (std::size_t c = 0; c < box.size(); ++c) {
+            bool covered = staticTool[c] > 0.0f;
+            for (const DenseMovingTool& t : tools) covered = covered || t.density[c] > 0.0f;
+            if (covered) written[c] = 0;
+        }
+        dense::sharpen(box, clay, before, written, gave, u);
     }
 }
 

@@ -7,6 +7,7 @@
 #include "layers/large_scale_displacement/BlockSweeps.h"
 #include "layers/large_scale_displacement/Propagation.h"
 #include "layers/large_scale_displacement/Splat.h"
+#include "layers/large_scale_displacement/SplatSharpening.h"
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/MemoryBudget.h"
 
@@ -78,7 +79,8 @@ struct StepRules {
 
 /// Checks the memory budget for the step's working fields before any is made: per cell a field
 /// may reach, each source's distance (4 bytes) and owner (4), the displacement and box (24), the
-/// new density (4) and its share of the block tables (8). A field reaches the whole clay under
+/// new density (4), its share of the block tables (8) and, when the splat is sharpened, its
+/// limiter fractions, sharpened density and two flags (22). A field reaches the whole clay under
 /// the paper's rule, the cells within `reach` of each moving tool under a finite reach.
 void requireWorkingMemory(const openvdb::FloatGrid& density, const StepRules& rules)
 {
@@ -95,7 +97,8 @@ void requireWorkingMemory(const openvdb::FloatGrid& density, const StepRules& ru
     }
     const double sources = rules.moving + 1;
     // Held meanwhile: the clay and the step's snapshot of it.
-    requireMemory(std::size_t(2 * density.tree().memUsage()), cells * (8.0 * sources + 36.0),
+    const double sharpening = rules.params.sharpenSplat ? 22.0 : 0.0;
+    requireMemory(std::size_t(2 * density.tree().memUsage()), cells * (8.0 * sources + 36.0 + sharpening),
                   "layer 1's working fields for this step (large_scale_displacement)");
 }
 
@@ -631,6 +634,13 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     NewDensities densities(blocks);
     splatMatter(moves, blocks, densities);
     time(ms.splat);
+    if (params.sharpenSplat) {
+        std::vector<const openvdb::FloatGrid*> toolGrids;
+        for (const MovingToolField& tool : tools) toolGrids.push_back(tool.density);
+        if (staticDensity) toolGrids.push_back(staticDensity);
+        SplatSharpening(moves, blocks, densities, std::move(toolGrids)).run();
+    }
+    time(ms.sharpen);
     writeDensities(density, blocks, densities, touched, blocksInstead);
     time(ms.write);
     LargeScaleStats stats = countCells(moves);

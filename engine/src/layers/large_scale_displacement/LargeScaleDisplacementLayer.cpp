@@ -30,6 +30,7 @@ public:
         c.report.count("ms_propagate", s.milliseconds.propagate);
         c.report.count("ms_displace", s.milliseconds.displace);
         c.report.count("ms_splat", s.milliseconds.splat);
+        c.report.count("ms_sharpen", s.milliseconds.sharpen);
         c.report.count("ms_write", s.milliseconds.write);
     }
 
@@ -51,7 +52,10 @@ protected:
                         "how moved matter lands: cell (its box, stretched) or point (the paper's trilinear splat)")
                 .flag("rigid_whole_voxels", &LargeScaleParams::rigidWholeVoxels,
                       "a piece one tool carries rigidly moves by whole voxels (false: the paper's splat, which "
-                      "blurs it)");
+                      "blurs it)")
+                .flag("sharpen_splat", &LargeScaleParams::sharpenSplat,
+                      "the splat's numerical diffusion is taken back by a limited anti-diffusion (false: the "
+                      "paper's splat alone, which widens surfaces moved by sub-voxel steps)");
         return t;
     }
     void check(const LargeScaleParams& p) const override

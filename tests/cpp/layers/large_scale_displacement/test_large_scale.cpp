@@ -22,6 +22,7 @@ struct Case {
     // The first tool beside the block, mostly outside the clay's box on its low side along y: only
     // the cells it touches hold to it, not the block's face under its whole cross-section.
     bool beside = false;
+    bool sharpen = true; // the splat's limited anti-diffusion (false: the paper's splat alone)
 };
 
 float ball(const Vec3d& p, const Vec3d& c, double r)
@@ -86,11 +87,13 @@ TEST_P(LargeScaleVsDense, AgreesBitForBit)
     params.fluidity = k.fluidity;
     params.distanceOffset = k.offset;
     params.splat = k.splat;
+    params.sharpenSplat = k.sharpen;
     const double massBefore = densitySum(*grid);
     const LargeScaleStats stats = displaceLargeScale(*grid, fields, k.support ? supportGrid.get() : nullptr,
                                                      k.fixedCells ? fixedGrid.get() : nullptr, params);
 
-    denseLargeScale(box, clay, tools, support, fixed, k.fluidity, k.offset, float(params.borderDensity), k.splat);
+    denseLargeScale(box, clay, tools, support, fixed, k.fluidity, k.offset, float(params.borderDensity), k.splat,
+                    k.sharpen);
     const Clay sparse = Clay::fromGrid(grid);
     const auto result = sparse.toDense(Coord(0), Coord(21));
     std::size_t differing = 0;
@@ -109,7 +112,10 @@ INSTANTIATE_TEST_SUITE_P(RandomBlocks, LargeScaleVsDense,
                                            Case{9, 2, true, true, 0.8, 1.0, Splat::Point},
                                            Case{10, 1, false, false, 1.0, 0.0, Splat::Point},
                                            Case{11, 1, true, false, 1.0, 0.0, Splat::Cell, true},
-                                           Case{12, 2, false, true, 0.8, 0.0, Splat::Point, true}));
+                                           Case{12, 2, false, true, 0.8, 0.0, Splat::Point, true},
+                                           Case{13, 1, true, false, 1.0, 0.0, Splat::Cell, false, false},
+                                           Case{14, 2, true, true, 0.8, 1.0, Splat::Cell, true, false},
+                                           Case{15, 1, false, true, 1.0, 0.0, Splat::Point, false, false}));
 
 TEST(LargeScale, WithoutSupportThePieceMovesRigidly)
 {
@@ -124,6 +130,50 @@ TEST(LargeScale, WithoutSupportThePieceMovesRigidly)
     const Clay moved = Clay::fromGrid(grid);
     for (int x = 1; x <= 8; ++x)
         EXPECT_EQ(moved.sample({Vec3d(x + 1, 4, 4)})[0], clay.sample({Vec3d(x, 4, 4)})[0]) << x;
+}
+
+/// A box with nothing holding it, carried 16 quarter-voxel steps along x by the splat (no whole
+/// voxel moves; cells below the border density stay behind). Its blur: the sum of d (1 - d) over
+/// the cells, 0 for cells empty or full, the matter the splat spread over partly filled cells.
+struct CarriedBox {
+    double blur = 0, mass = 0, meanX = 0, densest = 0;
+};
+
+static CarriedBox carryBoxBySubVoxelSteps(bool sharpen)
+{
+    Clay clay;
+    clay.addBox(Vec3d(0.5, 0.5, 0.5), Vec3d(12.5, 8.5, 8.5));
+    auto grid = clay.grid().deepCopy();
+    auto tool = openvdb::FloatGrid::create(0.0f);
+    tool->tree().setValueOn(Coord(8, 4, 9), 1.0f);
+    const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.25, 0.0, 0.0); }}};
+    LargeScaleParams params;
+    params.sharpenSplat = sharpen;
+    for (int step = 0; step < 16; ++step) displaceLargeScale(*grid, fields, nullptr, nullptr, params);
+    CarriedBox out;
+    double moment = 0;
+    for (auto v = grid->cbeginValueOn(); v; ++v) {
+        const double d = *v;
+        out.mass += d;
+        out.blur += d * (1.0 - d);
+        moment += d * v.getCoord().x();
+        out.densest = std::max(out.densest, d);
+    }
+    out.meanX = moment / out.mass;
+    return out;
+}
+
+TEST(LargeScale, ASharpenedSplatBlursAPieceCarriedBySubVoxelStepsLessThanThePapersSplat)
+{
+    const CarriedBox sharpened = carryBoxBySubVoxelSteps(true), paper = carryBoxBySubVoxelSteps(false);
+    // Carried 4 voxels, the faces end on cell borders again, as the box started (blur 0).
+    EXPECT_LT(sharpened.blur, 0.7 * paper.blur) << "sharpened " << sharpened.blur << ", the paper's splat " << paper.blur;
+    for (const CarriedBox& run : {sharpened, paper}) {
+        expectRelativelyNear(run.mass, 12.0 * 8 * 8, 1e-6);
+        // Cells 1 to 12 at the start: mean x 6.5, then 4 voxels on, but for the matter left behind.
+        EXPECT_NEAR(run.meanX, 10.5, 0.05);
+        EXPECT_LE(run.densest, 1.0 + 1e-6);
+    }
 }
 
 /// A tool plate (z = 21) and a support plate (z = 0), |x|, |y| <= half: a column between them.

@@ -70,6 +70,12 @@ struct LargeScaleParams {
     /// lead is kept in a RigidCarry). Used only when the caller keeps one (the layer does);
     /// false: the paper's splat.
     bool rigidWholeVoxels = true;
+    /// Beyond the paper: the splat's numerical diffusion (a move by a fraction f of a voxel
+    /// shares matter between two cells, f (1 - f) / 2 of diffusion a step) is taken back after
+    /// it by a limited anti-diffusion (flux-corrected transport), so that a surface moved by
+    /// sub-voxel steps stays as sharp as it was and the clay makes no new extreme. false: the
+    /// paper's splat alone.
+    bool sharpenSplat = true;
 };
 
 /// What layer 1 keeps between steps for the pieces tools carry rigidly: the lead of each recent
@@ -102,7 +108,7 @@ struct LargeScaleStats {
     /// Wall time of each stage, in milliseconds: where a step's cost goes (the profile the
     /// benchmarks report).
     struct Stages {
-        double attach = 0, propagate = 0, displace = 0, splat = 0, write = 0;
+        double attach = 0, propagate = 0, displace = 0, splat = 0, sharpen = 0, write = 0;
     } milliseconds;
 };
 
