@@ -483,13 +483,16 @@ MISSED_SPEED_NOTES = [
     "contact steps, C++ driver, 4 runs each: 3770-4375 -> 2764-3072 ms). The pops alone run at about "
     "19 M pops/s (perf's share of the window's relaxation); the routes' box and the window's copies "
     "scale with the spread of the excess.",
-    "- **This run's machine.** The report of 2026-12-17 ran on an Intel Xeon, this one on an AMD EPYC (both "
-    "2 cores): layer 1, unchanged since, is slower here (P(256) 437 -> 641 ms). B(256) measured on this "
-    "machine with a C++ driver (5 contact steps, median, alternating builds): 16.6-18.3 steps/s before this "
-    "report's changes, 16.4-19.6 after, the final grids' hashes equal; so B(256) is missed here by the "
-    "machine, not by a change (B(512), whose layers 1 and 3 are unchanged too, was not measured so). L's steps take a few milliseconds, and its ratio moved between 0.94 "
-    "and 1.58 for fluid clay over three reruns of the same two jobs in one process on this machine, "
-    "against the report's 2.2x.",
+    "- **The splat's sharpening and this machine.** Layer 1 now takes the splat's numerical diffusion "
+    "back (its `sharpen` stage, docs/design.md): at P(256) 56 ms of the 619 in this run, where the splat "
+    "is 243. The blocks whose densities and their neighbours' lie within 0.01 of each other are skipped "
+    "whole, the inside of a pressed block: in a C++ driver the stage went from 300-500 ms to 83-140 ms "
+    "with that skip and with working arrays for the other blocks only. This report and the last one ran "
+    "on the same AMD EPYC (2 cores); the one of 2026-12-17 on an Intel Xeon, where layer 1 was faster "
+    "(P(256) 437 ms against 641 here before this change). The runs move from one suite to the next on "
+    "this machine: B(512) 2.21 steps/s last time, 3.14 now, its layer 1 doing more work; L's steps take "
+    "a few milliseconds, and its ratio moved between 0.94 and 1.58 for fluid clay over three reruns of "
+    "the same two jobs in one process, against 2.2x and now 1.5x in the reports.",
 ]
 
 
