@@ -52,8 +52,10 @@ inline double faceDisplacement(const SharpeningStencil& s, int d)
 }
 
 /// Faces across which the densities differ by no more than this carry no flux: inside the clay
-/// the splat leaves cells a float rounding apart, and their fluxes would move nothing a user sees
-/// (at most 1/8 of this) while costing the pass most of its time.
+/// the splat leaves cells apart by float rounding and the boxes' stretch (at P(256) 8775 of the
+/// 14036 blocks it writes lie within this of their neighbours), and their fluxes would move
+/// nothing a user sees (at most 1/8 of this) while costing the pass most of its time: the inside
+/// of a pressed block is then skipped block by block.
 constexpr double kLevelDifference = 1e-2;
 
 /// Whether face d carries no flux (see kLevelDifference).
