@@ -135,15 +135,10 @@ public:
     /// changes the map. A cell a propagation settled has all its neighbours linked.
     CellId linkedNeighbour(CellId cell, int direction) const
     {
-        const int offset = offsetOf(cell);
-        const int axis = directionAxis(direction), shift = 6 - 3 * axis;
-        const int along = (offset >> shift) & kBlockMask;
-        const bool up = isPositiveDirection(direction);
-        if (up ? along < kBlockMask : along > 0) return cell + (up ? CellId(1) << shift : -(CellId(1) << shift));
+        int there = 0;
+        if (faceNeighbourOffset(offsetOf(cell), direction, there)) return cellId(blockOf(cell), there);
         const std::uint32_t n = mBlocks[blockOf(cell)].next[direction];
-        if (n == kNoBlock) return kNoCell;
-        const int wrapped = offset + (up ? -(kBlockMask << shift) : (kBlockMask << shift));
-        return cellId(n, wrapped);
+        return n == kNoBlock ? kNoCell : cellId(n, there);
     }
 
     float density(CellId cell) const { return mBlocks[blockOf(cell)].density[offsetOf(cell)]; }

@@ -64,6 +64,21 @@ constexpr int oppositeDirection(int direction) { return direction ^ 1; }
 static_assert(kFaceOffsets[kMinusY][1] == -1 && directionAlong(2, false) == kMinusZ, "one order for all");
 static_assert(oppositeDirection(kPlusX) == kMinusX && oppositeDirection(kMinusZ) == kPlusZ, "pairs are adjacent");
 
+/// The offset, in its leaf block, of the face neighbour along `direction` of the cell at `offset`
+/// (blockOffset's layout). Returns true when the neighbour lies in the same block; false when it
+/// lies in the block next to it that way, at the returned offset there.
+constexpr bool faceNeighbourOffset(int offset, int direction, int& neighbour)
+{
+    const int shift = 6 - 3 * directionAxis(direction), along = (offset >> shift) & kBlockMask;
+    const bool up = isPositiveDirection(direction);
+    if (up ? along < kBlockMask : along > 0) {
+        neighbour = offset + (up ? 1 : -1) * (1 << shift);
+        return true;
+    }
+    neighbour = offset + (up ? -1 : 1) * (kBlockMask << shift);
+    return false;
+}
+
 /// The unit step of direction d as a Coord.
 inline openvdb::Coord faceStep(int direction)
 {

@@ -168,15 +168,14 @@ private:
     /// nc (nullptr: not a copy).
     int neighbour(const Copy& c, int offset, int d, const Copy*& nc) const
     {
-        const int shift = 6 - 3 * directionAxis(d), along = (offset >> shift) & kBlockMask;
-        const bool up = isPositiveDirection(d);
-        if (up ? along < kBlockMask : along > 0) {
+        int there = 0;
+        if (faceNeighbourOffset(offset, d, there)) {
             nc = &c;
-            return offset + (up ? 1 : -1) * (1 << shift);
+        } else {
+            const int next = c.next[std::size_t(d)];
+            nc = next < 0 ? nullptr : &mCopies[std::size_t(next)];
         }
-        const int next = c.next[std::size_t(d)];
-        nc = next < 0 ? nullptr : &mCopies[std::size_t(next)];
-        return offset + (up ? -1 : 1) * (kBlockMask << shift);
+        return there;
     }
     /// Whether the splat wrote the cell and no tool covers it.
     bool takesPart(const Copy& c, int offset) const
@@ -189,11 +188,10 @@ private:
         std::uint8_t* covered = &mCovered[i * kBlockCells];
         const openvdb::Coord origin = mOrigins[i];
         for (const openvdb::FloatGrid* tool : mTools) {
-            const auto acc = tool->getConstAccessor();
-            if (const auto* leaf = acc.probeConstLeaf(origin)) {
+            if (const auto* leaf = tool->tree().probeConstLeaf(origin)) {
                 const float* values = leaf->buffer().data();
                 for (int offset = 0; offset < kBlockCells; ++offset) covered[offset] |= values[offset] > 0.0f;
-            } else if (acc.getValue(origin) > 0.0f) {
+            } else if (tool->tree().getValue(origin) > 0.0f) { // a tile, or outside the tool
                 std::fill(covered, covered + kBlockCells, std::uint8_t(1));
             }
         }
