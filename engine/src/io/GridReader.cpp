@@ -484,9 +484,41 @@ std::string describeGrid(const GridEntry& entry)
 // engine, so the linker routes those calls here (--wrap, engine/CMakeLists.txt), where the size
 // is checked against the buffer first: an uncompressed chunk must fill it exactly, a compressed
 // one can exceed it only by the codecs' overhead.
+// Blosc (1.x) then takes the compressed size from its own 16-byte header, not from OpenVDB's count
+// of the bytes it read: a header announcing more than the chunk holds made it read past the
+// chunk's heap buffer (found by the fuzz target). Its own decoding is bounded by that header's
+// size, so the header must agree with the chunk.
 namespace {
 
-void requireChunkFits(std::istream& is, std::size_t bufferBytes, const char* codec)
+constexpr std::size_t kBloscHeaderBytes = 16;
+
+/// The compressed size a blosc chunk's header announces (its little-endian bytes 12-15).
+std::uint32_t bloscHeaderCompressedBytes(const unsigned char* header)
+{
+    std::uint32_t bytes = 0;
+    for (int i = 3; i >= 0; --i) bytes = (bytes << 8) | header[12 + i];
+    return bytes;
+}
+
+void requireBloscHeaderAgrees(std::istream& is, std::int64_t chunkBytes)
+{
+    if (chunkBytes <= 0) return;  // stored uncompressed: no header
+    if (std::uint64_t(chunkBytes) < kBloscHeaderBytes)
+        throw IoError("a blosc chunk of " + std::to_string(chunkBytes) + " bytes is shorter than blosc's "
+                      + std::to_string(kBloscHeaderBytes) + "-byte header");
+    const std::streampos start = is.tellg();
+    char header[sizeof(std::int64_t) + kBloscHeaderBytes];
+    is.read(header, sizeof(header));
+    if (!is) throw IoError("a blosc chunk's header is cut off: the grid ends before its data does");
+    is.seekg(start);
+    const std::uint32_t announced = bloscHeaderCompressedBytes(reinterpret_cast<const unsigned char*>(header) + 8);
+    if (announced != std::uint64_t(chunkBytes))
+        throw IoError("a blosc chunk of " + std::to_string(chunkBytes) + " bytes has a header announcing "
+                      + std::to_string(announced) + " compressed bytes");
+}
+
+/// The chunk's size, once it is known to fit the node's buffer.
+std::int64_t requireChunkFits(std::istream& is, std::size_t bufferBytes, const char* codec)
 {
     std::int64_t size = 0;
     is.read(reinterpret_cast<char*>(&size), sizeof(size));
@@ -497,6 +529,7 @@ void requireChunkFits(std::istream& is, std::size_t bufferBytes, const char* cod
     if (!fits)
         throw IoError(std::string("a ") + codec + " chunk announces " + std::to_string(size) + " bytes for a node buffer of "
                       + std::to_string(bufferBytes) + " bytes");
+    return size;
 }
 
 } // namespace
@@ -509,7 +542,8 @@ void __real__ZN7openvdb5v10_02io15unzipFromStreamERSiPcm(std::istream&, char*, s
 
 void __wrap__ZN7openvdb5v10_02io15bloscFromStreamERSiPcm(std::istream& is, char* data, std::size_t bytes)
 {
-    vdbclay::io_detail::requireChunkFits(is, bytes, "blosc");
+    const std::int64_t chunkBytes = vdbclay::io_detail::requireChunkFits(is, bytes, "blosc");
+    if (data) vdbclay::io_detail::requireBloscHeaderAgrees(is, chunkBytes);
     __real__ZN7openvdb5v10_02io15bloscFromStreamERSiPcm(is, data, bytes);
 }
 

@@ -47,7 +47,7 @@ TEST(FuzzCorpus, EveryInputLoadsOrIsRefusedWithATypedError)
     std::map<std::string, std::string> outcomes;
     for (const auto& entry : fs::directory_iterator(VDBCLAY_FUZZ_CORPUS))
         if (entry.path().extension() == ".vdb") outcomes[entry.path().filename().string()] = outcome(contentOf(entry.path()));
-    ASSERT_GE(outcomes.size(), 19u);
+    ASSERT_GE(outcomes.size(), 21u);
     for (const auto& [name, result] : outcomes) EXPECT_EQ(result.find("untyped error"), std::string::npos) << name << ": " << result;
     for (const char* valid : {"clay.vdb", "clay_with_surface.vdb", "level_set.vdb", "translated_with_tile.vdb",
                               "vector_then_density.vdb", "root_tile.vdb"})
@@ -69,6 +69,17 @@ TEST(FuzzCorpus, ChunkSizesBeyondTheirNodesBufferAreRefusedBeforeOpenVDBReadsThe
     // buffer before comparing (a heap overflow ASan showed in the fuzz target).
     const std::string negative = outcome(contentOf(fs::path(VDBCLAY_FUZZ_CORPUS) / "crash_blosc_negative_size.vdb"));
     EXPECT_NE(negative.find("a blosc chunk announces -"), std::string::npos) << negative;
+}
+
+TEST(FuzzCorpus, ABloscChunkShorterThanItsHeaderSaysIsRefusedBeforeBloscDecodesIt)
+{
+    // clay.vdb with one compressed chunk's size one byte short of its 139 bytes: blosc took the
+    // size from its own header and read past the chunk's heap buffer (ASan, in the fuzz target).
+    const std::string message = outcome(contentOf(fs::path(VDBCLAY_FUZZ_CORPUS) / "crash_blosc_header_size.vdb"));
+    EXPECT_NE(message.find("in the grid \"density\", a blosc chunk of 138 bytes has a header announcing 139 compressed "
+                           "bytes"),
+              std::string::npos)
+        << message;
 }
 
 TEST(FuzzCorpus, ATransformOfScaleZeroIsRefusedAsDegenerate)
