@@ -94,10 +94,11 @@ def _finger(kind: str):
             lambda x, y: np.hypot(np.maximum(np.abs(x) - half, 0.0), y))
 
 
-def _slab_scene(fluidity: float, tool):
+def _slab_scene(fluidity: float, tool, pushes_stop: bool = True):
     clay = Clay()
     clay.add_box((-SLAB_HALF, -SLAB_HALF, -0.5), (SLAB_HALF, SLAB_HALF, SLAB_TOP))
     scene = Scene(clay, fluidity=fluidity)
+    scene.layers["large_scale_displacement"].params["pushes_stop_at_supports"] = pushes_stop
     scene.add_tool(Tool.box((-20.0, -20.0, -4.0), (20.0, 20.0, -0.5)), static=True)
     scene.fix_box((-20.0, -20.0, -0.5), (20.0, 20.0, 0.5))
     finger = scene.add_tool(tool, position=(0.0, 0.0, SLAB_TOP + FINGER + 0.5))
@@ -108,13 +109,14 @@ def _heights(clay: Clay) -> np.ndarray:
     return top_heights(np.asarray(clay.to_dense(*_COLUMNS), dtype=np.float64), clay.iso) + _COLUMNS[0][2]
 
 
-def press(kind: str = "sphere", fluidity: float = 1.0) -> dict:
+def press(kind: str = "sphere", fluidity: float = 1.0, pushes_stop: bool = True) -> dict:
     """The finger pressed PRESS_DEPTH voxels into the slab, a quarter voxel a step, default
-    settings but the fluidity. The surface beside it should rise (> 0.5 voxel within one finger
-    radius of the dent's edge) and the rim hold >= 95% of the dent's volume (the iso surface's
-    rise and fall summed over the slab's columns)."""
+    settings but the fluidity (and, with pushes_stop False, the paper's k-rule in layer 1). The
+    surface beside it should rise (> 0.5 voxel within one finger radius of the dent's edge) and
+    the rim hold >= 95% of the dent's volume (the iso surface's rise and fall summed over the
+    slab's columns)."""
     tool, footprint = _finger(kind)
-    clay, scene, finger = _slab_scene(fluidity, tool)
+    clay, scene, finger = _slab_scene(fluidity, tool, pushes_stop)
     before = _heights(clay)
     z = SLAB_TOP + FINGER + 0.5
     while z - PACE >= SLAB_TOP + FINGER - PRESS_DEPTH - 1e-9:

@@ -25,11 +25,15 @@ def test_a_press_dents_the_slab_to_its_depth_and_raises_the_surface_beside_the_t
     for b in (dry, fluid):
         assert b["centre_depth"] == pytest.approx(behaviours.PRESS_DEPTH, abs=0.5), b
         assert b["rise_beside"] > 0.5 and b["rise_met"], b
-    # Fluid clay sends the finger's matter to the surface beside it; dry clay under the paper's
-    # rule sinks the whole top with the finger, so its rim holds less of a larger dent.
-    assert fluid["rise_beside"] > 2.0
-    assert fluid["rim_over_dent"] > 5 * dry["rim_over_dent"]
-    assert dry["dent_volume"] > 2 * fluid["dent_volume"]
+    # The finger's push stops at the table the slab rests on (the default), so dry and fluid clay
+    # alike send the finger's matter to the surface beside it (0.88 of the dent's volume, measured).
+    for b in (dry, fluid):
+        assert b["rise_beside"] > 2.0 and b["rim_over_dent"] > 0.8, b
+    # Under the paper's k-rule dry clay sinks the whole top with the finger: its rim holds less
+    # of a larger dent.
+    paper = behaviours.press("sphere", 1.0, pushes_stop=False)
+    assert fluid["rim_over_dent"] > 5 * paper["rim_over_dent"], paper
+    assert paper["dent_volume"] > 2 * dry["dent_volume"], paper
 
 
 def test_the_pressed_sphere_shows_creases_and_the_undeformed_one_none():

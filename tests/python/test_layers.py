@@ -40,7 +40,8 @@ def test_the_builtin_layers_describe_their_parameters():
         "excess_threshold", "max_relax_iterations", "over_move", "route_radius", "window_cells",
         "settle_later_changes"]
     assert set(dict(scene.layers["large_scale_displacement"].params)) == {
-        "fluidity", "distance_offset", "border_density", "reach", "splat", "rigid_whole_voxels", "sharpen_splat"}
+        "fluidity", "distance_offset", "border_density", "reach", "splat", "rigid_whole_voxels", "sharpen_splat",
+        "pushes_stop_at_supports"}
     for rows in described.values():
         for row in rows:
             assert set(row) >= {"name", "type", "default", "allowed", "doc"} and row["doc"], row

@@ -18,10 +18,12 @@ from vdbclay import cli, sweep, taskgraph  # noqa: E402
 from vdbclay.sweep import SweepFileError  # noqa: E402
 
 # A press as in examples/sweeps: a block 2 x 2 x 1 on a table, a sphere pressed 0.2 into it.
+# Under the paper's k-rule in layer 1, so that the fluidity the sweeps vary changes the result
+# (with the pushes stopped at the table, the default, a press straight down is the same at any).
 SCENE = {
     "version": 1, "name": "press",
     "clay": {"resolution": 6, "shapes": [{"add_box": {"min_corner": [-1, -1, 0], "max_corner": [1, 1, 1]}}]},
-    "scene": {"fluidity": 0.1, "count_components": False, "undoable": False,
+    "scene": {"fluidity": 0.1, "pushes_stop_at_supports": False, "count_components": False, "undoable": False,
               "fixed_boxes": [{"min_corner": [-2, -2, -0.5], "max_corner": [2, 2, 0.1]}],
               "tools": [{"name": "table", "box": {"min_corner": [-2, -2, -0.5], "max_corner": [2, 2, -0.05]},
                          "static": True},

@@ -51,7 +51,7 @@ TEST(LayerParams, EveryBuiltinParameterReadsItsDefaultAndAcceptsIt)
             ++count;
         }
     }
-    EXPECT_EQ(count, 19u); // 7 + 6 + 6
+    EXPECT_EQ(count, 20u); // 8 + 6 + 6
 }
 
 TEST(LayerParams, ASetValueReadsBackAndABadOneIsRefusedWithItsRangeLeavingTheValue)

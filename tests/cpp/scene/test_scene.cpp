@@ -22,12 +22,15 @@ struct PressScene {
     ToolId finger;
     static constexpr double kRadius = 5.0, kTop = 15.5;
 
-    explicit PressScene(double fluidity = 1.0, double reach = std::numeric_limits<double>::infinity())
+    /// `pushesStop`: layer 1's pushes stop at the table (the default); false, the paper's k-rule.
+    explicit PressScene(double fluidity = 1.0, double reach = std::numeric_limits<double>::infinity(),
+                        bool pushesStop = true)
     {
-    // figures calibrated on the centred sculpting edge (the soft edge of the tools)
-    clay.setSculptEdge(SculptEdge::Centred);
+        // figures calibrated on the centred sculpting edge (the soft edge of the tools)
+        clay.setSculptEdge(SculptEdge::Centred);
         setLayerParam(scene, "large_scale_displacement", "fluidity", fluidity);
         setLayerParam(scene, "large_scale_displacement", "reach", reach);
+        setLayerParam(scene, "large_scale_displacement", "pushes_stop_at_supports", pushesStop);
         clay.addBox(Vec3d(-15.5, -15.5, -0.5), Vec3d(15.5, 15.5, kTop));
         scene.addTool(Tool::box(Vec3d(-20, -20, -4), Vec3d(20, 20, -0.5), 1.0), Pose{}, true);
         finger = scene.addTool(Tool::sphere(kRadius, 1.0), at(0, 0, kTop + kRadius + 0.5));
@@ -38,7 +41,37 @@ struct PressScene {
         for (double z = kTop + kRadius + 0.5 - 0.25; z >= kTop + kRadius - depth - 1e-9; z -= 0.25)
             scene.moveTool(finger, at(0, 0, z));
     }
+    /// The iso surface's height over each column of the block's top.
+    std::vector<double> heights() const
+    {
+        std::vector<double> h;
+        for (int x = -15; x <= 15; ++x)
+            for (int y = -15; y <= 15; ++y) h.push_back(surfaceHeight(clay, x, y, -2, 30));
+        return h;
+    }
 };
+
+/// How a press changed the top: its fall and rise summed over the columns (the dent's and the
+/// rim's volumes), the highest rise within 4 voxels of the finger's edge, and the largest change
+/// beyond 3 finger radii.
+struct TopChange {
+    double dent = 0.0, rim = 0.0, rimRise = -1e9, far = 0.0;
+};
+
+TopChange topChange(const std::vector<double>& before, const std::vector<double>& after)
+{
+    TopChange t;
+    std::size_t i = 0;
+    for (int x = -15; x <= 15; ++x)
+        for (int y = -15; y <= 15; ++y, ++i) {
+            const double change = after[i] - before[i], r = std::sqrt(double(x * x + y * y));
+            if (r > PressScene::kRadius + 0.5 && r < PressScene::kRadius + 4.0) t.rimRise = std::max(t.rimRise, change);
+            if (r > 3.0 * PressScene::kRadius && std::abs(x) < 15 && std::abs(y) < 15) t.far = std::max(t.far, std::abs(change));
+            if (change < 0.0) t.dent -= change;
+            else t.rim += change;
+        }
+    return t;
+}
 
 } // namespace
 
@@ -85,7 +118,7 @@ TEST(Scene, PressInDryClayWithAReachDentsLocallyAndLeavesTheFarSurface)
     // finger; with a short reach, the press is local: a dent of the pressed depth, the surface
     // far from the finger where it was (up to the block's swelling under the 1.01 threshold,
     // 0.01 x its 16 voxels of height) and a rim by the finger.
-    PressScene press(1.0, 0.6 * PressScene::kRadius);
+    PressScene press(1.0, 0.6 * PressScene::kRadius, false);
     const double mass = press.clay.mass();
     const double depth = 4.0;
     press.pressTo(depth);
@@ -106,11 +139,38 @@ TEST(Scene, PressInDryClayWithAReachDentsLocallyAndLeavesTheFarSurface)
     EXPECT_GT(rimRise, 1.0);
     EXPECT_LT(farChange, 0.2);
     // Without the reach the same press sinks the far surface too (the paper's rule).
-    PressScene global(1.0);
+    PressScene global(1.0, std::numeric_limits<double>::infinity(), false);
     global.pressTo(depth);
     const double farGlobal = press.kTop - surfaceHeight(global.clay, 14, 0, -2, 30);
     std::cout << "[ figures  ] dry press, paper's rule: the surface 14 voxels away sank " << farGlobal << "\n";
     EXPECT_GT(farGlobal, 3.0 * farChange);
+}
+
+TEST(Scene, ADryPressRaisesARimHoldingMostOfTheDentWhenPushesStopAtTheTable)
+{
+    // The default rule: the finger's push does not carry the block's matter down towards the
+    // table it rests on, so the finger's own cells are emptied outwards and rise beside it, as
+    // in the fluid press. Under the paper's k-rule the whole top sinks with the finger and
+    // almost nothing rises.
+    PressScene press(1.0), paper(1.0, std::numeric_limits<double>::infinity(), false);
+    const std::vector<double> before = press.heights();
+    const double mass = press.clay.mass();
+    const double depth = 4.0;
+    press.pressTo(depth);
+    paper.pressTo(depth);
+    expectRelativelyNear(press.clay.mass(), mass, 1e-6);
+    const TopChange stopped = topChange(before, press.heights()), k = topChange(before, paper.heights());
+    const double centre = surfaceHeight(press.clay, 0, 0, -2, 30);
+    std::cout << "[ figures  ] dry press: centre " << centre << " (top " << press.kTop << "), rim rise "
+              << stopped.rimRise << ", dent " << stopped.dent << ", rim " << stopped.rim << ", rim / dent "
+              << stopped.rim / stopped.dent << ", largest change beyond 3 radii " << stopped.far
+              << "; the paper's rule: dent " << k.dent << ", rim / dent " << k.rim / k.dent << "\n";
+    EXPECT_NEAR(centre, press.kTop - depth, 1.0);
+    EXPECT_GT(stopped.rimRise, 2.0);
+    EXPECT_GT(stopped.rim, 0.8 * stopped.dent);
+    EXPECT_LT(stopped.rim, 1.05 * stopped.dent);
+    EXPECT_LT(stopped.far, 0.2);
+    EXPECT_LT(k.rim, 0.1 * k.dent);
 }
 
 TEST(Scene, NoMatterStaysInsideAToolsCore)
@@ -365,6 +425,8 @@ TEST(Scene, FluidClayTransmitsLessOfTheToolsMotion)
         clay.addBox(Vec3d(-8.5, -8.5, -0.5), Vec3d(8.5, 8.5, 8.5));
         Scene scene(clay);
         setLayerParam(scene, "large_scale_displacement", "fluidity", fluidity);
+        // The paper's k-rule: by default a push towards the fixed bottom stops at any fluidity.
+        setLayerParam(scene, "large_scale_displacement", "pushes_stop_at_supports", false);
         scene.fixBox(Vec3d(-9, -9, -1), Vec3d(9, 9, 0.5));
         const ToolId finger = scene.addTool(Tool::sphere(3.0, 1.0), at(0, 0, 12.0));
         const double top = surfaceHeight(clay, 7, 0, -2, 20);

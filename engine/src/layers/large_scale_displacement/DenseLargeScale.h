@@ -14,6 +14,7 @@
 #include <openvdb/openvdb.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -142,6 +143,23 @@ inline openvdb::Vec3d kRule(const std::vector<int>& r, const std::vector<double>
     return delta;
 }
 
+/// Whether the line of clay from cell c, one face step at a time along `direction`, reaches a
+/// support (a cell of the immobile field at pseudo-distance 0) before it leaves the clay: walked
+/// cell by cell, where the layer sweeps blocks.
+inline bool lineReachesSupport(const DenseBox& box, const std::vector<float>& clay, const Field& toSupports,
+                               float border, std::size_t c, int direction)
+{
+    const std::array<int, 3>& step = kFaceOffsets[std::size_t(direction)];
+    openvdb::Coord at = box.coords(c);
+    for (;;) {
+        at += openvdb::Coord(step[0], step[1], step[2]);
+        if (!box.inside(at.x(), at.y(), at.z())) return false;
+        const std::size_t n = box.at(at.x(), at.y(), at.z());
+        if (toSupports.dist[n] == 0.0f) return true;
+        if (!(clay[n] >= border)) return false;
+    }
+}
+
 /// Each cell's displacement (0 where no tool reaches) and whether it moves.
 struct Displacements {
     std::vector<openvdb::Vec3d> displacement;
@@ -149,9 +167,11 @@ struct Displacements {
 };
 
 /// The displacement of every clay cell some moving tool reaches, scaled by the fluidity.
+/// With `stopPushes`, a component of the displacement along a direction of `pushed` is 0 where
+/// the cell's line of clay that way reaches a support (LargeScaleParams::pushesStopAtSupports).
 inline Displacements displace(const DenseBox& box, const std::vector<float>& clay, const std::vector<Field>& fields,
                               const std::vector<DenseMovingTool>& tools, bool hasImmobile, double fluidity,
-                              double offset)
+                              double offset, float border, bool stopPushes, int pushed)
 {
     const int moving = int(tools.size()), sources = int(fields.size());
     Displacements out{std::vector<openvdb::Vec3d>(box.size(), openvdb::Vec3d(0.0)), std::vector<char>(box.size(), 0),
@@ -169,6 +189,13 @@ inline Displacements displace(const DenseBox& box, const std::vector<float>& cla
             }
         openvdb::Vec3d delta = kRule(r, d, fields, tools, hasImmobile, offset);
         delta *= fluidity;
+        if (stopPushes && hasImmobile)
+            for (int axis = 0; axis < 3; ++axis) {
+                const int direction = directionAlong(axis, delta[axis] > 0.0);
+                if (delta[axis] != 0.0 && (pushed & directionBit(direction))
+                    && lineReachesSupport(box, clay, fields[std::size_t(moving)], border, c, direction))
+                    delta[axis] = 0.0;
+            }
         if (clay[c] > 0.0f) {
             out.displacement[c] = delta;
             out.displaced[c] = 1;
@@ -308,7 +335,8 @@ inline void sharpen(const DenseBox& box, std::vector<float>& clay, const std::ve
 /// Splat::Cell, the boxes must stay inside: the box's second layer of cells empty too).
 inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const std::vector<DenseMovingTool>& tools,
                             const std::vector<float>& staticTool, const std::vector<char>& fixed, double fluidity,
-                            double offset, float border, Splat splat = Splat::Cell, bool sharpenSplat = true)
+                            double offset, float border, Splat splat = Splat::Cell, bool sharpenSplat = true,
+                            bool stopPushes = true, int pushedDirections = kAllDirections)
 {
     const int immobile = int(tools.size());
     const std::vector<int> owner = dense::claimCells(box, clay, tools, staticTool, fixed, border);
@@ -316,7 +344,8 @@ inline void denseLargeScale(const DenseBox& box, std::vector<float>& clay, const
     const int sources = immobile + (hasImmobile ? 1 : 0);
     std::vector<dense::Field> fields;
     for (int s = 0; s < sources; ++s) fields.push_back(dense::propagate(s, sources, box, clay, owner, border));
-    const dense::Displacements u = dense::displace(box, clay, fields, tools, hasImmobile, fluidity, offset);
+    const dense::Displacements u =
+        dense::displace(box, clay, fields, tools, hasImmobile, fluidity, offset, border, stopPushes, pushedDirections);
     // Every moved cell gives all its matter, then the cells around its destination receive it.
     const std::vector<dense::Move> moves = dense::movesOf(box, clay, u, border, splat);
     const std::vector<float> before = clay;

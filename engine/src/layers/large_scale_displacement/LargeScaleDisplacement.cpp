@@ -8,6 +8,7 @@
 #include "layers/large_scale_displacement/Propagation.h"
 #include "layers/large_scale_displacement/Splat.h"
 #include "layers/large_scale_displacement/SplatSharpening.h"
+#include "layers/large_scale_displacement/SupportLines.h"
 #include "vdbclay/core/Errors.h"
 #include "vdbclay/core/MemoryBudget.h"
 
@@ -98,7 +99,9 @@ void requireWorkingMemory(const openvdb::FloatGrid& density, const StepRules& ru
     const double sources = rules.moving + 1;
     // Held meanwhile: the clay and the step's snapshot of it.
     const double sharpening = rules.params.sharpenSplat ? 22.0 : 0.0;
-    requireMemory(std::size_t(2 * density.tree().memUsage()), cells * (8.0 * sources + 36.0 + sharpening),
+    const double supportLines = rules.params.pushesStopAtSupports ? 0.75 : 0.0; // a bit a direction
+    requireMemory(std::size_t(2 * density.tree().memUsage()),
+                  cells * (8.0 * sources + 36.0 + sharpening + supportLines),
                   "layer 1's working fields for this step (large_scale_displacement)");
 }
 
@@ -269,8 +272,8 @@ double kRule(double da, double db, double dab)
 /// looked up once per step, and the scratch arrays are kept from cell to cell.
 class BlockDisplacer {
 public:
-    BlockDisplacer(const Fields& fields, const StepRules& rules, const WholeShifts& shifts)
-        : mRules(rules), mShifts(shifts), mSources(int(fields.of.size())),
+    BlockDisplacer(const Fields& fields, const StepRules& rules, const WholeShifts& shifts, const SupportLines* lines)
+        : mLines(lines), mRules(rules), mShifts(shifts), mSources(int(fields.of.size())),
           mImmobile(fields.hasImmobile ? rules.immobile : -1),
           mDistance(mSources), mBetween(std::size_t(mSources) * std::size_t(mSources), 0.0), mReaching(mSources),
           mD(mSources), mRaw(mSources)
@@ -300,6 +303,7 @@ public:
             }
             openvdb::Vec3d delta = weightedDisplacement((block.origin + blockOffsetCoord(offset)).asVec3d());
             delta *= mRules.params.fluidity;
+            if (mLines) mLines->stopPushes(delta, b, offset);
             keep(out, offset, delta, block.density[offset]);
         }
     }
@@ -330,6 +334,7 @@ private:
                     delta += w * fade(d0, mRules.params.reach) * mRules.tools[0].displacementAt(p);
                 }
                 delta *= mRules.params.fluidity;
+                if (mLines) mLines->stopPushes(delta, out.block, at);
             }
             keep(out, at, delta, block.density[at]);
         }
@@ -396,6 +401,7 @@ private:
         out.movedCount += shifts;
     }
 
+    const SupportLines* mLines; // nullptr: pushes are not stopped at supports (the paper's rule)
     const StepRules& mRules;
     const WholeShifts& mShifts;
     const int mSources;
@@ -410,11 +416,12 @@ private:
 
 /// Each reached cell's displacement, block by block in parallel: all reads.
 std::vector<BlockMoves> computeDisplacements(const std::vector<std::uint32_t>& reached, const ClayBlocks& blocks,
-                                             const Fields& fields, const StepRules& rules, const WholeShifts& shifts)
+                                             const Fields& fields, const StepRules& rules, const WholeShifts& shifts,
+                                             const SupportLines* lines)
 {
     std::vector<BlockMoves> moves(reached.size());
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, reached.size()), [&](const auto& range) {
-        BlockDisplacer displacer(fields, rules, shifts);
+        BlockDisplacer displacer(fields, rules, shifts, lines);
         for (std::size_t i = range.begin(); i != range.end(); ++i)
             displacer.displace(moves[i], reached[i], blocks.block(reached[i]));
     });
@@ -627,8 +634,11 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
                                       : propagateEverywhere(density, attached, ownerOf, blocks, rules);
     time(ms.propagate);
     const WholeShifts shifts = carriedShifts(fields, rules, carry);
-    std::vector<BlockMoves> moves =
-        computeDisplacements(reachedBlocks(fields, blocks, rules), blocks, fields, rules, shifts);
+    std::optional<SupportLines> lines;
+    if (params.pushesStopAtSupports && fields.hasImmobile)
+        lines.emplace(blocks, fields.of[std::size_t(rules.immobile)].distance, rules.border, pushedDirections(tools));
+    std::vector<BlockMoves> moves = computeDisplacements(reachedBlocks(fields, blocks, rules), blocks, fields, rules,
+                                                         shifts, lines ? &*lines : nullptr);
     if (rules.cellSplat) stretchBoxes(moves, blocks, rules.border);
     time(ms.displace);
     NewDensities densities(blocks);

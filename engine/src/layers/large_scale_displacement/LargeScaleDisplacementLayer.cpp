@@ -55,7 +55,10 @@ protected:
                       "blurs it)")
                 .flag("sharpen_splat", &LargeScaleParams::sharpenSplat,
                       "the splat's numerical diffusion is taken back by a limited anti-diffusion (false: the "
-                      "paper's splat alone, which widens surfaces moved by sub-voxel steps)");
+                      "paper's splat alone, which widens surfaces moved by sub-voxel steps)")
+                .flag("pushes_stop_at_supports", &LargeScaleParams::pushesStopAtSupports,
+                      "matter is not pushed towards a support through clay resting on it, so a press raises a rim "
+                      "(false: the paper's k-rule, which squashes a slab against its table)");
         return t;
     }
     void check(const LargeScaleParams& p) const override

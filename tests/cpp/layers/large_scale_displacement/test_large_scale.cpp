@@ -191,7 +191,8 @@ static std::pair<openvdb::FloatGrid::Ptr, openvdb::FloatGrid::Ptr> platesAbove21
 TEST(LargeScale, TheSupportHoldsAndTheMiddleMovesPartway)
 {
     // A column pressed from the top on a support: the top moves with the tool, the bottom stays,
-    // and in between the displacement falls with the pseudo-distance (k-rule).
+    // and in between the displacement falls with the pseudo-distance (the paper's k-rule, with
+    // the pushes towards the support not stopped).
     Clay clay;
     // figures calibrated on the centred sculpting edge (the soft edge of the tools)
     clay.setSculptEdge(SculptEdge::Centred);
@@ -200,7 +201,9 @@ TEST(LargeScale, TheSupportHoldsAndTheMiddleMovesPartway)
     const auto [tool, support] = platesAbove21AndBelow1(2);
     const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.0, 0.0, -0.5); }}};
     std::vector<Coord> touched;
-    displaceLargeScale(*grid, fields, support.get(), nullptr, LargeScaleParams{}, &touched);
+    LargeScaleParams paper;
+    paper.pushesStopAtSupports = false;
+    displaceLargeScale(*grid, fields, support.get(), nullptr, paper, &touched);
     EXPECT_FALSE(touched.empty());
     const Clay moved = Clay::fromGrid(grid);
     // Cell 20 (attached to the tool) moved 0.5 down: half of it left for cell 19.
@@ -214,6 +217,34 @@ TEST(LargeScale, TheSupportHoldsAndTheMiddleMovesPartway)
     EXPECT_GT(drop, 0.15);
     EXPECT_LT(drop, 0.35);
     expectRelativelyNear(moved.mass(), clay.mass(), 1e-6);
+}
+
+TEST(LargeScale, APushTowardsASupportStopsWhereTheClayRestsOnItAndNotAcrossIt)
+{
+    // The column of TheSupportHoldsAndTheMiddleMovesPartway, pushed down and along x at once:
+    // every cell's line of clay downwards reaches the support, so no matter moves down; along x
+    // the lines leave the clay, so the top moves along x as under the k-rule.
+    Clay clay;
+    clay.setSculptEdge(SculptEdge::Centred);
+    clay.addBox(Vec3d(-1.5, -1.5, 0.5), Vec3d(1.5, 1.5, 20.5));
+    const auto [tool, support] = platesAbove21AndBelow1(2);
+    const std::vector<MovingToolField> fields{{tool.get(), [](const Vec3d&) { return Vec3d(0.5, 0.0, -0.5); }}};
+    auto stopped = clay.grid().deepCopy(), paper = clay.grid().deepCopy();
+    displaceLargeScale(*stopped, fields, support.get(), nullptr, LargeScaleParams{});
+    LargeScaleParams paperRule;
+    paperRule.pushesStopAtSupports = false;
+    displaceLargeScale(*paper, fields, support.get(), nullptr, paperRule);
+    const Coord lo(-3, -3, -2), hi(3, 3, 24);
+    const Vec3d start = centroid(clay, lo, hi), kept = centroid(Clay::fromGrid(stopped), lo, hi),
+                moved = centroid(Clay::fromGrid(paper), lo, hi);
+    std::cout << "[ figures  ] centroid shift, pushes stopped: x " << kept.x() - start.x() << ", z "
+              << kept.z() - start.z() << "; the k-rule: x " << moved.x() - start.x() << ", z " << moved.z() - start.z()
+              << "\n";
+    EXPECT_NEAR(kept.z(), start.z(), 1e-5);
+    EXPECT_LT(moved.z() - start.z(), -0.15);
+    EXPECT_GT(kept.x() - start.x(), 0.15);
+    EXPECT_NEAR(kept.x() - start.x(), moved.x() - start.x(), 0.05);
+    expectRelativelyNear(densitySum(*stopped), clay.mass(), 1e-6);
 }
 
 namespace {

@@ -76,6 +76,13 @@ struct LargeScaleParams {
     /// sub-voxel steps stays as sharp as it was and the clay makes no new extreme. false: the
     /// paper's splat alone.
     bool sharpenSplat = true;
+    /// Beyond the paper: clay is incompressible, so a push does not move matter towards a support
+    /// through clay resting on it. Each component of a cell's displacement along an axis is set
+    /// to 0 where the cell's line of clay in that direction reaches a support (a fixed cell or a
+    /// cell a static tool holds); the tool's own cells are then emptied outwards by mass
+    /// conservation, and a press raises a rim beside the tool at any fluidity. false: the
+    /// paper's k-rule, which moves every cell of a slab on a table down by a share of the push.
+    bool pushesStopAtSupports = true;
 };
 
 /// What layer 1 keeps between steps for the pieces tools carry rigidly: the lead of each recent
