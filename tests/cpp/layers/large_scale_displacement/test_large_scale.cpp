@@ -23,6 +23,7 @@ struct Case {
     // the cells it touches hold to it, not the block's face under its whole cross-section.
     bool beside = false;
     bool sharpen = true; // the splat's limited anti-diffusion (false: the paper's splat alone)
+    bool pushesStop = true; // pushes stop at supports (false: the paper's k-rule)
 };
 
 float ball(const Vec3d& p, const Vec3d& c, double r)
@@ -88,12 +89,13 @@ TEST_P(LargeScaleVsDense, AgreesBitForBit)
     params.distanceOffset = k.offset;
     params.splat = k.splat;
     params.sharpenSplat = k.sharpen;
+    params.pushesStopAtSupports = k.pushesStop;
     const double massBefore = densitySum(*grid);
     const LargeScaleStats stats = displaceLargeScale(*grid, fields, k.support ? supportGrid.get() : nullptr,
                                                      k.fixedCells ? fixedGrid.get() : nullptr, params);
 
     denseLargeScale(box, clay, tools, support, fixed, k.fluidity, k.offset, float(params.borderDensity), k.splat,
-                    k.sharpen);
+                    k.sharpen, k.pushesStop);
     const Clay sparse = Clay::fromGrid(grid);
     const auto result = sparse.toDense(Coord(0), Coord(21));
     std::size_t differing = 0;
@@ -115,7 +117,10 @@ INSTANTIATE_TEST_SUITE_P(RandomBlocks, LargeScaleVsDense,
                                            Case{12, 2, false, true, 0.8, 0.0, Splat::Point, true},
                                            Case{13, 1, true, false, 1.0, 0.0, Splat::Cell, false, false},
                                            Case{14, 2, true, true, 0.8, 1.0, Splat::Cell, true, false},
-                                           Case{15, 1, false, true, 1.0, 0.0, Splat::Point, false, false}));
+                                           Case{15, 1, false, true, 1.0, 0.0, Splat::Point, false, false},
+                                           Case{16, 1, true, false, 1.0, 0.0, Splat::Cell, false, true, false},
+                                           Case{17, 2, true, true, 0.8, 1.0, Splat::Point, false, true, false},
+                                           Case{18, 1, true, true, 1.0, 0.0, Splat::Cell, true, false, false}));
 
 TEST(LargeScale, WithoutSupportThePieceMovesRigidly)
 {

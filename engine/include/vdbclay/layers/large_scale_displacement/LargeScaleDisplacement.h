@@ -21,10 +21,14 @@
 // - §3.1 also names, and sets aside, a second single-tool rule: "decrease the amplitude of
 //   displacement according to the pseudo-distance to the tool (this way, matter far from the
 //   tool will not move)". `reach` is that rule, as an option: a moving tool's weight fades
-//   smoothly to 0 at pseudo-distance `reach`, and its propagation stops there. It is what
-//   makes a local press local -- without it a finger pressed into a wide block on a table
-//   moves the whole top of the block (the k-rule interpolates across the full thickness) --
-//   and what makes the cost of a step follow the tool's neighbourhood instead of the clay.
+//   smoothly to 0 at pseudo-distance `reach`, and its propagation stops there. Under the k-rule
+//   alone it is what makes a local press local -- without it a finger pressed into a wide block
+//   on a table moves the whole top of the block (the k-rule interpolates across the full
+//   thickness) -- and it makes the cost of a step follow the tool's neighbourhood instead of
+//   the clay.
+// - Beyond the paper, by default: a push does not move matter towards a support through clay
+//   resting on it (`pushesStopAtSupports`, SupportLines.h), so that same press dents the block
+//   and raises a rim instead of sinking its whole top.
 #pragma once
 
 #include "vdbclay/tools/MovingTool.h"
