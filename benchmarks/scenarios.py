@@ -34,7 +34,10 @@ def press(n: int, depth_voxels: float | None = None, radius_voxels: float | None
           size=None, voxel_size: float | None = None) -> dict:
     """P(n): a block n x n x n/2 on a support with a fixed bottom layer; a sphere of radius n/8
     pressed down at the centre by n/8, 0.25 voxel a step. `size` (nx, ny, nz) and the radius and
-    depth overrides serve the locality scene; fluid clay (fluidity 0.1), as a press of soft clay."""
+    depth overrides serve the locality scene; fluid clay (fluidity 0.1), as a press of soft clay.
+    Layer 1 under the paper's k-rule, the global press the speed targets are about: by default
+    the press's pushes stop at the fixed bottom and layer 1 moves none of the block's matter (the
+    default's press is measured in the behaviours section)."""
     nx, ny, nz = size or (n, n, n // 2)
     h = voxel_size or 1.0 / n
     r = (radius_voxels or n / 8) * h
@@ -48,7 +51,8 @@ def press(n: int, depth_voxels: float | None = None, radius_voxels: float | None
                        ((nx / 2 - 0.5) * h, (ny / 2 - 0.5) * h, top))],
                 support=((-nx * h, -ny * h, -4 * h), (nx * h, ny * h, -0.5 * h)),
                 fixed=[((-nx * h, -ny * h, -0.5 * h), (nx * h, ny * h, 0.5 * h))],
-                tool=("sphere", [r]), start=start, end=end, steps=steps, fluidity=0.1)
+                tool=("sphere", [r]), start=start, end=end, steps=steps, fluidity=0.1,
+                params={"large_scale_displacement.pushes_stop_at_supports": False})
 
 
 def bend(n: int) -> dict:
@@ -291,6 +295,7 @@ def run_dense(spec: dict, threshold: float = DEFAULT_THRESHOLD, cap: int = DEFAU
     lo, hi = dense_box(spec, clay)
     dense = _native.DenseScene(clay, lo, hi, fluidity=spec["fluidity"], excess_threshold=threshold,
                               max_relax_iterations=int(cap))
+    dense.pushes_stop_at_supports = spec.get("params", {}).get("large_scale_displacement.pushes_stop_at_supports", True)
     if spec["support"]:
         slo, shi = spec["support"]
         dense.add_support("box", list(slo) + list(shi), h)

@@ -37,6 +37,9 @@ double msSince(std::chrono::steady_clock::time_point start)
 /// around the clay for the matter that moves (mass conservation throws at its border).
 class DenseScene {
 public:
+    /// Layer 1's pushes stop at the supports (the engine's default); false: the paper's k-rule.
+    bool pushesStopAtSupports = true;
+
     DenseScene(const vdbclay::Clay& clay, Coord lo, Coord hi, double fluidity, double excessThreshold,
                std::size_t maxRelax, double tensionThreshold, double targetGradient, int searchRadius)
         : mLo(lo), mBox{hi.x() - lo.x() + 1, hi.y() - lo.y() + 1, hi.z() - lo.z() + 1}, mH(clay.voxelSize()),
@@ -111,7 +114,8 @@ public:
             std::vector<ref::DenseMovingTool> tools(1);
             tools[0].density.swap(mTool);
             tools[0].displacement = delta;
-            ref::denseLargeScale(mBox, mClay, tools, mStatic, mFixed, mFluidity, 0.0, 0.05f);
+            ref::denseLargeScale(mBox, mClay, tools, mStatic, mFixed, mFluidity, 0.0, 0.05f, vdbclay::Splat::Cell, true,
+                                 pushesStopAtSupports);
             tools[0].density.swap(mTool);
             layerMs["large_scale_displacement"] = msSince(t);
 
@@ -223,6 +227,8 @@ void bindDenseScene(py::module_& m)
             },
             "kind"_a, "params"_a, "voxel_size"_a)
         .def("fix_box", [](DenseScene& s, py::handle lo, py::handle hi) { s.fixBox(toVec3(lo, "lo"), toVec3(hi, "hi")); })
+        .def_readwrite("pushes_stop_at_supports", &DenseScene::pushesStopAtSupports,
+                       "layer 1's pushes stop at the supports (false: the paper's k-rule)")
         .def(
             "set_tool",
             [](DenseScene& s, const std::string& kind, const std::vector<double>& p, double h, py::handle position) {

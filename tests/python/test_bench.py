@@ -58,9 +58,7 @@ def test_report_writes_tables_from_figures(tmp_path):
 
 
 def test_a_reach_keeps_the_press_local_and_the_report_shows_it(tmp_path):
-    # The paper's k-rule, of which the reach is an option (with the pushes stopped at the
-    # support, the default, this press moves no cell in layer 1).
-    spec = dict(scenarios.press(16), params={"large_scale_displacement.pushes_stop_at_supports": False})
+    spec = scenarios.press(16)
     paper = scenarios.run_sparse(spec, max_contact_steps=3, remesh=False)
     local = scenarios.run_sparse(scenarios.with_reach(spec, 1 / 8), max_contact_steps=3, remesh=False)
     assert local["reach"] == pytest.approx(2.0) and local["reach_fraction"] == pytest.approx(0.125)
