@@ -483,16 +483,21 @@ MISSED_SPEED_NOTES = [
     "contact steps, C++ driver, 4 runs each: 3770-4375 -> 2764-3072 ms). The pops alone run at about "
     "19 M pops/s (perf's share of the window's relaxation); the routes' box and the window's copies "
     "scale with the spread of the excess.",
-    "- **The splat's sharpening and this machine.** Layer 1 now takes the splat's numerical diffusion "
-    "back (its `sharpen` stage, docs/design.md): at P(256) 56 ms of the 619 in this run, where the splat "
-    "is 243. The blocks whose densities and their neighbours' lie within 0.01 of each other are skipped "
-    "whole, the inside of a pressed block: in a C++ driver the stage went from 300-500 ms to 83-140 ms "
-    "with that skip and with working arrays for the other blocks only. This report and the last one ran "
-    "on the same AMD EPYC (2 cores); the one of 2026-12-17 on an Intel Xeon, where layer 1 was faster "
-    "(P(256) 437 ms against 641 here before this change). The runs move from one suite to the next on "
-    "this machine: B(512) 2.21 steps/s last time, 3.14 now, its layer 1 doing more work; L's steps take "
-    "a few milliseconds, and its ratio moved between 0.94 and 1.58 for fluid clay over three reruns of "
-    "the same two jobs in one process, against 2.2x and now 1.5x in the reports.",
+    "- **The splat's sharpening, the support lines and this machine.** Layer 1 takes the splat's "
+    "numerical diffusion back (its `sharpen` stage, docs/design.md): at P(256) 69 ms of the 826 in this "
+    "run, where the splat is 351. The blocks whose densities and their neighbours' lie within 0.01 of each "
+    "other are skipped whole, the inside of a pressed block: in a C++ driver the stage went from 300-500 ms "
+    "to 83-140 ms with that skip and with working arrays for the other blocks only. Layer 1's pushes now "
+    "stop at supports by default (docs/design.md); P and L run the paper's k-rule (P's fingerprints are "
+    "those of before, bit for bit), B and H the default, whose results it leaves bit for bit too and whose support "
+    "lines cost, measured in one process against the k-rule over 12 contact steps, 0.4-0.5 ms a step at "
+    "B(128), 1.1 ms at H(128), 2.2-3.3 ms at B(256). This run was slower than the last on the same AMD EPYC "
+    "(2 cores; 11.6 against 8.8 minutes, load average 1.7 / 1.4 / 2.0 at the end): P(256)'s layer 1, the "
+    "same code, took 826 ms a step against 619, each stage 1.2 to 1.5 times longer; in the script that "
+    "measured the support lines, B(128) ran at 41 steps/s and then at 70-78 in the same process. The one of "
+    "2026-12-17 ran on an Intel Xeon, where layer 1 was faster (P(256) 437 ms). L's steps take a few "
+    "milliseconds, and its ratio moved between 0.94 and 1.58 for fluid clay over three reruns of the same "
+    "two jobs in one process, against 2.2x, 1.5x and now 1.1x in the reports.",
 ]
 
 

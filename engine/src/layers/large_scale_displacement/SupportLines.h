@@ -57,9 +57,10 @@ public:
     /// direction outside the mask.
     bool reaches(std::uint32_t block, int offset, int direction) const
     {
-        if (!(mDirections & directionBit(direction))) return false;
-        const Bits& bits = mBits[direction][block];
-        return (bits[std::size_t(offset >> 6)] >> (offset & 63)) & 1u;
+        // A block discovered after the sweep (none is, while the displacements are computed)
+        // has no line of its own: false.
+        if (!(mDirections & directionBit(direction)) || block >= mBits[direction].size()) return false;
+        return bit(mBits[direction][block], offset);
     }
 
     /// Zeroes each component of `delta` that pushes the cell's matter towards a support its
