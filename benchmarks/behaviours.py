@@ -106,7 +106,11 @@ def _slab_scene(fluidity: float, tool, pushes_stop: bool = True):
 
 
 def _heights(clay: Clay) -> np.ndarray:
-    return top_heights(np.asarray(clay.to_dense(*_COLUMNS), dtype=np.float64), clay.iso) + _COLUMNS[0][2]
+    return top_heights(_column_densities(clay), clay.iso) + _COLUMNS[0][2]
+
+
+def _column_densities(clay: Clay) -> np.ndarray:
+    return np.asarray(clay.to_dense(*_COLUMNS), dtype=np.float64)
 
 
 def press(kind: str = "sphere", fluidity: float = 1.0, pushes_stop: bool = True) -> dict:
@@ -114,10 +118,12 @@ def press(kind: str = "sphere", fluidity: float = 1.0, pushes_stop: bool = True)
     settings but the fluidity (and, with pushes_stop False, the paper's k-rule in layer 1). The
     surface beside it should rise (> 0.5 voxel within one finger radius of the dent's edge) and
     the rim hold >= 95% of the dent's volume (the iso surface's rise and fall summed over the
-    slab's columns)."""
+    slab's columns). Beside it, by matter: of what left the columns below the slab's old top,
+    the share that lies above it in the columns (the rest left through the slab's sides); the
+    iso surface does not show the rim's cells below the iso value."""
     tool, footprint = _finger(kind)
     clay, scene, finger = _slab_scene(fluidity, tool, pushes_stop)
-    before = _heights(clay)
+    before, matter_before = _heights(clay), _column_densities(clay)
     z = SLAB_TOP + FINGER + 0.5
     while z - PACE >= SLAB_TOP + FINGER - PRESS_DEPTH - 1e-9:
         z -= PACE
@@ -128,8 +134,12 @@ def press(kind: str = "sphere", fluidity: float = 1.0, pushes_stop: bool = True)
     beside = (footprint(x, y) > edge) & (footprint(x, y) <= edge + FINGER)
     dent, rim = float(-change[change < 0].sum()), float(change[change > 0].sum())
     rise = float(change[beside].max())
+    moved = _column_densities(clay) - matter_before
+    above = int(math.ceil(SLAB_TOP)) - _COLUMNS[0][2]  # the first layer of cells above the old top
+    left, risen = float(-moved[:, :, :above].sum()), float(moved[:, :, above:].sum())
     return dict(behaviour="press", kind=kind, fluidity=fluidity, rise_beside=rise, dent_volume=dent, rim_volume=rim,
                 rim_over_dent=rim / dent if dent > 0 else float("nan"), centre_depth=float(-change[15, 15]),
+                matter_left=left, matter_risen=risen, risen_over_left=risen / left if left > 0 else float("nan"),
                 rise_met=bool(rise > 0.5), rim_met=bool(dent > 0 and rim >= 0.95 * dent))
 
 
@@ -414,6 +424,8 @@ def _press_rows(results) -> list:
                  _status(all(b["rise_met"] for b in dry) if dry else None,
                          [b["kind"] for b in dry if not b["rise_met"]]), _SLAB))
     share = lambda b: (f"rim / dent {b['rim_over_dent']:.2f} ({b['rim_volume']:.0f} / "  # noqa: E731
+                       f"{b['dent_volume']:.0f} voxels; by matter {b['risen_over_left']:.2f} above the old top)"
+                       if "risen_over_left" in b else f"rim / dent {b['rim_over_dent']:.2f} ({b['rim_volume']:.0f} / "
                        f"{b['dent_volume']:.0f} voxels)")
     for label, presses in (("dry (fluidity 1)", dry), ("fluid (fluidity 0.1)", fluid)):
         rows.append((f"Press, {label}: the rim holds >= 95% of the dent's volume", _press_figures(presses, share),

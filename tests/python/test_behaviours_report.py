@@ -29,11 +29,16 @@ def test_a_press_dents_the_slab_to_its_depth_and_raises_the_surface_beside_the_t
     # alike send the finger's matter to the surface beside it (0.88 of the dent's volume, measured).
     for b in (dry, fluid):
         assert b["rise_beside"] > 2.0 and b["rim_over_dent"] > 0.8, b
+        # By matter, all of what the sphere moved out from under the old top lies above it in the
+        # slab's columns (measured: 186.3 of 186.3 voxels): the iso surface misses the rim's faint
+        # border, not matter.
+        assert b["risen_over_left"] > 0.99, b
     # Under the paper's k-rule dry clay sinks the whole top with the finger: its rim holds less
     # of a larger dent.
     paper = behaviours.press("sphere", 1.0, pushes_stop=False)
     assert fluid["rim_over_dent"] > 5 * paper["rim_over_dent"], paper
     assert paper["dent_volume"] > 2 * dry["dent_volume"], paper
+    assert paper["risen_over_left"] < 0.1, paper  # 23 of 1064 voxels: the rest left by the slab's sides
 
 
 def test_the_pressed_sphere_shows_creases_and_the_undeformed_one_none():
