@@ -88,6 +88,7 @@ TEST(HardCase, ClayPressedToZeroGapOntoASplitSupportLeavesTheGap)
         for (int i = 1; i <= 40; ++i) {
             st = i <= 32 ? scene.moveTool(id, at(0, 0, 8.0 - 0.25 * i)) : scene.step();
             EXPECT_TRUE(std::isfinite(st.counter("excess_left")));
+            EXPECT_GE(st.counter("excess_left"), 0.0);
             cappedSteps += st.counter("relax_iterations") >= cap * double(std::max<std::size_t>(1, st.substeps));
             worst = std::max(worst, std::abs(st.massAfter - mass) / mass);
         }
