@@ -123,6 +123,28 @@ def test_step_statistics_are_kept_per_layer_and_summed():
     assert "mass_conservation" not in stats["layers"] and stats["relax_iterations"] == 0  # still there
 
 
+def test_a_press_straight_down_into_clay_on_its_support_moves_nothing_in_layer_one_and_says_so():
+    # Every cell's line of clay downwards reaches the table: layer 1 computes no field, and the
+    # dent comes from mass conservation emptying the finger's cells. Under the paper's k-rule
+    # the same press moves the whole block down.
+    for stop in (True, False):
+        clay, scene, finger = block_on_support()
+        scene.layers["large_scale_displacement"].params["pushes_stop_at_supports"] = stop
+        mass = clay.mass()
+        for i in range(1, 9):
+            stats = scene.move_tool(finger, position=(0, 0, 11.0 - 0.25 * i))
+        layer1 = stats["layers"]["large_scale_displacement"]
+        assert layer1["pushes_stopped_everywhere"] == (1 if stop else 0)
+        if stop:
+            assert layer1["cells_touched"] == 0 and layer1["cells_reached"] == 0
+            assert stats["layers"]["mass_conservation"]["cells_touched"] > 0
+        else:
+            assert layer1["cells_touched"] > 1000, layer1["cells_touched"]
+        assert abs(clay.mass() - mass) <= 1e-6 * mass
+        top = float(clay.sample([(0.0, 0.0, 7.0)])[0])
+        assert top < 0.5, f"the finger's cells keep {top:.3f} at the old top"
+
+
 def test_a_builtin_layer_is_removed_and_added_back_by_name():
     scene = block_on_support()[1]
     scene.layers.remove("surface_tension")

@@ -162,17 +162,23 @@ Fields propagateLocally(const Attachments& attached, Owners& ownerOf, ClayBlocks
     return fields;
 }
 
+/// The cells each source holds, by source index (the immobile set's last, even when empty).
+std::vector<std::vector<Coord>> heldCells(const Attachments& attached, const StepRules& rules)
+{
+    std::vector<std::vector<Coord>> cellsOf;
+    for (int i = 0; i <= rules.moving; ++i) cellsOf.push_back(attached.cellsOf(i));
+    return cellsOf;
+}
+
 /// The paper's rule: the sources' fields are independent, each relaxed block by block
 /// (BlockSweeps.h). With the blocks of the clay discovered beforehand they are computed side
 /// by side, each with its own owner cache; each field is the same as computed alone. Then the
 /// distances at which they meet the other sources.
-Fields propagateEverywhere(const openvdb::FloatGrid& density, const Attachments& attached, Owners& ownerOf,
-                           ClayBlocks& blocks, const StepRules& rules)
+Fields propagateEverywhere(const openvdb::FloatGrid& density, const Attachments& attached,
+                           std::vector<std::vector<Coord>> cellsOf, Owners& ownerOf, ClayBlocks& blocks,
+                           const StepRules& rules)
 {
     Fields fields;
-    std::vector<std::vector<Coord>> cellsOf;
-    for (int i = 0; i < rules.moving; ++i) cellsOf.push_back(attached.cellsOf(i));
-    cellsOf.push_back(attached.cellsOf(rules.immobile));
     fields.hasImmobile = !cellsOf.back().empty();
     if (!fields.hasImmobile) cellsOf.pop_back();
     const int sources = int(cellsOf.size());
@@ -191,6 +197,37 @@ Fields propagateEverywhere(const openvdb::FloatGrid& density, const Attachments&
     }
     meetSources(fields.of, cellsOf, blocks);
     return fields;
+}
+
+/// Support lines (SupportLines.h) made before the fields, from the immobile set's own cells,
+/// which are its field's zeros: the same bits. Made when the pushes stop at supports under the
+/// paper's rule and every block of the clay can be discovered.
+struct EarlyLines {
+    std::optional<SupportLines> lines;
+    bool stopEveryPush = false; // then no cell moves this step
+};
+
+EarlyLines linesBeforeFields(const openvdb::FloatGrid& density, const std::vector<std::vector<Coord>>& cellsOf,
+                             ClayBlocks& blocks, const StepRules& rules)
+{
+    EarlyLines early;
+    if (rules.local || !rules.params.pushesStopAtSupports || cellsOf.back().empty()) return early;
+    if (!blocks.discoverAll(density, kMostBlocksToDiscover)) return early;
+    BlockArray<float> supports(kFar);
+    for (const Coord& c : cellsOf.back()) supports[blocks.idOf(c)] = 0.0f;
+    early.lines.emplace(blocks, supports, rules.border, pushedDirections(rules.tools));
+    early.stopEveryPush = early.lines->stopEveryPush(blocks, supports, rules.border);
+    return early;
+}
+
+/// By moving tool, when every push stops at a support: whether it holds clay cells. Its field
+/// then meets another source (SupportLines::stopEveryPush), and a tool holding none carries
+/// nothing but its own motion.
+std::vector<bool> touchingClay(const std::vector<std::vector<Coord>>& cellsOf, const StepRules& rules)
+{
+    std::vector<bool> touching(std::size_t(rules.moving));
+    for (int i = 0; i < rules.moving; ++i) touching[std::size_t(i)] = !cellsOf[std::size_t(i)].empty();
+    return touching;
 }
 
 /// The blocks some moving tool reached, in coordinate order: the order the splat adds matter
@@ -221,28 +258,37 @@ BlockBuffer<openvdb::Vec3d> zeroDisplacements()
 /// By source: the whole-voxel shift of the piece a tool carries rigidly this step, if it does.
 using WholeShifts = std::vector<std::optional<openvdb::Vec3d>>;
 
+/// By moving tool: whether its field met another source.
+std::vector<bool> meetingOthers(const Fields& fields, const StepRules& rules)
+{
+    std::vector<bool> meets(std::size_t(rules.moving), false);
+    for (int i = 0; i < rules.moving; ++i)
+        for (int s = 0; s < int(fields.of.size()); ++s)
+            if (s != i && std::min(fields.of[i].toSource[s], fields.of[s].toSource[i]) < double(kFar)) meets[i] = true;
+    return meets;
+}
+
 /// Whether moving tool i carries its piece rigidly: it translates, and under the paper's rule
 /// its field met no other source (then every cell it reached moves by its motion, k-rule weight
 /// 1, and no other field reached them: §3.1.1 for a cell one tool reaches).
-bool carriesRigidly(const Fields& fields, const StepRules& rules, int i)
+bool carriesRigidly(const std::vector<bool>& meetsOthers, const StepRules& rules, int i)
 {
-    if (rules.local || !rules.tools[std::size_t(i)].translation || !rules.tools[std::size_t(i)].id) return false;
-    for (int s = 0; s < int(fields.of.size()); ++s)
-        if (s != i && std::min(fields.of[i].toSource[s], fields.of[s].toSource[i]) < double(kFar)) return false;
-    return true;
+    const MovingToolField& tool = rules.tools[std::size_t(i)];
+    return !rules.local && tool.translation && tool.id && !meetsOthers[std::size_t(i)];
 }
 
 /// The step's whole-voxel shifts: along each axis of the motion delta (the tool's, times the
 /// fluidity), the matter moves by the whole number that keeps it ahead of where the splat would
 /// put it by less than a voxel: lead' = lead + shift - delta in [0, 1) moving up the axis,
 /// (-1, 0] moving down, the lead continued from the carry that ended where the tool starts.
-WholeShifts carriedShifts(const Fields& fields, const StepRules& rules, RigidCarry* carry)
+WholeShifts carriedShifts(const std::vector<bool>& meetsOthers, std::size_t sources, const StepRules& rules,
+                          RigidCarry* carry)
 {
-    WholeShifts shifts(fields.of.size());
+    WholeShifts shifts(sources);
     if (!carry || !rules.params.rigidWholeVoxels) return shifts;
     constexpr double kSlack = 1e-9; // sums of motions are rounded: 1 - 1e-12 voxels is a voxel
     for (int i = 0; i < rules.moving; ++i) {
-        if (!carriesRigidly(fields, rules, i)) continue;
+        if (!carriesRigidly(meetsOthers, rules, i)) continue;
         const MovingToolField& tool = rules.tools[std::size_t(i)];
         // Continuing a carry, the motion counts from where it ended: the tool may have caught up
         // with the matter ahead of it without touching it first.
@@ -629,13 +675,23 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     ClayBlocks blocks(density);
     const ImmobileProbe probe(staticDensity, fixedCells);
     Owners ownerOf(blocks, attached, rules.local ? &probe : nullptr, rules.immobile);
+    std::vector<std::vector<Coord>> cellsOf;
+    if (!rules.local) cellsOf = heldCells(attached, rules);
+    EarlyLines early = linesBeforeFields(density, cellsOf, blocks, rules);
+    std::optional<SupportLines>& lines = early.lines;
     time(ms.attach);
+    if (early.stopEveryPush) { // no field is needed: nothing moves
+        carriedShifts(touchingClay(cellsOf, rules), cellsOf.size(), rules, carry);
+        LargeScaleStats stats;
+        stats.pushesStoppedEverywhere = true;
+        stats.milliseconds = ms;
+        return stats;
+    }
     const Fields fields = rules.local ? propagateLocally(attached, ownerOf, blocks, rules)
-                                      : propagateEverywhere(density, attached, ownerOf, blocks, rules);
+                                      : propagateEverywhere(density, attached, std::move(cellsOf), ownerOf, blocks, rules);
     time(ms.propagate);
-    const WholeShifts shifts = carriedShifts(fields, rules, carry);
-    std::optional<SupportLines> lines;
-    if (params.pushesStopAtSupports && fields.hasImmobile)
+    const WholeShifts shifts = carriedShifts(meetingOthers(fields, rules), fields.of.size(), rules, carry);
+    if (!lines && params.pushesStopAtSupports && fields.hasImmobile)
         lines.emplace(blocks, fields.of[std::size_t(rules.immobile)].distance, rules.border, pushedDirections(tools));
     std::vector<BlockMoves> moves = computeDisplacements(reachedBlocks(fields, blocks, rules), blocks, fields, rules,
                                                          shifts, lines ? &*lines : nullptr);

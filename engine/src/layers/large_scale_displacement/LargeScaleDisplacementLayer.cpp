@@ -25,6 +25,7 @@ public:
                                                      params(), &c.changed, &mCarry, &blocks);
         c.report.count("cells_touched", double(s.cellsMoved));
         c.report.count("cells_reached", double(s.cellsReached));
+        c.report.count("pushes_stopped_everywhere", s.pushesStoppedEverywhere ? 1.0 : 0.0);
         // Where the layer's time goes, stage by stage.
         c.report.count("ms_attach", s.milliseconds.attach);
         c.report.count("ms_propagate", s.milliseconds.propagate);

@@ -23,6 +23,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <vector>
 
@@ -71,10 +72,57 @@ public:
             if (delta[axis] != 0.0 && reaches(block, offset, directionAlong(axis, delta[axis] > 0.0))) delta[axis] = 0.0;
     }
 
+    /// Whether this step moves no matter at all: every cell holding some has, along each pushed
+    /// direction, a line reaching a support. A support's own cell (0 in `toSupports`) is passed
+    /// over: the immobile set holds it, so no tool's field enters it. A cell at exactly the
+    /// border density says no: the lines run through cells at or above it, the propagations
+    /// through cells above it, and only where the two agree does a tool whose cells all rest on
+    /// supports meet them.
+    bool stopEveryPush(const ClayBlocks& blocks, const BlockArray<float>& toSupports, float border) const
+    {
+        std::atomic<bool> every{true};
+        tbb::parallel_for(tbb::blocked_range<std::uint32_t>(0, std::uint32_t(blocks.size())), [&](const auto& range) {
+            for (std::uint32_t b = range.begin(); b != range.end() && every.load(std::memory_order_relaxed); ++b)
+                if (!stopsEveryPushIn(blocks, toSupports, border, b)) every = false;
+        });
+        return every;
+    }
+
 private:
     using Bits = std::array<std::uint64_t, kBlockCells / 64>;
 
+    bool stopsEveryPushIn(const ClayBlocks& blocks, const BlockArray<float>& toSupports, float border,
+                          std::uint32_t b) const
+    {
+        const float* density = blocks.block(b).density;
+        const float* support = toSupports.find(b);
+        Bits holding{}; // the cells whose matter a push could move
+        if (!blocks.block(b).isLeaf && !support) { // a tile's block: one value
+            if (!(density[0] > 0.0f)) return true;
+            if (density[0] == border) return false;
+            holding.fill(~std::uint64_t(0));
+        } else {
+            for (int at = 0; at < kBlockCells; ++at) {
+                if (!(density[at] > 0.0f)) continue;
+                if (density[at] == border) return false;
+                if (!(support && support[at] == 0.0f)) set(holding, at);
+            }
+        }
+        for (int direction = 0; direction < kFaceDirections; ++direction) {
+            if (!(mDirections & directionBit(direction))) continue;
+            if (b >= mBits[direction].size()) return false; // discovered after the sweep
+            const Bits& reaching = mBits[direction][b];
+            for (std::size_t w = 0; w < holding.size(); ++w)
+                if (holding[w] & ~reaching[w]) return false;
+        }
+        return true;
+    }
+
     static bool bit(const Bits& bits, int offset) { return (bits[std::size_t(offset >> 6)] >> (offset & 63)) & 1u; }
+    static bool allSet(const Bits& bits)
+    {
+        return std::all_of(bits.begin(), bits.end(), [](std::uint64_t w) { return w == ~std::uint64_t(0); });
+    }
     static void set(Bits& bits, int offset) { bits[std::size_t(offset >> 6)] |= std::uint64_t(1) << (offset & 63); }
 
     /// The blocks grouped in lines along the direction's axis, each line ordered from its far
@@ -125,35 +173,76 @@ private:
         mBits[direction] = std::move(bits);
     }
 
+    /// What one block's sweep reads: its own cells and supports, and those of the block after
+    /// it along the direction.
+    struct SweepView {
+        const float* density;
+        const float* support;
+        bool uniform; // a tile's block with no support: one value
+        const Bits* after; // nullptr where the line of blocks stops
+        const float* afterDensity;
+        const float* afterSupport;
+        bool afterUniform;
+        int axis, step;
+        float border;
+
+        /// Whether the line through cell c (on the face towards the next block) enters the
+        /// block already reaching a support.
+        bool entering(openvdb::Coord c) const
+        {
+            if (!after) return false;
+            c[axis] = step > 0 ? 0 : int(kBlockDim) - 1;
+            const int e = blockOffset(c);
+            return (afterSupport && afterSupport[e] == 0.0f) || (afterDensity[e] >= border && bit(*after, e));
+        }
+        /// The bits of the line from cell c (nearest the next block) back through the block.
+        void walk(openvdb::Coord c, bool reaching, Bits& out) const
+        {
+            if (uniform) { // the whole line takes what enters it (clay), or only its first cell
+                const int cells = !reaching ? 0 : density[0] >= border ? int(kBlockDim) : 1;
+                for (int t = 0; t < cells; ++t, c[axis] -= step) set(out, blockOffset(c));
+                return;
+            }
+            for (int t = 0; t < int(kBlockDim); ++t, c[axis] -= step) {
+                const int at = blockOffset(c);
+                if (reaching) set(out, at);
+                reaching = (support && support[at] == 0.0f) || (density[at] >= border && reaching);
+            }
+        }
+        /// A tile of clay after a tile of clay all of whose lines reach: the inside of a large
+        /// block resting on a support, most of the clay. All its lines reach.
+        bool restsWhole() const
+        {
+            return uniform && density[0] >= border && after && afterUniform && afterDensity[0] >= border && allSet(*after);
+        }
+    };
+
     /// One block's bits, from the cells of the block itself and the bits of the one after it
     /// along the direction (`after`, nullptr where the line of blocks stops).
     static void sweepBlock(const ClayBlocks& blocks, const BlockArray<float>& toSupports, float border, std::uint32_t b,
                            const Bits* after, std::uint32_t afterBlock, int axis, int step, Bits& out)
     {
-        const float* density = blocks.block(b).density;
+        const ClayBlocks::Block& block = blocks.block(b);
         const float* support = toSupports.find(b);
-        const float* afterDensity = after ? blocks.block(afterBlock).density : nullptr;
-        const float* afterSupport = after ? toSupports.find(afterBlock) : nullptr;
+        const SweepView view{block.density,
+                             support,
+                             !block.isLeaf && !support,
+                             after,
+                             after ? blocks.block(afterBlock).density : nullptr,
+                             after ? toSupports.find(afterBlock) : nullptr,
+                             after && !blocks.block(afterBlock).isLeaf,
+                             axis,
+                             step,
+                             border};
+        if (view.restsWhole()) return out.fill(~std::uint64_t(0));
         const int first = step > 0 ? int(kBlockDim) - 1 : 0; // the cell nearest the next block
         for (int i = 0; i < int(kBlockDim); ++i)
             for (int j = 0; j < int(kBlockDim); ++j) {
-                openvdb::Coord c(i, j, 0);
                 // (i, j) run over the two axes across the line; the third is the line's own.
-                if (axis == 0) c = openvdb::Coord(first, i, j);
-                if (axis == 1) c = openvdb::Coord(i, first, j);
-                if (axis == 2) c = openvdb::Coord(i, j, first);
-                bool reaching = false;
-                if (after) {
-                    openvdb::Coord entry = c;
-                    entry[axis] = step > 0 ? 0 : int(kBlockDim) - 1;
-                    const int e = blockOffset(entry);
-                    reaching = (afterSupport && afterSupport[e] == 0.0f) || (afterDensity[e] >= border && bit(*after, e));
-                }
-                for (int t = 0; t < int(kBlockDim); ++t, c[axis] -= step) {
-                    const int at = blockOffset(c);
-                    if (reaching) set(out, at);
-                    reaching = (support && support[at] == 0.0f) || (density[at] >= border && reaching);
-                }
+                const openvdb::Coord c = axis == 0 ? openvdb::Coord(first, i, j)
+                                         : axis == 1 ? openvdb::Coord(i, first, j)
+                                                     : openvdb::Coord(i, j, first);
+                view.walk(c, view.entering(c), out);
             }
     }
 

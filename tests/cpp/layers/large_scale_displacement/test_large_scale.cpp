@@ -24,6 +24,10 @@ struct Case {
     bool beside = false;
     bool sharpen = true; // the splat's limited anti-diffusion (false: the paper's splat alone)
     bool pushesStop = true; // pushes stop at supports (false: the paper's k-rule)
+    // The tools translate straight down by 3/8 voxel (exact in the translation's arithmetic):
+    // on the support, every push stops and the layer computes no field.
+    bool straightDown = false;
+    bool overhang = false; // the support under only part of the block: some pushes go on
 };
 
 float ball(const Vec3d& p, const Vec3d& c, double r)
@@ -53,6 +57,7 @@ TEST_P(LargeScaleVsDense, AgreesBitForBit)
         DenseMovingTool t{std::vector<float>(box.size(), 0.0f),
                           beside ? Vec3d(jitter(rng), 0.35 + 0.1 * jitter(rng), jitter(rng))
                                  : Vec3d(0.3 * (i ? -1 : 1) + jitter(rng), jitter(rng), -0.35 + 0.1 * jitter(rng))};
+        if (k.straightDown) t.displacement = Vec3d(0.0, 0.0, -0.375);
         const Vec3d centre = beside ? Vec3d(11.0 + jitter(rng), 1.0, 9.0) : Vec3d(i ? 14.0 : 8.0, 11.0 + jitter(rng), 14.5);
         const double radius = beside ? 4.5 : 2.5;
         for (int x = 0; x < box.nx; ++x)
@@ -62,7 +67,7 @@ TEST_P(LargeScaleVsDense, AgreesBitForBit)
     }
     std::vector<float> support(box.size(), 0.0f);
     if (k.support)
-        for (int x = 3; x < 19; ++x)
+        for (int x = 3; x < (k.overhang ? 12 : 19); ++x)
             for (int y = 3; y < 19; ++y) support[box.at(x, y, 3)] = 1.0f;
     std::vector<char> fixed(box.size(), 0);
     if (k.fixedCells)
@@ -77,6 +82,7 @@ TEST_P(LargeScaleVsDense, AgreesBitForBit)
         toolGrids.push_back(toSparse(box, t.density));
         const Vec3d delta = t.displacement;
         fields.push_back({toolGrids.back().get(), [delta](const Vec3d&) { return delta; }});
+        if (k.straightDown) fields.back().translation = MovingToolField::Translation{Vec3d(0.0), delta};
     }
     auto supportGrid = toSparse(box, support);
     auto fixedGrid = openvdb::BoolGrid::create(false);
@@ -94,14 +100,27 @@ TEST_P(LargeScaleVsDense, AgreesBitForBit)
     const LargeScaleStats stats = displaceLargeScale(*grid, fields, k.support ? supportGrid.get() : nullptr,
                                                      k.fixedCells ? fixedGrid.get() : nullptr, params);
 
+    const std::vector<float> before = clay;
     denseLargeScale(box, clay, tools, support, fixed, k.fluidity, k.offset, float(params.borderDensity), k.splat,
-                    k.sharpen, k.pushesStop);
+                    k.sharpen, k.pushesStop, k.straightDown ? directionBit(directionAlong(2, false)) : kAllDirections);
     const Clay sparse = Clay::fromGrid(grid);
     const auto result = sparse.toDense(Coord(0), Coord(21));
-    std::size_t differing = 0;
-    for (std::size_t i = 0; i < box.size(); ++i) differing += !sameBits(result[i], clay[i]);
+    std::size_t differing = 0, changed = 0;
+    for (std::size_t i = 0; i < box.size(); ++i) {
+        differing += !sameBits(result[i], clay[i]);
+        changed += !sameBits(before[i], clay[i]);
+    }
     EXPECT_EQ(differing, 0u);
-    EXPECT_GT(stats.cellsMoved, 100u);
+    // Where every push stops the sparse layer skips the fields, and the dense reference, which
+    // computes them, finds that no cell changes.
+    const bool allStop = k.straightDown && k.support && !k.overhang;
+    EXPECT_EQ(stats.pushesStoppedEverywhere, allStop);
+    if (allStop) {
+        EXPECT_EQ(changed, 0u);
+        EXPECT_EQ(stats.cellsMoved, 0u);
+    } else {
+        EXPECT_GT(stats.cellsMoved, 100u);
+    }
     expectRelativelyNear(densitySum(*grid), massBefore, 1e-6);
 }
 
@@ -120,7 +139,13 @@ INSTANTIATE_TEST_SUITE_P(RandomBlocks, LargeScaleVsDense,
                                            Case{15, 1, false, true, 1.0, 0.0, Splat::Point, false, false},
                                            Case{16, 1, true, false, 1.0, 0.0, Splat::Cell, false, true, false},
                                            Case{17, 2, true, true, 0.8, 1.0, Splat::Point, false, true, false},
-                                           Case{18, 1, true, true, 1.0, 0.0, Splat::Cell, true, false, false}));
+                                           Case{18, 1, true, true, 1.0, 0.0, Splat::Cell, true, false, false},
+                                           Case{19, 1, true, false, 1.0, 0.0, Splat::Cell, false, true, true, true},
+                                           Case{20, 1, true, true, 0.5, 0.0, Splat::Point, false, true, true, true},
+                                           Case{21, 1, true, false, 1.0, 0.0, Splat::Cell, false, true, true, true,
+                                                true},
+                                           Case{22, 1, true, false, 1.0, 1.0, Splat::Cell, false, true, true, true},
+                                           Case{23, 2, true, false, 1.0, 0.0, Splat::Cell, false, true, true, true}));
 
 TEST(LargeScale, WithoutSupportThePieceMovesRigidly)
 {

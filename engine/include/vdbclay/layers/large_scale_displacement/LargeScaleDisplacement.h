@@ -116,6 +116,9 @@ private:
 struct LargeScaleStats {
     std::size_t cellsReached = 0; ///< cells some moving tool's propagation reached
     std::size_t cellsMoved = 0;   ///< cells whose matter was moved
+    /// Every push of the step stopped at a support (pushesStopAtSupports): no field was
+    /// computed and no matter moved.
+    bool pushesStoppedEverywhere = false;
     /// Wall time of each stage, in milliseconds: where a step's cost goes (the profile the
     /// benchmarks report).
     struct Stages {
