@@ -214,7 +214,16 @@ EarlyLines linesBeforeFields(const openvdb::FloatGrid& density, const std::vecto
     if (rules.local || !rules.params.pushesStopAtSupports || cellsOf.back().empty()) return early;
     if (!blocks.discoverAll(density, kMostBlocksToDiscover)) return early;
     BlockArray<float> supports(kFar);
-    for (const Coord& c : cellsOf.back()) supports[blocks.idOf(c)] = 0.0f;
+    // The cells come leaf by leaf: one block lookup per run of cells in a block.
+    Coord origin(std::numeric_limits<int>::max());
+    float* marks = nullptr;
+    for (const Coord& c : cellsOf.back()) {
+        if (blockOrigin(c) != origin) {
+            origin = blockOrigin(c);
+            marks = supports.touch(blocks.at(origin));
+        }
+        marks[blockOffset(c)] = 0.0f;
+    }
     early.lines.emplace(blocks, supports, rules.border, pushedDirections(rules.tools));
     early.stopEveryPush = early.lines->stopEveryPush(blocks, supports, rules.border);
     return early;

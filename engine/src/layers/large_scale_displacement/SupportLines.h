@@ -25,6 +25,7 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <tuple>
 #include <vector>
 
 namespace vdbclay::detail {
@@ -131,23 +132,25 @@ private:
     {
         const int axis = directionAxis(direction);
         const bool positive = isPositiveDirection(direction);
-        std::vector<std::uint32_t> order(blocks.size());
-        for (std::uint32_t b = 0; b < order.size(); ++b) order[b] = b;
-        const auto across = [axis](openvdb::Coord c) {
-            c[axis] = 0;
-            return c;
+        // Sorted by a key of the two coordinates across the line, then the one along it (the far
+        // end first); the keys hold the values themselves, so the sort reads no block.
+        struct Key {
+            int a, b;
+            long long along; // negated for a positive direction: no int overflows
+            std::uint32_t block;
         };
-        std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
-            const openvdb::Coord &oa = blocks.block(a).origin, &ob = blocks.block(b).origin;
-            const openvdb::Coord ca = across(oa), cb = across(ob);
-            if (ca != cb) return ca < cb;
-            return positive ? oa[axis] > ob[axis] : oa[axis] < ob[axis];
+        std::vector<Key> keys(blocks.size());
+        for (std::uint32_t b = 0; b < keys.size(); ++b) {
+            const openvdb::Coord& o = blocks.block(b).origin;
+            keys[b] = {o[(axis + 1) % 3], o[(axis + 2) % 3], positive ? -(long long)o[axis] : (long long)o[axis], b};
+        }
+        std::sort(keys.begin(), keys.end(), [](const Key& p, const Key& q) {
+            return std::tie(p.a, p.b, p.along) < std::tie(q.a, q.b, q.along);
         });
         std::vector<std::vector<std::uint32_t>> lines;
-        for (std::size_t i = 0; i < order.size(); ++i) {
-            if (i == 0 || across(blocks.block(order[i]).origin) != across(blocks.block(order[i - 1]).origin))
-                lines.emplace_back();
-            lines.back().push_back(order[i]);
+        for (std::size_t i = 0; i < keys.size(); ++i) {
+            if (i == 0 || keys[i].a != keys[i - 1].a || keys[i].b != keys[i - 1].b) lines.emplace_back();
+            lines.back().push_back(keys[i].block);
         }
         return lines;
     }
