@@ -145,10 +145,30 @@ class _Targets:
         self.rows.append((name, fmt.format(value), "met" if met else "missed", notes))
 
 
+def _default_settings_rows(results, add):
+    """P's speed targets again under the default settings: pushes stop at the fixed bottom."""
+    for n, goal in ((256, 40), (512, 10)):
+        r = _find(results.get("defaults", []), "P", n)
+        name = f"P({n}) >= {goal} steps/s under the default settings (pushes stop at supports)"
+        if not r:
+            add(name, None, goal)
+            continue
+        add(name, r["steps_per_s"], goal,
+            notes=f"first {r['contact_steps']} contact steps; ms per layer {_layer_text(r)}{_bound(r)}; in "
+                  f"{r.get('pushes_stopped_steps', 0)} of them every push stopped at the fixed bottom, so layer 1 "
+                  f"computed no field (its ms by stage: {_stages_text(r)}); not the paper's k-rule: the dent's "
+                  f"matter rises beside the tool (the behaviours section)")
+
+
+def _stages_text(r):
+    return " / ".join(f"{k} {v:.1f}" for k, v in r.get("ls_stage_ms", {}).items() if v >= 0.05) or "-"
+
+
 def _speed_targets(results, t: _Targets) -> None:
     for scenario, n, goal in (("P", 256, 40), ("P", 512, 10), ("B", 256, 25), ("B", 512, 4)):
         value, note = _speed(results, scenario, n)
         t.add(f"{scenario}({n}) >= {goal} steps/s", value, goal, notes=note)
+    _default_settings_rows(results, t.add)
     _reach_speed_rows(results, t.add)
     runs = [r for r in _ok(results["runs"]) if r["scenario"] == "P" and r.get("cells_touched")]
     if runs:

@@ -107,6 +107,12 @@ def locality(size=(64, 64, 64)) -> dict:
 BUILDERS = {"P": press, "B": bend, "H": hole}
 
 
+def under_defaults(spec: dict) -> dict:
+    """The scene with every layer at its default settings (P's press then stops its pushes at
+    the fixed bottom: layer 1 moves none of the block's matter)."""
+    return dict(spec, params={}, defaults=True)
+
+
 def with_reach(spec: dict, fraction: float) -> dict:
     """The scene with layer 1's reach at `fraction` of n (voxels of pseudo-distance)."""
     return dict(spec, reach=fraction * spec["n"], reach_fraction=fraction)
@@ -167,6 +173,7 @@ class _Steps:
         self.mass0, self.threshold = mass0, threshold
         self.times, self.layers, self.touched, self.relax, self.excess = [], {}, [], [], []
         self.reached, self.stages = [], {}  # layer 1: cells its tools reached, ms of its stages
+        self.all_stopped = 0  # layer 1: contact steps whose every push stopped at a support
         self.mc_pops, self.mc_ms, self.mc_stages = 0.0, 0.0, {}  # layer 2 over the contact steps
         self.worst_drift = self.worst_max = self.worst_above = 0.0
         self.steps = self.contact_steps = 0
@@ -186,6 +193,7 @@ class _Steps:
         self.touched.append(stats["cells_touched"])
         ls = stats["layers"].get("large_scale_displacement", {})
         self.reached.append(ls.get("cells_reached", 0))
+        self.all_stopped += int(ls.get("pushes_stopped_everywhere", 0))
         for k, v in ls.items():
             if k.startswith("ms_"):
                 self.stages.setdefault(k[3:], []).append(v)
@@ -204,7 +212,8 @@ class _Steps:
                     steps_per_s=1.0 / _median(times) if times else float("nan"), step_ms=1e3 * _median(times),
                     layer_ms={k: _median(v) for k, v in self.layers.items()},
                     contact_step_ms=[1e3 * t for t in times], cells_touched=_median(self.touched),
-                    cells_reached=_median(self.reached), ls_stage_ms={k: _median(v) for k, v in self.stages.items()},
+                    cells_reached=_median(self.reached), pushes_stopped_steps=self.all_stopped,
+                    ls_stage_ms={k: _median(v) for k, v in self.stages.items()},
                     relax_iterations=_median(self.relax), relax_max=max(self.relax or [0]),
                     mc_pops_per_s=self.mc_pops / (self.mc_ms / 1e3) if self.mc_ms > 0 else float("nan"),
                     mc_pops=self.mc_pops, mc_ms=self.mc_ms,

@@ -177,6 +177,7 @@ class _Planner:
             what += f" {spec['name']}({size})" + "".join(
                 f" {k}={job[k]}" for k in ("max_contact_steps", "disable") if job.get(k))
             what += f" reach={spec['reach']:g}" if spec.get("reach") else ""
+            what += " under the default settings" if spec.get("defaults") else ""
         return self.add(section, what, "benchmarks.worker:run", dict(job=job))
 
     def sparse(self, section, spec, threshold=DEFAULT_THRESHOLD, cap=DEFAULT_CAP, **job) -> str:
@@ -216,6 +217,15 @@ def _reach_runs(p: _Planner) -> None:
             for n, steps in plan.partial.items():
                 spec = scenarios.with_reach(scenarios.BUILDERS[name](n), plan.partial_reach[name])
                 p.sparse("reaches", spec, max_contact_steps=max(steps, 6))
+
+
+def _default_settings_runs(p: _Planner) -> None:
+    """P at the partial sizes under the default settings, for their speed: the paper's k-rule
+    replaced by pushes that stop at the fixed bottom (docs/design.md)."""
+    if "P" not in p.plan.scenarios:
+        return
+    for n, steps in p.plan.partial.items():
+        p.sparse("defaults", scenarios.under_defaults(scenarios.BUILDERS["P"](n)), max_contact_steps=max(steps, 6))
 
 
 def _sweeps(p: _Planner) -> None:
@@ -296,7 +306,7 @@ def plan_tasks(plan: Plan) -> _Planner:
     """Every job of the plan as a task; references before the runs measured against them."""
     p = _Planner(plan)
     refs = _references(p)
-    for phase in (_default_runs, _reach_runs, _sweeps):
+    for phase in (_default_runs, _reach_runs, _default_settings_runs, _sweeps):
         phase(p)
     _distances(p, refs)
     _diagnostics_and_baselines(p)
@@ -337,7 +347,7 @@ def assemble(p: _Planner, graph) -> dict:
         if name.startswith("distance/") and isinstance(figures[keys[0]], dict) and "error" not in figures[keys[0]]:
             figures[name.split("/", 1)[1]].update(figures[keys[0]])
     results = dict(plan=dataclasses.asdict(p.plan), runs=section("runs"), sweeps=section("sweeps"),
-                   reaches=section("reaches"), dense=section("dense"), memory=section("memory"),
+                   reaches=section("reaches"), defaults=section("defaults"), dense=section("dense"), memory=section("memory"),
                    locality=section("locality"), diagnostics=section("diagnostics"),
                    references={name: section(f"references/{name}") for name in p.plan.scenarios},
                    static=[s for s in section("static") if s and "error" not in s],

@@ -80,6 +80,25 @@ def test_a_reach_keeps_the_press_local_and_the_report_shows_it(tmp_path):
     assert "P(256) >= 40 steps/s with layer 1's reach n/8 | - | not measured" in text
 
 
+def test_the_default_settings_stop_the_press_at_its_fixed_bottom_and_the_report_shows_it(tmp_path):
+    spec = scenarios.press(16)
+    paper = scenarios.run_sparse(spec, max_contact_steps=3, remesh=False)
+    default = scenarios.run_sparse(scenarios.under_defaults(spec), max_contact_steps=3, remesh=False)
+    # P's block rests on its fixed bottom: under the default settings every push of the press
+    # stops there and layer 1 reaches no cell; the paper's k-rule moves the whole block.
+    assert default["pushes_stopped_steps"] == default["contact_steps"] == 3
+    assert default["cells_reached"] == 0 and default["mass_drift_worst"] < 1e-6
+    assert paper["pushes_stopped_steps"] == 0 and paper["cells_reached"] > 1000
+    results = dict(plan=dict(suite.DEFAULT.__dict__, sizes=(16,), partial={}, sweep_n=16, reference_n=16),
+                   runs=[paper], sweeps=[paper], defaults=[dict(default, n=256)], dense=[], memory=[], locality=[],
+                   references={"P": []}, static=[], mass=None, meshing=None, view=None, wall_s=1.0, machine="test")
+    text = report.write(results, tmp_path / "benchmarks.md")
+    row = next(line for line in text.splitlines()
+               if line.startswith("| P(256) >= 40 steps/s under the default settings (pushes stop at supports) |"))
+    assert "in 3 of them every push stopped at the fixed bottom" in row
+    assert "P(512) >= 10 steps/s under the default settings (pushes stop at supports) | - | not measured" in text
+
+
 # What differs between two runs of the same job: its times and where it ran.
 TIMINGS = {"steps_per_s", "step_ms", "layer_ms", "contact_step_ms", "ls_stage_ms", "mc_pops_per_s", "mc_ms",
            "mc_stage_ms", "full_remesh_ms",
