@@ -85,13 +85,9 @@ public:
     /// and the blocks next to them, links them, and seals the map: from then on a walk through
     /// the cells of the clay never discovers a block, so threads may walk together (a step out
     /// of the sealed blocks throws std::logic_error). Returns false, sealing nothing, when the
-    /// tiles would make more than maxBlocks blocks. Called again, it only seals the map.
+    /// tiles would make more than maxBlocks blocks.
     bool discoverAll(const openvdb::FloatGrid& grid, std::size_t maxBlocks)
     {
-        if (mDiscoveredAll) {
-            mSealed = true;
-            return true;
-        }
         std::size_t count = grid.tree().leafCount();
         std::vector<openvdb::CoordBBox> tiles;
         forEachActiveTile(grid.tree(), [&](float, const openvdb::Coord& origin, int dim) {
@@ -108,7 +104,7 @@ public:
         const std::size_t clay = mBlocks.size();
         for (std::uint32_t b = 0; b < clay; ++b)
             for (int direction = 0; direction < kFaceDirections; ++direction) link(b, direction);
-        mSealed = mDiscoveredAll = true;
+        mSealed = true;
         return true;
     }
 
@@ -178,7 +174,6 @@ private:
     std::unordered_map<openvdb::Coord, std::uint32_t, CoordHash> mIndex;
     std::map<std::uint32_t, std::unique_ptr<float[]>> mConstants; // tile value (bits) -> its block
     bool mSealed = false;
-    bool mDiscoveredAll = false; // every block of the grid and its neighbours are known
 };
 
 /// The 512 values of one block, from TBB's scalable allocator, which keeps small freed blocks

@@ -6,6 +6,8 @@
 #   Splat.h                          the moved matter to the cells around its destination, in a fixed order
 #   Sharpening.h                     beyond the paper: the splat's diffusion taken back, limited (one cell's kernel)
 #   SplatSharpening.h                that kernel over the blocks the splat wrote
+#   SupportLines.h                   beyond the paper: which cells' lines of clay reach a support (pushes stop there)
+#   EveryPushStops.h                 whether they all do, cell by cell: then the step moves nothing and computes no field
 #   LargeScaleDisplacementLayer.cpp  the layer as a pipeline stage: parameters, context, counters
 #   DenseLargeScale.h                the dense reference the tests check it against
 target_sources(vdbclay PRIVATE LargeScaleDisplacement.cpp LargeScaleDisplacementLayer.cpp)

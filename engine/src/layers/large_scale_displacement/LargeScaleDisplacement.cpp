@@ -5,6 +5,7 @@
 #include "core/ClayBlocks.h"
 #include "layers/large_scale_displacement/Attachments.h"
 #include "layers/large_scale_displacement/BlockSweeps.h"
+#include "layers/large_scale_displacement/EveryPushStops.h"
 #include "layers/large_scale_displacement/Propagation.h"
 #include "layers/large_scale_displacement/Splat.h"
 #include "layers/large_scale_displacement/SplatSharpening.h"
@@ -199,38 +200,8 @@ Fields propagateEverywhere(const openvdb::FloatGrid& density, const Attachments&
     return fields;
 }
 
-/// Support lines (SupportLines.h) made before the fields, from the immobile set's own cells,
-/// which are its field's zeros: the same bits. Made when the pushes stop at supports under the
-/// paper's rule and every block of the clay can be discovered.
-struct EarlyLines {
-    std::optional<SupportLines> lines;
-    bool stopEveryPush = false; // then no cell moves this step
-};
-
-EarlyLines linesBeforeFields(const openvdb::FloatGrid& density, const std::vector<std::vector<Coord>>& cellsOf,
-                             ClayBlocks& blocks, const StepRules& rules)
-{
-    EarlyLines early;
-    if (rules.local || !rules.params.pushesStopAtSupports || cellsOf.back().empty()) return early;
-    if (!blocks.discoverAll(density, kMostBlocksToDiscover)) return early;
-    BlockArray<float> supports(kFar);
-    // The cells come leaf by leaf: one block lookup per run of cells in a block.
-    Coord origin(std::numeric_limits<int>::max());
-    float* marks = nullptr;
-    for (const Coord& c : cellsOf.back()) {
-        if (blockOrigin(c) != origin) {
-            origin = blockOrigin(c);
-            marks = supports.touch(blocks.at(origin));
-        }
-        marks[blockOffset(c)] = 0.0f;
-    }
-    early.lines.emplace(blocks, supports, rules.border, pushedDirections(rules.tools));
-    early.stopEveryPush = early.lines->stopEveryPush(blocks, supports, rules.border);
-    return early;
-}
-
 /// By moving tool, when every push stops at a support: whether it holds clay cells. Its field
-/// then meets another source (SupportLines::stopEveryPush), and a tool holding none carries
+/// then meets another source (EveryPushStops.h), and a tool holding none carries
 /// nothing but its own motion.
 std::vector<bool> touchingClay(const std::vector<std::vector<Coord>>& cellsOf, const StepRules& rules)
 {
@@ -686,10 +657,10 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     Owners ownerOf(blocks, attached, rules.local ? &probe : nullptr, rules.immobile);
     std::vector<std::vector<Coord>> cellsOf;
     if (!rules.local) cellsOf = heldCells(attached, rules);
-    EarlyLines early = linesBeforeFields(density, cellsOf, blocks, rules);
-    std::optional<SupportLines>& lines = early.lines;
+    const bool stopEverywhere = params.pushesStopAtSupports && !rules.local && !cellsOf.back().empty()
+                                && EveryPushStops(density, attached, rules.immobile, rules.border, pushedDirections(tools))();
     time(ms.attach);
-    if (early.stopEveryPush) { // no field is needed: nothing moves
+    if (stopEverywhere) { // no field is needed: nothing moves
         carriedShifts(touchingClay(cellsOf, rules), cellsOf.size(), rules, carry);
         LargeScaleStats stats;
         stats.pushesStoppedEverywhere = true;
@@ -700,7 +671,8 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
                                       : propagateEverywhere(density, attached, std::move(cellsOf), ownerOf, blocks, rules);
     time(ms.propagate);
     const WholeShifts shifts = carriedShifts(meetingOthers(fields, rules), fields.of.size(), rules, carry);
-    if (!lines && params.pushesStopAtSupports && fields.hasImmobile)
+    std::optional<SupportLines> lines;
+    if (params.pushesStopAtSupports && fields.hasImmobile)
         lines.emplace(blocks, fields.of[std::size_t(rules.immobile)].distance, rules.border, pushedDirections(tools));
     std::vector<BlockMoves> moves = computeDisplacements(reachedBlocks(fields, blocks, rules), blocks, fields, rules,
                                                          shifts, lines ? &*lines : nullptr);

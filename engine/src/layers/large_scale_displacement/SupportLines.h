@@ -23,7 +23,6 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <cstdint>
 #include <tuple>
 #include <vector>
@@ -73,51 +72,8 @@ public:
             if (delta[axis] != 0.0 && reaches(block, offset, directionAlong(axis, delta[axis] > 0.0))) delta[axis] = 0.0;
     }
 
-    /// Whether this step moves no matter at all: every cell holding some has, along each pushed
-    /// direction, a line reaching a support. A support's own cell (0 in `toSupports`) is passed
-    /// over: the immobile set holds it, so no tool's field enters it. A cell at exactly the
-    /// border density says no: the lines run through cells at or above it, the propagations
-    /// through cells above it, and only where the two agree does a tool whose cells all rest on
-    /// supports meet them.
-    bool stopEveryPush(const ClayBlocks& blocks, const BlockArray<float>& toSupports, float border) const
-    {
-        std::atomic<bool> every{true};
-        tbb::parallel_for(tbb::blocked_range<std::uint32_t>(0, std::uint32_t(blocks.size())), [&](const auto& range) {
-            for (std::uint32_t b = range.begin(); b != range.end() && every.load(std::memory_order_relaxed); ++b)
-                if (!stopsEveryPushIn(blocks, toSupports, border, b)) every = false;
-        });
-        return every;
-    }
-
 private:
     using Bits = std::array<std::uint64_t, kBlockCells / 64>;
-
-    bool stopsEveryPushIn(const ClayBlocks& blocks, const BlockArray<float>& toSupports, float border,
-                          std::uint32_t b) const
-    {
-        const float* density = blocks.block(b).density;
-        const float* support = toSupports.find(b);
-        Bits holding{}; // the cells whose matter a push could move
-        if (!blocks.block(b).isLeaf && !support) { // a tile's block: one value
-            if (!(density[0] > 0.0f)) return true;
-            if (density[0] == border) return false;
-            holding.fill(~std::uint64_t(0));
-        } else {
-            for (int at = 0; at < kBlockCells; ++at) {
-                if (!(density[at] > 0.0f)) continue;
-                if (density[at] == border) return false;
-                if (!(support && support[at] == 0.0f)) set(holding, at);
-            }
-        }
-        for (int direction = 0; direction < kFaceDirections; ++direction) {
-            if (!(mDirections & directionBit(direction))) continue;
-            if (b >= mBits[direction].size()) return false; // discovered after the sweep
-            const Bits& reaching = mBits[direction][b];
-            for (std::size_t w = 0; w < holding.size(); ++w)
-                if (holding[w] & ~reaching[w]) return false;
-        }
-        return true;
-    }
 
     static bool bit(const Bits& bits, int offset) { return (bits[std::size_t(offset >> 6)] >> (offset & 63)) & 1u; }
     static bool allSet(const Bits& bits)

@@ -249,6 +249,48 @@ TEST(LargeScale, TheSupportHoldsAndTheMiddleMovesPartway)
     expectRelativelyNear(moved.mass(), clay.mass(), 1e-6);
 }
 
+namespace {
+
+/// A block 64 x 64 x 32 voxels, mostly tiles, on a plate that covers x < plateEnd, and a sphere
+/// pressed 3/8 voxel straight down into its top: layer 1's stats, and how many cells changed.
+std::pair<LargeScaleStats, std::size_t> pressBlockOnPlate(double plateEnd)
+{
+    Clay clay;
+    clay.setSculptEdge(SculptEdge::Centred);
+    clay.addBox(Vec3d(-32.5, -32.5, -0.5), Vec3d(31.5, 31.5, 31.5));
+    EXPECT_GT(clay.grid().tree().activeTileCount(), 0u); // the tiles' faces are asked too
+    auto grid = clay.grid().deepCopy();
+    auto support = openvdb::FloatGrid::create(0.0f), tool = openvdb::FloatGrid::create(0.0f);
+    support->tree().fill(openvdb::CoordBBox(Coord(-40, -40, -3), Coord(int(plateEnd) - 1, 40, -1)), 1.0f);
+    for (int x = -5; x <= 5; ++x)
+        for (int y = -5; y <= 5; ++y)
+            for (int z = 28; z <= 38; ++z)
+                if (Vec3d(x, y, z - 33).length() <= 5.0) tool->tree().setValueOn(Coord(x, y, z), 1.0f);
+    const Vec3d delta(0.0, 0.0, -0.375);
+    std::vector<MovingToolField> fields{{tool.get(), [delta](const Vec3d&) { return delta; }}};
+    fields.back().translation = MovingToolField::Translation{Vec3d(0.0), delta};
+    const LargeScaleStats stats = displaceLargeScale(*grid, fields, support.get(), nullptr, LargeScaleParams{});
+    std::size_t changed = 0;
+    for (auto v = grid->cbeginValueOn(); v; ++v) changed += *v != clay.grid().tree().getValue(v.getCoord());
+    return {stats, changed};
+}
+
+} // namespace
+
+TEST(LargeScale, APressStraightDownIntoABlockOnItsTableComputesNoFieldAndMovesNothing)
+{
+    // Every cell's line of clay downwards reaches the table, inside the block's tiles too.
+    const auto [onTable, unchanged] = pressBlockOnPlate(64.0);
+    EXPECT_TRUE(onTable.pushesStoppedEverywhere);
+    EXPECT_EQ(onTable.cellsReached, 0u);
+    EXPECT_EQ(unchanged, 0u);
+    // Half the block beyond the table's edge: the pushes there go on, and the fields are made.
+    const auto [overhang, changed] = pressBlockOnPlate(0.0);
+    EXPECT_FALSE(overhang.pushesStoppedEverywhere);
+    EXPECT_GT(overhang.cellsReached, 100000u);
+    EXPECT_GT(changed, 1000u);
+}
+
 TEST(LargeScale, APushTowardsASupportStopsWhereTheClayRestsOnItAndNotAcrossIt)
 {
     // The column of TheSupportHoldsAndTheMiddleMovesPartway, pushed down and along x at once:

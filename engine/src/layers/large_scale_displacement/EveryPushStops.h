@@ -1,0 +1,172 @@
+// Whether a step's pushes all stop at supports (SupportLines.h), so that layer 1 moves no matter
+// and need compute no field: a press straight down into clay resting on its table.
+//
+// The support lines' rule asked cell by cell: a cell's line along a direction reaches a support
+// when the next cell is a support's or is clay (at or above the border) whose own line reaches.
+// The clay is finite, so every line reaches if and only if each cell holding matter has, next
+// to it along each pushed direction, a support's cell or clay: one neighbour per cell, no sweep.
+// Inside a tile of clay every next cell is clay, so a tile is asked only along its face on the
+// pushed side. The cost is that of the clay's leaves, not of its volume.
+#pragma once
+
+#include "core/TileWalk.h"
+#include "layers/large_scale_displacement/Attachments.h"
+#include "vdbclay/core/Blocks.h"
+
+#include <openvdb/openvdb.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+#include <cstdint>
+#include <vector>
+
+namespace vdbclay::detail::large_scale {
+
+class EveryPushStops {
+public:
+    /// `directions`: the pushed directions (pushedDirections); `immobile`: the immobile set's
+    /// source index in `attached`.
+    EveryPushStops(const openvdb::FloatGrid& density, const Attachments& attached, int immobile, float border,
+                   int directions)
+        : mTree(density.tree()), mAttached(attached), mImmobile(immobile), mBorder(border), mDirections(directions)
+    {}
+
+    /// True when no cell's matter can move: every cell holding some, but the immobile set's own
+    /// (no tool's field enters those), has a support's cell or clay next to it along each pushed
+    /// direction. A cell at exactly the border density says no: the lines run through cells at
+    /// or above it, the propagations through cells above it, and only where the two agree does
+    /// a tool whose cells all rest on supports meet them.
+    bool operator()() const
+    {
+        std::vector<const Leaf*> leaves;
+        mTree.getNodes(leaves);
+        const std::vector<Tile> tiles = tilesWithMatter();
+        std::atomic<bool> every{true};
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size() + tiles.size()), [&](const auto& range) {
+            for (std::size_t i = range.begin(); i != range.end() && every.load(std::memory_order_relaxed); ++i) {
+                const bool stops = i < leaves.size() ? stopsIn(*leaves[i]) : stopsIn(tiles[i - leaves.size()]);
+                if (!stops) every = false;
+            }
+        });
+        return every;
+    }
+
+private:
+    using Leaf = openvdb::FloatTree::LeafNodeType;
+    struct Tile {
+        Coord origin;
+        int dim;
+        float value;
+    };
+
+    /// A block's densities and its cells the immobile set holds (nullptr: none).
+    struct BlockCells {
+        const float* density = nullptr;
+        float value = 0.0f; // where no leaf: the tile's or the background's
+        const std::int32_t* owner = nullptr;
+        float at(int offset) const { return density ? density[offset] : value; }
+    };
+
+    /// Every tile holding matter, active or not: the fields read a block's values whatever its
+    /// state.
+    std::vector<Tile> tilesWithMatter() const
+    {
+        std::vector<Tile> tiles;
+        forEachTile(mTree, false, [&](float value, const Coord& origin, int dim) {
+            if (value > 0.0f) tiles.push_back({origin, dim, value});
+        });
+        return tiles;
+    }
+
+    /// The origin of the block next to the one at `origin` along `direction`.
+    static Coord nextBlock(const Coord& origin, int direction)
+    {
+        const Coord s = faceStep(direction);
+        return origin.offsetBy(s.x() * int(kBlockDim), s.y() * int(kBlockDim), s.z() * int(kBlockDim));
+    }
+
+    BlockCells cellsOf(const Coord& origin) const
+    {
+        BlockCells cells;
+        if (const Leaf* leaf = mTree.probeConstLeaf(origin)) cells.density = leaf->buffer().data();
+        else cells.value = mTree.getValue(origin);
+        cells.owner = mAttached.block(origin);
+        return cells;
+    }
+    bool isSupport(const BlockCells& cells, int offset) const { return cells.owner && cells.owner[offset] == mImmobile; }
+    /// Whether the line of a cell whose next cell along the push is `offset` of `cells` goes on
+    /// to a support.
+    bool leadsOn(const BlockCells& cells, int offset) const
+    {
+        return isSupport(cells, offset) || cells.at(offset) >= mBorder;
+    }
+
+    bool stopsIn(const Leaf& leaf) const
+    {
+        const Coord origin = leaf.origin();
+        const BlockCells own{leaf.buffer().data(), 0.0f, mAttached.block(origin)};
+        for (int offset = 0; offset < kBlockCells; ++offset)
+            if (own.density[offset] == mBorder) return false;
+        for (int direction = 0; direction < kFaceDirections; ++direction) {
+            if (!(mDirections & directionBit(direction))) continue;
+            const BlockCells next = cellsOf(nextBlock(origin, direction));
+            for (int offset = 0; offset < kBlockCells; ++offset) {
+                if (!(own.density[offset] > 0.0f) || isSupport(own, offset)) continue;
+                int there = 0;
+                const bool inside = faceNeighbourOffset(offset, direction, there);
+                if (!leadsOn(inside ? own : next, there)) return false;
+            }
+        }
+        return true;
+    }
+
+    bool stopsIn(const Tile& tile) const
+    {
+        if (!(tile.value > 0.0f)) return true;
+        if (!(tile.value > mBorder)) return false; // faint matter: its lines stop at once
+        for (int direction = 0; direction < kFaceDirections; ++direction)
+            if ((mDirections & directionBit(direction)) && !faceLeadsOn(tile, direction)) return false;
+        return true;
+    }
+
+    /// Whether every cell of the tile's face on the `direction` side, but the immobile set's, has a
+    /// support's cell or clay beyond it: block by block along the face.
+    bool faceLeadsOn(const Tile& tile, int direction) const
+    {
+        const int axis = directionAxis(direction);
+        const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+        Coord block = tile.origin;
+        if (isPositiveDirection(direction)) block[axis] += tile.dim - int(kBlockDim);
+        const int first = isPositiveDirection(direction) ? int(kBlockMask) : 0; // the face's cells in a block
+        for (int i = 0; i < tile.dim; i += int(kBlockDim))
+            for (int j = 0; j < tile.dim; j += int(kBlockDim)) {
+                Coord own = block;
+                own[u] += i;
+                own[v] += j;
+                const BlockCells next = cellsOf(nextBlock(own, direction));
+                if (!next.density && next.value >= mBorder) continue; // clay beyond the whole patch
+                const std::int32_t* owner = mAttached.block(own);
+                for (int a = 0; a < int(kBlockDim); ++a)
+                    for (int b = 0; b < int(kBlockDim); ++b) {
+                        Coord c(0, 0, 0);
+                        c[axis] = first;
+                        c[u] = a;
+                        c[v] = b;
+                        const int offset = blockOffset(c);
+                        if (owner && owner[offset] == mImmobile) continue;
+                        int there = 0;
+                        faceNeighbourOffset(offset, direction, there);
+                        if (!leadsOn(next, there)) return false;
+                    }
+            }
+        return true;
+    }
+
+    const openvdb::FloatTree& mTree;
+    const Attachments& mAttached;
+    const int mImmobile;
+    const float mBorder;
+    const int mDirections;
+};
+
+} // namespace vdbclay::detail::large_scale
