@@ -2,11 +2,12 @@
 // and need compute no field: a press straight down into clay resting on its table.
 //
 // The support lines' rule asked cell by cell: a cell's line along a direction reaches a support
-// when the next cell is a support's or is clay (at or above the border) whose own line reaches.
-// The clay is finite, so every line reaches if and only if each cell holding matter has, next
-// to it along each pushed direction, a support's cell or clay: one neighbour per cell, no sweep.
-// Inside a tile of clay every next cell is clay, so a tile is asked only along its face on the
-// pushed side. The cost is that of the clay's leaves, not of its volume.
+// when the next cell is a support's or is clay whose own line reaches. The clay is finite, so
+// every line of the cells a field may reach (those denser than the border) reaches if each such
+// cell has, next to it along each pushed direction, a support's cell or another such cell: one
+// neighbour per cell, no sweep. Inside a tile of clay every next cell is clay, so a tile is
+// asked only along its face on the pushed side. The cost is that of the clay's leaves, not of
+// its volume.
 #pragma once
 
 #include "core/TileWalk.h"
@@ -31,11 +32,12 @@ public:
         : mTree(density.tree()), mAttached(attached), mImmobile(immobile), mBorder(border), mDirections(directions)
     {}
 
-    /// True when no cell's matter can move: every cell holding some, but the immobile set's own
-    /// (no tool's field enters those), has a support's cell or clay next to it along each pushed
-    /// direction. A cell at exactly the border density says no: the lines run through cells at
-    /// or above it, the propagations through cells above it, and only where the two agree does
-    /// a tool whose cells all rest on supports meet them.
+    /// True when no cell's matter can move: every cell a tool's field may reach (denser than the
+    /// border: the fields enter no other cell), but the immobile set's own (no tool's field
+    /// enters those), has a support's cell or a cell denser than the border next to it along
+    /// each pushed direction. Its line of such cells then reaches a support, so the rule (whose
+    /// lines run through cells at or above the border) stops its pushes; and a tool holding
+    /// such a cell meets the supports along that line (SupportLines.h).
     bool operator()() const
     {
         std::vector<const Leaf*> leaves;
@@ -67,13 +69,13 @@ private:
         float at(int offset) const { return density ? density[offset] : value; }
     };
 
-    /// Every tile holding matter, active or not: the fields read a block's values whatever its
-    /// state.
+    /// Every tile denser than the border, active or not: the fields read a block's values
+    /// whatever its state.
     std::vector<Tile> tilesWithMatter() const
     {
         std::vector<Tile> tiles;
         forEachTile(mTree, false, [&](float value, const Coord& origin, int dim) {
-            if (value > 0.0f) tiles.push_back({origin, dim, value});
+            if (value > mBorder) tiles.push_back({origin, dim, value});
         });
         return tiles;
     }
@@ -98,20 +100,18 @@ private:
     /// to a support.
     bool leadsOn(const BlockCells& cells, int offset) const
     {
-        return isSupport(cells, offset) || cells.at(offset) >= mBorder;
+        return isSupport(cells, offset) || cells.at(offset) > mBorder;
     }
 
     bool stopsIn(const Leaf& leaf) const
     {
         const Coord origin = leaf.origin();
         const BlockCells own{leaf.buffer().data(), 0.0f, mAttached.block(origin)};
-        for (int offset = 0; offset < kBlockCells; ++offset)
-            if (own.density[offset] == mBorder) return false;
         for (int direction = 0; direction < kFaceDirections; ++direction) {
             if (!(mDirections & directionBit(direction))) continue;
             const BlockCells next = cellsOf(nextBlock(origin, direction));
             for (int offset = 0; offset < kBlockCells; ++offset) {
-                if (!(own.density[offset] > 0.0f) || isSupport(own, offset)) continue;
+                if (!(own.density[offset] > mBorder) || isSupport(own, offset)) continue;
                 int there = 0;
                 const bool inside = faceNeighbourOffset(offset, direction, there);
                 if (!leadsOn(inside ? own : next, there)) return false;
@@ -122,8 +122,7 @@ private:
 
     bool stopsIn(const Tile& tile) const
     {
-        if (!(tile.value > 0.0f)) return true;
-        if (!(tile.value > mBorder)) return false; // faint matter: its lines stop at once
+        if (!(tile.value > mBorder)) return true; // no field enters it
         for (int direction = 0; direction < kFaceDirections; ++direction)
             if ((mDirections & directionBit(direction)) && !faceLeadsOn(tile, direction)) return false;
         return true;
@@ -144,7 +143,7 @@ private:
                 own[u] += i;
                 own[v] += j;
                 const BlockCells next = cellsOf(nextBlock(own, direction));
-                if (!next.density && next.value >= mBorder) continue; // clay beyond the whole patch
+                if (!next.density && next.value > mBorder) continue; // clay beyond the whole patch
                 const std::int32_t* owner = mAttached.block(own);
                 for (int a = 0; a < int(kBlockDim); ++a)
                     for (int b = 0; b < int(kBlockDim); ++b) {
