@@ -213,9 +213,12 @@ def _mass_conservation_target(results, t: _Targets) -> None:
 def _locality_target(results, t: _Targets) -> None:
     """L for each clay the suite ran it with (fluid and dry): the large block against the small."""
     runs = _ok(results["locality"])
-    for fluidity in sorted({r.get("fluidity", 0.1) for r in runs}) or [0.1]:
-        loc = sorted((r for r in runs if r.get("fluidity", 0.1) == fluidity), key=lambda r: r["active_voxels"])
-        name = f"L (fluidity {fluidity:g}): large block's step <= 2x the small block's"
+    kinds = sorted({(bool(r.get("defaults")), r.get("fluidity", 0.1)) for r in runs}) or [(False, 0.1)]
+    for defaults, fluidity in kinds:
+        loc = sorted((r for r in runs if r.get("fluidity", 0.1) == fluidity and bool(r.get("defaults")) == defaults),
+                     key=lambda r: r["active_voxels"])
+        settings = " under the default settings, no reach" if defaults else ""
+        name = f"L (fluidity {fluidity:g}){settings}: large block's step <= 2x the small block's"
         if len(loc) != 2:
             t.add(name, None, 2.0)
             continue
@@ -231,6 +234,10 @@ def _locality_target(results, t: _Targets) -> None:
 def _locality_option(results, run) -> str:
     """Which option makes the locality scene local, and the error that option brings where measured."""
     reach = run.get("reach")
+    if reach is None and run.get("defaults"):
+        return (f"; no option: every push stopped at the fixed base in {run.get('pushes_stopped_steps', 0)} of the "
+                f"large block's {run['contact_steps']} contact steps, so layer 1 computed no field (not the paper's "
+                f"k-rule: the pushes stop at supports, docs/design.md)")
     if reach is None:
         return "; the paper's rule (no reach)"
     text = f"; with layer 1's reach of {reach:g} voxels on both blocks"
@@ -692,7 +699,9 @@ def _locality(results) -> list:
     lines += ["", "## Locality: the same small press on a small and a large block", ""]
     rows = []
     for r in _ok(results["locality"]):
-        rows.append(("x".join(map(str, r.get("size") or [r["n"]])) + " block", _f(r.get("fluidity", 0.1), 1),
+        block = "x".join(map(str, r.get("size") or [r["n"]])) + " block"
+        block += ", default settings, no reach" if r.get("defaults") else f", reach {r['reach']:g}" if r.get("reach") else ""
+        rows.append((block, _f(r.get("fluidity", 0.1), 1),
                      r["active_voxels"], _f(r["steps_per_s"], 2), _f(r["step_ms"]), _layer_text(r),
                      _f(r["cells_touched"], 0), _f(r["memory_bytes"] / 1e6, 1), _f(r["peak_rss_bytes"] / 1e6, 0)))
     lines += _table(("block", "fluidity", "active voxels", "steps/s", "ms/step", "ms per layer", "cells touched", "MB",

@@ -268,6 +268,7 @@ def run_sparse(spec: dict, threshold: float = DEFAULT_THRESHOLD, cap: int = DEFA
             break
     result = dict(scenario=spec["name"], n=spec["n"], size=spec.get("size"), threshold=threshold, cap=cap,
                   disabled=list(disable), reach=spec.get("reach"), reach_fraction=spec.get("reach_fraction"),
+                  defaults=bool(spec.get("defaults")),
                   fluidity=spec.get("fluidity"),
                   partial=bool(max_contact_steps and steps.contact_steps >= max_contact_steps
                                and steps.steps < spec["steps"]),

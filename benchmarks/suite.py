@@ -277,6 +277,9 @@ def _diagnostics_and_baselines(p: _Planner) -> None:
         for size in ((64, 64, 64), plan.locality_large):
             p.sparse("locality", dict(scenarios.locality(size), fluidity=fluidity), remesh=False,
                      max_contact_steps=plan.locality_steps)
+            # The issue's own settings: the defaults, no reach (the pushes then stop at the base).
+            spec = dict(scenarios.under_defaults(scenarios.locality(size)), reach=None, fluidity=fluidity)
+            p.sparse("locality", spec, remesh=False, max_contact_steps=plan.locality_steps)
     for name in plan.scenarios:
         for n in plan.memory_sizes:
             # A few steps show what deformation does to the tiles; beyond n = 128 they cost minutes.

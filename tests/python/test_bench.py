@@ -89,10 +89,19 @@ def test_the_default_settings_stop_the_press_at_its_fixed_bottom_and_the_report_
     assert default["pushes_stopped_steps"] == default["contact_steps"] == 3
     assert default["cells_reached"] == 0 and default["mass_drift_worst"] < 1e-6
     assert paper["pushes_stopped_steps"] == 0 and paper["cells_reached"] > 1000
+    # The locality scene under the issue's own settings (the defaults, no reach): its press stops too.
+    small = scenarios.run_sparse(dict(scenarios.under_defaults(scenarios.locality((24, 24, 16))), reach=None),
+                                 max_contact_steps=2, remesh=False)
+    assert small["defaults"] and small["reach"] is None and small["pushes_stopped_steps"] == 2
+    large = dict(small, active_voxels=2 * small["active_voxels"], step_ms=1.5 * small["step_ms"])
     results = dict(plan=dict(suite.DEFAULT.__dict__, sizes=(16,), partial={}, sweep_n=16, reference_n=16),
-                   runs=[paper], sweeps=[paper], defaults=[dict(default, n=256)], dense=[], memory=[], locality=[],
-                   references={"P": []}, static=[], mass=None, meshing=None, view=None, wall_s=1.0, machine="test")
+                   runs=[paper], sweeps=[paper], defaults=[dict(default, n=256)], dense=[], memory=[],
+                   locality=[small, large], references={"P": []}, static=[], mass=None, meshing=None, view=None,
+                   wall_s=1.0, machine="test")
     text = report.write(results, tmp_path / "benchmarks.md")
+    row = next(line for line in text.splitlines() if line.startswith(
+        f"| L (fluidity {small['fluidity']:g}) under the default settings, no reach: large block's step <= 2x"))
+    assert "| 1.5x | met |" in row and "every push stopped at the fixed base in 2 of the large block's 2" in row
     row = next(line for line in text.splitlines()
                if line.startswith("| P(256) >= 40 steps/s under the default settings (pushes stop at supports) |"))
     assert "in 3 of them every push stopped at the fixed bottom" in row
