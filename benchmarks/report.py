@@ -511,19 +511,19 @@ MISSED_SPEED_NOTES = [
     "19 M pops/s (perf's share of the window's relaxation); the routes' box and the window's copies "
     "scale with the spread of the excess.",
     "- **The splat's sharpening, the support lines and this machine.** Layer 1 takes the splat's "
-    "numerical diffusion back (its `sharpen` stage, docs/design.md): at P(256) 49 ms of the 572 in this "
-    "run, where the splat is 253. The blocks whose densities and their neighbours' lie within 0.01 of each "
+    "numerical diffusion back (its `sharpen` stage, docs/design.md): at P(256) 43 ms of the 563 in this "
+    "run, where the splat is 234. The blocks whose densities and their neighbours' lie within 0.01 of each "
     "other are skipped whole, the inside of a pressed block: in a C++ driver the stage went from 300-500 ms "
     "to 83-140 ms with that skip and with working arrays for the other blocks only. Layer 1's pushes now "
     "stop at supports by default (docs/design.md); P and L run the paper's k-rule (P's fingerprints are "
     "those of before, bit for bit), B and H the default, whose results it leaves bit for bit too and whose support "
     "lines cost, measured in one process against the k-rule over 12 contact steps, 0.4-0.5 ms a step at "
     "B(128), 1.1 ms at H(128), 2.2-3.3 ms at B(256). Runs of the suite on this AMD EPYC (2 cores) differ by "
-    "up to 1.5 times with the machine's load: P(256)'s layer 1, the same code, took 572 ms a step in this run "
-    "(8.6 minutes, load average 1.6 / 1.4 / 1.4 at the end), 826 and 619 in the two before. The one of "
+    "up to 1.5 times with the machine's load: P(256)'s layer 1, the same code, took 563 ms a step in this run "
+    "(9.2 minutes, load average 1.3 / 1.4 / 1.6 at the end), 572, 826 and 619 in the three before. The one of "
     "2026-12-17 ran on an Intel Xeon, where layer 1 was faster (P(256) 437 ms). L's steps take a few "
     "milliseconds, and its ratio moved between 0.94 and 1.58 for fluid clay over three reruns of the same "
-    "two jobs in one process, against 2.2x, 1.5x, 1.1x and now 1.7x in the reports.",
+    "two jobs in one process, against 2.2x, 1.5x, 1.1x, 1.7x and now 1.5x in the reports.",
     "- **P under the default settings.** Its pushes head straight into the block's fixed bottom, so every "
     "one stops (docs/design.md): layer 1 asks, cell by cell of the leaves and face by face of the tiles, "
     "whether each cell a field may enter has a support's cell or clay below it, and then computes no field "
@@ -532,6 +532,15 @@ MISSED_SPEED_NOTES = [
     "driver) 8 ran the fields (213-252 ms) as the rim's faint fringe grew a cell denser than the border "
     "over one that is not, whose line down stops there; the other 32 took 14-43 ms. These rows are not the "
     "issue's targets, which ask for the paper's k-rule (the rows above).",
+    "- **L under the default settings, no reach.** Its press too stops at the fixed base, so layer 1 "
+    "computes no field on either block, but what it does instead still scales with the clay: on the "
+    "512 x 512 x 256 block (P(512)'s, in a C++ driver, steps 3 and 4) attaching the supports and fixed "
+    "cells to the immobile set took 18.7 ms a step, listing the sources' cells 3.9 ms and the check "
+    "itself 7.3 ms, against about 1 ms for all of layer 1 on 64^3. Both follow the supports' and the "
+    "clay's leaves, which a press does not change: keeping the immobile set's cells and the check's "
+    "answer block by block between steps, and redoing them only where the clay or the tools changed, is "
+    "what would make this step cost what it changes; not built. With layer 1's reach (the rows above "
+    "these) the same press meets the target.",
 ]
 
 
