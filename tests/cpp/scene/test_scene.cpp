@@ -173,6 +173,77 @@ TEST(Scene, ADryPressRaisesARimHoldingMostOfTheDentWhenPushesStopAtTheTable)
     EXPECT_LT(k.rim, 0.1 * k.dent);
 }
 
+namespace {
+
+/// A slab on a table reaching to x = tableEnd, pressed by a finger straight down 9 voxels, then
+/// down and along x, then down again; `freshLayerOne`: layer 1 is replaced by a new one before each step,
+/// so that it keeps nothing of its stopped pushes and asks the whole clay each time. Returns,
+/// step by step, the densities' hash and whether every push stopped; `askedNear` counts the
+/// steps whose stops were asked of blocks near the changes, not of the whole clay.
+std::vector<std::pair<std::size_t, bool>> pressWithLayerOne(bool freshLayerOne, double tableEnd, int& askedNear)
+{
+    Clay clay;
+    clay.setSculptEdge(SculptEdge::Centred);
+    clay.addBox(Vec3d(-11.5, -11.5, -0.5), Vec3d(11.5, 11.5, 9.5));
+    Scene scene(clay);
+    scene.addTool(Tool::box(Vec3d(-20, -20, -4), Vec3d(tableEnd, 20, -0.5), 1.0), Pose{}, true);
+    const ToolId finger = scene.addTool(Tool::sphere(4.0, 1.0), at(0, 0, 14.0));
+    std::vector<std::pair<std::size_t, bool>> steps;
+    Vec3d p(0, 0, 14.0);
+    for (int i = 0; i < 48; ++i) {
+        p += i >= 36 && i < 42 ? Vec3d(0.25, 0.0, -0.25) : Vec3d(0.0, 0.0, -0.25);
+        if (freshLayerOne) {
+            const std::size_t at = scene.layerIndex("large_scale_displacement");
+            scene.removeLayer(at);
+            scene.addLayer("large_scale_displacement", at);
+        }
+        const StepStats stats = scene.moveTool(finger, at(p.x(), p.y(), p.z()));
+        std::size_t hash = 0;
+        for (auto v = clay.grid().cbeginValueOn(); v; ++v)
+            hash = hash * 1000003u ^ std::hash<float>()(*v) ^ std::hash<int>()(v.getCoord().x() * 7919 + v.getCoord().z());
+        steps.emplace_back(hash, stats.counter("pushes_stopped_everywhere") > 0.0);
+        askedNear += stats.contact && stats.counter("stops_asked_whole") == 0.0 && stats.counter("stop_blocks_asked") > 0.0;
+    }
+    return steps;
+}
+
+} // namespace
+
+TEST(Scene, WhatLayerOneKeepsOfItsStoppedPushesGivesTheStepsOfAskingTheWholeClayEachTime)
+{
+    // Layer 1 remembers which blocks have a push that does not stop and asks again only where
+    // the clay or the tools changed. On a slab on its table (the diagonal strokes' pushes along
+    // x go on, and the rim's fringe's) and on one half off its table (some pushes always go on),
+    // the steps are the same bit for bit as with a layer that asks the whole clay every step.
+    for (const double tableEnd : {20.0, 0.0}) {
+        int keptNear = 0, freshNear = 0;
+        const auto kept = pressWithLayerOne(false, tableEnd, keptNear);
+        const auto fresh = pressWithLayerOne(true, tableEnd, freshNear);
+        ASSERT_EQ(kept.size(), fresh.size());
+        std::size_t stopped = 0, differing = 0;
+        for (std::size_t i = 0; i < kept.size(); ++i) {
+            differing += kept[i] != fresh[i];
+            stopped += kept[i].second;
+        }
+        std::cout << "[ figures  ] table to x = " << tableEnd << ": " << stopped << " of " << kept.size()
+                  << " steps stopped every push, " << differing << " differ; " << keptNear
+                  << " asked near the changes\n";
+        EXPECT_EQ(differing, 0u);
+        EXPECT_EQ(freshNear, 0);
+        if (tableEnd > 0.0) {
+            // The first strokes straight down stop every push; deeper, the rim's fringe holds
+            // pushes that go on, which the memory keeps and asks again near the changes.
+            EXPECT_GE(stopped, 12u);
+            EXPECT_LT(stopped, kept.size());
+            EXPECT_GT(keptNear, 24);
+        } else {
+            // A whole clay whose pushes do not all stop is asked whole again at the next step.
+            EXPECT_EQ(stopped, 0u);
+            EXPECT_EQ(keptNear, 0);
+        }
+    }
+}
+
 TEST(Scene, NoMatterStaysInsideAToolsCore)
 {
     PressScene press;

@@ -17,8 +17,10 @@
 #include <openvdb/openvdb.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdint>
+#include <set>
 #include <vector>
 
 namespace vdbclay::detail::large_scale {
@@ -51,6 +53,23 @@ public:
             }
         });
         return every;
+    }
+
+    /// The same of one block (a leaf's, or one inside a tile or outside the clay) alone.
+    bool blockStops(const Coord& origin) const
+    {
+        const BlockCells own = cellsOf(origin);
+        for (int direction = 0; direction < kFaceDirections; ++direction) {
+            if (!(mDirections & directionBit(direction))) continue;
+            const BlockCells next = cellsOf(nextBlock(origin, direction));
+            for (int offset = 0; offset < kBlockCells; ++offset) {
+                if (!(own.at(offset) > mBorder) || isSupport(own, offset)) continue;
+                int there = 0;
+                const bool inside = faceNeighbourOffset(offset, direction, there);
+                if (!leadsOn(inside ? own : next, there)) return false;
+            }
+        }
+        return true;
     }
 
 private:
@@ -103,22 +122,7 @@ private:
         return isSupport(cells, offset) || cells.at(offset) > mBorder;
     }
 
-    bool stopsIn(const Leaf& leaf) const
-    {
-        const Coord origin = leaf.origin();
-        const BlockCells own{leaf.buffer().data(), 0.0f, mAttached.block(origin)};
-        for (int direction = 0; direction < kFaceDirections; ++direction) {
-            if (!(mDirections & directionBit(direction))) continue;
-            const BlockCells next = cellsOf(nextBlock(origin, direction));
-            for (int offset = 0; offset < kBlockCells; ++offset) {
-                if (!(own.density[offset] > mBorder) || isSupport(own, offset)) continue;
-                int there = 0;
-                const bool inside = faceNeighbourOffset(offset, direction, there);
-                if (!leadsOn(inside ? own : next, there)) return false;
-            }
-        }
-        return true;
-    }
+    bool stopsIn(const Leaf& leaf) const { return blockStops(leaf.origin()); }
 
     bool stopsIn(const Tile& tile) const
     {
@@ -166,6 +170,88 @@ private:
     const int mImmobile;
     const float mBorder;
     const int mDirections;
+};
+
+/// What layer 1 keeps of the check between steps (beyond the paper, like the check): which
+/// blocks fail it, exact for the clay, tools and supports it last saw, so that a step asks only
+/// the blocks where something changed. It knows nothing until a whole check found every push
+/// stopped, and forgets when the directions, the border or the fixed cells change.
+class PushStopMemory {
+public:
+    /// The key a memory holds for: the pushed directions, the border, and the fixed cells (a
+    /// grid and its count of active cells: fixing cells only adds some, clearing makes a new grid).
+    struct Key {
+        int directions = 0;
+        float border = 0.0f;
+        const void* fixedCells = nullptr;
+        openvdb::Index64 fixedCount = 0;
+        bool operator==(const Key& o) const
+        {
+            return directions == o.directions && border == o.border && fixedCells == o.fixedCells
+                   && fixedCount == o.fixedCount;
+        }
+    };
+
+    void forget()
+    {
+        mKnown = false;
+        mFailing.clear();
+        mChanged.clear();
+    }
+    /// Blocks (origins) where the clay's cells or what holds them may have changed since the
+    /// last step: the cells the layers changed, and the blocks around where the tools were and are.
+    void changed(const Coord& blockOrigin)
+    {
+        if (mChanged.empty() || mChanged.back() != blockOrigin) mChanged.push_back(blockOrigin);
+    }
+    bool knows(const Key& key) const { return mKnown && key == mKey; }
+    const Key& key() const { return mKey; }
+
+    /// After a whole check: remembered only when every push stopped.
+    void rememberWhole(const Key& key, bool everyStops)
+    {
+        forget();
+        mKnown = everyStops;
+        mKey = key;
+    }
+
+    /// The blocks whose answer may differ since the last step: the changed ones and those just
+    /// before them along each pushed direction (whose face cells look into them). Empty box: none.
+    openvdb::CoordBBox blocksToAsk(std::vector<Coord>& blocks) const
+    {
+        openvdb::CoordBBox box;
+        for (const Coord& b : mChanged) {
+            blocks.push_back(b);
+            for (int direction = 0; direction < kFaceDirections; ++direction)
+                if (mKey.directions & directionBit(direction)) {
+                    const Coord s = faceStep(direction);
+                    blocks.push_back(b.offsetBy(-s.x() * int(kBlockDim), -s.y() * int(kBlockDim), -s.z() * int(kBlockDim)));
+                }
+        }
+        std::sort(blocks.begin(), blocks.end());
+        blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
+        for (const Coord& b : blocks) box.expand(openvdb::CoordBBox::createCube(b, kBlockDim));
+        return box;
+    }
+
+    /// Asks `check` the blocks again and returns whether every push stops now.
+    bool askAgain(const EveryPushStops& check, const std::vector<Coord>& blocks)
+    {
+        std::vector<char> stops(blocks.size());
+        tbb::parallel_for(std::size_t(0), blocks.size(), [&](std::size_t i) { stops[i] = check.blockStops(blocks[i]); });
+        for (std::size_t i = 0; i < blocks.size(); ++i) {
+            if (stops[i]) mFailing.erase(blocks[i]);
+            else mFailing.insert(blocks[i]);
+        }
+        mChanged.clear();
+        return mFailing.empty();
+    }
+
+private:
+    bool mKnown = false;
+    Key mKey;
+    std::set<Coord> mFailing;     // the blocks some cell of which has a push that goes on
+    std::vector<Coord> mChanged;  // since the last step
 };
 
 } // namespace vdbclay::detail::large_scale

@@ -200,6 +200,42 @@ Fields propagateEverywhere(const openvdb::FloatGrid& density, const Attachments&
     return fields;
 }
 
+/// The memory asked again where something changed: the tools attached as always, the immobile
+/// set only around the blocks asked (within a block of them, so that their cells and the cells
+/// next to them are held as a whole attachment would hold them). `toolCells` receives the
+/// tools' cells, by source, and the immobile set's as an empty last entry.
+bool stopsAgain(PushStopMemory& memory, const openvdb::FloatGrid& density, const openvdb::FloatGrid* staticDensity,
+                const openvdb::BoolGrid* fixedCells, const StepRules& rules, std::vector<std::vector<Coord>>& toolCells,
+                std::size_t& blocksAsked)
+{
+    std::vector<Coord> blocks;
+    openvdb::CoordBBox near = memory.blocksToAsk(blocks);
+    blocksAsked = blocks.size();
+    Attachments attached;
+    auto clay = density.getConstAccessor();
+    for (int i = 0; i < rules.moving; ++i) attached.attachTool(i, *rules.tools[i].density, clay, rules.border, std::nullopt);
+    if (!near.empty()) {
+        near.expand(kBlockDim);
+        if (fixedCells) attached.attachCells(rules.immobile, *fixedCells, clay, rules.border, near);
+        if (staticDensity) attached.attachTool(rules.immobile, *staticDensity, clay, rules.border, near);
+    }
+    for (int i = 0; i < rules.moving; ++i) toolCells.push_back(attached.cellsOf(i));
+    toolCells.emplace_back();
+    const EveryPushStops check(density, attached, rules.immobile, rules.border, memory.key().directions);
+    return memory.askAgain(check, blocks);
+}
+
+/// The whole clay asked whether every push stops, and the memory told the answer.
+bool stopsWhole(const openvdb::FloatGrid& density, const Attachments& attached,
+                const std::vector<std::vector<Coord>>& cellsOf, const StepRules& rules, const PushStopMemory::Key& key,
+                PushStopMemory* memory)
+{
+    const bool stops = !cellsOf.back().empty()
+                       && EveryPushStops(density, attached, rules.immobile, rules.border, key.directions)();
+    if (memory) memory->rememberWhole(key, stops);
+    return stops;
+}
+
 /// By moving tool, when every push stops at a support: whether it holds clay cells. Its field
 /// then meets another source (EveryPushStops.h), and a tool holding none carries
 /// nothing but its own motion.
@@ -284,6 +320,18 @@ WholeShifts carriedShifts(const std::vector<bool>& meetsOthers, std::size_t sour
         shifts[std::size_t(i)] = shift;
     }
     return shifts;
+}
+
+/// A step whose every push stops: no field is computed and nothing moves; the tools' carries
+/// are noted as the fields would have had them (`cellsOf`: the sources' cells).
+LargeScaleStats stoppedStep(const std::vector<std::vector<Coord>>& cellsOf, const StepRules& rules, RigidCarry* carry,
+                            const LargeScaleStats& asked, const LargeScaleStats::Stages& ms)
+{
+    carriedShifts(touchingClay(cellsOf, rules), std::size_t(rules.moving + 1), rules, carry);
+    LargeScaleStats stats = asked;
+    stats.pushesStoppedEverywhere = true;
+    stats.milliseconds = ms;
+    return stats;
 }
 
 /// k_ab = (d_a - d_b) / d_ab clamped to [-1, 1] (§3.1.1); -1 or 1 by which is nearer when the
@@ -635,7 +683,7 @@ void RigidCarry::note(std::size_t tool, const openvdb::Vec3d& position, const op
 LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
                                    const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
                                    const LargeScaleParams& params, std::vector<Coord>* touched, RigidCarry* carry,
-                                   const BlocksInstead* blocksInstead)
+                                   const BlocksInstead* blocksInstead, PushStopMemory* stopMemory)
 {
     requireParams(params);
     requireTools(tools);
@@ -650,6 +698,20 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
         lap = now;
     };
 
+    const bool asksStops = params.pushesStopAtSupports && !rules.local;
+    const PushStopMemory::Key key{pushedDirections(tools), rules.border, fixedCells,
+                                  fixedCells ? fixedCells->tree().activeVoxelCount() : 0};
+    LargeScaleStats asked; // how the stops were asked
+    const auto stopped = [&](const std::vector<std::vector<Coord>>& cellsOf) { // no field is needed: nothing moves
+        time(ms.attach);
+        return stoppedStep(cellsOf, rules, carry, asked, ms);
+    };
+    const bool memoryKnows = asksStops && stopMemory && stopMemory->knows(key);
+    if (memoryKnows) {
+        std::vector<std::vector<Coord>> toolCells;
+        if (stopsAgain(*stopMemory, density, staticDensity, fixedCells, rules, toolCells, asked.stopBlocksAsked))
+            return stopped(toolCells);
+    }
     Attachments attached;
     attachSources(attached, density, staticDensity, fixedCells, rules);
     ClayBlocks blocks(density);
@@ -657,16 +719,11 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     Owners ownerOf(blocks, attached, rules.local ? &probe : nullptr, rules.immobile);
     std::vector<std::vector<Coord>> cellsOf;
     if (!rules.local) cellsOf = heldCells(attached, rules);
-    const bool stopEverywhere = params.pushesStopAtSupports && !rules.local && !cellsOf.back().empty()
-                                && EveryPushStops(density, attached, rules.immobile, rules.border, pushedDirections(tools))();
-    time(ms.attach);
-    if (stopEverywhere) { // no field is needed: nothing moves
-        carriedShifts(touchingClay(cellsOf, rules), cellsOf.size(), rules, carry);
-        LargeScaleStats stats;
-        stats.pushesStoppedEverywhere = true;
-        stats.milliseconds = ms;
-        return stats;
+    if (asksStops && !memoryKnows) { // a memory that knows answered no: some push goes on
+        asked.stopsAskedWhole = true;
+        if (stopsWhole(density, attached, cellsOf, rules, key, stopMemory)) return stopped(cellsOf);
     }
+    time(ms.attach);
     const Fields fields = rules.local ? propagateLocally(attached, ownerOf, blocks, rules)
                                       : propagateEverywhere(density, attached, std::move(cellsOf), ownerOf, blocks, rules);
     time(ms.propagate);
@@ -691,6 +748,8 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     writeDensities(density, blocks, densities, touched, blocksInstead);
     time(ms.write);
     LargeScaleStats stats = countCells(moves);
+    stats.stopBlocksAsked = asked.stopBlocksAsked;
+    stats.stopsAskedWhole = asked.stopsAskedWhole;
     stats.milliseconds = ms;
     return stats;
 }

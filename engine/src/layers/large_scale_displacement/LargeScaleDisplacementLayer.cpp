@@ -1,6 +1,8 @@
 // Layer 1 as a pipeline stage: its parameters described for the scene and the bindings, and
 // the scene's context handed to displaceLargeScale (§3.1).
 #include "vdbclay/layers/large_scale_displacement/LargeScaleDisplacement.h"
+#include "layers/large_scale_displacement/EveryPushStops.h"
+#include "vdbclay/core/Blocks.h"
 #include "vdbclay/scene/LayerParams.h"
 
 #include <limits>
@@ -16,16 +18,29 @@ class LargeScaleDisplacementLayer final : public ParameterisedLayer<LargeScalePa
 public:
     std::string name() const override { return "large_scale_displacement"; }
     // It reports every cell it moves (their leaf blocks when the scene would not keep so many
-    // cells); it starts from the moving tools, not from others' changes.
-    LayerTraits traits() const override { return {true, false}; }
+    // cells); it starts from the moving tools, and reads the others' changes only to tell where
+    // its pushes' stops may differ from the last step's.
+    LayerTraits traits() const override { return {true, true}; }
     void apply(LayerContext& c) override
     {
+        tellWhatChanged(c);
         const BlocksInstead blocks{c.tooManyCellsToList, c.changedBlocks};
+        const std::size_t cellsBefore = c.changed.size();
+        const std::size_t blocksBefore = c.changedBlocks ? c.changedBlocks->size() : 0;
         const LargeScaleStats s = displaceLargeScale(c.density, c.movingTools, c.staticDensity, c.fixedCells,
-                                                     params(), &c.changed, &mCarry, &blocks);
+                                                     params(), &c.changed, &mCarry, &blocks, &mStops);
+        mOwnBlocks.clear();
+        for (std::size_t i = cellsBefore; i < c.changed.size(); ++i) mOwnBlocks.push_back(blockOrigin(c.changed[i]));
+        if (c.changedBlocks)
+            mOwnBlocks.insert(mOwnBlocks.end(), c.changedBlocks->begin() + std::ptrdiff_t(blocksBefore),
+                              c.changedBlocks->end());
+        mOwnBlocksKnown = true;
         c.report.count("cells_touched", double(s.cellsMoved));
         c.report.count("cells_reached", double(s.cellsReached));
         c.report.count("pushes_stopped_everywhere", s.pushesStoppedEverywhere ? 1.0 : 0.0);
+        // Whether the stops were asked of the whole clay, or of how many blocks near the changes.
+        c.report.count("stops_asked_whole", s.stopsAskedWhole ? 1.0 : 0.0);
+        c.report.count("stop_blocks_asked", double(s.stopBlocksAsked));
         // Where the layer's time goes, stage by stage.
         c.report.count("ms_attach", s.milliseconds.attach);
         c.report.count("ms_propagate", s.milliseconds.propagate);
@@ -70,7 +85,29 @@ protected:
     }
 
 private:
+    /// Where the clay or what holds it may have changed since the last run: the others' cells,
+    /// this layer's own, and the blocks where the tools were or are and their face neighbours
+    /// (a tool holds the cells next to its own). Unknown (the first step, an edit, an undo, a
+    /// rolled back step, new supports): the memory forgets, and the whole clay is asked.
+    void tellWhatChanged(const LayerContext& c)
+    {
+        if (c.wholeClay || !c.toolBlocksChanged || !mOwnBlocksKnown) {
+            mStops.forget();
+            return;
+        }
+        for (std::size_t i = 0; i < c.changedGiven; ++i) mStops.changed(blockOrigin(c.changed[i]));
+        for (const openvdb::Coord& b : mOwnBlocks) mStops.changed(b);
+        for (const openvdb::Coord& b : *c.toolBlocksChanged) {
+            mStops.changed(b);
+            for (const openvdb::Coord& s : faceSteps())
+                mStops.changed(b.offsetBy(s.x() * int(kBlockDim), s.y() * int(kBlockDim), s.z() * int(kBlockDim)));
+        }
+    }
+
     RigidCarry mCarry; // the leads of the pieces tools carried rigidly
+    detail::large_scale::PushStopMemory mStops; // which blocks' pushes go on (EveryPushStops.h)
+    std::vector<openvdb::Coord> mOwnBlocks;     // the blocks the last run changed
+    bool mOwnBlocksKnown = false;
 };
 
 } // namespace

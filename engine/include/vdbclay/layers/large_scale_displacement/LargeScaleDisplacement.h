@@ -41,6 +41,10 @@
 
 namespace vdbclay {
 
+namespace detail::large_scale {
+class PushStopMemory; // layers/large_scale_displacement/EveryPushStops.h
+}
+
 /// How a moved cell's matter is spread over the cells around its destination (§3.1.2).
 enum class Splat {
     /// The paper's rule: the matter as a point, shared trilinearly by the 8 closest cells.
@@ -119,6 +123,10 @@ struct LargeScaleStats {
     /// Every push of the step stopped at a support (pushesStopAtSupports): no field was
     /// computed and no matter moved.
     bool pushesStoppedEverywhere = false;
+    /// The blocks the stopped pushes' memory asked again (stopMemory); 0 when it asked none or
+    /// the whole clay was asked instead (stopsAskedWhole).
+    std::size_t stopBlocksAsked = 0;
+    bool stopsAskedWhole = false;
     /// Wall time of each stage, in milliseconds: where a step's cost goes (the profile the
     /// benchmarks report).
     struct Stages {
@@ -141,9 +149,13 @@ struct BlocksInstead {
     std::function<bool(std::size_t)> tooManyCells;
     std::vector<openvdb::Coord>* blocks = nullptr;
 };
+/// stopMemory, when given, keeps between calls which blocks have a push that does not stop
+/// (pushesStopAtSupports): the caller tells it where the clay or the tools changed since the
+/// last call, or makes it forget (the layer does, from the scene's record of changes).
 LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vector<MovingToolField>& tools,
                                    const openvdb::FloatGrid* staticDensity, const openvdb::BoolGrid* fixedCells,
                                    const LargeScaleParams& params, std::vector<openvdb::Coord>* touched = nullptr,
-                                   RigidCarry* carry = nullptr, const BlocksInstead* blocksInstead = nullptr);
+                                   RigidCarry* carry = nullptr, const BlocksInstead* blocksInstead = nullptr,
+                                   detail::large_scale::PushStopMemory* stopMemory = nullptr);
 
 } // namespace vdbclay
