@@ -131,10 +131,15 @@ def test_a_press_straight_down_into_clay_on_its_support_moves_nothing_in_layer_o
         clay, scene, finger = block_on_support()
         scene.layers["large_scale_displacement"].params["pushes_stop_at_supports"] = stop
         mass = clay.mass()
+        asked_near = 0
         for i in range(1, 9):
             stats = scene.move_tool(finger, position=(0, 0, 11.0 - 0.25 * i))
-        layer1 = stats["layers"]["large_scale_displacement"]
+            layer1 = stats["layers"]["large_scale_displacement"]
+            asked_near += layer1["stops_asked_whole"] == 0 and layer1["stop_blocks_asked"] > 0
         assert layer1["pushes_stopped_everywhere"] == (1 if stop else 0)
+        # The first step asks the whole clay; once it was found stopped, each later step asks only
+        # the blocks near what changed.
+        assert asked_near == (7 if stop else 0), asked_near
         if stop:
             assert layer1["cells_touched"] == 0 and layer1["cells_reached"] == 0
             assert stats["layers"]["mass_conservation"]["cells_touched"] > 0
