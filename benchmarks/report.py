@@ -511,19 +511,19 @@ MISSED_SPEED_NOTES = [
     "19 M pops/s (perf's share of the window's relaxation); the routes' box and the window's copies "
     "scale with the spread of the excess.",
     "- **The splat's sharpening, the support lines and this machine.** Layer 1 takes the splat's "
-    "numerical diffusion back (its `sharpen` stage, docs/design.md): at P(256) 43 ms of the 563 in this "
-    "run, where the splat is 234. The blocks whose densities and their neighbours' lie within 0.01 of each "
+    "numerical diffusion back (its `sharpen` stage, docs/design.md): at P(256) 46 ms of the 544 in this "
+    "run, where the splat is 236. The blocks whose densities and their neighbours' lie within 0.01 of each "
     "other are skipped whole, the inside of a pressed block: in a C++ driver the stage went from 300-500 ms "
     "to 83-140 ms with that skip and with working arrays for the other blocks only. Layer 1's pushes now "
     "stop at supports by default (docs/design.md); P and L run the paper's k-rule (P's fingerprints are "
     "those of before, bit for bit), B and H the default, whose results it leaves bit for bit too and whose support "
     "lines cost, measured in one process against the k-rule over 12 contact steps, 0.4-0.5 ms a step at "
     "B(128), 1.1 ms at H(128), 2.2-3.3 ms at B(256). Runs of the suite on this AMD EPYC (2 cores) differ by "
-    "up to 1.5 times with the machine's load: P(256)'s layer 1, the same code, took 563 ms a step in this run "
-    "(9.2 minutes, load average 1.3 / 1.4 / 1.6 at the end), 572, 826 and 619 in the three before. The one of "
+    "up to 1.5 times with the machine's load: P(256)'s layer 1, the same code, took 544 ms a step in this run "
+    "(8.8 minutes, load average 1.4 / 1.4 / 1.5 at the end), 563, 572, 826 and 619 in the four before. The one of "
     "2026-12-17 ran on an Intel Xeon, where layer 1 was faster (P(256) 437 ms). L's steps take a few "
     "milliseconds, and its ratio moved between 0.94 and 1.58 for fluid clay over three reruns of the same "
-    "two jobs in one process, against 2.2x, 1.5x, 1.1x, 1.7x and now 1.5x in the reports.",
+    "two jobs in one process, against 2.2x, 1.5x, 1.1x, 1.7x, 1.5x and now 1.7x in the reports.",
     "- **P under the default settings.** Its pushes head straight into the block's fixed bottom, so every "
     "one stops (docs/design.md): layer 1 asks, cell by cell of the leaves and face by face of the tiles, "
     "whether each cell a field may enter has a support's cell or clay below it, and then computes no field "
@@ -533,14 +533,13 @@ MISSED_SPEED_NOTES = [
     "over one that is not, whose line down stops there; the other 32 took 14-43 ms. These rows are not the "
     "issue's targets, which ask for the paper's k-rule (the rows above).",
     "- **L under the default settings, no reach.** Its press too stops at the fixed base, so layer 1 "
-    "computes no field on either block, but what it does instead still scales with the clay: on the "
-    "512 x 512 x 256 block (P(512)'s, in a C++ driver, steps 3 and 4) attaching the supports and fixed "
-    "cells to the immobile set took 18.7 ms a step, listing the sources' cells 3.9 ms and the check "
-    "itself 7.3 ms, against about 1 ms for all of layer 1 on 64^3. Both follow the supports' and the "
-    "clay's leaves, which a press does not change: keeping the immobile set's cells and the check's "
-    "answer block by block between steps, and redoing them only where the clay or the tools changed, is "
-    "what would make this step cost what it changes; not built. With layer 1's reach (the rows above "
-    "these) the same press meets the target.",
+    "computes no field on either block. Asked of the whole clay every step, the check (with the supports "
+    "attached to the immobile set, 18.7 ms, and the check itself, 7.3 ms, on the 512 x 512 x 256 block in a "
+    "C++ driver) made the large block's step 12.8 and 13.0 times the small one's in the run before this. "
+    "Layer 1 now keeps the check's answer block by block between steps and asks again only the blocks near "
+    "what changed, with the supports attached only around them (docs/design.md): the rows above. The dry "
+    "ratio lies at its bound (3.4 against 1.7 ms); what remains of layer 1 on the large block (1.5 ms) is "
+    "the tools' attachments, the count of the fixed cells that keys the memory, and the blocks asked.",
 ]
 
 
