@@ -5,6 +5,7 @@ added by name, plug-in loading's errors, and Python layers that declare their tr
 import math
 import os
 import pathlib
+import random
 
 import numpy as np
 import pytest
@@ -148,6 +149,55 @@ def test_a_press_straight_down_into_clay_on_its_support_moves_nothing_in_layer_o
         assert abs(clay.mass() - mass) <= 1e-6 * mass
         top = float(clay.sample([(0.0, 0.0, 7.0)])[0])
         assert top < 0.5, f"the finger's cells keep {top:.3f} at the old top"
+
+
+def _press_with_edits(seed, fresh_layer_one):
+    """A finger pressed into a block on a table, mostly straight down, with sculpting edits and
+    undos between the steps; `fresh_layer_one`: layer 1 is replaced before each step, so that it
+    keeps nothing between steps. Returns each step's outcome and the densities after each action,
+    and how many steps asked only the blocks near the changes."""
+    rng = random.Random(seed)
+    start = (rng.uniform(-4, 4), rng.uniform(-4, 4), 12.0)
+    clay = vdbclay.Clay()
+    clay.add_box((-10.5, -10.5, -0.5), (10.5, 10.5, 8.5))
+    scene = vdbclay.Scene(clay)
+    scene.add_tool(vdbclay.Tool.box((-14, -14, -4), (12 if seed % 3 else 3, 14, -0.5)), static=True)
+    if seed % 2:
+        scene.fix_box((-11, -11, -0.5), (-6, 11, 0.5))
+    finger = scene.add_tool(vdbclay.Tool.sphere(3.0), position=start)
+    p, record, near = np.array(start), [], 0
+    for _ in range(30):
+        action = rng.random()
+        if action < 0.06:
+            clay.add_sphere((rng.uniform(-8, 8), rng.uniform(-8, 8), rng.uniform(6, 10)), rng.uniform(1, 2.5))
+        elif action < 0.09 and clay.undo_depth:
+            clay.undo()
+        else:
+            p = p + np.array(rng.choice([(0, 0, -0.25)] * 30 + [(0.25, 0, -0.25), (0, 0, 0.25)]))
+            if fresh_layer_one:
+                at = list(scene.layers).index("large_scale_displacement")
+                scene.layers.remove("large_scale_displacement")
+                scene.layers.add("large_scale_displacement", index=at)
+            layer1 = scene.move_tool(finger, position=tuple(p))["layers"].get("large_scale_displacement", {})
+            record.append(layer1.get("pushes_stopped_everywhere", -1))
+            near += layer1.get("stops_asked_whole", 1) == 0 and layer1.get("stop_blocks_asked", 0) > 0
+        record.append(clay.to_dense((-16, -16, -6), (16, 16, 16)).tobytes())
+    return record, near
+
+
+def test_layer_one_s_memory_of_stopped_pushes_gives_the_steps_of_a_fresh_layer_through_edits_and_undos():
+    # Layer 1 keeps which blocks' pushes go on and asks again only near what changed; edits and
+    # undos make it ask the whole clay. Step for step, the clay is the same as with a layer 1
+    # that is new at every step, on a table under the whole block or half of it.
+    near_steps = stopped_steps = 0
+    for seed in (1, 2, 4, 5):
+        kept, near = _press_with_edits(seed, False)
+        fresh, fresh_near = _press_with_edits(seed, True)
+        assert kept == fresh, f"seed {seed}: the steps differ"
+        assert fresh_near == 0
+        near_steps += near
+        stopped_steps += sum(1 for r in kept if r == 1)
+    assert stopped_steps >= 10 and near_steps >= 10, (stopped_steps, near_steps)
 
 
 def test_a_builtin_layer_is_removed_and_added_back_by_name():
