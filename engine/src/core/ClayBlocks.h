@@ -95,7 +95,6 @@ public:
             count += std::size_t(dim / kBlockDim) * std::size_t(dim / kBlockDim) * std::size_t(dim / kBlockDim);
         });
         if (count > maxBlocks) return false;
-        mIndex.reserve(mIndex.size() + 2 * count); // the clay's blocks and about as many around them
         for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) at(leaf->origin());
         for (const openvdb::CoordBBox& box : tiles)
             for (int x = box.min().x(); x <= box.max().x(); x += kBlockDim)

@@ -24,7 +24,6 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
-#include <tuple>
 #include <vector>
 
 namespace vdbclay::detail {
@@ -76,10 +75,6 @@ private:
     using Bits = std::array<std::uint64_t, kBlockCells / 64>;
 
     static bool bit(const Bits& bits, int offset) { return (bits[std::size_t(offset >> 6)] >> (offset & 63)) & 1u; }
-    static bool allSet(const Bits& bits)
-    {
-        return std::all_of(bits.begin(), bits.end(), [](std::uint64_t w) { return w == ~std::uint64_t(0); });
-    }
     static void set(Bits& bits, int offset) { bits[std::size_t(offset >> 6)] |= std::uint64_t(1) << (offset & 63); }
 
     /// The blocks grouped in lines along the direction's axis, each line ordered from its far
@@ -88,25 +83,23 @@ private:
     {
         const int axis = directionAxis(direction);
         const bool positive = isPositiveDirection(direction);
-        // Sorted by a key of the two coordinates across the line, then the one along it (the far
-        // end first); the keys hold the values themselves, so the sort reads no block.
-        struct Key {
-            int a, b;
-            long long along; // negated for a positive direction: no int overflows
-            std::uint32_t block;
+        std::vector<std::uint32_t> order(blocks.size());
+        for (std::uint32_t b = 0; b < order.size(); ++b) order[b] = b;
+        const auto across = [axis](openvdb::Coord c) {
+            c[axis] = 0;
+            return c;
         };
-        std::vector<Key> keys(blocks.size());
-        for (std::uint32_t b = 0; b < keys.size(); ++b) {
-            const openvdb::Coord& o = blocks.block(b).origin;
-            keys[b] = {o[(axis + 1) % 3], o[(axis + 2) % 3], positive ? -(long long)o[axis] : (long long)o[axis], b};
-        }
-        std::sort(keys.begin(), keys.end(), [](const Key& p, const Key& q) {
-            return std::tie(p.a, p.b, p.along) < std::tie(q.a, q.b, q.along);
+        std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+            const openvdb::Coord &oa = blocks.block(a).origin, &ob = blocks.block(b).origin;
+            const openvdb::Coord ca = across(oa), cb = across(ob);
+            if (ca != cb) return ca < cb;
+            return positive ? oa[axis] > ob[axis] : oa[axis] < ob[axis];
         });
         std::vector<std::vector<std::uint32_t>> lines;
-        for (std::size_t i = 0; i < keys.size(); ++i) {
-            if (i == 0 || keys[i].a != keys[i - 1].a || keys[i].b != keys[i - 1].b) lines.emplace_back();
-            lines.back().push_back(keys[i].block);
+        for (std::size_t i = 0; i < order.size(); ++i) {
+            if (i == 0 || across(blocks.block(order[i]).origin) != across(blocks.block(order[i - 1]).origin))
+                lines.emplace_back();
+            lines.back().push_back(order[i]);
         }
         return lines;
     }
@@ -132,76 +125,35 @@ private:
         mBits[direction] = std::move(bits);
     }
 
-    /// What one block's sweep reads: its own cells and supports, and those of the block after
-    /// it along the direction.
-    struct SweepView {
-        const float* density;
-        const float* support;
-        bool uniform; // a tile's block with no support: one value
-        const Bits* after; // nullptr where the line of blocks stops
-        const float* afterDensity;
-        const float* afterSupport;
-        bool afterUniform;
-        int axis, step;
-        float border;
-
-        /// Whether the line through cell c (on the face towards the next block) enters the
-        /// block already reaching a support.
-        bool entering(openvdb::Coord c) const
-        {
-            if (!after) return false;
-            c[axis] = step > 0 ? 0 : int(kBlockDim) - 1;
-            const int e = blockOffset(c);
-            return (afterSupport && afterSupport[e] == 0.0f) || (afterDensity[e] >= border && bit(*after, e));
-        }
-        /// The bits of the line from cell c (nearest the next block) back through the block.
-        void walk(openvdb::Coord c, bool reaching, Bits& out) const
-        {
-            if (uniform) { // the whole line takes what enters it (clay), or only its first cell
-                const int cells = !reaching ? 0 : density[0] >= border ? int(kBlockDim) : 1;
-                for (int t = 0; t < cells; ++t, c[axis] -= step) set(out, blockOffset(c));
-                return;
-            }
-            for (int t = 0; t < int(kBlockDim); ++t, c[axis] -= step) {
-                const int at = blockOffset(c);
-                if (reaching) set(out, at);
-                reaching = (support && support[at] == 0.0f) || (density[at] >= border && reaching);
-            }
-        }
-        /// A tile of clay after a tile of clay all of whose lines reach: the inside of a large
-        /// block resting on a support, most of the clay. All its lines reach.
-        bool restsWhole() const
-        {
-            return uniform && density[0] >= border && after && afterUniform && afterDensity[0] >= border && allSet(*after);
-        }
-    };
-
     /// One block's bits, from the cells of the block itself and the bits of the one after it
     /// along the direction (`after`, nullptr where the line of blocks stops).
     static void sweepBlock(const ClayBlocks& blocks, const BlockArray<float>& toSupports, float border, std::uint32_t b,
                            const Bits* after, std::uint32_t afterBlock, int axis, int step, Bits& out)
     {
-        const ClayBlocks::Block& block = blocks.block(b);
+        const float* density = blocks.block(b).density;
         const float* support = toSupports.find(b);
-        const SweepView view{block.density,
-                             support,
-                             !block.isLeaf && !support,
-                             after,
-                             after ? blocks.block(afterBlock).density : nullptr,
-                             after ? toSupports.find(afterBlock) : nullptr,
-                             after && !blocks.block(afterBlock).isLeaf,
-                             axis,
-                             step,
-                             border};
-        if (view.restsWhole()) return out.fill(~std::uint64_t(0));
+        const float* afterDensity = after ? blocks.block(afterBlock).density : nullptr;
+        const float* afterSupport = after ? toSupports.find(afterBlock) : nullptr;
         const int first = step > 0 ? int(kBlockDim) - 1 : 0; // the cell nearest the next block
         for (int i = 0; i < int(kBlockDim); ++i)
             for (int j = 0; j < int(kBlockDim); ++j) {
+                openvdb::Coord c(i, j, 0);
                 // (i, j) run over the two axes across the line; the third is the line's own.
-                const openvdb::Coord c = axis == 0 ? openvdb::Coord(first, i, j)
-                                         : axis == 1 ? openvdb::Coord(i, first, j)
-                                                     : openvdb::Coord(i, j, first);
-                view.walk(c, view.entering(c), out);
+                if (axis == 0) c = openvdb::Coord(first, i, j);
+                if (axis == 1) c = openvdb::Coord(i, first, j);
+                if (axis == 2) c = openvdb::Coord(i, j, first);
+                bool reaching = false;
+                if (after) {
+                    openvdb::Coord entry = c;
+                    entry[axis] = step > 0 ? 0 : int(kBlockDim) - 1;
+                    const int e = blockOffset(entry);
+                    reaching = (afterSupport && afterSupport[e] == 0.0f) || (afterDensity[e] >= border && bit(*after, e));
+                }
+                for (int t = 0; t < int(kBlockDim); ++t, c[axis] -= step) {
+                    const int at = blockOffset(c);
+                    if (reaching) set(out, at);
+                    reaching = (support && support[at] == 0.0f) || (density[at] >= border && reaching);
+                }
             }
     }
 
