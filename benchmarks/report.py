@@ -538,8 +538,8 @@ MISSED_SPEED_NOTES = [
     "C++ driver) made the large block's step 12.8 and 13.0 times the small one's in the run before this. "
     "Layer 1 now keeps the check's answer block by block between steps and asks again only the blocks near "
     "what changed, with the supports attached only around them (docs/design.md): the rows above. The dry "
-    "ratio lies at its bound (3.4 against 1.7 ms); what remains of layer 1 on the large block (1.5 ms) is "
-    "the tools' attachments, the count of the fixed cells that keys the memory, and the blocks asked.",
+    "ratio lies at its bound (3.4 against 1.7 ms); what remains of layer 1 on the large block (1.5 ms, "
+    "against 0.3 on 64^3) was not profiled.",
 ]
 
 
