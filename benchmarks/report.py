@@ -539,7 +539,7 @@ MISSED_SPEED_NOTES = [
     "Layer 1 now keeps the check's answer block by block between steps and asks again only the blocks near "
     "what changed, with the supports attached only around them (docs/design.md): the rows above. The dry "
     "ratio lies at its bound (3.4 against 1.7 ms); what remains of layer 1 on the large block (1.5 ms, "
-    "against 0.3 on 64^3) was not profiled.",
+    "against 0.3-0.4 on 64^3) was not profiled.",
 ]
 
 
