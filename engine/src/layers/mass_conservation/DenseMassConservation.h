@@ -148,6 +148,31 @@ inline std::vector<int> routes(const Cells& cells)
     return route;
 }
 
+/// fillFirst, for cell i whose excess follows no route: the allowed directions to the
+/// neighbours with room that have most other neighbours holding matter, and among those the
+/// ones nearest to full; 0 when none has room.
+inline int fillFirstMask(const Cells& cells, std::size_t i)
+{
+    int most = -1, chosen = 0;
+    double least = 0.0;
+    for (int b = 0; b < kFaceDirections; ++b) {
+        std::size_t j;
+        if (!cells.allows(i, b) || !cells.neighbour(i, b, j) || cells.tool[j] > 0.0f || !cells.hasRoom(j)) continue;
+        const double left = cells.capacity(j) - double(cells.density[j]);
+        int held = 0;
+        for (int k = 0; k < kFaceDirections; ++k) {
+            std::size_t m;
+            if (k != oppositeDirection(b) && cells.neighbour(j, k, m) && cells.density[m] > 0.0f) ++held;
+        }
+        if (held < most || (held == most && left > least)) continue;
+        if (held > most || left < least) chosen = 0;
+        most = held;
+        least = left;
+        chosen |= directionBit(b);
+    }
+    return chosen;
+}
+
 /// One pop of cell i: its excess (or min(density, 1.2 excess) with overMove) goes in equal
 /// shares to the neighbours of `mask`; each receiver now holding excess is queued.
 inline void give(Cells& cells, std::size_t i, double e, int mask, bool overMove, std::deque<std::size_t>& queue,
@@ -206,7 +231,11 @@ inline DenseMassResult denseConserveMass(const DenseRegion& box, std::vector<flo
         // first 16 pops; after that, and elsewhere, the paper's rule.
         const bool routed = route[i] && routeUses[i] < 16;
         if (routed) ++routeUses[i];
-        dense_mass::give(cells, i, e, routed ? route[i] : directions[i], params.overMove && !routed, queue, queued);
+        // fillFirst: a cell following no route gives its excess whole to the neighbours with
+        // room nearest to full, if any.
+        const int fill = !routed && params.fillFirst ? dense_mass::fillFirstMask(cells, i) : 0;
+        const int mask = routed ? route[i] : fill ? fill : directions[i];
+        dense_mass::give(cells, i, e, mask, params.overMove && !routed && !fill, queue, queued);
     }
     result.converged = queue.empty();
     return result;

@@ -187,6 +187,24 @@ private:
         return mDirections ? mDirections->getValue(c) & kAllDirections : kAllDirections;
     }
 
+    /// fillFirst: the directions to the neighbours with room nearest to full (RelaxationRules.h).
+    [[gnu::noinline]] int fillFirstMask(const openvdb::Coord& c, int mask)
+    {
+        const auto roomLeft = [&](int d, double& left) {
+            const openvdb::Coord n = c + faceStep(d);
+            if (mTool && mTool->getValue(n) > 0.0f) return false;
+            return detail::roomLeftIn(mDensity.getValue(n), capacity(n), mParams.excessThreshold, left);
+        };
+        const auto held = [&](int d) {
+            const openvdb::Coord n = c + faceStep(d);
+            int count = 0;
+            for (int k = 0; k < kFaceDirections; ++k)
+                if (k != oppositeDirection(d) && mDensity.getValue(n + faceStep(k)) > 0.0f) ++count;
+            return count;
+        };
+        return detail::fillFirstDirections(mask, roomLeft, held);
+    }
+
     // Inlined into run's loop: once the budget's checks and the journal came in, GCC kept it
     // (and the flag accessor's touchLeaf) out of line, at 10 % more instructions a pop (callgrind).
     [[gnu::always_inline]] void relax(const openvdb::Coord& c)
@@ -204,13 +222,19 @@ private:
         // grid aliases the clay.
         if (e <= 0.0) return;
         int mask = directions(c);
-        bool overMove = mParams.overMove;
+        bool overMove = mParams.overMove, followed = false;
         // Only routed cells get a count: a lookup for every pop would fill the map with them all.
         if (const int route = mRoutes ? mRoutes->at(c) : 0; route & detail::kRouted) {
             std::uint8_t& used = mRouteUses[c];
             int uses = used;
-            detail::followRoute(route, uses, mask, overMove);
+            followed = detail::followRoute(route, uses, mask, overMove);
             used = std::uint8_t(uses);
+        }
+        if (!followed && mParams.fillFirst) {
+            if (const int fill = fillFirstMask(c, mask)) {
+                mask = fill;
+                overMove = false;
+            }
         }
         const int count = detail::allowedCount(mask);
         if (count == 0) {

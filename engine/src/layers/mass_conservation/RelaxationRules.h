@@ -55,13 +55,48 @@ inline double roomMargin(double threshold) { return std::max(0.1, threshold - 1.
 constexpr int kRouteUses = 16;
 
 /// A routed cell gives only towards the closest room, and exactly its excess (nothing comes
-/// back), for its first kRouteUses pops (`uses` counts them).
-inline void followRoute(int route, int& uses, int& mask, bool& overMove)
+/// back), for its first kRouteUses pops (`uses` counts them). Returns whether it does.
+inline bool followRoute(int route, int& uses, int& mask, bool& overMove)
 {
-    if (!(route & kRouted) || !(route & kDirectionBits) || uses >= kRouteUses) return;
+    if (!(route & kRouted) || !(route & kDirectionBits) || uses >= kRouteUses) return false;
     ++uses;
     mask = route & kDirectionBits;
     overMove = false;
+    return true;
+}
+
+/// MassConservationParams::fillFirst, for a cell whose excess follows no route: among the
+/// directions of `mask`, those to the neighbours with room that have most neighbours holding
+/// matter (the deepest hollow of the surface next to the cell), and among those the ones
+/// nearest to full (the least room left, capacity - density); 0 when no neighbour has room.
+/// roomLeft(i, left): false when neighbour i has no room (RoomRoutes.h's rule) or lies under a
+/// tool, else its room left; held(i): how many of neighbour i's other five neighbours hold
+/// matter. The excess then goes there whole (nothing comes back): each pop fills room, so the
+/// walk ends.
+template<typename RoomLeft, typename Held>
+int fillFirstDirections(int mask, const RoomLeft& roomLeft, const Held& held)
+{
+    int most = -1, chosen = 0;
+    double least = 0.0;
+    for (int i = 0; i < kFaceDirections; ++i) {
+        double left;
+        if (!((mask >> i) & 1) || !roomLeft(i, left)) continue;
+        const int h = held(i);
+        if (h < most || (h == most && left > least)) continue;
+        if (h > most || left < least) chosen = 0;
+        most = h;
+        least = left;
+        chosen |= directionBit(i);
+    }
+    return chosen;
+}
+
+/// Whether a neighbour of density `clay` and capacity `capacity` has room (RoomRoutes.h's
+/// rule), and its room left.
+inline bool roomLeftIn(double clay, double capacity, double threshold, double& left)
+{
+    left = capacity - clay;
+    return clay < capacity - roomMargin(threshold);
 }
 
 inline Release releaseOf(double d, double e, int count, bool overMove)

@@ -88,11 +88,15 @@ public:
         return true;
     }
 
+    /// Whether a pop of c reads only cells of the window: its neighbours, and under fillFirst
+    /// their neighbours too.
     bool interior(const Coord& c) const
     {
-        return c.x() > mBox.min().x() && c.x() < mBox.max().x() && c.y() > mBox.min().y() && c.y() < mBox.max().y()
-            && c.z() > mBox.min().z() && c.z() < mBox.max().z();
+        for (int axis = 0; axis < 3; ++axis)
+            if (c[axis] < mBox.min()[axis] + inset() || c[axis] > mBox.max()[axis] - inset()) return false;
+        return true;
     }
+    int inset() const { return mParams.fillFirst ? 2 : 1; }
 
     /// The box grown so that `c` and a margin around it are inside, by at least half again.
     CoordBBox grownToHold(const Coord& c) const
@@ -100,12 +104,10 @@ public:
         CoordBBox box = mBox;
         const Coord m = Coord::maxComponent(mDim, Coord(2 * kMargin));
         const Coord grow(m.x() / 2, m.y() / 2, m.z() / 2);
-        if (c.x() <= box.min().x()) box.min().x() -= grow.x();
-        if (c.x() >= box.max().x()) box.max().x() += grow.x();
-        if (c.y() <= box.min().y()) box.min().y() -= grow.y();
-        if (c.y() >= box.max().y()) box.max().y() += grow.y();
-        if (c.z() <= box.min().z()) box.min().z() -= grow.z();
-        if (c.z() >= box.max().z()) box.max().z() += grow.z();
+        for (int axis = 0; axis < 3; ++axis) {
+            if (c[axis] < box.min()[axis] + inset()) box.min()[axis] -= grow[axis];
+            if (c[axis] > box.max()[axis] - inset()) box.max()[axis] += grow[axis];
+        }
         return box;
     }
 
@@ -206,17 +208,43 @@ private:
     double capacity(std::size_t i) const { return mToolGrid ? capacityUnder(mTool[i]) : 1.0; }
     double excess(std::size_t i, double d) const { return excessOf(d, capacity(i), mParams.excessThreshold); }
 
+    /// fillFirst: the directions to the neighbours with room nearest to full (RelaxationRules.h).
+    int fillFirstMask(std::size_t c, int mask) const
+    {
+        const auto at = [&](std::size_t i, int d) { return std::size_t(std::ptrdiff_t(i) + step(d)); };
+        const auto roomLeft = [&](int d, double& left) {
+            const std::size_t n = at(c, d);
+            if (mToolGrid && mTool[n] > 0.0f) return false;
+            return roomLeftIn(mDensity[n], capacity(n), mParams.excessThreshold, left);
+        };
+        const auto held = [&](int d) {
+            const std::size_t n = at(c, d);
+            int count = 0;
+            for (int k = 0; k < kFaceDirections; ++k)
+                if (k != oppositeDirection(d) && mDensity[at(n, k)] > 0.0f) ++count;
+            return count;
+        };
+        return fillFirstDirections(mask, roomLeft, held);
+    }
+    std::ptrdiff_t step(int d) const { return (d & 1 ? -1 : 1) * mStride[d / 2]; }
+
     void relax(std::size_t c)
     {
         const double d = mDensity[c];
         const double e = excess(c, d);
         if (e <= 0.0) return;
         int mask = mDirections[c];
-        bool overMove = mParams.overMove;
+        bool overMove = mParams.overMove, followed = false;
         if (mRouteMasks) {
             int uses = mFlags[c] >> kUsesShift;
-            followRoute(mRoutes[c], uses, mask, overMove);
+            followed = followRoute(mRoutes[c], uses, mask, overMove);
             mFlags[c] = std::uint8_t((mFlags[c] & ((1 << kUsesShift) - 1)) | (uses << kUsesShift));
+        }
+        if (!followed && mParams.fillFirst) {
+            if (const int fill = fillFirstMask(c, mask)) {
+                mask = fill;
+                overMove = false;
+            }
         }
         const int count = allowedCount(mask);
         if (count == 0) {
@@ -228,8 +256,7 @@ private:
         mFlags[c] |= kWritten;
         for (int i = 0; i < kFaceDirections; ++i) {
             if (!((mask >> i) & 1)) continue;
-            const std::ptrdiff_t step = (i & 1 ? -1 : 1) * mStride[i / 2];
-            const std::size_t n = std::size_t(std::ptrdiff_t(c) + step);
+            const std::size_t n = std::size_t(std::ptrdiff_t(c) + step(i));
             const float value = static_cast<float>(double(mDensity[n]) + share);
             if (!(value > 0.0f)) continue;
             mDensity[n] = value;

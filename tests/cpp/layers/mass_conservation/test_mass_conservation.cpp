@@ -512,6 +512,48 @@ TEST_F(MassConservation, CappedCallsCarryTheExcessOverAndConverge)
     }
 }
 
+TEST_F(MassConservation, AnExcessWithNoRouteFillsTheHollowNextToItThenTheNeighbourNearestToFull)
+{
+    // One cell holding 0.3 of excess among neighbours with room (no routes: the pop's own rule).
+    // Beyond the paper (fillFirst), all of it goes to the neighbour with most neighbours holding
+    // matter, and among equals to the one nearest to full. The paper's rule gives 6/5 of it to
+    // the six alike.
+    const Coord c(0, 0, 0);
+    const auto press = [&](bool fillFirst, const std::vector<std::pair<Coord, float>>& around) {
+        auto clay = FloatGrid::create(0.0f);
+        clay->tree().setValue(c, 1.3f);
+        for (const auto& [at, value] : around) clay->tree().setValue(at, value);
+        MassConservationParams params = uncapped();
+        params.routeRadius = 0;
+        params.fillFirst = fillFirst;
+        EXPECT_TRUE(conserveMass(*clay, nullptr, nullptr, params).converged);
+        return clay;
+    };
+    const Coord px(1, 0, 0), mx(-1, 0, 0), py(0, 1, 0), pz(0, 0, 1);
+    const std::vector<std::pair<Coord, float>> partial{{px, 0.5f}, {mx, 0.2f}, {py, 0.7f}};
+    auto filled = press(true, partial);
+    EXPECT_NEAR(filled->tree().getValue(py), 1.0, 1e-6) << "the neighbour nearest to full takes all the excess";
+    EXPECT_NEAR(filled->tree().getValue(c), 1.0, 1e-6);
+    EXPECT_EQ(filled->tree().getValue(px), 0.5f);
+    EXPECT_EQ(filled->tree().getValue(mx), 0.2f);
+    EXPECT_EQ(filled->tree().getValue(pz), 0.0f);
+    auto paper = press(false, partial);
+    EXPECT_NEAR(paper->tree().getValue(px), 0.5 + 0.06, 1e-6) << "the paper's rule: 6/5 of 0.3 shared by six";
+    EXPECT_NEAR(paper->tree().getValue(pz), 0.06, 1e-6);
+
+    // Empty neighbours: +x has two neighbours holding matter besides the giver, +y and +z one.
+    auto hollow = press(true, {{Coord(1, 1, 0), 0.8f}, {Coord(1, 0, 1), 0.8f}});
+    EXPECT_NEAR(hollow->tree().getValue(px), 0.3, 1e-6) << "the hollow in the surface takes the excess";
+    EXPECT_EQ(hollow->tree().getValue(py), 0.0f);
+    EXPECT_EQ(hollow->tree().getValue(pz), 0.0f);
+    EXPECT_EQ(hollow->tree().getValue(mx), 0.0f);
+    // The hollow before the fuller cell: +x holds 0.7 beside one cell holding matter, +y is
+    // empty in a corner of two.
+    auto corner = press(true, {{px, 0.7f}, {Coord(1, 1, 0), 0.8f}, {Coord(0, 1, 1), 0.8f}});
+    EXPECT_NEAR(corner->tree().getValue(py), 0.3, 1e-6);
+    EXPECT_EQ(corner->tree().getValue(px), 0.7f);
+}
+
 // --- Agreement with the dense reference ----------------------------------------------------
 
 struct RandomCase {
@@ -520,6 +562,7 @@ struct RandomCase {
     bool overMove;
     double threshold;
     std::size_t maxIterations;
+    bool fillFirst = true;
 };
 
 class MassConservationVsDense : public ::testing::TestWithParam<RandomCase> {
@@ -570,6 +613,7 @@ TEST_P(MassConservationVsDense, AgreesVoxelByVoxel)
     params.overMove = tc.overMove;
     params.excessThreshold = tc.threshold;
     params.maxIterations = tc.maxIterations;
+    params.fillFirst = tc.fillFirst;
     const double before = vdbclay::testing::densitySum(*clay);
     const auto sparse = conserveMass(*clay, tool.get(), masks.get(), params);
     const auto reference = vdbclay::reference::denseConserveMass(box, density, toolDensity, directions, params);
@@ -597,7 +641,10 @@ INSTANTIATE_TEST_SUITE_P(RandomGrids, MassConservationVsDense,
                                            RandomCase{4, false, true, 1.05, 300000},
                                            RandomCase{5, true, true, 1.01, 20000},
                                            RandomCase{6, true, false, 1.0, 20000},
-                                           RandomCase{7, false, true, 1.01, 2000}));
+                                           RandomCase{7, false, true, 1.01, 2000},
+                                           RandomCase{8, false, true, 1.01, 300000, false},
+                                           RandomCase{9, true, true, 1.01, 20000, false},
+                                           RandomCase{10, false, false, 1.05, 300000, false}));
 
 // --- Arguments and determinism -------------------------------------------------------------
 
@@ -656,33 +703,36 @@ TEST_F(MassConservation, TheWindowAndTheTreeGiveBitIdenticalResults)
     auto tool = makeSphereTool(center, 7.0);
     auto masks = makeSphereMasks(center, 7.0);
     auto block = makeBlock(CoordBBox(Coord(0), Coord(31, 31, 23)), 1.0f);
-    for (int routeRadius : {0, 16})
-        for (std::size_t cap : {std::size_t(3000), std::size_t(50000000)}) {
-            MassConservationParams onTree = uncapped(), windowed = uncapped(), overBudget = uncapped();
-            onTree.maxIterations = windowed.maxIterations = overBudget.maxIterations = cap;
-            onTree.routeRadius = windowed.routeRadius = overBudget.routeRadius = routeRadius;
-            onTree.windowCells = 0;
-            overBudget.windowCells = 20000; // the seeds fit, the paper rule's spread does not
-            auto a = block->deepCopy(), b = block->deepCopy(), c = block->deepCopy();
-            const MassConservationStats sa = conserveMass(*a, tool.get(), masks.get(), onTree);
-            const MassConservationStats sb = conserveMass(*b, tool.get(), masks.get(), windowed);
-            const MassConservationStats sc = conserveMass(*c, tool.get(), masks.get(), overBudget);
-            if (routeRadius == 0) {
-                if (cap > 3000) EXPECT_GT(sa.cellsTouched, 20000u) << "the excess must spread beyond the small budget";
-                else EXPECT_FALSE(sa.converged);
-            } else {
-                EXPECT_GT(sa.iterations, 1000u);
+    for (const bool fillFirst : {false, true})
+        for (int routeRadius : {0, 16})
+            for (std::size_t cap : {std::size_t(3000), std::size_t(50000000)}) {
+                SCOPED_TRACE("fillFirst " + std::to_string(fillFirst) + ", routeRadius " + std::to_string(routeRadius));
+                MassConservationParams onTree = uncapped(), windowed = uncapped(), overBudget = uncapped();
+                onTree.maxIterations = windowed.maxIterations = overBudget.maxIterations = cap;
+                onTree.routeRadius = windowed.routeRadius = overBudget.routeRadius = routeRadius;
+                onTree.fillFirst = windowed.fillFirst = overBudget.fillFirst = fillFirst;
+                onTree.windowCells = 0;
+                overBudget.windowCells = 20000; // the seeds fit, the paper rule's spread does not
+                auto a = block->deepCopy(), b = block->deepCopy(), c = block->deepCopy();
+                const MassConservationStats sa = conserveMass(*a, tool.get(), masks.get(), onTree);
+                const MassConservationStats sb = conserveMass(*b, tool.get(), masks.get(), windowed);
+                const MassConservationStats sc = conserveMass(*c, tool.get(), masks.get(), overBudget);
+                if (routeRadius == 0 && !fillFirst) {
+                    if (cap > 3000) EXPECT_GT(sa.cellsTouched, 20000u) << "the excess must spread beyond the small budget";
+                    else EXPECT_FALSE(sa.converged);
+                } else {
+                    EXPECT_GT(sa.iterations, 1000u);
+                }
+                vdbclay::testing::expectSameDensity(*a, *b);
+                vdbclay::testing::expectSameDensity(*a, *c);
+                for (const MassConservationStats* s : {&sb, &sc}) {
+                    EXPECT_EQ(s->iterations, sa.iterations);
+                    EXPECT_EQ(s->cellsTouched, sa.cellsTouched);
+                    EXPECT_EQ(s->excessBefore, sa.excessBefore);
+                    EXPECT_EQ(s->excessLeft, sa.excessLeft);
+                    EXPECT_EQ(s->converged, sa.converged);
+                }
             }
-            vdbclay::testing::expectSameDensity(*a, *b);
-            vdbclay::testing::expectSameDensity(*a, *c);
-            for (const MassConservationStats* s : {&sb, &sc}) {
-                EXPECT_EQ(s->iterations, sa.iterations);
-                EXPECT_EQ(s->cellsTouched, sa.cellsTouched);
-                EXPECT_EQ(s->excessBefore, sa.excessBefore);
-                EXPECT_EQ(s->excessLeft, sa.excessLeft);
-                EXPECT_EQ(s->converged, sa.converged);
-            }
-        }
 }
 
 TEST_F(MassConservation, RoutesFoundOnFlatArraysAndOnTheTreesAreTheSameMasks)
