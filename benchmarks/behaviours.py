@@ -77,11 +77,14 @@ def top_heights(values: np.ndarray, iso: float) -> np.ndarray:
     return np.where(crossing.any(axis=2), k + (a - iso) / np.where(a > b, a - b, 1.0), -np.inf)
 
 
-# The slab of the press: 31 x 31 x 16 voxels on a table (a static box), its bottom layer fixed;
-# a finger of radius 5 pressed 4 voxels in: the engine's press test (Scene.PressInFluidClay...)
-# with the fixed base the issue asks for.
-SLAB_HALF, SLAB_TOP, FINGER, PRESS_DEPTH = 15.5, 15.5, 5.0, 4.0
-_COLUMNS = ((-15, -15, -2), (15, 15, 30))
+# The slab of the press: 63 x 63 x 16 voxels on a table (a static box), its bottom layer fixed;
+# a finger of radius 5 pressed 4 voxels in, the engine's press test (Scene.PressInFluidClay...)
+# with the fixed base the issue asks for. The slab is wide enough that the rim stays on it: on
+# one 31 wide the capsule's rim reached its ends and 12% of the matter it moved went down the
+# slab's sides (docs/design.md).
+SLAB_HALF, SLAB_TOP, FINGER, PRESS_DEPTH = 31.5, 15.5, 5.0, 4.0
+_COLUMNS = ((-31, -31, -2), (31, 31, 30))
+TABLE_HALF = 40.0
 
 
 def _finger(kind: str):
@@ -94,13 +97,14 @@ def _finger(kind: str):
             lambda x, y: np.hypot(np.maximum(np.abs(x) - half, 0.0), y))
 
 
-def _slab_scene(fluidity: float, tool, pushes_stop: bool = True):
+def _slab_scene(fluidity: float, tool, pushes_stop: bool = True, fill_first: bool = True):
     clay = Clay()
     clay.add_box((-SLAB_HALF, -SLAB_HALF, -0.5), (SLAB_HALF, SLAB_HALF, SLAB_TOP))
     scene = Scene(clay, fluidity=fluidity)
     scene.layers["large_scale_displacement"].params["pushes_stop_at_supports"] = pushes_stop
-    scene.add_tool(Tool.box((-20.0, -20.0, -4.0), (20.0, 20.0, -0.5)), static=True)
-    scene.fix_box((-20.0, -20.0, -0.5), (20.0, 20.0, 0.5))
+    scene.layers["mass_conservation"].params["fill_first"] = fill_first
+    scene.add_tool(Tool.box((-TABLE_HALF, -TABLE_HALF, -4.0), (TABLE_HALF, TABLE_HALF, -0.5)), static=True)
+    scene.fix_box((-TABLE_HALF, -TABLE_HALF, -0.5), (TABLE_HALF, TABLE_HALF, 0.5))
     finger = scene.add_tool(tool, position=(0.0, 0.0, SLAB_TOP + FINGER + 0.5))
     return clay, scene, finger
 
@@ -113,23 +117,25 @@ def _column_densities(clay: Clay) -> np.ndarray:
     return np.asarray(clay.to_dense(*_COLUMNS), dtype=np.float64)
 
 
-def press(kind: str = "sphere", fluidity: float = 1.0, pushes_stop: bool = True) -> dict:
+def press(kind: str = "sphere", fluidity: float = 1.0, pushes_stop: bool = True, fill_first: bool = True) -> dict:
     """The finger pressed PRESS_DEPTH voxels into the slab, a quarter voxel a step, default
-    settings but the fluidity (and, with pushes_stop False, the paper's k-rule in layer 1). The
+    settings but the fluidity (and, with pushes_stop False, the paper's k-rule in layer 1; with
+    fill_first False, the paper's relaxation of excess that follows no route). The
     surface beside it should rise (> 0.5 voxel within one finger radius of the dent's edge) and
     the rim hold >= 95% of the dent's volume (the iso surface's rise and fall summed over the
     slab's columns). Beside it, by matter: of what left the columns below the slab's old top,
     the share that lies above it in the columns (the rest left through the slab's sides); the
     iso surface does not show the rim's cells below the iso value."""
     tool, footprint = _finger(kind)
-    clay, scene, finger = _slab_scene(fluidity, tool, pushes_stop)
+    clay, scene, finger = _slab_scene(fluidity, tool, pushes_stop, fill_first)
     before, matter_before = _heights(clay), _column_densities(clay)
     z = SLAB_TOP + FINGER + 0.5
     while z - PACE >= SLAB_TOP + FINGER - PRESS_DEPTH - 1e-9:
         z -= PACE
         scene.move_tool(finger, position=(0.0, 0.0, z))
     change = _heights(clay) - before
-    x, y = np.meshgrid(np.arange(-15, 16), np.arange(-15, 16), indexing="ij")
+    (x0, y0, _), (x1, y1, _) = _COLUMNS
+    x, y = np.meshgrid(np.arange(x0, x1 + 1), np.arange(y0, y1 + 1), indexing="ij")
     edge = math.sqrt(FINGER**2 - (FINGER - PRESS_DEPTH) ** 2)  # the dent's radius at the surface
     beside = (footprint(x, y) > edge) & (footprint(x, y) <= edge + FINGER)
     dent, rim = float(-change[change < 0].sum()), float(change[change > 0].sum())
@@ -138,7 +144,7 @@ def press(kind: str = "sphere", fluidity: float = 1.0, pushes_stop: bool = True)
     above = int(math.ceil(SLAB_TOP)) - _COLUMNS[0][2]  # the first layer of cells above the old top
     left, risen = float(-moved[:, :, :above].sum()), float(moved[:, :, above:].sum())
     return dict(behaviour="press", kind=kind, fluidity=fluidity, rise_beside=rise, dent_volume=dent, rim_volume=rim,
-                rim_over_dent=rim / dent if dent > 0 else float("nan"), centre_depth=float(-change[15, 15]),
+                rim_over_dent=rim / dent if dent > 0 else float("nan"), centre_depth=float(-change[-x0, -y0]),
                 matter_left=left, matter_risen=risen, risen_over_left=risen / left if left > 0 else float("nan"),
                 rise_met=bool(rise > 0.5), rim_met=bool(dent > 0 and rim >= 0.95 * dent))
 

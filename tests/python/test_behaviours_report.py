@@ -20,25 +20,31 @@ def test_a_ball_pushed_with_no_support_keeps_its_shape():
     assert b["inside_end"] == pytest.approx(b["inside_start"], abs=1e-3)
 
 
-def test_a_press_dents_the_slab_to_its_depth_and_raises_the_surface_beside_the_tool():
-    dry, fluid = behaviours.press("sphere", 1.0), behaviours.press("sphere", 0.1)
-    for b in (dry, fluid):
-        assert b["centre_depth"] == pytest.approx(behaviours.PRESS_DEPTH, abs=0.5), b
-        assert b["rise_beside"] > 0.5 and b["rise_met"], b
+def test_a_press_dents_the_slab_to_its_depth_and_raises_a_rim_holding_the_dents_volume():
     # The finger's push stops at the table the slab rests on (the default), so dry and fluid clay
-    # alike send the finger's matter to the surface beside it (0.88 of the dent's volume, measured).
-    for b in (dry, fluid):
-        assert b["rise_beside"] > 2.0 and b["rim_over_dent"] > 0.8, b
-        # By matter, all of what the sphere moved out from under the old top lies above it in the
-        # slab's columns (measured: 186.3 of 186.3 voxels): the iso surface misses the rim's faint
-        # border, not matter.
-        assert b["risen_over_left"] > 0.99, b
-    # Under the paper's k-rule dry clay sinks the whole top with the finger: its rim holds less
-    # of a larger dent.
+    # alike send the finger's matter to the surface beside it; excess with no route fills the
+    # hollows of the surface first (fill_first, the default), so the rim rises as full cells.
+    # Measured: rim / dent 0.951 (sphere) and 0.958 (capsule), dry and fluid.
+    for kind in ("sphere", "capsule"):
+        for fluidity in (1.0, 0.1):
+            b = behaviours.press(kind, fluidity)
+            assert b["centre_depth"] == pytest.approx(behaviours.PRESS_DEPTH, abs=0.5), b
+            assert b["rise_beside"] > 2.0 and b["rise_met"], b
+            assert b["rim_over_dent"] >= 0.95 and b["rim_met"], b
+            # By matter, all of what the finger moved out from under the old top lies above it.
+            assert b["risen_over_left"] > 0.99, b
+    dry = behaviours.press("sphere", 1.0)
+    # The paper's relaxation spreads the excess that follows no route to six neighbours alike:
+    # the same matter rises (by matter all of it), but a haze of it stays below the iso value
+    # (measured: rim / dent 0.882).
+    spread = behaviours.press("sphere", 1.0, fill_first=False)
+    assert spread["risen_over_left"] > 0.99, spread
+    assert spread["rim_over_dent"] < dry["rim_over_dent"] - 0.05, spread
+    # Under the paper's k-rule dry clay sinks the top around the finger with it: a larger dent,
+    # and a rim that holds less of it (measured: 218 against 191 voxels, rim / dent 0.84).
     paper = behaviours.press("sphere", 1.0, pushes_stop=False)
-    assert fluid["rim_over_dent"] > 5 * paper["rim_over_dent"], paper
-    assert paper["dent_volume"] > 2 * dry["dent_volume"], paper
-    assert paper["risen_over_left"] < 0.1, paper  # 23 of 1064 voxels: the rest left by the slab's sides
+    assert paper["dent_volume"] > 1.1 * dry["dent_volume"], paper
+    assert paper["rim_over_dent"] < dry["rim_over_dent"] - 0.05, paper
 
 
 def test_the_pressed_sphere_shows_creases_and_the_undeformed_one_none():

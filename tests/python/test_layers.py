@@ -38,7 +38,7 @@ def test_the_builtin_layers_describe_their_parameters():
     assert BUILTIN[:3] == PAPER and list(scene.layers) == BUILTIN
     described = {name: scene.layers[name].params.describe() for name in PAPER}
     assert [d["name"] for d in described["mass_conservation"]] == [
-        "excess_threshold", "max_relax_iterations", "over_move", "route_radius", "window_cells",
+        "excess_threshold", "max_relax_iterations", "over_move", "route_radius", "fill_first", "window_cells",
         "settle_later_changes"]
     assert set(dict(scene.layers["large_scale_displacement"].params)) == {
         "fluidity", "distance_offset", "border_density", "reach", "splat", "rigid_whole_voxels", "sharpen_splat",
