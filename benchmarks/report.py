@@ -511,19 +511,20 @@ MISSED_SPEED_NOTES = [
     "19 M pops/s (perf's share of the window's relaxation); the routes' box and the window's copies "
     "scale with the spread of the excess.",
     "- **The splat's sharpening, the support lines and this machine.** Layer 1 takes the splat's "
-    "numerical diffusion back (its `sharpen` stage, docs/design.md): at P(256) 46 ms of the 544 in this "
-    "run, where the splat is 236. The blocks whose densities and their neighbours' lie within 0.01 of each "
+    "numerical diffusion back (its `sharpen` stage, docs/design.md): at P(256) 46 ms of layer 1's 544 in "
+    "a run of 2026-12-24, where the splat was 236 (this run's stages: the layer-1 row above). The blocks whose densities and their neighbours' lie within 0.01 of each "
     "other are skipped whole, the inside of a pressed block: in a C++ driver the stage went from 300-500 ms "
     "to 83-140 ms with that skip and with working arrays for the other blocks only. Layer 1's pushes now "
     "stop at supports by default (docs/design.md); P and L run the paper's k-rule (P's fingerprints are "
     "those of before, bit for bit), B and H the default, whose results it leaves bit for bit too and whose support "
     "lines cost, measured in one process against the k-rule over 12 contact steps, 0.4-0.5 ms a step at "
     "B(128), 1.1 ms at H(128), 2.2-3.3 ms at B(256). Runs of the suite on this AMD EPYC (2 cores) differ by "
-    "up to 1.5 times with the machine's load: P(256)'s layer 1, the same code, took 544 ms a step in this run "
-    "(8.8 minutes, load average 1.4 / 1.4 / 1.5 at the end), 563, 572, 826 and 619 in the four before. The one of "
-    "2026-12-17 ran on an Intel Xeon, where layer 1 was faster (P(256) 437 ms). L's steps take a few "
-    "milliseconds, and its ratio moved between 0.94 and 1.58 for fluid clay over three reruns of the same "
-    "two jobs in one process, against 2.2x, 1.5x, 1.1x, 1.7x, 1.5x and now 1.7x in the reports.",
+    "up to 1.5 times with the machine's load: P(256)'s layer 1, the same code, took 563, 572, 826, 619, 544 "
+    "and 741 ms a step in six runs of the suite on this machine, the last two on 2026-12-24 (this run's: the "
+    "rows above). "
+    "The one of 2026-12-17 ran on an Intel Xeon, where layer 1 was faster (P(256) 437 ms). L's steps take a "
+    "few milliseconds, and its ratio moved between 0.94 and 1.58 for fluid clay over three reruns of the "
+    "same two jobs in one process, against 2.2x, 1.5x, 1.1x, 1.7x, 1.5x and 1.7x in the reports with a reach.",
     "- **P under the default settings.** Its pushes head straight into the block's fixed bottom, so every "
     "one stops (docs/design.md): layer 1 asks, cell by cell of the leaves and face by face of the tiles, "
     "whether each cell a field may enter has a support's cell or clay below it, and then computes no field "
@@ -537,9 +538,12 @@ MISSED_SPEED_NOTES = [
     "attached to the immobile set, 18.7 ms, and the check itself, 7.3 ms, on the 512 x 512 x 256 block in a "
     "C++ driver) made the large block's step 12.8 and 13.0 times the small one's in the run before this. "
     "Layer 1 now keeps the check's answer block by block between steps and asks again only the blocks near "
-    "what changed, with the supports attached only around them (docs/design.md): the rows above. The dry "
-    "ratio lies at its bound (3.4 against 1.7 ms); what remains of layer 1 on the large block (1.5 ms, "
-    "against 0.3-0.4 on 64^3) was not profiled.",
+    "what changed, with the supports attached only around them (docs/design.md): the rows above. These "
+    "steps take 2 to 5 ms, and their ratios move with the machine: fluid 1.6x and dry 2.0x in the run of "
+    "2026-12-24 morning; the next run, on the same code but for mass conservation's fill_first, 2.9x and "
+    "1.2x; a script of the same jobs, two runs with fill_first and two without, 2.1x and 2.3x against 2.6x "
+    "and 3.0x (fluid), 1.5x and 1.2x against 1.9x and 1.5x (dry). What remains of layer 1 on the large "
+    "block (1.0-1.3 ms a step, 81-89 blocks asked again, against 0.3-0.4 ms on 64^3) was not profiled.",
 ]
 
 
