@@ -231,8 +231,8 @@ inline DenseMassResult denseConserveMass(const DenseRegion& box, std::vector<flo
         // first 16 pops; after that, and elsewhere, the paper's rule.
         const bool routed = route[i] && routeUses[i] < 16;
         if (routed) ++routeUses[i];
-        // fillFirst: a cell following no route gives its excess whole to the neighbours with
-        // room nearest to full, if any.
+        // fillFirst: a cell following no route gives its excess whole to the hollow of the
+        // surface next to it (then the neighbour nearest to full), if a neighbour has room.
         const int fill = !routed && params.fillFirst ? dense_mass::fillFirstMask(cells, i) : 0;
         const int mask = routed ? route[i] : fill ? fill : directions[i];
         dense_mass::give(cells, i, e, mask, params.overMove && !routed && !fill, queue, queued);

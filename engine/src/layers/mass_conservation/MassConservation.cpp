@@ -187,7 +187,8 @@ private:
         return mDirections ? mDirections->getValue(c) & kAllDirections : kAllDirections;
     }
 
-    /// fillFirst: the directions to the neighbours with room nearest to full (RelaxationRules.h).
+    /// fillFirst: the directions to the hollow of the surface next to c, then to the neighbour
+    /// nearest to full (fillFirstDirections, RelaxationRules.h); 0 when no neighbour has room.
     [[gnu::noinline]] int fillFirstMask(const openvdb::Coord& c, int mask)
     {
         const auto roomLeft = [&](int d, double& left) {

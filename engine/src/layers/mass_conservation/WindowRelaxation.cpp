@@ -208,7 +208,8 @@ private:
     double capacity(std::size_t i) const { return mToolGrid ? capacityUnder(mTool[i]) : 1.0; }
     double excess(std::size_t i, double d) const { return excessOf(d, capacity(i), mParams.excessThreshold); }
 
-    /// fillFirst: the directions to the neighbours with room nearest to full (RelaxationRules.h).
+    /// fillFirst: the directions to the hollow of the surface next to c, then to the neighbour
+    /// nearest to full (fillFirstDirections, RelaxationRules.h); 0 when no neighbour has room.
     int fillFirstMask(std::size_t c, int mask) const
     {
         const auto at = [&](std::size_t i, int d) { return std::size_t(std::ptrdiff_t(i) + step(d)); };
