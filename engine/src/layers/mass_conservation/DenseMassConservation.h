@@ -5,6 +5,8 @@
 
 #include "vdbclay/layers/mass_conservation/MassConservation.h"
 
+#include "layers/mass_conservation/RelaxationRules.h"
+
 #include <openvdb/openvdb.h>
 
 #include <algorithm>
@@ -150,27 +152,24 @@ inline std::vector<int> routes(const Cells& cells)
 
 /// fillFirst, for cell i whose excess follows no route: the allowed directions to the
 /// neighbours with room that have most other neighbours holding matter, and among those the
-/// ones nearest to full; 0 when none has room.
+/// ones nearest to full (the choice itself: detail::fillFirstDirections); 0 when none has room.
 inline int fillFirstMask(const Cells& cells, std::size_t i)
 {
-    int most = -1, chosen = 0;
-    double least = 0.0;
-    for (int b = 0; b < kFaceDirections; ++b) {
+    const auto roomLeft = [&](int b, double& left) {
         std::size_t j;
-        if (!cells.allows(i, b) || !cells.neighbour(i, b, j) || cells.tool[j] > 0.0f || !cells.hasRoom(j)) continue;
-        const double left = cells.capacity(j) - double(cells.density[j]);
-        int held = 0;
-        for (int k = 0; k < kFaceDirections; ++k) {
-            std::size_t m;
-            if (k != oppositeDirection(b) && cells.neighbour(j, k, m) && cells.density[m] > 0.0f) ++held;
-        }
-        if (held < most || (held == most && left > least)) continue;
-        if (held > most || left < least) chosen = 0;
-        most = held;
-        least = left;
-        chosen |= directionBit(b);
-    }
-    return chosen;
+        if (!cells.neighbour(i, b, j) || cells.tool[j] > 0.0f || !cells.hasRoom(j)) return false;
+        left = cells.capacity(j) - double(cells.density[j]);
+        return true;
+    };
+    const auto held = [&](int b) {
+        std::size_t j, m;
+        cells.neighbour(i, b, j); // asked only of a neighbour roomLeft found in the box
+        int count = 0;
+        for (int k = 0; k < kFaceDirections; ++k)
+            if (k != oppositeDirection(b) && cells.neighbour(j, k, m) && cells.density[m] > 0.0f) ++count;
+        return count;
+    };
+    return detail::fillFirstDirections(cells.directions[i], roomLeft, held);
 }
 
 /// One pop of cell i: its excess (or min(density, 1.2 excess) with overMove) goes in equal
