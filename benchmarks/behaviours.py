@@ -78,10 +78,10 @@ def top_heights(values: np.ndarray, iso: float) -> np.ndarray:
 
 
 # The slab of the press: 63 x 63 x 16 voxels on a table (a static box), its bottom layer fixed;
-# a finger of radius 5 pressed 4 voxels in, the engine's press test (Scene.PressInFluidClay...)
-# with the fixed base the issue asks for. The slab is wide enough that the rim stays on it: on
-# one 31 wide the capsule's rim reached its ends and 12% of the matter it moved went down the
-# slab's sides (docs/design.md).
+# a finger of radius 5 pressed 4 voxels in: the engine's press test (Scene.PressInFluidClay...,
+# on a slab 31 wide) with the fixed base the issue asks for, on a slab wide enough that the rim
+# stays on it: on one 31 wide the capsule's rim reached its ends and 12% of the matter it moved
+# went down the slab's sides (docs/design.md).
 SLAB_HALF, SLAB_TOP, FINGER, PRESS_DEPTH = 31.5, 15.5, 5.0, 4.0
 _COLUMNS = ((-31, -31, -2), (31, 31, 30))
 TABLE_HALF = 40.0
