@@ -97,12 +97,13 @@ def _finger(kind: str):
             lambda x, y: np.hypot(np.maximum(np.abs(x) - half, 0.0), y))
 
 
-def _slab_scene(fluidity: float, tool, pushes_stop: bool = True, fill_first: bool = True):
+def _slab_scene(fluidity: float, tool, pushes_stop: bool = True, fill_first: bool | None = None):
     clay = Clay()
     clay.add_box((-SLAB_HALF, -SLAB_HALF, -0.5), (SLAB_HALF, SLAB_HALF, SLAB_TOP))
     scene = Scene(clay, fluidity=fluidity)
     scene.layers["large_scale_displacement"].params["pushes_stop_at_supports"] = pushes_stop
-    scene.layers["mass_conservation"].params["fill_first"] = fill_first
+    if fill_first is not None:
+        scene.layers["mass_conservation"].params["fill_first"] = fill_first
     scene.add_tool(Tool.box((-TABLE_HALF, -TABLE_HALF, -4.0), (TABLE_HALF, TABLE_HALF, -0.5)), static=True)
     scene.fix_box((-TABLE_HALF, -TABLE_HALF, -0.5), (TABLE_HALF, TABLE_HALF, 0.5))
     finger = scene.add_tool(tool, position=(0.0, 0.0, SLAB_TOP + FINGER + 0.5))
@@ -117,10 +118,11 @@ def _column_densities(clay: Clay) -> np.ndarray:
     return np.asarray(clay.to_dense(*_COLUMNS), dtype=np.float64)
 
 
-def press(kind: str = "sphere", fluidity: float = 1.0, pushes_stop: bool = True, fill_first: bool = True) -> dict:
+def press(kind: str = "sphere", fluidity: float = 1.0, pushes_stop: bool = True,
+          fill_first: bool | None = None) -> dict:
     """The finger pressed PRESS_DEPTH voxels into the slab, a quarter voxel a step, default
     settings but the fluidity (and, with pushes_stop False, the paper's k-rule in layer 1; with
-    fill_first False, the paper's relaxation of excess that follows no route). The
+    fill_first, mass conservation's fill_first set, None: its default). The
     surface beside it should rise (> 0.5 voxel within one finger radius of the dent's edge) and
     the rim hold >= 95% of the dent's volume (the iso surface's rise and fall summed over the
     slab's columns). Beside it, by matter: of what left the columns below the slab's old top,
@@ -143,7 +145,7 @@ def press(kind: str = "sphere", fluidity: float = 1.0, pushes_stop: bool = True,
     moved = _column_densities(clay) - matter_before
     above = int(math.ceil(SLAB_TOP)) - _COLUMNS[0][2]  # the first layer of cells above the old top
     left, risen = float(-moved[:, :, :above].sum()), float(moved[:, :, above:].sum())
-    return dict(behaviour="press", kind=kind, fluidity=fluidity, rise_beside=rise, dent_volume=dent, rim_volume=rim,
+    return dict(behaviour="press", kind=kind, fluidity=fluidity, fill_first=fill_first, rise_beside=rise, dent_volume=dent, rim_volume=rim,
                 rim_over_dent=rim / dent if dent > 0 else float("nan"), centre_depth=float(-change[-x0, -y0]),
                 matter_left=left, matter_risen=risen, risen_over_left=risen / left if left > 0 else float("nan"),
                 rise_met=bool(rise > 0.5), rim_met=bool(dent > 0 and rim >= 0.95 * dent))
@@ -421,7 +423,8 @@ def _press_figures(presses, figure) -> str:
 
 
 def _press_rows(results) -> list:
-    dry, fluid = _measured(results, "press", fluidity=1.0), _measured(results, "press", fluidity=0.1)
+    dry, fluid = (_measured(results, "press", fluidity=f, fill_first=None) for f in (1.0, 0.1))
+    filled = {f: _measured(results, "press", fluidity=f, fill_first=True) for f in (1.0, 0.1)}
     rows = []
     rise = lambda b: f"{b['rise_beside']:+.2f} voxel (centre {b['centre_depth']:.2f} down)"  # noqa: E731
     rows.append(("Dry press (fluidity 1): the surface beside the tool rises > 0.5 voxel within one tool radius of "
@@ -433,8 +436,12 @@ def _press_rows(results) -> list:
                        f"{b['dent_volume']:.0f} voxels; by matter {b['risen_over_left']:.2f} above the old top)"
                        if "risen_over_left" in b else f"rim / dent {b['rim_over_dent']:.2f} ({b['rim_volume']:.0f} / "
                        f"{b['dent_volume']:.0f} voxels)")
-    for label, presses in (("dry (fluidity 1)", dry), ("fluid (fluidity 0.1)", fluid)):
-        rows.append((f"Press, {label}: the rim holds >= 95% of the dent's volume", _press_figures(presses, share),
+    for label, presses, f in (("dry (fluidity 1)", dry, 1.0), ("fluid (fluidity 0.1)", fluid, 0.1)):
+        figures = _press_figures(presses, share)
+        if filled[f]:
+            figures += (f"; with fill_first (beyond the paper, off by default): "
+                        f"{_press_figures(filled[f], share)}")
+        rows.append((f"Press, {label}: the rim holds >= 95% of the dent's volume", figures,
                      _status(all(b["rim_met"] for b in presses) if presses else None,
                              [b["kind"] for b in presses if not b["rim_met"]]), _SLAB))
     return rows

@@ -540,8 +540,8 @@ MISSED_SPEED_NOTES = [
     "Layer 1 now keeps the check's answer block by block between steps and asks again only the blocks near "
     "what changed, with the supports attached only around them (docs/design.md): the rows above. These "
     "steps take 2 to 5 ms, and their ratios move with the machine: fluid 1.6x and dry 2.0x in the run of "
-    "2026-12-24 morning; the next two runs, on the same code but for mass conservation's fill_first, 2.9x "
-    "and 1.2x, then 2.0x and 2.0x; a script of the same jobs, two runs with fill_first and two without, 2.1x and 2.3x against 2.6x "
+    "2026-12-24 morning; the next two runs, on the same code but with mass conservation's fill_first on, "
+    "2.9x and 1.2x, then 2.0x and 2.0x; a script of the same jobs, two runs with fill_first and two without, 2.1x and 2.3x against 2.6x "
     "and 3.0x (fluid), 1.5x and 1.2x against 1.9x and 1.5x (dry). What remains of layer 1 on the large "
     "block (1.0-1.3 ms a step, 81-89 blocks asked again, against 0.3-0.4 ms on 64^3) was not profiled.",
 ]

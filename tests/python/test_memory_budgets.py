@@ -234,8 +234,7 @@ def refused_below_its_need_and_the_same_within_it(budget, make, z, message):
 def test_layer_two_s_relaxation_on_the_tree_is_charged_as_it_grows_and_the_step_rolls_back(budget):
     stats = refused_below_its_need_and_the_same_within_it(budget, press_on_the_tree, 19.5,
                                                            "layer 2's relaxation on the tree")
-    # 11 sub-steps (132 165 pops measured); the budget is checked every 8192 pops.
-    assert stats["relax_iterations"] > 100_000
+    assert stats["relax_iterations"] > 150_000  # 11 sub-steps; the budget is checked every 8192 pops
 
 
 def press_with_routes():

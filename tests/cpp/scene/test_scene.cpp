@@ -929,9 +929,7 @@ TEST(Scene, APushedBallWithNoSupportMovesByWholeVoxelsAndKeepsItsShape)
     // than one.
     EXPECT_GE(moved.centre.x() - start.centre.x(), 8.0 - 1e-3);
     EXPECT_LT(moved.centre.x() - start.centre.x(), 9.0);
-    // Across the push it stays put, to float rounding: mass conservation fills the cell nearest
-    // to full first, and of two mirror cells whose room differs in the last bits it picks one.
-    EXPECT_NEAR(moved.centre.y() - start.centre.y(), 0.0, 1e-5);
+    EXPECT_NEAR(moved.centre.y() - start.centre.y(), 0.0, 1e-6);
     // The paper's splat is the option; it blurs the same push.
     EXPECT_LT(splatted.inside, moved.inside - 0.01);
     EXPECT_GE(splatted.extent.dim().x() - start.extent.dim().x(), 1);

@@ -60,7 +60,7 @@ protected:
                          "voxels within which excess is routed to the closest free surface; 0: the paper's rule")
                 .flag("fill_first", &MassConservationParams::fillFirst,
                       "excess with no route fills the hollow of the surface next to it first, whole (beyond "
-                      "the paper); false: the paper's six-way rule")
+                      "the paper: a press's rim rises as full cells); false: the paper's six-way rule")
                 .integer("window_cells", &MassConservationParams::windowCells, 0, 9.0e15,
                          "cells of the dense window the pops run on (same result; 0: on the tree)")
                 .flag("settle_later_changes", &MassConservationParams::settleLaterChanges,
