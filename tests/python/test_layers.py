@@ -42,7 +42,7 @@ def test_the_builtin_layers_describe_their_parameters():
         "settle_later_changes"]
     assert set(dict(scene.layers["large_scale_displacement"].params)) == {
         "fluidity", "distance_offset", "border_density", "reach", "splat", "rigid_whole_voxels", "sharpen_splat",
-        "pushes_stop_at_supports"}
+        "pushes_stop_at_supports", "fields_only_where_pushes_go_on"}
     for rows in described.values():
         for row in rows:
             assert set(row) >= {"name", "type", "default", "allowed", "doc"} and row["doc"], row

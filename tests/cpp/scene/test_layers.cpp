@@ -51,7 +51,7 @@ TEST(LayerParams, EveryBuiltinParameterReadsItsDefaultAndAcceptsIt)
             ++count;
         }
     }
-    EXPECT_EQ(count, 21u); // 8 + 7 + 6
+    EXPECT_EQ(count, 22u); // 9 + 7 + 6
 }
 
 TEST(LayerParams, ASetValueReadsBackAndABadOneIsRefusedWithItsRangeLeavingTheValue)

@@ -20,6 +20,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cstdint>
+#include <optional>
 #include <set>
 #include <vector>
 
@@ -58,7 +59,16 @@ public:
     /// The same of one block (a leaf's, or one inside a tile or outside the clay) alone.
     bool blockStops(const Coord& origin) const
     {
+        return visitFailing(origin, [](int, int) { return false; });
+    }
+
+    /// Calls `visit(offset, direction)` for each cell of the block that fails (its push along
+    /// `direction` may go on), while it returns true; returns whether none failed.
+    template<typename Visit>
+    bool visitFailing(const Coord& origin, Visit&& visit) const
+    {
         const BlockCells own = cellsOf(origin);
+        bool none = true;
         for (int direction = 0; direction < kFaceDirections; ++direction) {
             if (!(mDirections & directionBit(direction))) continue;
             const BlockCells next = cellsOf(nextBlock(origin, direction));
@@ -66,10 +76,29 @@ public:
                 if (!(own.at(offset) > mBorder) || isSupport(own, offset)) continue;
                 int there = 0;
                 const bool inside = faceNeighbourOffset(offset, direction, there);
-                if (!leadsOn(inside ? own : next, there)) return false;
+                if (leadsOn(inside ? own : next, there)) continue;
+                none = false;
+                if (!visit(offset, direction)) return false;
             }
         }
-        return true;
+        return none;
+    }
+
+    /// The leaf blocks that fail, in coordinate order; nullopt when a tile fails too (its face
+    /// is asked as a whole, not block by block).
+    std::optional<std::vector<Coord>> failingBlocks() const
+    {
+        std::vector<const Leaf*> leaves;
+        mTree.getNodes(leaves);
+        for (const Tile& tile : tilesWithMatter())
+            if (!stopsIn(tile)) return std::nullopt;
+        std::vector<char> fails(leaves.size(), 0);
+        tbb::parallel_for(std::size_t(0), leaves.size(), [&](std::size_t i) { fails[i] = !stopsIn(*leaves[i]); });
+        std::vector<Coord> failing;
+        for (std::size_t i = 0; i < leaves.size(); ++i)
+            if (fails[i]) failing.push_back(leaves[i]->origin());
+        std::sort(failing.begin(), failing.end());
+        return failing;
     }
 
 private:
@@ -214,6 +243,16 @@ public:
         mKnown = everyStops;
         mKey = key;
     }
+    /// After a whole check that listed the blocks that fail (EveryPushStops::failingBlocks).
+    void rememberFailing(const Key& key, const std::vector<Coord>& failing)
+    {
+        forget();
+        mKnown = true;
+        mKey = key;
+        mFailing.insert(failing.begin(), failing.end());
+    }
+    /// The blocks that fail, in coordinate order (what a memory that knows holds).
+    std::vector<Coord> failingBlocks() const { return {mFailing.begin(), mFailing.end()}; }
 
     /// The blocks whose answer may differ since the last step: the changed ones and those just
     /// before them along each pushed direction (whose face cells look into them). Empty box: none.

@@ -7,6 +7,7 @@
 #include "layers/large_scale_displacement/BlockSweeps.h"
 #include "layers/large_scale_displacement/EveryPushStops.h"
 #include "layers/large_scale_displacement/Propagation.h"
+#include "layers/large_scale_displacement/PushesGoingOn.h"
 #include "layers/large_scale_displacement/Splat.h"
 #include "layers/large_scale_displacement/SplatSharpening.h"
 #include "layers/large_scale_displacement/SupportLines.h"
@@ -341,6 +342,15 @@ double kRule(double da, double db, double dab)
     return dab > 0.0 && dab < double(kFar) ? std::clamp((da - db) / dab, -1.0, 1.0) : (da < db ? -1.0 : 1.0);
 }
 
+/// The weight of the one moving tool at a cell with the immobile set as the other source:
+/// (1 - k) / 2 (its factor 2 / (2 * 1) is 1), and 1 where the supports' field does not reach.
+double toolWeight(float toTool, float toSupports, double offset, double between)
+{
+    return toSupports < kFar ? 0.5 * (1.0 - kRule(toTool + (toTool > 0.0f ? offset : 0.0),
+                                                  toSupports + (toSupports > 0.0f ? offset : 0.0), between))
+                             : 1.0;
+}
+
 /// Each reached cell's displacement (§3.1.1) for the blocks one thread is given: the k-rule's
 /// weights over the sources that reach the cell. The pseudo-distances between sources are
 /// looked up once per step, and the scratch arrays are kept from cell to cell.
@@ -395,10 +405,7 @@ private:
             const float d0 = toTool[at], d1 = toSupports ? toSupports[at] : kFar;
             if (!(d0 < kFar)) continue;
             ++out.reached;
-            // With two sources the weight is (1 - k) / 2 (its factor 2 / (2 * 1) is 1).
-            const double w = d1 < kFar ? 0.5 * (1.0 - kRule(d0 + (d0 > 0.0f ? offset : 0.0),
-                                                            d1 + (d1 > 0.0f ? offset : 0.0), between))
-                                       : 1.0;
+            const double w = toolWeight(d0, d1, offset, between);
             openvdb::Vec3d delta(0.0);
             if (mShifts[0] && !(d1 < kFar)) {
                 delta = *mShifts[0]; // a piece the tool carries rigidly: whole voxels
@@ -644,6 +651,78 @@ void stretchBoxes(std::vector<BlockMoves>& moves, const ClayBlocks& blocks, floa
     });
 }
 
+/// The one moving tool's field within a reach doubled from 4 voxels until each of `cells` is
+/// reached or has a reached face neighbour (toolDistance then knows its distance), or lies in
+/// clay the field cannot enter from the tool, or the field stopped short of its reach (it then
+/// holds all the clay connected to the tool). Dijkstra's order, so its values are the whole
+/// field's bit for bit. nullopt when the field would hold more than `budget` cells first.
+std::optional<Propagation> toolFieldNear(std::vector<CellId> cells, const std::vector<Coord>& toolCells,
+                                         PathCells& paths, Owners& ownerOf, const StepRules& rules, std::size_t budget)
+{
+    PropagationLimits limits;
+    for (limits.maxDistance = 4.0f;; limits.maxDistance *= 2.0f) {
+        Propagation field = propagate(0, 2, rules.immobile, toolCells, ownerOf, paths.blocks(), rules.border, limits);
+        const auto reached = [&](CellId c) { return toolDistance(paths, field.distance, c) < kFar; };
+        cells.erase(std::remove_if(cells.begin(), cells.end(), reached), cells.end());
+        if (cells.empty()) return field;
+        const std::vector<CellId> cut = cutOffFromTool(paths, field.distance, cells, budget);
+        cells.erase(std::remove_if(cells.begin(), cells.end(),
+                                   [&](CellId c) { return std::find(cut.begin(), cut.end(), c) != cut.end(); }),
+                    cells.end());
+        if (cells.empty()) return field;
+        if (field.distance.blocks().size() * std::size_t(kBlockCells) > budget) return std::nullopt;
+        // A cell the reach cut off lies one step (at most 1 / border) beyond a settled cell at
+        // or above reach - 1 / border: if every settled cell is nearer, none was cut off.
+        float farthest = 0.0f;
+        for (const std::uint32_t b : field.distance.blocks())
+            for (int i = 0; i < kBlockCells; ++i)
+                if (field.distance.find(b)[i] < kFar) farthest = std::max(farthest, field.distance.find(b)[i]);
+        if (double(farthest) < double(limits.maxDistance) - 1.0 / double(rules.border)) return field;
+        if (!(limits.maxDistance < kFar)) return field; // no reach: the whole field
+    }
+}
+
+/// Under pushesStopAtSupports, with the pushes going on only in the `failing` blocks: the moves
+/// from the fields asked only at the cells that can move (PushesGoingOn.h); nullopt where the
+/// whole fields must be computed. `cellsAsked` receives how many cells were asked.
+std::optional<std::vector<BlockMoves>> movesOnlyWherePushesGoOn(const openvdb::FloatGrid& density,
+                                                                const std::vector<Coord>& failing,
+                                                                const EveryPushStops& check, ClayBlocks& blocks,
+                                                                Owners& ownerOf,
+                                                                const std::vector<std::vector<Coord>>& cellsOf,
+                                                                const StepRules& rules, int directions,
+                                                                std::size_t& cellsAsked)
+{
+    if (rules.moving != 1 || cellsOf.back().empty()) return std::nullopt;
+    PathCells cells(blocks, ownerOf, rules.border, rules.immobile);
+    std::vector<FailingCell> failingCells;
+    for (const Coord& origin : failing) {
+        const std::uint32_t b = blocks.at(origin);
+        check.visitFailing(origin, [&](int offset, int direction) {
+            failingCells.push_back({cellId(b, offset), direction});
+            return true;
+        });
+    }
+    // The searches may expand about half as many cells as the clay holds: beyond that, the
+    // two fields' sweeps over the whole clay cost less.
+    const std::size_t budget = std::max<std::size_t>(4096, std::size_t(density.tree().activeVoxelCount() / 2));
+    const std::optional<std::vector<CellId>> candidates = cellsBehind(cells, failingCells, budget / 16);
+    if (!candidates) return std::nullopt;
+    cellsAsked = candidates->size();
+    if (candidates->empty()) return std::vector<BlockMoves>{};
+    const std::optional<Propagation> toolField = toolFieldNear(*candidates, cellsOf[0], cells, ownerOf, rules, budget);
+    if (!toolField) return std::nullopt;
+    openvdb::CoordBBox immobileBox;
+    for (const Coord& c : cellsOf.back()) immobileBox.expand(c);
+    // A little below 1 / the densest cell: the searches' float sums round.
+    const double cheapestStep = (1.0 / double(densestValue(density.tree()))) * (1.0 - 1e-4);
+    CheapestPaths paths(cells, cheapestStep, immobileBox, budget);
+    const double offset = rules.params.distanceOffset;
+    const GoingOnStep step{rules.tools[0], rules.params.fluidity, offset, rules.cellSplat, directions,
+                           [offset](float d1, float d2, double between) { return toolWeight(d1, d2, offset, between); }};
+    return movesWherePushesGoOn(cells, paths, *candidates, cellsOf[0], cellsOf.back(), toolField->distance, step);
+}
+
 LargeScaleStats countCells(const std::vector<BlockMoves>& moves)
 {
     LargeScaleStats stats;
@@ -719,20 +798,40 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     Owners ownerOf(blocks, attached, rules.local ? &probe : nullptr, rules.immobile);
     std::vector<std::vector<Coord>> cellsOf;
     if (!rules.local) cellsOf = heldCells(attached, rules);
+    // Where some push goes on, the blocks holding it, when known (the memory's, or a whole check's).
+    std::optional<std::vector<Coord>> failing;
+    const bool askOnlyWhereGoingOn = asksStops && params.fieldsOnlyWherePushesGoOn;
+    const EveryPushStops check(density, attached, rules.immobile, rules.border, key.directions);
+    if (askOnlyWhereGoingOn && memoryKnows) failing = stopMemory->failingBlocks();
     if (asksStops && !memoryKnows) { // a memory that knows answered no: some push goes on
         asked.stopsAskedWhole = true;
         if (stopsWhole(density, attached, cellsOf, rules, key, stopMemory)) return stopped(cellsOf);
+        if (askOnlyWhereGoingOn && !cellsOf.back().empty()) {
+            failing = check.failingBlocks();
+            if (failing && stopMemory) stopMemory->rememberFailing(key, *failing);
+        }
     }
     time(ms.attach);
-    const Fields fields = rules.local ? propagateLocally(attached, ownerOf, blocks, rules)
-                                      : propagateEverywhere(density, attached, std::move(cellsOf), ownerOf, blocks, rules);
-    time(ms.propagate);
-    const WholeShifts shifts = carriedShifts(meetingOthers(fields, rules), fields.of.size(), rules, carry);
-    std::optional<SupportLines> lines;
-    if (params.pushesStopAtSupports && fields.hasImmobile)
-        lines.emplace(blocks, fields.of[std::size_t(rules.immobile)].distance, rules.border, pushedDirections(tools));
-    std::vector<BlockMoves> moves = computeDisplacements(reachedBlocks(fields, blocks, rules), blocks, fields, rules,
-                                                         shifts, lines ? &*lines : nullptr);
+    std::optional<std::vector<BlockMoves>> movesAlone;
+    if (failing)
+        movesAlone = movesOnlyWherePushesGoOn(density, *failing, check, blocks, ownerOf, cellsOf, rules, key.directions,
+                                              asked.cellsWherePushesGoOn);
+    std::vector<BlockMoves> moves;
+    if (movesAlone) {
+        moves = std::move(*movesAlone);
+        asked.fieldsOnlyWherePushesGoOn = true;
+        time(ms.propagate);
+    } else {
+        const Fields fields = rules.local ? propagateLocally(attached, ownerOf, blocks, rules)
+                                          : propagateEverywhere(density, attached, std::move(cellsOf), ownerOf, blocks, rules);
+        time(ms.propagate);
+        const WholeShifts shifts = carriedShifts(meetingOthers(fields, rules), fields.of.size(), rules, carry);
+        std::optional<SupportLines> lines;
+        if (params.pushesStopAtSupports && fields.hasImmobile)
+            lines.emplace(blocks, fields.of[std::size_t(rules.immobile)].distance, rules.border, pushedDirections(tools));
+        moves = computeDisplacements(reachedBlocks(fields, blocks, rules), blocks, fields, rules, shifts,
+                                     lines ? &*lines : nullptr);
+    }
     if (rules.cellSplat) stretchBoxes(moves, blocks, rules.border);
     time(ms.displace);
     NewDensities densities(blocks);
@@ -750,6 +849,8 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     LargeScaleStats stats = countCells(moves);
     stats.stopBlocksAsked = asked.stopBlocksAsked;
     stats.stopsAskedWhole = asked.stopsAskedWhole;
+    stats.fieldsOnlyWherePushesGoOn = asked.fieldsOnlyWherePushesGoOn;
+    stats.cellsWherePushesGoOn = asked.cellsWherePushesGoOn;
     stats.milliseconds = ms;
     return stats;
 }

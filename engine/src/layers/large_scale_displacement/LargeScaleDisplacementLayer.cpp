@@ -41,6 +41,9 @@ public:
         // Whether the stops were asked of the whole clay, or of how many blocks near the changes.
         c.report.count("stops_asked_whole", s.stopsAskedWhole ? 1.0 : 0.0);
         c.report.count("stop_blocks_asked", double(s.stopBlocksAsked));
+        // Whether the fields were asked only at the cells whose pushes go on, and at how many.
+        c.report.count("fields_only_where_pushes_go_on", s.fieldsOnlyWherePushesGoOn ? 1.0 : 0.0);
+        c.report.count("cells_where_pushes_go_on", double(s.cellsWherePushesGoOn));
         // Where the layer's time goes, stage by stage.
         c.report.count("ms_attach", s.milliseconds.attach);
         c.report.count("ms_propagate", s.milliseconds.propagate);
@@ -74,7 +77,10 @@ protected:
                       "paper's splat alone, which widens surfaces moved by sub-voxel steps)")
                 .flag("pushes_stop_at_supports", &LargeScaleParams::pushesStopAtSupports,
                       "matter is not pushed towards a support through clay resting on it, so a press raises a rim "
-                      "(false: the paper's k-rule, which squashes a slab against its table)");
+                      "(false: the paper's k-rule, which squashes a slab against its table)")
+                .flag("fields_only_where_pushes_go_on", &LargeScaleParams::fieldsOnlyWherePushesGoOn,
+                      "with pushes_stop_at_supports, a step where some pushes go on asks the fields only at the "
+                      "cells that can move (the same result up to float rounding; false: the whole fields)");
         return t;
     }
     void check(const LargeScaleParams& p) const override

@@ -529,3 +529,66 @@ TEST(LargeScaleReach, AVeryLongReachGivesThePapersRule)
     EXPECT_LT(worst, 1e-5f);
     EXPECT_EQ(paper.grid->activeVoxelCount(), local.grid->activeVoxelCount());
 }
+
+namespace {
+
+/// A slab 64 x 64 x 12 voxels on a table, a sphere of radius 4 pressed 3/8 voxel straight down
+/// into its top, and the clay where pushes go on: a rim cell over a nearly empty one beside the
+/// tool, a slot under the tool (the cells over it rest on nothing), and a small piece of its own
+/// in the air. Layer 1's stats with the fields asked only where the pushes go on or not, and
+/// the clay after.
+std::pair<LargeScaleStats, openvdb::FloatGrid::Ptr> pressSlabWithOverhangs(bool onlyWhereGoingOn, Splat splat,
+                                                                           double offset)
+{
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->tree().fill(openvdb::CoordBBox(Coord(-32, -32, 0), Coord(31, 31, 11)), 1.0f);
+    grid->tree().voxelizeActiveTiles();
+    auto acc = grid->getAccessor();
+    for (int x = -3; x <= 3; ++x)
+        for (int y = -1; y <= 1; ++y) acc.setValueOn(Coord(x, y, 5), 0.0f); // the slot
+    acc.setValueOn(Coord(6, 0, 12), 0.02f);                                  // nearly empty ...
+    acc.setValueOn(Coord(6, 0, 13), 0.45f);                                  // ... under a rim cell
+    acc.setValueOn(Coord(5, 0, 12), 0.9f);
+    acc.setValueOn(Coord(5, 0, 13), 0.8f);
+    for (int z = 16; z <= 17; ++z) acc.setValueOn(Coord(15, 15, z), 0.7f); // a piece in the air
+    auto support = openvdb::FloatGrid::create(0.0f), tool = openvdb::FloatGrid::create(0.0f);
+    support->tree().fill(openvdb::CoordBBox(Coord(-40, -40, -3), Coord(39, 39, -1)), 1.0f);
+    for (int x = -5; x <= 5; ++x)
+        for (int y = -5; y <= 5; ++y)
+            for (int z = 9; z <= 19; ++z)
+                if (Vec3d(x, y, z - 14.5).length() <= 4.0) tool->tree().setValueOn(Coord(x, y, z), 1.0f);
+    const Vec3d delta(0.0, 0.0, -0.375);
+    std::vector<MovingToolField> fields{{tool.get(), [delta](const Vec3d&) { return delta; }}};
+    fields.back().translation = MovingToolField::Translation{Vec3d(0.0), delta};
+    LargeScaleParams params;
+    params.fieldsOnlyWherePushesGoOn = onlyWhereGoingOn;
+    params.splat = splat;
+    params.distanceOffset = offset;
+    const LargeScaleStats stats = displaceLargeScale(*grid, fields, support.get(), nullptr, params);
+    return {stats, grid};
+}
+
+} // namespace
+
+TEST(LargeScale, WherePushesGoOnTheFieldsAskedThereAloneMoveTheClayAsTheWholeFieldsDo)
+{
+    for (const Splat splat : {Splat::Cell, Splat::Point})
+        for (const double offset : {0.0, 1.0}) {
+            SCOPED_TRACE(std::string(splat == Splat::Cell ? "cell" : "point") + " splat, offset " + std::to_string(offset));
+            const auto [alone, clayAlone] = pressSlabWithOverhangs(true, splat, offset);
+            const auto [whole, clayWhole] = pressSlabWithOverhangs(false, splat, offset);
+            EXPECT_FALSE(alone.pushesStoppedEverywhere);
+            EXPECT_TRUE(alone.fieldsOnlyWherePushesGoOn);
+            EXPECT_FALSE(whole.fieldsOnlyWherePushesGoOn);
+            // The cells over the slot (6 layers, 7 x 3) and the rim's two: the fields are asked
+            // of those alone, where the whole fields reach the slab's 49,000 cells.
+            EXPECT_GE(alone.cellsWherePushesGoOn, 6u * 7u * 3u);
+            EXPECT_LT(alone.cellsWherePushesGoOn, 200u);
+            EXPECT_GT(whole.cellsReached, 45000u);
+            // The cells over the slot under and near the tool move (the slot closes), and the
+            // same as under the whole fields, bit for bit.
+            EXPECT_GT(alone.cellsMoved, 100u);
+            EXPECT_EQ(alone.cellsMoved, whole.cellsMoved);
+            expectIdentical(*clayAlone, *clayWhole);
+        }
+}

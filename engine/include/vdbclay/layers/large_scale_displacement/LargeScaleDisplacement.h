@@ -91,6 +91,13 @@ struct LargeScaleParams {
     /// conservation, and a press raises a rim beside the tool at any fluidity. false: the
     /// paper's k-rule, which moves every cell of a slab on a table down by a share of the push.
     bool pushesStopAtSupports = true;
+    /// With pushesStopAtSupports, in a step where some pushes go on: only the cells whose line
+    /// goes on can move, so the fields are asked only there (cheapest paths to those cells, to
+    /// the supports and between the tool and the supports) instead of computed over the whole
+    /// clay. The same displacements up to float rounding; for one moving tool that meets a
+    /// support, within a budget of cells searched (beyond it, and otherwise, the whole fields).
+    /// false: the whole fields always.
+    bool fieldsOnlyWherePushesGoOn = true;
 };
 
 /// What layer 1 keeps between steps for the pieces tools carry rigidly: the lead of each recent
@@ -127,6 +134,10 @@ struct LargeScaleStats {
     /// the whole clay was asked instead (stopsAskedWhole).
     std::size_t stopBlocksAsked = 0;
     bool stopsAskedWhole = false;
+    /// Some pushes went on and the fields were asked only at the cells whose pushes go on
+    /// (fieldsOnlyWherePushesGoOn): this many of them.
+    bool fieldsOnlyWherePushesGoOn = false;
+    std::size_t cellsWherePushesGoOn = 0;
     /// Wall time of each stage, in milliseconds: where a step's cost goes (the profile the
     /// benchmarks report).
     struct Stages {
