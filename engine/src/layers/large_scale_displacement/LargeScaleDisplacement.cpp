@@ -651,37 +651,6 @@ void stretchBoxes(std::vector<BlockMoves>& moves, const ClayBlocks& blocks, floa
     });
 }
 
-/// The one moving tool's field within a reach doubled from 4 voxels until each of `cells` is
-/// reached or has a reached face neighbour (toolDistance then knows its distance), or lies in
-/// clay the field cannot enter from the tool, or the field stopped short of its reach (it then
-/// holds all the clay connected to the tool). Dijkstra's order, so its values are the whole
-/// field's bit for bit. nullopt when the field would hold more than `budget` cells first.
-std::optional<Propagation> toolFieldNear(std::vector<CellId> cells, const std::vector<Coord>& toolCells,
-                                         PathCells& paths, Owners& ownerOf, const StepRules& rules, std::size_t budget)
-{
-    PropagationLimits limits;
-    for (limits.maxDistance = 4.0f;; limits.maxDistance *= 2.0f) {
-        Propagation field = propagate(0, 2, rules.immobile, toolCells, ownerOf, paths.blocks(), rules.border, limits);
-        const auto reached = [&](CellId c) { return toolDistance(paths, field.distance, c) < kFar; };
-        cells.erase(std::remove_if(cells.begin(), cells.end(), reached), cells.end());
-        if (cells.empty()) return field;
-        const std::vector<CellId> cut = cutOffFromTool(paths, field.distance, cells, budget);
-        cells.erase(std::remove_if(cells.begin(), cells.end(),
-                                   [&](CellId c) { return std::find(cut.begin(), cut.end(), c) != cut.end(); }),
-                    cells.end());
-        if (cells.empty()) return field;
-        if (field.distance.blocks().size() * std::size_t(kBlockCells) > budget) return std::nullopt;
-        // A cell the reach cut off lies one step (at most 1 / border) beyond a settled cell at
-        // or above reach - 1 / border: if every settled cell is nearer, none was cut off.
-        float farthest = 0.0f;
-        for (const std::uint32_t b : field.distance.blocks())
-            for (int i = 0; i < kBlockCells; ++i)
-                if (field.distance.find(b)[i] < kFar) farthest = std::max(farthest, field.distance.find(b)[i]);
-        if (double(farthest) < double(limits.maxDistance) - 1.0 / double(rules.border)) return field;
-        if (!(limits.maxDistance < kFar)) return field; // no reach: the whole field
-    }
-}
-
 /// Under pushesStopAtSupports, with the pushes going on only in the `failing` blocks: the moves
 /// from the fields asked only at the cells that can move (PushesGoingOn.h); nullopt where the
 /// whole fields must be computed. `cellsAsked` receives how many cells were asked.
@@ -710,8 +679,6 @@ std::optional<std::vector<BlockMoves>> movesOnlyWherePushesGoOn(const openvdb::F
     if (!candidates) return std::nullopt;
     cellsAsked = candidates->size();
     if (candidates->empty()) return std::vector<BlockMoves>{};
-    const std::optional<Propagation> toolField = toolFieldNear(*candidates, cellsOf[0], cells, ownerOf, rules, budget);
-    if (!toolField) return std::nullopt;
     openvdb::CoordBBox immobileBox;
     for (const Coord& c : cellsOf.back()) immobileBox.expand(c);
     // A little below 1 / the densest cell: the searches' float sums round.
@@ -720,7 +687,7 @@ std::optional<std::vector<BlockMoves>> movesOnlyWherePushesGoOn(const openvdb::F
     const double offset = rules.params.distanceOffset;
     const GoingOnStep step{rules.tools[0], rules.params.fluidity, offset, rules.cellSplat, directions,
                            [offset](float d1, float d2, double between) { return toolWeight(d1, d2, offset, between); }};
-    return movesWherePushesGoOn(cells, paths, *candidates, cellsOf[0], cellsOf.back(), toolField->distance, step);
+    return movesWherePushesGoOn(cells, paths, *candidates, cellsOf[0], cellsOf.back(), step);
 }
 
 LargeScaleStats countCells(const std::vector<BlockMoves>& moves)

@@ -115,6 +115,24 @@ public:
             [this, enterIt](CellId n) { return enterIt ? 1.0f / mCells.density(n) : 0.0f; },
             [this](const Coord& c) { return mCheapestStep * std::max(0.0, double(distanceL1(c, mImmobileBox)) - 1.0); });
     }
+    /// The same to a cell next to the tool's (in `toolBox`), the step into it not counted.
+    std::optional<float> toTool(const std::vector<Seed>& seeds, const openvdb::CoordBBox& toolBox)
+    {
+        return search(
+            seeds, [this](CellId n) { return mCells.owner(n) == 0; }, [](CellId) { return 0.0f; },
+            [this, toolBox](const Coord& c) { return mCheapestStep * std::max(0.0, double(distanceL1(c, toolBox)) - 1.0); });
+    }
+
+    /// A float no lower than the cost of a path found summed the other way (`found`), which
+    /// differs from the fields' sum by float rounding only: at most one rounding per step.
+    float atLeast(float found) const
+    {
+        const double steps = double(found) / mCheapestStep + 2.0;
+        const double bound = double(found) * (1.0 + 1.2e-7 * steps);
+        float up = float(bound);
+        if (double(up) < bound) up = std::nextafter(up, kFar);
+        return up;
+    }
 
     /// The immobile set's field as the fields sum it (from the supports on), at a cell or where
     /// it meets the tool's cells (their step cost added), given `atMost`, a cost no path below
@@ -123,19 +141,46 @@ public:
     /// once the budget is spent.
     std::optional<float> fromImmobileToCell(const std::vector<Coord>& immobileCells, CellId goal, float atMost)
     {
-        const openvdb::CoordBBox at(mCells.coord(goal), mCells.coord(goal));
-        return search(
-            seedsNear(immobileCells, at, atMost), [goal](CellId n) { return n == goal; },
-            [this](CellId n) { return 1.0f / mCells.density(n); },
-            [this, at](const Coord& c) { return mCheapestStep * double(distanceL1(c, at)); });
+        return fromCellsToCell(immobileCells, goal, atMost);
     }
-    std::optional<float> fromImmobileToTool(const std::vector<Coord>& immobileCells, const openvdb::CoordBBox& toolBox,
+    /// The same from the cells of `sources` (the supports', or the tool's).
+    std::optional<float> fromCellsToCell(const std::vector<Coord>& sources, CellId goal, float atMost)
+    {
+        // The last step, into the goal, costs what the goal's own density says.
+        const openvdb::CoordBBox at(mCells.coord(goal), mCells.coord(goal));
+        const double last = 1.0 / double(mCells.density(goal));
+        return search(
+            seedsNear(sources, at, atMost, last), [goal](CellId n) { return n == goal; },
+            [this](CellId n) { return 1.0f / mCells.density(n); },
+            [this, at, last](const Coord& c) { return toGoal(double(distanceL1(c, at)), last); });
+    }
+    /// `toolCells`: the tool's cells that clay or a support touches (the others meet nothing).
+    std::optional<float> fromImmobileToTool(const std::vector<Coord>& immobileCells, const std::vector<Coord>& toolCells,
                                             float atMost)
     {
+        openvdb::CoordBBox toolBox;
+        for (const Coord& c : toolCells) toolBox.expand(c);
+        // The seeds near the box, then those near one of its cells: a wide tool's box is far
+        // closer to the supports than most of its cells.
+        // The last step, into a tool's cell, costs at least what its densest cell says.
+        double last = kFar;
+        for (const Coord& c : toolCells) last = std::min(last, 1.0 / double(mCells.density(mCells.idOf(c))));
+        std::vector<Seed> seeds = seedsNear(immobileCells, toolBox, atMost, last);
+        const double reach = reachOf(atMost, last);
+        std::vector<Coord> nearCells; // the tool's cells a seed may reach: those near the supports' box
+        for (const Coord& t : toolCells)
+            if (double(distanceL1(t, mImmobileBox)) <= reach) nearCells.push_back(t);
+        seeds.erase(std::remove_if(seeds.begin(), seeds.end(),
+                                   [&](const Seed& s) {
+                                       const Coord at = mCells.coord(s.cell);
+                                       return std::none_of(nearCells.begin(), nearCells.end(), [&](const Coord& t) {
+                                           return double(distanceL1(at, openvdb::CoordBBox(t, t))) <= reach;
+                                       });
+                                   }),
+                    seeds.end());
         return search(
-            seedsNear(immobileCells, toolBox, atMost), [this](CellId n) { return mCells.owner(n) == 0; },
-            [this](CellId n) { return 1.0f / mCells.density(n); },
-            [this, toolBox](const Coord& c) { return mCheapestStep * double(distanceL1(c, toolBox)); });
+            seeds, [this](CellId n) { return mCells.owner(n) == 0; }, [this](CellId n) { return 1.0f / mCells.density(n); },
+            [this, toolBox, last](const Coord& c) { return toGoal(double(distanceL1(c, toolBox)), last); });
     }
 
     /// A lower bound of every path's cost from `c` to a cell next to the immobile set, counting
@@ -165,9 +210,21 @@ private:
 
     /// The supports' cells from which a path to `goal` could cost at most `atMost` (with room
     /// for float rounding): each cell it enters costs at least the cheapest step.
-    std::vector<Seed> seedsNear(const std::vector<Coord>& immobileCells, const openvdb::CoordBBox& goal, float atMost)
+    /// A lower bound of the cost from a cell `cells` steps from the goal, the last step
+    /// (into the goal) costing at least `last` (0 steps: at the goal, in a seed).
+    double toGoal(double cells, double last) const
     {
-        const double reach = double(atMost) * (1.0 + 1e-4) / mCheapestStep + 1.0;
+        return cells > 0.0 ? mCheapestStep * (cells - 1.0) + last * (1.0 - 1e-6) : 0.0;
+    }
+    /// How many steps from the goal a seed may lie and still start a path costing `atMost`.
+    double reachOf(float atMost, double last) const
+    {
+        return (double(atMost) * (1.0 + 1e-4) - last * (1.0 - 1e-6)) / mCheapestStep + 1.0;
+    }
+    std::vector<Seed> seedsNear(const std::vector<Coord>& immobileCells, const openvdb::CoordBBox& goal, float atMost,
+                                double last)
+    {
+        const double reach = reachOf(atMost, last);
         std::vector<Seed> seeds;
         for (const Coord& c : immobileCells)
             if (double(distanceL1(c, goal)) <= reach) seeds.push_back({mCells.idOf(c), 0.0f});
@@ -226,23 +283,6 @@ private:
     const openvdb::CoordBBox mImmobileBox;
     std::size_t mBudget;
 };
-
-/// The tool's field at a clay cell from a field computed within a reach: its own value where
-/// settled, else the least step into it from a settled face neighbour (which Dijkstra would
-/// have taken: every unsettled neighbour lies beyond the reach, so beyond the settled ones).
-/// kFar when neither is there.
-inline float toolDistance(PathCells& cells, const BlockArray<float>& field, CellId c)
-{
-    const float own = field.value(c);
-    if (own < kFar) return own;
-    const float step = 1.0f / cells.density(c);
-    float least = kFar;
-    for (int direction = 0; direction < kFaceDirections; ++direction) {
-        const float d = field.value(cells.neighbour(c, direction));
-        if (d < kFar) least = std::min(least, d + step);
-    }
-    return least;
-}
 
 /// An upper bound of the tool's field where it meets the supports (d12's first half): the
 /// cheapest straight line of open cells from a tool cell into an immobile one, summed as the
@@ -358,21 +398,28 @@ struct GoingOnStep {
 /// The moves of a step whose pushes go on only at `candidates` (cellsBehind): each one's
 /// displacement as the fields would give it, kept as BlockDisplacer keeps it, and under the cell
 /// splat the cells next to them marked as reached, for their boxes (the other cells' boxes are
-/// unit boxes). `toolField`: the tool's field, settled at least at every candidate. Sorted by
-/// block origin. nullopt: the searches spent their budget, or the tool meets no support (a
+/// unit boxes). Sorted by block origin. nullopt: the searches spent their budget, or the tool meets no support (a
 /// rigid carry, which the fields decide).
 inline std::optional<std::vector<BlockMoves>> movesWherePushesGoOn(PathCells& cells, CheapestPaths& paths,
                                                                    const std::vector<CellId>& candidates,
                                                                    const std::vector<Coord>& toolCells,
                                                                    const std::vector<Coord>& immobileCells,
-                                                                   const BlockArray<float>& toolField,
                                                                    const GoingOnStep& step)
 {
     constexpr int kTool = 0;
+    // The tool's cells that clay or a support touches: paths start and end only there.
+    std::vector<Coord> touched;
     std::vector<CellId> toolIds;
     std::vector<CheapestPaths::Seed> fromTool, leavingTool;
     for (const Coord& c : toolCells) {
         const CellId id = cells.idOf(c);
+        bool touches = false;
+        for (int direction = 0; direction < kFaceDirections && !touches; ++direction) {
+            const CellId n = cells.neighbour(id, direction);
+            touches = cells.open(n) || cells.immobile(n);
+        }
+        if (!touches) continue;
+        touched.push_back(c);
         toolIds.push_back(id);
         fromTool.push_back({id, 0.0f});
         leavingTool.push_back({id, 1.0f / cells.density(id)});
@@ -386,9 +433,7 @@ inline std::optional<std::vector<BlockMoves>> movesWherePushesGoOn(PathCells& ce
     const auto supportsToTool = [&]() -> std::optional<float> {
         const std::optional<float> reverse = paths.toImmobile(leavingTool, false);
         if (!reverse || !(*reverse < kFar)) return reverse;
-        openvdb::CoordBBox toolBox;
-        for (const Coord& c : toolCells) toolBox.expand(c);
-        return paths.fromImmobileToTool(immobileCells, toolBox, *reverse);
+        return paths.fromImmobileToTool(immobileCells, touched, *reverse);
     };
     const auto exactBetween = [&]() -> std::optional<double> {
         if (between) return between;
@@ -404,6 +449,11 @@ inline std::optional<std::vector<BlockMoves>> movesWherePushesGoOn(PathCells& ce
         if (!reverse || !(*reverse < kFar)) return reverse;
         return paths.fromImmobileToCell(immobileCells, c, *reverse);
     };
+    openvdb::CoordBBox toolBox;
+    for (const Coord& c : touched) toolBox.expand(c);
+    // d1 at a cell, summed as the field sums it (from the tool on): bounded first by the search
+    // from the cell, then searched for from the tool's cells near enough.
+    const auto toolToCell = [&](CellId c, float reverse) { return paths.fromCellsToCell(touched, c, reverse); };
     // A tool that meets no support may carry its piece rigidly: the fields decide that.
     if (!(betweenAtMost < double(kFar))) {
         const std::optional<double> exact = exactBetween();
@@ -419,23 +469,25 @@ inline std::optional<std::vector<BlockMoves>> movesWherePushesGoOn(PathCells& ce
     };
     std::vector<CellId> moving;
     for (const CellId c : candidates) {
-        const float d1 = toolDistance(cells, toolField, c);
-        if (!(d1 < kFar)) continue; // no path from the tool: not reached
-        // The weight grows with d2 and shrinks with d12: where a lower bound of d2 and an upper
-        // bound of d12 already give the tool the whole weight (k = -1: the cell nearer the tool
-        // by d12 at least), neither is needed exactly. A tool's own cell has no d2: the
-        // supports' field does not enter it.
+        // The weight shrinks with d1 and d12 and grows with d2: where bounds of the three already
+        // give the tool the whole weight (k = -1: the cell nearer the tool by d12 at least), none
+        // is needed exactly. A tool's own cell is at 0 from it and has no d2: the supports' field
+        // does not enter it.
         double w = 1.0;
         if (cells.owner(c) != kTool) {
+            const std::optional<float> reverse = paths.toTool({{c, 1.0f / cells.density(c)}}, toolBox);
+            if (!reverse) return std::nullopt;
+            if (!(*reverse < kFar)) continue; // no path from the tool: not reached
             const double least = paths.leastToImmobile(cells.coord(c));
             float below = float(least); // a float no higher than the bound
             if (double(below) > least) below = std::nextafter(below, 0.0f);
-            w = betweenAtMost < double(kFar) ? step.weight(d1, below, betweenAtMost) : 0.0;
+            w = betweenAtMost < double(kFar) ? step.weight(paths.atLeast(*reverse), below, betweenAtMost) : 0.0;
             if (w != 1.0) {
                 const std::optional<double> exact = exactBetween();
+                const std::optional<float> d1 = toolToCell(c, *reverse);
                 const std::optional<float> d2 = supportsToCell(c);
-                if (!exact || !d2) return std::nullopt;
-                w = step.weight(d1, *d2, *exact);
+                if (!exact || !d1 || !d2) return std::nullopt;
+                w = step.weight(*d1, *d2, *exact);
             }
         }
         openvdb::Vec3d delta(0.0);
