@@ -424,7 +424,7 @@ def _press_figures(presses, figure) -> str:
 
 def _press_rows(results) -> list:
     dry, fluid = (_measured(results, "press", fluidity=f, fill_first=None) for f in (1.0, 0.1))
-    filled = {f: _measured(results, "press", fluidity=f, fill_first=True) for f in (1.0, 0.1)}
+    paper = {f: _measured(results, "press", fluidity=f, fill_first=False) for f in (1.0, 0.1)}
     rows = []
     rise = lambda b: f"{b['rise_beside']:+.2f} voxel (centre {b['centre_depth']:.2f} down)"  # noqa: E731
     rows.append(("Dry press (fluidity 1): the surface beside the tool rises > 0.5 voxel within one tool radius of "
@@ -438,9 +438,9 @@ def _press_rows(results) -> list:
                        f"{b['dent_volume']:.0f} voxels)")
     for label, presses, f in (("dry (fluidity 1)", dry, 1.0), ("fluid (fluidity 0.1)", fluid, 0.1)):
         figures = _press_figures(presses, share)
-        if filled[f]:
-            figures += (f"; with fill_first (beyond the paper, off by default): "
-                        f"{_press_figures(filled[f], share)}")
+        if paper[f]:
+            figures += (f"; with fill_first off (the paper's rule for excess with no route): "
+                        f"{_press_figures(paper[f], share)}")
         rows.append((f"Press, {label}: the rim holds >= 95% of the dent's volume", figures,
                      _status(all(b["rim_met"] for b in presses) if presses else None,
                              [b["kind"] for b in presses if not b["rim_met"]]), _SLAB))

@@ -290,7 +290,7 @@ def _diagnostics_and_baselines(p: _Planner) -> None:
 
 
 # Each behaviour's scenes: (function of benchmarks.behaviours, its parameters).
-BEHAVIOURS = [("rigid_push", {})] + [("press", dict(kind=kind, fluidity=f, fill_first=ff)) for ff in (None, True)
+BEHAVIOURS = [("rigid_push", {})] + [("press", dict(kind=kind, fluidity=f, fill_first=ff)) for ff in (None, False)
                                      for kind in ("sphere", "capsule") for f in (1.0, 0.1)] + [
     ("folds", {}), ("sculpted_all", {})]
 

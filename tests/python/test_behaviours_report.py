@@ -20,15 +20,16 @@ def test_a_ball_pushed_with_no_support_keeps_its_shape():
     assert b["inside_end"] == pytest.approx(b["inside_start"], abs=1e-3)
 
 
-def test_a_press_dents_the_slab_to_its_depth_and_with_fill_first_raises_a_rim_holding_the_dents_volume():
+def test_a_press_dents_the_slab_to_its_depth_and_raises_a_rim_holding_the_dents_volume():
     # The finger's push stops at the table the slab rests on (the default), so dry and fluid clay
     # alike send the finger's matter to the surface beside it. With fill_first (beyond the paper,
-    # off by default) excess with no route fills the hollows of the surface first, so the rim
+    # on by default) excess with no route fills the hollows of the surface first, so the rim
     # rises as full cells. Measured: rim / dent 0.951 (sphere) and 0.958 (capsule), dry and fluid;
-    # by default 0.882 and 0.886, a haze of the same matter staying below the iso value.
+    # with fill_first off (the paper's six-way rule) 0.882 and 0.886, a haze of the same matter
+    # staying below the iso value.
     for kind in ("sphere", "capsule"):
         for fluidity in (1.0, 0.1):
-            filled, spread = behaviours.press(kind, fluidity, fill_first=True), behaviours.press(kind, fluidity)
+            filled, spread = behaviours.press(kind, fluidity), behaviours.press(kind, fluidity, fill_first=False)
             for b in (filled, spread):
                 assert b["centre_depth"] == pytest.approx(behaviours.PRESS_DEPTH, abs=0.5), b
                 assert b["rise_beside"] > 2.0 and b["rise_met"], b
@@ -37,10 +38,9 @@ def test_a_press_dents_the_slab_to_its_depth_and_with_fill_first_raises_a_rim_ho
             assert filled["rim_over_dent"] >= 0.95 and filled["rim_met"], filled
             assert spread["rim_over_dent"] < filled["rim_over_dent"] - 0.05, spread
     # Under the paper's k-rule dry clay sinks the top around the finger with it: a larger dent,
-    # and a rim that holds less of it (measured: 218 against 191 voxels, rim / dent 0.84 with
-    # fill_first).
-    dry = behaviours.press("sphere", 1.0, fill_first=True)
-    paper = behaviours.press("sphere", 1.0, pushes_stop=False, fill_first=True)
+    # and a rim that holds less of it (measured: 218 against 191 voxels, rim / dent 0.84).
+    dry = behaviours.press("sphere", 1.0)
+    paper = behaviours.press("sphere", 1.0, pushes_stop=False)
     assert paper["dent_volume"] > 1.1 * dry["dent_volume"], paper
     assert paper["rim_over_dent"] < dry["rim_over_dent"] - 0.05, paper
 

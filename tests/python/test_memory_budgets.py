@@ -197,11 +197,13 @@ def smallest_budget(budget, attempt, low, high):
 
 
 def press_on_the_tree():
-    """A press whose excess layer 2 relaxes on the tree, without routes: layer 1 off."""
+    """A press whose excess layer 2 relaxes on the tree by the paper's rule alone (no routes, no
+    filling first: the most pops), layer 1 off."""
     clay, scene, finger = press(20.0)
     scene.layers["large_scale_displacement"].enabled = False
     scene.layers["mass_conservation"].params["window_cells"] = 0
     scene.layers["mass_conservation"].params["route_radius"] = 0
+    scene.layers["mass_conservation"].params["fill_first"] = False
     forget_the_history(clay)
     return clay, scene, finger
 

@@ -42,16 +42,13 @@ struct MassConservationParams {
     /// makes it random-walk through full clay (layers/mass_conservation/RoomRoutes.h). 0: the paper's rule
     /// everywhere. In [0, 64].
     int routeRadius = 16;
-    /// Beyond the paper, off by default: a cell whose excess follows no route (none within
+    /// Beyond the paper, on by default: a cell whose excess follows no route (none within
     /// routeRadius, or its route used up) gives it whole to the neighbour with room that has most
     /// neighbours holding matter, and among those the one nearest to full, instead of 6/5 of it
     /// to all six alike, which spreads faint matter over the surface: a press's rim then rises as
     /// full cells, not as a haze below the iso value (layers/mass_conservation/RelaxationRules.h).
-    /// With no neighbour with room, the paper's rule. Off by default because a hollow it fills
-    /// beside a taller column can overhang a nearly empty cell, where layer 1's pushes no longer
-    /// all stop at supports, and a deeper press then computes layer 1's fields in more of its
-    /// steps (docs/design.md).
-    bool fillFirst = false;
+    /// With no neighbour with room, the paper's rule. false: the paper's rule always.
+    bool fillFirst = true;
     /// The pops run on a dense copy of a box around the excess (several times faster than on
     /// the tree), which grows as the excess spreads, up to this many cells (11 bytes each and a
     /// queue entry, checked against the memory budget before each growth); beyond, and with 0,
