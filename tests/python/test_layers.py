@@ -124,6 +124,30 @@ def test_step_statistics_are_kept_per_layer_and_summed():
     assert "mass_conservation" not in stats["layers"] and stats["relax_iterations"] == 0  # still there
 
 
+def test_a_deeper_press_whose_pushes_go_on_asks_the_fields_only_there_and_moves_the_clay_as_the_whole_fields_do():
+    # Pressed 4 voxels in, the finger raises a rim whose cells can overhang nearly empty ones:
+    # there the pushes go on. Layer 1 then asks its fields only at the cells whose pushes go on
+    # (tens of them, where the whole fields reach the block's 2,300 cells), with the same result
+    # bit for bit as the whole fields.
+    runs = {}
+    for alone in (True, False):
+        clay, scene, finger = block_on_support()
+        scene.layers["large_scale_displacement"].params["fields_only_where_pushes_go_on"] = alone
+        asked, moved = [], []
+        for i in range(1, 29):
+            layer1 = scene.move_tool(finger, position=(0, 0, 11.0 - 0.25 * i))["layers"]["large_scale_displacement"]
+            if not layer1["pushes_stopped_everywhere"]:
+                asked.append((layer1["fields_only_where_pushes_go_on"], layer1["cells_where_pushes_go_on"]))
+                moved.append(layer1["cells_touched"])
+        runs[alone] = (snapshot(clay), asked, moved)
+    (alone, asked, moved), (whole, asked_whole, moved_whole) = runs[True], runs[False]
+    assert len(asked) >= 10, asked  # measured: 16 of the 28 steps
+    assert all(only == 1 and 0 < cells < 100 for only, cells in asked), asked
+    assert all(only == 0 for only, _ in asked_whole), asked_whole
+    assert moved == moved_whole and sum(moved) > 100, (moved, moved_whole)
+    assert_same_density(whole, alone)
+
+
 def test_a_press_straight_down_into_clay_on_its_support_moves_nothing_in_layer_one_and_says_so():
     # Every cell's line of clay downwards reaches the table: layer 1 computes no field, and the
     # dent comes from mass conservation emptying the finger's cells. Under the paper's k-rule
