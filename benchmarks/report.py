@@ -520,8 +520,9 @@ MISSED_SPEED_NOTES = [
     "lines cost, measured in one process against the k-rule over 12 contact steps, 0.4-0.5 ms a step at "
     "B(128), 1.1 ms at H(128), 2.2-3.3 ms at B(256). Runs of the suite on this AMD EPYC (2 cores) differ by "
     "up to 1.5 times with the machine's load: P(256)'s layer 1, the same code, took 563, 572, 826, 619, 544, "
-    "741, 581 and 539 ms a step in eight runs of the suite on this machine, the last four on 2026-12-24 "
-    "(this run's: the rows above). "
+    "741, 581, 539 and 510 ms a step in nine runs of the suite on this machine, the last five on 2026-12-24 "
+    "(this run's: the rows above); B(256)'s steps, 42.3 ms in the run before this and 62.8 ms in this one, "
+    "moved outside the layers (rest 2.5 and 21.9 ms) over its 3 contact steps. "
     "The one of 2026-12-17 ran on an Intel Xeon, where layer 1 was faster (P(256) 437 ms). L's steps take a "
     "few milliseconds, and its ratio moved between 0.94 and 1.58 for fluid clay over three reruns of the "
     "same two jobs in one process, against 2.2x, 1.5x, 1.1x, 1.7x, 1.5x and 1.7x in the reports with a reach.",
@@ -542,7 +543,9 @@ MISSED_SPEED_NOTES = [
     "steps take 2 to 5 ms, and their ratios move with the machine: fluid 1.6x and dry 2.0x in the run of "
     "2026-12-24 morning; the next two runs, on the same code but with mass conservation's fill_first on, "
     "2.9x and 1.2x, then 2.0x and 2.0x; the run after, with it off again, 1.9x and 2.3x; a script of the same jobs, two runs with fill_first and two without, 2.1x and 2.3x against 2.6x "
-    "and 3.0x (fluid), 1.5x and 1.2x against 1.9x and 1.5x (dry). What remains of layer 1 on the large "
+    "and 3.0x (fluid), 1.5x and 1.2x against 1.9x and 1.5x (dry); this run, with fill_first on by default "
+    "and layer 1 asking its fields only where pushes go on (docs/design.md; none of these 4 steps has one), "
+    "2.0x and 1.3x. What remains of layer 1 on the large "
     "block (1.0-1.3 ms a step, 81-89 blocks asked again, against 0.3-0.4 ms on 64^3) was not profiled.",
 ]
 

@@ -662,7 +662,9 @@ std::optional<std::vector<BlockMoves>> movesOnlyWherePushesGoOn(const openvdb::F
                                                                 const StepRules& rules, int directions,
                                                                 std::size_t& cellsAsked)
 {
-    if (rules.moving != 1 || cellsOf.back().empty()) return std::nullopt;
+    // With a border of 0 the empty cells beyond the clay would lead lines on without end: the
+    // whole fields end them where the clay's blocks end.
+    if (rules.moving != 1 || cellsOf.back().empty() || !(rules.border > 0.0f)) return std::nullopt;
     PathCells cells(blocks, ownerOf, rules.border, rules.immobile);
     std::vector<FailingCell> failingCells;
     for (const Coord& origin : failing) {
@@ -687,7 +689,46 @@ std::optional<std::vector<BlockMoves>> movesOnlyWherePushesGoOn(const openvdb::F
     const double offset = rules.params.distanceOffset;
     const GoingOnStep step{rules.tools[0], rules.params.fluidity, offset, rules.cellSplat, directions,
                            [offset](float d1, float d2, double between) { return toolWeight(d1, d2, offset, between); }};
-    return movesWherePushesGoOn(cells, paths, *candidates, cellsOf[0], cellsOf.back(), step);
+    return GoingOnMoves(cells, paths, cellsOf[0], cellsOf.back(), step).run(*candidates);
+}
+
+/// Adds the wall time since the last lap to a stage.
+struct StageClock {
+    std::chrono::steady_clock::time_point lap = std::chrono::steady_clock::now();
+    void operator()(double& stage)
+    {
+        const auto now = std::chrono::steady_clock::now();
+        stage += std::chrono::duration<double, std::milli>(now - lap).count();
+        lap = now;
+    }
+};
+
+/// The moves from the fields, computed over the whole clay (or within the reach).
+std::vector<BlockMoves> movesFromFields(const openvdb::FloatGrid& density, const Attachments& attached,
+                                        std::vector<std::vector<Coord>> cellsOf, Owners& ownerOf, ClayBlocks& blocks,
+                                        const StepRules& rules, RigidCarry* carry, StageClock& time,
+                                        LargeScaleStats::Stages& ms)
+{
+    const Fields fields = rules.local ? propagateLocally(attached, ownerOf, blocks, rules)
+                                      : propagateEverywhere(density, attached, std::move(cellsOf), ownerOf, blocks, rules);
+    time(ms.propagate);
+    const WholeShifts shifts = carriedShifts(meetingOthers(fields, rules), fields.of.size(), rules, carry);
+    std::optional<SupportLines> lines;
+    if (rules.params.pushesStopAtSupports && fields.hasImmobile)
+        lines.emplace(blocks, fields.of[std::size_t(rules.immobile)].distance, rules.border,
+                      pushedDirections(rules.tools));
+    return computeDisplacements(reachedBlocks(fields, blocks, rules), blocks, fields, rules, shifts,
+                                lines ? &*lines : nullptr);
+}
+
+/// The splat's limited anti-diffusion, the tools' and the supports' cells left out.
+void sharpen(const std::vector<BlockMoves>& moves, ClayBlocks& blocks, NewDensities& densities,
+             const StepRules& rules, const openvdb::FloatGrid* staticDensity)
+{
+    std::vector<const openvdb::FloatGrid*> toolGrids;
+    for (const MovingToolField& tool : rules.tools) toolGrids.push_back(tool.density);
+    if (staticDensity) toolGrids.push_back(staticDensity);
+    SplatSharpening(moves, blocks, densities, std::move(toolGrids)).run();
 }
 
 LargeScaleStats countCells(const std::vector<BlockMoves>& moves)
@@ -737,12 +778,7 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     const StepRules rules(tools, params);
     requireWorkingMemory(density, rules);
     LargeScaleStats::Stages ms;
-    auto lap = std::chrono::steady_clock::now();
-    const auto time = [&lap](double& stage) {
-        const auto now = std::chrono::steady_clock::now();
-        stage += std::chrono::duration<double, std::milli>(now - lap).count();
-        lap = now;
-    };
+    StageClock time;
 
     const bool asksStops = params.pushesStopAtSupports && !rules.local;
     const PushStopMemory::Key key{pushedDirections(tools), rules.border, fixedCells,
@@ -789,27 +825,15 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
         asked.fieldsOnlyWherePushesGoOn = true;
         time(ms.propagate);
     } else {
-        const Fields fields = rules.local ? propagateLocally(attached, ownerOf, blocks, rules)
-                                          : propagateEverywhere(density, attached, std::move(cellsOf), ownerOf, blocks, rules);
-        time(ms.propagate);
-        const WholeShifts shifts = carriedShifts(meetingOthers(fields, rules), fields.of.size(), rules, carry);
-        std::optional<SupportLines> lines;
-        if (params.pushesStopAtSupports && fields.hasImmobile)
-            lines.emplace(blocks, fields.of[std::size_t(rules.immobile)].distance, rules.border, pushedDirections(tools));
-        moves = computeDisplacements(reachedBlocks(fields, blocks, rules), blocks, fields, rules, shifts,
-                                     lines ? &*lines : nullptr);
+        asked.cellsWherePushesGoOn = 0; // the whole fields after all
+        moves = movesFromFields(density, attached, std::move(cellsOf), ownerOf, blocks, rules, carry, time, ms);
     }
     if (rules.cellSplat) stretchBoxes(moves, blocks, rules.border);
     time(ms.displace);
     NewDensities densities(blocks);
     splatMatter(moves, blocks, densities);
     time(ms.splat);
-    if (params.sharpenSplat) {
-        std::vector<const openvdb::FloatGrid*> toolGrids;
-        for (const MovingToolField& tool : tools) toolGrids.push_back(tool.density);
-        if (staticDensity) toolGrids.push_back(staticDensity);
-        SplatSharpening(moves, blocks, densities, std::move(toolGrids)).run();
-    }
+    if (params.sharpenSplat) sharpen(moves, blocks, densities, rules, staticDensity);
     time(ms.sharpen);
     writeDensities(density, blocks, densities, touched, blocksInstead);
     time(ms.write);

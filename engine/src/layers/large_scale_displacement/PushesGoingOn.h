@@ -13,10 +13,13 @@
 // clay: every step costs at least 1 / that density. The searches cost what the few moving cells
 // need, where the fields cost the whole clay.
 //
-// The results are the whole fields' up to float rounding: d1 and d12's first half sum their
-// path from the tool as the fields do; d2 and d12's second half sum theirs from the far end.
-// When the searches would cost more than a budget, or the step is one the search does not
-// cover (several tools, a rigid carry), the caller computes the fields everywhere instead.
+// The results are the whole fields' bit for bit. A field's value is the least float sum along
+// a path summed from its source on; a search from the far end sums the other way, so it only
+// bounds the value, and the value itself comes from a search from the source's cells that lie
+// near enough to start a path that cheap. Most cells need neither: bounds of d1, d2 and d12
+// often give the tool the whole weight already. When the searches would cost more than a
+// budget, or the step is one they do not cover (several tools, a tool that meets no support),
+// the caller computes the fields everywhere instead.
 #pragma once
 
 #include "core/ClayBlocks.h"
@@ -395,113 +398,120 @@ struct GoingOnStep {
     std::function<double(float, float, double)> weight;
 };
 
-/// The moves of a step whose pushes go on only at `candidates` (cellsBehind): each one's
+/// The moves of a step whose pushes go on only at some cells (cellsBehind): each one's
 /// displacement as the fields would give it, kept as BlockDisplacer keeps it, and under the cell
 /// splat the cells next to them marked as reached, for their boxes (the other cells' boxes are
-/// unit boxes). Sorted by block origin. nullopt: the searches spent their budget, or the tool meets no support (a
-/// rigid carry, which the fields decide).
-inline std::optional<std::vector<BlockMoves>> movesWherePushesGoOn(PathCells& cells, CheapestPaths& paths,
-                                                                   const std::vector<CellId>& candidates,
-                                                                   const std::vector<Coord>& toolCells,
-                                                                   const std::vector<Coord>& immobileCells,
-                                                                   const GoingOnStep& step)
-{
-    constexpr int kTool = 0;
-    // The tool's cells that clay or a support touches: paths start and end only there.
-    std::vector<Coord> touched;
-    std::vector<CellId> toolIds;
-    std::vector<CheapestPaths::Seed> fromTool, leavingTool;
-    for (const Coord& c : toolCells) {
-        const CellId id = cells.idOf(c);
-        bool touches = false;
-        for (int direction = 0; direction < kFaceDirections && !touches; ++direction) {
-            const CellId n = cells.neighbour(id, direction);
-            touches = cells.open(n) || cells.immobile(n);
-        }
-        if (!touches) continue;
-        touched.push_back(c);
-        toolIds.push_back(id);
-        fromTool.push_back({id, 0.0f});
-        leavingTool.push_back({id, 1.0f / cells.density(id)});
-    }
-    // d12, the least of the tool's field where it meets the supports and theirs where it meets
-    // the tool: at most a straight line's sum, and searched for only when a cell needs it.
-    const double betweenAtMost = double(straightToImmobile(cells, toolIds)) + 2.0 * step.distanceOffset;
-    std::optional<double> between;
-    // The supports' field where it meets the tool, summed as the field sums it: bounded first
-    // by the search from the tool's cells, which sums its path the other way.
-    const auto supportsToTool = [&]() -> std::optional<float> {
-        const std::optional<float> reverse = paths.toImmobile(leavingTool, false);
-        if (!reverse || !(*reverse < kFar)) return reverse;
-        return paths.fromImmobileToTool(immobileCells, touched, *reverse);
-    };
-    const auto exactBetween = [&]() -> std::optional<double> {
-        if (between) return between;
-        const std::optional<float> toolToSupports = paths.toImmobile(fromTool, true);
-        const std::optional<float> toTool = supportsToTool();
-        if (!toolToSupports || !toTool) return std::nullopt;
-        between = std::min(double(*toolToSupports), double(*toTool)) + 2.0 * step.distanceOffset;
-        return between;
-    };
-    // d2 at a cell, summed as the field sums it: bounded first by the search from the cell.
-    const auto supportsToCell = [&](CellId c) -> std::optional<float> {
-        const std::optional<float> reverse = paths.toImmobile({{c, 1.0f / cells.density(c)}}, false);
-        if (!reverse || !(*reverse < kFar)) return reverse;
-        return paths.fromImmobileToCell(immobileCells, c, *reverse);
-    };
-    openvdb::CoordBBox toolBox;
-    for (const Coord& c : touched) toolBox.expand(c);
-    // d1 at a cell, summed as the field sums it (from the tool on): bounded first by the search
-    // from the cell, then searched for from the tool's cells near enough.
-    const auto toolToCell = [&](CellId c, float reverse) { return paths.fromCellsToCell(touched, c, reverse); };
-    // A tool that meets no support may carry its piece rigidly: the fields decide that.
-    if (!(betweenAtMost < double(kFar))) {
-        const std::optional<double> exact = exactBetween();
-        if (!exact || !(*exact < double(kFar))) return std::nullopt;
+/// unit boxes).
+class GoingOnMoves {
+public:
+    GoingOnMoves(PathCells& cells, CheapestPaths& paths, const std::vector<Coord>& toolCells,
+                 const std::vector<Coord>& immobileCells, const GoingOnStep& step)
+        : mCells(cells), mPaths(paths), mImmobileCells(immobileCells), mStep(step)
+    {
+        findTouched(toolCells);
+        mBetweenAtMost = double(straightToImmobile(cells, mToolIds)) + 2.0 * step.distanceOffset;
     }
 
-    std::map<Coord, BlockMoves> byOrigin;
-    const auto movesOf = [&](CellId c) -> BlockMoves& {
-        const std::uint32_t b = blockOf(c);
-        BlockMoves& m = byOrigin[cells.blocks().block(b).origin];
-        m.block = b;
-        return m;
-    };
-    std::vector<CellId> moving;
-    for (const CellId c : candidates) {
-        // The weight shrinks with d1 and d12 and grows with d2: where bounds of the three already
-        // give the tool the whole weight (k = -1: the cell nearer the tool by d12 at least), none
-        // is needed exactly. A tool's own cell is at 0 from it and has no d2: the supports' field
-        // does not enter it.
-        double w = 1.0;
-        if (cells.owner(c) != kTool) {
-            const std::optional<float> reverse = paths.toTool({{c, 1.0f / cells.density(c)}}, toolBox);
-            if (!reverse) return std::nullopt;
-            if (!(*reverse < kFar)) continue; // no path from the tool: not reached
-            const double least = paths.leastToImmobile(cells.coord(c));
-            float below = float(least); // a float no higher than the bound
-            if (double(below) > least) below = std::nextafter(below, 0.0f);
-            w = betweenAtMost < double(kFar) ? step.weight(paths.atLeast(*reverse), below, betweenAtMost) : 0.0;
-            if (w != 1.0) {
-                const std::optional<double> exact = exactBetween();
-                const std::optional<float> d1 = toolToCell(c, *reverse);
-                const std::optional<float> d2 = supportsToCell(c);
-                if (!exact || !d1 || !d2) return std::nullopt;
-                w = step.weight(*d1, *d2, *exact);
-            }
+    /// Sorted by block origin. nullopt: the searches spent their budget, or the tool meets no
+    /// support (a rigid carry, which the fields decide).
+    std::optional<std::vector<BlockMoves>> run(const std::vector<CellId>& candidates)
+    {
+        if (!(mBetweenAtMost < double(kFar))) {
+            const std::optional<double> exact = exactBetween();
+            if (!exact || !(*exact < double(kFar))) return std::nullopt;
         }
+        for (const CellId c : candidates) {
+            std::optional<double> w = 1.0; // a tool's own cell: at 0 from it, and no support's field enters it
+            if (mCells.owner(c) != kTool) {
+                std::optional<std::optional<double>> found = weightAt(c);
+                if (!found) return std::nullopt;
+                w = *found;
+            }
+            if (w) keep(c, *w); // nullopt: no path from the tool, not reached
+        }
+        if (mStep.cellSplat) markNextToMoving();
+        std::vector<BlockMoves> moves;
+        for (auto& [origin, m] : mByOrigin) moves.push_back(std::move(m));
+        return moves;
+    }
+
+private:
+    static constexpr int kTool = 0;
+
+    /// The tool's cells that clay or a support touches: paths start and end only there.
+    void findTouched(const std::vector<Coord>& toolCells)
+    {
+        for (const Coord& c : toolCells) {
+            const CellId id = mCells.idOf(c);
+            bool touches = false;
+            for (int direction = 0; direction < kFaceDirections && !touches; ++direction) {
+                const CellId n = mCells.neighbour(id, direction);
+                touches = mCells.open(n) || mCells.immobile(n);
+            }
+            if (!touches) continue;
+            mTouched.push_back(c);
+            mToolIds.push_back(id);
+            mFromTool.push_back({id, 0.0f});
+            mLeavingTool.push_back({id, 1.0f / mCells.density(id)});
+            mToolBox.expand(c);
+        }
+    }
+
+    /// d12, the least of the tool's field where it meets the supports and theirs where it meets
+    /// the tool (the latter summed as the field sums it: bounded first by the search from the
+    /// tool's cells, which sums its path the other way). Searched for once, when a cell needs it.
+    std::optional<double> exactBetween()
+    {
+        if (mBetween) return mBetween;
+        const std::optional<float> toolToSupports = mPaths.toImmobile(mFromTool, true);
+        std::optional<float> supportsToTool = mPaths.toImmobile(mLeavingTool, false);
+        if (supportsToTool && *supportsToTool < kFar)
+            supportsToTool = mPaths.fromImmobileToTool(mImmobileCells, mTouched, *supportsToTool);
+        if (!toolToSupports || !supportsToTool) return std::nullopt;
+        mBetween = std::min(double(*toolToSupports), double(*supportsToTool)) + 2.0 * mStep.distanceOffset;
+        return mBetween;
+    }
+
+    /// The tool's weight at a clay cell no source holds; nullopt inside: not reached; outer
+    /// nullopt: the budget is spent. The weight shrinks with d1 and d12 and grows with d2: where
+    /// bounds of the three already give the tool the whole weight (k = -1, the cell nearer the
+    /// tool by d12 at least), none is needed exactly. Each exact one is searched for from its
+    /// source's cells near enough, as the field sums it, after a search from the cell bounds it.
+    std::optional<std::optional<double>> weightAt(CellId c)
+    {
+        const std::optional<float> reverse = mPaths.toTool({{c, 1.0f / mCells.density(c)}}, mToolBox);
+        if (!reverse) return std::nullopt;
+        if (!(*reverse < kFar)) return std::optional<double>{};
+        const double least = mPaths.leastToImmobile(mCells.coord(c));
+        float below = float(least); // a float no higher than the bound
+        if (double(below) > least) below = std::nextafter(below, 0.0f);
+        if (mBetweenAtMost < double(kFar) && mStep.weight(mPaths.atLeast(*reverse), below, mBetweenAtMost) == 1.0)
+            return std::optional<double>{1.0};
+        const std::optional<double> between = exactBetween();
+        const std::optional<float> d1 = mPaths.fromCellsToCell(mTouched, c, *reverse);
+        std::optional<float> d2 = mPaths.toImmobile({{c, 1.0f / mCells.density(c)}}, false);
+        if (d2 && *d2 < kFar) d2 = mPaths.fromImmobileToCell(mImmobileCells, c, *d2);
+        if (!between || !d1 || !d2) return std::nullopt;
+        return std::optional<double>{mStep.weight(*d1, *d2, *between)};
+    }
+
+    /// The cell's displacement at weight `w`, its pushes towards a support its line reaches
+    /// stopped, kept as BlockDisplacer::keep keeps it.
+    void keep(CellId c, double w)
+    {
         openvdb::Vec3d delta(0.0);
-        if (w != 0.0) delta += w * step.tool.displacementAt(cells.coord(c).asVec3d());
-        delta *= step.fluidity;
+        if (w != 0.0) delta += w * mStep.tool.displacementAt(mCells.coord(c).asVec3d());
+        delta *= mStep.fluidity;
         for (int axis = 0; axis < 3; ++axis) {
             if (delta[axis] == 0.0) continue;
             const int direction = directionAlong(axis, delta[axis] > 0.0);
-            if ((step.directions & directionBit(direction)) && lineReachesSupport(cells, c, direction)) delta[axis] = 0.0;
+            if ((mStep.directions & directionBit(direction)) && lineReachesSupport(mCells, c, direction))
+                delta[axis] = 0.0;
         }
         BlockMoves& m = movesOf(c);
         ++m.reached;
         const bool shifts = delta.lengthSqr() > 1e-14;
-        if (!(shifts || step.cellSplat)) continue;
+        if (!(shifts || mStep.cellSplat)) return;
         if (shifts && !m.displacement) {
             m.displacement = makeBlockBuffer<openvdb::Vec3d>();
             std::fill(m.displacement.get(), m.displacement.get() + kBlockCells, openvdb::Vec3d(0.0));
@@ -511,22 +521,40 @@ inline std::optional<std::vector<BlockMoves>> movesWherePushesGoOn(PathCells& ce
         m.displaced[offset] = true;
         m.moved[offset] = shifts;
         m.movedCount += shifts;
-        if (shifts) moving.push_back(c);
+        if (shifts) mMoving.push_back(c);
     }
-    if (step.cellSplat) {
-        // The cells next to a moving one that a field reaches (clay no support holds) may have
-        // their boxes stretched: they are reached, with no displacement of their own.
-        for (const CellId c : moving)
+
+    /// The cells next to a moving one that a field reaches (clay no support holds) may have
+    /// their boxes stretched: they are reached, with no displacement of their own.
+    void markNextToMoving()
+    {
+        for (const CellId c : mMoving)
             for (int direction = 0; direction < kFaceDirections; ++direction) {
-                const CellId n = cells.neighbour(c, direction);
-                if (!(cells.open(n) || cells.owner(n) == kTool)) continue;
-                BlockMoves& m = movesOf(n);
-                m.displaced[offsetOf(n)] = true;
+                const CellId n = mCells.neighbour(c, direction);
+                if (mCells.open(n) || mCells.owner(n) == kTool) movesOf(n).displaced[offsetOf(n)] = true;
             }
     }
-    std::vector<BlockMoves> moves;
-    for (auto& [origin, m] : byOrigin) moves.push_back(std::move(m));
-    return moves;
-}
+
+    BlockMoves& movesOf(CellId c)
+    {
+        const std::uint32_t b = blockOf(c);
+        BlockMoves& m = mByOrigin[mCells.blocks().block(b).origin];
+        m.block = b;
+        return m;
+    }
+
+    PathCells& mCells;
+    CheapestPaths& mPaths;
+    const std::vector<Coord>& mImmobileCells;
+    const GoingOnStep& mStep;
+    std::vector<Coord> mTouched;
+    std::vector<CellId> mToolIds;
+    std::vector<CheapestPaths::Seed> mFromTool, mLeavingTool; // the touched cells, at 0 and at their own step
+    openvdb::CoordBBox mToolBox;                              // around the touched cells
+    double mBetweenAtMost = double(kFar);                     // d12 at most: a straight line's sum
+    std::optional<double> mBetween;                           // d12, once searched for
+    std::map<Coord, BlockMoves> mByOrigin;
+    std::vector<CellId> mMoving;
+};
 
 } // namespace vdbclay::detail::large_scale
