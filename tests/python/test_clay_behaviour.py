@@ -34,6 +34,28 @@ def test_under_the_papers_single_run_surface_tension_leaves_over_full_cells():
     assert densest > 1.05, f"B(32) without settling: densest cell {densest:.4f}"
 
 
+def test_a_finger_pressed_down_to_its_table_squeezes_the_clay_out_sideways():
+    # A finger of radius 3 pressed through a block 8 voxels thick down to the table under it, and
+    # 2 voxels into it. The clay under the finger's bottom can only go outwards from the finger,
+    # down, and the table's full cells there take none: those directions are walled off, and it
+    # leaves along the contact. Measured before that: from a finger's bottom 0.75 voxel above the
+    # table on, every step's relaxation ran to its cap of 1e7 pops (250-280 ms a step) and the
+    # densest cell reached 2.42 with 13.3 cells of excess left; now 1.01, none left, 4-10 ms.
+    clay = vdbclay.Clay()
+    clay.add_box((-8.5, -8.5, -0.5), (8.5, 8.5, 7.5))
+    scene = vdbclay.Scene(clay)
+    scene.add_tool(vdbclay.Tool.box((-12, -12, -4), (12, 12, -0.5)), static=True)
+    finger = scene.add_tool(vdbclay.Tool.sphere(3.0), position=(0, 0, 11.0))
+    mass = clay.mass()
+    for i in range(1, 41):
+        stats = scene.move_tool(finger, position=(0, 0, 11.0 - 0.25 * i))
+        layer2 = stats["layers"]["mass_conservation"]
+        densest = float(clay.to_dense((-12, -12, -2), (12, 12, 12)).max())
+        assert layer2["excess_left"] == 0.0 and layer2["relax_iterations"] < 100_000, (i, layer2)
+        assert densest <= scenarios.DEFAULT_THRESHOLD + 0.01, (i, densest)
+    assert clay.mass() == pytest.approx(mass, rel=1e-6)
+
+
 @pytest.mark.parametrize("radius", [5.0, 10.0, 20.0, 40.0])
 def test_a_sphere_sculpted_with_the_surface_edge_meshes_at_its_size(radius):
     rng = np.random.default_rng(int(radius))

@@ -118,6 +118,15 @@ void resolveBlocked(const std::vector<Coord>& blocked, openvdb::Int32Grid::Acces
     }
 }
 
+/// Of the directions `mask`, those whose neighbour is a full cell of the supports.
+int walledDirections(const openvdb::FloatGrid::ConstAccessor& support, const Coord& c, int mask)
+{
+    int walled = 0;
+    for (int i = 0; i < kFaceDirections; ++i)
+        if (((mask >> i) & 1) && support.getValue(neighbourAlong(c, i)) >= 1.0f) walled |= directionBit(i);
+    return walled;
+}
+
 void sortUnique(std::vector<Coord>& cells)
 {
     std::sort(cells.begin(), cells.end());
@@ -262,14 +271,23 @@ ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>&
     // the supports' blocked cells stay blocked; the search runs again when a moving tool covers a
     // blocked cell, since the paths through the contact may then change.
     std::vector<Coord> blocked;
+    auto support = room.mSupport->getConstAccessor();
     for (const auto& [origin, cells] : touchedBlocks) {
-        const auto* stateLeaf = st.probeConstLeaf(origin);
+        auto* stateLeaf = st.probeLeaf(origin);
         auto* directionLeaf = m.touchLeaf(origin);
         for (openvdb::Index i = 0; i < openvdb::Index(kBlockCells); ++i) {
             if (!cells[i]) continue;
-            const int allowed = stateLeaf->getValue(i) & kAllDirections;
+            const Coord c = directionLeaf->offsetToGlobalCoord(i);
+            const int s = stateLeaf->getValue(i);
+            // A moving tool pressed against a support: its outward directions into the support's
+            // full cells lead nowhere (no clay fits there, ever), so they are forbidden, and a
+            // cell left with none is blocked: its matter leaves along the contact, as where
+            // tools overlap, instead of piling up against the support.
+            const int walled = walledDirections(support, c, s & kAllDirections);
+            const int allowed = s & kAllDirections & ~walled;
+            if (walled) stateLeaf->setValueOn(i, allowed | (((s >> kForbiddenShift) | walled) << kForbiddenShift));
             if (allowed) directionLeaf->setValueOn(i, allowed);
-            else blocked.push_back(directionLeaf->offsetToGlobalCoord(i));
+            else blocked.push_back(c);
         }
     }
     if (blocked.empty()) return;
@@ -307,11 +325,20 @@ ToolRoom::Overlay::~Overlay()
 
 } // namespace detail
 
-PlacedTool overlayTools(const std::vector<const PlacedTool*>& tools)
+PlacedTool overlayTools(const std::vector<const PlacedTool*>& tools, std::size_t supports)
 {
     detail::ToolRoom room;
-    room.setSupports(tools);
-    return room.combined();
+    if (supports == 0 || supports >= tools.size()) {
+        room.setSupports(tools);
+        return room.combined();
+    }
+    const auto moving = tools.begin() + std::ptrdiff_t(supports);
+    room.setSupports({tools.begin(), moving});
+    const detail::ToolRoom::Overlay overlay(room, {moving, tools.end()});
+    PlacedTool out; // copies: the overlay is taken off the room when it goes
+    out.density = room.density()->deepCopy();
+    out.directions = room.directions()->deepCopy();
+    return out;
 }
 
 } // namespace vdbclay

@@ -1,12 +1,14 @@
 // The tools' room for the clay, as the layers read it: every tool's density summed (clamped to
 // 1), each tool cell's allowed outward directions (the rule of overlayTools() in Tool.h: where
-// tools overlap, the directions leading out of all of them; where none does, along the contact
-// to its rim), and the supports' density on its own.
+// tools overlap, the directions leading out of all of them; where none does, or where a moving
+// tool's lead only into the supports' full cells, along the contact to its rim), and the
+// supports' density on its own.
 //
 // Supports never move, and they can be large (a table under a wide block): their part is built
 // once and kept. At each step the moving tools are written over it and taken off again after
 // the layers ran, so a step costs what the moving tools cover, not what the supports do. The
-// result is that of overlayTools() on the supports followed by the moving tools.
+// result is that of overlayTools() on the supports followed by the moving tools (its `supports`
+// their count).
 #pragma once
 
 #include "vdbclay/tools/Tool.h"

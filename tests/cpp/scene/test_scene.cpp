@@ -577,7 +577,7 @@ public:
         const std::vector<PlacedTool> placed = placements();
         std::vector<const PlacedTool*> tools;
         for (const PlacedTool& p : placed) tools.push_back(&p);
-        const PlacedTool expected = overlayTools(tools);
+        const PlacedTool expected = overlayTools(tools, 1); // the table, then the finger
         ++steps;
         auto density = context.toolDensity->getConstAccessor();
         auto directions = context.toolDirections->getConstAccessor();

@@ -379,6 +379,49 @@ TEST(Tool, OverlaidPlatesThatMeetLetTheMatterBetweenThemOutSideways)
     EXPECT_EQ(longest, 7u); // from the centre: 6 cells to the rim, then out
 }
 
+TEST(Tool, AFingerPressedOnItsTableLetsTheMatterUnderItOutAlongTheTable)
+{
+    // A ball whose bottom cells sit just above a table's full cells: their outward directions
+    // lead down into the table, where no clay fits. With the table a support they are walled
+    // off, and those cells lead along the table to the ball's rim; as two tools alike (no
+    // support), the ball's own directions stay.
+    const PlacedTool table = Tool::box(Vec3d(-12, -12, -4), Vec3d(12, 12, -0.5), 1.0).place(Pose());
+    Pose pose;
+    pose.translation = Vec3d(0, 0, 3.0);
+    const PlacedTool finger = Tool::sphere(3.0, 1.0).place(pose);
+    ASSERT_EQ(table.density->tree().getValue(Coord(0, 0, -1)), 1.0f);
+    ASSERT_EQ(finger.directions->tree().getValue(Coord(0, 0, 0)), directionBit(kMinusZ));
+    const PlacedTool alike = overlayTools({&table, &finger});
+    const PlacedTool pressed = overlayTools({&table, &finger}, 1);
+    EXPECT_EQ(alike.directions->tree().getValue(Coord(0, 0, 0)), directionBit(kMinusZ));
+    const int sideways = directionBit(kPlusX) | directionBit(kMinusX) | directionBit(kPlusY) | directionBit(kMinusY);
+    auto dirs = pressed.directions->getConstAccessor();
+    EXPECT_EQ(dirs.getValue(Coord(0, 0, 0)), sideways);
+    // From every bottom cell of the ball, following the first allowed direction never points
+    // into the table and leaves the ball within 4 steps.
+    auto density = finger.density->getConstAccessor();
+    std::size_t longest = 0, intoTheTable = 0, bottomCells = 0;
+    for (int x = -3; x <= 3; ++x)
+        for (int y = -3; y <= 3; ++y) {
+            Coord c(x, y, 0);
+            if (!density.isValueOn(c)) continue;
+            ++bottomCells;
+            std::size_t steps = 0;
+            while (density.isValueOn(c) && steps < 20) {
+                const int mask = dirs.getValue(c);
+                if (mask & directionBit(kMinusZ)) ++intoTheTable;
+                int bit = 0;
+                while (!((mask >> bit) & 1)) ++bit;
+                c = c + Coord(int(kAxes[bit].x()), int(kAxes[bit].y()), int(kAxes[bit].z()));
+                ++steps;
+            }
+            longest = std::max(longest, steps);
+        }
+    EXPECT_GT(bottomCells, 4u);
+    EXPECT_EQ(intoTheTable, 0u);
+    EXPECT_LE(longest, 4u);
+}
+
 TEST(Tool, OverlaidToolsAllowOnlyTheDirectionsLeadingOutOfAll)
 {
     // Two balls overlapping along x: where both cover a cell, every direction it allows is one

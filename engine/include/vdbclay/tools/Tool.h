@@ -84,8 +84,11 @@ struct PlacedTool {
 ///   meet flows along the contact to its rim, and from there out of the tools. A blocked cell
 ///   with no such path allows every direction no tool forbids, or all six if none is left, so
 ///   that matter is never trapped (it may then stay, as excess, never lost).
+/// - the first `supports` tools are supports, the others move: a moving tool's directions into a
+///   full cell of the supports lead nowhere (no clay fits there, ever) and are forbidden too, so
+///   that a finger pressed down to its table squeezes the clay under it out along the contact.
 /// Computed serially in tree order: the same tools give the same grids.
-PlacedTool overlayTools(const std::vector<const PlacedTool*>& tools);
+PlacedTool overlayTools(const std::vector<const PlacedTool*>& tools, std::size_t supports = 0);
 
 /// A rigid tool: its density and inward distance in its own frame, made once, placed at any
 /// number of poses. Cheap to copy (its fields are shared, never modified after creation).
