@@ -161,6 +161,8 @@ bool ToolRoom::setSupports(const std::vector<const PlacedTool*>& supports)
     mSupports = supports;
     mBuilt = true;
     mAnySupport = mSupport->activeVoxelCount() > 0;
+    mSupportNear = mAnySupport ? mSupport->evalActiveVoxelBoundingBox() : openvdb::CoordBBox();
+    mSupportNear.expand(1);
     mSupportLeaves = mDensity->tree().leafCount();
     return true;
 }
@@ -275,6 +277,8 @@ ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>&
     for (const auto& [origin, cells] : touchedBlocks) {
         auto* stateLeaf = st.probeLeaf(origin);
         auto* directionLeaf = m.touchLeaf(origin);
+        // Only a block within a cell of the supports can touch their full cells.
+        const bool nearSupports = room.mSupportNear.hasOverlap(openvdb::CoordBBox::createCube(origin, kBlockDim));
         for (openvdb::Index i = 0; i < openvdb::Index(kBlockCells); ++i) {
             if (!cells[i]) continue;
             const Coord c = directionLeaf->offsetToGlobalCoord(i);
@@ -283,7 +287,7 @@ ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>&
             // full cells lead nowhere (no clay fits there, ever), so they are forbidden, and a
             // cell left with none is blocked: its matter leaves along the contact, as where
             // tools overlap, instead of piling up against the support.
-            const int walled = walledDirections(support, c, s & kAllDirections);
+            const int walled = nearSupports ? walledDirections(support, c, s & kAllDirections) : 0;
             const int allowed = s & kAllDirections & ~walled;
             if (walled) stateLeaf->setValueOn(i, allowed | (((s >> kForbiddenShift) | walled) << kForbiddenShift));
             if (allowed) directionLeaf->setValueOn(i, allowed);

@@ -79,6 +79,7 @@ private:
     openvdb::Int32Grid::Ptr mDirections;
     std::vector<const PlacedTool*> mSupports;
     std::vector<openvdb::Coord> mSupportBlocked; // the supports' cells no direction leads out of
+    openvdb::CoordBBox mSupportNear; // the supports' cells and those next to them (empty: none)
     bool mBuilt = false, mAnySupport = false;
     openvdb::Index64 mSupportLeaves = 0;
 };
