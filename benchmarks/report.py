@@ -532,8 +532,11 @@ MISSED_SPEED_NOTES = [
     "(its whole time is that check, the `attach` stage). The dent comes from mass conservation emptying the "
     "finger's cells outwards. A deeper press takes some full steps: over 40 contact steps of P(256) (a C++ "
     "driver) 8 ran the fields (213-252 ms) as the rim's faint fringe grew a cell denser than the border "
-    "over one that is not, whose line down stops there; the other 32 took 14-43 ms. These rows are not the "
-    "issue's targets, which ask for the paper's k-rule (the rows above).",
+    "over one that is not, whose line down stops there; the other 32 took 14-43 ms. In such a step layer 1 "
+    "now asks its fields only at the cells whose pushes go on (docs/design.md), with the same clay bit for "
+    "bit: on L's press continued 16 steps deeper on the 512 x 512 x 256 block, with fill_first, 33-60 ms "
+    "against 1474-2128 ms a step with the whole fields (a script stepping both side by side). These rows "
+    "are not the issue's targets, which ask for the paper's k-rule (the rows above).",
     "- **L under the default settings, no reach.** Its press too stops at the fixed base, so layer 1 "
     "computes no field on either block. Asked of the whole clay every step, the check (with the supports "
     "attached to the immobile set, 18.7 ms, and the check itself, 7.3 ms, on the 512 x 512 x 256 block in a "
