@@ -218,6 +218,37 @@ void ToolRoom::Overlay::save(const Coord& cell)
     mSaved.push_back(std::move(s));
 }
 
+/// The directions of the cells the moving tools covered (`touchedBlocks`: by block, in the
+/// order first written), from their state; returns the cells left with none (blocked).
+std::vector<Coord> ToolRoom::Overlay::writeDirections(
+    const ToolRoom& room, const std::vector<std::pair<Coord, std::bitset<kBlockCells>>>& touchedBlocks,
+    openvdb::Int32Grid::Accessor& st, openvdb::Int32Grid::Accessor& m)
+{
+    std::vector<Coord> blocked;
+    auto support = room.mSupport->getConstAccessor();
+    for (const auto& [origin, cells] : touchedBlocks) {
+        auto* stateLeaf = st.probeLeaf(origin);
+        auto* directionLeaf = m.touchLeaf(origin);
+        // Only a block within a cell of the supports can touch their full cells.
+        const bool nearSupports = room.mSupportNear.hasOverlap(openvdb::CoordBBox::createCube(origin, kBlockDim));
+        for (openvdb::Index i = 0; i < openvdb::Index(kBlockCells); ++i) {
+            if (!cells[i]) continue;
+            const Coord c = directionLeaf->offsetToGlobalCoord(i);
+            const int s = stateLeaf->getValue(i);
+            // A moving tool pressed against a support: its outward directions into the support's
+            // full cells lead nowhere (no clay fits there, ever), so they are forbidden, and a
+            // cell left with none is blocked: its matter leaves along the contact, as where
+            // tools overlap, instead of piling up against the support.
+            const int walled = nearSupports ? walledDirections(support, c, s & kAllDirections) : 0;
+            const int allowed = s & kAllDirections & ~walled;
+            if (walled) stateLeaf->setValueOn(i, allowed | (((s >> kForbiddenShift) | walled) << kForbiddenShift));
+            if (allowed) directionLeaf->setValueOn(i, allowed);
+            else blocked.push_back(c);
+        }
+    }
+    return blocked;
+}
+
 ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>& moving) : mRoom(room)
 {
     // Block by block: each block of the room is saved whole before its first write, and a tool's
@@ -272,28 +303,7 @@ ToolRoom::Overlay::Overlay(ToolRoom& room, const std::vector<const PlacedTool*>&
     // A tool added to a cell only narrows what its tools allow and widens what they forbid, so
     // the supports' blocked cells stay blocked; the search runs again when a moving tool covers a
     // blocked cell, since the paths through the contact may then change.
-    std::vector<Coord> blocked;
-    auto support = room.mSupport->getConstAccessor();
-    for (const auto& [origin, cells] : touchedBlocks) {
-        auto* stateLeaf = st.probeLeaf(origin);
-        auto* directionLeaf = m.touchLeaf(origin);
-        // Only a block within a cell of the supports can touch their full cells.
-        const bool nearSupports = room.mSupportNear.hasOverlap(openvdb::CoordBBox::createCube(origin, kBlockDim));
-        for (openvdb::Index i = 0; i < openvdb::Index(kBlockCells); ++i) {
-            if (!cells[i]) continue;
-            const Coord c = directionLeaf->offsetToGlobalCoord(i);
-            const int s = stateLeaf->getValue(i);
-            // A moving tool pressed against a support: its outward directions into the support's
-            // full cells lead nowhere (no clay fits there, ever), so they are forbidden, and a
-            // cell left with none is blocked: its matter leaves along the contact, as where
-            // tools overlap, instead of piling up against the support.
-            const int walled = nearSupports ? walledDirections(support, c, s & kAllDirections) : 0;
-            const int allowed = s & kAllDirections & ~walled;
-            if (walled) stateLeaf->setValueOn(i, allowed | (((s >> kForbiddenShift) | walled) << kForbiddenShift));
-            if (allowed) directionLeaf->setValueOn(i, allowed);
-            else blocked.push_back(c);
-        }
-    }
+    std::vector<Coord> blocked = writeDirections(room, touchedBlocks, st, m);
     if (blocked.empty()) return;
     blocked.insert(blocked.end(), room.mSupportBlocked.begin(), room.mSupportBlocked.end());
     sortUnique(blocked);

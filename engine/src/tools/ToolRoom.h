@@ -15,9 +15,11 @@
 
 #include <openvdb/openvdb.h>
 
+#include <bitset>
 #include <limits>
 #include <memory>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 namespace vdbclay::detail {
@@ -57,6 +59,10 @@ public:
         };
         /// Saves the block holding `cell` in the three grids, the first time it is written.
         void save(const openvdb::Coord& cell);
+        static std::vector<openvdb::Coord> writeDirections(
+            const ToolRoom& room,
+            const std::vector<std::pair<openvdb::Coord, std::bitset<openvdb::FloatTree::LeafNodeType::SIZE>>>& touched,
+            openvdb::Int32Grid::Accessor& st, openvdb::Int32Grid::Accessor& m);
 
         ToolRoom& mRoom;
         std::vector<Saved> mSaved;
