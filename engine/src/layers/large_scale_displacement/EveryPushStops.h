@@ -204,7 +204,8 @@ private:
 /// What layer 1 keeps of the check between steps (beyond the paper, like the check): which
 /// blocks fail it, exact for the clay, tools and supports it last saw, so that a step asks only
 /// the blocks where something changed. It knows nothing until a whole check found every push
-/// stopped, and forgets when the directions, the border or the fixed cells change.
+/// stopped or listed the leaf blocks where some go on (no tile's face failing), and forgets when
+/// the directions, the border or the fixed cells change.
 class PushStopMemory {
 public:
     /// The key a memory holds for: the pushed directions, the border, and the fixed cells (a

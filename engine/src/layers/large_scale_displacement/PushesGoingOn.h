@@ -93,11 +93,11 @@ private:
     const int mImmobile;
 };
 
-/// A* over the clay cells with the fields' step costs, from seeds with given costs to any cell
-/// next to the immobile set (stepping into it at its step cost, or at none). `cheapestStep`
-/// bounds every step's cost from below (1 / the densest cell), so the L1 distance to the immobile
-/// set's box times it never overestimates what is left: the first path found is the cheapest.
-/// The searches spend from a shared budget of cells expanded.
+/// A* over the clay cells with the fields' step costs, from seeds with given costs to a goal: a
+/// cell next to the immobile set or the tool (stepping into it at its step cost, or at none), or
+/// a given cell. `cheapestStep` bounds every step's cost from below (1 / the densest cell), so
+/// the L1 distance to the goal times it never overestimates what is left: the first path found
+/// is the cheapest. The searches spend from a shared budget of cells expanded.
 class CheapestPaths {
 public:
     CheapestPaths(PathCells& cells, double cheapestStep, const openvdb::CoordBBox& immobileBox, std::size_t budget)
@@ -163,11 +163,11 @@ public:
     {
         openvdb::CoordBBox toolBox;
         for (const Coord& c : toolCells) toolBox.expand(c);
-        // The seeds near the box, then those near one of its cells: a wide tool's box is far
-        // closer to the supports than most of its cells.
         // The last step, into a tool's cell, costs at least what its densest cell says.
         double last = kFar;
         for (const Coord& c : toolCells) last = std::min(last, 1.0 / double(mCells.density(mCells.idOf(c))));
+        // The seeds near the box, then those near one of its cells: a wide tool's box is far
+        // closer to the supports than most of its cells.
         std::vector<Seed> seeds = seedsNear(immobileCells, toolBox, atMost, last);
         const double reach = reachOf(atMost, last);
         std::vector<Coord> nearCells; // the tool's cells a seed may reach: those near the supports' box
@@ -211,8 +211,6 @@ private:
         }
     };
 
-    /// The supports' cells from which a path to `goal` could cost at most `atMost` (with room
-    /// for float rounding): each cell it enters costs at least the cheapest step.
     /// A lower bound of the cost from a cell `cells` steps from the goal, the last step
     /// (into the goal) costing at least `last` (0 steps: at the goal, in a seed).
     double toGoal(double cells, double last) const
@@ -224,12 +222,14 @@ private:
     {
         return (double(atMost) * (1.0 + 1e-4) - last * (1.0 - 1e-6)) / mCheapestStep + 1.0;
     }
-    std::vector<Seed> seedsNear(const std::vector<Coord>& immobileCells, const openvdb::CoordBBox& goal, float atMost,
+    /// The cells of `sources` from which a path to `goal` could cost at most `atMost` (with room
+    /// for float rounding): each cell it enters costs at least the cheapest step.
+    std::vector<Seed> seedsNear(const std::vector<Coord>& sources, const openvdb::CoordBBox& goal, float atMost,
                                 double last)
     {
         const double reach = reachOf(atMost, last);
         std::vector<Seed> seeds;
-        for (const Coord& c : immobileCells)
+        for (const Coord& c : sources)
             if (double(distanceL1(c, goal)) <= reach) seeds.push_back({mCells.idOf(c), 0.0f});
         return seeds;
     }
