@@ -227,14 +227,26 @@ bool stopsAgain(PushStopMemory& memory, const openvdb::FloatGrid& density, const
 }
 
 /// The whole clay asked whether every push stops, and the memory told the answer.
-bool stopsWhole(const openvdb::FloatGrid& density, const Attachments& attached,
-                const std::vector<std::vector<Coord>>& cellsOf, const StepRules& rules, const PushStopMemory::Key& key,
-                PushStopMemory* memory)
+bool stopsWhole(const EveryPushStops& check, const std::vector<std::vector<Coord>>& cellsOf,
+                const PushStopMemory::Key& key, PushStopMemory* memory)
 {
-    const bool stops = !cellsOf.back().empty()
-                       && EveryPushStops(density, attached, rules.immobile, rules.border, key.directions)();
+    const bool stops = !cellsOf.back().empty() && check();
     if (memory) memory->rememberWhole(key, stops);
     return stops;
+}
+
+/// The whole clay asked which leaf blocks hold a push that goes on (nullopt: a tile's face too),
+/// and the memory told the answer: one pass, where asking whether all stop and then which do
+/// not would be two.
+std::optional<std::vector<Coord>> failingWhole(const EveryPushStops& check, const PushStopMemory::Key& key,
+                                               PushStopMemory* memory)
+{
+    std::optional<std::vector<Coord>> failing = check.failingBlocks();
+    if (memory) {
+        if (failing) memory->rememberFailing(key, *failing);
+        else memory->rememberWhole(key, false);
+    }
+    return failing;
 }
 
 /// By moving tool, when every push stops at a support: whether it holds clay cells. Its field
@@ -653,7 +665,7 @@ void stretchBoxes(std::vector<BlockMoves>& moves, const ClayBlocks& blocks, floa
 
 /// Under pushesStopAtSupports, with the pushes going on only in the `failing` blocks: the moves
 /// from the fields asked only at the cells that can move (PushesGoingOn.h); nullopt where the
-/// whole fields must be computed. `cellsAsked` receives how many cells were asked.
+/// whole fields must be computed. `cellsAsked` receives how many cells were asked, when they were.
 std::optional<std::vector<BlockMoves>> movesOnlyWherePushesGoOn(const openvdb::FloatGrid& density,
                                                                 const std::vector<Coord>& failing,
                                                                 const EveryPushStops& check, ClayBlocks& blocks,
@@ -679,7 +691,6 @@ std::optional<std::vector<BlockMoves>> movesOnlyWherePushesGoOn(const openvdb::F
     const std::size_t budget = std::max<std::size_t>(4096, std::size_t(density.tree().activeVoxelCount() / 2));
     const std::optional<std::vector<CellId>> candidates = cellsBehind(cells, failingCells, budget / 16);
     if (!candidates) return std::nullopt;
-    cellsAsked = candidates->size();
     if (candidates->empty()) return std::vector<BlockMoves>{};
     openvdb::CoordBBox immobileBox;
     for (const Coord& c : cellsOf.back()) immobileBox.expand(c);
@@ -689,7 +700,9 @@ std::optional<std::vector<BlockMoves>> movesOnlyWherePushesGoOn(const openvdb::F
     const double offset = rules.params.distanceOffset;
     const GoingOnStep step{rules.tools[0], rules.params.fluidity, offset, rules.cellSplat, directions,
                            [offset](float d1, float d2, double between) { return toolWeight(d1, d2, offset, between); }};
-    return GoingOnMoves(cells, paths, cellsOf[0], cellsOf.back(), step).run(*candidates);
+    std::optional<std::vector<BlockMoves>> moves = GoingOnMoves(cells, paths, cellsOf[0], cellsOf.back(), step).run(*candidates);
+    if (moves) cellsAsked = candidates->size();
+    return moves;
 }
 
 /// Adds the wall time since the last lap to a stage.
@@ -808,10 +821,11 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
     if (askOnlyWhereGoingOn && memoryKnows) failing = stopMemory->failingBlocks();
     if (asksStops && !memoryKnows) { // a memory that knows answered no: some push goes on
         asked.stopsAskedWhole = true;
-        if (stopsWhole(density, attached, cellsOf, rules, key, stopMemory)) return stopped(cellsOf);
         if (askOnlyWhereGoingOn && !cellsOf.back().empty()) {
-            failing = check.failingBlocks();
-            if (failing && stopMemory) stopMemory->rememberFailing(key, *failing);
+            failing = failingWhole(check, key, stopMemory);
+            if (failing && failing->empty()) return stopped(cellsOf);
+        } else if (stopsWhole(check, cellsOf, key, stopMemory)) {
+            return stopped(cellsOf);
         }
     }
     time(ms.attach);
@@ -825,7 +839,6 @@ LargeScaleStats displaceLargeScale(openvdb::FloatGrid& density, const std::vecto
         asked.fieldsOnlyWherePushesGoOn = true;
         time(ms.propagate);
     } else {
-        asked.cellsWherePushesGoOn = 0; // the whole fields after all
         moves = movesFromFields(density, attached, std::move(cellsOf), ownerOf, blocks, rules, carry, time, ms);
     }
     if (rules.cellSplat) stretchBoxes(moves, blocks, rules.border);

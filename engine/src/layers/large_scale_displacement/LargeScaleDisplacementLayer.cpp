@@ -80,7 +80,7 @@ protected:
                       "(false: the paper's k-rule, which squashes a slab against its table)")
                 .flag("fields_only_where_pushes_go_on", &LargeScaleParams::fieldsOnlyWherePushesGoOn,
                       "with pushes_stop_at_supports, a step where some pushes go on asks the fields only at the "
-                      "cells that can move (the same result up to float rounding; false: the whole fields)");
+                      "cells that can move (the same result bit for bit; false: the whole fields)");
         return t;
     }
     void check(const LargeScaleParams& p) const override

@@ -137,16 +137,11 @@ public:
         return up;
     }
 
-    /// The immobile set's field as the fields sum it (from the supports on), at a cell or where
-    /// it meets the tool's cells (their step cost added), given `atMost`, a cost no path below
-    /// it exceeds by more than float rounding (the reverse search's): only the supports' cells
-    /// near enough to start such a path are its seeds. kFar where none leads there; nullopt
-    /// once the budget is spent.
-    std::optional<float> fromImmobileToCell(const std::vector<Coord>& immobileCells, CellId goal, float atMost)
-    {
-        return fromCellsToCell(immobileCells, goal, atMost);
-    }
-    /// The same from the cells of `sources` (the supports', or the tool's).
+    /// The field of a source (`sources`: the supports' cells, or the tool's) at `goal`, summed
+    /// as the fields sum it (from the source on), given `atMost`, a cost no path below it exceeds
+    /// by more than float rounding (the reverse search's): only the source's cells near enough
+    /// to start such a path are its seeds. kFar where none leads there; nullopt once the budget
+    /// is spent.
     std::optional<float> fromCellsToCell(const std::vector<Coord>& sources, CellId goal, float atMost)
     {
         // The last step, into the goal, costs what the goal's own density says.
@@ -157,7 +152,9 @@ public:
             [this](CellId n) { return 1.0f / mCells.density(n); },
             [this, at, last](const Coord& c) { return toGoal(double(distanceL1(c, at)), last); });
     }
-    /// `toolCells`: the tool's cells that clay or a support touches (the others meet nothing).
+    /// The immobile set's field where it meets the tool's cells (their step cost added), in the
+    /// same way. `toolCells`: the tool's cells that clay or a support touches (the others meet
+    /// nothing).
     std::optional<float> fromImmobileToTool(const std::vector<Coord>& immobileCells, const std::vector<Coord>& toolCells,
                                             float atMost)
     {
@@ -490,7 +487,7 @@ private:
         const std::optional<double> between = exactBetween();
         const std::optional<float> d1 = mPaths.fromCellsToCell(mTouched, c, *reverse);
         std::optional<float> d2 = mPaths.toImmobile({{c, 1.0f / mCells.density(c)}}, false);
-        if (d2 && *d2 < kFar) d2 = mPaths.fromImmobileToCell(mImmobileCells, c, *d2);
+        if (d2 && *d2 < kFar) d2 = mPaths.fromCellsToCell(mImmobileCells, c, *d2);
         if (!between || !d1 || !d2) return std::nullopt;
         return std::optional<double>{mStep.weight(*d1, *d2, *between)};
     }

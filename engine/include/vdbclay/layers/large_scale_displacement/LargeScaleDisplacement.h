@@ -94,8 +94,8 @@ struct LargeScaleParams {
     /// With pushesStopAtSupports, in a step where some pushes go on: only the cells whose line
     /// goes on can move, so the fields are asked only there (cheapest paths to those cells, to
     /// the supports and between the tool and the supports) instead of computed over the whole
-    /// clay. The same displacements up to float rounding; for one moving tool that meets a
-    /// support, within a budget of cells searched (beyond it, and otherwise, the whole fields).
+    /// clay. The same displacements bit for bit; for one moving tool that meets a support,
+    /// within a budget of cells searched (beyond it, and otherwise, the whole fields).
     /// false: the whole fields always.
     bool fieldsOnlyWherePushesGoOn = true;
 };
