@@ -54,6 +54,11 @@ def test_a_finger_pressed_down_to_its_table_squeezes_the_clay_out_sideways():
         assert layer2["excess_left"] == 0.0 and layer2["relax_iterations"] < 100_000, (i, layer2)
         assert densest <= scenarios.DEFAULT_THRESHOLD + 0.01, (i, densest)
     assert clay.mass() == pytest.approx(mass, rel=1e-6)
+    # The cells on the table under the finger's bottom (within 2 of its axis) were squeezed out
+    # (measured: 0.0 left in the 13 of them).
+    bottom = clay.to_dense((-2, -2, 0), (2, 2, 0))[:, :, 0]
+    under = [(x, y) for x in range(-2, 3) for y in range(-2, 3) if x * x + y * y <= 4]
+    assert len(under) == 13 and sum(float(bottom[x + 2, y + 2]) for x, y in under) < 0.01, bottom
 
 
 @pytest.mark.parametrize("radius", [5.0, 10.0, 20.0, 40.0])

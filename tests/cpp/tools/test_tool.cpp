@@ -335,6 +335,28 @@ TEST(Tool, RejectsBadInput)
 
 } // namespace
 
+namespace {
+
+/// Follows the first allowed direction of each cell from `c` while `inside` holds it, at most
+/// `most` steps: how many steps it took, and how many of the cells passed allowed a direction of
+/// `unwanted` (added to `unwantedCells`).
+std::size_t stepsOut(Coord c, const openvdb::Int32Grid::ConstAccessor& dirs, const openvdb::FloatGrid::ConstAccessor& inside,
+                     int unwanted, std::size_t most, std::size_t& unwantedCells)
+{
+    std::size_t steps = 0;
+    while (inside.isValueOn(c) && steps < most) {
+        const int mask = dirs.getValue(c);
+        if (mask & unwanted) ++unwantedCells;
+        int bit = 0;
+        while (!((mask >> bit) & 1)) ++bit;
+        c = c + Coord(int(kAxes[bit].x()), int(kAxes[bit].y()), int(kAxes[bit].z()));
+        ++steps;
+    }
+    return steps;
+}
+
+} // namespace
+
 TEST(Tool, OverlaidPlatesThatMeetLetTheMatterBetweenThemOutSideways)
 {
     // Two plates whose faces meet at z = 0: there each cell is half full of either, and each
@@ -362,19 +384,9 @@ TEST(Tool, OverlaidPlatesThatMeetLetTheMatterBetweenThemOutSideways)
     // within 6 steps, through the contact only.
     std::size_t longest = 0, intoAPlate = 0;
     for (int x = -6; x <= 6; ++x)
-        for (int y = -6; y <= 6; ++y) {
-            Coord c(x, y, 0);
-            std::size_t steps = 0;
-            while (density.isValueOn(c) && steps < 50) {
-                const int mask = dirs.getValue(c);
-                if (mask & (directionBit(kPlusZ) | directionBit(kMinusZ))) ++intoAPlate;
-                int bit = 0;
-                while (!((mask >> bit) & 1)) ++bit;
-                c = c + Coord(int(kAxes[bit].x()), int(kAxes[bit].y()), int(kAxes[bit].z()));
-                ++steps;
-            }
-            longest = std::max(longest, steps);
-        }
+        for (int y = -6; y <= 6; ++y)
+            longest = std::max(longest, stepsOut(Coord(x, y, 0), dirs, density,
+                                                 directionBit(kPlusZ) | directionBit(kMinusZ), 50, intoAPlate));
     EXPECT_EQ(intoAPlate, 0u);
     EXPECT_EQ(longest, 7u); // from the centre: 6 cells to the rim, then out
 }
@@ -403,19 +415,9 @@ TEST(Tool, AFingerPressedOnItsTableLetsTheMatterUnderItOutAlongTheTable)
     std::size_t longest = 0, intoTheTable = 0, bottomCells = 0;
     for (int x = -3; x <= 3; ++x)
         for (int y = -3; y <= 3; ++y) {
-            Coord c(x, y, 0);
-            if (!density.isValueOn(c)) continue;
+            if (!density.isValueOn(Coord(x, y, 0))) continue;
             ++bottomCells;
-            std::size_t steps = 0;
-            while (density.isValueOn(c) && steps < 20) {
-                const int mask = dirs.getValue(c);
-                if (mask & directionBit(kMinusZ)) ++intoTheTable;
-                int bit = 0;
-                while (!((mask >> bit) & 1)) ++bit;
-                c = c + Coord(int(kAxes[bit].x()), int(kAxes[bit].y()), int(kAxes[bit].z()));
-                ++steps;
-            }
-            longest = std::max(longest, steps);
+            longest = std::max(longest, stepsOut(Coord(x, y, 0), dirs, density, directionBit(kMinusZ), 20, intoTheTable));
         }
     EXPECT_GT(bottomCells, 4u);
     EXPECT_EQ(intoTheTable, 0u);

@@ -251,6 +251,23 @@ TEST(LargeScale, TheSupportHoldsAndTheMiddleMovesPartway)
 
 namespace {
 
+/// A ball of full cells within `radius` of `centre`, translated 3/8 voxel straight down.
+struct BallPressedDown {
+    BallPressedDown(const Vec3d& centre, double radius)
+    {
+        const int r = int(std::ceil(radius)) + 1;
+        for (int x = int(centre.x()) - r; x <= int(centre.x()) + r; ++x)
+            for (int y = int(centre.y()) - r; y <= int(centre.y()) + r; ++y)
+                for (int z = int(centre.z()) - r; z <= int(centre.z()) + r; ++z)
+                    if ((Vec3d(x, y, z) - centre).length() <= radius) density->tree().setValueOn(Coord(x, y, z), 1.0f);
+        const Vec3d delta(0.0, 0.0, -0.375);
+        fields.push_back({density.get(), [delta](const Vec3d&) { return delta; }});
+        fields.back().translation = MovingToolField::Translation{Vec3d(0.0), delta};
+    }
+    openvdb::FloatGrid::Ptr density = openvdb::FloatGrid::create(0.0f);
+    std::vector<MovingToolField> fields;
+};
+
 /// A block 64 x 64 x 32 voxels, mostly tiles, on a plate that covers x < plateEnd, and a sphere
 /// pressed 3/8 voxel straight down into its top: layer 1's stats, and how many cells changed.
 std::pair<LargeScaleStats, std::size_t> pressBlockOnPlate(double plateEnd)
@@ -260,16 +277,10 @@ std::pair<LargeScaleStats, std::size_t> pressBlockOnPlate(double plateEnd)
     clay.addBox(Vec3d(-32.5, -32.5, -0.5), Vec3d(31.5, 31.5, 31.5));
     EXPECT_GT(clay.grid().tree().activeTileCount(), 0u); // the tiles' faces are asked too
     auto grid = clay.grid().deepCopy();
-    auto support = openvdb::FloatGrid::create(0.0f), tool = openvdb::FloatGrid::create(0.0f);
+    auto support = openvdb::FloatGrid::create(0.0f);
     support->tree().fill(openvdb::CoordBBox(Coord(-40, -40, -3), Coord(int(plateEnd) - 1, 40, -1)), 1.0f);
-    for (int x = -5; x <= 5; ++x)
-        for (int y = -5; y <= 5; ++y)
-            for (int z = 28; z <= 38; ++z)
-                if (Vec3d(x, y, z - 33).length() <= 5.0) tool->tree().setValueOn(Coord(x, y, z), 1.0f);
-    const Vec3d delta(0.0, 0.0, -0.375);
-    std::vector<MovingToolField> fields{{tool.get(), [delta](const Vec3d&) { return delta; }}};
-    fields.back().translation = MovingToolField::Translation{Vec3d(0.0), delta};
-    const LargeScaleStats stats = displaceLargeScale(*grid, fields, support.get(), nullptr, LargeScaleParams{});
+    const BallPressedDown tool(Vec3d(0, 0, 33), 5.0);
+    const LargeScaleStats stats = displaceLargeScale(*grid, tool.fields, support.get(), nullptr, LargeScaleParams{});
     std::size_t changed = 0;
     for (auto v = grid->cbeginValueOn(); v; ++v) changed += *v != clay.grid().tree().getValue(v.getCoord());
     return {stats, changed};
@@ -551,20 +562,14 @@ std::pair<LargeScaleStats, openvdb::FloatGrid::Ptr> pressSlabWithOverhangs(bool 
     acc.setValueOn(Coord(5, 0, 12), 0.9f);
     acc.setValueOn(Coord(5, 0, 13), 0.8f);
     for (int z = 16; z <= 17; ++z) acc.setValueOn(Coord(15, 15, z), 0.7f); // a piece in the air
-    auto support = openvdb::FloatGrid::create(0.0f), tool = openvdb::FloatGrid::create(0.0f);
+    auto support = openvdb::FloatGrid::create(0.0f);
     support->tree().fill(openvdb::CoordBBox(Coord(-40, -40, -3), Coord(39, 39, -1)), 1.0f);
-    for (int x = -5; x <= 5; ++x)
-        for (int y = -5; y <= 5; ++y)
-            for (int z = 9; z <= 19; ++z)
-                if (Vec3d(x, y, z - 14.5).length() <= 4.0) tool->tree().setValueOn(Coord(x, y, z), 1.0f);
-    const Vec3d delta(0.0, 0.0, -0.375);
-    std::vector<MovingToolField> fields{{tool.get(), [delta](const Vec3d&) { return delta; }}};
-    fields.back().translation = MovingToolField::Translation{Vec3d(0.0), delta};
+    const BallPressedDown tool(Vec3d(0, 0, 14.5), 4.0);
     LargeScaleParams params;
     params.fieldsOnlyWherePushesGoOn = onlyWhereGoingOn;
     params.splat = splat;
     params.distanceOffset = offset;
-    const LargeScaleStats stats = displaceLargeScale(*grid, fields, support.get(), nullptr, params);
+    const LargeScaleStats stats = displaceLargeScale(*grid, tool.fields, support.get(), nullptr, params);
     return {stats, grid};
 }
 
